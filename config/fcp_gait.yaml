@@ -1,0 +1,88 @@
+# fcp_gait_ros parameters, as a ROS 2 parameter file. Every node of the graph reads this
+# file; `fcp-launch --param gait.kp:=500.0` (or --ros-args -p on a single node) overrides
+# one value. Units are SI; the suffix of a name says its unit.
+#
+# Paper: S. Inagaki, T. Niwa, T. Suzuki, "Follow-the-Contact-Point Gait Control of
+# Centipede-Like Multi-Legged Robot to Navigate and Walk on Uneven Terrain".
+# Table I = robot.*  (dimensions and masses), Table II = gait.* and robot.intersegment.*.
+# Every deviation from the paper is marked "deviation" and explained in docs/paper-notes.md.
+/**:
+  ros__parameters:
+    robot:
+      segments: 10                 # N (Table II), any N >= 3
+      trunk:                       # Table I: 0.40 x 0.20 x 0.05 m, 3.0 kg
+        width_m: 0.40              # lateral
+        depth_m: 0.20              # longitudinal
+        height_m: 0.05
+        mass_kg: 3.0
+      link1:                       # Table I: 0.2 x 0.04 x 0.04 m, 0.9 kg (coxa, motor 1 = yaw)
+        length_m: 0.2
+        width_m: 0.04
+        height_m: 0.04
+        mass_kg: 0.9
+      link2:                       # Table I: 0.2 x 0.04 x 0.04 m, 0.9 kg (femur, motor 2 = pitch)
+        length_m: 0.2
+        width_m: 0.04
+        height_m: 0.04
+        mass_kg: 0.9
+      link3:                       # Table I: 0.3 x 0.02 x 0.02 m, 0.35 kg (tibia, motor 3 = pitch)
+        length_m: 0.3
+        width_m: 0.02
+        height_m: 0.02
+        mass_kg: 0.35
+      tip:                         # Table I: rubber sphere, radius 0.02 m, 0.017 kg
+        radius_m: 0.02
+        mass_kg: 0.017
+      half_width_m: 0.15           # W (Table II): lateral offset of each leg origin from the centre line
+      joint_offset_m: 0.175        # L (Table II): trunk centre to intersegment joint centre
+      intersegment:                # passive pitch / yaw springs between trunks (Table II)
+        pitch_stiffness_nm_per_rad: 150.0   # k_p
+        pitch_damping_nms_per_rad: 10.0     # d_p
+        yaw_stiffness_nm_per_rad: 10.0      # k_y
+        yaw_damping_nms_per_rad: 10.0       # d_y
+        pitch_limit_rad: 0.8
+        yaw_limit_rad: 0.8
+      joint_lower_rad: [-1.45, -1.5, -2.8]  # motors 1..3 (angles defined in docs/kinematics.md)
+      joint_upper_rad: [1.45, 2.8, 0.0]
+      motor_torque_limit_nm: 150.0          # |tau_m| saturation of eq. (1); not in the paper
+      materials:                   # section VI: aluminium links, rubber tips, asphalt ground
+        tip_friction: 0.9          # PyBullet multiplies the two bodies' coefficients
+        link_friction: 0.5
+        ground_friction: 1.0
+        tip_restitution: 0.2
+        link_restitution: 0.1
+        ground_restitution: 0.1
+    gait:                          # Table II and section III-V
+      kp: 600.0                    # K_p of eq. (1) [N m/rad]
+      kd: 10.0                     # K_d of eq. (1) [N m s/rad]
+      control_area:                # A_i, cuboid L_x x L_y x L_z in C_i (section II)
+        lx_m: 0.6
+        ly_m: 0.5
+        lz_m: 0.4
+      midair_x_m: 0.05             # X_up: P_up = (+-X_up, Y_up, -Z_up)
+      midair_y_m: 0.4              # Y_up
+      midair_z_m: 0.1              # Z_up
+      target_y_m: 0.375            # Y_tgt: P_target = (+-L_x/2, Y_tgt, L_z/2)
+      end_line_x_m: 0.2            # X_end: End line of the end legs at x = +-X_end
+      relay_offset_radius_m: 0.035 # R of eq. (4): a new contact point lies 2R behind the fore leg's
+      allocation:                  # section V.A, Fig. 9 / Fig. 10 (first legs)
+        front_x_m: 0.5             # X_fr: new contact point this far ahead of the leg origin
+        inner_y_m: 0.35            # Y_in: lateral coordinate of the inner leg's point in a turn
+        outer_y_m: 0.3             # Y_out: lateral coordinate of the outer leg's point in a turn
+        obstacle_clearance_m: 0.1  # H: the tip passes this high above a new point on an obstacle
+      propulsion:                  # section V.B and VI.B (Delta_1)
+        straight_m: 0.02           # both sides, walking straight
+        turn_fast_m: 0.04          # outer side when turning (right side for a left turn)
+        turn_slow_m: 0.01          # inner side when turning
+      midair_tolerance_m: 0.03     # mode 1 -> 2 when |tip - P_up| is below this (not in the paper)
+      in_mode_4_guard: partner_in_stance   # partner_in_stance | literal (docs/paper-notes.md)
+    sim:
+      physics_dt_s: 0.001          # section VI: dynamics step 1 ms
+      control_dt_s: 0.01           # section VI: controller sampling 10 ms
+      gravity_mps2: 9.81
+      solver_iterations: 50
+      contact_force_threshold_n: 1.0   # a tip is "in contact" above this normal force
+      command_deadline_s: 1.0      # wall-clock wait for a leg's command before reusing its last one
+      neighbour_deadline_s: 1.0    # wall-clock wait of a leg node for its neighbours' messages
+      pose_publish_period_ticks: 5     # trunk poses at 20 Hz
+      marker_publish_period_ticks: 10  # markers at 10 Hz

@@ -1,0 +1,97 @@
+"""Control area A_i and its split into Areas 1, 2 and 3 (section II, Fig. 3).
+
+A_i is a cuboid of L_x x L_y x L_z fixed in the leg frame C_i^s (it moves with the
+trunk).  Reading (docs/paper-notes.md, "Control area"): it spans
+x in [-L_x/2, L_x/2] (so P_target = (+-L_x/2, Y_tgt, L_z/2) lies on its rear face),
+z in [-L_z/2, L_z/2] (so P_target lies on its rear bottom edge and P_up, at z = -Z_up,
+in its upper half) and y from the trunk's side face, y_min = trunk width/2 - W, outward
+over L_y.  (z in [-Z_up, L_z - Z_up], which would put P_up exactly on the top face, does
+not fit the reach of Table I's links: its far bottom corners are 0.521 m from motor 2.)
+
+Area 1 of leg i is the part of A_i inside A_{i-1}, Area 3 the part inside A_{i+1},
+Area 2 the rest; the transforms between neighbouring frames use the intersegment yaw and
+pitch (eq. (2) without the relay offset).  The first leg has no Area 1, the end leg no
+Area 3.  No rclpy or pybullet here.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+from fcp_gait_ros.frames import Side, fore_to_leg, leg_to_fore
+from fcp_gait_ros import kinematics
+
+__all__ = ["Cuboid", "control_area", "in_area", "area_of", "fore_tip_in_area1",
+           "unreachable_corners"]
+
+
+@dataclass(frozen=True)
+class Cuboid:
+    """Axis-aligned box in a leg frame: lower and upper corners [m]."""
+    lower: tuple[float, float, float]
+    upper: tuple[float, float, float]
+
+    def contains(self, p) -> bool:
+        return all(lo <= float(v) <= hi for v, lo, hi in zip(p, self.lower, self.upper))
+
+    def corners(self) -> list[tuple[float, float, float]]:
+        return [(x, y, z) for x in (self.lower[0], self.upper[0])
+                for y in (self.lower[1], self.upper[1])
+                for z in (self.lower[2], self.upper[2])]
+
+
+def control_area(cfg) -> Cuboid:
+    """A_i in C_i^s (the same box for left and right legs: it is symmetric in x)."""
+    area, robot = cfg.gait.control_area, cfg.robot
+    y_min = robot.trunk.width_m / 2.0 - robot.half_width_m
+    return Cuboid((-area.lx_m / 2.0, y_min, -area.lz_m / 2.0),
+                  (area.lx_m / 2.0, y_min + area.ly_m, area.lz_m / 2.0))
+
+
+def in_area(cfg, p) -> bool:
+    """True if the point p (C_i^s) lies in the control area A_i."""
+    return control_area(cfg).contains(p)
+
+
+def area_of(cfg, p, side: Side, fore_angles: Optional[tuple[float, float]],
+            rear_angles: Optional[tuple[float, float]]) -> int:
+    """1, 2 or 3 for a point p of A_i in C_i^s, 0 if p is outside A_i.
+
+    ``fore_angles`` = (phi_i, psi_i) of the joint to the fore trunk (None for the first
+    leg), ``rear_angles`` = (phi_{i+1}, psi_{i+1}) of the joint to the rear trunk (None for
+    the end leg).  A point in both overlaps (only possible with very short segments)
+    counts as Area 1.
+    """
+    box = control_area(cfg)
+    if not box.contains(p):
+        return 0
+    w, l = cfg.robot.half_width_m, cfg.robot.joint_offset_m
+    if fore_angles is not None and box.contains(leg_to_fore(p, *fore_angles, side, w, l)):
+        return 1
+    if rear_angles is not None and box.contains(fore_to_leg(p, *rear_angles, side, w, l)):
+        return 3
+    return 2
+
+
+def fore_tip_in_area1(cfg, fore_tip, yaw: float, pitch: float, side: Side) -> bool:
+    """Guard of the middle and end legs' 2 -> 3 transition (section IV.A).
+
+    ``fore_tip`` is P_{i-1} in C_{i-1}^s; it has entered Area 1 of leg i when it lies in
+    A_{i-1} (its own area) and, transformed into C_i^s, in A_i.
+    """
+    box = control_area(cfg)
+    w, l = cfg.robot.half_width_m, cfg.robot.joint_offset_m
+    return box.contains(fore_tip) and box.contains(fore_to_leg(fore_tip, yaw, pitch, side, w, l))
+
+
+def unreachable_corners(cfg) -> list[tuple[float, float, float]]:
+    """Corners of A_i the leg cannot reach within its joint limits (empty when it fits)."""
+    geom = kinematics.LegGeometry.from_robot(cfg.robot)
+    bad = []
+    for side in Side:
+        for corner in control_area(cfg).corners():
+            if kinematics.inverse(geom, corner, side).clamped:
+                bad.append(corner)
+    return bad

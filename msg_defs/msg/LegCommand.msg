@@ -1,0 +1,12 @@
+# Command of one leg for control tick k (leg node -> simulator), the answer to LegState of tick k.
+# Frames: C_i^s as in LegState.msg.
+
+std_msgs/Header header           # stamp: the stamp of the LegState this command answers; frame_id: the leg frame
+uint64 tick                      # control tick index k of that LegState
+uint8 segment                    # segment index i, 1 = head
+uint8 side                       # LegState.SIDE_LEFT or LegState.SIDE_RIGHT
+
+float64[3] desired_joint_angles  # theta_hat_1..3 [rad]: the set point of the PD law of eq. (1)
+float64[3] desired_tip_position  # [m] the desired tip position in C_i^s those angles reach (P_up, P_new_i or P_hat_i)
+uint8 mode                       # control mode 1..4 of section III after this tick's transition
+bool ik_clamped                  # true when the desired tip was out of reach and was clamped
