@@ -1,0 +1,265 @@
+"""Message definitions and type hashes of installed ROS 2 interfaces, as rosbag2 Jazzy writes them.
+
+``message_definition("geometry_msgs/msg/PoseStamped")`` returns the text rosbag2 stores as
+the ``ros2msg`` schema of a topic of that type: a port of rosbag2_cpp's
+``LocalMessageDefinitionSource::get_full_text`` (rosbag2 ``jazzy`` branch,
+``rosbag2_cpp/src/rosbag2_cpp/message_definitions/local_message_definition_source.cpp``):
+
+* the root type's installed ``.msg`` file, byte for byte (comments and trailing newline kept);
+* then, for each dependency in ``std::set`` order (sorted names) and depth-first, each type
+  once: ``"\\n"``, a line of exactly 80 ``=``, a line ``MSG: pkg/Type``, and that type's
+  ``.msg`` text.  Dependencies are found with rosbag2's own regular expression (the first
+  word of every line that is not a primitive type; a name without ``/`` gets the package of
+  the file it is in), so ``builtin_interfaces/Time`` is included like any other;
+* if any ``.msg`` file of the tree is missing, rosbag2 falls back to the ``.idl`` files
+  (encoding ``ros2idl``, sections ``IDL: pkg/msg/Type``); so does this module.
+
+The installed files are found the way ament_index does it (``<prefix>/share/<pkg>/msg/``
+for each prefix of ``AMENT_PREFIX_PATH``), and also without that variable, which the pip
+wheels of ROS 2 do not set: the interpreter's prefix (the venv the wheels install into)
+and the prefix the package's Python module is installed under.
+
+``topic_type_hash`` returns the RIHS01 type hash of a type (the value rosbag2 stores in
+the channel metadata ``topic_type_hash``), read from the ``<Type>.json`` type description
+that rosidl installs beside the ``.msg`` file.  The recorder prefers the hash the
+publishers announce (``TopicEndpointInfo.topic_type_hash``), exactly as rosbag2 does.
+
+This module does not import rclpy.
+"""
+from __future__ import annotations
+
+import functools
+import importlib
+import importlib.util
+import json
+import os
+import re
+import sys
+from pathlib import Path
+
+from fcp_gait_ros.bag.errors import UnknownTypeError
+
+__all__ = [
+    "DELIMITER_LINE", "split_type_name", "canonical_type_name", "share_directories",
+    "find_interface_file", "message_definition", "full_text", "topic_type_hash",
+    "get_message_class", "has_header", "dependencies",
+]
+
+#: exactly 80 '=' (rosbag2: LocalMessageDefinitionSource::delimiter)
+DELIMITER_LINE = "=" * 80
+
+# rosbag2: PACKAGE_TYPENAME_REGEX, MSG_FIELD_TYPE_REGEX, IDL_FIELD_TYPE_REGEX, PRIMITIVE_TYPES
+_PACKAGE_TYPENAME_RE = re.compile(r"^([a-zA-Z0-9_]+)/(?:msg/|srv/)?([a-zA-Z0-9_]+)$")
+_MSG_FIELD_TYPE_RE = re.compile(r"(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+")
+_IDL_FIELD_TYPE_RE = re.compile(r"(?:^|\n)#include\s+(?:\"|<)([a-zA-Z0-9_/]+)\.idl(?:\"|>)")
+_PRIMITIVE_TYPES = frozenset({
+    "bool", "byte", "char", "float32", "float64", "int8", "uint8",
+    "int16", "uint16", "int32", "uint32", "int64", "uint64", "string"})
+_MAX_RECURSION_DEPTH = 50  # ROSBAG2_CPP_LOCAL_MESSAGE_DEFINITION_SOURCE_MAX_RECURSION_DEPTH
+
+_MSG, _IDL = "msg", "idl"
+
+
+class _DefinitionNotFound(Exception):
+    pass
+
+
+def split_type_name(type_name: str) -> tuple[str, str, str]:
+    """``'pkg/msg/Type'`` or ``'pkg/Type'`` -> ``('pkg', 'msg', 'Type')``."""
+    parts = type_name.strip().split("/")
+    if len(parts) == 3 and all(parts) and parts[1] in ("msg", "srv", "action"):
+        return parts[0], parts[1], parts[2]
+    if len(parts) == 2 and all(parts):
+        return parts[0], "msg", parts[1]
+    raise UnknownTypeError(f"not a ROS 2 type name: {type_name!r} (expected pkg/msg/Type)")
+
+
+def canonical_type_name(type_name: str) -> str:
+    """``'std_msgs/Header'`` -> ``'std_msgs/msg/Header'`` (the schema name rosbag2 uses)."""
+    pkg, kind, name = split_type_name(type_name)
+    return f"{pkg}/{kind}/{name}"
+
+
+def _candidate_prefixes(package: str) -> list[Path]:
+    prefixes: list[Path] = []
+    for entry in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
+        if entry:
+            prefixes.append(Path(entry))
+    prefixes.append(Path(sys.prefix))
+    try:
+        spec = importlib.util.find_spec(package)
+    except (ImportError, ValueError):
+        spec = None
+    if spec is not None and spec.submodule_search_locations:
+        for location in spec.submodule_search_locations:
+            # <prefix>/lib/pythonX.Y/site-packages/<package>
+            path = Path(location).resolve()
+            if len(path.parents) > 3:
+                prefixes.append(path.parents[3])
+    seen: set[Path] = set()
+    out = []
+    for p in prefixes:
+        if p not in seen:
+            seen.add(p)
+            out.append(p)
+    return out
+
+
+@functools.lru_cache(maxsize=None)
+def share_directories(package: str) -> tuple[Path, ...]:
+    """The ``share/<package>`` directories that may hold the package's interfaces, in the
+    order they are searched: prefixes whose ament index registers the package first (what
+    ``ament_index_cpp::get_package_share_directory`` returns), then any other."""
+    marked, unmarked = [], []
+    for prefix in _candidate_prefixes(package):
+        share = prefix / "share" / package
+        if (prefix / "share" / "ament_index" / "resource_index" / "packages" / package).is_file():
+            marked.append(share)
+        elif share.is_dir():
+            unmarked.append(share)
+    return tuple(marked + unmarked)
+
+
+def find_interface_file(package: str, subfolder: str, name: str, extension: str) -> Path | None:
+    """``find_interface_file('std_msgs', 'msg', 'Header', '.msg')`` -> the installed file."""
+    for share in share_directories(package):
+        candidate = share / subfolder / f"{name}{extension}"
+        if candidate.is_file():
+            return candidate
+    return None
+
+
+@functools.lru_cache(maxsize=None)
+def _load_spec(topic_type: str, fmt: str) -> tuple[str, tuple[str, ...]]:
+    """(text, sorted dependencies) of one definition, as rosbag2's load_message_spec."""
+    match = _PACKAGE_TYPENAME_RE.match(topic_type)
+    if not match:
+        raise _DefinitionNotFound(topic_type)  # rosbag2: TypenameNotUnderstoodError
+    package, name = match.group(1), match.group(2)
+    subfolder = "srv" if "/srv/" in topic_type else "msg"
+    path = find_interface_file(package, subfolder, name, ".msg" if fmt == _MSG else ".idl")
+    if path is None:
+        raise _DefinitionNotFound(topic_type)
+    # rosbag2 reads the file as bytes into a std::string: no newline translation.
+    text = path.read_bytes().decode("utf-8")
+    return text, tuple(sorted(_parse_dependencies(fmt, text, package)))
+
+
+def _parse_dependencies(fmt: str, text: str, package_context: str) -> set[str]:
+    deps: set[str] = set()
+    if fmt == _MSG:
+        for m in _MSG_FIELD_TYPE_RE.finditer(text):
+            t = m.group(1)
+            if t in _PRIMITIVE_TYPES:
+                continue
+            deps.add(t if "/" in t else f"{package_context}/{t}")
+    else:
+        for m in _IDL_FIELD_TYPE_RE.finditer(text):
+            deps.add(m.group(1))
+    return deps
+
+
+def dependencies(type_name: str) -> tuple[str, ...]:
+    """Direct dependencies of a type as rosbag2 finds them in its .msg text (sorted)."""
+    return _load_spec(_root_name(type_name), _MSG)[1]
+
+
+def _delimiter(topic_type: str, fmt: str) -> str:
+    return f"{DELIMITER_LINE}\n{'MSG' if fmt == _MSG else 'IDL'}: {topic_type}\n"
+
+
+def _root_name(type_name: str) -> str:
+    # rosbag2 is given the topic type as the graph reports it: pkg/msg/Type
+    return canonical_type_name(type_name) if type_name.count("/") == 1 else type_name
+
+
+@functools.lru_cache(maxsize=None)
+def full_text(type_name: str) -> tuple[str, str]:
+    """(encoding, text) of a type, exactly ``LocalMessageDefinitionSource::get_full_text``:
+    encoding ``ros2msg`` (or ``ros2idl`` when some .msg file is missing but .idl files exist).
+
+    Raises :class:`UnknownTypeError` when the type's definition is not installed (where
+    rosbag2 raises DefinitionNotFoundError and writes an empty schema)."""
+    root = _root_name(type_name)
+    if "/srv/" in root:
+        raise UnknownTypeError(f"service types are not recorded: {type_name}")
+    seen: set[tuple[str, str]] = set()
+
+    def append_recursive(topic_type: str, fmt: str, depth: int) -> str:
+        if depth <= 0:
+            raise UnknownTypeError(f"reached max recursion depth resolving definition of {root}")
+        text, deps = _load_spec(topic_type, fmt)
+        parts = [text]
+        for dep in deps:
+            key = (dep, fmt)
+            if key not in seen:
+                seen.add(key)
+                parts.append("\n")
+                parts.append(_delimiter(dep, fmt))
+                parts.append(append_recursive(dep, fmt, depth - 1))
+        return "".join(parts)
+
+    try:
+        return "ros2msg", append_recursive(root, _MSG, _MAX_RECURSION_DEPTH)
+    except _DefinitionNotFound:
+        pass
+    try:
+        return "ros2idl", _delimiter(root, _IDL) + append_recursive(root, _IDL, _MAX_RECURSION_DEPTH)
+    except _DefinitionNotFound as err:
+        raise UnknownTypeError(
+            f"message type {type_name} is not installed (no definition of {err} found)") from None
+
+
+def message_definition(type_name: str) -> str:
+    """The ros2msg schema text of an installed type (see module docstring)."""
+    encoding, text = full_text(type_name)
+    if encoding != "ros2msg":
+        raise UnknownTypeError(f"{type_name}: only an .idl definition is installed")
+    return text
+
+
+@functools.lru_cache(maxsize=None)
+def topic_type_hash(type_name: str) -> str:
+    """RIHS01 hash string of an installed type (``RIHS01_<64 hex>``), '' if unavailable."""
+    try:
+        pkg, kind, name = split_type_name(type_name)
+    except UnknownTypeError:
+        return ""
+    path = find_interface_file(pkg, kind, name, ".json")
+    if path is None:
+        return ""
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+        wanted = f"{pkg}/{kind}/{name}"
+        for entry in data.get("type_hashes", []):
+            if entry.get("type_name") == wanted:
+                return str(entry.get("hash_string", ""))
+    except (OSError, ValueError, AttributeError):
+        pass
+    return ""
+
+
+@functools.lru_cache(maxsize=None)
+def get_message_class(type_name: str):
+    """The generated Python class of a type; :class:`UnknownTypeError` if not installed."""
+    pkg, kind, name = split_type_name(type_name)
+    try:
+        module = importlib.import_module(f"{pkg}.{kind}")
+        cls = getattr(module, name)
+    except (ImportError, AttributeError):
+        raise UnknownTypeError(f"message type {pkg}/{kind}/{name} is not installed "
+                               f"(no Python module {pkg}.{kind}.{name})") from None
+    return cls
+
+
+@functools.lru_cache(maxsize=None)
+def has_header(type_name: str) -> bool:
+    """True if the type's first field is a ``std_msgs/Header``: its CDR bytes then start,
+    after the 4-byte encapsulation header, with the stamp (int32 sec, uint32 nanosec)."""
+    try:
+        cls = get_message_class(type_name)
+        fields = getattr(cls, "_fields_and_field_types", {})
+        first = next(iter(fields.values()), None)
+        return first == "std_msgs/Header"
+    except UnknownTypeError:
+        return False
