@@ -1,0 +1,1 @@
+"""PyBullet simulation of the FCP centipede (model, terrains, physics). See docs/simulation.md."""

@@ -1,0 +1,328 @@
+"""The physical world: PyBullet stepping of the centipede on a scenario's terrain.
+
+:class:`Simulation` owns one PyBullet client (DIRECT unless a GUI is asked for and a
+display exists).  Each control tick the caller
+
+1. reads :meth:`Simulation.leg_states` (one :class:`~fcp_gait_ros.messages.LegState` per
+   leg, in the order L1, R1, L2, R2, ..., LN, RN),
+2. hands the legs' answers to :meth:`Simulation.apply_commands` (the latest desired
+   angles of every leg are kept; a leg without a new command keeps its old one),
+3. calls :meth:`Simulation.step_tick`: ``cfg.sim.physics_steps_per_tick`` physics steps
+   of ``cfg.sim.physics_dt_s``, each applying the PD torque of eq. (1)
+   (modes.pd_torque, saturated at robot.motor_torque_limit_nm) toward the latest desired
+   angles and the intersegment spring-damper torques, as explicit joint torques.
+
+Every call sequence is deterministic: the same calls give bit-identical states
+(docs/simulation.md).  No rclpy here.
+"""
+from __future__ import annotations
+
+import math
+import os
+import warnings
+
+import numpy as np
+import pybullet as p
+
+from fcp_gait_ros import kinematics, modes
+from fcp_gait_ros.allocation import candidate_points
+from fcp_gait_ros.frames import Side, leg_axes, leg_origin
+from fcp_gait_ros.messages import LegCommand, LegState
+from fcp_gait_ros.scenario import FlatTerrain, Scenario
+from fcp_gait_ros.sim.model import RobotIndex, leg_order, load_robot, total_mass
+from fcp_gait_ros.sim.terrain import build_terrain
+
+__all__ = ["Simulation", "ROBOT_GROUP", "TERRAIN_GROUP", "PROBE_RANGE_M", "quat_to_matrix"]
+
+#: Collision filter groups: robot links collide with the terrain only (no self-collision,
+#: and the probe rays see only the terrain).
+ROBOT_GROUP, TERRAIN_GROUP = 0x2, 0x1
+#: The height probe of the first legs casts a ray along the leg's z from -R to +R [m].
+PROBE_RANGE_M = 1.0
+
+
+def quat_to_matrix(q) -> np.ndarray:
+    """Rotation matrix of a unit quaternion (x, y, z, w)."""
+    x, y, z, w = (float(v) for v in q)
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+class Simulation:
+    """PyBullet world of one scenario; see the module docstring for the tick protocol."""
+
+    def __init__(self, cfg, scenario: Scenario | None = None, gui: bool = False):
+        self.cfg = cfg
+        self.scenario = scenario
+        self.terrain = scenario.terrain if scenario is not None else FlatTerrain()
+        want_gui = bool(gui)
+        if want_gui and not os.environ.get("DISPLAY"):
+            warnings.warn("no display (DISPLAY unset): running PyBullet headless")
+            want_gui = False
+        self.gui = want_gui
+        self.client = p.connect(p.GUI if want_gui else p.DIRECT)
+        if self.client < 0:
+            raise RuntimeError("could not connect to PyBullet")
+        self._geom = kinematics.LegGeometry.from_robot(cfg.robot)
+        self._order = leg_order(cfg.robot.segments)
+        self._leg_slot = {key: k for k, key in enumerate(self._order)}
+        self.reset()
+
+    # ------------------------------------------------------------------ lifecycle
+
+    def reset(self) -> None:
+        """Rebuild the world: the initial state, bit-identical to a fresh Simulation."""
+        cfg, c = self.cfg, self.client
+        sim, robot = cfg.sim, cfg.robot
+        p.resetSimulation(physicsClientId=c)
+        p.setGravity(0.0, 0.0, -sim.gravity_mps2, physicsClientId=c)
+        p.setPhysicsEngineParameter(fixedTimeStep=sim.physics_dt_s, numSubSteps=0,
+                                    numSolverIterations=sim.solver_iterations,
+                                    deterministicOverlappingPairs=1, physicsClientId=c)
+        if self.gui:
+            p.configureDebugVisualizer(p.COV_ENABLE_GUI, 0, physicsClientId=c)
+        self.terrain_bodies = build_terrain(c, self.terrain, robot.materials)
+        for b in self.terrain_bodies:
+            p.setCollisionFilterGroupMask(b, -1, TERRAIN_GROUP, TERRAIN_GROUP | ROBOT_GROUP,
+                                          physicsClientId=c)
+        # Initial state (VI.A): every tip at modes.initial_tip = (0, Y_tgt, L_z/2) in its leg
+        # frame, the trunks in a straight line along +x, the tip spheres resting on z = 0.
+        tip0 = modes.initial_tip(cfg.gait)
+        height = float(tip0[2]) + robot.tip.radius_m
+        self.robot: RobotIndex = load_robot(c, cfg, (0.0, 0.0, height))
+        body = self.robot.body
+        self.initial_angles = {side: kinematics.inverse(self._geom, tip0, side).angles for side in Side}
+        desired = []
+        for leg in self.robot.legs:
+            for j, q in zip(leg.motors, self.initial_angles[leg.side]):
+                p.resetJointState(body, j, q, 0.0, physicsClientId=c)
+                desired.append(q)
+        self._desired = np.array(desired, dtype=float)
+        n_joints = p.getNumJoints(body, physicsClientId=c)
+        # Velocity motors off: the joints are driven by explicit torques only.
+        p.setJointMotorControlArray(body, list(range(n_joints)), p.VELOCITY_CONTROL,
+                                    forces=[0.0] * n_joints, physicsClientId=c)
+        mat = robot.materials
+        p.changeDynamics(body, -1, linearDamping=0.0, angularDamping=0.0, physicsClientId=c)
+        for link in range(-1, n_joints):
+            tip = link in self.robot.tip_links
+            p.changeDynamics(body, link,
+                             lateralFriction=mat.tip_friction if tip else mat.link_friction,
+                             restitution=mat.tip_restitution if tip else mat.link_restitution,
+                             jointDamping=0.0, physicsClientId=c)
+            p.setCollisionFilterGroupMask(body, link, ROBOT_GROUP, TERRAIN_GROUP, physicsClientId=c)
+        self._motor = list(self.robot.motor_joints)
+        self._passive = list(self.robot.passive_joints)
+        self._joints = self._motor + self._passive
+        self._nm = len(self._motor)
+        inter = robot.intersegment
+        n1 = robot.segments - 1
+        self._k = np.array([inter.pitch_stiffness_nm_per_rad, inter.yaw_stiffness_nm_per_rad] * n1)
+        self._d = np.array([inter.pitch_damping_nms_per_rad, inter.yaw_damping_nms_per_rad] * n1)
+        self._tau = np.zeros(len(self._joints))
+        self._tip_list = [leg.tip for leg in self.robot.legs]
+        self._trunk_links = [t for t in self.robot.trunks if t >= 0]
+        self._name_of_link = {v: k for k, v in self.robot.link_index.items()}
+        self.tick = 0
+        self.physics_steps = 0
+
+    def close(self) -> None:
+        if self.client is not None and self.client >= 0:
+            try:
+                p.disconnect(physicsClientId=self.client)
+            except p.error:
+                pass
+            self.client = -1
+
+    def __enter__(self) -> "Simulation":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __del__(self):  # pragma: no cover - best effort
+        try:
+            self.close()
+        except Exception:
+            pass
+
+    @property
+    def time_s(self) -> float:
+        """Sim time [s] of the current tick."""
+        return self.tick * self.cfg.sim.control_dt_s
+
+    @property
+    def total_mass_kg(self) -> float:
+        return total_mass(self.cfg)
+
+    # ------------------------------------------------------------------ commands and stepping
+
+    def desired_angles(self) -> np.ndarray:
+        """The latest desired angles, shape (2N, 3) in leg order."""
+        return self._desired.reshape(-1, 3).copy()
+
+    def apply_commands(self, commands) -> None:
+        """Store the desired angles of each LegCommand (other legs keep theirs)."""
+        for cmd in commands:
+            side = cmd.side if isinstance(cmd.side, Side) else (
+                Side.from_index(cmd.side) if isinstance(cmd.side, int) else Side(cmd.side))
+            key = (int(cmd.segment), side)
+            if key not in self._leg_slot:
+                raise ValueError(f"LegCommand for unknown leg {key!r}")
+            q = np.asarray(cmd.desired_joint_angles, dtype=float)
+            if q.shape != (3,) or not np.all(np.isfinite(q)):
+                raise ValueError(f"LegCommand of leg {key}: desired_joint_angles must be 3 finite numbers, got {q!r}")
+            k = self._leg_slot[key]
+            self._desired[3 * k:3 * k + 3] = q
+
+    def physics_step(self) -> None:
+        """One physics step: eq. (1) on every motor, springs on the intersegment joints."""
+        c, body = self.client, self.robot.body
+        states = p.getJointStates(body, self._joints, physicsClientId=c)
+        q = np.array([s[0] for s in states])
+        v = np.array([s[1] for s in states])
+        nm, g, r = self._nm, self.cfg.gait, self.cfg.robot
+        tau = self._tau
+        tau[:nm] = modes.pd_torque(g.kp, g.kd, self._desired, q[:nm], v[:nm], r.motor_torque_limit_nm)
+        tau[nm:] = -self._k * q[nm:] - self._d * v[nm:]
+        p.setJointMotorControlArray(body, self._joints, p.TORQUE_CONTROL, forces=tau.tolist(),
+                                    physicsClientId=c)
+        p.stepSimulation(physicsClientId=c)
+        self.physics_steps += 1
+
+    def step_tick(self) -> None:
+        """Advance one control tick (cfg.sim.physics_steps_per_tick physics steps)."""
+        for _ in range(self.cfg.sim.physics_steps_per_tick):
+            self.physics_step()
+        self.tick += 1
+
+    # ------------------------------------------------------------------ state
+
+    def joint_states(self) -> tuple[np.ndarray, np.ndarray]:
+        """(angles, velocities) of every joint: motors in leg order (2N x 3), then
+        pitch_2, yaw_2, pitch_3, ... (as one flat array each)."""
+        states = p.getJointStates(self.robot.body, self._joints, physicsClientId=self.client)
+        return np.array([s[0] for s in states]), np.array([s[1] for s in states])
+
+    def trunk_poses(self) -> np.ndarray:
+        """Pose of every trunk centre in the world: (N, 7) rows x, y, z, qx, qy, qz, qw."""
+        c, body = self.client, self.robot.body
+        out = np.empty((self.cfg.robot.segments, 7))
+        pos, orn = p.getBasePositionAndOrientation(body, physicsClientId=c)
+        out[0, :3], out[0, 3:] = pos, orn
+        if self._trunk_links:
+            ls = p.getLinkStates(body, self._trunk_links, computeForwardKinematics=1, physicsClientId=c)
+            for i, s in enumerate(ls, start=1):
+                out[i, :3], out[i, 3:] = s[0], s[1]   # centre of mass frame = trunk centre
+        return out
+
+    def tip_world_positions(self) -> np.ndarray:
+        """Centre of every tip sphere in the world, (2N, 3) in leg order."""
+        ls = p.getLinkStates(self.robot.body, self._tip_list, computeForwardKinematics=1,
+                             physicsClientId=self.client)
+        return np.array([s[4] for s in ls])
+
+    def _contacts(self) -> list:
+        return p.getContactPoints(bodyA=self.robot.body, physicsClientId=self.client)
+
+    def tip_normal_forces(self) -> np.ndarray:
+        """Sum of the terrain's normal forces on each tip [N] (last physics step), leg order."""
+        forces: dict[int, float] = {}
+        for cp in self._contacts():
+            forces[cp[3]] = forces.get(cp[3], 0.0) + cp[9]
+        return np.array([forces.get(t, 0.0) for t in self._tip_list])
+
+    def body_ground_contacts(self) -> list[str]:
+        """Names of the robot links other than the tips touching the terrain (sorted)."""
+        tips = self.robot.tip_links
+        return sorted({self._name_of_link[cp[3]] for cp in self._contacts() if cp[3] not in tips})
+
+    def rolled_over(self) -> list[int]:
+        """Segments whose trunk is upside down (its z axis points below the horizon)."""
+        poses = self.trunk_poses()
+        return [i + 1 for i, pose in enumerate(poses) if quat_to_matrix(pose[3:])[2, 2] < 0.0]
+
+    def max_joint_speed(self) -> float:
+        """Largest |joint velocity| [rad/s]; near PyBullet's 100 rad/s cap means divergence."""
+        _, v = self.joint_states()
+        return float(np.max(np.abs(v)))
+
+    def is_finite(self) -> bool:
+        q, v = self.joint_states()
+        return bool(np.all(np.isfinite(q)) and np.all(np.isfinite(v))
+                    and np.all(np.isfinite(self.trunk_poses())))
+
+    def leg_frames(self, poses: np.ndarray | None = None) -> list[tuple[np.ndarray, np.ndarray]]:
+        """(origin, R) of every leg frame C_i^s in the world, leg order: x_world = origin + R x_leg."""
+        poses = self.trunk_poses() if poses is None else poses
+        w = self.cfg.robot.half_width_m
+        out = []
+        for seg, side in self._order:
+            pose = poses[seg - 1]
+            rt = quat_to_matrix(pose[3:])
+            out.append((pose[:3] + rt @ leg_origin(side, w), rt @ leg_axes(side)))
+        return out
+
+    def probe_depths(self, frames=None) -> np.ndarray:
+        """(2, 3): z in C_1^s (down) of the terrain under the candidate points of the two
+        first legs (rows L1, R1; columns forward, left, right); NaN where no terrain is hit."""
+        frames = self.leg_frames() if frames is None else frames
+        starts, ends = [], []
+        for k, side in enumerate((Side.LEFT, Side.RIGHT)):
+            origin, rot = frames[k]
+            for x, y in candidate_points(self.cfg.gait, side):
+                starts.append((origin + rot @ np.array([x, y, -PROBE_RANGE_M])).tolist())
+                ends.append((origin + rot @ np.array([x, y, PROBE_RANGE_M])).tolist())
+        hits = p.rayTestBatch(starts, ends, collisionFilterMask=TERRAIN_GROUP,
+                              physicsClientId=self.client)
+        out = np.full(6, np.nan)
+        for k, hit in enumerate(hits):
+            if hit[0] >= 0:
+                out[k] = -PROBE_RANGE_M + 2.0 * PROBE_RANGE_M * hit[2]
+        return out.reshape(2, 3)
+
+    def leg_states(self, tick: int | None = None) -> list[LegState]:
+        """Every LegState.msg field of every leg at the current state, leg order."""
+        tick = self.tick if tick is None else int(tick)
+        q, v = self.joint_states()
+        nm = self._nm
+        qm, vm = q[:nm].reshape(-1, 3), v[:nm].reshape(-1, 3)
+        qp = q[nm:].reshape(-1, 2)                  # rows: (pitch_i, yaw_i), i = 2..N
+        poses = self.trunk_poses()
+        frames = self.leg_frames(poses)
+        tips = self.tip_world_positions()
+        forces = self.tip_normal_forces()
+        probes = self.probe_depths(frames[:2])
+        threshold = self.cfg.sim.contact_force_threshold_n
+        nan3 = np.full(3, np.nan)
+        out = []
+        for k, (seg, side) in enumerate(self._order):
+            origin, rot = frames[k]
+            tip_leg = rot.T @ (tips[k] - origin)
+            yaw, pitch = (0.0, 0.0) if seg == 1 else (float(qp[seg - 2, 1]), float(qp[seg - 2, 0]))
+            out.append(LegState(
+                tick=tick, segment=seg, side=side,
+                joint_angles=qm[k].copy(), joint_velocities=vm[k].copy(),
+                tip_position=tip_leg, contact=bool(forces[k] > threshold),
+                normal_force=float(forces[k]),
+                intersegment_yaw=yaw, intersegment_pitch=pitch,
+                trunk_position=poses[seg - 1, :3].copy(),
+                trunk_orientation=poses[seg - 1, 3:].copy(),
+                probe_depths=probes[side.index].copy() if seg == 1 else nan3.copy()))
+        return out
+
+    def standing_commands(self, tick: int | None = None) -> list[LegCommand]:
+        """Commands holding every tip at modes.initial_tip (mode 4), for tests and benches."""
+        tick = self.tick if tick is None else tick
+        tip0 = modes.initial_tip(self.cfg.gait)
+        return [LegCommand(tick=tick, segment=seg, side=side,
+                           desired_joint_angles=np.array(self.initial_angles[side]),
+                           desired_tip_position=tip0.copy(), mode=4, ik_clamped=False)
+                for seg, side in self._order]
+
+    def state_digest(self) -> bytes:
+        """Bytes of the full joint and trunk state, for bit-identity checks."""
+        q, v = self.joint_states()
+        return np.concatenate([q, v, self.trunk_poses().ravel()]).tobytes()
