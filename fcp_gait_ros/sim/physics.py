@@ -192,6 +192,11 @@ class Simulation:
         p.stepSimulation(physicsClientId=c)
         self.physics_steps += 1
 
+    def applied_torques(self) -> np.ndarray:
+        """Torques of the last physics step: motors (2N x 3, flat, leg order), then the
+        intersegment joints (pitch_2, yaw_2, ...).  (PyBullet reports 0 in TORQUE_CONTROL.)"""
+        return self._tau.copy()
+
     def step_tick(self) -> None:
         """Advance one control tick (cfg.sim.physics_steps_per_tick physics steps)."""
         for _ in range(self.cfg.sim.physics_steps_per_tick):

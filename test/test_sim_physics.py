@@ -1,0 +1,242 @@
+"""Simulation: PD stance on flat ground, contact forces, probes, determinism, torque limits."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pb = pytest.importorskip("pybullet")
+
+from fcp_gait_ros import kinematics, modes  # noqa: E402
+from fcp_gait_ros.allocation import candidate_points  # noqa: E402
+from fcp_gait_ros.config import load_config  # noqa: E402
+from fcp_gait_ros.frames import Side  # noqa: E402
+from fcp_gait_ros.messages import LegCommand  # noqa: E402
+from fcp_gait_ros.scenario import parse_scenario  # noqa: E402
+from fcp_gait_ros.sim.physics import Simulation  # noqa: E402
+from fcp_gait_ros.sim.terrain import height_at, heightfield_grid  # noqa: E402
+
+VELOCITY_CAP = 100.0   # PyBullet's default maxJointVelocity [rad/s]
+
+
+def _scenario(terrain, duration=10.0):
+    return parse_scenario({"name": "t", "duration_s": duration, "terrain": terrain,
+                           "commands": [{"t": 0.0, "command": "forward"}]})
+
+
+@pytest.fixture(scope="module")
+def cfg():
+    return load_config()
+
+
+def test_pd_holds_the_standing_pose_for_5_s(cfg):
+    """Commands = IK of the initial tip: 5 s on flat ground, no drift, forces = weight."""
+    sim = Simulation(cfg)
+    try:
+        start = sim.trunk_poses()
+        cmds = sim.standing_commands()
+        geom = kinematics.LegGeometry.from_robot(cfg.robot)
+        for cmd in cmds:   # the commands really are the IK of modes.initial_tip
+            ik = kinematics.inverse(geom, modes.initial_tip(cfg.gait), cmd.side).angles
+            assert np.allclose(cmd.desired_joint_angles, ik)
+        max_speed = 0.0
+        ticks = int(round(5.0 / cfg.sim.control_dt_s))
+        for k in range(ticks):
+            sim.apply_commands(sim.standing_commands())
+            sim.step_tick()
+            if k % 10 == 0:
+                max_speed = max(max_speed, sim.max_joint_speed())
+        assert sim.time_s == pytest.approx(5.0)
+        assert sim.physics_steps == ticks * cfg.sim.physics_steps_per_tick
+        assert sim.is_finite()
+        end = sim.trunk_poses()
+        drift = np.linalg.norm(end[:, :3] - start[:, :3], axis=1)
+        assert drift.max() < 0.01, drift
+        assert max_speed < 0.5 * VELOCITY_CAP
+        states = sim.leg_states()
+        assert len(states) == 2 * cfg.robot.segments
+        assert [(s.segment, s.side) for s in states[:4]] == [(1, Side.LEFT), (1, Side.RIGHT),
+                                                             (2, Side.LEFT), (2, Side.RIGHT)]
+        weight = sim.total_mass_kg * cfg.sim.gravity_mps2
+        total = sum(s.normal_force for s in states)
+        assert total == pytest.approx(weight, rel=0.05)
+        assert all(s.contact for s in states)
+        assert sim.body_ground_contacts() == [] and sim.rolled_over() == []
+        for s in states:
+            assert np.all(np.isfinite(s.joint_angles)) and np.all(np.isfinite(s.joint_velocities))
+            assert np.allclose(s.tip_position, modes.initial_tip(cfg.gait), atol=0.01)
+            assert s.tick == ticks
+            assert np.isclose(np.linalg.norm(s.trunk_orientation), 1.0)
+            if s.segment == 1:
+                assert np.all(np.isfinite(s.probe_depths))
+                assert np.allclose(s.probe_depths, s.trunk_position[2], atol=1e-3)   # flat ground z = 0
+            else:
+                assert np.all(np.isnan(s.probe_depths))
+    finally:
+        sim.close()
+
+
+def _wiggle_commands(sim, k):
+    """Every other leg lifted to P_up for 20 ticks, then put back: contacts change."""
+    cfg = sim.cfg
+    geom = kinematics.LegGeometry.from_robot(cfg.robot)
+    out = []
+    for cmd in sim.standing_commands():
+        lift = ((cmd.segment + (cmd.side is Side.RIGHT)) % 2 == (k // 20) % 2)
+        if lift:
+            up = modes.midair_point(cfg.gait, cmd.side)
+            cmd.desired_joint_angles = np.array(kinematics.inverse(geom, up, cmd.side).angles)
+            cmd.mode = 1
+        out.append(cmd)
+    return out
+
+
+def _run(sim, ticks):
+    poses = []
+    for k in range(ticks):
+        sim.apply_commands(_wiggle_commands(sim, k))
+        sim.step_tick()
+        poses.append(sim.trunk_poses())
+    return np.array(poses)
+
+
+def test_two_identical_runs_are_bit_identical():
+    cfg = load_config(overrides={"robot.segments": 3})
+    a, b = Simulation(cfg), Simulation(cfg)
+    try:
+        pa, pb_ = _run(a, 120), _run(b, 120)
+        assert pa.tobytes() == pb_.tobytes()
+        assert a.state_digest() == b.state_digest()
+        moved = np.abs(pa[-1] - pa[0]).max()
+        assert moved > 1e-4          # the run did something
+        a.reset()                     # reset() = a fresh simulation
+        assert a.tick == 0
+        assert _run(a, 120).tobytes() == pa.tobytes()
+    finally:
+        a.close()
+        b.close()
+
+
+def test_swinging_legs_stay_bounded_and_torques_saturate():
+    cfg = load_config(overrides={"robot.segments": 3})
+    sim = Simulation(cfg)
+    try:
+        limit = cfg.robot.motor_torque_limit_nm
+        worst_speed, worst_torque = 0.0, 0.0
+        for k in range(100):
+            sim.apply_commands(_wiggle_commands(sim, k))
+            for _ in range(cfg.sim.physics_steps_per_tick):
+                sim.physics_step()
+                js = pb.getJointStates(sim.robot.body, sim.robot.motor_joints, physicsClientId=sim.client)
+                worst_torque = max(worst_torque, float(np.abs(sim.applied_torques()[:18]).max()))
+                worst_speed = max(worst_speed, max(abs(s[1]) for s in js))
+            sim.tick += 1
+        assert worst_torque == pytest.approx(limit)      # the step commands saturate eq. (1)
+        assert worst_speed < 0.9 * VELOCITY_CAP
+        assert sim.is_finite() and sim.body_ground_contacts() == []
+        lifted = [s for s in sim.leg_states() if (s.segment + (s.side is Side.RIGHT)) % 2 == (99 // 20) % 2]
+        for s in lifted:
+            assert not s.contact and s.normal_force == 0.0
+            assert np.allclose(s.tip_position, modes.midair_point(cfg.gait, s.side), atol=0.03)
+    finally:
+        sim.close()
+
+
+def test_apply_commands_validation_and_partial_update(cfg):
+    sim = Simulation(load_config(overrides={"robot.segments": 3}))
+    try:
+        before = sim.desired_angles()
+        q = np.array([0.1, 0.2, -0.5])
+        sim.apply_commands([LegCommand(0, 2, Side.RIGHT, q, np.zeros(3), 1, False)])
+        after = sim.desired_angles()
+        assert np.array_equal(after[3], q)
+        assert np.array_equal(np.delete(after, 3, axis=0), np.delete(before, 3, axis=0))
+        sim.apply_commands([LegCommand(0, 1, 0, q, np.zeros(3), 1, False)])   # side as index
+        assert np.array_equal(sim.desired_angles()[0], q)
+        with pytest.raises(ValueError, match="finite"):
+            sim.apply_commands([LegCommand(0, 1, Side.LEFT, np.array([np.nan, 0, 0]), np.zeros(3), 1, False)])
+        with pytest.raises(ValueError, match="unknown leg"):
+            sim.apply_commands([LegCommand(0, 4, Side.LEFT, q, np.zeros(3), 1, False)])
+    finally:
+        sim.close()
+
+
+def test_probe_depths_see_a_box_and_not_the_robot():
+    cfg = load_config(overrides={"robot.segments": 3})
+    # Candidate points lie X_fr = 0.5 m ahead of the first legs' origins, y = +-(W + Y).
+    scen = _scenario({"type": "box", "size_m": [0.3, 2.0, 0.1], "position_m": [0.5, 0.0]})
+    sim = Simulation(cfg, scen)
+    try:
+        states = sim.leg_states()
+        h = states[0].trunk_position[2]
+        for s in states[:2]:
+            assert np.allclose(s.probe_depths, h - 0.1, atol=1e-6)
+        # A first-leg tip held right under the probe does not hide the terrain.
+        geom = kinematics.LegGeometry.from_robot(cfg.robot)
+        x, y = candidate_points(cfg.gait, Side.LEFT)[0]
+        q = kinematics.inverse(geom, (x, y, 0.0), Side.LEFT).angles
+        leg = sim.robot.legs[0]
+        for j, a in zip(leg.motors, q):
+            pb.resetJointState(sim.robot.body, j, a, 0.0, physicsClientId=sim.client)
+        assert sim.leg_states()[0].probe_depths[0] == pytest.approx(h - 0.1, abs=1e-6)
+    finally:
+        sim.close()
+
+
+def test_probe_depths_on_a_heightfield_and_stairs():
+    cfg = load_config(overrides={"robot.segments": 3})
+    terrain = {"type": "heightfield", "amplitude_m": 0.05, "seed": 3, "start_x_m": 0.2,
+               "size_m": [3.0, 2.0], "resolution_m": 0.05, "feature_m": 0.2}
+    sim = Simulation(cfg, _scenario(terrain))
+    try:
+        grid = heightfield_grid(sim.terrain)
+        assert np.abs(grid.z).max() <= 0.05 + 1e-12 and np.abs(grid.z).max() > 0.02
+        assert np.array_equal(grid.z, heightfield_grid(sim.terrain).z)   # seeded
+        frames = sim.leg_frames()[:2]
+        depths = sim.probe_depths(frames)
+        for k, side in enumerate(Side):
+            origin, rot = frames[k]
+            for m, (x, y) in enumerate(candidate_points(cfg.gait, side)):
+                world = origin + rot @ np.array([x, y, 0.0])
+                expected = origin[2] - height_at(sim.terrain, world[0], world[1], grid)
+                # triangles vs bilinear interpolation inside a 5 cm cell
+                assert depths[k, m] == pytest.approx(expected, abs=0.01)
+        other = heightfield_grid(parse_scenario({"name": "t", "duration_s": 1.0, "terrain": dict(terrain, seed=4),
+                                                 "commands": []}).terrain)
+        assert not np.array_equal(other.z, grid.z)
+    finally:
+        sim.close()
+    stairs = _scenario({"type": "stairs", "start_x_m": 0.4, "steps": 3, "rise_m": 0.2, "run_m": 1.0})
+    sim = Simulation(cfg, stairs)
+    try:
+        s = sim.leg_states()[0]
+        assert np.allclose(s.probe_depths, s.trunk_position[2] - 0.2, atol=1e-6)
+    finally:
+        sim.close()
+
+
+def test_body_contact_is_reported():
+    cfg = load_config(overrides={"robot.segments": 3})
+    sim = Simulation(cfg)
+    try:
+        # Fold every leg up: the robot drops onto its trunks.
+        cmds = sim.standing_commands()
+        for cmd in cmds:
+            cmd.desired_joint_angles = np.array([0.0, 1.2, -0.3])
+        for _ in range(60):
+            sim.apply_commands(cmds)
+            sim.step_tick()
+        names = sim.body_ground_contacts()
+        assert any(n.startswith("trunk_") for n in names), names
+        assert sim.is_finite()
+    finally:
+        sim.close()
+
+
+def test_gui_without_display_falls_back_to_direct(monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    with pytest.warns(UserWarning, match="headless"):
+        sim = Simulation(load_config(overrides={"robot.segments": 3}), gui=True)
+    try:
+        assert sim.gui is False
+    finally:
+        sim.close()
