@@ -1,0 +1,430 @@
+"""``fcp-bag``: record, play, inspect and recover ros2 MCAP bags (docs/bags.md).
+
+    fcp-bag record OUT.mcap [--topics T ... | --regex RE] [--exclude RE] [--clock sim|wall]
+                            [--scenario FILE] [--meta KEY=VALUE ...] [--attach FILE ...]
+    fcp-bag play BAG.mcap [--rate R] [--start S] [--duration S] [--topics T ...] [--loop]
+    fcp-bag info BAG.mcap [--verify]
+    fcp-bag recover BAG.mcap [-o OUT.mcap]
+
+Errors are one line on stderr (``fcp-bag: error: ...``), exit code 1 (2 for command-line
+usage errors); no traceback (``FCP_BAG_DEBUG=1`` shows it).  Arguments after
+``--ros-args`` go to rclpy.
+
+Extension points (filled by other modules, no code change here):
+
+* :data:`EXTENSION_COMMANDS` -- sub-commands implemented elsewhere (``resim``): a module
+  listed there, if it is installed, provides ``add_arguments(parser)`` and
+  ``run(args) -> int`` and appears in ``fcp-bag --help``;
+* :data:`INFO_SECTIONS` -- sections appended to ``fcp-bag info`` (the run summary): a
+  function ``(reader: BagReader) -> list[str] | None`` per entry, looked up in its module
+  when that module is installed; its lines are printed under the section title.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import importlib.util
+import json
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+from typing import Callable, Sequence
+
+from fcp_gait_ros.bag.errors import BagError
+
+__all__ = ["main", "EXTENSION_COMMANDS", "INFO_SECTIONS", "format_info"]
+
+#: sub-command name -> module providing add_arguments(parser) and run(args) -> int
+EXTENSION_COMMANDS: dict[str, str] = {
+    "resim": "fcp_gait_ros.bag.resim",
+}
+#: (section title, module, function name); function(reader) -> list of lines or None
+INFO_SECTIONS: list[tuple[str, str, str]] = [
+    ("Run summary", "fcp_gait_ros.bag.summary", "run_summary"),
+]
+
+_PROG = "fcp-bag"
+
+
+def _err(text: str) -> None:
+    print(f"{_PROG}: error: {' '.join(str(text).split())}", file=sys.stderr)
+
+
+def _warn(text: str) -> None:
+    print(f"{_PROG}: warning: {' '.join(str(text).split())}", file=sys.stderr)
+
+
+def _module_available(name: str) -> bool:
+    try:
+        return importlib.util.find_spec(name) is not None
+    except (ImportError, ValueError):
+        return False
+
+
+# -- info -------------------------------------------------------------------------------
+def _size(n: float) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB"):
+        if n < 1024 or unit == "GiB":
+            return f"{n:.1f} {unit}" if unit != "B" else f"{int(n)} B"
+        n /= 1024
+    return f"{n:.1f} GiB"
+
+
+def _time(ns: int, sim: bool) -> str:
+    if sim or ns < 10**17:  # sim time starts near 0; wall time is > 1973
+        return f"{ns / 1e9:.6f} s"
+    return time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(ns / 1e9)) + \
+        f".{ns % 10**9:09d} ({ns / 1e9:.6f})"
+
+
+def format_info(reader) -> list[str]:
+    """The lines ``fcp-bag info`` prints (before the extension sections)."""
+    info = reader.info()
+    meta = info.metadata.get("fcp_gait_ros", {})
+    sim = meta.get("clock") == "sim"
+    dur = info.duration / 1e9
+    lines = [
+        f"Files:             {info.path}",
+        f"Bag size:          {_size(info.size)}",
+        f"Storage id:        mcap (profile {info.profile}; written by {info.library})",
+        "State:             " + ("complete, indexed" if info.complete else
+                                 "INCOMPLETE: no summary (read by the recovery scan; "
+                                 "'fcp-bag recover' rewrites it complete)"),
+        f"Duration:          {dur:.6f} s",
+        f"Start:             {_time(info.start_time, sim) if info.message_count else '-'}",
+        f"End:               {_time(info.end_time, sim) if info.message_count else '-'}",
+        f"Clock:             {meta.get('clock', 'unknown')}",
+        f"Messages:          {info.message_count}",
+        f"Chunks:            {info.chunk_count} ({', '.join(info.compression) or '-'})",
+        f"Topic information: {len(info.topics)} topics",
+    ]
+    width = max((len(t.topic) for t in info.topics), default=0)
+    twidth = max((len(t.type) for t in info.topics), default=0)
+    for t in info.topics:
+        rate = f"{t.message_count / dur:9.2f} Hz" if dur > 0 else "        - Hz"
+        mark = "" if t.installed else "  (type not installed)"
+        lines.append(f"  {t.topic:<{width}}  {t.type:<{twidth}}  {t.message_count:>9}  {rate}"
+                     f"  {t.message_encoding}{mark}")
+    for name, data in info.metadata.items():
+        lines.append(f"Metadata '{name}':")
+        for key in sorted(data):
+            value = " ".join(data[key].split())
+            if len(value) > 100:
+                value = value[:97] + "..."
+            lines.append(f"  {key}: {value}")
+    if info.attachments:
+        lines.append("Attachments:")
+        for name, media, size in info.attachments:
+            lines.append(f"  {name} ({media}, {_size(size)})")
+    return lines
+
+
+def _cmd_info(args) -> int:
+    from fcp_gait_ros.bag.reader import BagReader
+    with BagReader(args.bag) as reader:
+        for w in reader.warnings:
+            _warn(w)
+        if args.verify:
+            reader.verify()
+        if args.json:
+            info = reader.info()
+            print(json.dumps({
+                "path": str(info.path), "size": info.size, "complete": info.complete,
+                "message_count": info.message_count, "start_time": info.start_time,
+                "end_time": info.end_time, "duration": info.duration,
+                "chunk_count": info.chunk_count, "library": info.library,
+                "topics": [{"topic": t.topic, "type": t.type, "count": t.message_count,
+                            "type_hash": t.type_hash, "installed": t.installed}
+                           for t in info.topics],
+                "metadata": info.metadata,
+                "attachments": [list(a) for a in info.attachments]}, indent=2))
+            return 0
+        for line in format_info(reader):
+            print(line)
+        missing = [t.topic for t in reader.topics().values() if not t.installed]
+        if missing:
+            _warn(f"types not installed for {', '.join(missing)}: they cannot be played "
+                  "or decoded here")
+        for title, module, function in INFO_SECTIONS:
+            if not _module_available(module):
+                continue
+            func: Callable = getattr(importlib.import_module(module), function)
+            section = func(reader)
+            if section:
+                print(f"{title}:")
+                for line in section:
+                    print(f"  {line}")
+        if args.verify:
+            print("Verified:          every chunk decompresses and matches its CRC")
+    return 0
+
+
+# -- recover ----------------------------------------------------------------------------
+def _cmd_recover(args) -> int:
+    from fcp_gait_ros.bag.reader import recover
+    src = Path(args.bag)
+    dst = Path(args.output) if args.output else src.with_name(src.stem + ".recovered.mcap")
+    report = recover(src, dst, overwrite=args.overwrite)
+    for w in report.warnings:
+        _warn(w)
+    state = "complete" if report.source_complete else "incomplete"
+    print(f"recovered {report.message_count} messages in {report.chunk_count} chunk(s) "
+          f"from {state} {src} into {dst}")
+    return 0
+
+
+# -- ROS commands -----------------------------------------------------------------------
+def _init_ros(ros_args: list[str]):
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+    rclpy.init(args=["fcp-bag"] + ros_args, signal_handler_options=SignalHandlerOptions.NO)
+    return rclpy
+
+
+def _make_executor(context=None):
+    try:
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor()
+    except ImportError:  # pragma: no cover - older rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        return SingleThreadedExecutor()
+
+
+class _StopFlag:
+    def __init__(self):
+        self.stopped = False
+        self.callbacks: list[Callable[[], None]] = []
+
+    def __call__(self, signum, frame):
+        self.stopped = True
+        for cb in self.callbacks:
+            cb()
+
+
+def _install_stop(flag: _StopFlag) -> None:
+    signal.signal(signal.SIGINT, flag)
+    signal.signal(signal.SIGTERM, flag)
+
+
+def _parse_meta(items: Sequence[str]) -> dict[str, str]:
+    out = {}
+    for item in items or ():
+        if "=" not in item:
+            raise BagError(f"--meta expects KEY=VALUE, got {item!r}")
+        k, v = item.split("=", 1)
+        out[k.strip()] = v
+    return out
+
+
+def _cmd_record(args, ros_args) -> int:
+    from fcp_gait_ros.bag.writer import Attachment
+    metadata = _parse_meta(args.meta)
+    attachments = [Attachment.from_file(p) for p in args.attach or ()]
+    if args.scenario:
+        scen = Path(args.scenario)
+        attachments.append(Attachment.from_file(scen))
+        metadata.setdefault("scenario", scen.stem)
+        metadata.setdefault("scenario_file", scen.name)
+    if args.parameters:
+        params = Path(args.parameters)
+        try:
+            metadata.setdefault("parameters", params.read_text(encoding="utf-8"))
+        except OSError as err:
+            raise BagError(f"cannot read parameter file {params}: {err.strerror}") from None
+    topics = args.topics if args.topics else (args.regex if args.regex else None)
+    flag = _StopFlag()
+    _install_stop(flag)
+    rclpy = _init_ros(ros_args)
+    from fcp_gait_ros.bag.recorder import Recorder
+    recorder = None
+    try:
+        recorder = Recorder(args.node_name, args.output, topics, args.clock,
+                            exclude=args.exclude, include_hidden=args.include_hidden,
+                            metadata=metadata, attachments=attachments,
+                            chunk_size=args.chunk_size, overwrite=args.overwrite)
+        print(f"{_PROG}: recording to {args.output} (clock: {args.clock}); Ctrl-C stops",
+              file=sys.stderr, flush=True)
+        executor = _make_executor()
+        executor.add_node(recorder)
+        deadline = None if args.duration is None else time.monotonic() + args.duration
+        while not flag.stopped and rclpy.ok():
+            if deadline is not None and time.monotonic() >= deadline:
+                break
+            executor.spin_once(timeout_sec=0.1)
+    finally:
+        if recorder is not None:
+            recorder.close()
+            n, k = recorder.message_count, len(recorder.topics_recorded)
+            error = recorder.error
+            recorder.destroy_node()
+        else:
+            error = None
+        if rclpy.ok():
+            rclpy.shutdown()
+    if error is not None:
+        _err(error)
+        return 1
+    print(f"{_PROG}: wrote {n} messages on {k} topics to {args.output}", file=sys.stderr)
+    return 0
+
+
+def _cmd_play(args, ros_args) -> int:
+    from fcp_gait_ros.bag.reader import BagReader
+    reader = BagReader(args.bag)
+    flag = _StopFlag()
+    _install_stop(flag)
+    rclpy = _init_ros(ros_args)
+    from fcp_gait_ros.bag.player import Player
+    node = rclpy.create_node(args.node_name)
+    tty = sys.stderr.isatty()
+
+    def progress(p):
+        if args.quiet:
+            return
+        line = (f"[{p.bag_time:9.3f} / {p.total:9.3f} s] {p.messages} messages"
+                + (f" (loop {p.loop + 1})" if args.loop else ""))
+        if tty:
+            print("\r" + line, end="", file=sys.stderr, flush=True)
+        elif p.bag_time >= p.total:
+            print(line, file=sys.stderr, flush=True)
+
+    player = None
+    try:
+        player = Player(node, reader, rate=args.rate, start=args.start, duration=args.duration,
+                        topics=args.topics, loop=args.loop, clock=not args.no_clock,
+                        wait_for_subscribers=args.wait_for_subscribers, progress=progress,
+                        warn=_warn)
+        flag.callbacks.append(player.stop)
+        if flag.stopped:
+            player.stop()
+        result = player.play()
+        if tty and not args.quiet:
+            print(file=sys.stderr)
+        if not args.quiet:
+            print(f"{_PROG}: published {result.messages} messages in {result.wall_time:.2f} s"
+                  + (" (stopped)" if result.stopped else ""), file=sys.stderr)
+    finally:
+        if player is not None:
+            player.close()
+        reader.close()
+        node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return 0
+
+
+# -- parser -----------------------------------------------------------------------------
+def _float_pos(text: str) -> float:
+    v = float(text)
+    if v <= 0:
+        raise argparse.ArgumentTypeError(f"must be > 0: {text}")
+    return v
+
+
+def _float_nonneg(text: str) -> float:
+    v = float(text)
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0: {text}")
+    return v
+
+
+def build_parser() -> tuple[argparse.ArgumentParser, dict[str, object]]:
+    parser = argparse.ArgumentParser(
+        prog=_PROG, description="Record, replay, inspect and recover ros2 MCAP bags "
+                                "(readable by rosbag2, Foxglove and rosbags).")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    p = sub.add_parser("record", help="record topics of a running graph")
+    p.add_argument("output", help="bag file to create (.mcap)")
+    sel = p.add_mutually_exclusive_group()
+    sel.add_argument("-t", "--topics", nargs="+", metavar="TOPIC", help="topics to record")
+    sel.add_argument("-e", "--regex", metavar="RE", help="record topics matching RE (search)")
+    p.add_argument("-x", "--exclude", metavar="RE", help="do not record topics matching RE")
+    p.add_argument("--include-hidden", action="store_true", help="also hidden topics (_*)")
+    p.add_argument("--clock", choices=("sim", "wall"), default="sim",
+                   help="log-time clock: latest /clock (sim, default) or wall time")
+    p.add_argument("--scenario", metavar="FILE", help="scenario file: metadata + attachment")
+    p.add_argument("--parameters", metavar="FILE", help="parameter file stored in metadata")
+    p.add_argument("--meta", nargs="+", metavar="KEY=VALUE", help="extra metadata")
+    p.add_argument("--attach", nargs="+", metavar="FILE", help="files to attach")
+    p.add_argument("--duration", type=_float_pos, metavar="S", help="stop after S wall seconds")
+    p.add_argument("--chunk-size", type=int, default=None, metavar="BYTES",
+                   help="uncompressed chunk size (default 1 MiB)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing file")
+    p.add_argument("--node-name", default="fcp_bag_recorder")
+
+    p = sub.add_parser("play", help="republish a bag with its recorded timing")
+    p.add_argument("bag")
+    p.add_argument("-r", "--rate", type=_float_pos, default=1.0, help="speed factor")
+    p.add_argument("--start", type=_float_nonneg, default=None, metavar="S",
+                   help="start S seconds after the first message")
+    p.add_argument("--duration", type=_float_pos, default=None, metavar="S",
+                   help="play S seconds of the bag")
+    p.add_argument("-t", "--topics", nargs="+", metavar="TOPIC", help="topics to play")
+    p.add_argument("-l", "--loop", action="store_true", help="repeat until Ctrl-C")
+    p.add_argument("--no-clock", action="store_true", help="do not publish /clock")
+    p.add_argument("--wait-for-subscribers", type=_float_nonneg, default=0.0, metavar="S",
+                   help="wait up to S seconds for every topic to have a subscriber")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress")
+    p.add_argument("--node-name", default="fcp_bag_player")
+
+    p = sub.add_parser("info", help="topics, types, counts, rates, duration, metadata")
+    p.add_argument("bag")
+    p.add_argument("--verify", action="store_true", help="also check every chunk's CRC")
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+
+    p = sub.add_parser("recover", help="rewrite an interrupted bag as a complete file")
+    p.add_argument("bag")
+    p.add_argument("-o", "--output", help="output file (default: <bag>.recovered.mcap)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing output")
+
+    extensions: dict[str, object] = {}
+    for name, module in EXTENSION_COMMANDS.items():
+        if not _module_available(module):
+            continue
+        mod = importlib.import_module(module)
+        p = sub.add_parser(name, help=(mod.__doc__ or name).strip().splitlines()[0])
+        mod.add_arguments(p)
+        extensions[name] = mod
+    return parser, extensions
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ros_args: list[str] = []
+    if "--ros-args" in argv:
+        i = argv.index("--ros-args")
+        argv, ros_args = argv[:i], argv[i:]
+    try:
+        parser, extensions = build_parser()
+        args = parser.parse_args(argv)
+        if args.command == "record":
+            if args.chunk_size is None:
+                from fcp_gait_ros.bag.writer import DEFAULT_CHUNK_SIZE
+                args.chunk_size = DEFAULT_CHUNK_SIZE
+            return _cmd_record(args, ros_args)
+        if args.command == "play":
+            return _cmd_play(args, ros_args)
+        if args.command == "info":
+            return _cmd_info(args)
+        if args.command == "recover":
+            return _cmd_recover(args)
+        return int(extensions[args.command].run(args) or 0)
+    except BagError as err:
+        _err(err)
+        return err.exit_code
+    except KeyboardInterrupt:
+        return 130
+    except BrokenPipeError:
+        return 1
+    except Exception as err:  # no traceback for users; FCP_BAG_DEBUG=1 shows it
+        if os.environ.get("FCP_BAG_DEBUG"):
+            raise
+        _err(f"{type(err).__name__}: {err} (FCP_BAG_DEBUG=1 shows the traceback)")
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,201 @@
+"""Player: republish a bag's messages with their recorded timing (like ``ros2 bag play``).
+
+* messages go out in log-time order, at their original spacing divided by ``rate``
+  (``start``/``duration`` in seconds from the bag's first message select a window;
+  ``loop`` repeats it);
+* the serialized CDR bytes are published as they are (``Publisher.publish(bytes)``): no
+  deserialisation;
+* each publisher's QoS comes from the channel's ``offered_qos_profiles``
+  (rosbag2 ``Rosbag2QoS::adapt_offer_to_recorded_offers``: the recorded profile with
+  history keep_last 10 if all recorded publishers agree, else the default);
+* ``/clock``: with ``clock=True`` (default) nodes on sim time follow the bag — a recorded
+  ``/clock`` channel is replayed whatever the topic selection; a bag without one gets a
+  ``rosgraph_msgs/Clock`` synthesised from the log time before every message that advances
+  it (at most one per ``clock_period`` of bag time);
+* topics whose type is not installed are skipped with a warning
+  (:class:`MissingTypesError` if nothing is left);
+* ``progress``: a callable receiving :class:`PlayProgress` about twice a second.
+"""
+from __future__ import annotations
+
+import logging
+import struct
+import threading
+import time
+from dataclasses import dataclass
+from typing import Callable, Iterable, Pattern
+
+from fcp_gait_ros.bag.errors import MissingTypesError, UnknownTypeError
+from fcp_gait_ros.bag.qos import adapt_offer_to_recorded_offers, qos_profiles_from_yaml
+from fcp_gait_ros.bag.reader import BagReader
+from fcp_gait_ros.bag.schema import get_message_class
+
+__all__ = ["Player", "PlayProgress", "PlayResult"]
+
+_log = logging.getLogger("fcp_gait_ros.bag.player")
+_CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
+_CDR_LE = b"\x00\x01\x00\x00"
+
+
+@dataclass
+class PlayProgress:
+    bag_time: float       # seconds since the start of the played window
+    total: float          # length of the window [s]
+    messages: int         # published so far (this pass)
+    loop: int             # pass number, 0-based
+
+
+@dataclass
+class PlayResult:
+    messages: int
+    loops: int
+    wall_time: float
+    skipped_topics: list[str]
+    stopped: bool
+
+
+def clock_cdr(t_ns: int) -> bytes:
+    """CDR bytes of a rosgraph_msgs/Clock at ``t_ns``."""
+    return _CDR_LE + struct.pack("<iI", t_ns // 1_000_000_000, t_ns % 1_000_000_000)
+
+
+class Player:
+    """``Player(node, 'run.mcap', rate=1.0).play()`` — blocking; :meth:`stop` from another
+    thread (or a signal handler) ends it early."""
+
+    def __init__(self, node, bag: str | BagReader, *, rate: float = 1.0,
+                 start: float | None = None, duration: float | None = None,
+                 topics: Iterable[str] | str | Pattern | None = None, loop: bool = False,
+                 clock: bool = True, clock_topic: str = "/clock", clock_period: float = 0.001,
+                 wait_for_subscribers: float = 0.0,
+                 progress: Callable[[PlayProgress], None] | None = None,
+                 warn: Callable[[str], None] | None = None):
+        if rate <= 0:
+            raise ValueError("rate must be > 0")
+        self.node = node
+        self.reader = bag if isinstance(bag, BagReader) else BagReader(bag)
+        self._own_reader = not isinstance(bag, BagReader)
+        self.rate = float(rate)
+        self.loop = loop
+        self.clock = clock
+        self.clock_topic = clock_topic
+        self.clock_period_ns = int(clock_period * 1e9)
+        self.wait_for_subscribers = wait_for_subscribers
+        self.progress = progress
+        self._warn = warn or _log.warning
+        self._stop = threading.Event()
+        self.t0, self.t1 = self.reader.time_range(start, duration)
+        if self.t0 is None:
+            self.t0 = self.reader.start_time
+        if self.t1 is None:
+            self.t1 = self.reader.end_time + 1
+        for w in self.reader.warnings:
+            self._warn(w)
+
+        infos = self.reader.topics()
+        selected = set(self.reader.channels[c].topic
+                       for c in self.reader._select_channels(topics))
+        self.has_recorded_clock = clock and clock_topic in infos and \
+            infos[clock_topic].type == _CLOCK_TYPE
+        if self.has_recorded_clock:
+            selected.add(clock_topic)
+        self.publishers: dict[str, object] = {}
+        self.skipped: list[str] = []
+        for topic in sorted(selected):
+            info = infos[topic]
+            if info.message_encoding != "cdr":
+                self._warn(f"skipping {topic}: message encoding {info.message_encoding!r}")
+                self.skipped.append(topic)
+                continue
+            try:
+                cls = get_message_class(info.type)
+            except UnknownTypeError as err:
+                self._warn(f"skipping {topic}: {err}")
+                self.skipped.append(topic)
+                continue
+            try:
+                recorded = qos_profiles_from_yaml(info.offered_qos_profiles)
+            except ValueError as err:
+                self._warn(f"{topic}: {err}; publishing with the default QoS")
+                recorded = []
+            qos = adapt_offer_to_recorded_offers(topic, recorded)
+            self.publishers[topic] = node.create_publisher(cls, topic, qos)
+        if selected and not self.publishers:
+            raise MissingTypesError(f"{self.reader.path}: none of the selected topics has an "
+                                    "installed message type")
+        self._clock_pub = None
+        if clock and not self.has_recorded_clock:
+            from rosgraph_msgs.msg import Clock
+            from rclpy.qos import QoSProfile
+            self._clock_pub = node.create_publisher(Clock, clock_topic, QoSProfile(depth=10))
+        self.topics = [t for t in self.publishers]
+
+    def stop(self) -> None:
+        self._stop.set()
+
+    def _wait_for_subscribers(self) -> None:
+        if self.wait_for_subscribers <= 0:
+            return
+        deadline = time.monotonic() + self.wait_for_subscribers
+        pubs = [p for t, p in self.publishers.items() if t != self.clock_topic]
+        while time.monotonic() < deadline and not self._stop.is_set():
+            if all(p.get_subscription_count() > 0 for p in pubs):
+                return
+            time.sleep(0.02)
+
+    def _sleep_until(self, target: float) -> bool:
+        while True:
+            if self._stop.is_set():
+                return False
+            delay = target - time.monotonic()
+            if delay <= 0.0002:
+                return True
+            time.sleep(min(delay, 0.1))
+
+    def play(self) -> PlayResult:
+        """Publish the window (repeatedly with loop=True) and return statistics."""
+        self._wait_for_subscribers()
+        t_start = time.monotonic()
+        total = (self.t1 - self.t0) / 1e9
+        published, passes = 0, 0
+        pubs = self.publishers
+        names = list(pubs)
+        while not self._stop.is_set():
+            wall0 = time.monotonic()
+            count = 0
+            last_clock = None
+            next_progress = wall0
+            for m in self.reader.messages(names, start_time=self.t0, end_time=self.t1):
+                if not self._sleep_until(wall0 + (m.log_time - self.t0) / 1e9 / self.rate):
+                    break
+                if self._clock_pub is not None and (
+                        last_clock is None or m.log_time - last_clock >= self.clock_period_ns):
+                    self._clock_pub.publish(clock_cdr(m.log_time))
+                    last_clock = m.log_time
+                pubs[m.topic].publish(m.data)
+                count += 1
+                if self.progress is not None:
+                    now = time.monotonic()
+                    if now >= next_progress:
+                        next_progress = now + 0.5
+                        self.progress(PlayProgress((m.log_time - self.t0) / 1e9, total, count,
+                                                   passes))
+            published += count
+            passes += 1
+            if self.progress is not None:
+                self.progress(PlayProgress(total, total, count, passes - 1))
+            if not self.loop or count == 0:
+                break
+        result = PlayResult(published, passes, time.monotonic() - t_start, list(self.skipped),
+                            self._stop.is_set())
+        return result
+
+    def close(self) -> None:
+        for p in list(self.publishers.values()) + ([self._clock_pub] if self._clock_pub else []):
+            try:
+                self.node.destroy_publisher(p)
+            except Exception:
+                pass
+        self.publishers = {}
+        if self._own_reader:
+            self.reader.close()

@@ -1,0 +1,357 @@
+"""Recorder: an rclpy node that records topics of a running graph into a ros2 MCAP bag.
+
+It works like ``ros2 bag record`` (rosbag2 Jazzy ``rosbag2_transport/recorder.cpp``):
+
+* discovery: ``get_topic_names_and_types()`` every ``discovery_period`` seconds; a topic is
+  subscribed once it matches the selection (a list of names or a regex; hidden topics only
+  on request) and has at least one publisher;
+* the subscription is raw (``raw=True``: the callback receives the serialized CDR bytes,
+  nothing is deserialised) with rosbag2's adapted QoS (reliable / transient_local only if
+  every publisher offers it) and a deeper history (100) than rosbag2's 10 — history is
+  local and does not affect matching;
+* the channel records the publishers' offered QoS (``get_publishers_info_by_topic``) in
+  rosbag2's YAML form and their common ``topic_type_hash``;
+* ``log_time`` = the receive time on ONE clock: ``clock='sim'`` (default) — the latest
+  ``/clock`` value received (the lockstep simulator publishes it every tick; messages that
+  arrive before the first ``/clock`` are held and written with it), ``clock='wall'`` —
+  ``time.time_ns()``.  The two are never mixed within a bag.  ``publish_time`` = the
+  ``std_msgs/Header`` stamp for types whose first field is a header (read from the CDR
+  bytes: sec int32 and nanosec uint32 right after the 4-byte encapsulation header), else
+  = log_time.  (rosbag2 takes publish_time from the DDS source timestamp, a wall time, which
+  would mix clocks under sim time.)
+* per message the callback does: one clock read, at most one ``struct.unpack_from``, and a
+  ``deque.append``; a writer thread drains the queue into :class:`BagWriter` (compression
+  runs there);
+* a write error (full disk...) is logged once, recording stops, the node and the graph go
+  on; :attr:`Recorder.error` holds the :class:`BagWriteError`;
+* :meth:`close` (also called by ``destroy_node``) writes the summary: Ctrl-C leaves a
+  complete, indexed file.
+"""
+from __future__ import annotations
+
+import collections
+import re
+import struct
+import threading
+import time
+from typing import Any, Iterable, Mapping, Pattern
+
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy
+
+from fcp_gait_ros.bag.errors import BagError, BagWriteError, UnknownTypeError
+from fcp_gait_ros.bag.qos import adapt_request_to_offers
+from fcp_gait_ros.bag.schema import get_message_class, has_header
+from fcp_gait_ros.bag.writer import (DEFAULT_CHUNK_SIZE, DEFAULT_FLUSH_INTERVAL, Attachment,
+                                     BagWriter)
+
+__all__ = ["Recorder", "topic_selector"]
+
+_STAMP = struct.Struct("<iI")
+_CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
+_MAX_PENDING = 200_000
+_SUBSCRIPTION_DEPTH = 100
+
+
+def topic_selector(topics: Iterable[str] | str | Pattern | None, exclude: str | Pattern | None,
+                   include_hidden: bool):
+    """A predicate topic -> bool.  ``topics``: None (all), a list of names, or a regex
+    (str or compiled; ``re.search`` on the full topic name)."""
+    if isinstance(topics, str):
+        topics = re.compile(topics)
+    if isinstance(exclude, str):
+        exclude = re.compile(exclude)
+    names = None if topics is None or isinstance(topics, re.Pattern) else \
+        {t if t.startswith("/") else "/" + t for t in topics}
+
+    def select(topic: str) -> bool:
+        if exclude is not None and exclude.search(topic):
+            return False
+        if names is not None:
+            return topic in names
+        if not include_hidden and any(part.startswith("_") for part in topic.split("/")):
+            return False
+        if topics is not None:
+            return bool(topics.search(topic))
+        return True
+    return select
+
+
+class Recorder(Node):
+    """``Recorder('recorder', 'run.mcap', topics=None, clock='sim')`` records every topic.
+
+    ``metadata``/``attachments`` go to :class:`BagWriter` (scenario, parameters...).
+    Spin the node with any executor; call :meth:`close` (or ``destroy_node``) at the end.
+    """
+
+    def __init__(self, node_name: str = "fcp_bag_recorder", output: str = "run.mcap",
+                 topics: Iterable[str] | str | Pattern | None = None, clock: str = "sim", *,
+                 exclude: str | Pattern | None = None, include_hidden: bool = False,
+                 metadata: Mapping[str, Any] | None = None,
+                 attachments: Iterable[Attachment | str] = (),
+                 discovery_period: float = 0.5, chunk_size: int = DEFAULT_CHUNK_SIZE,
+                 flush_interval: float = DEFAULT_FLUSH_INTERVAL, overwrite: bool = False,
+                 writer_thread: bool = True, clock_topic: str = "/clock", **node_kwargs):
+        if clock not in ("sim", "wall"):
+            raise ValueError(f"clock must be 'sim' or 'wall', not {clock!r}")
+        meta = {"clock": clock}
+        meta.update(metadata or {})
+        # open the file first: an unwritable output is an error before anything else runs
+        self.writer = BagWriter(output, meta, attachments, chunk_size=chunk_size,
+                                flush_interval=flush_interval, overwrite=overwrite)
+        super().__init__(node_name, **node_kwargs)
+        self.clock_mode = clock
+        self.clock_topic = clock_topic
+        self.error: BagWriteError | None = None
+        self._select = topic_selector(topics, exclude, include_hidden)
+        self._rec_subs: dict[str, Any] = {}
+        self._channels: dict[str, int] = {}
+        self._warned: set[str] = set()
+        self._counts: collections.Counter = collections.Counter()
+        self._queue: collections.deque = collections.deque()
+        self._pending: list = []
+        self._sim_now: int | None = None
+        self._recording = True
+        self._closed = False
+        self._lock = threading.Lock()
+        self._started = time.monotonic()
+        self._clock_warned = False
+        self._thread: threading.Thread | None = None
+        self._wake = threading.Event()
+        if writer_thread:
+            self._thread = threading.Thread(target=self._writer_loop, name=f"{node_name}-writer",
+                                            daemon=True)
+            self._thread.start()
+        self._timer = self.create_timer(discovery_period, self._discover)
+        self._discover()
+
+    # -- state ----------------------------------------------------------------------------
+    @property
+    def recording(self) -> bool:
+        return self._recording and self.error is None
+
+    @property
+    def topics_recorded(self) -> dict[str, str]:
+        return self.writer.topics
+
+    @property
+    def message_count(self) -> int:
+        return self.writer.message_count
+
+    @property
+    def received_count(self) -> int:
+        return sum(self._counts.values())
+
+    def wait_for_topics(self, topics: Iterable[str], timeout: float, executor=None) -> bool:
+        """Spin (with ``executor`` if given) until every topic is subscribed or timeout."""
+        import rclpy
+        deadline = time.monotonic() + timeout
+        wanted = set(topics)
+        while time.monotonic() < deadline:
+            if wanted <= set(self._rec_subs):
+                return True
+            if executor is not None:
+                executor.spin_once(timeout_sec=0.05)
+            else:
+                rclpy.spin_once(self, timeout_sec=0.05)
+        return wanted <= set(self._rec_subs)
+
+    # -- discovery ------------------------------------------------------------------------
+    def _warn_once(self, key: str, text: str) -> None:
+        if key not in self._warned:
+            self._warned.add(key)
+            self.get_logger().warning(text)
+
+    def _discover(self) -> None:
+        if not self.recording or self._closed:
+            return
+        if self.clock_mode == "sim" and self._sim_now is None and not self._clock_warned \
+                and time.monotonic() - self._started > 5.0:
+            self._clock_warned = True
+            self.get_logger().warning(
+                f"no {self.clock_topic} received after 5 s: messages are held until the first "
+                "one (record with clock='wall' for a graph without a simulator)")
+        try:
+            names_and_types = self.get_topic_names_and_types()
+        except Exception as err:  # context shutting down
+            self._warn_once("discovery", f"topic discovery failed: {err}")
+            return
+        for topic, types in names_and_types:
+            if topic in self._rec_subs:
+                continue
+            is_clock = topic == self.clock_topic and self.clock_mode == "sim"
+            if not is_clock and not self._select(topic):
+                continue
+            if len(types) != 1:
+                self._warn_once(topic, f"not recording {topic}: more than one type {types}")
+                continue
+            type_name = types[0]
+            try:
+                cls = get_message_class(type_name)
+            except UnknownTypeError as err:
+                self._warn_once(topic, f"not recording {topic}: {err}")
+                continue
+            infos = self.get_publishers_info_by_topic(topic)
+            if not infos:
+                continue  # a subscriber-only topic: wait for its publisher
+            self._subscribe(topic, type_name, cls, infos, record=self._select(topic))
+
+    def _subscribe(self, topic: str, type_name: str, cls, infos, record: bool) -> None:
+        offers = [i.qos_profile for i in infos]
+        hashes = {str(i.topic_type_hash) for i in infos} - {"INVALID"}
+        if len(hashes) > 1:
+            self.get_logger().warning(f"type hashes of {topic} conflict: {sorted(hashes)}")
+        type_hash = hashes.pop() if len(hashes) == 1 else None
+        cid = None
+        if record:
+            try:
+                cid = self.writer.add_topic(topic, type_name, qos_profiles=offers,
+                                            type_hash=type_hash)
+            except UnknownTypeError as err:
+                self._warn_once(topic, f"not recording {topic}: {err}")
+                return
+            except BagWriteError as err:
+                self._on_write_error(err)
+                return
+            self._channels[topic] = cid
+        qos = adapt_request_to_offers(topic, offers)
+        qos.history = HistoryPolicy.KEEP_LAST
+        qos.depth = _SUBSCRIPTION_DEPTH
+        if topic == self.clock_topic and self.clock_mode == "sim":
+            callback = self._make_clock_callback(cid)
+        else:
+            callback = self._make_callback(topic, cid, has_header(type_name))
+        self._rec_subs[topic] = self.create_subscription(cls, topic, callback, qos, raw=True)
+        if record:
+            self.get_logger().info(f"recording {topic} [{type_name}]")
+
+    # -- callbacks (hot path) -------------------------------------------------------------
+    def _enqueue(self, item) -> None:
+        if self._thread is not None:
+            self._queue.append(item)
+        else:
+            self._write(item)
+
+    def _make_callback(self, topic: str, cid: int, header: bool):
+        counts = self._counts
+        unpack = _STAMP.unpack_from
+        wall = self.clock_mode == "wall"
+
+        def callback(data: bytes) -> None:
+            if not self._recording:
+                return
+            counts[topic] += 1
+            lt = time.time_ns() if wall else self._sim_now
+            if header and len(data) >= 12:
+                sec, nsec = unpack(data, 4)
+                pt = sec * 1_000_000_000 + nsec
+            else:
+                pt = None
+            if lt is None:
+                self._hold((cid, pt, data))
+                return
+            self._enqueue((cid, lt, pt if pt is not None else lt, data))
+        return callback
+
+    def _make_clock_callback(self, cid: int | None):
+        unpack = _STAMP.unpack_from
+        topic = self.clock_topic
+
+        def callback(data: bytes) -> None:
+            if len(data) < 12:
+                return
+            sec, nsec = unpack(data, 4)
+            now = sec * 1_000_000_000 + nsec
+            self._sim_now = now
+            if not self._recording:
+                return
+            if self._pending:
+                self._release_pending(now)
+            if cid is not None:
+                self._counts[topic] += 1
+                self._enqueue((cid, now, now, data))
+        return callback
+
+    def _hold(self, item) -> None:
+        with self._lock:
+            if len(self._pending) >= _MAX_PENDING:
+                self._pending.pop(0)
+                self._warn_once("pending", f"no {self.clock_topic} yet: dropping the oldest "
+                                           "held messages")
+            self._pending.append(item)
+
+    def _release_pending(self, now: int) -> None:
+        with self._lock:
+            pending, self._pending = self._pending, []
+        for cid, pt, data in pending:
+            self._enqueue((cid, now, pt if pt is not None else now, data))
+
+    # -- writing --------------------------------------------------------------------------
+    def _write(self, item) -> None:
+        try:
+            self.writer.write(item[0], item[3], item[1], item[2])
+        except BagWriteError as err:
+            self._on_write_error(err)
+
+    def _on_write_error(self, err: BagWriteError) -> None:
+        if self.error is None:
+            self.error = err
+            self._recording = False
+            self._queue.clear()
+            try:
+                self.get_logger().error(f"recording stopped: {err}")
+            except Exception:
+                pass
+
+    def _drain(self) -> None:
+        q = self._queue
+        write = self.writer.write
+        try:
+            while q:
+                cid, lt, pt, data = q.popleft()
+                write(cid, data, lt, pt)
+            self.writer.flush_if_due()
+        except BagWriteError as err:
+            self._on_write_error(err)
+        except BagError as err:  # closed underneath us
+            self._on_write_error(BagWriteError(str(err)))
+
+    def _writer_loop(self) -> None:
+        while not self._wake.is_set():
+            if self._queue and self.error is None:
+                self._drain()
+            elif self.error is None:
+                try:
+                    self.writer.flush_if_due()
+                except BagWriteError as err:
+                    self._on_write_error(err)
+            self._wake.wait(0.01)
+
+    # -- closing --------------------------------------------------------------------------
+    def close(self) -> None:
+        """Stop recording and write the summary (complete, indexed file).  Idempotent."""
+        if self._closed:
+            return
+        self._closed = True
+        self._recording = False
+        try:
+            self._timer.cancel()
+        except Exception:
+            pass
+        if self._thread is not None:
+            self._wake.set()
+            self._thread.join(timeout=30)
+        if self.error is None:
+            if self._pending:
+                self.get_logger().warning(
+                    f"{len(self._pending)} messages arrived before any {self.clock_topic} "
+                    "and were not written")
+            self._drain()
+        try:
+            self.writer.close()
+        except BagWriteError as err:
+            self._on_write_error(err)
+
+    def destroy_node(self):
+        self.close()
+        return super().destroy_node()
