@@ -1,0 +1,52 @@
+"""fcp_gait_ros: an ament_python package (package.xml), installable with pip or colcon.
+
+scripts/setup.sh installs it in editable mode into .venv; in a ROS 2 workspace colcon
+builds it next to msg_defs/ (docs/workspace.md).
+"""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "fcp_gait_ros"
+
+# Console scripts: every program the project ships, one "name = module:function" line each.
+# Later issues add theirs here (fcp-launch, fcp-teleop, fcp-graph-check, fcp-bag,
+# fcp-report, fcp-bench); test/test_package.py imports every target.
+CONSOLE_SCRIPTS = [
+    "fcp-verify = fcp_gait_ros.verify:main",
+]
+
+# Pip names of the Python libraries package.xml lists as rosdep keys (test/test_package.py
+# compares the two).  The ROS 2 packages themselves (rclpy, the message packages) are not
+# listed: a ROS install provides them; in .venv they come from requirements.txt.
+INSTALL_REQUIRES = [
+    "numpy",
+    "pyyaml",
+    "pybullet",
+    "mcap",
+    "mcap-ros2-support",
+    "rosbags",
+    "matplotlib",
+    "psutil",
+]
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    description="Follow-the-Contact-Point gait control of a 20-legged centipede robot "
+                "as a ROS 2 node graph, simulated in PyBullet",
+    license="Apache-2.0",
+    maintainer="fcp_gait_ros maintainers",
+    maintainer_email="maintainers@fcp-gait.example.org",
+    python_requires=">=3.10",
+    packages=find_packages(exclude=["test", "test.*"]),
+    include_package_data=False,
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml"))),
+        (f"share/{PACKAGE}/config/scenarios", sorted(glob("config/scenarios/*.yaml"))),
+    ],
+    install_requires=INSTALL_REQUIRES,
+    entry_points={"console_scripts": CONSOLE_SCRIPTS},
+)
