@@ -240,3 +240,37 @@ def test_gui_without_display_falls_back_to_direct(monkeypatch):
         assert sim.gui is False
     finally:
         sim.close()
+
+
+def _airborne_knee_step(cfg, steps=300):
+    """Robot held in the air (no gravity), a 0.05 rad step on one knee: its velocity trace."""
+    sim = Simulation(cfg)
+    try:
+        _, orn = pb.getBasePositionAndOrientation(sim.robot.body, physicsClientId=sim.client)
+        pb.resetBasePositionAndOrientation(sim.robot.body, [0, 0, 2.0], orn, physicsClientId=sim.client)
+        cmds = sim.standing_commands()
+        cmds[0].desired_joint_angles = cmds[0].desired_joint_angles + np.array([0.0, 0.0, 0.05])
+        sim.apply_commands(cmds)
+        trace = []
+        for _ in range(steps):
+            sim.physics_step()
+            trace.append(sim.joint_states()[1][2])
+        return np.array(trace)
+    finally:
+        sim.close()
+
+
+def test_explicit_pd_at_1ms_does_not_chatter_with_table_1_inertias():
+    base = {"robot.segments": 3, "sim.gravity_mps2": 1e-9}
+    v = _airborne_knee_step(load_config(overrides=base))
+    assert np.abs(v[-100:]).max() < 1e-3                       # settled
+    assert np.sum(np.sign(v[1:100]) != np.sign(v[:99])) <= 2   # no step-to-step sign flips
+    # The mechanism (docs/simulation.md): a lighter tibia chatters at 1 ms ...
+    light = dict(base, **{"robot.link3.mass_kg": 0.2})
+    with pytest.warns(UserWarning, match="chatter"):
+        v = _airborne_knee_step(load_config(overrides=light))
+    assert np.abs(v[-100:]).max() > 1.0
+    # ... and is stable again at 0.5 ms with eq. (1) recomputed every step.
+    half = dict(light, **{"sim.physics_dt_s": 0.0005})
+    v = _airborne_knee_step(load_config(overrides=half), steps=600)
+    assert np.abs(v[-100:]).max() < 0.05

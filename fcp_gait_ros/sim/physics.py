@@ -32,7 +32,7 @@ from fcp_gait_ros.scenario import FlatTerrain, Scenario
 from fcp_gait_ros.sim.model import RobotIndex, leg_order, load_robot, total_mass
 from fcp_gait_ros.sim.terrain import build_terrain
 
-__all__ = ["Simulation", "ROBOT_GROUP", "TERRAIN_GROUP", "PROBE_RANGE_M", "quat_to_matrix"]
+__all__ = ["Simulation", "explicit_damping_margin", "ROBOT_GROUP", "TERRAIN_GROUP", "PROBE_RANGE_M", "quat_to_matrix"]
 
 #: Collision filter groups: robot links collide with the terrain only (no self-collision,
 #: and the probe rays see only the terrain).
@@ -48,6 +48,20 @@ def quat_to_matrix(q) -> np.ndarray:
         [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
         [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
         [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def explicit_damping_margin(cfg) -> float:
+    """How far the tibia is from the explicit-damping chatter of motor 3 (docs/simulation.md).
+
+    Measured at dt = 1 ms, K_d = 10: stable with the inertia of link 3 + tip about motor 3
+    at 0.30 kg (I = 0.0105 kg m^2), chattering at 0.27 kg (I = 0.0096).  The boundary
+    scales as K_d dt, so the margin is I / (I_boundary * K_d dt / 0.01); Table I gives 1.2.
+    """
+    r = cfg.robot
+    l3 = r.link3.length_m
+    inertia = r.link3.mass_kg * l3 * l3 / 3.0 + r.tip.mass_kg * l3 * l3
+    boundary = 0.0100 * (cfg.gait.kd * cfg.sim.physics_dt_s) / 0.01
+    return inertia / boundary
 
 
 class Simulation:
@@ -66,6 +80,10 @@ class Simulation:
         if self.client < 0:
             raise RuntimeError("could not connect to PyBullet")
         self._geom = kinematics.LegGeometry.from_robot(cfg.robot)
+        margin = explicit_damping_margin(cfg)
+        if margin < 1.05:
+            warnings.warn(f"explicit PD at physics_dt_s={cfg.sim.physics_dt_s}: tibia inertia margin {margin:.2f} "
+                          "(< 1.05); motor 3 may chatter (docs/simulation.md, 'Stability')")
         self._order = leg_order(cfg.robot.segments)
         self._leg_slot = {key: k for k, key in enumerate(self._order)}
         self.reset()
