@@ -646,7 +646,7 @@ class BagReader:
         i = 0
         while heap or i < len(chunks):
             while i < len(chunks) and (not heap or chunks[i].start <= heap[0][0]):
-                for lt, pt, cid, data in self._chunk_messages(chunks[i]):
+                for lt, pt, cid, data in self._chunk_messages_checked(chunks[i]):
                     if cid in wanted and (start_time is None or lt >= start_time) \
                             and (end_time is None or lt < end_time):
                         heappush(heap, (lt, seq, pt, cid, data))
@@ -656,6 +656,15 @@ class BagReader:
                 lt, _, pt, cid, data = heappop(heap)
                 topic, type_name = info[cid]
                 yield BagMessage(topic, type_name, lt, pt, data, cid)
+
+    def _chunk_messages_checked(self, ref: _ChunkRef):
+        if not self._skip_damaged:
+            return self._chunk_messages(ref)
+        try:
+            return self._chunk_messages(ref)
+        except (CorruptBagError, TruncatedBagError) as err:
+            self.warnings.append(f"{err}; chunk skipped")
+            return []
 
     def _chunk_messages(self, ref: _ChunkRef):
         body = self._read_at(ref.offset + 9, ref.length - 9)
