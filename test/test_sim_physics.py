@@ -274,3 +274,22 @@ def test_explicit_pd_at_1ms_does_not_chatter_with_table_1_inertias():
     half = dict(light, **{"sim.physics_dt_s": 0.0005})
     v = _airborne_knee_step(load_config(overrides=half), steps=600)
     assert np.abs(v[-100:]).max() < 0.05
+
+
+@pytest.mark.parametrize("name", ["flat", "turn", "stairs", "rough", "box"])
+def test_shipped_scenarios_build_and_stand(name):
+    from fcp_gait_ros.scenario import load_scenario
+    cfg = load_config(overrides={"robot.segments": 3})
+    sim = Simulation(cfg, load_scenario(name))
+    try:
+        start = sim.trunk_poses()
+        for _ in range(50):
+            sim.apply_commands(sim.standing_commands())
+            sim.step_tick()
+        assert sim.is_finite() and sim.body_ground_contacts() == []
+        assert np.abs(sim.trunk_poses()[:, :3] - start[:, :3]).max() < 0.005
+        states = sim.leg_states()
+        assert all(s.contact for s in states)
+        assert np.all(np.isfinite(states[0].probe_depths)) and np.all(np.isfinite(states[1].probe_depths))
+    finally:
+        sim.close()
