@@ -162,8 +162,9 @@ def test_apply_commands_validation_and_partial_update(cfg):
 
 def test_probe_depths_see_a_box_and_not_the_robot():
     cfg = load_config(overrides={"robot.segments": 3})
-    # Candidate points lie X_fr = 0.5 m ahead of the first legs' origins, y = +-(W + Y).
-    scen = _scenario({"type": "box", "size_m": [0.3, 2.0, 0.1], "position_m": [0.5, 0.0]})
+    # Candidate points lie X_fr ahead of the first legs' origins, y = +-(W + Y).
+    x_fr = cfg.gait.allocation.front_x_m
+    scen = _scenario({"type": "box", "size_m": [0.3, 2.0, 0.1], "position_m": [x_fr, 0.0]})
     sim = Simulation(cfg, scen)
     try:
         states = sim.leg_states()
@@ -205,7 +206,8 @@ def test_probe_depths_on_a_heightfield_and_stairs():
         assert not np.array_equal(other.z, grid.z)
     finally:
         sim.close()
-    stairs = _scenario({"type": "stairs", "start_x_m": 0.4, "steps": 3, "rise_m": 0.2, "run_m": 1.0})
+    x_fr = cfg.gait.allocation.front_x_m
+    stairs = _scenario({"type": "stairs", "start_x_m": x_fr - 0.1, "steps": 3, "rise_m": 0.2, "run_m": 1.0})
     sim = Simulation(cfg, stairs)
     try:
         s = sim.leg_states()[0]
