@@ -41,7 +41,14 @@ import time
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
-from mcap.writer import CompressionType, IndexType, Writer
+import struct
+import zlib
+
+from mcap.data_stream import RecordBuilder
+from mcap.records import (Attachment as _AttachmentRecord, AttachmentIndex, Channel,
+                          ChunkIndex, DataEnd, Footer, Header, Metadata, MetadataIndex,
+                          Schema, Statistics, SummaryOffset)
+from mcap.opcode import Opcode
 
 from fcp_gait_ros.bag.errors import BagOpenError, BagWriteError
 from fcp_gait_ros.bag import schema as _schema
@@ -171,6 +178,213 @@ class _FileStream:
                 raise BagWriteError(f"closing {self._path} failed: {err.strerror}") from None
 
 
+MAGIC = b"\x89MCAP0\r\n"
+_MSG_HEAD = struct.Struct("<BQHIQQ")    # opcode, record length, channel, sequence, log, publish
+
+
+class _McapCore:
+    """The MCAP records of a chunked, indexed file (MCAP spec v0), written to a stream.
+
+    Schema, Channel, Metadata and Attachment records go straight into the data section
+    (so they survive an interrupted recording); Message records are collected into the
+    current chunk with one ``struct.pack`` each; a full chunk is compressed and written,
+    followed by its MessageIndex records, in a single ``write``.  ``finish`` writes
+    DataEnd, the summary (schemas, channels, statistics, chunk/attachment/metadata
+    indexes, summary offsets) and the footer with the summary CRC.  The non-message
+    records are encoded by the ``mcap`` library's record classes.
+    """
+
+    def __init__(self, stream, chunk_size: int, compression: str):
+        self.stream = stream
+        self.chunk_size = chunk_size
+        self.compression = compression
+        if compression == "zstd":
+            import zstandard
+            self._compress = zstandard.ZstdCompressor(level=3).compress
+        elif compression == "lz4":
+            import lz4.frame
+            self._compress = lz4.frame.compress
+        elif compression == "":
+            self._compress = None
+        else:
+            raise ValueError(f"unknown compression {compression!r}")
+        self.schemas: dict[int, Schema] = {}
+        self.channels: dict[int, Channel] = {}
+        self.chunk_indexes: list[ChunkIndex] = []
+        self.attachment_indexes: list[AttachmentIndex] = []
+        self.metadata_indexes: list[MetadataIndex] = []
+        self.channel_counts: dict[int, int] = {}
+        self.message_count = 0
+        self.start_time = 0
+        self.end_time = 0
+        self.chunk_count = 0
+        self.metadata_count = 0
+        self.attachment_count = 0
+        self._reset_chunk()
+
+    def _reset_chunk(self) -> None:
+        self._parts: list[bytes] = []
+        self._size = 0
+        self._index: dict[int, list[int]] = {}
+        self._cstart = 0
+        self._cend = 0
+        self._cn = 0
+
+    def _record(self, record) -> bytes:
+        b = RecordBuilder()
+        record.write(b)
+        return b.end()
+
+    def start(self, profile: str, library: str) -> None:
+        self.stream.write(MAGIC + self._record(Header(profile=profile, library=library)))
+
+    def add_schema(self, name: str, encoding: str, data: bytes) -> int:
+        sid = len(self.schemas) + 1
+        schema = Schema(id=sid, name=name, encoding=encoding, data=data)
+        self.stream.write(self._record(schema))
+        self.schemas[sid] = schema
+        return sid
+
+    def add_channel(self, topic: str, message_encoding: str, schema_id: int,
+                    metadata: dict[str, str]) -> int:
+        cid = len(self.channels) + 1
+        channel = Channel(id=cid, topic=topic, message_encoding=message_encoding,
+                          schema_id=schema_id, metadata=metadata)
+        self.stream.write(self._record(channel))
+        self.channels[cid] = channel
+        self.channel_counts[cid] = 0
+        return cid
+
+    def add_metadata(self, name: str, data: dict[str, str]) -> None:
+        offset = self.stream.tell()
+        rec = self._record(Metadata(name=name, metadata=data))
+        self.stream.write(rec)
+        self.metadata_indexes.append(MetadataIndex(offset=offset, length=len(rec), name=name))
+        self.metadata_count += 1
+
+    def add_attachment(self, name: str, media_type: str, data: bytes, log_time: int,
+                       create_time: int) -> None:
+        offset = self.stream.tell()
+        rec = self._record(_AttachmentRecord(create_time=create_time, log_time=log_time,
+                                             name=name, media_type=media_type, data=data))
+        self.stream.write(rec)
+        self.attachment_indexes.append(AttachmentIndex(
+            offset=offset, length=len(rec), create_time=create_time, log_time=log_time,
+            data_size=len(data), name=name, media_type=media_type))
+        self.attachment_count += 1
+
+    def add_message(self, cid: int, log_time: int, publish_time: int, data: bytes) -> bool:
+        """Append a message to the current chunk; True if that closed (wrote) the chunk."""
+        if cid not in self.channel_counts:
+            raise KeyError(cid)
+        offset = self._size
+        self._parts.append(_MSG_HEAD.pack(5, 22 + len(data), cid, 0, log_time, publish_time))
+        self._parts.append(data)
+        self._size = offset + 31 + len(data)
+        idx = self._index.get(cid)
+        if idx is None:
+            self._index[cid] = [log_time, offset]
+        else:
+            idx.append(log_time)
+            idx.append(offset)
+        if self._cn == 0:
+            self._cstart = self._cend = log_time
+        elif log_time < self._cstart:
+            self._cstart = log_time
+        elif log_time > self._cend:
+            self._cend = log_time
+        self._cn += 1
+        self.channel_counts[cid] += 1
+        if self.message_count == 0:
+            self.start_time = self.end_time = log_time
+        elif log_time < self.start_time:
+            self.start_time = log_time
+        elif log_time > self.end_time:
+            self.end_time = log_time
+        self.message_count += 1
+        if self._size >= self.chunk_size:
+            self.close_chunk()
+            return True
+        return False
+
+    @property
+    def chunk_pending(self) -> bool:
+        return self._cn > 0
+
+    def close_chunk(self) -> None:
+        if self._cn == 0:
+            return
+        records = b"".join(self._parts)
+        compressed = self._compress(records) if self._compress else records
+        comp = self.compression.encode()
+        body = struct.pack("<QQQII", self._cstart, self._cend, len(records),
+                           zlib.crc32(records), len(comp)) + comp + \
+            struct.pack("<Q", len(compressed))
+        chunk_head = struct.pack("<BQ", Opcode.CHUNK, len(body) + len(compressed))
+        chunk_start = self.stream.tell()
+        chunk_length = 9 + len(body) + len(compressed)
+        index_offsets: dict[int, int] = {}
+        index_parts: list[bytes] = []
+        pos = chunk_start + chunk_length
+        for cid in sorted(self._index):
+            entries = self._index[cid]
+            n = len(entries) // 2
+            rec = struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 6 + 16 * n, cid, 16 * n) + \
+                struct.pack(f"<{2 * n}Q", *entries)
+            index_offsets[cid] = pos
+            pos += len(rec)
+            index_parts.append(rec)
+        index_bytes = b"".join(index_parts)
+        chunk_index = ChunkIndex(
+            message_start_time=self._cstart, message_end_time=self._cend,
+            chunk_start_offset=chunk_start, chunk_length=chunk_length,
+            message_index_offsets=index_offsets, message_index_length=len(index_bytes),
+            compression=self.compression, compressed_size=len(compressed),
+            uncompressed_size=len(records))
+        self._reset_chunk()
+        self.stream.write(b"".join((chunk_head, body, compressed, index_bytes)))
+        self.chunk_indexes.append(chunk_index)
+        self.chunk_count += 1
+
+    def finish(self) -> None:
+        self.close_chunk()
+        self.stream.write(self._record(DataEnd(data_section_crc=0)))
+        summary_start = self.stream.tell()
+        groups: list[tuple[int, bytes]] = [
+            (Opcode.SCHEMA, b"".join(self._record(x) for x in self.schemas.values())),
+            (Opcode.CHANNEL, b"".join(self._record(x) for x in self.channels.values())),
+            (Opcode.STATISTICS, self._record(Statistics(
+                message_count=self.message_count, schema_count=len(self.schemas),
+                channel_count=len(self.channels), attachment_count=self.attachment_count,
+                metadata_count=self.metadata_count, chunk_count=self.chunk_count,
+                message_start_time=self.start_time, message_end_time=self.end_time,
+                channel_message_counts=dict(self.channel_counts)))),
+            (Opcode.CHUNK_INDEX, b"".join(self._record(x) for x in self.chunk_indexes)),
+            (Opcode.ATTACHMENT_INDEX,
+             b"".join(self._record(x) for x in self.attachment_indexes)),
+            (Opcode.METADATA_INDEX, b"".join(self._record(x) for x in self.metadata_indexes)),
+        ]
+        summary = bytearray()
+        offsets = []
+        for opcode, data in groups:
+            if data:
+                offsets.append(SummaryOffset(group_opcode=opcode,
+                                             group_start=summary_start + len(summary),
+                                             group_length=len(data)))
+                summary += data
+        summary_offset_start = summary_start + len(summary)
+        for o in offsets:
+            summary += self._record(o)
+        crc = zlib.crc32(summary)
+        crc = zlib.crc32(struct.pack("<BQQQ", Opcode.FOOTER, 20, summary_start,
+                                     summary_offset_start), crc)
+        footer = self._record(Footer(summary_start=summary_start,
+                                     summary_offset_start=summary_offset_start,
+                                     summary_crc=crc))
+        self.stream.write(bytes(summary) + footer + MAGIC)
+
+
+
 def _metadata_strings(meta: Mapping[str, Any]) -> dict[str, str]:
     out: dict[str, str] = {}
     for key, value in meta.items():
@@ -213,7 +427,6 @@ class BagWriter:
         self._channels: dict[str, int] = {}
         self._channel_types: dict[str, str] = {}
         self._schemas: dict[str, int] = {}
-        self._counts: dict[int, int] = {}
         self._message_count = 0
         self._flush_interval = flush_interval
         self._chunk_started: float | None = None
@@ -235,14 +448,9 @@ class BagWriter:
         except OSError as err:
             raise BagOpenError(f"cannot create bag {self.path}: {err.strerror}") from None
         self._stream = _FileStream(fd, self.path)
-        comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
-                "none": CompressionType.NONE, "": CompressionType.NONE}[compression]
         try:
-            self._writer = Writer(self._stream, chunk_size=self._chunk_size, compression=comp,
-                                  index_types=IndexType.ALL, repeat_channels=True,
-                                  repeat_schemas=True, use_chunking=True,
-                                  use_statistics=True, use_summary_offsets=True,
-                                  enable_crcs=True)
+            self._writer = _McapCore(self._stream, self._chunk_size,
+                                     "" if compression == "none" else compression)
             import mcap
             version = project_version()
             self.metadata = {
@@ -261,8 +469,7 @@ class BagWriter:
                 self._writer.add_metadata(metadata_name, self.metadata)
             now = time.time_ns()
             for a in atts:
-                self._writer.add_attachment(create_time=a.create_time, log_time=now,
-                                            name=a.name, media_type=a.media_type, data=a.data)
+                self._writer.add_attachment(a.name, a.media_type, a.data, now, a.create_time)
         except BagWriteError as err:
             self._stream.close()
             raise BagOpenError(f"cannot write bag {self.path}: {err}") from None
@@ -288,8 +495,7 @@ class BagWriter:
 
     @property
     def chunk_count(self) -> int:
-        stats = getattr(self._writer, "_Writer__statistics", None)
-        return int(getattr(stats, "chunk_count", 0))
+        return self._writer.chunk_count
 
     def channel_id(self, topic: str) -> int | None:
         return self._channels.get(topic)
@@ -325,9 +531,8 @@ class BagWriter:
                 if schema_id is None:
                     if schema_text is None:
                         schema_encoding, schema_text = _schema.full_text(type_name)
-                    schema_id = self._writer.register_schema(
-                        name=type_name, encoding=schema_encoding,
-                        data=schema_text.encode("utf-8"))
+                    schema_id = self._writer.add_schema(type_name, schema_encoding,
+                                                        schema_text.encode("utf-8"))
                     self._schemas[type_name] = schema_id
                 if isinstance(qos_profiles, str):
                     qos_yaml = qos_profiles
@@ -335,14 +540,13 @@ class BagWriter:
                     qos_yaml = qos_profiles_to_yaml(qos_profiles or [])
                 if type_hash is None:
                     type_hash = _schema.topic_type_hash(type_name)
-                cid = self._writer.register_channel(
-                    topic=topic, message_encoding=message_encoding, schema_id=schema_id,
-                    metadata={"offered_qos_profiles": qos_yaml, "topic_type_hash": type_hash})
+                cid = self._writer.add_channel(
+                    topic, message_encoding, schema_id,
+                    {"offered_qos_profiles": qos_yaml, "topic_type_hash": type_hash})
             except BagWriteError as err:
                 raise self._fail(err)
             self._channels[topic] = cid
             self._channel_types[topic] = type_name
-            self._counts[cid] = 0
             return cid
 
     def write(self, channel: int | str, data: bytes, log_time: int,
@@ -360,16 +564,16 @@ class BagWriter:
             if publish_time is None:
                 publish_time = log_time
             try:
-                self._writer.add_message(cid, log_time, data, publish_time)
-                self._message_count += 1
-                self._counts[cid] += 1
-                if self._flush_interval is not None:
+                if self._writer.add_message(cid, log_time, publish_time, data):
+                    self._chunk_started = None
+                elif self._flush_interval is not None:
                     now = time.monotonic()
                     if self._chunk_started is None:
                         self._chunk_started = now
                     elif now - self._chunk_started > self._flush_interval:
-                        self._writer.flush()
+                        self._writer.close_chunk()
                         self._chunk_started = None
+                self._message_count += 1
             except BagWriteError as err:
                 raise self._fail(err)
             except KeyError:
@@ -391,7 +595,7 @@ class BagWriter:
         with self._lock:
             self._check()
             try:
-                self._writer.flush()
+                self._writer.close_chunk()
                 self._chunk_started = None
                 if fsync:
                     self._stream.fsync()
@@ -431,10 +635,8 @@ class BagWriter:
             self._check()
             try:
                 self._writer.add_attachment(
-                    create_time=attachment.create_time,
-                    log_time=time.time_ns() if log_time is None else log_time,
-                    name=attachment.name, media_type=attachment.media_type,
-                    data=attachment.data)
+                    attachment.name, attachment.media_type, attachment.data,
+                    time.time_ns() if log_time is None else log_time, attachment.create_time)
             except BagWriteError as err:
                 raise self._fail(err)
 
