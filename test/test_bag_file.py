@@ -397,3 +397,14 @@ def test_unknown_types_are_skipped_with_a_warning(tmp_path):
     with AnyReader([mixed], default_typestore=get_typestore(Stores.EMPTY)) as reader:
         decoded = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages()]
         assert len(decoded) == 2 and decoded[0].x == 0.0
+
+
+def test_recorder_topic_selection():
+    from fcp_gait_ros.bag.recorder import topic_selector
+    everything = topic_selector(None, None, False)
+    assert everything("/clock") and everything("/leg_L1/state")
+    assert not everything("/_hidden/topic") and topic_selector(None, None, True)("/_hidden/x")
+    names = topic_selector(["/clock", "teleop/command"], None, False)
+    assert names("/clock") and names("/teleop/command") and not names("/leg_L1/state")
+    regex = topic_selector(r"^/leg_[LR]\d+/", r"command$", False)
+    assert regex("/leg_L3/state") and not regex("/leg_L3/command") and not regex("/clock")
