@@ -64,7 +64,10 @@ venv_python_ok() {
   [ -x "$VENV/bin/python" ] && "$VENV/bin/python" -c \
     'import sys; sys.exit(0 if (3, 10) <= sys.version_info[:2] <= (3, 13) else 1)' >/dev/null 2>&1
 }
-NEED_VENV=0; venv_python_ok || NEED_VENV=1
+# A venv counts once its creation finished (stamp "venv"; a venv set up before that stamp
+# existed is recognised by its "deps" stamp) and its interpreter still runs.
+NEED_VENV=0
+{ venv_python_ok && { [ -f "$STAMPS/venv" ] || [ -f "$STAMPS/deps" ]; }; } || NEED_VENV=1
 if [ "$NEED_VENV" = 0 ]; then
   PYVER=$("$VENV/bin/python" -c 'import sys; print("%d.%d" % sys.version_info[:2])')
   DEPS_KEY="$DEPS_HASH $SELF_HASH py$PYVER"
@@ -154,6 +157,7 @@ if [ "$NEED_VENV" = 1 ]; then
   say "creating .venv with Python $BASE_VER ($BASE_PY)"
   rm -rf "$VENV" "$BUILD/msg_defs"
   "$BASE_PY" -m venv "$VENV"
+  write_stamp venv "$BASE_PY $BASE_VER"
 fi
 PY="$VENV/bin/python"
 PYVER=$("$PY" -c 'import sys; print("%d.%d" % sys.version_info[:2])')
@@ -163,10 +167,13 @@ PROJ_KEY="$PROJ_HASH $DEPS_KEY"
 
 # ------------------------------------------------------------------ 2. pinned requirements
 if ! stamp_ok deps "$DEPS_KEY"; then
+  WAIT="about 1 min when nothing is cached"
   case "$PYVER" in
-    3.12|3.13) say "WARNING: Python $PYVER: pybullet 3.2.7 has binary wheels only for 3.10/3.11, so pip builds it from source now (about 4 min on 2 cores)" ;;
+    3.12|3.13)
+      say "WARNING: Python $PYVER: pybullet 3.2.7 has binary wheels only for 3.10/3.11, so pip builds it from source now (about 4 min more on 2 cores)"
+      WAIT="about 5 min" ;;
   esac
-  say "installing pinned requirements into .venv (about 1 min when nothing is cached; log: build/logs/pip.log)"
+  say "installing pinned requirements into .venv ($WAIT; log: build/logs/pip.log)"
   run_logged "$LOGS/pip.log" "$PY" -m pip install --disable-pip-version-check --progress-bar off \
     -r "$ROOT/requirements.txt" -r "$ROOT/requirements-build.txt" -r "$ROOT/requirements-dev.txt"
   write_stamp deps "$DEPS_KEY"
