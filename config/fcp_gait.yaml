@@ -66,7 +66,7 @@
       end_line_x_m: 0.2            # X_end: End line of the end legs at x = +-X_end
       relay_offset_radius_m: 0.035 # R of eq. (4): a new contact point lies 2R behind the fore leg's
       allocation:                  # section V.A, Fig. 9 / Fig. 10 (first legs)
-        front_x_m: 0.5             # X_fr: new contact point this far ahead of the leg origin
+        front_x_m: 0.35            # X_fr: new contact point this far ahead of the leg origin. Deviation: paper 0.5 (docs/paper-notes.md, "Cycle budget")
         inner_y_m: 0.35            # Y_in: lateral coordinate of the inner leg's point in a turn
         outer_y_m: 0.3             # Y_out: lateral coordinate of the outer leg's point in a turn
         obstacle_clearance_m: 0.1  # H: the tip passes this high above a new point on an obstacle
@@ -76,6 +76,9 @@
         turn_slow_m: 0.01          # inner side when turning
       midair_tolerance_m: 0.03     # mode 1 -> 2 when |tip - P_up| is below this (not in the paper)
       in_mode_4_guard: partner_in_stance   # partner_in_stance | literal (docs/paper-notes.md)
+    operator:                      # operator node (sections V.A, V.B)
+      initial_command: forward     # forward | left | right | stop, in force before any teleop input
+      twist_deadband: 0.05         # |angular.z| [rad/s] and linear.x [m/s] below this count as zero (/cmd_vel)
     sim:
       physics_dt_s: 0.001          # section VI: dynamics step 1 ms
       control_dt_s: 0.01           # section VI: controller sampling 10 ms

@@ -22,8 +22,9 @@ import yaml
 
 __all__ = [
     "ConfigError", "Box", "Tip", "Intersegment", "Materials", "RobotConfig",
-    "ControlArea", "Allocation", "Propulsion", "GaitConfig", "SimConfig", "FcpConfig",
-    "default_config_path", "load_config", "load_yaml_params", "from_flat", "flatten",
+    "ControlArea", "Allocation", "Propulsion", "GaitConfig", "OperatorConfig", "SimConfig",
+    "FcpConfig",
+    "config_dir", "default_config_path", "paper_overlay_path", "load_config", "load_yaml_params", "from_flat", "flatten",
     "replace_flat",
 ]
 
@@ -162,6 +163,13 @@ class GaitConfig:
 
 
 @dataclass(frozen=True)
+class OperatorConfig:
+    """The operator node: the command before any input, and the /cmd_vel dead band."""
+    initial_command: str = _choice("forward", "left", "right", "stop")
+    twist_deadband: float = field(metadata={"min": 0.0})
+
+
+@dataclass(frozen=True)
 class SimConfig:
     """Time steps and the lockstep protocol of the simulator."""
     physics_dt_s: float = _positive()
@@ -184,21 +192,29 @@ class FcpConfig:
     """Everything a node of the graph needs: robot, gait and simulator parameters."""
     robot: RobotConfig
     gait: GaitConfig
+    operator: OperatorConfig
     sim: SimConfig
 
 
 # --------------------------------------------------------------------------- loading
 
-def default_config_path() -> Path:
-    """The shipped parameter file: the repo's config/ or the installed share folder."""
+def config_dir() -> Path:
+    """The shipped config/ folder: the repository's, or the installed share folder."""
     here = Path(__file__).resolve().parent
-    for candidate in (here.parent / "config" / "fcp_gait.yaml",
-                      here / "share" / "config" / "fcp_gait.yaml"):
-        if candidate.is_file():
-            return candidate
+    if (here.parent / "config" / "fcp_gait.yaml").is_file():
+        return here.parent / "config"
     import sys
-    installed = Path(sys.prefix) / "share" / "fcp_gait_ros" / "config" / "fcp_gait.yaml"
-    return installed
+    return Path(sys.prefix) / "share" / "fcp_gait_ros" / "config"
+
+
+def default_config_path() -> Path:
+    """The shipped parameter file, config/fcp_gait.yaml."""
+    return config_dir() / "fcp_gait.yaml"
+
+
+def paper_overlay_path() -> Path:
+    """config/paper.yaml: the paper's values where the shipped parameters deviate."""
+    return config_dir() / "paper.yaml"
 
 
 def load_yaml_params(path: str | Path) -> dict[str, Any]:
@@ -220,7 +236,8 @@ def load_yaml_params(path: str | Path) -> dict[str, Any]:
     if any(isinstance(v, dict) and "ros__parameters" in v for v in data.values()):
         merged: dict[str, Any] = {}
         for node_name, section in data.items():
-            if not isinstance(section, dict) or "ros__parameters" not in section:
+            if (not isinstance(section, dict) or "ros__parameters" not in section
+                    or not isinstance(section["ros__parameters"], dict)):
                 raise ConfigError(source, str(node_name), "expected a 'ros__parameters' mapping")
             _deep_merge(merged, section["ros__parameters"])
         return merged
@@ -236,19 +253,35 @@ def _deep_merge(into: dict[str, Any], other: Mapping[str, Any]) -> None:
 
 
 def load_config(path: str | Path | None = None,
-                overrides: Mapping[str, Any] | None = None) -> FcpConfig:
+                overrides: Mapping[str, Any] | None = None,
+                overlays: typing.Sequence[str | Path] = ()) -> FcpConfig:
     """Load and validate the parameter file (default: the shipped one).
 
-    ``overrides`` maps dotted names (``"gait.kp"``) to values applied on top.
+    ``overlays`` are further parameter files holding only some keys (e.g.
+    ``config/paper.yaml``, the paper's values where the shipped file deviates), merged in
+    order like repeated ``--params-file`` arguments; every key they set must exist.
+    ``overrides`` maps dotted names (``"gait.kp"``) to values applied last.
     """
     path = Path(path) if path is not None else default_config_path()
-    nested = load_yaml_params(path)
-    flat = _flatten_dict(nested)
+    flat = _flatten_dict(load_yaml_params(path))
     source = str(path)
+    for overlay in overlays:
+        extra = _flatten_dict(load_yaml_params(overlay))
+        _check_known(extra, flat, str(overlay))
+        flat.update(extra)
+        source = f"{source} + {overlay}"
     if overrides:
-        for key, value in overrides.items():
-            flat[key] = value
+        _check_known(overrides, flat, f"{source} (overrides)")
+        flat.update(overrides)
+        source = f"{source} (with overrides)"
     return from_flat(flat, source=source)
+
+
+def _check_known(extra: Mapping[str, Any], known: Mapping[str, Any], source: str) -> None:
+    for key in extra:
+        if key not in known:
+            hint = _nearest(key, known)
+            raise ConfigError(source, key, "unknown key" + (f" (did you mean '{hint}'?)" if hint else ""))
 
 
 def _flatten_dict(nested: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -295,10 +328,7 @@ def flatten(cfg: FcpConfig) -> dict[str, Any]:
 def replace_flat(cfg: FcpConfig, overrides: Mapping[str, Any], source: str = "<overrides>") -> FcpConfig:
     """A copy of ``cfg`` with dotted-name overrides applied and validated."""
     flat = flatten(cfg)
-    for key in overrides:
-        if key not in flat:
-            hint = _nearest(key, flat)
-            raise ConfigError(source, key, "unknown key" + (f" (did you mean '{hint}'?)" if hint else ""))
+    _check_known(overrides, flat, source)
     flat.update(overrides)
     return from_flat(flat, source=source)
 

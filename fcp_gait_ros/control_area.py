@@ -20,10 +20,11 @@ from typing import Optional
 
 import numpy as np
 
-from fcp_gait_ros.frames import Side, fore_to_leg, leg_to_fore
+from fcp_gait_ros.frames import Side, backward_sign, fore_to_leg, leg_to_fore
 from fcp_gait_ros import kinematics
 
-__all__ = ["Cuboid", "control_area", "in_area", "area_of", "fore_tip_in_area1",
+__all__ = ["Cuboid", "control_area", "in_area", "area_of", "tip_in_box", "fore_tip_in_area1",
+           "clamp_to_area",
            "unreachable_corners"]
 
 
@@ -33,8 +34,9 @@ class Cuboid:
     lower: tuple[float, float, float]
     upper: tuple[float, float, float]
 
-    def contains(self, p) -> bool:
-        return all(lo <= float(v) <= hi for v, lo, hi in zip(p, self.lower, self.upper))
+    def contains(self, p, margin: float = 0.0) -> bool:
+        """True if p lies in the box grown by ``margin`` on every face."""
+        return all(lo - margin <= float(v) <= hi + margin for v, lo, hi in zip(p, self.lower, self.upper))
 
     def corners(self) -> list[tuple[float, float, float]]:
         return [(x, y, z) for x in (self.lower[0], self.upper[0])
@@ -75,15 +77,36 @@ def area_of(cfg, p, side: Side, fore_angles: Optional[tuple[float, float]],
     return 2
 
 
+def tip_in_box(cfg, box: Cuboid, p) -> bool:
+    """The leg tip, a sphere of the tip radius centred at p, has entered ``box``.
+
+    A tip standing on flat ground has its centre exactly on the bottom face of A_i, and
+    P_target lies on an edge: testing the centre alone would let rounding decide.
+    """
+    return box.contains(p, margin=cfg.robot.tip.radius_m)
+
+
 def fore_tip_in_area1(cfg, fore_tip, yaw: float, pitch: float, side: Side) -> bool:
     """Guard of the middle and end legs' 2 -> 3 transition (section IV.A).
 
-    ``fore_tip`` is P_{i-1} in C_{i-1}^s; it has entered Area 1 of leg i when it lies in
-    A_{i-1} (its own area) and, transformed into C_i^s, in A_i.
+    ``fore_tip`` is P_{i-1} in C_{i-1}^s.  Reading (docs/paper-notes.md): the fore tip
+    "has entered Area 1 of leg i" once, transformed into C_i^s, it has passed the front
+    face of A_i (as a tip sphere).  A stance tip moves backward relative to the trunks,
+    so it comes into A_i through Area 1; but when leg i reaches P_up late, the tip may
+    already be further back -- even dragged behind A_i by the other legs, since eq. (5)
+    lets a leg pull back by at most Delta_i -- and must still count: waiting for it to
+    *be* in the overlap then deadlocks the gait.
     """
-    box = control_area(cfg)
     w, l = cfg.robot.half_width_m, cfg.robot.joint_offset_m
-    return box.contains(fore_tip) and box.contains(fore_to_leg(fore_tip, yaw, pitch, side, w, l))
+    p = fore_to_leg(fore_tip, yaw, pitch, side, w, l)
+    front_face = -cfg.gait.control_area.lx_m / 2.0
+    return backward_sign(side) * float(p[0]) >= front_face - cfg.robot.tip.radius_m
+
+
+def clamp_to_area(cfg, p) -> np.ndarray:
+    """The point of A_i nearest to p: where a new contact point may be made."""
+    box = control_area(cfg)
+    return np.clip(np.asarray(p, dtype=float), box.lower, box.upper)
 
 
 def unreachable_corners(cfg) -> list[tuple[float, float, float]]:

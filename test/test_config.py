@@ -14,7 +14,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from fcp_gait_ros.config import ConfigError, FcpConfig, default_config_path, load_config
+from fcp_gait_ros.config import (ConfigError, FcpConfig, default_config_path, load_config,
+                                 paper_overlay_path)
 
 SHIPPED = Path(__file__).resolve().parent.parent / "config" / "fcp_gait.yaml"
 
@@ -61,7 +62,12 @@ def test_table_2_parameters(cfg):
     assert g.end_line_x_m == 0.2                                      # X_end
     al = g.allocation
     assert al.obstacle_clearance_m == 0.1                             # H
-    assert (al.front_x_m, al.inner_y_m, al.outer_y_m) == (0.5, 0.35, 0.3)  # X_fr, Y_in, Y_out
+    assert (al.inner_y_m, al.outer_y_m) == (0.35, 0.3)                # Y_in, Y_out
+    # X_fr deviates in the shipped file (docs/paper-notes.md, "Cycle budget"); the
+    # paper's value is selectable through the overlay config/paper.yaml.
+    assert al.front_x_m == 0.35
+    paper = load_config(SHIPPED, overlays=[paper_overlay_path()])
+    assert paper.gait.allocation.front_x_m == 0.5                     # X_fr
     s = r.intersegment
     assert (s.pitch_stiffness_nm_per_rad, s.yaw_stiffness_nm_per_rad) == (150.0, 10.0)  # k_p, k_y
     assert (s.pitch_damping_nms_per_rad, s.yaw_damping_nms_per_rad) == (10.0, 10.0)     # d_p, d_y
@@ -197,22 +203,26 @@ def test_section_without_ros_parameters(tmp_path):
     assert str(_error(path)) == f"{path}: leg_L1: expected a 'ros__parameters' mapping"
 
 
-@pytest.mark.xfail(strict=True, raises=AttributeError,
-                   reason="config.py bug: an empty `ros__parameters:` (YAML null) crashes "
-                          "_deep_merge with AttributeError instead of a ConfigError")
 def test_empty_ros_parameters_section(tmp_path):
     path = _write(tmp_path, "/**:\n  ros__parameters:\n")
-    assert str(_error(path)).startswith(f"{path}: ")
+    assert str(_error(path)) == f"{path}: /**: expected a 'ros__parameters' mapping"
+
+
+def test_overlay_sets_only_known_keys(tmp_path):
+    overlay = _write(tmp_path, {"/**": {"ros__parameters": {"gait": {"kpp": 1.0}}}})
+    with pytest.raises(ConfigError) as info:
+        load_config(SHIPPED, overlays=[overlay])
+    assert str(info.value) == f"{overlay}: gait.kpp: unknown key (did you mean 'gait.kp'?)"
 
 
 def test_override_unknown_key_names_it():
     with pytest.raises(ConfigError) as info:
         load_config(SHIPPED, overrides={"gait.kdd": 5.0})
-    assert str(info.value) == f"{SHIPPED}: gait.kdd: unknown key (did you mean 'gait.kd'?)"
+    assert str(info.value) == f"{SHIPPED} (overrides): gait.kdd: unknown key (did you mean 'gait.kd'?)"
 
 
 def test_override_is_validated():
     with pytest.raises(ConfigError) as info:
         load_config(SHIPPED, overrides={"robot.segments": 2})
-    assert str(info.value) == f"{SHIPPED}: robot.segments: must be >= 3, got 2"
+    assert str(info.value) == f"{SHIPPED} (with overrides): robot.segments: must be >= 3, got 2"
     assert load_config(SHIPPED, overrides={"gait.kp": 500}).gait.kp == 500.0
