@@ -1,0 +1,378 @@
+"""Mealy automata of FCP gait control (section IV, Fig. 7): first, middle and end legs.
+
+Each leg owns one automaton.  Once per control sample (tick k) it receives only
+
+* its own leg state of tick k (tip, touchdown, phi_i / psi_i, own trunk pose),
+* the fore leg's position message of tick k-1 (tip P_{i-1}, mode, Delta_{i-1}),
+* the rear leg's Contact message of tick k-1 (a landing counter),
+* the coupled leg's In-Mode-4 message of tick k-1,
+* for the first legs, the operator's steering command of tick k-1,
+
+fires at most one transition (6) ``inEvent[guard]/outEvent; ...`` -- transitions with an
+input event are tried before guard-only ones -- and then performs the actions of the mode
+it is in (Get, Update, In Mode 4, the desired tip of section III).  There is no global
+state and no object shared between legs; everything crosses as message values.
+
+Readings of the paper (docs/paper-notes.md):
+
+* Input events.  ``Contact`` occurs when the rear leg's landing counter has grown;
+  ``Touchdown`` when the own tip senses ground.  An event whose guard is false stays
+  pending until the transition fires (otherwise a landing seen while the partner swings
+  would be lost and the leg would never lift again).
+* In-Mode-4 guard.  The message couples the two legs of one segment and the 4 -> 1 guard
+  is "the partner IS in mode 4" (``partner_in_stance``), which achieves the stated purpose
+  "to avoid the both legs being the swing phase simultaneously"; the literal wording
+  ("does not receive") is kept selectable as ``literal``.  Because the partner's message is
+  one tick old, both legs could leave in the same tick; a one-tick announce step breaks
+  the tie: a leg leaves at tick k only if it announced ``ready_to_leave`` at k-1, and when
+  both announced, the leg with priority (left on odd segments, right on even ones) goes
+  first.
+* The 2 -> 3 guard of middle/end legs requires the fore leg to be in mode 4: P_{i-1}
+  of eq. (2) is a *contact* point; and it holds once the fore tip has passed the front
+  face of A_i (control_area.fore_tip_in_area1).  P_new_i is kept inside A_i, "the area in
+  which the leg tip is permitted to contact a terrain".
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import Enum, IntEnum
+from typing import Callable, Optional
+
+import numpy as np
+
+from fcp_gait_ros import modes
+from fcp_gait_ros.allocation import new_first_contact_point
+from fcp_gait_ros.control_area import clamp_to_area, control_area, fore_tip_in_area1, tip_in_box
+from fcp_gait_ros.frames import Side
+from fcp_gait_ros.messages import (NAN3, AllocationMode, Contact, ForeLegPosition, InMode4,
+                                   LegState, SteeringCommand)
+from fcp_gait_ros.pose import world_to_trunk, trunk_to_world
+
+__all__ = ["Mode", "Role", "role_of", "Transition", "NeighbourInputs", "TickResult",
+           "LegAutomaton", "FirstLegAutomaton", "MiddleLegAutomaton", "EndLegAutomaton",
+           "make_automaton", "has_priority"]
+
+
+class Mode(IntEnum):
+    """Control modes of section III (the states of Fig. 7)."""
+    LEAVING = 1      # swing phase 1: leaving the contact point for P_up
+    MIDAIR = 2       # swing phase 2: staying at P_up
+    APPROACHING = 3  # swing phase 3: approaching the new contact point
+    STANCE = 4       # stance phase: eq. (5)
+
+
+class Role(Enum):
+    FIRST = "first"
+    MIDDLE = "middle"
+    END = "end"
+
+
+def role_of(segment: int, segments: int) -> Role:
+    if not 1 <= segment <= segments:
+        raise ValueError(f"segment must be in 1..{segments}, got {segment}")
+    return Role.FIRST if segment == 1 else Role.END if segment == segments else Role.MIDDLE
+
+
+def has_priority(segment: int, side: Side) -> bool:
+    """Tie-break of the In-Mode-4 handshake: left legs on odd segments, right on even."""
+    return (side is Side.LEFT) == (segment % 2 == 1)
+
+
+@dataclass(slots=True)
+class NeighbourInputs:
+    """The neighbour messages of tick k-1 a leg uses at tick k (None where it has none)."""
+    fore: Optional[ForeLegPosition] = None
+    rear: Optional[Contact] = None
+    partner: Optional[InMode4] = None
+    steering: Optional[SteeringCommand] = None
+
+
+@dataclass(slots=True)
+class TickResult:
+    """What one tick of an automaton produced."""
+    mode: Mode
+    desired_tip: np.ndarray                 # [m] in C_i^s
+    fired: Optional["Transition"]           # the transition taken this tick, if any
+    out_events: tuple[str, ...]             # output events of that transition and the mode
+    fore_position: ForeLegPosition          # -> rear leg
+    contact: Contact                        # -> fore leg
+    in_mode_4: InMode4                      # -> coupled leg
+
+
+@dataclass(frozen=True)
+class Transition:
+    """inEvent[guard]/outEvent; ... of eq. (6)."""
+    source: Mode
+    target: Mode
+    in_event: Optional[str]                 # "Contact", "Touchdown" or None
+    guard: Callable[["LegAutomaton", "_Tick"], bool]
+    out_events: tuple[str, ...]
+    label: str
+
+    def enabled(self, automaton: "LegAutomaton", tick: "_Tick") -> bool:
+        if self.in_event is not None and self.in_event not in tick.events:
+            return False
+        return self.guard(automaton, tick)
+
+
+@dataclass(slots=True)
+class _Tick:
+    state: LegState
+    inputs: NeighbourInputs
+    events: frozenset
+
+
+# ----------------------------------------------------------------------------- guards
+
+def _reached_midair(a: "LegAutomaton", t: _Tick) -> bool:
+    d = t.state.tip_position - a.midair
+    return math.sqrt(float(d @ d)) < a.gait.midair_tolerance_m
+
+
+def _fore_tip_in_area1(a: "LegAutomaton", t: _Tick) -> bool:
+    fore = t.inputs.fore
+    if fore is None or fore.mode != Mode.STANCE:
+        return False
+    return fore_tip_in_area1(a.cfg, fore.contact_point, t.state.intersegment_yaw,
+                             t.state.intersegment_pitch, a.side)
+
+
+def _new_point_in_area(a: "LegAutomaton", t: _Tick) -> bool:
+    return a.p_new_odom is not None and tip_in_box(a.cfg, a.area, a._first_point_in_leg(t.state))
+
+
+def _always(a: "LegAutomaton", t: _Tick) -> bool:
+    return True
+
+
+def _may_leave(a: "LegAutomaton", t: _Tick) -> bool:
+    """The In-Mode-4 guard of the 4 -> 1 transition (see module docstring)."""
+    partner = t.inputs.partner
+    partner_in_stance = partner is None or partner.in_mode_4
+    if a.gait.in_mode_4_guard == "literal":
+        return not partner_in_stance
+    if not (a.announced and partner_in_stance):
+        return False
+    return a.priority or partner is None or not partner.ready_to_leave
+
+
+def _end_line_and_may_leave(a: "LegAutomaton", t: _Tick) -> bool:
+    return a._exit_condition(t) and _may_leave(a, t)
+
+
+class LegAutomaton:
+    """Common machinery of the three automata; subclasses give the transition table."""
+
+    role: Role
+    TRANSITIONS: tuple[Transition, ...] = ()
+
+    def __init__(self, cfg, segment: int, side: Side):
+        self.cfg, self.gait = cfg, cfg.gait
+        self.segment, self.side = segment, side
+        self.priority = has_priority(segment, side)
+        self.midair = modes.midair_point(self.gait, side)
+        self.target = modes.target_point(self.gait, side)
+        self.area = control_area(cfg)
+        self.mode = Mode.STANCE                      # VI.A: every leg starts in mode 4
+        self.propulsion_distance = self.gait.propulsion.straight_m   # Delta_i
+        self.p_new: np.ndarray = modes.initial_tip(self.gait)       # P_new_i in C_i^s
+        self.p_new_odom: Optional[np.ndarray] = None                # first legs: P_new_1 in odom
+        self.fore_seen: Optional[np.ndarray] = None                 # Get(P_{i-1})
+        self.contact_count = 0                                      # landings so far
+        self.rear_count_seen = 0                                    # rear landings consumed
+        self.announced = False                                      # ready_to_leave sent at k-1
+        self.ticks_in_mode = 0
+
+    # -- events --------------------------------------------------------------------
+    def _events(self, state: LegState, inputs: NeighbourInputs) -> frozenset:
+        events = set()
+        if inputs.rear is not None and inputs.rear.contact_count > self.rear_count_seen:
+            events.add("Contact")
+        if state.contact:
+            events.add("Touchdown")
+        return frozenset(events)
+
+    def _exit_condition(self, t: _Tick) -> bool:
+        """What lets this leg leave mode 4 (a pending rear Contact; the End line)."""
+        return "Contact" in t.events
+
+    # -- the step --------------------------------------------------------------------
+    def step(self, state: LegState, inputs: NeighbourInputs) -> TickResult:
+        """One control sample: at most one transition, then the mode's actions."""
+        tick = _Tick(state, inputs, self._events(state, inputs))
+        fired = self._fire(tick)
+        out_events = list(fired.out_events) if fired else []
+        desired = self._mode_action(tick, out_events)
+        ready = self.mode is Mode.STANCE and self._exit_condition(tick)
+        self.announced = ready
+        self.ticks_in_mode = 0 if fired else self.ticks_in_mode + 1
+        return TickResult(
+            mode=self.mode, desired_tip=desired, fired=fired, out_events=tuple(out_events),
+            fore_position=ForeLegPosition(
+                tick=state.tick, segment=self.segment, side=self.side, mode=int(self.mode),
+                tip_position=np.array(state.tip_position, dtype=float),
+                contact_point=np.array(state.tip_position if self.mode is Mode.STANCE else NAN3, dtype=float),
+                propulsion_distance=self.propulsion_distance),
+            contact=Contact(tick=state.tick, segment=self.segment, side=self.side,
+                            contact_count=self.contact_count),
+            in_mode_4=InMode4(tick=state.tick, segment=self.segment, side=self.side,
+                              in_mode_4=self.mode is Mode.STANCE, ready_to_leave=ready))
+
+    def _fire(self, tick: _Tick) -> Optional[Transition]:
+        candidates = [tr for tr in self.TRANSITIONS if tr.source is self.mode]
+        # Transitions with an input event have priority over guard-only ones (IV).
+        for tr in sorted(candidates, key=lambda tr: tr.in_event is None):
+            if tr.enabled(self, tick):
+                self.mode = tr.target
+                for event in tr.out_events:
+                    self._output(event, tick)
+                return tr
+        return None
+
+    def _output(self, event: str, tick: _Tick) -> None:
+        if event == "Contact":                     # landed: tell the fore leg
+            self.contact_count += 1
+        elif event == "InheritDelta":              # Delta_i := Delta_{i-1}
+            self.propulsion_distance = self._inherited_delta(tick)
+        elif event == "ConsumeContact":            # the rear Contact that let us leave
+            if tick.inputs.rear is not None:
+                self.rear_count_seen = tick.inputs.rear.contact_count
+        elif event == "Allocate":                  # first legs: produce P_new_1
+            self._allocate(tick)
+        elif event == "Update":                    # entering mode 3
+            self._update(tick)
+
+    def _inherited_delta(self, tick: _Tick) -> float:
+        fore = tick.inputs.fore
+        return fore.propulsion_distance if fore is not None else self.propulsion_distance
+
+    def _mode_action(self, tick: _Tick, out_events: list) -> np.ndarray:
+        state = tick.state
+        if self.mode in (Mode.LEAVING, Mode.MIDAIR):
+            if self.mode is Mode.MIDAIR and tick.inputs.fore is not None:
+                self.fore_seen = tick.inputs.fore.tip_position     # Get(P_{i-1})
+                out_events.append("Get")
+            return self.midair
+        if self.mode is Mode.APPROACHING:
+            self._update(tick)
+            out_events.append("Update")
+            return self._approach_point(state)
+        out_events.append("InMode4")
+        return modes.stance_desired_point(state.tip_position, self.target,
+                                          self.propulsion_distance)          # eq. (5)
+
+    def _update(self, tick: _Tick) -> None:
+        """Update(P_new_i): eq. (2) from the fore leg's contact point (middle/end legs)."""
+        fore = tick.inputs.fore
+        if fore is None or fore.mode != Mode.STANCE:
+            return                      # keep the last P_new_i
+        robot = self.cfg.robot
+        p_new = modes.new_contact_point(
+            fore.contact_point, tick.state.intersegment_yaw, tick.state.intersegment_pitch,
+            self.side, robot.half_width_m, robot.joint_offset_m, self.gait.relay_offset_radius_m)
+        self.p_new = clamp_to_area(self.cfg, p_new)   # contact is permitted in A_i only
+
+    def _approach_point(self, state: LegState) -> np.ndarray:
+        return self.p_new
+
+    def _allocate(self, tick: _Tick) -> None:
+        raise NotImplementedError
+
+    def _first_point_in_leg(self, state: LegState) -> np.ndarray:
+        raise NotImplementedError
+
+    @classmethod
+    def transition_table(cls) -> list[str]:
+        """Human-readable transitions, e.g. for docs and tests."""
+        return [f"{int(t.source)} -> {int(t.target)}: {t.label}" for t in cls.TRANSITIONS]
+
+
+_T = Transition
+_MIDDLE = (
+    _T(Mode.LEAVING, Mode.MIDAIR, None, _reached_midair, (), "[tip at P_up]"),
+    _T(Mode.MIDAIR, Mode.APPROACHING, None, _fore_tip_in_area1, ("Update",),
+       "[P_(i-1) in Area 1]/Update(P_new_i)"),
+    _T(Mode.APPROACHING, Mode.STANCE, "Touchdown", _always, ("InheritDelta", "Contact"),
+       "Touchdown/Delta_i := Delta_(i-1); Contact"),
+    _T(Mode.STANCE, Mode.LEAVING, "Contact", _may_leave, ("ConsumeContact",),
+       "Contact[In Mode 4 of the coupled leg]"),
+)
+
+
+class MiddleLegAutomaton(LegAutomaton):
+    """Fig. 7, middle leg (i != 1, N)."""
+    role = Role.MIDDLE
+    TRANSITIONS = _MIDDLE
+
+
+class EndLegAutomaton(LegAutomaton):
+    """Fig. 7, end leg (i = N): leaves the contact point when its tip crosses the End line."""
+    role = Role.END
+    TRANSITIONS = (
+        _MIDDLE[0], _MIDDLE[1], _MIDDLE[2],
+        _T(Mode.STANCE, Mode.LEAVING, None, _end_line_and_may_leave, (),
+           "[tip behind End line, In Mode 4 of the coupled leg]"),
+    )
+
+    def _exit_condition(self, t: _Tick) -> bool:
+        return modes.crossed_end_line(t.state.tip_position, self.side, self.gait.end_line_x_m)
+
+
+class FirstLegAutomaton(LegAutomaton):
+    """Fig. 7, first leg (i = 1): makes its own new contact point P_new_1 (section V)."""
+    role = Role.FIRST
+    TRANSITIONS = (
+        _MIDDLE[0],
+        _T(Mode.MIDAIR, Mode.APPROACHING, None, _new_point_in_area, (),
+           "[P_new_1 in A_1]"),
+        _T(Mode.APPROACHING, Mode.STANCE, "Touchdown", _always, ("InheritDelta", "Contact"),
+           "Touchdown/Delta_1 := operator's Delta_1; Contact"),
+        _T(Mode.STANCE, Mode.LEAVING, "Contact", _may_leave, ("ConsumeContact", "Allocate"),
+           "Contact[In Mode 4 of the coupled leg]/Allocate(P_new_1)"),
+    )
+
+    def _inherited_delta(self, tick: _Tick) -> float:
+        steering = tick.inputs.steering
+        return steering.propulsion_distance(self.side) if steering is not None else self.propulsion_distance
+
+    def _allocate(self, tick: _Tick) -> None:
+        """P_new_1 (Fig. 9/10) in C_1 now, stored in odom so it stays put on the ground."""
+        steering = tick.inputs.steering
+        mode = steering.allocation if steering is not None else AllocationMode.FORWARD
+        p_leg = new_first_contact_point(self.gait, self.side, mode, tick.state.probe_depths)
+        # A point outside A_1's depth range would never enter A_1: keep it inside.
+        p_leg[2] = min(max(p_leg[2], self.area.lower[2]), self.area.upper[2])
+        self.p_new = p_leg
+        self.p_new_odom = trunk_to_world(self._leg_to_trunk(p_leg), tick.state.trunk_position,
+                                         tick.state.trunk_orientation)
+
+    def _first_point_in_leg(self, state: LegState) -> np.ndarray:
+        p_trunk = world_to_trunk(self.p_new_odom, state.trunk_position, state.trunk_orientation)
+        return self._trunk_to_leg(p_trunk)
+
+    def _update(self, tick: _Tick) -> None:
+        if self.p_new_odom is not None:
+            self.p_new = self._first_point_in_leg(tick.state)
+
+    def _approach_point(self, state: LegState) -> np.ndarray:
+        """Approach P_new_1 from H above until the tip is over it (H of Table II, Fig. 10)."""
+        d = state.tip_position - self.p_new
+        if math.hypot(float(d[0]), float(d[1])) > self.gait.midair_tolerance_m:
+            return self.p_new - np.array([0.0, 0.0, self.gait.allocation.obstacle_clearance_m])
+        return self.p_new
+
+    def _leg_to_trunk(self, p: np.ndarray) -> np.ndarray:
+        from fcp_gait_ros.frames import leg_axes, leg_origin
+        return leg_axes(self.side) @ p + leg_origin(self.side, self.cfg.robot.half_width_m)
+
+    def _trunk_to_leg(self, p: np.ndarray) -> np.ndarray:
+        from fcp_gait_ros.frames import leg_axes, leg_origin
+        return leg_axes(self.side).T @ (p - leg_origin(self.side, self.cfg.robot.half_width_m))
+
+
+def make_automaton(cfg, segment: int, side: Side) -> LegAutomaton:
+    """The automaton of the leg's role (first, middle or end)."""
+    role = role_of(segment, cfg.robot.segments)
+    cls = {Role.FIRST: FirstLegAutomaton, Role.MIDDLE: MiddleLegAutomaton, Role.END: EndLegAutomaton}[role]
+    return cls(cfg, segment, side)
