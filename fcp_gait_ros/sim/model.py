@@ -37,9 +37,13 @@ __all__ = ["INTERSEGMENT_LINK_MASS_KG", "INTERSEGMENT_LINK_INERTIA_KGM2", "LegJo
 
 #: The link between the pitch and yaw joint of an intersegment joint (not in Table I).
 #: Featherstone needs a body there; with too little inertia the explicit spring-damper
-#: torques diverge (docs/simulation.md).  Its mass is extra to Table I.
+#: torques diverge (docs/simulation.md).  Its mass is extra to Table I.  1e-3 kg m^2
+#: stands still but not walking: with every tip in contact and the legs stretched back,
+#: the explicit d_p/d_y dampers of Table II and the legs' K_d excite a mode alternating
+#: between segments that grows until the robot bounces off the ground (measured: all 20
+#: contacts lost at t = 2.2 s of stance-only propulsion); 1e-2 kg m^2 is stable.
 INTERSEGMENT_LINK_MASS_KG = 0.05
-INTERSEGMENT_LINK_INERTIA_KGM2 = 1e-3
+INTERSEGMENT_LINK_INERTIA_KGM2 = 1e-2
 
 
 def box_inertia(mass: float, sx: float, sy: float, sz: float) -> tuple[float, float, float]:

@@ -1,0 +1,167 @@
+"""A simulated run of a scenario: the PyBullet world, its metrics and its summary.
+
+Shared by the ``direct`` layout (fcp_gait_ros.lockstep.DirectLoop calls it as its
+plant) and the ROS simulator node, so that every layout measures the same way.
+Imports pybullet (through fcp_gait_ros.sim), never rclpy.
+"""
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Optional, Sequence
+
+import numpy as np
+
+from fcp_gait_ros.messages import LegCommand, LegState
+from fcp_gait_ros.metrics import RunMetrics
+from fcp_gait_ros.scenario import Scenario, StairsTerrain
+from fcp_gait_ros.sim.physics import Simulation
+from fcp_gait_ros.sim.terrain import height_at
+
+__all__ = ["SimulationRun", "Progress", "FALL_CHECK_PERIOD_TICKS", "DEADLOCK_S"]
+
+#: How often the run checks for a fall (trunk on the ground or upside down) [ticks].
+FALL_CHECK_PERIOD_TICKS = 10
+#: A leg in one mode for this long counts as a deadlock [s].
+DEADLOCK_S = 20.0
+
+
+class SimulationRun:
+    """The simulator side of a run: steps PyBullet and measures what the robot does.
+
+    ``leg_states()`` gives the states of the current tick; ``advance(commands)`` records
+    the commands' modes with the world state of that tick, applies them and steps one
+    control period.  ``summary()`` is the run summary (issue 4, item 7).
+    """
+
+    def __init__(self, cfg, scenario: Scenario, gui: bool = False, keep_history: bool = True):
+        self.cfg, self.scenario = cfg, scenario
+        self.sim = Simulation(cfg, scenario, gui=gui)
+        dt = cfg.sim.control_dt_s
+        self.metrics = RunMetrics(cfg.robot.segments, dt, cfg.gait.relay_offset_radius_m,
+                                  deadlock_ticks=int(DEADLOCK_S / dt),
+                                  phases=[(c.t, c.command) for c in scenario.commands])
+        self.keep_history = keep_history
+        self.trunk_xy: list[np.ndarray] = []
+        self.fallen_reason: Optional[str] = None
+        self.ik_clamped_commands = 0
+
+    @property
+    def tick(self) -> int:
+        return self.sim.tick
+
+    def leg_states(self, tick: Optional[int] = None) -> list[LegState]:
+        if tick is not None and tick != self.sim.tick:
+            raise ValueError(f"leg states asked for tick {tick}, simulation is at tick {self.sim.tick}")
+        return self.sim.leg_states()
+
+    def advance(self, commands: Sequence[LegCommand]) -> None:
+        """Record tick k (modes of ``commands``, world state), apply them, step to k+1."""
+        sim = self.sim
+        poses = sim.trunk_poses()
+        self.metrics.on_tick(sim.tick, [c.mode for c in commands], poses, sim.tip_world_positions())
+        self.ik_clamped_commands += sum(1 for c in commands if c.ik_clamped)
+        if self.keep_history:
+            self.trunk_xy.append(poses[:, :3].copy())
+        if sim.tick % FALL_CHECK_PERIOD_TICKS == 0 and self.fallen_reason is None:
+            self._check_fall()
+        sim.apply_commands(commands)
+        sim.step_tick()
+
+    # The Plant protocol of fcp_gait_ros.lockstep, for the direct layout.
+    def apply_commands(self, commands: Sequence[LegCommand]) -> None:
+        self._pending = commands
+
+    def step_tick(self) -> None:
+        self.advance(self._pending)
+
+    def _check_fall(self) -> None:
+        sim = self.sim
+        if not sim.is_finite():
+            self.fallen_reason = f"non-finite state at t={sim.time_s:.2f} s"
+            return
+        rolled = sim.rolled_over()
+        if rolled:
+            self.fallen_reason = f"trunk {rolled[0]} upside down at t={sim.time_s:.2f} s"
+            return
+        trunks = [name for name in sim.body_ground_contacts() if name.startswith("trunk")]
+        if trunks:
+            self.fallen_reason = f"{trunks[0]} touched the ground at t={sim.time_s:.2f} s"
+
+    def segments_on_top(self) -> Optional[int]:
+        """Stairs: trunks whose centre is over the top tread and above it; else None."""
+        terrain = self.scenario.terrain
+        if not isinstance(terrain, StairsTerrain):
+            return None
+        top = terrain.steps * terrain.rise_m
+        count = 0
+        for x, y, z in self.sim.trunk_poses()[:, :3]:
+            if height_at(terrain, x, y) >= top - 1e-9 and z > top:
+                count += 1
+        return count
+
+    def summary(self, layout: str, wall_time_s: float, deadline_misses: int = 0) -> dict:
+        m = self.metrics.summary()
+        sim_time = m["sim_time_s"]
+        return {
+            "scenario": self.scenario.name, "layout": layout,
+            "segments": self.cfg.robot.segments,
+            "sim_time_s": sim_time, "wall_time_s": round(wall_time_s, 3),
+            "rtf": round(sim_time / wall_time_s, 3) if wall_time_s > 0 else None,
+            "forward_m": m["forward_m"], "lateral_m": m["lateral_m"],
+            "heading_change_deg": m["heading_change_deg"],
+            "fallen": self.fallen_reason is not None, "fallen_reason": self.fallen_reason,
+            "segments_on_top": self.segments_on_top(),
+            "relay_error_m": {k: m["relay_error_m"][k] for k in ("median", "p95", "max", "count")},
+            "coupled_swing_violations": m["coupled_swing_violations"],
+            "pair_swing_ticks": m["pair_swing_ticks"],
+            "adjacent_swing_ticks": m["adjacent_swing_ticks"],
+            "deadline_misses": deadline_misses,
+            "steps_per_leg": m["steps_per_leg"],
+            "deadlock": m["deadlock"],
+            "ik_clamped_commands": self.ik_clamped_commands,
+            "phases": m["phases"],
+            "trajectory_sha256": m["trajectory_sha256"],
+        }
+
+    def write_history(self, path: Path) -> None:
+        """Per-tick data for the figures: modes (ticks x 2N), trunk positions, landings."""
+        metrics = self.metrics
+        np.savez_compressed(
+            path,
+            control_dt_s=self.cfg.sim.control_dt_s,
+            modes=np.array(metrics.mode_history, dtype=np.int8),
+            trunk_xyz=np.array(self.trunk_xy, dtype=np.float32),
+            landings=json.dumps(metrics.landings),
+            phases=json.dumps([p.as_dict() for p in metrics.phases]))
+
+    def close(self) -> None:
+        self.sim.close()
+
+
+@dataclass
+class Progress:
+    """One status line on stderr about once per ``period_s`` of wall time."""
+    total_s: float
+    period_s: float = 1.0
+    stream: object = sys.stderr
+
+    def __post_init__(self):
+        self.start = time.perf_counter()
+        self.last = -math.inf
+
+    def update(self, sim_time_s: float, distance_m: float, force: bool = False) -> None:
+        now = time.perf_counter()
+        if not force and now - self.last < self.period_s:
+            return
+        self.last = now
+        wall = now - self.start
+        rtf = sim_time_s / wall if wall > 0 else 0.0
+        end = "\n" if force else "\r"
+        self.stream.write(f"  sim {sim_time_s:7.2f} / {self.total_s:.1f} s   RTF {rtf:5.2f}   "
+                          f"distance {distance_m:+6.2f} m{end}")
+        self.stream.flush()
