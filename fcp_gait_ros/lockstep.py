@@ -2,9 +2,11 @@
 
 Tick k: the plant publishes the 2N leg states of tick k; every leg answers with its
 command of tick k, computed from its own state of tick k and its neighbours' messages of
-tick k-1 only; then the plant advances one control period.  The first legs read the
-operator's steering of tick k-1.  Tick 0 reads the messages of "tick -1", the initial
-state of section VI.A (controller.initial_outputs).
+tick k-1 only; then the plant advances one control period.  Tick 0 reads the messages of
+"tick -1", the initial state of section VI.A (controller.initial_outputs).  The first
+legs also read the operator's steering *for* tick k: the operator depends on nothing
+but the clock and the teleop input, so there is no cycle; a command scheduled at tick k
+holds from tick k.
 
 :class:`DirectLoop` runs that with plain objects in one process; the ROS layouts run it
 over topics (fcp_gait_ros/ros) and must give bit-identical trajectories.
@@ -36,7 +38,8 @@ def leg_index(segment: int, side: Side) -> int:
 
 def neighbour_inputs(previous: Sequence[LegOutputs], segment: int, side: Side, segments: int,
                      steering: Optional[SteeringCommand]) -> NeighbourInputs:
-    """The inputs of leg (segment, side) at tick k from all legs' outputs of tick k-1.
+    """The inputs of leg (segment, side) at tick k from all legs' outputs of tick k-1
+    (and, for the first legs, the operator's steering for tick k).
 
     Only the fore leg, the rear leg and the coupled leg of the same segment are read.
     """
@@ -77,8 +80,6 @@ class DirectLoop:
         self.previous = [initial_outputs(self.cfg, i, s) for i, s in leg_ids(n)]
         self.operator = Operator(self.cfg)
         self._pending = list(self.schedule)
-        self._apply_schedule(0)                      # commands of t = 0 hold from the start
-        self.steering_previous = self.operator.steering(-1)
         self.tick = 0
 
     def _apply_schedule(self, tick: int) -> None:
@@ -88,11 +89,13 @@ class DirectLoop:
     def step(self) -> list[LegCommand]:
         """Run tick k; returns the commands of tick k."""
         k, n = self.tick, self.cfg.robot.segments
+        self._apply_schedule(k)
+        steering = self.operator.steering(k)
         states = self.plant.leg_states(k)
         commands, outputs = [], []
         for controller, state in zip(self.controllers, states):
             inputs = neighbour_inputs(self.previous, controller.segment, controller.side, n,
-                                      self.steering_previous)
+                                      steering)
             command, out = controller.step(state, inputs)
             commands.append(command)
             outputs.append(out)
@@ -101,8 +104,6 @@ class DirectLoop:
         self.plant.apply_commands(commands)
         self.plant.step_tick()
         self.previous = outputs
-        self._apply_schedule(k)
-        self.steering_previous = self.operator.steering(k)
         self.tick = k + 1
         return commands
 

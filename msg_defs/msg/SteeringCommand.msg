@@ -10,8 +10,8 @@ uint8 ALLOCATION_FORWARD=0       # new contact point on the target line, X_fr ah
 uint8 ALLOCATION_LEFT=1          # new contact points on the left side of the control areas (Fig. 9)
 uint8 ALLOCATION_RIGHT=2         # new contact points on the right side
 
-std_msgs/Header header           # stamp: sim time of the tick from which this command holds
-uint64 tick                      # control tick index from which the command holds
+std_msgs/Header header           # stamp: sim time of the tick this command is for
+uint64 tick                      # control tick index k this command is for (the operator answers /clock of tick k)
 uint8 command                    # COMMAND_*: the operator's current command
 uint8 allocation                 # ALLOCATION_*: where the first legs place P_new_1
 float64 propulsion_distance_left # Delta_1 [m] of the left first leg
