@@ -1,0 +1,301 @@
+"""``fcp-report``: the figures of a run, and the results page.
+
+::
+
+    fcp-report RUN_DIR|HISTORY.npz|BAG.mcap [--out DIR] [--gait-window T0:T1] [--title TEXT]
+               [--snapshots] [--scenario NAME|FILE] [--times T,T,...] [--dpi N]
+    fcp-report --results [--duration S] [--layout direct|processes] [--jobs J]
+               [--scenarios flat,turn,...] [--rough-seeds 1,2,3,4,5] [--runs-dir DIR]
+               [--docs DIR] [--no-snapshots] [--config FILE]
+
+The first form writes ``contacts.png`` (first legs' contact points, Fig. 11 analogue),
+``gait.png`` (gait diagram) and ``paths.png`` (trunk paths) into ``--out`` (default: the
+run folder, or the folder of the bag / history file) and prints their paths; with
+``--snapshots`` also ``snapshots.png``, rendered from a direct re-run of the run's
+scenario (``--scenario`` overrides it; ``--times`` chooses the frames).  The second runs
+every shipped scenario and writes ``docs/results.md`` (fcp_gait_ros.report.results).
+
+Errors are one line on stderr (``fcp-report: error: ...``), exit code 1 (2 for a usage
+error), no traceback (``FCP_REPORT_DEBUG=1`` shows it).  Progress goes to stderr, the
+paths written to stdout.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import shlex
+import sys
+import time
+import traceback
+from pathlib import Path
+from typing import Callable, Optional, Sequence
+
+from fcp_gait_ros.report.errors import ReportError
+
+__all__ = ["main", "build_parser", "make_figures", "quiet_pybullet_import", "default_gait_window",
+           "snapshot_scenario"]
+
+PROG = "fcp-report"
+#: A gait diagram of a longer run shows this window (wider ones squeeze the stripes).
+GAIT_WINDOW_S = 15.0
+
+
+def quiet_pybullet_import() -> None:
+    """Import pybullet with its 'pybullet build time' banner (printed on fd 2) suppressed."""
+    if "pybullet" in sys.modules:
+        return
+    try:
+        sys.stderr.flush()
+        saved = os.dup(2)
+    except (OSError, ValueError):
+        import pybullet  # noqa: F401
+        return
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, 2)
+        os.close(devnull)
+        import pybullet  # noqa: F401
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+
+
+def default_gait_window(duration_s: float) -> Optional[tuple[float, float]]:
+    """The whole run up to 20 s; else 15 s from t = 5 s (past the start-up)."""
+    if duration_s <= 20.0:
+        return None
+    t0 = 5.0
+    return (t0, min(duration_s, t0 + GAIT_WINDOW_S))
+
+
+def _parse_window(text: str) -> tuple[float, float]:
+    try:
+        a, b = (float(v) for v in text.split(":"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected T0:T1 in seconds, got {text!r}") from None
+    if not (0 <= a < b):
+        raise argparse.ArgumentTypeError(f"expected 0 <= T0 < T1, got {text!r}")
+    return a, b
+
+
+def _parse_times(text: str) -> list[float]:
+    try:
+        times = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated seconds, got {text!r}") from None
+    if not times or any(t < 0 for t in times):
+        raise argparse.ArgumentTypeError(f"expected one or more times >= 0, got {text!r}")
+    return times
+
+
+def _parse_ints(text: str) -> list[int]:
+    try:
+        return [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated integers, got {text!r}") from None
+
+
+def _parse_names(text: str) -> list[str]:
+    from fcp_gait_ros.scenario import list_scenarios
+    names = [v.strip() for v in text.split(",") if v.strip()]
+    known = list_scenarios()
+    for n in names:
+        if n not in known:
+            raise argparse.ArgumentTypeError(f"unknown scenario {n!r}; shipped: {', '.join(known)}")
+    return names
+
+
+def _positive(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not v > 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
+    return v
+
+
+def snapshot_scenario(data, override: Optional[str] = None):
+    """The scenario to re-run for snapshots: ``override``, else the run folder's
+    scenario.yaml, else the shipped scenario the run names."""
+    from fcp_gait_ros.scenario import ScenarioError, load_scenario
+    src = Path(data.source)
+    candidates = [override] if override else []
+    if not override:
+        folder = src if src.is_dir() else src.parent
+        if (folder / "scenario.yaml").is_file():
+            candidates.append(str(folder / "scenario.yaml"))
+        if data.scenario:
+            candidates.append(data.scenario)
+    if not candidates:
+        raise ReportError(f"{src}: the run does not name its scenario; give --scenario NAME|FILE")
+    try:
+        return load_scenario(candidates[0])
+    except ScenarioError as err:
+        raise ReportError(str(err)) from None
+
+
+def make_figures(source, out_dir=None, *, frames=None, title: Optional[str] = None,
+                 gait_window: Optional[tuple[float, float]] = None, snapshots: bool = False,
+                 scenario: Optional[str] = None, times: Optional[Sequence[float]] = None,
+                 dpi: Optional[int] = None, warn: Optional[Callable[[str], None]] = None,
+                 progress: bool = False, config_path: Optional[str] = None) -> list[Path]:
+    """Write the figures of ``source`` (run folder, history or bag) into ``out_dir``.
+
+    ``frames``: already rendered snapshots ((t, image) pairs) to compose into
+    snapshots.png; ``snapshots=True`` renders them by re-running the scenario."""
+    from fcp_gait_ros.report import figures as F
+    from fcp_gait_ros.report.data import load_input
+    warn = warn or (lambda text: sys.stderr.write(f"{PROG}: warning: {text}\n"))
+    data = load_input(source, warn=warn)
+    src = Path(source)
+    out = Path(out_dir) if out_dir is not None else (src if src.is_dir() else src.parent)
+    kw = {} if dpi is None else {"dpi": dpi}
+    name = title or data.scenario or src.stem
+    written = []
+    contacts = data.contact_points(1)
+    written.append(F.contacts_figure(
+        data.head_xy, contacts["L"], contacts["R"], out / "contacts.png", head_t=data.trunk_t,
+        phases=data.phase_list(), title=f"{name}: contact points of the first legs L1, R1 "
+                                        "and the head path", **kw))
+    if data.ticks == 0:
+        warn(f"{data.source}: no modes: no gait diagram")
+    else:
+        window = gait_window if gait_window is not None else default_gait_window(data.ticks * data.control_dt_s)
+        span = "" if window is None else f", {window[0]:g}–{window[1]:g} s"
+        written.append(F.gait_figure(data.modes, data.control_dt_s, out / "gait.png", t_range=window,
+                                     title=f"{name}: gait diagram{span}", **kw))
+    if len(data.trunk_xyz) == 0:
+        warn(f"{data.source}: no trunk poses: no paths figure")
+    else:
+        written.append(F.paths_figure(data.trunk_xyz, data.trunk_t, out / "paths.png",
+                                      title=f"{name}: trunk paths of the {data.segments} segments", **kw))
+    if frames is None and snapshots:
+        quiet_pybullet_import()
+        from fcp_gait_ros.config import load_config
+        from fcp_gait_ros.report.snapshots import _stderr_progress, default_times, render_snapshots
+        scen = snapshot_scenario(data, scenario)
+        cfg = load_config(config_path)
+        times = list(times) if times else default_times(data.duration_s or scen.duration_s)
+        sys.stderr.write(f"{PROG}: re-running {scen.name} (direct layout) to {max(times):g} s "
+                         "for the snapshots\n")
+        res = render_snapshots(cfg, scen, times, recorded_summary=data.summary,
+                               progress=_stderr_progress(scen.name) if progress else None)
+        snap_name = title or scen.name
+        if res.matches_recorded is False:
+            warn("the re-run's trajectory differs from the recorded run's (code or "
+                 "configuration changed since): the snapshots show the re-run")
+        frames = res.frames
+    else:
+        snap_name = name
+    if frames:
+        written.append(F.snapshots_figure(frames, out / "snapshots.png",
+                                          title=f"{snap_name}: snapshots, side camera", **kw))
+    return written
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog=PROG, description="Figures of a run (a run folder, a history.npz or an MCAP bag), "
+                               "or, with --results, the results page docs/results.md.")
+    p.add_argument("input", nargs="?", metavar="RUN_DIR|BAG.mcap",
+                   help="run folder (summary.json + history.npz), history.npz or bag")
+    p.add_argument("--out", metavar="DIR", help="folder for the PNG files (default: next to the input)")
+    p.add_argument("--title", help="name used in the figure titles (default: the scenario)")
+    p.add_argument("--gait-window", type=_parse_window, metavar="T0:T1",
+                   help=f"time window of the gait diagram [s] (default: whole run up to 20 s, "
+                        f"else {GAIT_WINDOW_S:g} s from 5 s)")
+    p.add_argument("--snapshots", action="store_true",
+                   help="also snapshots.png: re-run the scenario (direct layout) and render frames")
+    p.add_argument("--scenario", metavar="NAME|FILE", help="scenario to re-run for --snapshots")
+    p.add_argument("--times", type=_parse_times, metavar="T,T,...",
+                   help="sim times of the snapshots [s] (default: 6 from 0 to the end)")
+    p.add_argument("--dpi", type=int, help="resolution of the PNG files (default 90)")
+    p.add_argument("--config", metavar="FILE", help="parameter file for runs (default: the shipped one)")
+    r = p.add_argument_group("results page (--results)")
+    r.add_argument("--results", action="store_true",
+                   help="run every shipped scenario and write docs/results.md")
+    r.add_argument("--duration", type=_positive, metavar="S",
+                   help="sim seconds per run (default: each scenario's duration)")
+    r.add_argument("--layout", choices=("direct", "processes"), default="direct",
+                   help="layout of the runs (default direct; processes uses fcp-launch)")
+    r.add_argument("--jobs", type=int, default=None, metavar="J",
+                   help="runs at a time (default: the number of cores, at most 2)")
+    r.add_argument("--scenarios", type=_parse_names, metavar="A,B,...",
+                   help="shipped scenarios to run (default: flat,turn,stairs,rough,box)")
+    r.add_argument("--rough-seeds", type=_parse_ints, metavar="S,S,...",
+                   help="heightfield seeds of the rough runs (default 1,2,3,4,5)")
+    r.add_argument("--runs-dir", metavar="DIR", help="run folders (default runs/results)")
+    r.add_argument("--docs", metavar="DIR", help="folder of results.md and figures/ (default docs)")
+    r.add_argument("--no-snapshots", action="store_true", help="no rendering in the stairs run")
+    return p
+
+
+def _results(args, argv: Sequence[str]) -> int:
+    from fcp_gait_ros.report import results as R
+    docs = Path(args.docs) if args.docs else R.REPO / "docs"
+    runs = Path(args.runs_dir) if args.runs_dir else R.REPO / "runs" / "results"
+    scenarios = args.scenarios or list(R.DEFAULT_SCENARIOS)
+    seeds = args.rough_seeds or list(R.DEFAULT_ROUGH_SEEDS)
+    jobs_at_once = args.jobs if args.jobs is not None else max(1, min(2, os.cpu_count() or 1))
+    if jobs_at_once < 1:
+        raise ReportError(f"--jobs must be >= 1, got {args.jobs}")
+    if args.layout == "processes":
+        R._launcher_command()          # fail early, with one line, if there is no launcher
+    jobs = R.plan_jobs(runs, scenarios, seeds, args.duration, args.layout, not args.no_snapshots)
+    total = sum(j.duration_s for j in jobs)
+    sys.stderr.write(f"{PROG}: {len(jobs)} runs ({', '.join(j.label for j in jobs)}), {total:g} s "
+                     f"of sim time in the {args.layout} layout, {jobs_at_once} at a time\n")
+    start = time.perf_counter()
+    results = R.run_all(jobs, jobs_at_once, args.config)
+    wall = time.perf_counter() - start
+    command = "fcp-report " + " ".join(shlex.quote(a) for a in argv)
+    written = R.write_results_md(results, docs / "results.md", docs / "figures", command=command,
+                                 layout=args.layout, total_wall_s=wall)
+    for f in [docs / "results.md", *written]:
+        print(f)
+    sys.stderr.write(R.format_table([(r["job"]["label"], r["summary"]) for r in results]) + "\n")
+    failed = [r["job"]["label"] for r in results if r["error"]]
+    sys.stderr.write(f"{PROG}: wrote {docs / 'results.md'} in {wall / 60:.1f} min\n")
+    if failed:
+        sys.stderr.write(f"{PROG}: error: {len(failed)} run(s) failed: {', '.join(failed)}\n")
+        return 1
+    return 0
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        if args.results:
+            if args.input:
+                parser.error("--results takes no input (it makes its own runs)")
+            return _results(args, argv)
+        if not args.input:
+            parser.error("give a run folder or a bag (or --results)")
+        if args.dpi is not None and not 20 <= args.dpi <= 600:
+            raise ReportError(f"--dpi must be within 20..600, got {args.dpi}")
+        written = make_figures(args.input, args.out, title=args.title, gait_window=args.gait_window,
+                               snapshots=args.snapshots, scenario=args.scenario, times=args.times,
+                               dpi=args.dpi, progress=True, config_path=args.config)
+        for f in written:
+            print(f)
+        return 0
+    except ReportError as err:
+        sys.stderr.write(f"{PROG}: error: {err}\n")
+        return 1
+    except KeyboardInterrupt:
+        sys.stderr.write(f"{PROG}: interrupted\n")
+        return 130
+    except Exception as err:   # noqa: BLE001 - one line, not a traceback
+        if os.environ.get("FCP_REPORT_DEBUG"):
+            traceback.print_exc()
+        msg = " ".join(str(err).split())
+        sys.stderr.write(f"{PROG}: error: {type(err).__name__}: {msg} "
+                         "(FCP_REPORT_DEBUG=1 shows the traceback)\n")
+        return 1
+
+
+if __name__ == "__main__":   # pragma: no cover
+    sys.exit(main())

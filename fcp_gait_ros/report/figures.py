@@ -1,0 +1,260 @@
+"""The figures of a run, as PNG files: pure matplotlib with the Agg backend, arrays in.
+
+* :func:`contacts_figure` -- Fig. 11 analogue: the first legs' contact points on the
+  ground plane (left and right in two colours) with the head path, coloured and labelled
+  by the teleop command in force;
+* :func:`gait_figure` -- gait diagram: the mode of every leg over time, left legs L1..LN
+  (head to tail) in the upper panel, right legs in the lower one, so the contact point
+  travelling tail-wards shows as diagonal stripes (:func:`gait_rows` gives the matrix);
+* :func:`paths_figure` -- the trunk paths of all N segments in the xy plane (and their
+  heights over time);
+* :func:`snapshots_figure` -- rendered frames (fcp_gait_ros.report.snapshots) composed into
+  one image with time labels (Fig. 12 analogue).
+
+Every function writes ``out`` and returns its path.  Figures are small (dpi 90 by
+default); :func:`save_png` re-encodes a PNG with a 256-colour palette when it is larger
+than ``max_bytes``.  No rclpy, no pybullet.
+"""
+from __future__ import annotations
+
+import io
+from pathlib import Path
+from typing import Optional, Sequence
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.colors import ListedColormap  # noqa: E402
+from matplotlib.patches import Patch  # noqa: E402
+
+__all__ = ["MODE_COLOURS", "SIDE_COLOURS", "COMMAND_COLOURS", "DEFAULT_DPI", "MAX_BYTES",
+           "save_png", "gait_rows", "gait_rgb", "gait_figure", "contacts_figure",
+           "paths_figure", "snapshots_figure", "hex_to_rgb"]
+
+DEFAULT_DPI = 90
+#: PNGs larger than this are re-encoded with a palette (docs/figures stay small).
+MAX_BYTES = 150_000
+
+#: mode -> colour of the gait diagram (0: unknown).
+MODE_COLOURS = {0: "#ffffff", 1: "#fee08b", 2: "#fdae61", 3: "#d73027", 4: "#313695"}
+MODE_LABELS = {1: "mode 1 (leaving)", 2: "mode 2 (midair P_up)", 3: "mode 3 (approaching)",
+               4: "mode 4 (stance)"}
+SIDE_COLOURS = {"L": "#1f77b4", "R": "#d62728"}
+COMMAND_COLOURS = {"forward": "#444444", "left": "#2ca02c", "right": "#ff7f0e",
+                   "stop": "#9467bd"}
+
+
+def hex_to_rgb(colour: str) -> tuple[int, int, int]:
+    c = colour.lstrip("#")
+    return int(c[0:2], 16), int(c[2:4], 16), int(c[4:6], 16)
+
+
+def save_png(fig, out, dpi: int = DEFAULT_DPI, max_bytes: Optional[int] = MAX_BYTES) -> Path:
+    """Save ``fig`` as PNG to ``out`` (folders created), close it, return the path."""
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": None})
+    plt.close(fig)
+    data = buf.getvalue()
+    if max_bytes is not None and len(data) > max_bytes:
+        from PIL import Image
+        img = Image.open(io.BytesIO(data)).convert("RGB")
+        small = io.BytesIO()
+        img.quantize(colors=256, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE) \
+           .save(small, format="PNG", optimize=True)
+        if len(small.getvalue()) < len(data):
+            data = small.getvalue()
+    out.write_bytes(data)
+    return out
+
+
+# --------------------------------------------------------------------------- gait diagram
+
+def gait_rows(modes: np.ndarray) -> tuple[list[str], np.ndarray]:
+    """(row labels, 2N x T matrix) of ``modes`` (T x 2N, leg order L1, R1, L2, ...) in the
+    order drawn: L1..LN (head to tail), then R1..RN."""
+    m = np.asarray(modes)
+    if m.ndim != 2 or m.shape[1] % 2:
+        raise ValueError(f"modes must be T x 2N, got shape {m.shape}")
+    n = m.shape[1] // 2
+    order = [2 * i for i in range(n)] + [2 * i + 1 for i in range(n)]
+    labels = [f"L{i + 1}" for i in range(n)] + [f"R{i + 1}" for i in range(n)]
+    return labels, m[:, order].T
+
+
+def gait_rgb(modes: np.ndarray) -> np.ndarray:
+    """The gait diagram as an RGB uint8 image (2N x T x 3), rows as :func:`gait_rows`."""
+    _, rows = gait_rows(modes)
+    lut = np.zeros((256, 3), dtype=np.uint8)
+    for mode, colour in MODE_COLOURS.items():
+        lut[mode] = hex_to_rgb(colour)
+    return lut[np.clip(rows.astype(np.int64), 0, 255)]
+
+
+def gait_figure(modes: np.ndarray, control_dt_s: float, out, *,
+                t_range: Optional[tuple[float, float]] = None, title: Optional[str] = None,
+                dpi: int = DEFAULT_DPI, width_in: float = 10.0) -> Path:
+    """Swing/stance of all 2N legs over time: two panels (left legs, right legs), legs head
+    (top) to tail (bottom), one column per tick, colours :data:`MODE_COLOURS`."""
+    m = np.asarray(modes)
+    labels, rows = gait_rows(m)
+    n = m.shape[1] // 2
+    ticks = m.shape[0]
+    k0, k1 = 0, ticks
+    if t_range is not None:
+        k0 = max(0, int(round(t_range[0] / control_dt_s)))
+        k1 = min(ticks, max(k0 + 1, int(round(t_range[1] / control_dt_s))))
+    rows = rows[:, k0:k1]
+    cmap = ListedColormap([MODE_COLOURS[k] for k in range(5)])
+    height = 1.15 + 0.19 * 2 * n + 0.12
+    fig, axes = plt.subplots(2, 1, figsize=(width_in, height), sharex=True,
+                             gridspec_kw={"hspace": 0.12})
+    extent = (k0 * control_dt_s, k1 * control_dt_s, n - 0.5, -0.5)
+    for p, (ax, side) in enumerate(zip(axes, ("left", "right"))):
+        ax.imshow(np.clip(rows[p * n:(p + 1) * n], 0, 4), cmap=cmap, vmin=-0.5, vmax=4.5,
+                  aspect="auto", interpolation="nearest", extent=extent)
+        ax.set_yticks(range(n))
+        ax.set_yticklabels(labels[p * n:(p + 1) * n], fontsize=7)
+        ax.set_ylabel(f"{side} legs\nhead \u2192 tail", fontsize=8)
+    axes[-1].set_xlabel("sim time [s]")
+    handles = [Patch(facecolor=MODE_COLOURS[k], edgecolor="0.5", label=MODE_LABELS[k]) for k in (1, 2, 3, 4)]
+    fig.suptitle(title or "Gait diagram", y=1.0 - 0.08 / height, va="top", fontsize=10)
+    fig.legend(handles=handles, loc="upper center", ncol=4, fontsize=8, frameon=False,
+               bbox_to_anchor=(0.5, 1.0 - 0.3 / height))
+    fig.subplots_adjust(left=0.08, right=0.99, top=1.0 - 0.65 / height, bottom=0.5 / height)
+    return save_png(fig, out, dpi)
+
+
+# --------------------------------------------------------------------------- contact points
+
+def _phase_slices(t: np.ndarray, phases: Sequence[dict]) -> list[tuple[dict, np.ndarray]]:
+    out = []
+    for ph in phases:
+        t0 = float(ph["t0_s"])
+        t1 = float(ph["t1_s"]) if ph.get("t1_s") is not None else float("inf")
+        idx = np.nonzero((t >= t0 - 1e-9) & (t <= t1 + 1e-9))[0]
+        if idx.size:
+            out.append((ph, idx))
+    return out
+
+
+def contacts_figure(head_xy: np.ndarray, left: np.ndarray, right: np.ndarray, out, *,
+                    head_t: Optional[np.ndarray] = None, phases: Sequence[dict] = (),
+                    title: Optional[str] = None, dpi: int = DEFAULT_DPI) -> Path:
+    """The first legs' contact points (``left``, ``right``: K x 2 or K x 3 world points) on
+    the ground plane, with the head path (S x 2) coloured by the command in force."""
+    head = np.asarray(head_xy, dtype=float).reshape(-1, 2)
+    left = np.asarray(left, dtype=float).reshape(-1, np.asarray(left).shape[-1] if np.size(left) else 3)
+    right = np.asarray(right, dtype=float).reshape(-1, np.asarray(right).shape[-1] if np.size(right) else 3)
+    t = np.arange(len(head), dtype=float) if head_t is None else np.asarray(head_t, dtype=float)
+    fig, ax = plt.subplots(figsize=(8.0, 6.5))
+    slices = _phase_slices(t, phases) if len(head) else []
+    if slices:
+        seen = set()
+        for ph, idx in slices:
+            cmd = str(ph["command"])
+            lo = max(idx[0] - 1, 0)
+            seg = head[lo:idx[-1] + 1]
+            ax.plot(seg[:, 0], seg[:, 1], "-", lw=2.0, color=COMMAND_COLOURS.get(cmd, "0.3"),
+                    label=None if cmd in seen else f"head path: {cmd}", zorder=2)
+            seen.add(cmd)
+            x, y = head[idx[0]]
+            ax.plot([x], [y], "o", ms=5, mfc="white", mec="k", zorder=4)
+            ax.annotate(f"{float(ph['t0_s']):g} s: {cmd}", (x, y), xytext=(6, 6),
+                        textcoords="offset points", fontsize=8,
+                        bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": "0.7", "alpha": 0.85},
+                        zorder=5)
+    elif len(head):
+        ax.plot(head[:, 0], head[:, 1], "-", lw=2.0, color="0.3", label="head path", zorder=2)
+    if len(head):
+        ax.plot(head[:1, 0], head[:1, 1], "k^", ms=8, label="head start", zorder=4)
+    for side, pts in (("L", left), ("R", right)):
+        if len(pts):
+            ax.plot(pts[:, 0], pts[:, 1], "o", ms=3.5, color=SIDE_COLOURS[side], zorder=3,
+                    label=f"contact points of {'left' if side == 'L' else 'right'} first leg "
+                          f"({len(pts)})")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(True, lw=0.4, alpha=0.6)
+    ax.set_xlabel("x (odom) [m]")
+    ax.set_ylabel("y (odom) [m]")
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=8, loc="best", framealpha=0.85)
+    else:
+        ax.text(0.5, 0.5, "no head path and no contact points", transform=ax.transAxes,
+                ha="center", va="center", color="0.4")
+    ax.set_title(title or "Contact points of the first legs", fontsize=10)
+    fig.tight_layout()
+    return save_png(fig, out, dpi)
+
+
+# --------------------------------------------------------------------------- trunk paths
+
+def paths_figure(trunk_xyz: np.ndarray, t: np.ndarray, out, *, title: Optional[str] = None,
+                 dpi: int = DEFAULT_DPI) -> Path:
+    """Trunk paths of all N segments in the xy plane (segment 1 = head, darkest), the body
+    at the start (grey) and at the end (black), and the trunk heights over time."""
+    xyz = np.asarray(trunk_xyz, dtype=float)
+    if xyz.ndim != 3 or xyz.shape[2] != 3:
+        raise ValueError(f"trunk_xyz must be S x N x 3, got shape {xyz.shape}")
+    t = np.asarray(t, dtype=float)
+    n = xyz.shape[1]
+    fig, (ax, az) = plt.subplots(2, 1, figsize=(7.5, 7.5), gridspec_kw={"height_ratios": [3, 1.1]})
+    colours = plt.get_cmap("viridis")(np.linspace(0.0, 0.9, max(n, 2)))
+    for i in range(n):
+        label = "segment 1 (head)" if i == 0 else (f"segment {n} (tail)" if i == n - 1 else None)
+        ax.plot(xyz[:, i, 0], xyz[:, i, 1], "-", lw=1.0 if i else 1.8, color=colours[i],
+                label=label, zorder=3 if i == 0 else 2)
+        az.plot(t, xyz[:, i, 2], "-", lw=0.8 if i else 1.4, color=colours[i])
+    if len(xyz):
+        ax.plot(xyz[0, :, 0], xyz[0, :, 1], "o-", color="0.6", ms=3, lw=1, label="body at start", zorder=4)
+        ax.plot(xyz[-1, :, 0], xyz[-1, :, 1], "s-", color="k", ms=3, lw=1,
+                label=f"body at {t[-1]:.1f} s", zorder=4)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(True, lw=0.4, alpha=0.6)
+    ax.set_xlabel("x (odom) [m]")
+    ax.set_ylabel("y (odom) [m]")
+    ax.legend(fontsize=8, loc="best", framealpha=0.85)
+    ax.set_title(title or f"Trunk paths of the {n} segments", fontsize=10)
+    az.grid(True, lw=0.4, alpha=0.6)
+    az.set_xlabel("sim time [s]")
+    az.set_ylabel("trunk height z [m]")
+    fig.tight_layout()
+    return save_png(fig, out, dpi)
+
+
+# --------------------------------------------------------------------------- snapshots
+
+def snapshots_figure(frames: Sequence[tuple[float, np.ndarray]], out, *,
+                     ncols: Optional[int] = None, title: Optional[str] = None,
+                     frame_width_px: Optional[int] = None, dpi: int = DEFAULT_DPI) -> Path:
+    """Compose rendered frames ((sim time, H x W x 3 uint8) pairs) into one image, in rows
+    of ``ncols`` (default: 1 for panoramic frames wider than 2:1, else 2), each labelled
+    with its time."""
+    if not frames:
+        raise ValueError("no frames to compose")
+    h, w = np.asarray(frames[0][1]).shape[:2]
+    if ncols is None:
+        ncols = 1 if w > 2 * h else 2
+    ncols = max(1, min(ncols, len(frames)))
+    nrows = (len(frames) + ncols - 1) // ncols
+    if frame_width_px is None:
+        frame_width_px = 800 if ncols == 1 else 400
+    fw = frame_width_px / dpi
+    fh = fw * h / w
+    top = 0.35 if title else 0.05
+    fig = plt.figure(figsize=(ncols * fw, nrows * (fh + 0.05) + top))
+    for k, (time_s, img) in enumerate(frames):
+        r, c = divmod(k, ncols)
+        left = c / ncols
+        bottom = 1.0 - (top + (r + 1) * (fh + 0.05)) / fig.get_figheight()
+        ax = fig.add_axes((left + 0.002, bottom, 1.0 / ncols - 0.004, fh / fig.get_figheight()))
+        ax.imshow(np.asarray(img)[..., :3], interpolation="antialiased")
+        ax.set_axis_off()
+        ax.text(0.01, 0.95, f"t = {round(float(time_s), 1):g} s", transform=ax.transAxes, fontsize=9, va="top",
+                bbox={"boxstyle": "round,pad=0.25", "fc": "white", "ec": "0.6", "alpha": 0.9})
+    if title:
+        fig.suptitle(title, fontsize=10, y=1.0 - 0.08 / fig.get_figheight())
+    return save_png(fig, out, dpi)

@@ -1,0 +1,464 @@
+"""fcp_gait_ros.report: figures, run folders and bags as input, the CLI, the results page.
+
+* every figure function writes a non-empty PNG from small synthetic arrays;
+* the gait diagram draws 2N rows (L1..LN, then R1..RN) with the colour of each mode where
+  a known mode matrix has it;
+* ``fcp-report RUN_DIR`` writes contacts/gait/paths.png and prints their paths;
+* a bag written with BagWriter from synthetic LegCommand/LegState/PoseArray messages gives
+  the same modes, trunk paths and first-leg contact points as the equivalent history;
+* missing / unknown / incomplete inputs: one-line error, exit code 1, no traceback;
+* snapshots render headless, and rendering does not change the trajectory;
+* the results page: scenario copies (rough seeds, shortened duration), floors, the page.
+No long simulations: the few PyBullet runs are a fraction of a second of sim time.
+"""
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fcp_gait_ros.report import figures as F
+from fcp_gait_ros.report.cli import main as report_main
+from fcp_gait_ros.report.data import (_leg_command_fields, landings_from_modes, load_bag,
+                                      load_input, load_run_dir)
+from fcp_gait_ros.report.errors import ReportError
+
+ROOT = Path(__file__).resolve().parents[1]
+PNG = b"\x89PNG\r\n\x1a\n"
+N, T, DT, W = 3, 60, 0.01, 0.15
+
+
+def _is_png(path: Path, min_bytes: int = 2000) -> bool:
+    data = Path(path).read_bytes()
+    return data[:8] == PNG and len(data) >= min_bytes
+
+
+# --------------------------------------------------------------------------- a synthetic run
+
+def _modes() -> np.ndarray:
+    """T x 2N: leg j swings (1, 2, 3 for 3 ticks each) from tick 5 + 8 j, else stance."""
+    m = np.full((T, 2 * N), 4, dtype=np.int8)
+    for j in range(2 * N):
+        k = 5 + 8 * j
+        m[k:k + 3, j], m[k + 3:k + 6, j], m[k + 6:k + 9, j] = 1, 2, 3
+    return m
+
+
+def _quat_yaw(yaw: float) -> tuple:
+    return (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))
+
+
+def _trunks(k: int) -> tuple[np.ndarray, list]:
+    """Trunk centres (N x 3) and quaternions at tick k: moving forward while turning left."""
+    yaw = 0.01 * k
+    pos = np.array([[0.02 * k - 0.45 * i, 0.001 * k * i, 0.22 + 0.001 * i] for i in range(N)])
+    return pos, [_quat_yaw(yaw - 0.02 * i) for i in range(N)]
+
+
+def _tip_leg(k: int, side: str) -> np.ndarray:
+    return np.array([0.01 * k, 0.375 + 0.001 * k, 0.2 - 0.0005 * k]) * (1 if side == "L" else 1.1)
+
+
+def _tip_world(k: int, side: str) -> np.ndarray:
+    """Independent of report.data: leg frame axes in the trunk: left diag(-1, 1, -1),
+    right diag(1, -1, -1); origin (0, +-W, 0); trunk yaw about z."""
+    pos, quats = _trunks(k)
+    yaw = 2 * math.atan2(quats[0][2], quats[0][3])
+    rz = np.array([[math.cos(yaw), -math.sin(yaw), 0], [math.sin(yaw), math.cos(yaw), 0], [0, 0, 1]])
+    axes = np.diag([-1.0, 1.0, -1.0]) if side == "L" else np.diag([1.0, -1.0, -1.0])
+    origin = np.array([0.0, W if side == "L" else -W, 0.0])
+    return pos[0] + rz @ (origin + axes @ _tip_leg(k, side))
+
+
+def _phases():
+    return [{"command": "forward", "t0_s": 0.0, "t1_s": 0.2, "forward_m": 0.1, "heading_change_deg": 1.0},
+            {"command": "left", "t0_s": 0.2, "t1_s": None, "forward_m": 0.2, "heading_change_deg": 20.0}]
+
+
+def _write_run_dir(d: Path) -> Path:
+    modes = _modes()
+    landings = []
+    for j in range(2 * N):
+        for k in landings_from_modes(modes[:, j]):
+            seg, side = j // 2 + 1, "LR"[j % 2]
+            point = _tip_world(int(k), side) if seg == 1 else [0.1 * j, 0.0, 0.02]
+            landings.append({"tick": int(k), "segment": seg, "side": side,
+                             "point": [float(v) for v in point]})
+    trunk = np.array([_trunks(k)[0] for k in range(T)], dtype=np.float32)
+    d.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(d / "history.npz", control_dt_s=DT, modes=modes, trunk_xyz=trunk,
+                        landings=json.dumps(landings), phases=json.dumps(_phases()))
+    (d / "summary.json").write_text(json.dumps({"scenario": "turn", "sim_time_s": T * DT,
+                                                "phases": _phases()}))
+    return d
+
+
+def _write_bag(path: Path, pose_every: int = 5, drop_state_tick: int | None = None) -> Path:
+    from fcp_gait_msgs.msg import LegCommand, LegState
+    from geometry_msgs.msg import Pose, PoseArray
+    from std_msgs.msg import String
+
+    from fcp_gait_ros.bag.writer import BagWriter
+    modes = _modes()
+    dt_ns = int(round(DT * 1e9))
+
+    def stamp(h, k):
+        h.stamp.sec, h.stamp.nanosec = divmod(k * dt_ns, 10**9)
+
+    with BagWriter(path, metadata={"scenario": "turn", "clock": "sim"}) as bag:
+        for k in range(T):
+            t = k * dt_ns
+            if k in (0, 20):
+                s = String()
+                s.data = "forward" if k == 0 else "left"
+                bag.write_message("/fcp/teleop", s, t)
+            pos, quats = _trunks(k)
+            for j in range(2 * N):
+                seg, side = j // 2 + 1, "LR"[j % 2]
+                c = LegCommand()
+                stamp(c.header, k)
+                c.header.frame_id = f"leg_{side}{seg}"
+                c.tick, c.segment, c.side, c.mode = k, seg, j % 2, int(modes[k, j])
+                bag.write_message(f"/fcp/leg_{side}{seg}/command", c, t)
+                if seg == 1 and k != drop_state_tick:
+                    s = LegState()
+                    stamp(s.header, k)
+                    s.header.frame_id = f"leg_{side}1"
+                    s.tick, s.segment, s.side = k, 1, j % 2
+                    s.tip_position = _tip_leg(k, side)
+                    p, q = s.trunk_pose.position, s.trunk_pose.orientation
+                    p.x, p.y, p.z = (float(v) for v in pos[0])
+                    q.x, q.y, q.z, q.w = quats[0]
+                    bag.write_message(f"/fcp/leg_{side}1/state", s, t)
+            if k % pose_every == 0:
+                pa = PoseArray()
+                stamp(pa.header, k)
+                pa.header.frame_id = "odom"
+                for i in range(N):
+                    ps = Pose()
+                    ps.position.x, ps.position.y, ps.position.z = (float(v) for v in pos[i])
+                    (ps.orientation.x, ps.orientation.y, ps.orientation.z,
+                     ps.orientation.w) = quats[i]
+                    pa.poses.append(ps)
+                bag.write_message("/fcp/trunk_poses", pa, t)
+    return path
+
+
+# --------------------------------------------------------------------------- figures
+
+def test_gait_rows_order_and_rgb():
+    modes = _modes()
+    labels, rows = F.gait_rows(modes)
+    assert labels == ["L1", "L2", "L3", "R1", "R2", "R3"]
+    assert rows.shape == (2 * N, T)
+    assert np.array_equal(rows[0], modes[:, 0]) and np.array_equal(rows[N], modes[:, 1])
+    rgb = F.gait_rgb(modes)
+    assert rgb.shape == (2 * N, T, 3)
+    assert tuple(rgb[1, 5 + 8 * 2]) == F.hex_to_rgb(F.MODE_COLOURS[1])      # L2 = leg 2
+    assert tuple(rgb[1, 0]) == F.hex_to_rgb(F.MODE_COLOURS[4])
+
+
+def _colour_mask(img: np.ndarray, colour: str, tol: int = 6) -> np.ndarray:
+    return np.all(np.abs(img[..., :3].astype(int) - np.array(F.hex_to_rgb(colour))) <= tol, axis=-1)
+
+
+def test_gait_figure_rows_and_colours(tmp_path):
+    """The PNG has two panels of N rows; in row r of a panel each swing mode appears in the
+    columns of its ticks (a diagonal: each leg later than the one in front)."""
+    from PIL import Image
+    modes = _modes()
+    out = F.gait_figure(modes, DT, tmp_path / "gait.png", dpi=80)
+    assert _is_png(out)
+    img = np.asarray(Image.open(out).convert("RGB"))
+    stance = _colour_mask(img, F.MODE_COLOURS[4])
+    rows_with = np.nonzero(stance.sum(axis=1) > 50)[0]
+    panels = np.split(rows_with, np.nonzero(np.diff(rows_with) > 1)[0] + 1)
+    assert len(panels) == 2
+    cols = np.nonzero(stance[rows_with].any(axis=0))[0]
+    x0, x1 = cols.min(), cols.max() + 1
+    for p, panel in enumerate(panels):
+        y0, y1 = panel.min(), panel.max() + 1
+        assert y1 - y0 > 3 * N
+        for r in range(N):
+            j = 2 * r + p                                  # leg index (L: even, R: odd)
+            yc = int(y0 + (r + 0.5) * (y1 - y0) / N)
+            line = img[yc:yc + 1, x0:x1]
+            for mode in (1, 2, 3):
+                xs = np.nonzero(_colour_mask(line, F.MODE_COLOURS[mode])[0])[0]
+                assert xs.size, f"panel {p} row {r}: no mode {mode}"
+                ticks = (np.nonzero(modes[:, j] == mode)[0] + 0.5) / T * (x1 - x0)
+                assert abs(xs.mean() - ticks.mean()) < 2.0, (p, r, mode)
+            assert _colour_mask(line, F.MODE_COLOURS[4])[0].mean() > 0.5
+
+
+def test_gait_figure_window(tmp_path):
+    out = F.gait_figure(_modes(), DT, tmp_path / "g.png", t_range=(0.1, 0.3))
+    assert _is_png(out)
+
+
+def test_contacts_and_paths_figures(tmp_path):
+    head = np.array([_trunks(k)[0][0, :2] for k in range(T)])
+    left = np.array([[0.1, 0.4, 0.0], [0.3, 0.45, 0.0]])
+    right = np.array([[0.2, -0.3, 0.0]])
+    out = F.contacts_figure(head, left, right, tmp_path / "c.png", head_t=np.arange(T) * DT,
+                            phases=_phases(), title="synthetic")
+    assert _is_png(out)
+    assert _is_png(F.contacts_figure(np.zeros((0, 2)), [], [], tmp_path / "empty.png"))
+    trunk = np.array([_trunks(k)[0] for k in range(T)])
+    assert _is_png(F.paths_figure(trunk, np.arange(T) * DT, tmp_path / "p.png"))
+
+
+def test_snapshots_figure_and_palette_fallback(tmp_path):
+    rng = np.random.default_rng(0)
+    frames = [(t, rng.integers(0, 255, (60, 160, 3), dtype=np.uint8)) for t in (0.0, 1.0, 2.5)]
+    out = F.snapshots_figure(frames, tmp_path / "s.png", title="noise", frame_width_px=300)
+    data = out.read_bytes()
+    assert data[:8] == PNG and len(data) <= F.MAX_BYTES * 1.5
+    with pytest.raises(ValueError):
+        F.snapshots_figure([], tmp_path / "none.png")
+
+
+# --------------------------------------------------------------------------- inputs
+
+def test_run_dir_loads(tmp_path):
+    d = load_run_dir(_write_run_dir(tmp_path / "run"))
+    assert d.segments == N and d.ticks == T and d.scenario == "turn"
+    c = d.contact_points()
+    assert len(c["L"]) == 1 and len(c["R"]) == 1
+    phases = d.phase_list()
+    assert phases[-1]["t1_s"] == pytest.approx(T * DT)
+
+
+def test_bag_gives_the_same_as_the_history(tmp_path):
+    hist = load_run_dir(_write_run_dir(tmp_path / "run"))
+    bag = load_bag(_write_bag(tmp_path / "run.mcap"))
+    assert np.array_equal(bag.modes, hist.modes)
+    assert bag.control_dt_s == pytest.approx(DT)
+    cb, ch = bag.contact_points(), hist.contact_points()
+    for side in "LR":
+        assert np.array_equal(cb[side + "_ticks"], ch[side + "_ticks"])
+        assert len(cb[side]) == 1
+        np.testing.assert_allclose(cb[side], ch[side], atol=1e-12)
+    assert np.array_equal(bag.trunk_ticks, np.arange(0, T, 5))
+    np.testing.assert_allclose(bag.trunk_xyz, hist.trunk_xyz[bag.trunk_ticks], atol=1e-6)
+    assert [p["command"] for p in bag.phase_list()] == ["forward", "left"]
+    assert bag.phase_list()[1]["t0_s"] == pytest.approx(0.2)
+    assert bag.scenario == "turn"
+
+
+def test_bag_missing_state_warns(tmp_path):
+    k = int(landings_from_modes(_modes()[:, 0])[0])
+    warnings = []
+    bag = load_bag(_write_bag(tmp_path / "b.mcap", drop_state_tick=k), warn=warnings.append)
+    assert len(bag.contact_points()["L"]) == 0 and len(bag.contact_points()["R"]) == 1
+    assert any("landing states missing" in w for w in warnings)
+
+
+def test_fast_leg_command_parse_matches_rclpy():
+    from fcp_gait_msgs.msg import LegCommand
+    from rclpy.serialization import serialize_message
+    for frame in ("", "a", "leg_L1", "leg_R10", "x" * 13):
+        m = LegCommand()
+        m.header.frame_id = frame
+        m.tick, m.segment, m.side, m.mode = 123456789, 7, 1, 3
+        m.desired_joint_angles = np.array([1.0, 2.0, 3.0])
+        assert _leg_command_fields(serialize_message(m)) == (123456789, 7, 1, 3)
+    assert _leg_command_fields(b"\x00\x00") is None
+
+
+def test_load_input_errors(tmp_path):
+    with pytest.raises(ReportError, match="no such file"):
+        load_input(tmp_path / "nope")
+    with pytest.raises(ReportError, match="no history.npz"):
+        load_input(tmp_path)
+    (tmp_path / "x.txt").write_text("hello")
+    with pytest.raises(ReportError, match="unknown input"):
+        load_input(tmp_path / "x.txt")
+    (tmp_path / "bad.mcap").write_bytes(b"not an mcap file at all")
+    with pytest.raises(ReportError):
+        load_input(tmp_path / "bad.mcap")
+    np.savez(tmp_path / "h.npz", modes=np.zeros((3, 4)))
+    with pytest.raises(ReportError, match="missing"):
+        load_input(tmp_path / "h.npz")
+
+
+def test_bag_without_commands_is_an_error(tmp_path):
+    from std_msgs.msg import String
+
+    from fcp_gait_ros.bag.writer import BagWriter
+    with BagWriter(tmp_path / "other.mcap") as bag:
+        bag.write_message("/chatter", String(data="hi"), 1)
+    with pytest.raises(ReportError, match="not a bag of the FCP graph"):
+        load_bag(tmp_path / "other.mcap")
+
+
+# --------------------------------------------------------------------------- CLI
+
+def test_cli_run_dir(tmp_path, capsys):
+    run = _write_run_dir(tmp_path / "run")
+    assert report_main([str(run), "--out", str(tmp_path / "figs")]) == 0
+    printed = capsys.readouterr().out.split()
+    names = [Path(p).name for p in printed]
+    assert names == ["contacts.png", "gait.png", "paths.png"]
+    assert all(_is_png(Path(p)) for p in printed)
+    assert report_main([str(run)]) == 0                      # default: into the run folder
+    assert (run / "gait.png").is_file()
+
+
+def test_cli_bag(tmp_path, capsys):
+    bag = _write_bag(tmp_path / "run.mcap")
+    assert report_main([str(bag), "--out", str(tmp_path / "f")]) == 0
+    printed = capsys.readouterr().out.split()
+    assert [Path(p).name for p in printed] == ["contacts.png", "gait.png", "paths.png"]
+
+
+@pytest.mark.parametrize("args, message", [
+    (["{tmp}/missing"], "no such file or directory"),
+    (["{tmp}"], "not a run folder"),
+    (["{tmp}/junk.bin"], "unknown input"),
+    (["{tmp}/junk.mcap"], "error:"),
+])
+def test_cli_bad_input_one_line(tmp_path, args, message):
+    (tmp_path / "junk.bin").write_bytes(b"\x00" * 10)
+    (tmp_path / "junk.mcap").write_bytes(b"\x00" * 10)
+    argv = [a.format(tmp=tmp_path) for a in args]
+    proc = subprocess.run([sys.executable, "-m", "fcp_gait_ros.report", *argv],
+                          capture_output=True, text=True, timeout=60, cwd=ROOT)
+    assert proc.returncode == 1
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("fcp-report: error:") and message in lines[0]
+    assert "Traceback" not in proc.stderr and proc.stdout == ""
+
+
+def test_cli_usage_errors(capsys):
+    with pytest.raises(SystemExit) as exc:
+        report_main([])
+    assert exc.value.code == 2
+    with pytest.raises(SystemExit) as exc:
+        report_main(["x", "--gait-window", "5:1"])
+    assert exc.value.code == 2
+
+
+# --------------------------------------------------------------------------- snapshots (PyBullet)
+
+def test_snapshots_render_and_do_not_change_the_trajectory(tmp_path):
+    from fcp_gait_ros.report.cli import quiet_pybullet_import
+    quiet_pybullet_import()
+    from fcp_gait_ros.config import load_config
+    from fcp_gait_ros.lockstep import DirectLoop, schedule_ticks
+    from fcp_gait_ros.report.snapshots import framed_camera, render_snapshots
+    from fcp_gait_ros.runner import SimulationRun
+    from fcp_gait_ros.scenario import load_scenario
+    cfg = load_config()
+    scen = load_scenario("stairs")
+    ticks = 20
+    plain = SimulationRun(cfg, scen, keep_history=False)
+    try:
+        DirectLoop(cfg, plain, schedule_ticks([(c.t, c.value) for c in scen.commands],
+                                              cfg.sim.control_dt_s), []).run(ticks)
+        reference = plain.summary("direct", 1.0)
+    finally:
+        plain.close()
+    res = render_snapshots(cfg, scen, [0.0, ticks * cfg.sim.control_dt_s],
+                           recorded_summary=reference)
+    assert res.matches_recorded is True
+    assert [t for t, _ in res.frames] == [0.0, pytest.approx((ticks - 1) * cfg.sim.control_dt_s)]
+    img = res.frames[0][1]
+    assert img.dtype == np.uint8 and img.ndim == 3 and img.shape[2] == 3
+    assert img.std() > 10                                    # not a blank frame
+    out = F.snapshots_figure(res.frames, tmp_path / "snapshots.png")
+    assert _is_png(out)
+    cam = framed_camera(-3.5, 7.5, 2.8, 0.5)
+    assert cam.width == 1200 and 200 < cam.height < 400
+
+
+# --------------------------------------------------------------------------- results page
+
+def test_scenario_copy_seed_and_duration(tmp_path):
+    from fcp_gait_ros.report.results import plan_jobs
+    from fcp_gait_ros.scenario import load_scenario
+    jobs = plan_jobs(tmp_path, ["turn", "rough", "stairs"], [7, 8], duration_s=12.0)
+    assert [j.key for j in jobs] == ["turn", "rough-seed7", "rough-seed8", "stairs"]
+    rough = load_scenario(jobs[1].scenario_file)
+    assert rough.terrain.seed == 7 and rough.duration_s == 12.0 and rough.name == "rough"
+    turn = load_scenario(jobs[0].scenario_file)
+    assert [c.command for c in turn.commands] == ["forward", "left"]     # 30 s, 40 s dropped
+    assert jobs[3].snapshot_times[0] == 0.0 and jobs[3].snapshot_times[-1] == 12.0
+    full = plan_jobs(tmp_path / "full", ["stairs"], [], snapshots=False)
+    assert full[0].duration_s == 120.0 and full[0].snapshot_times == []
+
+
+def _result(key, scenario, **summary):
+    base = {"scenario": scenario, "segments": 10, "sim_time_s": 30.0, "forward_m": 3.5,
+            "lateral_m": 0.1, "heading_change_deg": 0.0, "fallen": False, "fallen_reason": None,
+            "segments_on_top": None, "relay_error_m": {"median": 0.01, "p95": 0.03, "max": 0.05, "count": 10},
+            "coupled_swing_violations": 0, "steps_per_leg": {"min": 5, "max": 9}, "deadlock": False,
+            "rtf": 1.5, "phases": [{"command": "forward", "t0_s": 0.0, "t1_s": 30.0,
+                                    "forward_m": 3.5, "heading_change_deg": 0.5}]}
+    base.update(summary)
+    return {"job": {"key": key, "label": key, "scenario": scenario, "duration_s": base["sim_time_s"]},
+            "summary": base, "error": None, "figures": {}, "extra": {}}
+
+
+def test_floors_and_page(tmp_path):
+    from fcp_gait_ros.report.results import floor_checks, write_results_md
+    turn_phases = [{"command": "forward", "t0_s": 0, "t1_s": 10, "forward_m": 1, "heading_change_deg": 1},
+                   {"command": "left", "t0_s": 10, "t1_s": 30, "forward_m": 1, "heading_change_deg": 45.0},
+                   {"command": "right", "t0_s": 40, "t1_s": 60, "forward_m": 1, "heading_change_deg": -12.0}]
+    results = [_result("flat", "flat"),
+               _result("turn", "turn", sim_time_s=60.0, phases=turn_phases),
+               _result("stairs", "stairs", sim_time_s=120.0, segments_on_top=10),
+               _result("rough-seed1", "rough", forward_m=1.5)]
+    results.append({"job": {"key": "box", "label": "box", "scenario": "box", "duration_s": 60.0},
+                    "summary": None, "error": "RuntimeError: boom", "figures": {}})
+    fig = F.paths_figure(np.zeros((3, 10, 3)), np.arange(3) * DT, tmp_path / "runs" / "paths.png")
+    results[1]["figures"] = {"paths.png": str(fig)}
+    checks = {(name, label): passed for name, label, _, passed in floor_checks(results)}
+    assert all(v for (n, l), v in checks.items() if l == "flat")
+    assert checks[("turn: heading change ≥ +30° during 'left'", "turn")] is True
+    assert checks[("turn: heading change ≤ −30° during 'right'", "turn")] is False
+    assert checks[("stairs: all N trunks above the top tread within 120 s, not fallen", "stairs")] is True
+    assert checks[("rough: forward ≥ 2.0 m in 30 s, not fallen", "rough-seed1")] is False
+    assert checks[("box: the whole body gets over the 0.15 m box", "box")] is None
+    page = tmp_path / "docs" / "results.md"
+    written = write_results_md(results, page, tmp_path / "docs" / "figures",
+                               command="fcp-report --results", layout="direct", total_wall_s=90.0)
+    text = page.read_text()
+    assert [p.name for p in written] == ["turn_paths.png"]
+    assert "![Trunk paths of the turning run](figures/turn_paths.png)" in text
+    assert "fcp-report --results" in text and "regenerated by the command" in text
+    assert "| flat | 30.0 | +3.50 |" in text
+    assert "error: RuntimeError: boom" in text
+    assert "Machine:" in text
+    from fcp_gait_ros.report.results import format_table
+    table = format_table([(r["job"]["label"], r["summary"]) for r in results]).splitlines()
+    assert table[0].split()[0] == "run" and len(table) == 1 + len(results)
+    assert table[2].split()[:4] == ["turn", "60.0", "+3.50", "+0.10"] and "l+45" in table[2]
+
+
+def test_results_one_tiny_run(tmp_path):
+    """The whole path of one run: direct run, summary + history, figures, the page."""
+    from fcp_gait_ros.report.results import plan_jobs, run_job, write_results_md
+    job = plan_jobs(tmp_path / "runs", ["flat"], [], duration_s=0.1)[0]
+    res = run_job(job)
+    assert res["error"] is None, res["error"]
+    assert res["summary"]["sim_time_s"] == pytest.approx(0.1)
+    assert sorted(res["figures"]) == ["contacts.png", "gait.png", "paths.png"]
+    run = load_run_dir(job.run_dir)
+    assert run.ticks == 10
+    write_results_md([res], tmp_path / "docs" / "results.md", tmp_path / "docs" / "figures",
+                     command="fcp-report --results --duration 0.1", layout="direct", total_wall_s=1.0)
+    assert (tmp_path / "docs" / "figures" / "flat_gait.png").is_file()
+
+
+def test_results_processes_layout_without_launcher_is_one_line(tmp_path, monkeypatch):
+    from fcp_gait_ros.report import results as R
+    monkeypatch.setattr(R, "_launcher_command", lambda: (_ for _ in ()).throw(
+        ReportError("--layout processes needs the launcher (fcp-launch), which is not installed yet")))
+    assert report_main(["--results", "--layout", "processes", "--docs", str(tmp_path),
+                        "--runs-dir", str(tmp_path / "r")]) == 1
