@@ -242,16 +242,23 @@ def _results(args, argv: Sequence[str]) -> int:
         raise ReportError(f"--jobs must be >= 1, got {args.jobs}")
     if args.layout == "processes":
         R._launcher_command()          # fail early, with one line, if there is no launcher
+    from fcp_gait_ros.config import ConfigError, load_config
+    try:
+        cfg = load_config(args.config)       # once: every run of the page uses the same one
+    except (ConfigError, OSError) as err:
+        raise ReportError(" ".join(str(err).split())) from None
     jobs = R.plan_jobs(runs, scenarios, seeds, args.duration, args.layout, not args.no_snapshots)
     total = sum(j.duration_s for j in jobs)
     sys.stderr.write(f"{PROG}: {len(jobs)} runs ({', '.join(j.label for j in jobs)}), {total:g} s "
                      f"of sim time in the {args.layout} layout, {jobs_at_once} at a time\n")
     start = time.perf_counter()
-    results = R.run_all(jobs, jobs_at_once, args.config)
+    results = R.run_all(jobs, jobs_at_once, cfg)
     wall = time.perf_counter() - start
     command = "fcp-report " + " ".join(shlex.quote(a) for a in argv)
     written = R.write_results_md(results, docs / "results.md", docs / "figures", command=command,
-                                 layout=args.layout, total_wall_s=wall)
+                                 layout=args.layout, total_wall_s=wall,
+                                 config=f"`{cfg_source(args.config)}`, parameters sha256 "
+                                        f"`{R.config_digest(cfg)}`")
     for f in [docs / "results.md", *written]:
         print(f)
     sys.stderr.write(R.format_table([(r["job"]["label"], r["summary"]) for r in results]) + "\n")
@@ -261,6 +268,16 @@ def _results(args, argv: Sequence[str]) -> int:
         sys.stderr.write(f"{PROG}: error: {len(failed)} run(s) failed: {', '.join(failed)}\n")
         return 1
     return 0
+
+
+def cfg_source(path: Optional[str]) -> str:
+    from fcp_gait_ros.config import default_config_path
+    p = Path(path) if path else default_config_path()
+    try:
+        from fcp_gait_ros.report.results import REPO
+        return str(p.resolve().relative_to(REPO))
+    except ValueError:
+        return str(p)
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:

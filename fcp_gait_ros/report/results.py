@@ -230,14 +230,27 @@ def _run_processes(job: Job, cfg) -> tuple[dict, list]:
     return summary, frames
 
 
-def run_job(job: Job, config_path: Optional[str] = None) -> dict:
-    """Run one job and make its figures in its run folder; a dict for the page (never raises)."""
+def config_digest(cfg) -> str:
+    """First 12 hex digits of the sha256 of the configuration (all parameters, sorted)."""
+    import hashlib
+
+    from fcp_gait_ros.config import flatten
+    text = json.dumps(flatten(cfg), sort_keys=True, default=str)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()[:12]
+
+
+def run_job(job: Job, cfg=None) -> dict:
+    """Run one job with the configuration ``cfg`` (None: load the shipped one) and make its
+    figures in its run folder; a dict for the page (never raises).  The caller loads the
+    configuration once for all jobs, so that every run of a page uses the same one."""
     from fcp_gait_ros.report import cli
     cli.quiet_pybullet_import()
     out = {"job": dataclasses.asdict(job), "summary": None, "error": None, "figures": {}}
     try:
-        from fcp_gait_ros.config import load_config
-        cfg = load_config(config_path)
+        if cfg is None:
+            from fcp_gait_ros.config import load_config
+            cfg = load_config()
+        out["config_sha256"] = config_digest(cfg)
         runner = _run_processes if job.layout == "processes" else _run_direct
         summary, frames = runner(job, cfg)
         out["summary"] = summary
@@ -269,22 +282,22 @@ def _extra_metrics(job: Job) -> dict:
 
 
 def _worker(args) -> dict:
-    job, config_path = args
-    return run_job(job, config_path)
+    job, cfg = args
+    return run_job(job, cfg)
 
 
-def run_all(jobs: Sequence[Job], jobs_at_once: int = 1, config_path: Optional[str] = None) -> list[dict]:
+def run_all(jobs: Sequence[Job], jobs_at_once: int = 1, cfg=None) -> list[dict]:
     """Run the jobs (longest first when in parallel); results in the order of ``jobs``."""
     order = sorted(range(len(jobs)), key=lambda i: -jobs[i].duration_s)
     results: dict[int, dict] = {}
     if jobs_at_once <= 1 or len(jobs) <= 1:
         for i in range(len(jobs)):
-            results[i] = run_job(jobs[i], config_path)
+            results[i] = run_job(jobs[i], cfg)
     else:
         import concurrent.futures as cf
         import multiprocessing as mp
         with cf.ProcessPoolExecutor(max_workers=jobs_at_once, mp_context=mp.get_context("spawn")) as pool:
-            futures = {pool.submit(_worker, (jobs[i], config_path)): i for i in order}
+            futures = {pool.submit(_worker, (jobs[i], cfg)): i for i in order}
             try:
                 for fut in cf.as_completed(futures):
                     results[futures[fut]] = fut.result()
@@ -463,7 +476,7 @@ def format_table(rows: Sequence[tuple[str, Optional[dict]]]) -> str:
 
 def write_results_md(results: Sequence[dict], path: Path, figures_dir: Path, *, command: str,
                      layout: str, total_wall_s: float, machine: Optional[dict] = None,
-                     git: Optional[dict] = None) -> list[Path]:
+                     git: Optional[dict] = None, config: Optional[str] = None) -> list[Path]:
     """Write the page and copy its figures into ``figures_dir``; returns the figures written."""
     path, figures_dir = Path(path), Path(figures_dir)
     machine = machine or machine_info()
@@ -502,6 +515,7 @@ def write_results_md(results: Sequence[dict], path: Path, figures_dir: Path, *, 
         + f"; {machine['os']}; Python {machine['python']}, PyBullet {machine['pybullet']}"
         + (f"; load average at the end {machine['load_average']}" if machine.get("load_average") else "")
         + f". Wall time of the whole page: {total_wall_s / 60:.1f} min.",
+        *([f"Configuration: {config}."] if config else []),
         "",
         "## Measured metrics",
         "",
