@@ -14,6 +14,13 @@ PACKAGE = "fcp_gait_ros"
 # fcp-report, fcp-bench); test/test_package.py imports every target.
 CONSOLE_SCRIPTS = [
     "fcp-verify = fcp_gait_ros.verify:main",
+    # the node graph (docs/graph.md)
+    "fcp-launch = fcp_gait_ros.launch.cli:main",
+    "fcp-leg = fcp_gait_ros.ros.leg_node:main",
+    "fcp-operator = fcp_gait_ros.ros.operator_node:main",
+    "fcp-sim = fcp_gait_ros.ros.sim_node:main",
+    "fcp-teleop = fcp_gait_ros.ros.teleop:main",
+    "fcp-graph-check = fcp_gait_ros.ros.graph_check:main",
 ]
 
 # Pip names of the Python libraries package.xml lists as rosdep keys (test/test_package.py

@@ -1,0 +1,462 @@
+"""``fcp-launch``: run a scenario with the node graph, all started by one Python script.
+
+    fcp-launch [--layout processes|single-process|direct] [--scenario NAME|FILE]
+               [--duration S] [--realtime] [--summary FILE.json] [--run-dir DIR]
+               [--gui] [--seed N] [--params FILE ...] [--param key:=value ...]
+               [--domain-id ID] [--network] [--only ROLE[,ROLE]] [--record FILE.mcap]
+               [--quiet] [--ros-args -p key:=value ...]
+
+Layouts (docs/graph.md): ``processes`` (default) one OS process per node: the
+simulator, the operator and the 2N leg nodes; ``single-process`` the same nodes in
+this process under one EventsExecutor; ``direct`` no ROS at all (DirectLoop).  The three
+give the same ``trajectory_sha256`` for the same scenario and parameters.
+
+Everything is validated before anything starts (exit 2 with one line naming the
+problem).  The run folder (default ``runs/<scenario>-<timestamp>/``) receives each
+node's log (``logs/``), ``summary.json`` and ``history.npz``.  Exit codes: 0 the run
+completed; 1 it failed (a node died, the graph did not come up...); 2 bad options,
+parameters or scenario; 130 stopped with Ctrl-C.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+from typing import Optional
+
+__all__ = ["main", "build_parser"]
+
+PROG = "fcp-launch"
+LAYOUTS = ("processes", "single-process", "direct")
+ROLES = ("sim", "operator", "legs")
+EXIT_OK, EXIT_FAIL, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+
+class _UsageError(Exception):
+    pass
+
+
+class _LineStream:
+    """A stream that ends progress lines with newlines (for logs and pipes)."""
+
+    def __init__(self, stream):
+        self.stream = stream
+
+    def write(self, text: str) -> None:
+        self.stream.write(text.replace("\r", "\n"))
+
+    def flush(self) -> None:
+        self.stream.flush()
+
+    def isatty(self) -> bool:
+        return False
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog=PROG, description="Run the FCP centipede: simulator, operator and one node per leg.",
+        epilog="Arguments after --ros-args: '-p key:=value' (same as --param) and "
+               "'--params-file FILE' (same as --params).")
+    p.add_argument("--layout", choices=LAYOUTS, default="processes",
+                   help="processes: one OS process per node (default); single-process: all nodes in "
+                        "this process, one EventsExecutor; direct: no ROS")
+    p.add_argument("--scenario", default="flat", help="scenario name (config/scenarios) or file (default: flat)")
+    p.add_argument("--duration", type=float, default=None, metavar="S",
+                   help="sim seconds to run (default: the scenario's duration_s)")
+    p.add_argument("--realtime", action="store_true", help="never faster than the wall clock (for live teleop)")
+    p.add_argument("--summary", type=Path, default=None, metavar="FILE.json", help="also write the summary here")
+    p.add_argument("--run-dir", type=Path, default=None, metavar="DIR",
+                   help="run folder (default runs/<scenario>-<timestamp>)")
+    p.add_argument("--gui", action="store_true", help="PyBullet GUI (needs a display)")
+    p.add_argument("--seed", type=int, default=None, help="seed of a heightfield scenario")
+    p.add_argument("--params", action="append", default=[], metavar="FILE",
+                   help="parameter file laid over config/fcp_gait.yaml (repeatable, later wins)")
+    p.add_argument("--param", action="append", default=[], metavar="KEY:=VALUE",
+                   help="one parameter override, e.g. gait.kp:=500.0 (repeatable)")
+    p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: the environment's, or 0)")
+    p.add_argument("--network", action="store_true",
+                   help="discover nodes on the network (multi-host); default: this host only")
+    p.add_argument("--only", default=None, metavar="ROLE[,ROLE]",
+                   help="start only these (processes layout): sim, operator, legs, or leg names such as L3")
+    p.add_argument("--record", type=Path, default=None, metavar="FILE.mcap",
+                   help="record every topic into a ros2 MCAP bag (fcp-bag record)")
+    p.add_argument("--startup-timeout", type=float, default=120.0, metavar="S",
+                   help="wall seconds for the graph to come up (default 120)")
+    p.add_argument("--quiet", action="store_true", help="no progress, only errors and the final line")
+    return p
+
+
+def _split_ros_args(argv: list[str]) -> tuple[list[str], list[str], list[str]]:
+    """(own args, -p overrides, params files) from a command line with --ros-args."""
+    if "--ros-args" not in argv:
+        return argv, [], []
+    i = argv.index("--ros-args")
+    own, rest = argv[:i], argv[i + 1:]
+    if "--" in rest:
+        j = rest.index("--")
+        own += rest[j + 1:]
+        rest = rest[:j]
+    overrides, files = [], []
+    k = 0
+    while k < len(rest):
+        a = rest[k]
+        if a in ("-p", "--param") and k + 1 < len(rest):
+            overrides.append(rest[k + 1])
+            k += 2
+        elif a == "--params-file" and k + 1 < len(rest):
+            files.append(rest[k + 1])
+            k += 2
+        elif a.startswith("--") and a not in ("--remap", "-r", "--log-level", "--enclave"):
+            # an fcp-launch option after the ROS arguments: the ROS section ends here
+            own += rest[k:]
+            break
+        else:
+            raise _UsageError(f"unsupported ROS argument {a!r} (supported: -p key:=value, --params-file FILE)")
+    return own, overrides, files
+
+
+def _parse_only(text: Optional[str], segments: int):
+    """--only -> (sim?, operator?, set of (segment, side)) or None for everything."""
+    from fcp_gait_ros.lockstep import leg_ids
+    from fcp_gait_ros.ros.topics import parse_leg_name
+    if text is None:
+        return None
+    sim = op = False
+    legs = set()
+    for part in [p.strip() for p in text.split(",") if p.strip()]:
+        if part == "sim":
+            sim = True
+        elif part == "operator":
+            op = True
+        elif part == "legs":
+            legs.update(leg_ids(segments))
+        else:
+            try:
+                legs.add(parse_leg_name(part, segments))
+            except ValueError as exc:
+                raise _UsageError(f"--only: {exc}; roles are sim, operator, legs or leg names") from None
+    if not (sim or op or legs):
+        raise _UsageError("--only: nothing to start")
+    return sim, op, legs
+
+
+def _ros_param_args(config_file: Path, overlays: list[str], overrides: list[str]) -> list[str]:
+    args = ["--params-file", str(config_file)]
+    for f in overlays:
+        args += ["--params-file", str(f)]
+    for o in overrides:
+        args += ["-p", o]
+    return args
+
+
+def main(argv: Optional[list[str]] = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    err = sys.stderr
+    try:
+        own, ros_overrides, ros_files = _split_ros_args(argv)
+    except _UsageError as exc:
+        print(f"{PROG}: error: {exc}", file=err)
+        return EXIT_USAGE
+    args = build_parser().parse_args(own)
+    overlays = list(args.params) + ros_files
+    overrides_text = list(args.param) + ros_overrides
+
+    # ---------------------------------------------------------------- validate everything first
+    from fcp_gait_ros.config import ConfigError, default_config_path, load_config
+    from fcp_gait_ros.launch.options import (OptionError, default_run_dir, parse_param_overrides,
+                                             resolve_scenario, ticks_for)
+    from fcp_gait_ros.scenario import ScenarioError
+    try:
+        overrides = parse_param_overrides(overrides_text)
+        for f in overlays:
+            if not Path(f).is_file():
+                raise OptionError(f"--params {f}: no such parameter file")
+        cfg = load_config(None, overrides=overrides, overlays=overlays)
+        scenario = resolve_scenario(args.scenario, args.seed)
+        duration = args.duration if args.duration is not None else scenario.duration_s
+        ticks = ticks_for(duration, cfg.sim.control_dt_s)
+        only = _parse_only(args.only, cfg.robot.segments)
+        if only is not None and args.layout != "processes":
+            raise OptionError("--only needs --layout processes")
+        if args.record is not None and args.layout == "direct":
+            raise OptionError("--record needs a ROS layout (processes or single-process)")
+        if args.domain_id is not None and not 0 <= args.domain_id <= 232:
+            raise OptionError(f"--domain-id must be in 0..232, got {args.domain_id}")
+        if args.startup_timeout <= 0:
+            raise OptionError("--startup-timeout must be > 0")
+    except (ConfigError, ScenarioError, OptionError, _UsageError) as exc:
+        print(f"{PROG}: error: {exc}", file=err)
+        return EXIT_USAGE
+    run_dir = args.run_dir if args.run_dir is not None else default_run_dir(scenario.name)
+    try:
+        run_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        print(f"{PROG}: error: cannot create the run folder {run_dir}: {exc.strerror}", file=err)
+        return EXIT_USAGE
+
+    from fcp_gait_ros.ros.common import StopFlag
+    stop = StopFlag().install()
+    out = err if err.isatty() else _LineStream(err)
+    if not args.quiet:
+        print(f"{PROG}: scenario '{scenario.name}' ({ticks * cfg.sim.control_dt_s:.2f} s sim), layout "
+              f"{args.layout}, {cfg.robot.segments} segments; run folder {run_dir}", file=err, flush=True)
+
+    if args.layout == "direct":
+        from fcp_gait_ros.launch.direct import run_direct
+        summary = run_direct(cfg, scenario, ticks, run_dir=run_dir, summary_path=args.summary,
+                             progress=not args.quiet, realtime=args.realtime, gui=args.gui, stop=stop)
+        _final_line(summary, run_dir, err)
+        return EXIT_INTERRUPTED if summary.get("interrupted") else EXIT_OK
+
+    # ---------------------------------------------------------------- ROS environment
+    if args.domain_id is not None:
+        os.environ["ROS_DOMAIN_ID"] = str(args.domain_id)
+    if args.network:
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "SUBNET"
+    else:
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        os.environ.pop("ROS_STATIC_PEERS", None)
+    os.environ.pop("ROS_LOCALHOST_ONLY", None)
+    os.environ.setdefault("ROS_LOG_DIR", str(run_dir / "logs" / "ros"))
+    param_args = _ros_param_args(default_config_path(), overlays, overrides_text)
+    from fcp_gait_ros.lockstep import schedule_ticks
+    ticks_of = schedule_ticks([(c.t, c.value) for c in scenario.commands], cfg.sim.control_dt_s)
+    schedule = [(tick, c.command) for (tick, _), c in zip(ticks_of, scenario.commands)]
+    run = _Run(args, cfg, scenario, ticks, run_dir, param_args, schedule, only, stop, out)
+    try:
+        return run.execute()
+    finally:
+        run.cleanup()
+
+
+def _final_line(summary: Optional[dict], run_dir: Path, err) -> None:
+    if not summary:
+        return
+    print(f"{PROG}: {'interrupted' if summary.get('interrupted') else 'finished'}: {summary['scenario']} "
+          f"({summary['layout']}): {summary['sim_time_s']:.2f} s sim in {summary['wall_time_s']:.2f} s wall "
+          f"(RTF {summary['rtf']}), forward {summary['forward_m']:+.3f} m, heading "
+          f"{summary['heading_change_deg']:+.1f} deg, fallen {summary['fallen']}, deadline misses "
+          f"{summary['deadline_misses']}; trajectory {summary['trajectory_sha256'][:16]}; "
+          f"summary {run_dir / 'summary.json'}", file=err, flush=True)
+
+
+class _Run:
+    """One ROS run (processes or single-process layout)."""
+
+    def __init__(self, args, cfg, scenario, ticks, run_dir: Path, param_args, schedule, only, stop, out):
+        self.args, self.cfg, self.scenario, self.ticks = args, cfg, scenario, ticks
+        self.run_dir, self.param_args, self.schedule, self.only = run_dir, param_args, schedule, only
+        self.stop, self.out, self.err = stop, out, sys.stderr
+        self.children = None
+        self.context = None
+        self.nodes: list = []
+        self.sup = None
+        self.sim_node = None
+        self.executor = None
+
+    def say(self, text: str) -> None:
+        if not self.args.quiet:
+            print(f"{PROG}: {text}", file=self.err, flush=True)
+
+    def error(self, text: str) -> None:
+        print(f"{PROG}: error: {text}", file=self.err, flush=True)
+
+    # ---------------------------------------------------------------- what runs where
+    def _local_roles(self):
+        from fcp_gait_ros.lockstep import leg_ids
+        if self.only is None:
+            return True, True, list(leg_ids(self.cfg.robot.segments))
+        sim, op, legs = self.only
+        return sim, op, [leg for leg in leg_ids(self.cfg.robot.segments) if leg in legs]
+
+    def _sim_args(self, layout: str) -> list[str]:
+        a = self.args
+        out = ["--scenario", self.scenario.source, "--duration", repr(self.ticks * self.cfg.sim.control_dt_s),
+               "--run-dir", str(self.run_dir), "--layout", layout]
+        if a.realtime:
+            out.append("--realtime")
+        if a.seed is not None:
+            out += ["--seed", str(a.seed)]
+        if a.gui:
+            out.append("--gui")
+        return out
+
+    def execute(self) -> int:
+        from fcp_gait_ros.ros.common import init_context, make_executor
+        from fcp_gait_ros.ros.topics import graph_spec
+        from fcp_gait_ros.launch.supervisor import Children, Supervisor
+        a = self.args
+        sim_local, op_local, legs_local = self._local_roles()
+        expected = list(graph_spec(self.cfg.robot.segments))
+        py = sys.executable
+        t0 = time.monotonic()
+        self.context = init_context([PROG])
+        recorder_name = None
+        if a.layout == "processes":
+            self.children = ch = Children(self.run_dir / "logs", dict(os.environ))
+            if a.record is not None:
+                recorder_name = "fcp_bag_recorder"
+                ch.start("recorder", "/" + recorder_name,
+                         [py, "-u", "-m", "fcp_gait_ros.bag", "record", str(a.record), "--scenario",
+                          self.scenario.source, "--node-name", recorder_name])
+            if sim_local:
+                ch.start("sim", "/fcp/simulator", [py, "-u", "-m", "fcp_gait_ros.ros.sim_node",
+                                                    *self._sim_args("processes"), "--ros-args", *self.param_args])
+            if op_local:
+                ch.start("operator", "/fcp/operator", [py, "-u", "-m", "fcp_gait_ros.ros.operator_node",
+                                                        "--ros-args", *self.param_args])
+            for seg, side in legs_local:
+                name = f"leg_{side.value}{seg}"
+                ch.start(name, f"/fcp/{name}", [py, "-u", "-m", "fcp_gait_ros.ros.leg_node", f"{side.value}{seg}",
+                                                "--ros-args", *self.param_args])
+            self.say(f"started {len(ch.children)} processes (logs in {self.run_dir / 'logs'})")
+        else:
+            self._build_single_process(recorder=a.record)
+            recorder_name = "fcp_bag_recorder" if a.record is not None else None
+        self.sup = sup = Supervisor(self.context, self.cfg, expected_nodes=expected, schedule=self.schedule,
+                                    total_ticks=self.ticks, drive=sim_local, quiet=a.quiet,
+                                    recorder_node=recorder_name, startup_timeout_s=a.startup_timeout,
+                                    out=self.out)
+        self.executor = ex = make_executor(self.context)
+        ex.add_node(sup.node)
+        for n in self.nodes:
+            ex.add_node(n)
+        last_poll = 0.0
+        while True:
+            ex.spin_once(timeout_sec=0.1)
+            now = time.monotonic()
+            if now - last_poll < 0.1:
+                continue
+            last_poll = now
+            if self.stop.stopped:
+                sup.finish_progress()
+                self.say(f"stopping ({self.stop.reason})")
+                if self.sim_node is not None and self.sim_node.state == "running":
+                    self.sim_node.finish(interrupted=True)
+                self._stop_children()
+                return EXIT_INTERRUPTED
+            if self.children is not None:
+                dead = self.children.dead()
+                sim_child = self.children.by_name("sim")
+                if sim_child is not None and sim_child in dead and sim_child.poll() == 0 \
+                        and (self.run_dir / "summary.json").is_file():
+                    sim_child.expected_exit = True
+                    if sup.phase not in ("interrupted",):
+                        sup.phase = "finished"
+                    dead = [c for c in dead if c is not sim_child]
+                if dead:
+                    return self._child_died(dead)
+            if self.sim_node is not None and self.sim_node.done:
+                sup.phase = "finished" if self.sim_node.state == "finished" else "interrupted"
+            sup.poll()
+            if sup.phase == "failed":
+                sup.finish_progress()
+                self.error(sup.error)
+                self._stop_children()
+                return EXIT_FAIL
+            if sup.phase in ("finished", "interrupted"):
+                sup.finish_progress()
+                return self._finished(t0)
+
+    def _build_single_process(self, recorder: Optional[Path]) -> None:
+        from fcp_gait_ros.lockstep import leg_ids
+        from fcp_gait_ros.ros.leg_node import LegNode
+        from fcp_gait_ros.ros.operator_node import OperatorNode
+        from fcp_gait_ros.ros.sim_node import SimNode
+        from fcp_gait_ros.ros.params import ParameterError
+        ros_args = ["--ros-args", *self.param_args]
+        a = self.args
+        log = self.run_dir / "logs" / "single-process.log"
+        log.parent.mkdir(parents=True, exist_ok=True)
+        # the nodes' console output (rcutils writes to fd 2) goes to the log file; the
+        # launcher keeps the terminal
+        self._saved_err = os.dup(2)
+        self._log_fd = os.open(log, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        terminal = os.fdopen(os.dup(self._saved_err), "w", buffering=1)
+        self.err = terminal
+        self.out = terminal if terminal.isatty() else _LineStream(terminal)
+        os.dup2(self._log_fd, 2)
+        self.say(f"all nodes in this process; their log: {log}")
+        self.sim_node = SimNode(self.scenario, duration_s=self.ticks * self.cfg.sim.control_dt_s,
+                                run_dir=self.run_dir, layout="single-process", realtime=a.realtime,
+                                gui=a.gui, context=self.context, cli_args=ros_args)
+        self._owned = [self.sim_node, OperatorNode(context=self.context, cli_args=ros_args)]
+        for seg, side in leg_ids(self.cfg.robot.segments):
+            self._owned.append(LegNode(f"{side.value}{seg}", context=self.context, cli_args=ros_args))
+        self.nodes = [o.node for o in self._owned]
+        if recorder is not None:
+            from fcp_gait_ros.bag.recorder import Recorder
+            self._recorder = Recorder("fcp_bag_recorder", str(recorder), None, "sim", context=self.context)
+            self.nodes.append(self._recorder)
+
+    def _child_died(self, dead) -> int:
+        from fcp_gait_ros.launch.supervisor import describe_exit, tail
+        self.sup.finish_progress()
+        t = self.sup.tick
+        when = f" at sim t={t * self.cfg.sim.control_dt_s:.2f} s" if t is not None else " during start-up"
+        for c in dead:
+            self.error(f"node {c.node} ({c.name}, pid {c.pid}) died with {describe_exit(c.poll())}{when}; "
+                       f"last lines of {c.log_path}:\n{tail(c.log_path)}")
+        for c in dead:
+            c.expected_exit = True
+        self.say("stopping the run")
+        self._stop_children()
+        return EXIT_FAIL
+
+    def _stop_children(self) -> None:
+        if self.children is not None:
+            for note in self.children.stop_all(last=("recorder",)):
+                self.say(note)
+
+    def _finished(self, t0: float) -> int:
+        self._stop_children()
+        if not self.sup.drive:
+            self.say("the simulator (on another host) finished the run; nodes stopped")
+            return EXIT_OK
+        summary_path = self.run_dir / "summary.json"
+        try:
+            summary = json.loads(summary_path.read_text())
+        except (OSError, ValueError):
+            self.error(f"the simulator reported the end of the run but wrote no summary ({summary_path})")
+            return EXIT_FAIL
+        summary["schedule_slips"] = len(self.sup.slips)
+        if self.sup.slips:
+            summary["schedule_slip_notes"] = self.sup.slips
+            for s in self.sup.slips:
+                self.error(f"teleop schedule slip: {s} (the run is not comparable with the direct layout)")
+        text = json.dumps(summary, indent=2) + "\n"
+        summary_path.write_text(text)
+        if self.args.summary is not None:
+            self.args.summary.parent.mkdir(parents=True, exist_ok=True)
+            self.args.summary.write_text(text)
+        _final_line(summary, self.run_dir, self.err)
+        return EXIT_INTERRUPTED if summary.get("interrupted") else EXIT_OK
+
+    def cleanup(self) -> None:
+        try:
+            if self.children is not None:
+                self.children.stop_all(sigint_grace=2.0, sigterm_grace=2.0, last=("recorder",))
+            for o in getattr(self, "_owned", []):
+                try:
+                    o.destroy()
+                except Exception:
+                    pass
+            rec = getattr(self, "_recorder", None)
+            if rec is not None:
+                rec.close()
+                rec.destroy_node()
+            if self.sup is not None:
+                self.sup.destroy()
+        finally:
+            if self.context is not None and self.context.ok():
+                self.context.try_shutdown()
+            if getattr(self, "_saved_err", None) is not None:
+                os.dup2(self._saved_err, 2)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

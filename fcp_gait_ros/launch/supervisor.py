@@ -1,0 +1,455 @@
+"""The launcher's side of a ROS run: child processes and the supervising node.
+
+:class:`Children` starts each node as its own OS process (own process group, output
+to ``<run>/logs/<name>.log``, ``FCP_PARENT_PID`` so the child dies with the launcher
+via PR_SET_PDEATHSIG), notices a child that dies, and stops them all (SIGINT, then
+SIGTERM, then SIGKILL, by process group).
+
+:class:`Supervisor` is the launcher's rclpy node ``/fcp/launcher``:
+
+1. readiness barrier: every expected node has announced on ``/fcp/ready`` that its
+   lockstep endpoints are matched, and the launcher's own teleop/start publishers and
+   /clock subscription are matched (and the recorder subscribed to every topic);
+2. sends the scenario's t=0 command on ``/fcp/teleop`` and waits until
+   ``/fcp/operator/status`` shows it;
+3. sends ``/fcp/simulator/start``;
+4. sends every later scheduled command one tick early (on the /clock of its tick - 1):
+   the operator answers the /clock of tick k with the steering for tick k, so the
+   command takes effect exactly at its tick, as in the direct layout.  It checks the
+   tick the operator reports (``since_tick``) and counts any slip;
+5. shows progress (sim time, RTF, distance of the head) from /clock and the trunk poses;
+6. ends when the simulator reports ``finished``.
+"""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections import deque
+from pathlib import Path
+from typing import Callable, Optional, Sequence
+
+__all__ = ["Child", "Children", "Supervisor", "tail", "ProgressLine"]
+
+
+class ProgressLine:
+    """The status line of fcp_gait_ros.runner.Progress (same format), without importing
+    the simulator: sim time, real-time factor, distance of the head."""
+
+    def __init__(self, total_s: float, period_s: float = 1.0, stream=None):
+        self.total_s, self.period_s = total_s, period_s
+        self.stream = stream if stream is not None else sys.stderr
+        self.start = time.perf_counter()
+        self.last = -float("inf")
+
+    def update(self, sim_time_s: float, distance_m: float, force: bool = False) -> None:
+        now = time.perf_counter()
+        if not force and now - self.last < self.period_s:
+            return
+        self.last = now
+        wall = now - self.start
+        rtf = sim_time_s / wall if wall > 0 else 0.0
+        self.stream.write(f"  sim {sim_time_s:7.2f} / {self.total_s:.1f} s   RTF {rtf:5.2f}   "
+                          f"distance {distance_m:+6.2f} m{chr(10) if force else chr(13)}")
+        self.stream.flush()
+
+
+def tail(path: Path, lines: int = 12) -> str:
+    try:
+        text = Path(path).read_text(errors="replace")
+    except OSError:
+        return "<no log>"
+    text = text.replace("\r", "\n")
+    out = [ln for ln in text.splitlines() if ln.strip()][-lines:]
+    return "\n".join("    " + ln for ln in out) if out else "    <empty log>"
+
+
+def describe_exit(code: Optional[int]) -> str:
+    if code is None:
+        return "running"
+    if code < 0:
+        try:
+            return f"exit code {code} (killed by {signal.Signals(-code).name})"
+        except ValueError:
+            return f"exit code {code}"
+    return f"exit code {code}"
+
+
+class Child:
+    def __init__(self, name: str, node: str, argv: list[str], popen: subprocess.Popen, log_path: Path, log_file):
+        self.name, self.node, self.argv, self.popen = name, node, argv, popen
+        self.log_path, self._log_file = log_path, log_file
+        self.expected_exit = False
+
+    @property
+    def pid(self) -> int:
+        return self.popen.pid
+
+    def poll(self) -> Optional[int]:
+        return self.popen.poll()
+
+    def close_log(self) -> None:
+        try:
+            self._log_file.close()
+        except OSError:
+            pass
+
+
+def _group_alive(pgid: int) -> bool:
+    try:
+        os.killpg(pgid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    # killpg(0) succeeds for zombies too: look for a live member
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            stat = Path(f"/proc/{entry}/stat").read_text()
+        except OSError:
+            continue
+        rest = stat[stat.rfind(")") + 2:].split()
+        if len(rest) >= 3 and int(rest[2]) == pgid and rest[0] not in ("Z", "X"):
+            return True
+    return False
+
+
+class Children:
+    """The launcher's child processes (processes layout)."""
+
+    def __init__(self, log_dir: Path, env: dict[str, str]):
+        self.log_dir = Path(log_dir)
+        self.env = dict(env)
+        self.env["FCP_PARENT_PID"] = str(os.getpid())
+        self.env.setdefault("PYTHONUNBUFFERED", "1")
+        self.children: list[Child] = []
+
+    def start(self, name: str, node: str, argv: Sequence[str]) -> Child:
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        log_path = self.log_dir / f"{name}.log"
+        log_file = open(log_path, "wb")
+        log_file.write((" ".join(map(str, argv)) + "\n").encode())
+        log_file.flush()
+        popen = subprocess.Popen(list(map(str, argv)), stdout=log_file, stderr=subprocess.STDOUT,
+                                 stdin=subprocess.DEVNULL, env=self.env, start_new_session=True)
+        child = Child(name, node, list(map(str, argv)), popen, log_path, log_file)
+        self.children.append(child)
+        return child
+
+    def dead(self) -> list[Child]:
+        """Children that exited and were not expected to."""
+        return [c for c in self.children if not c.expected_exit and c.poll() is not None]
+
+    def by_name(self, name: str) -> Optional[Child]:
+        for c in self.children:
+            if c.name == name:
+                return c
+        return None
+
+    def stop_all(self, sigint_grace: float = 5.0, sigterm_grace: float = 3.0,
+                 last: Sequence[str] = ()) -> list[str]:
+        """Stop every child (the ones named in ``last`` after the others); returns a line
+        per child that needed SIGTERM or SIGKILL."""
+        notes: list[str] = []
+        first = [c for c in self.children if c.name not in last]
+        later = [c for c in self.children if c.name in last]
+        for group in (first, later):
+            if not group:
+                continue
+            for c in group:
+                c.expected_exit = True
+            pending = list(group)
+            for sig, grace in ((signal.SIGINT, sigint_grace), (signal.SIGTERM, sigterm_grace),
+                               (signal.SIGKILL, 5.0)):
+                pending = [c for c in pending if c.poll() is None or _group_alive(c.pid)]
+                if not pending:
+                    break
+                if sig != signal.SIGINT:
+                    notes.extend(f"{c.name} (pid {c.pid}) ignored the previous signal: sending {sig.name}"
+                                 for c in pending)
+                for c in pending:
+                    try:
+                        os.killpg(c.pid, sig)
+                    except ProcessLookupError:
+                        pass
+                deadline = time.monotonic() + grace
+                while time.monotonic() < deadline:
+                    pending = [c for c in pending if c.poll() is None or _group_alive(c.pid)]
+                    if not pending:
+                        break
+                    time.sleep(0.02)
+        for c in self.children:
+            c.poll()
+            c.close_log()
+        return notes
+
+
+class Supervisor:
+    """The launcher's node; drive=True when this launcher runs the simulator (it gates
+    the first tick and sends the schedule), False for a launcher of a subset of nodes
+    on another host (it only watches for the end of the run)."""
+
+    def __init__(self, context, cfg, *, expected_nodes: Sequence[str], schedule: Sequence[tuple[int, str]],
+                 total_ticks: int, drive: bool = True, quiet: bool = False,
+                 recorder_node: Optional[str] = None, startup_timeout_s: float = 120.0,
+                 out=None):
+        from rclpy.node import Node
+        from geometry_msgs.msg import PoseArray
+        from rosgraph_msgs.msg import Clock
+        from std_msgs.msg import Empty, String
+        from fcp_gait_ros.operator_logic import Operator
+        from fcp_gait_ros.allocation import parse_command
+        from fcp_gait_ros.ros import convert as cv
+        from fcp_gait_ros.ros.topics import (CLOCK, NAMESPACE, OPERATOR_STATUS, READY, SIM_START, SIM_STATUS,
+                                             TELEOP, TRUNK_POSES, qos, ready_qos)
+        self.node = node = Node("launcher", namespace=NAMESPACE, context=context,
+                                start_parameter_services=False)
+        self.log = node.get_logger()
+        self.out = out if out is not None else sys.stderr
+        self.cfg, self.drive, self.quiet = cfg, drive, quiet
+        self.expected = set(expected_nodes)
+        self.total_ticks = total_ticks
+        self.stamps = cv.StampMaker(cfg.sim.control_dt_s)
+        self.dt = cfg.sim.control_dt_s
+        q = qos()
+        self.pub_teleop = node.create_publisher(String, TELEOP, q)
+        self.pub_start = node.create_publisher(Empty, SIM_START, q)
+        self.sub_ready = node.create_subscription(String, READY, self._on_ready,
+                                                  ready_qos(depth=max(100, 4 * len(self.expected))))
+        self.sub_sim = node.create_subscription(String, SIM_STATUS, self._on_sim_status, q)
+        self.sub_op = node.create_subscription(String, OPERATOR_STATUS, self._on_op_status, q)
+        self.sub_clock = node.create_subscription(Clock, CLOCK, self._on_clock, q)
+        self.sub_poses = node.create_subscription(PoseArray, TRUNK_POSES, self._on_poses, q)
+        self._String = String
+        self._Empty = Empty
+        self.ready_nodes: dict[str, int] = {}
+        self.sim_status: dict = {}
+        self.op_status: Optional[dict] = None
+        self.phase = "waiting"
+        self.error: Optional[str] = None
+        self.t_begin = time.monotonic()
+        self.t_ready: Optional[float] = None
+        self.startup_timeout_s = startup_timeout_s
+        self.recorder_node = recorder_node
+        self.tick: Optional[int] = None
+        self.head_x0: Optional[float] = None
+        self.head_dx = 0.0
+        self._Progress = ProgressLine
+        self.progress = None
+        self._tty = hasattr(self.out, "isatty") and self.out.isatty()
+        # schedule: (tick, word); tick-0 words go before the first tick
+        sched = sorted(schedule)
+        self.initial = [w for t, w in sched if t <= 0]
+        self.pending = deque((t, w) for t, w in sched if 0 < t < total_ticks)
+        # what the operator must report (sequence -> (tick, word)), from a local twin of its logic
+        twin = Operator(cfg)
+        self._expected_seq: dict[int, tuple[int, str]] = {}
+        for t, w in sched:
+            if twin.set_command(parse_command(w)):
+                self._expected_seq[twin.sequence] = (max(t, 0), w)
+        self.slips: list[str] = []
+        self.live_input = False
+        self.sent: list[tuple[int, str, Optional[int]]] = []    # (scheduled tick, word, clock tick when sent)
+        self._initial_baseline = 0
+        self._initial_sent_at: Optional[float] = None
+        self._start_sent_at: Optional[float] = None
+        self._recorder_since: Optional[float] = None
+        self._last_wait_note = time.monotonic()
+
+    # ------------------------------------------------------------------ callbacks
+    def _on_ready(self, msg) -> None:
+        try:
+            info = json.loads(msg.data)
+        except ValueError:
+            return
+        self.ready_nodes[info.get("node", "?")] = info.get("pid", 0)
+
+    def _on_sim_status(self, msg) -> None:
+        try:
+            self.sim_status = json.loads(msg.data)
+        except ValueError:
+            return
+        state = self.sim_status.get("state")
+        if state in ("finished", "interrupted") and self.phase != "failed":
+            self.phase = "finished" if state == "finished" else "interrupted"
+
+    def _on_op_status(self, msg) -> None:
+        try:
+            st = json.loads(msg.data)
+        except ValueError:
+            return
+        self.op_status = st
+        seq = st.get("sequence")
+        if self.live_input or seq not in self._expected_seq:
+            return
+        tick, word = self._expected_seq.pop(seq)
+        since, command = st.get("since_tick"), st.get("command")
+        if command != word or since is None or abs(since - tick) > 5:
+            # someone else commands the robot (fcp-teleop, /cmd_vel): the schedule is no
+            # longer the only input, stop comparing
+            self.live_input = True
+            self.say(f"live teleop input seen (operator: '{command}' from tick {since}); "
+                     "this run is no longer comparable with the direct layout")
+        elif since != tick:
+            self.slips.append(f"'{word}' scheduled for tick {tick} took effect at tick {since}")
+            self.log.warning("teleop schedule slip: " + self.slips[-1])
+
+    def _on_clock(self, msg) -> None:
+        k = self.stamps.tick_of(msg.clock)
+        self.tick = k
+        if self.drive:
+            pending = self.pending
+            while pending and pending[0][0] <= k + 1:
+                tick, word = pending.popleft()
+                self._send(word)
+                self.sent.append((tick, word, k))
+                if tick <= k:
+                    self.slips.append(f"'{word}' for tick {tick} sent late at tick {k}")
+        if self.progress is not None:
+            self.progress.update(k * self.dt, self.head_dx)
+
+    def _on_poses(self, msg) -> None:
+        if msg.poses:
+            x = msg.poses[0].position.x
+            if self.head_x0 is None:
+                self.head_x0 = x
+            self.head_dx = x - self.head_x0
+
+    def _send(self, word: str) -> None:
+        m = self._String()
+        m.data = word
+        self.pub_teleop.publish(m)
+
+    def say(self, text: str) -> None:
+        if not self.quiet:
+            if self.progress is not None and self._tty:
+                self.out.write("\n")
+            print(f"fcp-launch: {text}", file=self.out, flush=True)
+
+    # ------------------------------------------------------------------ start-up
+    def missing_nodes(self) -> list[str]:
+        return sorted(self.expected - set(self.ready_nodes))
+
+    def _own_missing(self) -> list[str]:
+        out = []
+        if self.drive:
+            if self.pub_teleop.get_subscription_count() < 1:
+                out.append(f"{self.pub_teleop.topic_name} has no subscriber (operator)")
+            if self.pub_start.get_subscription_count() < 1:
+                out.append(f"{self.pub_start.topic_name} has no subscriber (simulator)")
+            if self.sub_clock.get_publisher_count() < 1:
+                out.append("/clock has no publisher (simulator)")
+        if self.recorder_node:
+            missing = self._unrecorded_topics()
+            if missing:
+                out.append(f"recorder not yet subscribed to {len(missing)} topics, e.g. {missing[0]}")
+        return out
+
+    def _unrecorded_topics(self) -> list[str]:
+        from fcp_gait_ros.ros.topics import graph_spec
+        topics = set()
+        for spec in graph_spec(self.cfg.robot.segments).values():
+            topics.update(t for t, n in spec.publications.items())
+        topics.discard("/fcp/simulator/start")
+        out = []
+        for t in sorted(topics):
+            infos = self.node.get_subscriptions_info_by_topic(t)
+            if not any(i.node_name == self.recorder_node for i in infos):
+                out.append(t)
+        return out
+
+    def wait_report(self) -> str:
+        """Why the start-up is still waiting (nodes not ready, and whether they are in the graph)."""
+        present = {f"{ns.rstrip('/')}/{n}" for n, ns in self.node.get_node_names_and_namespaces()}
+        parts = []
+        missing = self.missing_nodes()
+        absent = [m for m in missing if m not in present]
+        unmatched = [m for m in missing if m in present]
+        if absent:
+            parts.append(f"not up: {', '.join(absent[:8])}{' ...' if len(absent) > 8 else ''}")
+        if unmatched:
+            parts.append(f"up, endpoints not matched yet: {', '.join(unmatched[:8])}"
+                         f"{' ...' if len(unmatched) > 8 else ''}")
+        parts.extend(self._own_missing())
+        return "; ".join(parts) or "nothing"
+
+    # ------------------------------------------------------------------ the state machine
+    def poll(self) -> None:
+        """Advance the start-up; called about every 0.1 s by the launcher's loop."""
+        now = time.monotonic()
+        if self.phase == "waiting":
+            if self.missing_nodes() or self._own_missing():
+                if now - self.t_begin > self.startup_timeout_s:
+                    self.fail(f"the graph did not come up within {self.startup_timeout_s:.0f} s: {self.wait_report()}")
+                elif now - self._last_wait_note > 15.0:
+                    self._last_wait_note = now
+                    self.say(f"still waiting for the graph ({now - self.t_begin:.0f} s): {self.wait_report()}")
+                return
+            if self.recorder_node and self._recorder_since is None:
+                # the recorder's subscriptions are in the graph; give the publishers' side
+                # of the matching a moment
+                self._recorder_since = now
+            if self._recorder_since is not None and now - self._recorder_since < 0.5:
+                return
+            self.t_ready = now
+            self.say(f"all {len(self.expected)} nodes up and matched in {now - self.t_begin:.1f} s")
+            if not self.drive:
+                self.phase = "watching"
+                return
+            self.phase = "initial"
+            self._initial_baseline = (self.op_status or {}).get("accepted", 0)
+            for word in self.initial:
+                self._send(word)
+            self._initial_sent_at = now
+            if not self.initial:
+                self._start()
+            return
+        if self.phase == "initial":
+            st = self.op_status or {}
+            word = self.initial[-1]
+            if st.get("accepted", 0) >= self._initial_baseline + len(self.initial) and st.get("command") == word:
+                self.say(f"t=0 command '{word}' in force; starting the simulation")
+                self._start()
+            elif now - self._initial_sent_at > 10.0:
+                self.fail(f"the operator did not confirm the t=0 command '{word}' within 10 s "
+                          f"(last status: {self.op_status})")
+            return
+        if self.phase == "starting":
+            if self.sim_status.get("state") == "running" or self.tick is not None:
+                self.phase = "running"
+            elif now - self._start_sent_at > 1.0:
+                self._start_sent_at = now
+                self.pub_start.publish(self._Empty())
+            return
+
+    def _start(self) -> None:
+        self.phase = "starting"
+        self._start_sent_at = time.monotonic()
+        self.pub_start.publish(self._Empty())
+        if not self.quiet:
+            period = 1.0 if self._tty else 10.0
+            self.progress = self._Progress(self.total_ticks * self.dt, period_s=period, stream=self.out)
+            if not self._tty:
+                self.progress.last = time.perf_counter()
+
+    def fail(self, message: str) -> None:
+        if self.phase not in ("failed",):
+            self.phase = "failed"
+            self.error = message
+
+    @property
+    def over(self) -> bool:
+        return self.phase in ("finished", "interrupted", "failed")
+
+    def finish_progress(self) -> None:
+        if self.progress is not None and self.tick is not None:
+            self.progress.update((self.tick + 1) * self.dt, self.head_dx, force=True)
+            self.progress = None
+
+    def destroy(self) -> None:
+        self.node.destroy_node()

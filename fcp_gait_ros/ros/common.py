@@ -1,0 +1,199 @@
+"""What every node executable shares: rclpy start-up, the executor loop, signals,
+dying with the launcher, and the readiness barrier (/fcp/ready).
+
+Executor: ``rclpy.experimental.EventsExecutor`` (about 4x the callbacks per second of
+SingleThreadedExecutor, docs/graph.md), driven by ``spin_once(timeout)`` in a loop that
+also checks a stop flag.  Measured here: ``EventsExecutor.spin()`` neither returns on
+SIGINT/SIGTERM nor idles (it used 40-75 % of a core with nothing to do), and
+``spin_until_future_complete`` without a timeout did not return when a timer completed
+the future; ``spin_once(timeout_sec=...)`` idles at ~0 % CPU and delivers ~55,000
+callbacks per second, as fast as anything else.
+"""
+from __future__ import annotations
+
+import ctypes
+import json
+import os
+import signal
+import sys
+import threading
+import time
+from typing import Callable, Iterable, Optional
+
+__all__ = ["StopFlag", "init_context", "make_executor", "spin_until", "die_with_parent",
+           "ReadyReporter", "split_ros_args", "fail", "EXIT_USAGE", "shutdown"]
+
+EXIT_USAGE = 2
+
+
+class StopFlag:
+    """Set by SIGINT/SIGTERM (or by code); ``reason`` says which."""
+
+    def __init__(self):
+        self.stopped = False
+        self.reason = ""
+        self._callbacks: list[Callable[[], None]] = []
+
+    def set(self, reason: str = "stopped") -> None:
+        if not self.stopped:
+            self.stopped, self.reason = True, reason
+            for cb in self._callbacks:
+                try:
+                    cb()
+                except Exception:
+                    pass
+
+    def on_stop(self, callback: Callable[[], None]) -> None:
+        self._callbacks.append(callback)
+
+    def install(self) -> "StopFlag":
+        """SIGINT and SIGTERM set the flag (main thread only)."""
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                signal.signal(sig, lambda signum, frame: self.set(signal.Signals(signum).name))
+        return self
+
+    def __bool__(self) -> bool:
+        return self.stopped
+
+
+def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
+    """(own arguments, ROS arguments incl. '--ros-args' ... [--]) of a command line."""
+    if "--ros-args" not in argv:
+        return list(argv), []
+    i = argv.index("--ros-args")
+    rest = argv[i:]
+    if "--" in rest:
+        j = rest.index("--")
+        return list(argv[:i]) + rest[j + 1:], rest[:j]
+    return list(argv[:i]), rest
+
+
+def init_context(args: Optional[list[str]] = None):
+    """A fresh initialised rclpy context (rclpy's own signal handlers off: StopFlag does it)."""
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+    context = rclpy.Context()
+    rclpy.init(args=args, context=context, signal_handler_options=SignalHandlerOptions.NO)
+    return context
+
+
+def make_executor(context=None):
+    from rclpy.experimental import EventsExecutor
+    return EventsExecutor(context=context)
+
+
+def spin_until(executor, done: Callable[[], bool], period_s: float = 0.2,
+               context=None) -> None:
+    """Spin until ``done()`` (checked after every callback batch and every ``period_s``)."""
+    while not done():
+        if context is not None and not context.ok():
+            return
+        executor.spin_once(timeout_sec=period_s)
+
+
+def shutdown(executor, closers: Iterable[Callable[[], None]], context, grace_s: float = 3.0,
+             exit_code: int = 0) -> None:
+    """Tear down: executor first, then each node (``closers``), then the context.
+
+    A watchdog thread ends the process with ``exit_code`` if that takes longer than
+    ``grace_s`` (seen once in ~500 node shut-downs: destroy_node blocking after a run;
+    the process must still go away on SIGINT, not wait for the launcher's SIGKILL).
+    """
+    def watchdog():
+        time.sleep(grace_s)
+        try:
+            sys.stderr.write("shutdown took longer than %.1f s; exiting\n" % grace_s)
+            sys.stderr.flush()
+        finally:
+            os._exit(exit_code)
+    threading.Thread(target=watchdog, daemon=True, name="shutdown-watchdog").start()
+    if executor is not None:
+        try:
+            executor.shutdown(timeout_sec=1.0)
+        except TypeError:
+            executor.shutdown()
+        except Exception:
+            pass
+    for close in closers:
+        try:
+            close()
+        except Exception:
+            pass
+    if context is not None and context.ok():
+        context.try_shutdown()
+
+
+def die_with_parent(sig: int = signal.SIGTERM) -> None:
+    """Ask the kernel to send ``sig`` to this process when its parent dies (Linux
+    prctl PR_SET_PDEATHSIG), so a killed launcher leaves no orphan node behind.  The
+    launcher sets FCP_PARENT_PID; if that parent is already gone, exit now."""
+    parent = os.environ.get("FCP_PARENT_PID")
+    if not parent:
+        return
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        PR_SET_PDEATHSIG = 1
+        libc.prctl(PR_SET_PDEATHSIG, int(sig), 0, 0, 0)
+    except (OSError, AttributeError):  # pragma: no cover - not Linux
+        pass
+    if str(os.getppid()) != parent:
+        # the launcher died between fork and prctl
+        os._exit(128 + int(sig))
+
+
+def fail(prog: str, message: str, code: int = EXIT_USAGE) -> int:
+    """One clean line on stderr, the exit code to return."""
+    print(f"{prog}: error: {' '.join(str(message).split())}", file=sys.stderr, flush=True)
+    return code
+
+
+class ReadyReporter:
+    """Publishes the node's name on /fcp/ready (transient local) once every endpoint the
+    lockstep protocol needs is matched: each publisher has at least the subscribers the
+    graph needs, each subscription at least its publishers.
+
+    Matching on the writer's side is what makes the first messages safe: a reliable
+    writer that has matched a reader delivers every later sample to it.  Until then a
+    volatile sample would be lost and the lockstep would wait for a deadline.  The check
+    runs on a 50 ms timer during start-up only.
+    """
+
+    def __init__(self, node, publishers: Iterable[tuple[object, int]],
+                 subscriptions: Iterable[tuple[object, int]], period_s: float = 0.05,
+                 on_ready: Optional[Callable[[], None]] = None):
+        from std_msgs.msg import String
+        from fcp_gait_ros.ros.topics import READY, ready_qos
+        self.node = node
+        self.publishers = [(p, n) for p, n in publishers if n > 0]
+        self.subscriptions = [(s, n) for s, n in subscriptions if n > 0]
+        self.ready = False
+        self.on_ready = on_ready
+        self._pub = node.create_publisher(String, READY, ready_qos())
+        self._msg = String()
+        self._timer = node.create_timer(period_s, self._check)
+
+    def missing(self) -> list[str]:
+        """Endpoints not yet matched, e.g. 'pub /fcp/leg_L3/command 0/1'."""
+        out = []
+        for p, n in self.publishers:
+            k = p.get_subscription_count()
+            if k < n:
+                out.append(f"pub {p.topic_name} {k}/{n}")
+        for s, n in self.subscriptions:
+            k = s.get_publisher_count()
+            if k < n:
+                out.append(f"sub {s.topic_name} {k}/{n}")
+        return out
+
+    def _check(self) -> None:
+        if self.ready or self.missing():
+            return
+        self.ready = True
+        self._timer.cancel()
+        self.node.destroy_timer(self._timer)
+        self._msg.data = json.dumps({"node": self.node.get_fully_qualified_name(),
+                                     "pid": os.getpid()})
+        self._pub.publish(self._msg)
+        if self.on_ready is not None:
+            self.on_ready()

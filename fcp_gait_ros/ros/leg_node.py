@@ -1,0 +1,290 @@
+"""The leg-controller node: one instance per leg, ``/fcp/leg_L3`` (docs/graph.md).
+
+It wraps one :class:`fcp_gait_ros.controller.LegController` and talks only to its
+neighbours.  Subscriptions: its own ``state``; the fore leg's ``position`` (segment > 1);
+the rear leg's ``contact`` (segment < N); the partner's ``in_mode_4``; ``/fcp/steering``
+(segment 1).  Publications: its ``command`` (to the simulator), ``position`` (segment <
+N), ``contact`` (segment > 1), ``in_mode_4``.
+
+Lockstep (fcp_gait_ros/lockstep.py): the LegState of tick k is answered once the
+neighbour messages stamped k-1 are there (tick 0: controller.initial_outputs, no wait)
+and, for the first legs, the steering for tick k.  Messages are buffered by tick, so
+the result does not depend on arrival order; older ones are dropped.  The command is
+published first (the simulator waits for it), then the three neighbour messages of
+tick k.  A neighbour message missing for ``sim.neighbour_deadline_s`` of wall time is
+replaced by the latest one received (warned once per neighbour).
+
+The node's time is the tick of its LegState, never the wall clock; it does not
+subscribe to /clock (a /clock subscription per leg node would add 2N deliveries per
+tick for nothing: the state already carries the stamp).
+
+    fcp-leg L3 [--ros-args --params-file config/fcp_gait.yaml -p gait.kp:=500.0 ...]
+
+``L3`` sets the node name ``leg_L3``, the namespace ``/fcp`` and the defaults of the
+parameters ``segment`` (3) and ``side`` (L); without it, give them as ROS arguments
+(``-r __node:=leg_L3 -p segment:=3 -p side:=L``).
+"""
+from __future__ import annotations
+
+import sys
+import time
+from typing import Optional
+
+from fcp_gait_ros.automaton import NeighbourInputs
+from fcp_gait_ros.config import ConfigError
+from fcp_gait_ros.controller import LegController, initial_outputs
+from fcp_gait_ros.frames import Side, leg_name
+from fcp_gait_ros.ros import convert as cv
+from fcp_gait_ros.ros.common import (EXIT_USAGE, ReadyReporter, StopFlag, die_with_parent, fail,
+                                     init_context, make_executor, shutdown, spin_until, split_ros_args)
+from fcp_gait_ros.ros.params import ParameterError, declare_config
+from fcp_gait_ros.ros.topics import NAMESPACE, STEERING, leg_topic, parse_leg_name, qos
+
+__all__ = ["LegNode", "main"]
+
+PROG = "fcp-leg"
+
+
+class LegNode:
+    """The leg node (composition around an rclpy Node: ``self.node``)."""
+
+    def __init__(self, leg: Optional[str] = None, context=None, cli_args: Optional[list[str]] = None):
+        from rclpy.node import Node
+        from fcp_gait_msgs.msg import (Contact, ForeLegPosition, InMode4, LegCommand, LegState,
+                                       SteeringCommand)
+        segment0, side0 = parse_leg_name(leg) if leg else (1, Side.LEFT)
+        name = leg_name(segment0, side0) if leg else "leg"
+        self.node = node = Node(name, namespace=NAMESPACE, context=context, cli_args=cli_args,
+                                start_parameter_services=False)
+        try:
+            self.cfg, extra = declare_config(node, {
+                "segment": (segment0, "segment index i of this leg, 1 = head"),
+                "side": (side0.value, "side of this leg: L or R")})
+            segment, side_text = int(extra["segment"]), str(extra["side"]).upper()
+            if side_text not in ("L", "R"):
+                raise ParameterError(f"node {node.get_fully_qualified_name()}: parameter 'side': "
+                                     f"expected L or R, got {extra['side']!r}")
+            n = self.cfg.robot.segments
+            if not 1 <= segment <= n:
+                raise ParameterError(f"node {node.get_fully_qualified_name()}: parameter 'segment': "
+                                     f"must be in 1..{n} (robot.segments), got {segment}")
+            side = Side(side_text)
+            if node.get_name() != leg_name(segment, side):
+                raise ParameterError(f"node {node.get_fully_qualified_name()}: its name does not match "
+                                     f"segment={segment} side={side.value} (expected {leg_name(segment, side)})")
+        except Exception:
+            node.destroy_node()
+            raise
+        self.segment, self.side, self.segments = segment, side, n
+        cfg = self.cfg
+        self.controller = LegController(cfg, segment, side)
+        self.stamps = cv.StampMaker(cfg.sim.control_dt_s)
+        self.deadline_s = cfg.sim.neighbour_deadline_s
+        self.log = node.get_logger()
+        frame = leg_name(segment, side)
+        q = qos()
+
+        self.has_fore, self.has_rear, self.is_first = segment > 1, segment < n, segment == 1
+        # neighbour buffers: tick -> dataclass; tick -1 = the initial state of VI.A
+        self._fore = {-1: initial_outputs(cfg, segment - 1, side).fore_position} if self.has_fore else None
+        self._rear = {-1: initial_outputs(cfg, segment + 1, side).contact} if self.has_rear else None
+        self._partner = {-1: initial_outputs(cfg, segment, side.other).in_mode_4}
+        self._steering: Optional[dict] = {} if self.is_first else None
+        self._states: dict[int, object] = {}
+        self._latest = {"fore": None, "rear": None, "partner": None, "steering": None}
+        self.next_tick = 0
+        self.ticks_done = 0
+        self.late_neighbours: dict[str, int] = {}
+        self._wait_since: Optional[float] = None
+
+        # publishers, each with one preallocated message
+        self.pub_command = node.create_publisher(LegCommand, leg_topic(segment, side, "command"), q)
+        self._m_command = cv.new_msg(LegCommand, frame)
+        self.pub_in_mode_4 = node.create_publisher(InMode4, leg_topic(segment, side, "in_mode_4"), q)
+        self._m_in_mode_4 = cv.new_msg(InMode4, frame)
+        self.pub_position = self.pub_contact = None
+        if self.has_rear:
+            self.pub_position = node.create_publisher(ForeLegPosition, leg_topic(segment, side, "position"), q)
+            self._m_position = cv.new_msg(ForeLegPosition, frame)
+        if self.has_fore:
+            self.pub_contact = node.create_publisher(Contact, leg_topic(segment, side, "contact"), q)
+            self._m_contact = cv.new_msg(Contact, frame)
+
+        # subscriptions: exactly the neighbours (topics.graph_spec)
+        subs = []
+        subs.append(node.create_subscription(LegState, leg_topic(segment, side, "state"), self._on_state, q))
+        subs.append(node.create_subscription(InMode4, leg_topic(segment, side.other, "in_mode_4"),
+                                             self._on_partner, q))
+        if self.has_fore:
+            subs.append(node.create_subscription(ForeLegPosition, leg_topic(segment - 1, side, "position"),
+                                                 self._on_fore, q))
+        if self.has_rear:
+            subs.append(node.create_subscription(Contact, leg_topic(segment + 1, side, "contact"),
+                                                 self._on_rear, q))
+        if self.is_first:
+            subs.append(node.create_subscription(SteeringCommand, STEERING, self._on_steering, q))
+        self.subscriptions = subs
+        pubs = [self.pub_command, self.pub_in_mode_4] + [p for p in (self.pub_position, self.pub_contact) if p]
+        self.ready = ReadyReporter(node, [(p, 1) for p in pubs], [(s, 1) for s in subs])
+
+        # one-shot deadline timer, armed only while waiting for a neighbour
+        self._deadline_timer = node.create_timer(self.deadline_s, self._on_deadline)
+        self._deadline_timer.cancel()
+        self._names = {"fore": leg_name(segment - 1, side) if self.has_fore else "",
+                       "rear": leg_name(segment + 1, side) if self.has_rear else "",
+                       "partner": leg_name(segment, side.other), "steering": "operator"}
+
+    # ------------------------------------------------------------------ callbacks
+    def _on_state(self, msg) -> None:
+        self._states[msg.tick] = msg
+        self._try()
+
+    def _on_fore(self, msg) -> None:
+        if msg.tick >= self.next_tick - 1:
+            self._fore[msg.tick] = cv.from_msg_fore_position(msg)
+            self._try()
+
+    def _on_rear(self, msg) -> None:
+        if msg.tick >= self.next_tick - 1:
+            self._rear[msg.tick] = cv.from_msg_contact(msg)
+            self._try()
+
+    def _on_partner(self, msg) -> None:
+        if msg.tick >= self.next_tick - 1:
+            self._partner[msg.tick] = cv.from_msg_in_mode_4(msg)
+            self._try()
+
+    def _on_steering(self, msg) -> None:
+        if msg.tick >= self.next_tick:
+            self._steering[msg.tick] = cv.from_msg_steering(msg)
+            self._try()
+
+    # ------------------------------------------------------------------ lockstep
+    def _try(self, force: bool = False) -> None:
+        states = self._states
+        if not states:
+            return
+        k = max(states) if len(states) > 1 else next(iter(states))
+        if k < self.next_tick:          # a duplicate or stale state
+            states.clear()
+            return
+        prev = k - 1
+        fore = rear = steering = None
+        if self.has_fore:
+            fore = self._fore.get(prev)
+        if self.has_rear:
+            rear = self._rear.get(prev)
+        partner = self._partner.get(prev)
+        if self.is_first:
+            steering = self._steering.get(k)
+        missing = [w for w, v, need in (("fore", fore, self.has_fore), ("rear", rear, self.has_rear),
+                                        ("partner", partner, True), ("steering", steering, self.is_first))
+                   if need and v is None]
+        if missing:
+            if not force:
+                if self._wait_since is None:
+                    self._wait_since = time.monotonic()
+                    self._deadline_timer.reset()
+                return
+            # deadline passed: the latest message of each missing neighbour
+            for w in missing:
+                self.late_neighbours[w] = self.late_neighbours.get(w, 0) + 1
+                if self.late_neighbours[w] == 1:
+                    self.log.warning(f"tick {k}: no {w} message of tick "
+                                     f"{k if w == 'steering' else prev} from {self._names[w]} within "
+                                     f"{self.deadline_s} s; using the latest one it sent "
+                                     "(warned once per neighbour)")
+            buf = {"fore": self._fore, "rear": self._rear, "partner": self._partner, "steering": self._steering}
+            for w in missing:
+                b = buf[w]
+                latest = self._latest[w]
+                if b:
+                    latest = b[max(b)]
+                if w == "fore":
+                    fore = latest
+                elif w == "rear":
+                    rear = latest
+                elif w == "partner":
+                    partner = latest
+                else:
+                    steering = latest
+        if self._wait_since is not None:
+            self._wait_since = None
+            self._deadline_timer.cancel()
+        state = cv.from_msg_leg_state(states.pop(k))
+        states.clear()
+        command, out = self.controller.step(state, NeighbourInputs(fore, rear, partner, steering))
+        # the simulator's critical path first
+        m = self._m_command
+        cv.fill_leg_command(m, command, self.stamps)
+        self.pub_command.publish(m)
+        m = self._m_in_mode_4
+        cv.fill_in_mode_4(m, out.in_mode_4, self.stamps)
+        self.pub_in_mode_4.publish(m)
+        if self.pub_position is not None:
+            m = self._m_position
+            cv.fill_fore_position(m, out.fore_position, self.stamps)
+            self.pub_position.publish(m)
+        if self.pub_contact is not None:
+            m = self._m_contact
+            cv.fill_contact(m, out.contact, self.stamps)
+            self.pub_contact.publish(m)
+        # keep only what a later tick can use (k itself and newer)
+        for w, b in (("fore", self._fore), ("rear", self._rear), ("partner", self._partner)):
+            if b is not None and b:
+                if prev in b:
+                    self._latest[w] = b[prev]
+                for t in [t for t in b if t < k]:
+                    del b[t]
+        if self._steering is not None and self._steering:
+            if k in self._steering:
+                self._latest["steering"] = self._steering[k]
+            for t in [t for t in self._steering if t <= k]:
+                del self._steering[t]
+        self.next_tick = k + 1
+        self.ticks_done += 1
+
+    def _on_deadline(self) -> None:
+        self._deadline_timer.cancel()
+        if self._wait_since is None:
+            return
+        if time.monotonic() - self._wait_since < self.deadline_s * 0.999:
+            self._deadline_timer.reset()
+            return
+        self._try(force=True)
+
+    def destroy(self) -> None:
+        self.node.destroy_node()
+
+
+def main(argv: Optional[list[str]] = None) -> int:
+    import argparse
+    argv = list(sys.argv[1:] if argv is None else argv)
+    own, ros_args = split_ros_args(argv)
+    parser = argparse.ArgumentParser(prog=PROG, description="One leg-controller node of the FCP graph.")
+    parser.add_argument("leg", nargs="?", help="which leg, e.g. L3 or leg_R10 (sets name, segment, side)")
+    args = parser.parse_args(own)
+    die_with_parent()
+    stop = StopFlag().install()
+    try:
+        context = init_context(["fcp-leg"] + ros_args)
+    except Exception as exc:
+        return fail(PROG, f"bad ROS arguments: {exc}")
+    leg = executor = None
+    try:
+        try:
+            leg = LegNode(args.leg, context=context)
+        except (ParameterError, ConfigError, ValueError) as exc:
+            return fail(PROG, str(exc))
+        executor = make_executor(context)
+        executor.add_node(leg.node)
+        leg.log.info(f"up: segment {leg.segment}, side {leg.side.value}; waiting for states")
+        spin_until(executor, lambda: stop.stopped, context=context)
+        leg.log.info(f"stopping ({stop.reason}) after {leg.ticks_done} ticks")
+    finally:
+        shutdown(executor, [leg.destroy] if leg is not None else [], context)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,425 @@
+"""The lockstep simulator node ``/fcp/simulator``: the simulator is the clock.
+
+Each control tick k it publishes ``/clock`` (k * control_dt) and then the 2N LegStates
+of tick k, waits until every leg's LegCommand of tick k has arrived, and advances the
+:class:`fcp_gait_ros.runner.SimulationRun` by one tick (ten physics steps).  A command
+still missing ``sim.command_deadline_s`` of wall time after the states went out is
+replaced by that leg's last command; each such tick counts as a deadline miss (logged
+once per leg); the run goes on.
+
+The loop runs in the subscription callbacks: the last command of tick k steps the
+world and publishes tick k+1 (no polling timer).  A one-shot wall-clock timer catches
+the deadline; with ``--realtime`` another one holds a tick back until its wall time
+(never faster than real time).  Trunk poses (``/fcp/trunk_poses``, frame odom) and
+markers (``/fcp/markers``) go out every ``sim.pose_publish_period_ticks`` /
+``sim.marker_publish_period_ticks`` ticks.
+
+The first tick waits for a message on ``/fcp/simulator/start`` (the launcher sends it
+once every node is up and the scenario's t=0 command is in force) or, with
+``--autostart``, for this node's own endpoints to be matched.  At the end of the run
+(the scenario's duration or ``--duration``) it writes ``summary.json`` and
+``history.npz`` into ``--run-dir``, publishes ``finished`` on ``/fcp/simulator/status``
+and exits 0.  Stopped early (SIGINT), it writes the partial summary with
+``"interrupted": true``.
+
+    fcp-sim --scenario flat [--duration S] [--run-dir DIR] [--realtime] [--progress]
+            [--layout NAME] [--seed N] [--gui] [--autostart] [--ros-args ...]
+"""
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+
+from fcp_gait_ros.config import ConfigError
+from fcp_gait_ros.lockstep import leg_ids
+from fcp_gait_ros.ros import convert as cv
+from fcp_gait_ros.ros.common import (ReadyReporter, StopFlag, die_with_parent, fail, init_context,
+                                     make_executor, shutdown, spin_until, split_ros_args)
+from fcp_gait_ros.ros.params import ParameterError, declare_config
+from fcp_gait_ros.ros.topics import (CLOCK, MARKERS, NAMESPACE, ODOM_FRAME, SIM_NODE, SIM_START, SIM_STATUS,
+                                     TRUNK_POSES, leg_topic, qos)
+from fcp_gait_ros.frames import leg_name
+from fcp_gait_ros.launch.options import write_run_outputs
+
+__all__ = ["SimNode", "main", "add_sim_arguments"]
+
+PROG = "fcp-sim"
+
+
+class SimNode:
+    def __init__(self, scenario, *, duration_s: Optional[float] = None, run_dir: Optional[Path] = None,
+                 summary_path: Optional[Path] = None, layout: str = "processes",
+                 realtime: bool = False, progress: bool = False, autostart: bool = False,
+                 gui: bool = False, context=None, cli_args: Optional[list[str]] = None):
+        from rclpy.node import Node
+        from geometry_msgs.msg import PoseArray
+        from rosgraph_msgs.msg import Clock
+        from std_msgs.msg import Empty, String
+        from visualization_msgs.msg import MarkerArray
+        from fcp_gait_msgs.msg import LegCommand, LegState
+        from fcp_gait_ros.launch.options import ticks_for
+        from fcp_gait_ros.runner import Progress, SimulationRun
+
+        self.node = node = Node(SIM_NODE, namespace=NAMESPACE, context=context, cli_args=cli_args,
+                                start_parameter_services=False)
+        try:
+            self.cfg, _ = declare_config(node)
+        except Exception:
+            node.destroy_node()
+            raise
+        cfg = self.cfg
+        self.log = node.get_logger()
+        self.scenario = scenario
+        self.layout, self.realtime = layout, realtime
+        self.run_dir, self.summary_path = run_dir, summary_path
+        self.dt = cfg.sim.control_dt_s
+        self.total_ticks = ticks_for(duration_s if duration_s is not None else scenario.duration_s, self.dt)
+        self.stamps = cv.StampMaker(self.dt)
+        self.run = SimulationRun(cfg, scenario, gui=gui)
+        self.legs = leg_ids(cfg.robot.segments)
+        self.n_legs = len(self.legs)
+        self.progress = Progress(self.total_ticks * self.dt) if progress else None
+        self._x0 = float(self.run.sim.trunk_poses()[0, 0])
+        q = qos()
+        self.state = "waiting"
+        self.autostart = autostart
+        self._start_requested = False
+        self.tick = 0                               # tick whose commands are awaited
+        self._slots: list = [None] * self.n_legs
+        self._received = 0
+
+        self.pub_clock = node.create_publisher(Clock, CLOCK, q)
+        self._m_clock = Clock()
+        self.pub_states, self._m_states = [], []
+        for seg, side in self.legs:
+            self.pub_states.append(node.create_publisher(LegState, leg_topic(seg, side, "state"), q))
+            self._m_states.append(cv.new_msg(LegState, leg_name(seg, side)))
+        self.pub_poses = node.create_publisher(PoseArray, TRUNK_POSES, q)
+        self.pub_markers = node.create_publisher(MarkerArray, MARKERS, q)
+        self.pub_status = node.create_publisher(String, SIM_STATUS, q)
+        self._m_status = String()
+        self.sub_commands = [
+            node.create_subscription(LegCommand, leg_topic(seg, side, "command"), self._command_cb(j), q)
+            for j, (seg, side) in enumerate(self.legs)]
+        self.sub_start = node.create_subscription(Empty, SIM_START, self._on_start, q)
+        self.ready = ReadyReporter(node, [(self.pub_clock, 1)] + [(p, 1) for p in self.pub_states],
+                                   [(s, 1) for s in self.sub_commands], on_ready=self._on_ready)
+
+        self._last_commands = list(self.run.sim.standing_commands(0))
+        self.deadline_misses = 0
+        self.misses_per_leg = [0] * self.n_legs
+        self.stale_commands = 0
+        self.wall_start: Optional[float] = None
+        self.wall_time_s = 0.0
+        self.summary: Optional[dict] = None
+        self._deadline_timer = node.create_timer(cfg.sim.command_deadline_s, self._on_deadline)
+        self._deadline_timer.cancel()
+        self._pace_timer = None
+        self._status_timer = node.create_timer(1.0, self.publish_status)
+        self._poses_msg = self._markers_msg = None
+        # where the wall time goes: from publishing the states to the last command
+        # (legs + transport) and from there to publishing the next states (physics + states)
+        self._t_published = time.perf_counter()
+        self._t_end = None
+        self._legs_time_s = self._sim_time_s = 0.0
+
+    @property
+    def done(self) -> bool:
+        return self.state in ("finished", "interrupted")
+
+    # ------------------------------------------------------------------ start
+    def _on_ready(self) -> None:
+        self.log.info("all endpoints matched")
+        if self.state == "waiting":
+            self.state = "ready"
+        self.publish_status()
+        if self.autostart or self._start_requested:
+            self.start()
+
+    def _on_start(self, msg) -> None:
+        self._start_requested = True
+        if self.ready.ready:
+            self.start()
+        else:
+            self.log.info("start requested; waiting for every endpoint to match: "
+                          + ", ".join(self.ready.missing()))
+
+    def start(self) -> None:
+        if self.state not in ("waiting", "ready"):
+            return
+        self.state = "running"
+        self.log.info(f"running {self.total_ticks} ticks ({self.total_ticks * self.dt:.2f} s sim) of "
+                      f"scenario '{self.scenario.name}'{' in real time' if self.realtime else ''}")
+        self.publish_status()
+        self.wall_start = time.perf_counter()
+        self._begin_tick()
+
+    # ------------------------------------------------------------------ the tick
+    def _begin_tick(self) -> None:
+        k = self.run.tick
+        self.tick = k
+        stamp_ns = k * self.stamps.dt_ns
+        c = self._m_clock.clock
+        c.sec, c.nanosec = divmod(stamp_ns, 1_000_000_000)
+        self.pub_clock.publish(self._m_clock)
+        states = self.run.leg_states()
+        fill, stamps = cv.fill_leg_state, self.stamps
+        for pub, msg, s in zip(self.pub_states, self._m_states, states):
+            fill(msg, s, stamps)
+            pub.publish(msg)
+        self._deadline_timer.reset()
+        sim = self.cfg.sim
+        if k % sim.pose_publish_period_ticks == 0:
+            self._publish_poses(k)
+        if k % sim.marker_publish_period_ticks == 0:
+            self._publish_markers(k)
+        now = time.perf_counter()
+        if self._t_end is not None:
+            self._sim_time_s += now - self._t_end
+        self._t_published = now
+
+    def _command_cb(self, j: int):
+        slots = self._slots
+
+        def cb(msg):
+            if self.state != "running" or msg.tick != self.tick:
+                self.stale_commands += 1
+                return
+            if slots[j] is None:
+                slots[j] = msg
+                self._received += 1
+                if self._received == self.n_legs:
+                    self._end_tick()
+        return cb
+
+    def _on_deadline(self) -> None:
+        self._deadline_timer.cancel()
+        if self.state != "running" or self._received == self.n_legs:
+            return
+        for j, m in enumerate(self._slots):
+            if m is None:
+                self.deadline_misses += 1
+                self.misses_per_leg[j] += 1
+                if self.misses_per_leg[j] == 1:
+                    seg, side = self.legs[j]
+                    self.log.warning(f"tick {self.tick}: no command from {leg_name(seg, side)} within "
+                                     f"{self.cfg.sim.command_deadline_s} s; reusing its last command "
+                                     "(warned once per leg; counted as deadline misses)")
+        self._end_tick()
+
+    def _end_tick(self) -> None:
+        self._deadline_timer.cancel()
+        self._t_end = now = time.perf_counter()
+        self._legs_time_s += now - self._t_published
+        slots, last = self._slots, self._last_commands
+        commands = []
+        for j in range(self.n_legs):
+            m = slots[j]
+            if m is not None:
+                c = cv.from_msg_leg_command(m)
+                last[j] = c
+                slots[j] = None
+            else:
+                c = last[j]
+            commands.append(c)
+        self._received = 0
+        self.run.advance(commands)
+        done = self.run.tick
+        if self.progress is not None and done % 10 == 0:
+            self.progress.update(done * self.dt, float(self.run.sim.trunk_poses()[0, 0]) - self._x0)
+        if done >= self.total_ticks:
+            self.finish()
+            return
+        if self.realtime:
+            delay = self.wall_start + done * self.dt - time.perf_counter()
+            if delay > 0.0005:
+                self._pace_timer = self.node.create_timer(delay, self._on_pace)
+                return
+        self._begin_tick()
+
+    def _on_pace(self) -> None:
+        if self._pace_timer is not None:
+            self._pace_timer.cancel()
+            self.node.destroy_timer(self._pace_timer)
+            self._pace_timer = None
+        if self.state == "running":
+            self._begin_tick()
+
+    # ------------------------------------------------------------------ end
+    def finish(self, interrupted: bool = False) -> None:
+        if self.summary is not None:
+            return
+        self._deadline_timer.cancel()
+        self.wall_time_s = time.perf_counter() - self.wall_start if self.wall_start else 0.0
+        summary = self.run.summary(self.layout, self.wall_time_s, self.deadline_misses)
+        summary["ticks"] = self.run.tick
+        if self.run.tick:
+            summary["wall_ms_per_tick"] = {
+                "legs": round(1e3 * self._legs_time_s / self.run.tick, 3),
+                "simulator": round(1e3 * self._sim_time_s / max(1, self.run.tick - 1), 3)}
+        if interrupted:
+            summary["interrupted"] = True
+        if self.deadline_misses:
+            summary["deadline_misses_per_leg"] = {
+                leg_name(seg, side): n for (seg, side), n in zip(self.legs, self.misses_per_leg) if n}
+        self.summary = summary
+        write_run_outputs(self.run, summary, self.run_dir, self.summary_path)
+        if self.progress is not None:
+            self.progress.update(self.run.tick * self.dt,
+                                 float(self.run.sim.trunk_poses()[0, 0]) - self._x0, force=True)
+        self.state = "interrupted" if interrupted else "finished"
+        self.log.info(f"{self.state} after {self.run.tick} ticks, {self.wall_time_s:.2f} s wall "
+                      f"(RTF {summary['rtf']}), forward {summary['forward_m']} m, "
+                      f"deadline misses {self.deadline_misses}, trajectory {summary['trajectory_sha256'][:16]}")
+        self.publish_status()
+
+    def status(self) -> dict:
+        return {"state": self.state, "tick": self.run.tick, "ticks": self.total_ticks,
+                "ready": self.ready.ready, "deadline_misses": self.deadline_misses,
+                "run_dir": str(self.run_dir) if self.run_dir else None,
+                "trajectory_sha256": self.summary["trajectory_sha256"] if self.summary else None}
+
+    def publish_status(self) -> None:
+        if self.state == "waiting" and not self.ready.ready:
+            missing = self.ready.missing()
+            status = dict(self.status(), missing=missing[:8])
+        else:
+            status = self.status()
+        self._m_status.data = json.dumps(status)
+        self.pub_status.publish(self._m_status)
+
+    # ------------------------------------------------------------------ visualisation
+    def _publish_poses(self, k: int) -> None:
+        from geometry_msgs.msg import Pose, PoseArray
+        msg = self._poses_msg
+        if msg is None:
+            msg = self._poses_msg = PoseArray()
+            msg.header.frame_id = ODOM_FRAME
+            msg.poses = [Pose() for _ in range(self.cfg.robot.segments)]
+        self.stamps.set(msg.header.stamp, k)
+        for pose, row in zip(msg.poses, self.run.sim.trunk_poses()):
+            p, q = pose.position, pose.orientation
+            p.x, p.y, p.z = float(row[0]), float(row[1]), float(row[2])
+            q.x, q.y, q.z, q.w = float(row[3]), float(row[4]), float(row[5]), float(row[6])
+        self.pub_poses.publish(msg)
+
+    def _publish_markers(self, k: int) -> None:
+        from geometry_msgs.msg import Point
+        from visualization_msgs.msg import Marker, MarkerArray
+        sim, robot = self.run.sim, self.cfg.robot
+        n = robot.segments
+        if self._markers_msg is None:
+            arr = MarkerArray()
+            for i in range(n):
+                m = Marker(ns="trunks", id=i, type=Marker.CUBE, action=Marker.ADD)
+                m.header.frame_id = ODOM_FRAME
+                m.scale.x, m.scale.y, m.scale.z = robot.trunk.depth_m, robot.trunk.width_m, robot.trunk.height_m
+                m.color.r, m.color.g, m.color.b, m.color.a = 0.55, 0.35, 0.2, 1.0
+                arr.markers.append(m)
+            legs = Marker(ns="legs", id=0, type=Marker.LINE_LIST, action=Marker.ADD)
+            legs.header.frame_id = ODOM_FRAME
+            legs.scale.x = 0.02
+            legs.color.r, legs.color.g, legs.color.b, legs.color.a = 0.8, 0.8, 0.8, 1.0
+            legs.pose.orientation.w = 1.0
+            legs.points = [Point() for _ in range(2 * self.n_legs)]
+            contacts = Marker(ns="contacts", id=0, type=Marker.SPHERE_LIST, action=Marker.ADD)
+            contacts.header.frame_id = ODOM_FRAME
+            contacts.scale.x = contacts.scale.y = contacts.scale.z = 2.5 * robot.tip.radius_m
+            contacts.color.r, contacts.color.g, contacts.color.b, contacts.color.a = 0.1, 0.8, 0.2, 1.0
+            contacts.pose.orientation.w = 1.0
+            arr.markers += [legs, contacts]
+            self._markers_msg = arr
+        arr = self._markers_msg
+        poses = sim.trunk_poses()
+        frames = sim.leg_frames(poses)
+        tips = sim.tip_world_positions()
+        forces = sim.tip_normal_forces()
+        for m in arr.markers:
+            self.stamps.set(m.header.stamp, k)
+        for i in range(n):
+            pose = arr.markers[i].pose
+            row = poses[i]
+            pose.position.x, pose.position.y, pose.position.z = float(row[0]), float(row[1]), float(row[2])
+            o = pose.orientation
+            o.x, o.y, o.z, o.w = float(row[3]), float(row[4]), float(row[5]), float(row[6])
+        legs, contacts = arr.markers[n], arr.markers[n + 1]
+        for j in range(self.n_legs):
+            a, b = legs.points[2 * j], legs.points[2 * j + 1]
+            origin = frames[j][0]
+            a.x, a.y, a.z = float(origin[0]), float(origin[1]), float(origin[2])
+            b.x, b.y, b.z = float(tips[j][0]), float(tips[j][1]), float(tips[j][2])
+        threshold = self.cfg.sim.contact_force_threshold_n
+        contacts.points = [Point(x=float(t[0]), y=float(t[1]), z=float(t[2]))
+                           for t, f in zip(tips, forces) if f > threshold]
+        self.pub_markers.publish(arr)
+
+    def destroy(self) -> None:
+        try:
+            self.node.destroy_node()
+        finally:
+            self.run.close()
+
+
+def add_sim_arguments(parser) -> None:
+    parser.add_argument("--scenario", default="flat", help="scenario name or file (default: flat)")
+    parser.add_argument("--duration", type=float, default=None, help="sim seconds (default: the scenario's)")
+    parser.add_argument("--run-dir", type=Path, default=None, help="folder for summary.json and history.npz")
+    parser.add_argument("--summary", type=Path, default=None, help="also write the summary JSON here")
+    parser.add_argument("--layout", default="processes", help="layout name written into the summary")
+    parser.add_argument("--realtime", action="store_true", help="never run faster than the wall clock")
+    parser.add_argument("--progress", action="store_true", help="progress line on stderr")
+    parser.add_argument("--autostart", action="store_true",
+                        help="start when every endpoint is matched (no launcher)")
+    parser.add_argument("--seed", type=int, default=None, help="heightfield seed")
+    parser.add_argument("--gui", action="store_true", help="PyBullet GUI (needs a display)")
+
+
+def main(argv: Optional[list[str]] = None) -> int:
+    import argparse
+    from fcp_gait_ros.launch.options import OptionError, resolve_scenario
+    from fcp_gait_ros.scenario import ScenarioError
+    argv = list(sys.argv[1:] if argv is None else argv)
+    own, ros_args = split_ros_args(argv)
+    parser = argparse.ArgumentParser(prog=PROG, description="The lockstep simulator node of the FCP graph.")
+    add_sim_arguments(parser)
+    args = parser.parse_args(own)
+    try:
+        scenario = resolve_scenario(args.scenario, args.seed)
+    except ScenarioError as exc:
+        return fail(PROG, str(exc))
+    die_with_parent()
+    stop = StopFlag().install()
+    context = init_context(["fcp-sim"] + ros_args)
+    sim = executor = None
+    try:
+        try:
+            sim = SimNode(scenario, duration_s=args.duration, run_dir=args.run_dir, summary_path=args.summary,
+                          layout=args.layout, realtime=args.realtime, progress=args.progress,
+                          autostart=args.autostart, gui=args.gui, context=context)
+        except (ParameterError, ConfigError, OptionError, ValueError) as exc:
+            return fail(PROG, str(exc))
+        executor = make_executor(context)
+        executor.add_node(sim.node)
+        sim.log.info(f"up: scenario '{scenario.name}', {sim.n_legs} legs, {sim.total_ticks} ticks; "
+                     f"{'autostart' if args.autostart else 'waiting for ' + SIM_START}")
+        spin_until(executor, lambda: stop.stopped or sim.done, context=context)
+        if not sim.done and sim.state == "running":
+            sim.finish(interrupted=True)
+        # let the 'finished' status reach the launcher before the node goes away
+        end = time.monotonic() + 0.2
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.05)
+    finally:
+        shutdown(executor, [sim.destroy] if sim is not None else [], context)
+    if sim is None:
+        return 1
+    return 0 if sim.state == "finished" or stop.stopped else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

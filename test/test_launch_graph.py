@@ -1,0 +1,120 @@
+"""The graph run by fcp-launch, and the equivalence of the three layouts.
+
+One scenario on flat ground with teleop commands at t = 0 and two more during the run
+(so the launcher's one-tick-early teleop is exercised), 2.5 s of sim time, run once per
+layout (module-scoped):
+
+* both ROS layouts: every node comes up, fcp-graph-check passes while it runs, the run
+  folder holds a log per node, the summary and the history;
+* the head moves forward in those 2.5 s (nothing more is asked of the gait, which is
+  still being tuned);
+* EQUIVALENCE: ``processes``, ``single-process`` and ``direct`` give the same
+  ``trajectory_sha256`` -- every trunk pose of every tick bit-identical.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+import rosproc
+
+pytestmark = pytest.mark.ros
+
+DURATION_S = 2.5
+SCENARIO = """\
+name: flat_steer
+description: flat ground, forward, a short left turn, forward again (test of the layouts)
+duration_s: 30.0
+terrain:
+  type: flat
+commands:
+  - {t: 0.0, command: forward}
+  - {t: 0.8, command: left}
+  - {t: 1.6, command: forward}
+"""
+LAYOUTS = ("processes", "single-process", "direct")
+
+
+@pytest.fixture(scope="module")
+def mprocs(ros_env, tmp_path_factory):
+    manager = rosproc.ProcessManager(ros_env, tmp_path_factory.mktemp("procs"), owner=__name__)
+    yield manager
+    manager.stop_all()
+
+
+@pytest.fixture(scope="module")
+def scenario_file(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("scenario") / "flat_steer.yaml"
+    path.write_text(SCENARIO)
+    return path
+
+
+@pytest.fixture(scope="module")
+def runs(mprocs, scenario_file, tmp_path_factory):
+    """layout -> {"summary", "run_dir", "output", "graph_check": (rc, output) or None}."""
+    out = {}
+    for layout in LAYOUTS:
+        run_dir = tmp_path_factory.mktemp(f"run-{layout}")
+        summary = run_dir / "copy" / "summary.json"
+        launcher = mprocs.start_module("fcp_gait_ros.launch.cli", "--layout", layout, "--scenario", scenario_file,
+                                       "--duration", DURATION_S, "--run-dir", run_dir, "--summary", summary,
+                                       name=f"launch-{layout}", timeout=180)
+        check = None
+        if layout != "direct":
+            launcher.wait_for_output("nodes up and matched", timeout=120)
+            gc = mprocs.start_module("fcp_gait_ros.ros.graph_check", "--timeout", "20", name=f"check-{layout}",
+                                     timeout=60)
+            rc = gc.wait(60)
+            check = (rc, gc.output())
+        rc = launcher.wait(180)
+        out[layout] = {"rc": rc, "run_dir": run_dir, "output": launcher.output(), "graph_check": check,
+                       "summary": json.loads(summary.read_text()) if summary.is_file() else None}
+    return out
+
+
+@pytest.mark.parametrize("layout", LAYOUTS)
+def test_run_completes_and_writes_its_folder(runs, layout):
+    r = runs[layout]
+    assert r["rc"] == 0, r["output"]
+    s = r["summary"]
+    assert s is not None and s["layout"] == layout and s["scenario"] == "flat_steer"
+    assert s["ticks"] == int(DURATION_S / 0.01) and abs(s["sim_time_s"] - DURATION_S) < 0.011
+    assert s["deadline_misses"] == 0
+    assert json.loads((r["run_dir"] / "summary.json").read_text())["trajectory_sha256"] == s["trajectory_sha256"]
+    assert (r["run_dir"] / "history.npz").is_file()
+    if layout == "processes":
+        logs = {p.stem for p in (r["run_dir"] / "logs").glob("*.log")}
+        assert {"sim", "operator"} | {f"leg_{s}{i}" for i in range(1, 11) for s in "LR"} <= logs
+        assert "up: segment 3, side L" in (r["run_dir"] / "logs" / "leg_L3.log").read_text()
+    if layout == "single-process":
+        assert (r["run_dir"] / "logs" / "single-process.log").is_file()
+
+
+@pytest.mark.parametrize("layout", ["processes", "single-process"])
+def test_all_nodes_up_and_graph_is_decentralised(runs, layout):
+    r = runs[layout]
+    assert "all 22 nodes up and matched" in r["output"]
+    rc, text = r["graph_check"]
+    assert rc == 0, text
+    assert "PASS: 20 leg nodes" in text
+    assert "/fcp/leg_R10" in text and "/fcp/simulator" in text and "/fcp/operator" in text
+
+
+@pytest.mark.parametrize("layout", LAYOUTS)
+def test_the_head_moves_forward(runs, layout):
+    s = runs[layout]["summary"]
+    assert s["forward_m"] > 0.0, s
+
+
+def test_layouts_are_bit_identical(runs):
+    shas = {layout: runs[layout]["summary"]["trajectory_sha256"] for layout in LAYOUTS}
+    assert len(set(shas.values())) == 1, shas
+    for layout in ("processes", "single-process"):
+        s = runs[layout]["summary"]
+        assert s["schedule_slips"] == 0, s.get("schedule_slip_notes")
+    # the same phases (the teleop schedule took effect at the same ticks)
+    phases = {layout: runs[layout]["summary"]["phases"] for layout in LAYOUTS}
+    assert phases["processes"] == phases["single-process"] == phases["direct"]
+    assert [p["command"] for p in phases["direct"]] == ["forward", "left", "forward"]

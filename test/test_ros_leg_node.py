@@ -1,0 +1,201 @@
+"""The leg node's lockstep: buffered by tick, independent of arrival order, bit-identical
+to the direct layout, and a late neighbour replaced by its latest message after the
+deadline (warned once).
+
+A reference run of the direct loop (the kinematic plant: no PyBullet, fast) gives the
+states every leg saw and the messages every leg sent, tick by tick.  One LegNode is fed
+the messages of its state and its neighbours through its subscription callbacks in
+several orders -- neighbours of tick k before the state of tick k, after it, in
+reverse -- and must publish the very commands the direct loop computed.
+"""
+from __future__ import annotations
+
+import copy
+import random
+import time
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.ros
+
+from fcp_gait_ros.config import load_config  # noqa: E402
+from fcp_gait_ros.frames import Side  # noqa: E402
+from fcp_gait_ros.kinematic_plant import KinematicPlant  # noqa: E402
+from fcp_gait_ros.lockstep import DirectLoop, leg_index  # noqa: E402
+from fcp_gait_ros.messages import Command  # noqa: E402
+
+TICKS = 60
+
+
+@pytest.fixture(scope="module")
+def reference():
+    """states[k][j], commands[k][j], outputs[k][j], steering[k] of a direct run."""
+    cfg = load_config()
+    plant = KinematicPlant(cfg)
+    loop = DirectLoop(cfg, plant, [(0, Command.FORWARD), (25, Command.LEFT)], observers=[])
+    rec = {"states": [], "commands": [], "outputs": [], "steering": []}
+
+    def observe(k, states, commands):
+        rec["states"].append(copy.deepcopy(list(states)))
+        rec["commands"].append(copy.deepcopy(list(commands)))
+        rec["steering"].append(copy.deepcopy(loop.operator.steering(k)))
+    loop.observers.append(observe)
+    for _ in range(TICKS):
+        loop.step()
+        rec["outputs"].append(copy.deepcopy(list(loop.previous)))
+    return cfg, rec
+
+
+class _Capture:
+    """Stands in for a publisher: keeps a decoded copy of each message."""
+
+    def __init__(self, name, order):
+        self.name, self.order, self.got = name, order, []
+
+    def publish(self, msg):
+        from fcp_gait_ros.ros import convert as cv
+        self.got.append(cv.from_msg(copy.deepcopy(msg)))
+        self.order.append(self.name)
+
+    def get_subscription_count(self):
+        return 1
+
+
+def _make(cfg, leg, rclpy_context, extra_args=()):
+    from fcp_gait_ros.ros.leg_node import LegNode
+    node = LegNode(leg, context=rclpy_context, cli_args=["--ros-args", *extra_args] if extra_args else None)
+    caps = {}
+    order = caps["order"] = []
+    for attr in ("pub_command", "pub_in_mode_4", "pub_position", "pub_contact"):
+        if getattr(node, attr) is not None:
+            caps[attr] = _Capture(attr, order)
+            setattr(node, attr, caps[attr])
+    return node, caps
+
+
+def _feed_msgs(cfg, rec, segment, side, k):
+    """The ROS messages leg (segment, side) receives for tick k: (kind, msg)."""
+    from fcp_gait_ros.ros import convert as cv
+    st = cv.StampMaker(cfg.sim.control_dt_s)
+    n = cfg.robot.segments
+    out = [("state", cv.to_msg(rec["states"][k][leg_index(segment, side)], st))]
+    if k >= 1:
+        prev = rec["outputs"][k - 1]
+        if segment > 1:
+            out.append(("fore", cv.to_msg(prev[leg_index(segment - 1, side)].fore_position, st)))
+        if segment < n:
+            out.append(("rear", cv.to_msg(prev[leg_index(segment + 1, side)].contact, st)))
+        out.append(("partner", cv.to_msg(prev[leg_index(segment, side.other)].in_mode_4, st)))
+    if segment == 1:
+        out.append(("steering", cv.to_msg(rec["steering"][k], st)))
+    return out
+
+
+def _deliver(node, kind, msg):
+    {"state": node._on_state, "fore": node._on_fore, "rear": node._on_rear,
+     "partner": node._on_partner, "steering": node._on_steering}[kind](msg)
+
+
+def _same_command(a, b):
+    assert (a.tick, a.segment, a.side, a.mode, a.ik_clamped) == (b.tick, b.segment, b.side, b.mode, b.ik_clamped)
+    assert np.asarray(a.desired_joint_angles).tobytes() == np.asarray(b.desired_joint_angles).tobytes()
+    assert np.asarray(a.desired_tip_position).tobytes() == np.asarray(b.desired_tip_position).tobytes()
+
+
+@pytest.mark.parametrize("leg", ["L1", "R3", "L10"])
+@pytest.mark.parametrize("order", ["natural", "neighbours_first", "shuffled_ahead"])
+def test_commands_equal_direct_layout_in_any_arrival_order(reference, rclpy_context, leg, order):
+    cfg, rec = reference
+    from fcp_gait_ros.ros.topics import parse_leg_name
+    segment, side = parse_leg_name(leg)
+    node, caps = _make(cfg, leg, rclpy_context)
+    rng = random.Random(7)
+    try:
+        for k in range(TICKS):
+            msgs = _feed_msgs(cfg, rec, segment, side, k)
+            if order == "natural":
+                batch = msgs
+            elif order == "neighbours_first":
+                batch = msgs[1:] + msgs[:1]
+            else:
+                # the neighbours run a tick ahead: their messages needed at tick k+1 (their
+                # outputs of tick k) arrive before, or mixed with, this leg's state k
+                if k == 0:
+                    for kind, msg in msgs[1:]:
+                        _deliver(node, kind, msg)
+                ahead = _feed_msgs(cfg, rec, segment, side, k + 1)[1:] if k + 1 < TICKS else []
+                batch = list(ahead)
+                rng.shuffle(batch)
+                batch.insert(rng.randrange(len(batch) + 1), msgs[0])
+            for kind, msg in batch:
+                _deliver(node, kind, msg)
+        got = caps["pub_command"].got
+        assert [c.tick for c in got] == list(range(TICKS))
+        for k in range(TICKS):
+            _same_command(got[k], rec["commands"][k][leg_index(segment, side)])
+        # and the neighbour messages it sent are the direct layout's outputs
+        for k in range(TICKS):
+            ref = rec["outputs"][k][leg_index(segment, side)]
+            mine = caps["pub_in_mode_4"].got[k]
+            assert (mine.tick, mine.in_mode_4, mine.ready_to_leave) == (ref.in_mode_4.tick, ref.in_mode_4.in_mode_4,
+                                                                       ref.in_mode_4.ready_to_leave)
+            if "pub_position" in caps:
+                p = caps["pub_position"].got[k]
+                assert p.tick == k and p.mode == ref.fore_position.mode
+                assert np.asarray(p.contact_point).tobytes() == np.asarray(ref.fore_position.contact_point).tobytes()
+                assert p.propulsion_distance == ref.fore_position.propulsion_distance
+            if "pub_contact" in caps:
+                assert caps["pub_contact"].got[k].contact_count == ref.contact.contact_count
+        assert not node.late_neighbours
+    finally:
+        node.destroy()
+
+
+def test_waits_for_the_neighbours_of_the_previous_tick(reference, rclpy_context):
+    cfg, rec = reference
+    node, caps = _make(cfg, "R3", rclpy_context)
+    try:
+        for kind, msg in _feed_msgs(cfg, rec, 3, Side.RIGHT, 0):
+            _deliver(node, kind, msg)
+        assert len(caps["pub_command"].got) == 1          # tick 0 needs no neighbour message
+        msgs = dict(_feed_msgs(cfg, rec, 3, Side.RIGHT, 1))
+        _deliver(node, "state", msgs["state"])
+        _deliver(node, "fore", msgs["fore"])
+        _deliver(node, "rear", msgs["rear"])
+        assert len(caps["pub_command"].got) == 1          # partner of tick 0 still missing
+        _deliver(node, "partner", msgs["partner"])      # ... here it is: tick 1 is answered
+        assert len(caps["pub_command"].got) == 2
+        for kind in ("state", "fore", "rear", "partner"):  # duplicates of an old tick change nothing
+            _deliver(node, kind, msgs[kind])
+        assert len(caps["pub_command"].got) == 2
+        _same_command(caps["pub_command"].got[1], rec["commands"][1][leg_index(3, Side.RIGHT)])
+        # each tick: the command first (the simulator waits for it), then the neighbour messages
+        assert caps["order"] == ["pub_command", "pub_in_mode_4", "pub_position", "pub_contact"] * 2
+    finally:
+        node.destroy()
+
+
+def test_late_neighbour_replaced_after_deadline_and_warned_once(reference, rclpy_context, capfd):
+    cfg, rec = reference
+    from fcp_gait_ros.ros.common import make_executor
+    node, caps = _make(cfg, "L2", rclpy_context, ["-p", "sim.neighbour_deadline_s:=0.1"])
+    ex = make_executor(rclpy_context)
+    ex.add_node(node.node)
+    try:
+        for k in range(4):
+            msgs = _feed_msgs(cfg, rec, 2, Side.LEFT, k)
+            for kind, msg in msgs:
+                if kind == "partner" and k >= 2:
+                    continue                      # leg R2 falls silent after tick 0
+                _deliver(node, kind, msg)
+            end = time.monotonic() + 0.5
+            while len(caps["pub_command"].got) <= k and time.monotonic() < end:
+                ex.spin_once(timeout_sec=0.02)
+            assert len(caps["pub_command"].got) == k + 1, f"tick {k} not answered after the deadline"
+        assert node.late_neighbours == {"partner": 2}
+        err = capfd.readouterr().err
+        assert err.count("no partner message") == 1 and "leg_R2" in err
+    finally:
+        ex.shutdown()
+        node.destroy()
