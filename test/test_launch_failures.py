@@ -1,0 +1,93 @@
+"""fcp-launch when things go wrong: a leg node killed mid-run, Ctrl-C, the launcher
+itself killed.  Every time every child must be gone afterwards (no orphans); the
+launcher names a dead node with its exit code and its last log lines."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import time
+
+import psutil
+import pytest
+
+pytestmark = pytest.mark.ros
+
+
+def _descendants(pid: int) -> list[psutil.Process]:
+    try:
+        return psutil.Process(pid).children(recursive=True)
+    except psutil.NoSuchProcess:
+        return []
+
+
+def _alive(procs_list) -> list[str]:
+    out = []
+    for p in procs_list:
+        try:
+            if p.is_running() and p.status() != psutil.STATUS_ZOMBIE:
+                out.append(f"{p.pid} {' '.join(p.cmdline())}")
+        except psutil.NoSuchProcess:
+            pass
+    return out
+
+
+def _wait_gone(procs_list, timeout: float) -> list[str]:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        left = _alive(procs_list)
+        if not left:
+            return []
+        time.sleep(0.1)
+    return _alive(procs_list)
+
+
+def _start_running(procs, tmp_path, *extra):
+    launcher = procs.start_module("fcp_gait_ros.launch.cli", "--duration", "60", "--run-dir", tmp_path / "run",
+                                  *extra, name="launch", timeout=170)
+    launcher.wait_for_output("starting the simulation", timeout=120)
+    time.sleep(1.0)
+    kids = _descendants(launcher.pid)
+    assert len(kids) >= 22, [k.cmdline() for k in kids]
+    return launcher, kids
+
+
+def _leg(kids, name: str) -> psutil.Process:
+    for k in kids:
+        cmd = k.cmdline()
+        if "fcp_gait_ros.ros.leg_node" in cmd and name in cmd:
+            return k
+    raise AssertionError(f"no process of {name}")
+
+
+def test_killed_leg_node_stops_the_run(procs, tmp_path):
+    launcher, kids = _start_running(procs, tmp_path)
+    victim = _leg(kids, "L3")
+    victim.send_signal(signal.SIGKILL)
+    rc = launcher.wait(60)
+    out = launcher.output()
+    assert rc == 1, out
+    assert "node /fcp/leg_L3 (leg_L3, pid" in out and "exit code -9 (killed by SIGKILL)" in out, out
+    assert "up: segment 3, side L" in out          # its last log lines
+    assert "stopping the run" in out
+    assert _wait_gone(kids, 10) == []
+
+
+def test_ctrl_c_stops_every_child(procs, tmp_path):
+    launcher, kids = _start_running(procs, tmp_path)
+    os.kill(launcher.pid, signal.SIGINT)
+    rc = launcher.wait(60)
+    out = launcher.output()
+    assert rc == 130, out
+    assert "stopping (SIGINT)" in out
+    assert "ignored the previous signal" not in out   # every node stops on SIGINT
+    assert _wait_gone(kids, 10) == []
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["interrupted"] is True and summary["ticks"] > 0
+
+
+def test_children_die_with_the_launcher(procs, tmp_path):
+    launcher, kids = _start_running(procs, tmp_path)
+    os.kill(launcher.pid, signal.SIGKILL)           # no chance to clean up: PR_SET_PDEATHSIG does it
+    launcher.wait(10)
+    assert _wait_gone(kids, 15) == []
