@@ -462,3 +462,16 @@ def test_results_processes_layout_without_launcher_is_one_line(tmp_path, monkeyp
         ReportError("--layout processes needs the launcher (fcp-launch), which is not installed yet")))
     assert report_main(["--results", "--layout", "processes", "--docs", str(tmp_path),
                         "--runs-dir", str(tmp_path / "r")]) == 1
+
+
+def test_terrain_regions_and_figures_with_them(tmp_path):
+    from fcp_gait_ros.report.cli import terrain_regions
+    from fcp_gait_ros.scenario import load_scenario
+    stairs = terrain_regions(load_scenario("stairs").terrain)
+    assert [(r[0], r[2]) for r in stairs] == [(1.5, 2.5), (2.5, 3.5), (3.5, 7.5)]
+    (box,) = terrain_regions(load_scenario("box").terrain)
+    assert box[:4] == (1.5, -1.0, 2.0, 1.0)
+    assert terrain_regions(load_scenario("flat").terrain) == []
+    trunk = np.array([_trunks(k)[0] for k in range(T)])
+    assert _is_png(F.paths_figure(trunk, np.arange(T) * DT, tmp_path / "p.png", regions=stairs))
+    assert _is_png(F.contacts_figure(trunk[:, 0, :2], [], [], tmp_path / "c.png", regions=[box]))

@@ -135,6 +135,34 @@ def snapshot_scenario(data, override: Optional[str] = None):
         raise ReportError(str(err)) from None
 
 
+def terrain_regions(terrain) -> list[tuple]:
+    """Footprints (x0, y0, x1, y1, label) of a scenario's terrain for the xy figures."""
+    from fcp_gait_ros.scenario import BoxTerrain, HeightfieldTerrain, StairsTerrain
+    if isinstance(terrain, StairsTerrain):
+        out, half = [], terrain.width_m / 2.0
+        for k in range(terrain.steps):
+            x0 = terrain.start_x_m + k * terrain.run_m
+            x1 = x0 + (terrain.top_run if k == terrain.steps - 1 else terrain.run_m)
+            out.append((x0, -half, x1, half, f"stairs ({terrain.steps} x {terrain.rise_m:g} m)"))
+        return out
+    if isinstance(terrain, BoxTerrain):
+        (sx, sy, sz), (px, py) = terrain.size_m, terrain.position_m
+        return [(px - sx / 2, py - sy / 2, px + sx / 2, py + sy / 2, f"box ({sz:g} m high)")]
+    if isinstance(terrain, HeightfieldTerrain):
+        lx, ly = terrain.size_m
+        return [(terrain.start_x_m, -ly / 2, terrain.start_x_m + lx, ly / 2,
+                 f"rough ground (\u00b1{terrain.amplitude_m:g} m, seed {terrain.seed})")]
+    return []
+
+
+def _regions_of(data) -> list[tuple]:
+    """The terrain footprints of the run's scenario when it can be found, else none."""
+    try:
+        return terrain_regions(snapshot_scenario(data).terrain)
+    except ReportError:
+        return []
+
+
 def make_figures(source, out_dir=None, *, frames=None, title: Optional[str] = None,
                  gait_window: Optional[tuple[float, float]] = None, snapshots: bool = False,
                  scenario: Optional[str] = None, times: Optional[Sequence[float]] = None,
@@ -153,11 +181,12 @@ def make_figures(source, out_dir=None, *, frames=None, title: Optional[str] = No
     kw = {} if dpi is None else {"dpi": dpi}
     name = title or data.scenario or src.stem
     written = []
+    regions = _regions_of(data)
     contacts = data.contact_points(1)
     written.append(F.contacts_figure(
         data.head_xy, contacts["L"], contacts["R"], out / "contacts.png", head_t=data.trunk_t,
-        phases=data.phase_list(), title=f"{name}: contact points of the first legs L1, R1 "
-                                        "and the head path", **kw))
+        phases=data.phase_list(), regions=regions,
+        title=f"{name}: contact points of the first legs L1, R1 and the head path", **kw))
     if data.ticks == 0:
         warn(f"{data.source}: no modes: no gait diagram")
     else:
@@ -168,7 +197,7 @@ def make_figures(source, out_dir=None, *, frames=None, title: Optional[str] = No
     if len(data.trunk_xyz) == 0:
         warn(f"{data.source}: no trunk poses: no paths figure")
     else:
-        written.append(F.paths_figure(data.trunk_xyz, data.trunk_t, out / "paths.png",
+        written.append(F.paths_figure(data.trunk_xyz, data.trunk_t, out / "paths.png", regions=regions,
                                       title=f"{name}: trunk paths of the {data.segments} segments", **kw))
     if frames is None and snapshots:
         quiet_pybullet_import()
@@ -247,7 +276,8 @@ def _results(args, argv: Sequence[str]) -> int:
         cfg = load_config(args.config)       # once: every run of the page uses the same one
     except (ConfigError, OSError) as err:
         raise ReportError(" ".join(str(err).split())) from None
-    jobs = R.plan_jobs(runs, scenarios, seeds, args.duration, args.layout, not args.no_snapshots)
+    jobs = R.plan_jobs(runs, scenarios, seeds, args.duration, args.layout, not args.no_snapshots,
+                       params_file=str(Path(args.config).resolve()) if args.config else None)
     total = sum(j.duration_s for j in jobs)
     sys.stderr.write(f"{PROG}: {len(jobs)} runs ({', '.join(j.label for j in jobs)}), {total:g} s "
                      f"of sim time in the {args.layout} layout, {jobs_at_once} at a time\n")

@@ -34,8 +34,8 @@ __all__ = ["MODE_COLOURS", "SIDE_COLOURS", "COMMAND_COLOURS", "DEFAULT_DPI", "MA
            "paths_figure", "snapshots_figure", "hex_to_rgb"]
 
 DEFAULT_DPI = 90
-#: PNGs larger than this are re-encoded with a palette (docs/figures stay small).
-MAX_BYTES = 150_000
+#: PNGs larger than this are re-encoded with a 256-colour palette (docs/figures stay small).
+MAX_BYTES = 100_000
 
 #: mode -> colour of the gait diagram (0: unknown).
 MODE_COLOURS = {0: "#ffffff", 1: "#fee08b", 2: "#fdae61", 3: "#d73027", 4: "#313695"}
@@ -69,6 +69,14 @@ def save_png(fig, out, dpi: int = DEFAULT_DPI, max_bytes: Optional[int] = MAX_BY
             data = small.getvalue()
     out.write_bytes(data)
     return out
+
+
+def _draw_regions(ax, regions) -> None:
+    """Shade terrain footprints: (x0, y0, x1, y1, label) rectangles in the xy plane."""
+    from matplotlib.patches import Rectangle
+    for k, (x0, y0, x1, y1, label) in enumerate(regions or ()):
+        ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, facecolor="0.85", edgecolor="0.55",
+                               lw=0.8, alpha=0.6, zorder=0, label=label if k == 0 else None))
 
 
 # --------------------------------------------------------------------------- gait diagram
@@ -143,14 +151,17 @@ def _phase_slices(t: np.ndarray, phases: Sequence[dict]) -> list[tuple[dict, np.
 
 def contacts_figure(head_xy: np.ndarray, left: np.ndarray, right: np.ndarray, out, *,
                     head_t: Optional[np.ndarray] = None, phases: Sequence[dict] = (),
-                    title: Optional[str] = None, dpi: int = DEFAULT_DPI) -> Path:
+                    title: Optional[str] = None, regions: Sequence[tuple] = (),
+                    dpi: int = DEFAULT_DPI) -> Path:
     """The first legs' contact points (``left``, ``right``: K x 2 or K x 3 world points) on
-    the ground plane, with the head path (S x 2) coloured by the command in force."""
+    the ground plane, with the head path (S x 2) coloured by the command in force;
+    ``regions``: terrain footprints (x0, y0, x1, y1, label) drawn underneath."""
     head = np.asarray(head_xy, dtype=float).reshape(-1, 2)
     left = np.asarray(left, dtype=float).reshape(-1, np.asarray(left).shape[-1] if np.size(left) else 3)
     right = np.asarray(right, dtype=float).reshape(-1, np.asarray(right).shape[-1] if np.size(right) else 3)
     t = np.arange(len(head), dtype=float) if head_t is None else np.asarray(head_t, dtype=float)
     fig, ax = plt.subplots(figsize=(8.0, 6.5))
+    _draw_regions(ax, regions)
     slices = _phase_slices(t, phases) if len(head) else []
     if slices:
         seen = set()
@@ -193,15 +204,17 @@ def contacts_figure(head_xy: np.ndarray, left: np.ndarray, right: np.ndarray, ou
 # --------------------------------------------------------------------------- trunk paths
 
 def paths_figure(trunk_xyz: np.ndarray, t: np.ndarray, out, *, title: Optional[str] = None,
-                 dpi: int = DEFAULT_DPI) -> Path:
+                 regions: Sequence[tuple] = (), dpi: int = DEFAULT_DPI) -> Path:
     """Trunk paths of all N segments in the xy plane (segment 1 = head, darkest), the body
-    at the start (grey) and at the end (black), and the trunk heights over time."""
+    at the start (grey) and at the end (black), and the trunk heights over time;
+    ``regions``: terrain footprints (x0, y0, x1, y1, label) drawn underneath."""
     xyz = np.asarray(trunk_xyz, dtype=float)
     if xyz.ndim != 3 or xyz.shape[2] != 3:
         raise ValueError(f"trunk_xyz must be S x N x 3, got shape {xyz.shape}")
     t = np.asarray(t, dtype=float)
     n = xyz.shape[1]
     fig, (ax, az) = plt.subplots(2, 1, figsize=(7.5, 7.5), gridspec_kw={"height_ratios": [3, 1.1]})
+    _draw_regions(ax, regions)
     colours = plt.get_cmap("viridis")(np.linspace(0.0, 0.9, max(n, 2)))
     for i in range(n):
         label = "segment 1 (head)" if i == 0 else (f"segment {n} (tail)" if i == n - 1 else None)

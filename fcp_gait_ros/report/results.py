@@ -72,6 +72,7 @@ class Job:
     snapshot_times: list = field(default_factory=list)
     seed: Optional[int] = None
     scenario_duration_s: Optional[float] = None
+    params_file: Optional[str] = None        # processes layout: --params for fcp-launch
 
 
 def write_scenario_copy(src: Path, dst: Path, seed: Optional[int] = None,
@@ -97,7 +98,8 @@ def write_scenario_copy(src: Path, dst: Path, seed: Optional[int] = None,
 
 def plan_jobs(runs_dir: Path, scenarios: Sequence[str] = DEFAULT_SCENARIOS,
               rough_seeds: Sequence[int] = DEFAULT_ROUGH_SEEDS, duration_s: Optional[float] = None,
-              layout: str = "direct", snapshots: bool = True) -> list[Job]:
+              layout: str = "direct", snapshots: bool = True,
+              params_file: Optional[str] = None) -> list[Job]:
     from fcp_gait_ros.scenario import ScenarioError, load_scenario, scenario_path
     jobs = []
     for name in scenarios:
@@ -119,7 +121,7 @@ def plan_jobs(runs_dir: Path, scenarios: Sequence[str] = DEFAULT_SCENARIOS,
                 from fcp_gait_ros.report.snapshots import default_times
                 times = default_times(duration, SNAPSHOT_COUNT)
             jobs.append(Job(key, label, name, str(copy), duration, str(run_dir), layout, times, seed,
-                            scen.duration_s))
+                            scen.duration_s, params_file))
     return jobs
 
 
@@ -197,8 +199,9 @@ def _launcher_command() -> list[str]:
         return [found]
     import importlib.util
     try:
-        if importlib.util.find_spec("fcp_gait_ros.launch.__main__") is not None:
-            return [sys.executable, "-m", "fcp_gait_ros.launch"]
+        if importlib.util.find_spec("fcp_gait_ros.launch.cli") is not None:
+            return [sys.executable, "-c",
+                    "import sys; from fcp_gait_ros.launch.cli import main; sys.exit(main())"]
     except ImportError:
         pass
     raise ReportError("--layout processes needs the launcher (fcp-launch), which is not installed "
@@ -208,6 +211,8 @@ def _launcher_command() -> list[str]:
 def _run_processes(job: Job, cfg) -> tuple[dict, list]:
     cmd = _launcher_command() + ["--layout", "processes", "--scenario", job.scenario_file,
                                  "--run-dir", job.run_dir]
+    if job.params_file:
+        cmd += ["--params", job.params_file]
     sys.stderr.write(f"[{job.label}] {' '.join(shlex.quote(c) for c in cmd)}\n")
     proc = subprocess.run(cmd, stdout=subprocess.DEVNULL)
     summary_path = Path(job.run_dir) / "summary.json"
@@ -393,11 +398,11 @@ def floor_checks(results: Sequence[dict]) -> list[tuple[str, str, str, Optional[
                          "run shorter than 30 s" if s else r["error"] or "no result", None))
             continue
         p95 = s["relay_error_m"]["p95"]
-        checks = [("forward ≥ 3.0 m", s["forward_m"] >= 3.0, f"{s['forward_m']:.2f} m"),
-                  ("\\|lateral\\| ≤ 0.5 m", abs(s["lateral_m"]) <= 0.5, f"{s['lateral_m']:+.2f} m"),
+        checks = [("forward ≥ 3.0 m", s["forward_m"] >= 3.0, f"{_fmt(s['forward_m'])} m"),
+                  ("\\|lateral\\| ≤ 0.5 m", abs(s["lateral_m"]) <= 0.5, f"{_fmt(s['lateral_m'], 2, True)} m"),
                   ("not fallen", not s["fallen"], "fallen" if s["fallen"] else "standing"),
                   ("every leg stepping", s["steps_per_leg"]["min"] >= 1,
-                   f"steps/leg ≥ {s['steps_per_leg']['min']}"),
+                   f"fewest steps of a leg: {s['steps_per_leg']['min']}"),
                   ("0 coupled-swing violations", s["coupled_swing_violations"] == 0,
                    str(s["coupled_swing_violations"])),
                   ("relay p95 ≤ 0.05 m", p95 is not None and p95 <= 0.05,
@@ -417,7 +422,7 @@ def floor_checks(results: Sequence[dict]) -> list[tuple[str, str, str, Optional[
                 continue
             h = phases[0]["heading_change_deg"]
             full = ok(r, 60.0)
-            rows.append((name, label, f"{h:+.1f}°" + ("" if full else " (shortened run)"),
+            rows.append((name, label, f"{_fmt(h, 1, True)}°" + ("" if full else " (shortened run)"),
                          (h >= 30.0 if sign > 0 else h <= -30.0) if full else None))
     for r in by.get("stairs", []):
         s, label = r["summary"], r["job"]["label"]
