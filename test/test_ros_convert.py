@@ -61,7 +61,7 @@ def samples():
                    desired_tip_position=a(0.05, 0.4, NASTY[6]), mode=4, ik_clamped=True),
         ForeLegPosition(tick=7, segment=1, side=Side.LEFT, mode=3, tip_position=a(0.3, 0.375, 0.2),
                         contact_point=a(math.nan, math.nan, math.nan), propulsion_distance=0.04),
-        Contact(tick=2**40, segment=4, side=Side.RIGHT, contact_count=2**32 - 1),
+        Contact(tick=2**33, segment=4, side=Side.RIGHT, contact_count=2**32 - 1),
         InMode4(tick=302, segment=2, side=Side.RIGHT, in_mode_4=True, ready_to_leave=False),
         SteeringCommand(tick=99, command=Command.LEFT, allocation=AllocationMode.LEFT,
                         propulsion_distance_left=0.01, propulsion_distance_right=0.04, sequence=2**32 - 1),

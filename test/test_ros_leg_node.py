@@ -48,14 +48,16 @@ def reference():
 
 
 class _Capture:
-    """Stands in for a publisher: keeps a decoded copy of each message."""
+    """Stands in for a publisher: keeps each message, decoded by rclpy (not by our codec)."""
 
-    def __init__(self, name, order):
-        self.name, self.order, self.got = name, order, []
+    def __init__(self, name, order, msg_type):
+        self.name, self.order, self.got, self.type = name, order, [], msg_type
 
-    def publish(self, msg):
+    def publish(self, data):
+        from rclpy.serialization import deserialize_message
         from fcp_gait_ros.ros import convert as cv
-        self.got.append(cv.from_msg(copy.deepcopy(msg)))
+        assert isinstance(data, bytes)
+        self.got.append(cv.from_msg(deserialize_message(data, self.type)))
         self.order.append(self.name)
 
     def get_subscription_count(self):
@@ -67,15 +69,19 @@ def _make(cfg, leg, rclpy_context, extra_args=()):
     node = LegNode(leg, context=rclpy_context, cli_args=["--ros-args", *extra_args] if extra_args else None)
     caps = {}
     order = caps["order"] = []
-    for attr in ("pub_command", "pub_in_mode_4", "pub_position", "pub_contact"):
+    from fcp_gait_msgs import msg as m
+    types = {"pub_command": m.LegCommand, "pub_in_mode_4": m.InMode4, "pub_position": m.ForeLegPosition,
+             "pub_contact": m.Contact}
+    for attr, t in types.items():
         if getattr(node, attr) is not None:
-            caps[attr] = _Capture(attr, order)
+            caps[attr] = _Capture(attr, order, t)
             setattr(node, attr, caps[attr])
     return node, caps
 
 
 def _feed_msgs(cfg, rec, segment, side, k):
-    """The ROS messages leg (segment, side) receives for tick k: (kind, msg)."""
+    """The messages leg (segment, side) receives for tick k: (kind, serialized bytes), as
+    rclpy serializes them (the subscriptions are raw)."""
     from fcp_gait_ros.ros import convert as cv
     st = cv.StampMaker(cfg.sim.control_dt_s)
     n = cfg.robot.segments
@@ -89,7 +95,8 @@ def _feed_msgs(cfg, rec, segment, side, k):
         out.append(("partner", cv.to_msg(prev[leg_index(segment, side.other)].in_mode_4, st)))
     if segment == 1:
         out.append(("steering", cv.to_msg(rec["steering"][k], st)))
-    return out
+    from rclpy.serialization import serialize_message
+    return [(kind, serialize_message(msg)) for kind, msg in out]
 
 
 def _deliver(node, kind, msg):

@@ -34,13 +34,18 @@ from fcp_gait_ros.automaton import NeighbourInputs
 from fcp_gait_ros.config import ConfigError
 from fcp_gait_ros.controller import LegController, initial_outputs
 from fcp_gait_ros.frames import Side, leg_name
-from fcp_gait_ros.ros import convert as cv
+from fcp_gait_ros.ros import cdr
 from fcp_gait_ros.ros.common import (EXIT_USAGE, ReadyReporter, StopFlag, die_with_parent, fail,
                                      init_context, make_executor, shutdown, spin_until, split_ros_args)
 from fcp_gait_ros.ros.params import ParameterError, declare_config
 from fcp_gait_ros.ros.topics import NAMESPACE, STEERING, leg_topic, parse_leg_name, qos
 
 __all__ = ["LegNode", "main"]
+
+
+def cdr_dt_ns(control_dt_s: float) -> int:
+    """The control period in integer nanoseconds (stamps are tick * this)."""
+    return int(round(control_dt_s * 1e9))
 
 PROG = "fcp-leg"
 
@@ -78,7 +83,6 @@ class LegNode:
         self.segment, self.side, self.segments = segment, side, n
         cfg = self.cfg
         self.controller = LegController(cfg, segment, side)
-        self.stamps = cv.StampMaker(cfg.sim.control_dt_s)
         self.deadline_s = cfg.sim.neighbour_deadline_s
         self.log = node.get_logger()
         frame = leg_name(segment, side)
@@ -97,32 +101,32 @@ class LegNode:
         self.late_neighbours: dict[str, int] = {}
         self._wait_since: Optional[float] = None
 
-        # publishers, each with one preallocated message
+        # publishers: the messages go out as serialized CDR bytes (fcp_gait_ros/ros/cdr.py)
+        self._frame = frame.encode()
+        self._dt_ns = cdr_dt_ns(cfg.sim.control_dt_s)
         self.pub_command = node.create_publisher(LegCommand, leg_topic(segment, side, "command"), q)
-        self._m_command = cv.new_msg(LegCommand, frame)
         self.pub_in_mode_4 = node.create_publisher(InMode4, leg_topic(segment, side, "in_mode_4"), q)
-        self._m_in_mode_4 = cv.new_msg(InMode4, frame)
         self.pub_position = self.pub_contact = None
         if self.has_rear:
             self.pub_position = node.create_publisher(ForeLegPosition, leg_topic(segment, side, "position"), q)
-            self._m_position = cv.new_msg(ForeLegPosition, frame)
         if self.has_fore:
             self.pub_contact = node.create_publisher(Contact, leg_topic(segment, side, "contact"), q)
-            self._m_contact = cv.new_msg(Contact, frame)
 
         # subscriptions: exactly the neighbours (topics.graph_spec)
+        # (raw: the callbacks get the serialized bytes and decode only what they use)
         subs = []
-        subs.append(node.create_subscription(LegState, leg_topic(segment, side, "state"), self._on_state, q))
+        subs.append(node.create_subscription(LegState, leg_topic(segment, side, "state"), self._on_state, q,
+                                             raw=True))
         subs.append(node.create_subscription(InMode4, leg_topic(segment, side.other, "in_mode_4"),
-                                             self._on_partner, q))
+                                             self._on_partner, q, raw=True))
         if self.has_fore:
             subs.append(node.create_subscription(ForeLegPosition, leg_topic(segment - 1, side, "position"),
-                                                 self._on_fore, q))
+                                                 self._on_fore, q, raw=True))
         if self.has_rear:
             subs.append(node.create_subscription(Contact, leg_topic(segment + 1, side, "contact"),
-                                                 self._on_rear, q))
+                                                 self._on_rear, q, raw=True))
         if self.is_first:
-            subs.append(node.create_subscription(SteeringCommand, STEERING, self._on_steering, q))
+            subs.append(node.create_subscription(SteeringCommand, STEERING, self._on_steering, q, raw=True))
         self.subscriptions = subs
         pubs = [self.pub_command, self.pub_in_mode_4] + [p for p in (self.pub_position, self.pub_contact) if p]
         self.ready = ReadyReporter(node, [(p, 1) for p in pubs], [(s, 1) for s in subs])
@@ -135,28 +139,34 @@ class LegNode:
                        "partner": leg_name(segment, side.other), "steering": "operator"}
 
     # ------------------------------------------------------------------ callbacks
-    def _on_state(self, msg) -> None:
-        self._states[msg.tick] = msg
+    # Every callback receives serialized bytes; a stale message (older than what the next
+    # tick needs) is dropped before it is decoded.
+    def _on_state(self, data: bytes) -> None:
+        self._states[cdr.tick_of(data)] = data
         self._try()
 
-    def _on_fore(self, msg) -> None:
-        if msg.tick >= self.next_tick - 1:
-            self._fore[msg.tick] = cv.from_msg_fore_position(msg)
+    def _on_fore(self, data: bytes) -> None:
+        tick = cdr.tick_of(data)
+        if tick >= self.next_tick - 1:
+            self._fore[tick] = cdr.decode_fore_position(data)
             self._try()
 
-    def _on_rear(self, msg) -> None:
-        if msg.tick >= self.next_tick - 1:
-            self._rear[msg.tick] = cv.from_msg_contact(msg)
+    def _on_rear(self, data: bytes) -> None:
+        tick = cdr.tick_of(data)
+        if tick >= self.next_tick - 1:
+            self._rear[tick] = cdr.decode_contact(data)
             self._try()
 
-    def _on_partner(self, msg) -> None:
-        if msg.tick >= self.next_tick - 1:
-            self._partner[msg.tick] = cv.from_msg_in_mode_4(msg)
+    def _on_partner(self, data: bytes) -> None:
+        tick = cdr.tick_of(data)
+        if tick >= self.next_tick - 1:
+            self._partner[tick] = cdr.decode_in_mode_4(data)
             self._try()
 
-    def _on_steering(self, msg) -> None:
-        if msg.tick >= self.next_tick:
-            self._steering[msg.tick] = cv.from_msg_steering(msg)
+    def _on_steering(self, data: bytes) -> None:
+        tick = cdr.tick_of(data)
+        if tick >= self.next_tick:
+            self._steering[tick] = cdr.decode_steering(data)
             self._try()
 
     # ------------------------------------------------------------------ lockstep
@@ -211,24 +221,17 @@ class LegNode:
         if self._wait_since is not None:
             self._wait_since = None
             self._deadline_timer.cancel()
-        state = cv.from_msg_leg_state(states.pop(k))
+        state = cdr.decode_leg_state(states.pop(k))
         states.clear()
         command, out = self.controller.step(state, NeighbourInputs(fore, rear, partner, steering))
         # the simulator's critical path first
-        m = self._m_command
-        cv.fill_leg_command(m, command, self.stamps)
-        self.pub_command.publish(m)
-        m = self._m_in_mode_4
-        cv.fill_in_mode_4(m, out.in_mode_4, self.stamps)
-        self.pub_in_mode_4.publish(m)
+        stamp, frame = k * self._dt_ns, self._frame
+        self.pub_command.publish(cdr.encode_leg_command(command, stamp, frame))
+        self.pub_in_mode_4.publish(cdr.encode_in_mode_4(out.in_mode_4, stamp, frame))
         if self.pub_position is not None:
-            m = self._m_position
-            cv.fill_fore_position(m, out.fore_position, self.stamps)
-            self.pub_position.publish(m)
+            self.pub_position.publish(cdr.encode_fore_position(out.fore_position, stamp, frame))
         if self.pub_contact is not None:
-            m = self._m_contact
-            cv.fill_contact(m, out.contact, self.stamps)
-            self.pub_contact.publish(m)
+            self.pub_contact.publish(cdr.encode_contact(out.contact, stamp, frame))
         # keep only what a later tick can use (k itself and newer)
         for w, b in (("fore", self._fore), ("rear", self._rear), ("partner", self._partner)):
             if b is not None and b:

@@ -26,6 +26,7 @@ from typing import Optional
 from fcp_gait_ros.config import ConfigError
 from fcp_gait_ros.messages import Command
 from fcp_gait_ros.operator_logic import Operator, Rejected
+from fcp_gait_ros.ros import cdr
 from fcp_gait_ros.ros import convert as cv
 from fcp_gait_ros.ros.common import (ReadyReporter, StopFlag, die_with_parent, fail, init_context,
                                      make_executor, shutdown, spin_until, split_ros_args)
@@ -61,8 +62,7 @@ class OperatorNode:
         self.operator = Operator(self.cfg)
         self.stamps = cv.StampMaker(self.cfg.sim.control_dt_s)
         q = qos()
-        self.pub_steering = node.create_publisher(SteeringCommand, STEERING, q)
-        self._m_steering = cv.new_msg(SteeringCommand)
+        self.pub_steering = node.create_publisher(SteeringCommand, STEERING, q)   # bytes: ros/cdr.py
         self.pub_status = node.create_publisher(String, OPERATOR_STATUS, q)
         self._m_status = String()
         self.sub_teleop = node.create_subscription(String, TELEOP, self._on_teleop, q)
@@ -117,9 +117,7 @@ class OperatorNode:
     def _on_clock(self, msg) -> None:
         k = self.stamps.tick_of(msg.clock)
         self.tick = k
-        m = self._m_steering
-        cv.fill_steering(m, self.operator.steering(k), self.stamps)
-        self.pub_steering.publish(m)
+        self.pub_steering.publish(cdr.encode_steering(self.operator.steering(k), k * self.stamps.dt_ns))
 
     def status(self) -> dict:
         return {"command": command_word(self.operator.command), "sequence": self.operator.sequence,

@@ -37,6 +37,7 @@ import numpy as np
 
 from fcp_gait_ros.config import ConfigError
 from fcp_gait_ros.lockstep import leg_ids
+from fcp_gait_ros.ros import cdr
 from fcp_gait_ros.ros import convert as cv
 from fcp_gait_ros.ros.common import (ReadyReporter, StopFlag, die_with_parent, fail, init_context,
                                      make_executor, shutdown, spin_until, split_ros_args)
@@ -93,18 +94,19 @@ class SimNode:
         self._slots: list = [None] * self.n_legs
         self._received = 0
 
+        # /clock, the states and the commands travel as serialized bytes (ros/cdr.py)
         self.pub_clock = node.create_publisher(Clock, CLOCK, q)
-        self._m_clock = Clock()
-        self.pub_states, self._m_states = [], []
+        self.pub_states, self._frames = [], []
         for seg, side in self.legs:
             self.pub_states.append(node.create_publisher(LegState, leg_topic(seg, side, "state"), q))
-            self._m_states.append(cv.new_msg(LegState, leg_name(seg, side)))
+            self._frames.append(leg_name(seg, side).encode())
         self.pub_poses = node.create_publisher(PoseArray, TRUNK_POSES, q)
         self.pub_markers = node.create_publisher(MarkerArray, MARKERS, q)
         self.pub_status = node.create_publisher(String, SIM_STATUS, q)
         self._m_status = String()
         self.sub_commands = [
-            node.create_subscription(LegCommand, leg_topic(seg, side, "command"), self._command_cb(j), q)
+            node.create_subscription(LegCommand, leg_topic(seg, side, "command"), self._command_cb(j), q,
+                                     raw=True)
             for j, (seg, side) in enumerate(self.legs)]
         self.sub_start = node.create_subscription(Empty, SIM_START, self._on_start, q)
         self.ready = ReadyReporter(node, [(self.pub_clock, 1)] + [(p, 1) for p in self.pub_states],
@@ -164,14 +166,11 @@ class SimNode:
         k = self.run.tick
         self.tick = k
         stamp_ns = k * self.stamps.dt_ns
-        c = self._m_clock.clock
-        c.sec, c.nanosec = divmod(stamp_ns, 1_000_000_000)
-        self.pub_clock.publish(self._m_clock)
+        self.pub_clock.publish(cdr.encode_clock(stamp_ns))
         states = self.run.leg_states()
-        fill, stamps = cv.fill_leg_state, self.stamps
-        for pub, msg, s in zip(self.pub_states, self._m_states, states):
-            fill(msg, s, stamps)
-            pub.publish(msg)
+        encode = cdr.encode_leg_state
+        for pub, frame, s in zip(self.pub_states, self._frames, states):
+            pub.publish(encode(s, stamp_ns, frame))
         self._deadline_timer.reset()
         sim = self.cfg.sim
         if k % sim.pose_publish_period_ticks == 0:
@@ -186,12 +185,12 @@ class SimNode:
     def _command_cb(self, j: int):
         slots = self._slots
 
-        def cb(msg):
-            if self.state != "running" or msg.tick != self.tick:
+        def cb(data: bytes):
+            if self.state != "running" or cdr.tick_of(data) != self.tick:
                 self.stale_commands += 1
                 return
             if slots[j] is None:
-                slots[j] = msg
+                slots[j] = data
                 self._received += 1
                 if self._received == self.n_legs:
                     self._end_tick()
@@ -221,7 +220,7 @@ class SimNode:
         for j in range(self.n_legs):
             m = slots[j]
             if m is not None:
-                c = cv.from_msg_leg_command(m)
+                c = cdr.decode_leg_command(m)
                 last[j] = c
                 slots[j] = None
             else:
