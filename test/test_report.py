@@ -319,11 +319,10 @@ def test_cli_bag(tmp_path, capsys):
 
 @pytest.mark.parametrize("args, message", [
     (["{tmp}/missing"], "no such file or directory"),
-    (["{tmp}"], "not a run folder"),
-    (["{tmp}/junk.bin"], "unknown input"),
     (["{tmp}/junk.mcap"], "error:"),
 ])
 def test_cli_bad_input_one_line(tmp_path, args, message):
+    """In a process of its own: exit code 1, one line on stderr, no traceback."""
     (tmp_path / "junk.bin").write_bytes(b"\x00" * 10)
     (tmp_path / "junk.mcap").write_bytes(b"\x00" * 10)
     argv = [a.format(tmp=tmp_path) for a in args]
@@ -333,6 +332,18 @@ def test_cli_bad_input_one_line(tmp_path, args, message):
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("fcp-report: error:") and message in lines[0]
     assert "Traceback" not in proc.stderr and proc.stdout == ""
+
+
+@pytest.mark.parametrize("name, message", [("", "not a run folder"), ("junk.bin", "unknown input"),
+                                           ("x.npz", "not a run history")])
+def test_cli_bad_input_in_process(tmp_path, capsys, name, message):
+    (tmp_path / "junk.bin").write_bytes(b"\x00" * 10)
+    np.savez(tmp_path / "x.npz", a=np.zeros(3))
+    assert report_main([str(tmp_path / name)]) == 1
+    captured = capsys.readouterr()
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("fcp-report: error:") and message in lines[0]
+    assert captured.out == ""
 
 
 def test_cli_usage_errors(capsys):
