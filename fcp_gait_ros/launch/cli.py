@@ -208,7 +208,8 @@ def main(argv: Optional[list[str]] = None) -> int:
     if args.layout == "direct":
         from fcp_gait_ros.launch.direct import run_direct
         summary = run_direct(cfg, scenario, ticks, run_dir=run_dir, summary_path=args.summary,
-                             progress=not args.quiet, realtime=args.realtime, gui=args.gui, stop=stop)
+                             progress=not args.quiet, realtime=args.realtime, gui=args.gui, stop=stop,
+                             stream=out)
         _final_line(summary, run_dir, err)
         return EXIT_INTERRUPTED if summary.get("interrupted") else EXIT_OK
 

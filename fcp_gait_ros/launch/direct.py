@@ -18,7 +18,7 @@ __all__ = ["run_direct"]
 
 def run_direct(cfg, scenario, ticks: int, *, run_dir: Optional[Path], summary_path: Optional[Path] = None,
                progress: bool = True, realtime: bool = False, gui: bool = False,
-               stop=None) -> dict:
+               stop=None, stream=None) -> dict:
     """Run ``ticks`` control ticks; write summary.json/history.npz; return the summary."""
     from fcp_gait_ros.runner import Progress, SimulationRun
     from fcp_gait_ros.launch.options import write_run_outputs
@@ -27,7 +27,11 @@ def run_direct(cfg, scenario, ticks: int, *, run_dir: Optional[Path], summary_pa
     try:
         schedule = schedule_ticks([(c.t, c.value) for c in scenario.commands], dt)
         loop = DirectLoop(cfg, run, schedule, observers=[])
-        bar = Progress(ticks * dt) if progress else None
+        bar = None
+        if progress:
+            bar = Progress(ticks * dt) if stream is None else Progress(ticks * dt, stream=stream)
+            if stream is not None and not (hasattr(stream, "isatty") and stream.isatty()):
+                bar.period_s = 10.0
         x0 = float(run.sim.trunk_poses()[0, 0])
         start = time.perf_counter()
         interrupted = False
