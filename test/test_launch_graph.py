@@ -1,8 +1,8 @@
 """The graph run by fcp-launch, and the equivalence of the three layouts.
 
-One scenario on flat ground with teleop commands at t = 0 and two more during the run
-(so the launcher's one-tick-early teleop is exercised), 2.5 s of sim time, run once per
-layout (module-scoped):
+One scenario on flat ground with teleop commands at t = 0 and three more during the run
+(so the launcher's schedule is exercised: one within the first ticks, sent before the
+start, two sent during the run), 2.5 s of sim time, run once per layout (module-scoped):
 
 * both ROS layouts: every node comes up, fcp-graph-check passes while it runs, the run
   folder holds a log per node, the summary and the history;
@@ -31,6 +31,7 @@ terrain:
   type: flat
 commands:
   - {t: 0.0, command: forward}
+  - {t: 0.05, command: right}
   - {t: 0.8, command: left}
   - {t: 1.6, command: forward}
 """
@@ -117,4 +118,4 @@ def test_layouts_are_bit_identical(runs):
     # the same phases (the teleop schedule took effect at the same ticks)
     phases = {layout: runs[layout]["summary"]["phases"] for layout in LAYOUTS}
     assert phases["processes"] == phases["single-process"] == phases["direct"]
-    assert [p["command"] for p in phases["direct"]] == ["forward", "left", "forward"]
+    assert [p["command"] for p in phases["direct"]] == ["forward", "right", "left", "forward"]

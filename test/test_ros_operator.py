@@ -216,3 +216,27 @@ def test_fcp_teleop_interactive_without_a_tty_reads_lines(procs, rclpy_context):
             proc.wait()
         ex.shutdown()
         op.destroy()
+
+
+def test_scheduled_word_takes_effect_exactly_at_its_tick(harness):
+    """word@TICK (the launcher's schedule): held until /clock(TICK), whenever it arrives."""
+    h = harness
+    _check(h, h.clock(0), Command.FORWARD, 0, 0)
+    st = h.word("left@3")
+    assert st["pending"] == [[3, "left"]] and st["command"] == "forward"
+    h.word("right@5")
+    _check(h, h.clock(1), Command.FORWARD, 1, 0)
+    _check(h, h.clock(2), Command.FORWARD, 2, 0)
+    _check(h, h.clock(3), Command.LEFT, 3, 1)
+    _check(h, h.clock(4), Command.LEFT, 4, 1)
+    _check(h, h.clock(5), Command.RIGHT, 5, 2)
+    assert h.status[-1]["since_tick"] == 5 and h.status[-1]["pending"] == []
+    # too late for its tick: from the next one, counted
+    st = h.word("stop@5")
+    assert st["late"] == 1 and st["pending"] == [[6, "stop"]]
+    _check(h, h.clock(6), Command.STOP, 6, 3)
+    # malformed
+    for bad in ("left@", "left@x", "left@-3", "jump@9"):
+        st = h.word(bad)
+        assert st["command"] == "stop" and st["pending"] == []
+    assert h.status[-1]["rejected"] == 4

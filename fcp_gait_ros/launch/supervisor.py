@@ -13,10 +13,10 @@ SIGTERM, then SIGKILL, by process group).
 2. sends the scenario's t=0 command on ``/fcp/teleop`` and waits until
    ``/fcp/operator/status`` shows it;
 3. sends ``/fcp/simulator/start``;
-4. sends every later scheduled command one tick early (on the /clock of its tick - 1):
-   the operator answers the /clock of tick k with the steering for tick k, so the
-   command takes effect exactly at its tick, as in the direct layout.  It checks the
-   tick the operator reports (``since_tick``) and counts any slip;
+4. sends every later scheduled command ahead of its tick as ``word@TICK`` (when /clock
+   reaches TICK - SCHEDULE_LEAD_TICKS); the operator applies it when it answers
+   /clock(TICK), so the command takes effect exactly at its tick, as in the direct
+   layout.  It checks the tick the operator reports (``since_tick``) and counts any slip;
 5. shows progress (sim time, RTF, distance of the head) from /clock and the trunk poses;
 6. ends when the simulator reports ``finished``.
 """
@@ -32,7 +32,12 @@ from collections import deque
 from pathlib import Path
 from typing import Callable, Optional, Sequence
 
-__all__ = ["Child", "Children", "Supervisor", "tail", "ProgressLine"]
+__all__ = ["Child", "Children", "Supervisor", "tail", "ProgressLine", "SCHEDULE_LEAD_TICKS"]
+
+#: A scheduled command goes out as ``word@TICK`` when /clock reaches TICK minus this: the
+#: operator holds it and applies it exactly at TICK (ros/operator_node.py), so it only
+#: has to arrive before /clock(TICK) does -- ten ticks of margin, not a race.
+SCHEDULE_LEAD_TICKS = 10
 
 
 class ProgressLine:
@@ -304,12 +309,12 @@ class Supervisor:
         self.tick = k
         if self.drive:
             pending = self.pending
-            while pending and pending[0][0] <= k + 1:
+            while pending and pending[0][0] <= k + SCHEDULE_LEAD_TICKS:
                 tick, word = pending.popleft()
-                self._send(word)
+                self._send(f"{word}@{tick}")
                 self.sent.append((tick, word, k))
                 if tick <= k:
-                    self.slips.append(f"'{word}' for tick {tick} sent late at tick {k}")
+                    self.slips.append(f"'{word}' for tick {tick} sent late, at tick {k}")
         if self.progress is not None:
             self.progress.update(k * self.dt, self.head_dx)
 
@@ -428,6 +433,11 @@ class Supervisor:
             return
 
     def _start(self) -> None:
+        # commands due within the first SCHEDULE_LEAD_TICKS go before the first tick
+        while self.pending and self.pending[0][0] <= SCHEDULE_LEAD_TICKS:
+            tick, word = self.pending.popleft()
+            self._send(f"{word}@{tick}")
+            self.sent.append((tick, word, None))
         self.phase = "starting"
         self._start_sent_at = time.monotonic()
         self.pub_start.publish(self._Empty())

@@ -3,7 +3,11 @@
 Subscribes ``/fcp/teleop`` (std_msgs/String: forward, left, right, stop), ``/cmd_vel``
 (geometry_msgs/Twist, teleop_twist_keyboard's convention) and ``/clock``; on the /clock
 of tick k it publishes the SteeringCommand for tick k on ``/fcp/steering``
-(``Operator.steering(k)``, sections V.A/V.B).  An input that is refused (unknown word,
+(``Operator.steering(k)``, sections V.A/V.B).  A word takes effect from the next tick;
+``word@TICK`` (how fcp-launch sends a scenario's schedule, a few ticks ahead) takes
+effect exactly from tick TICK, like the direct layout's schedule, whatever the arrival
+time of the message relative to /clock (a ``word@TICK`` that arrives after tick TICK's
+steering went out takes effect at the next tick and is counted as ``late``).  An input that is refused (unknown word,
 NaN in a Twist) is logged as a warning (at most one line per second, with a count of
 the ones not shown) and the last valid command stays in force.  ``/fcp/operator/status``
 (std_msgs/String, JSON) carries the current command on every accepted input, on every
@@ -17,12 +21,14 @@ the last /clock seen when it arrived).
 """
 from __future__ import annotations
 
+import bisect
 import json
 import math
 import sys
 import time
 from typing import Optional
 
+from fcp_gait_ros.allocation import parse_command
 from fcp_gait_ros.config import ConfigError
 from fcp_gait_ros.messages import Command
 from fcp_gait_ros.operator_logic import Operator, Rejected
@@ -72,6 +78,8 @@ class OperatorNode:
         self.tick: Optional[int] = None          # last /clock tick seen
         self.since_tick = 0
         self.accepted = self.rejected = 0
+        self.pending: list[tuple[int, int, Command]] = []   # (tick, arrival, command) of word@TICK inputs
+        self.late = 0
         self.last_error = ""
         self._warn_last = -math.inf
         self._warn_suppressed = 0
@@ -99,12 +107,50 @@ class OperatorNode:
         self.publish_status()
 
     def _on_teleop(self, msg) -> None:
+        text = msg.data
+        if "@" in text:
+            self._on_scheduled(text)
+            return
         try:
-            changed = self.operator.handle_word(msg.data)
+            changed = self.operator.handle_word(text)
         except Rejected as exc:
             self._reject(str(exc))
             return
         self._accept(changed)
+
+    def _on_scheduled(self, text: str) -> None:
+        """``word@TICK``: the command from tick TICK on (the launcher's scenario schedule)."""
+        word, _, tick_text = text.partition("@")
+        try:
+            command = parse_command(word)
+            tick = int(tick_text.strip())
+            if tick < 0:
+                raise ValueError
+        except ValueError as exc:
+            what = str(exc) if "teleop command" in str(exc) else f"bad tick in {text!r} (expected word@TICK)"
+            self._reject(what)
+            return
+        self.accepted += 1
+        if self.tick is not None and tick <= self.tick:
+            # its tick's steering is already out: take it from the next tick, and say so
+            self.late += 1
+            self.log.warning(f"'{text}' arrived after tick {self.tick}; it takes effect at tick {self.tick + 1}")
+            tick = self.tick + 1
+        bisect.insort(self.pending, (tick, self.accepted, command))
+        self.publish_status()
+
+    def _apply_pending(self, k: int) -> None:
+        pending = self.pending
+        changed = False
+        while pending and pending[0][0] <= k:
+            _, _, command = pending.pop(0)
+            if self.operator.set_command(command):
+                self.since_tick = k
+                changed = True
+                self.log.info(f"command {command_word(command)} (sequence {self.operator.sequence}) "
+                              f"from tick {k} (scheduled)")
+        if changed:
+            self.publish_status()
 
     def _on_twist(self, msg) -> None:
         try:
@@ -116,13 +162,16 @@ class OperatorNode:
 
     def _on_clock(self, msg) -> None:
         k = self.stamps.tick_of(msg.clock)
+        if self.pending:
+            self._apply_pending(k)
         self.tick = k
         self.pub_steering.publish(cdr.encode_steering(self.operator.steering(k), k * self.stamps.dt_ns))
 
     def status(self) -> dict:
         return {"command": command_word(self.operator.command), "sequence": self.operator.sequence,
                 "since_tick": self.since_tick, "tick": self.tick, "accepted": self.accepted,
-                "rejected": self.rejected, "last_error": self.last_error}
+                "rejected": self.rejected, "last_error": self.last_error,
+                "pending": [[t, command_word(c)] for t, _, c in self.pending[:5]], "late": self.late}
 
     def publish_status(self) -> None:
         self._m_status.data = json.dumps(self.status())
