@@ -38,7 +38,7 @@
       intersegment:                # passive pitch / yaw springs between trunks (Table II)
         pitch_stiffness_nm_per_rad: 150.0   # k_p
         pitch_damping_nms_per_rad: 10.0     # d_p
-        yaw_stiffness_nm_per_rad: 10.0      # k_y
+        yaw_stiffness_nm_per_rad: 150.0     # k_y. Deviation: paper 10 (docs/paper-notes.md, "Yaw springs")
         yaw_damping_nms_per_rad: 10.0       # d_y
         pitch_limit_rad: 0.8
         yaw_limit_rad: 0.8
@@ -70,11 +70,23 @@
         inner_y_m: 0.35            # Y_in: lateral coordinate of the inner leg's point in a turn
         outer_y_m: 0.3             # Y_out: lateral coordinate of the outer leg's point in a turn
         obstacle_clearance_m: 0.1  # H: the tip passes this high above a new point on an obstacle
-      propulsion:                  # section V.B and VI.B (Delta_1)
-        straight_m: 0.02           # both sides, walking straight
-        turn_fast_m: 0.04          # outer side when turning (right side for a left turn)
-        turn_slow_m: 0.01          # inner side when turning
+        hold_heading: true         # turn the points toward a reference heading (not in the paper; "Heading")
+        turn_rate_rad_per_s: 0.1   # the reference heading's turn rate during left / right
+      propulsion:                  # section V.B and VI.B (Delta_1); deviation: paper 0.02 / 0.04 / 0.01 ("Stance")
+        straight_m: 0.008          # both sides, walking straight
+        turn_fast_m: 0.016         # outer side when turning (right side for a left turn)
+        turn_slow_m: 0.004         # inner side when turning
+      stance:                      # mode 4 on a dynamic body (docs/paper-notes.md, "Stance")
+        hold_support: true         # hold the leg origin L_z/2 above the contact along gravity
+        support_rate_m: 0.002      # per tick, the held height moves toward L_z/2 by at most this
+        brace_at_target: true      # a tip at or behind P_target is pulled back toward P_target ...
+        brace_max_lead_m: 1.0      # ... by a set point at most this far ahead of it
+        propel_in_single_stance: false  # a leg whose coupled leg swings only holds (not in the paper)
+      landing:                     # mode 3 once P_new_i is reached without touchdown
+        search_speed_mps: 0.3      # the target then goes down along gravity at this speed
+        max_search_m: 0.15         # at most this far below P_new_i
       midair_tolerance_m: 0.03     # mode 1 -> 2 when |tip - P_up| is below this (not in the paper)
+      lift_when_fore_ready: true   # leave mode 4 only when the fore contact point is in reach (not in the paper)
       in_mode_4_guard: partner_in_stance   # partner_in_stance | literal (docs/paper-notes.md)
     operator:                      # operator node (sections V.A, V.B)
       initial_command: forward     # forward | left | right | stop, in force before any teleop input

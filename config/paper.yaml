@@ -4,6 +4,19 @@
 # docs/paper-notes.md.
 /**:
   ros__parameters:
+    robot:
+      intersegment:
+        yaw_stiffness_nm_per_rad: 10.0   # k_y of Table II (shipped: 150, "Yaw springs")
     gait:
       allocation:
         front_x_m: 0.5             # X_fr of Table II (shipped: 0.35, "Cycle budget")
+        hold_heading: false        # the paper places the forward point straight ahead
+      propulsion:                  # Delta_1 of VI.B (shipped: 0.008 / 0.016 / 0.004, "Stance")
+        straight_m: 0.02
+        turn_fast_m: 0.04
+        turn_slow_m: 0.01
+      lift_when_fore_ready: false  # Fig. 7: leave on the rear Contact, wait at P_up
+      stance:                      # eq. (5) literally: P_i = the measured tip
+        hold_support: false
+        brace_at_target: false
+        propel_in_single_stance: true

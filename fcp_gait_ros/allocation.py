@@ -1,13 +1,15 @@
 """New contact point of the first legs and stroke speed (section V, Figs. 9 and 10).
 
-Reading of Fig. 9 (docs/paper-notes.md, "Allocation"): every new contact point P_new_1
-lies X_fr ahead of the leg origin (0.2 m ahead of the front edge of A_1, so it enters
-A_1 as the robot advances).  Walking straight it lies on the target line y = Y_tgt;
-turning, the leg on the inner side of the turn places it at y = Y_in and the leg on the
-outer side at y = Y_out, both nearer the trunk than Y_tgt.  The outer leg's point then
-lies on the turning side of its control area, and the stance of eq. (5) draws both legs'
-tips back to the target line, pulling the head sideways, ahead of its centre, towards
-the turn.
+Reading of Fig. 9 (docs/paper-notes.md, "Allocation"): walking straight, P_new_1 lies on
+the target line y = Y_tgt, X_fr ahead of the leg origin (ahead of the front edge of A_1,
+so it enters A_1 as the robot advances).  Turning, the pair of forward points is turned
+about the head's centre toward the turn side -- so both lie on the turning side of the
+control areas ("allocated on the left side of the control area") -- at most by the
+angle that brings the outer leg's point to y = Y_out (turn_angle); the inner leg's point
+lies at y = Y_in.  The outer point then lies further ahead than the inner one: the
+outer side's steps get longer, and since every rear leg steps where its fore leg stood,
+the body follows a curve.  The automaton turns the pair by the error between a
+reference heading (the "desired moving direction" of V.A) and the head's own heading.
 
 Fig. 10: the depth of P_new_1 is the terrain under the candidate point as the leg's own
 height probe measures it (LegState.probe_depths), so a new point on an obstacle lies
@@ -21,13 +23,14 @@ legs inherit it.  No rclpy or pybullet here.
 from __future__ import annotations
 
 import math
+from typing import Optional
 
 import numpy as np
 
 from fcp_gait_ros.frames import Side, backward_sign
 from fcp_gait_ros.messages import AllocationMode, Command, SteeringCommand
 
-__all__ = ["CANDIDATE_ORDER", "candidate_points", "new_first_contact_point",
+__all__ = ["CANDIDATE_ORDER", "candidate_points", "turn_angle", "new_first_contact_point",
            "steering_for", "COMMAND_WORDS", "parse_command"]
 
 #: Order of LegState.probe_depths: the candidate of each allocation mode.
@@ -46,32 +49,56 @@ def parse_command(word: str) -> Command:
     return COMMAND_WORDS[key]
 
 
-def _lateral(gait, side: Side, mode: AllocationMode) -> float:
-    alloc = gait.allocation
+def turn_angle(cfg) -> float:
+    """The angle [rad] that turns the forward point of the outer leg, about the trunk
+    centre, onto y = Y_out (solves (W + Y_tgt) cos a - X_fr sin a = W + Y_out)."""
+    gait, w = cfg.gait, cfg.robot.half_width_m
+    radius = math.hypot(w + gait.target_y_m, gait.allocation.front_x_m)
+    phase = math.atan2(gait.allocation.front_x_m, w + gait.target_y_m)
+    ratio = (w + gait.allocation.outer_y_m) / radius
+    if not -1.0 <= ratio <= 1.0:
+        raise ValueError("gait.allocation.outer_y_m cannot be reached by turning the forward point")
+    return max(0.0, math.acos(ratio) - phase)
+
+
+def _candidate(cfg, side: Side, mode: AllocationMode, rotation: Optional[float] = None) -> tuple[float, float]:
+    """(x, y) in C_1^s of P_new_1: the forward point turned about the trunk centre by
+    ``rotation`` [rad, + = left] (default: 0 forward, +-turn_angle turning)."""
+    gait, w = cfg.gait, cfg.robot.half_width_m
+    sigma = backward_sign(side)
+    if rotation is None:
+        rotation = {AllocationMode.FORWARD: 0.0, AllocationMode.LEFT: turn_angle(cfg),
+                    AllocationMode.RIGHT: -turn_angle(cfg)}[mode]
+    y_side = (w + gait.target_y_m) * (1.0 if side is Side.LEFT else -1.0)   # trunk y of the point
+    x_trunk = gait.allocation.front_x_m * math.cos(rotation) - y_side * math.sin(rotation)
     if mode is AllocationMode.FORWARD:
-        return gait.target_y_m
-    inner = (mode is AllocationMode.LEFT) == (side is Side.LEFT)
-    return alloc.inner_y_m if inner else alloc.outer_y_m
+        y_leg = gait.target_y_m
+    else:
+        inner = (mode is AllocationMode.LEFT) == (side is Side.LEFT)
+        y_leg = gait.allocation.inner_y_m if inner else gait.allocation.outer_y_m
+    # trunk x -> leg x: left legs x = -x_trunk, right legs x = +x_trunk (frames.leg_axes).
+    return (-sigma * x_trunk, y_leg)
 
 
-def candidate_points(gait, side: Side) -> list[tuple[float, float]]:
+def candidate_points(cfg, side: Side) -> list[tuple[float, float]]:
     """(x, y) in C_1^s of the candidate point of each mode, in CANDIDATE_ORDER.
 
     The simulator's height probe of a first leg measures the terrain under these points.
     """
-    x_ahead = -backward_sign(side) * gait.allocation.front_x_m
-    return [(x_ahead, _lateral(gait, side, mode)) for mode in CANDIDATE_ORDER]
+    return [_candidate(cfg, side, mode) for mode in CANDIDATE_ORDER]
 
 
-def new_first_contact_point(gait, side: Side, mode: AllocationMode, probe_depths) -> np.ndarray:
-    """P_new_1 in C_1^s for an allocation mode (Fig. 9) on the sensed terrain (Fig. 10).
+def new_first_contact_point(cfg, side: Side, mode: AllocationMode, probe_depths,
+                            rotation: Optional[float] = None) -> np.ndarray:
+    """P_new_1 in C_1^s for an allocation mode (Fig. 9) on the sensed terrain (Fig. 10),
+    turned by ``rotation`` (see _candidate; fcp_gait_ros.automaton passes the heading error).
 
     Without a valid probe reading the point lies at the nominal ground depth L_z/2.
     """
-    x, y = candidate_points(gait, side)[CANDIDATE_ORDER.index(mode)]
+    x, y = _candidate(cfg, side, mode, rotation)
     depth = float(probe_depths[CANDIDATE_ORDER.index(mode)]) if probe_depths is not None else math.nan
     if not math.isfinite(depth):
-        depth = gait.control_area.lz_m / 2.0
+        depth = cfg.gait.control_area.lz_m / 2.0
     return np.array([x, y, depth])
 
 

@@ -6,7 +6,7 @@ Each leg owns one automaton.  Once per control sample (tick k) it receives only
 * the fore leg's position message of tick k-1 (tip P_{i-1}, mode, Delta_{i-1}),
 * the rear leg's Contact message of tick k-1 (a landing counter),
 * the coupled leg's In-Mode-4 message of tick k-1,
-* for the first legs, the operator's steering command of tick k-1,
+* for the first legs, the operator's steering command for tick k,
 
 fires at most one transition (6) ``inEvent[guard]/outEvent; ...`` -- transitions with an
 input event are tried before guard-only ones -- and then performs the actions of the mode
@@ -31,6 +31,13 @@ Readings of the paper (docs/paper-notes.md):
   of eq. (2) is a *contact* point; and it holds once the fore tip has passed the front
   face of A_i (control_area.fore_tip_in_area1).  P_new_i is kept inside A_i, "the area in
   which the leg tip is permitted to contact a terrain".
+* Tie-break.  When both coupled legs announced in the same tick, the one that has left
+  stance fewer times goes first -- each leg counts its partner's departures from the
+  In-Mode-4 messages it receives every tick -- and equal counts fall back to left legs
+  on odd segments, right legs on even ones.  A fixed priority lets the same side lead
+  every relay wave, which was measured to yaw the robot toward that side.
+* Stance, landing and heading on a dynamic body: see _stance_point, _landing_search and
+  FirstLegAutomaton._heading_error.
 """
 from __future__ import annotations
 
@@ -42,12 +49,12 @@ from typing import Callable, Optional
 import numpy as np
 
 from fcp_gait_ros import modes
-from fcp_gait_ros.allocation import new_first_contact_point
+from fcp_gait_ros.allocation import new_first_contact_point, turn_angle
 from fcp_gait_ros.control_area import clamp_to_area, control_area, fore_tip_in_area1, tip_in_box
 from fcp_gait_ros.frames import Side
 from fcp_gait_ros.messages import (NAN3, AllocationMode, Contact, ForeLegPosition, InMode4,
                                    LegState, SteeringCommand)
-from fcp_gait_ros.pose import world_to_trunk, trunk_to_world
+from fcp_gait_ros.pose import trunk_to_world, world_to_trunk, wrap_angle, yaw_of
 
 __all__ = ["Mode", "Role", "role_of", "Transition", "NeighbourInputs", "TickResult",
            "LegAutomaton", "FirstLegAutomaton", "MiddleLegAutomaton", "EndLegAutomaton",
@@ -81,7 +88,8 @@ def has_priority(segment: int, side: Side) -> bool:
 
 @dataclass(slots=True)
 class NeighbourInputs:
-    """The neighbour messages of tick k-1 a leg uses at tick k (None where it has none)."""
+    """The neighbour messages of tick k-1 (and the steering for tick k) a leg uses at
+    tick k; None where it has none."""
     fore: Optional[ForeLegPosition] = None
     rear: Optional[Contact] = None
     partner: Optional[InMode4] = None
@@ -154,7 +162,11 @@ def _may_leave(a: "LegAutomaton", t: _Tick) -> bool:
         return not partner_in_stance
     if not (a.announced and partner_in_stance):
         return False
-    return a.priority or partner is None or not partner.ready_to_leave
+    if partner is None or not partner.ready_to_leave:
+        return True
+    if a.leave_count != a.partner_leave_count:    # fairness: fewer departures go first
+        return a.leave_count < a.partner_leave_count
+    return a.priority
 
 
 def _end_line_and_may_leave(a: "LegAutomaton", t: _Tick) -> bool:
@@ -182,7 +194,13 @@ class LegAutomaton:
         self.contact_count = 0                                      # landings so far
         self.rear_count_seen = 0                                    # rear landings consumed
         self.announced = False                                      # ready_to_leave sent at k-1
+        self.leave_count = 0                                        # times mode 4 was left
+        self.partner_leave_count = 0                                # ... by the coupled leg
+        self.partner_was_in_stance = True
         self.ticks_in_mode = 0
+        self.support_depth: Optional[float] = None                  # stance: held depth [m]
+        self.search_depth = 0.0                                     # mode 3: landing search [m]
+        self.search_step = self.gait.landing.search_speed_mps * cfg.sim.control_dt_s
 
     # -- events --------------------------------------------------------------------
     def _events(self, state: LegState, inputs: NeighbourInputs) -> frozenset:
@@ -195,12 +213,27 @@ class LegAutomaton:
 
     def _exit_condition(self, t: _Tick) -> bool:
         """What lets this leg leave mode 4 (a pending rear Contact; the End line)."""
-        return "Contact" in t.events
+        return "Contact" in t.events and self._fore_ready(t)
+
+    def _fore_ready(self, t: _Tick) -> bool:
+        """With gait.lift_when_fore_ready: the fore leg's contact point is already in reach
+        (the 2 -> 3 guard holds), so the leg will not hang at P_up (docs/paper-notes.md)."""
+        if not self.gait.lift_when_fore_ready or self.role is Role.FIRST:
+            return True
+        return _fore_tip_in_area1(self, t)
+
+    def _count_partner_departures(self, partner: Optional[InMode4]) -> None:
+        if partner is None:
+            return
+        if self.partner_was_in_stance and not partner.in_mode_4:
+            self.partner_leave_count += 1
+        self.partner_was_in_stance = bool(partner.in_mode_4)
 
     # -- the step --------------------------------------------------------------------
     def step(self, state: LegState, inputs: NeighbourInputs) -> TickResult:
         """One control sample: at most one transition, then the mode's actions."""
         tick = _Tick(state, inputs, self._events(state, inputs))
+        self._count_partner_departures(inputs.partner)
         fired = self._fire(tick)
         out_events = list(fired.out_events) if fired else []
         desired = self._mode_action(tick, out_events)
@@ -225,6 +258,10 @@ class LegAutomaton:
         for tr in sorted(candidates, key=lambda tr: tr.in_event is None):
             if tr.enabled(self, tick):
                 self.mode = tr.target
+                if tr.target is Mode.APPROACHING:
+                    self.search_depth = 0.0
+                if tr.source is Mode.STANCE:
+                    self.leave_count += 1
                 for event in tr.out_events:
                     self._output(event, tick)
                 return tr
@@ -233,6 +270,7 @@ class LegAutomaton:
     def _output(self, event: str, tick: _Tick) -> None:
         if event == "Contact":                     # landed: tell the fore leg
             self.contact_count += 1
+            self.support_depth = None
         elif event == "InheritDelta":              # Delta_i := Delta_{i-1}
             self.propulsion_distance = self._inherited_delta(tick)
         elif event == "ConsumeContact":            # the rear Contact that let us leave
@@ -257,10 +295,44 @@ class LegAutomaton:
         if self.mode is Mode.APPROACHING:
             self._update(tick)
             out_events.append("Update")
-            return self._approach_point(state)
+            return self._landing_search(state, self._approach_point(state))
         out_events.append("InMode4")
-        return modes.stance_desired_point(state.tip_position, self.target,
-                                          self.propulsion_distance)          # eq. (5)
+        return self._stance_point(state, tick.inputs.partner)
+
+    def _stance_point(self, state: LegState, partner: Optional[InMode4] = None) -> np.ndarray:
+        """Mode 4: eq. (5), read for a dynamic body (docs/paper-notes.md, "Stance").
+
+        * Propulsion: P_i is the measured tip, so the set point leads it by Delta_i toward
+          P_target (eq. (5) as printed); the PD law of eq. (1) turns the lead into thrust.
+        * Support: that lead gives no stiffness across its direction, and a leg whose set
+          point rides on its sagging tip lets the trunk down; with gait.stance.hold_support
+          the set point is moved along gravity (the trunk's own attitude) so that the leg
+          origin stays L_z/2 above the contact -- P_target's depth -- approached at
+          gait.stance.support_rate_m per tick from the depth the tip landed at.
+        * End of stroke: with gait.stance.brace_at_target a tip that has reached or passed
+          P_target is pulled back toward it with a lead of up to brace_max_lead_m, instead
+          of Delta_i, so that the other legs cannot drag it out of its area.
+        * Single stance: with gait.stance.propel_in_single_stance false a leg whose coupled
+          leg is in the air holds its tip (no lead) -- one leg pushing alone, off the centre
+          line, yaws its trunk at every swing of the other.
+        """
+        stance = self.gait.stance
+        if stance.brace_at_target and modes.behind_target(state.tip_position, self.target, self.side):
+            desired = modes.stance_desired_point(state.tip_position, self.target, stance.brace_max_lead_m)
+        elif not stance.propel_in_single_stance and partner is not None and not partner.in_mode_4:
+            desired = np.array(state.tip_position, dtype=float)      # hold: support only
+        else:
+            desired = modes.stance_desired_point(state.tip_position, self.target,
+                                                 self.propulsion_distance)   # eq. (5)
+        if not stance.hold_support:
+            return desired
+        down = modes.down_in_leg_frame(state.trunk_orientation, self.side)
+        goal = float(self.target[2])          # L_z/2: P_target's depth, as on a level trunk
+        if self.support_depth is None:        # first stance tick: start where the tip is
+            self.support_depth = float(np.asarray(state.tip_position) @ down)
+        step = stance.support_rate_m
+        self.support_depth += min(step, max(-step, goal - self.support_depth))
+        return modes.hold_support_depth(desired, down, self.support_depth)
 
     def _update(self, tick: _Tick) -> None:
         """Update(P_new_i): eq. (2) from the fore leg's contact point (middle/end legs)."""
@@ -275,6 +347,16 @@ class LegAutomaton:
 
     def _approach_point(self, state: LegState) -> np.ndarray:
         return self.p_new
+
+    def _landing_search(self, state: LegState, point: np.ndarray) -> np.ndarray:
+        """Mode 3 ends at touchdown (IV.A); a tip that has reached P_new_i without touching
+        ground (terrain lower than the point, a tilted trunk) keeps going down along gravity
+        at gait.landing.search_speed_mps instead of hovering there (docs/paper-notes.md)."""
+        d = state.tip_position - point
+        if self.search_depth > 0.0 or math.sqrt(float(d @ d)) < self.gait.midair_tolerance_m:
+            self.search_depth = min(self.search_depth + self.search_step, self.gait.landing.max_search_m)
+        down = modes.down_in_leg_frame(state.trunk_orientation, self.side)
+        return point + self.search_depth * down
 
     def _allocate(self, tick: _Tick) -> None:
         raise NotImplementedError
@@ -316,12 +398,15 @@ class EndLegAutomaton(LegAutomaton):
     )
 
     def _exit_condition(self, t: _Tick) -> bool:
-        return modes.crossed_end_line(t.state.tip_position, self.side, self.gait.end_line_x_m)
+        return (modes.crossed_end_line(t.state.tip_position, self.side, self.gait.end_line_x_m)
+                and self._fore_ready(t))
 
 
 class FirstLegAutomaton(LegAutomaton):
     """Fig. 7, first leg (i = 1): makes its own new contact point P_new_1 (section V)."""
     role = Role.FIRST
+    heading_reference: Optional[float] = None     # desired moving direction in odom [rad]
+    steering_sequence: Optional[int] = None
     TRANSITIONS = (
         _MIDDLE[0],
         _T(Mode.MIDAIR, Mode.APPROACHING, None, _new_point_in_area, (),
@@ -336,11 +421,44 @@ class FirstLegAutomaton(LegAutomaton):
         steering = tick.inputs.steering
         return steering.propulsion_distance(self.side) if steering is not None else self.propulsion_distance
 
+    def step(self, state: LegState, inputs: NeighbourInputs) -> TickResult:
+        self._track_reference_heading(state, inputs.steering)
+        return super().step(state, inputs)
+
+    def _track_reference_heading(self, state: LegState, steering: Optional[SteeringCommand]) -> None:
+        """The desired moving direction (V.A) in odom: latched at every new operator command,
+        then kept (forward) or turned at gait.allocation.turn_rate_rad_per_s (left, right)."""
+        if steering is None:
+            return
+        if steering.sequence != self.steering_sequence or self.heading_reference is None:
+            self.steering_sequence = steering.sequence
+            self.heading_reference = yaw_of(state.trunk_orientation)
+        rate = self.gait.allocation.turn_rate_rad_per_s * self.cfg.sim.control_dt_s
+        if steering.allocation is AllocationMode.LEFT:
+            self.heading_reference += rate
+        elif steering.allocation is AllocationMode.RIGHT:
+            self.heading_reference -= rate
+
+    def _heading_error(self, state: LegState) -> float:
+        """Reference minus own heading, limited to the turn angle of Table II's Y_out.
+
+        Reading (docs/paper-notes.md, "Heading"): with soft yaw springs the head yaws each
+        time one of its legs swings; a point placed straight ahead of a yawed head makes
+        the heading a random walk, so the allocation turns the point pair toward the
+        desired moving direction, from the head's own attitude sensing.
+        """
+        if self.heading_reference is None:
+            return 0.0
+        limit = turn_angle(self.cfg)
+        error = wrap_angle(self.heading_reference - yaw_of(state.trunk_orientation))
+        return min(limit, max(-limit, error))
+
     def _allocate(self, tick: _Tick) -> None:
         """P_new_1 (Fig. 9/10) in C_1 now, stored in odom so it stays put on the ground."""
         steering = tick.inputs.steering
         mode = steering.allocation if steering is not None else AllocationMode.FORWARD
-        p_leg = new_first_contact_point(self.gait, self.side, mode, tick.state.probe_depths)
+        rotation = self._heading_error(tick.state) if self.gait.allocation.hold_heading else None
+        p_leg = new_first_contact_point(self.cfg, self.side, mode, tick.state.probe_depths, rotation)
         # A point outside A_1's depth range would never enter A_1: keep it inside.
         p_leg[2] = min(max(p_leg[2], self.area.lower[2]), self.area.upper[2])
         self.p_new = p_leg

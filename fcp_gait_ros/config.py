@@ -134,6 +134,8 @@ class Allocation:
     inner_y_m: float = _positive()
     outer_y_m: float = _positive()
     obstacle_clearance_m: float = _positive()
+    hold_heading: bool
+    turn_rate_rad_per_s: float = _positive()
 
 
 @dataclass(frozen=True)
@@ -142,6 +144,23 @@ class Propulsion:
     straight_m: float = field(metadata={"min": 0.0})
     turn_fast_m: float = field(metadata={"min": 0.0})
     turn_slow_m: float = field(metadata={"min": 0.0})
+
+
+@dataclass(frozen=True)
+class Stance:
+    """Readings of the stance phase (eq. (5)) a dynamic body needs (docs/paper-notes.md)."""
+    hold_support: bool
+    support_rate_m: float = _positive()
+    brace_at_target: bool
+    brace_max_lead_m: float = _positive()
+    propel_in_single_stance: bool
+
+
+@dataclass(frozen=True)
+class Landing:
+    """Mode 3 after P_new_i is reached without touchdown (docs/paper-notes.md)."""
+    search_speed_mps: float = _positive()
+    max_search_m: float = _positive()
 
 
 @dataclass(frozen=True)
@@ -158,7 +177,10 @@ class GaitConfig:
     relay_offset_radius_m: float = field(metadata={"min": 0.0})
     allocation: Allocation
     propulsion: Propulsion
+    stance: Stance
+    landing: Landing
     midair_tolerance_m: float = _positive()
+    lift_when_fore_ready: bool
     in_mode_4_guard: str = _choice("partner_in_stance", "literal")
 
 

@@ -16,7 +16,8 @@ import numpy as np
 from fcp_gait_ros.frames import Side, backward_sign, intersegment_rotation_leg
 
 __all__ = ["midair_point", "target_point", "initial_tip", "new_contact_point",
-           "stance_desired_point", "crossed_end_line", "pd_torque"]
+           "stance_desired_point", "behind_target", "down_in_leg_frame", "hold_support_depth",
+           "crossed_end_line", "pd_torque"]
 
 
 def midair_point(gait, side: Side) -> np.ndarray:
@@ -70,6 +71,31 @@ def stance_desired_point(contact_point, target, propulsion_distance: float) -> n
     if dist <= propulsion_distance or dist < 1e-12:
         return t.copy()
     return p + d * (propulsion_distance / dist)
+
+
+def behind_target(tip, target, side: Side) -> bool:
+    """True once the tip has reached or passed P_target's x (the rear face of A_i)."""
+    sigma = backward_sign(side)
+    return sigma * float(tip[0]) >= sigma * float(target[0])
+
+
+def down_in_leg_frame(trunk_orientation, side: Side) -> np.ndarray:
+    """Unit vector of gravity (world -z) in C_i^s, from the trunk's own attitude.
+
+    (0, 0, 1) for a level trunk; the trunk attitude is the segment's own sensing
+    (LegState.trunk_pose), as an IMU on that trunk would give it.
+    """
+    from fcp_gait_ros.frames import leg_axes
+    from fcp_gait_ros.pose import quat_to_matrix
+    r_world_leg = quat_to_matrix(trunk_orientation) @ leg_axes(side)
+    return r_world_leg.T @ np.array([0.0, 0.0, -1.0])
+
+
+def hold_support_depth(point, down, depth: float) -> np.ndarray:
+    """``point`` moved along ``down`` so that it lies ``depth`` below the leg origin
+    (measured along gravity): the stance leg holds its mounting point at that height."""
+    p = np.asarray(point, dtype=float)
+    return p + (depth - float(p @ down)) * down
 
 
 def crossed_end_line(tip, side: Side, end_line_x: float) -> bool:

@@ -69,16 +69,33 @@ def test_table_2_parameters(cfg):
     paper = load_config(SHIPPED, overlays=[paper_overlay_path()])
     assert paper.gait.allocation.front_x_m == 0.5                     # X_fr
     s = r.intersegment
-    assert (s.pitch_stiffness_nm_per_rad, s.yaw_stiffness_nm_per_rad) == (150.0, 10.0)  # k_p, k_y
+    assert s.pitch_stiffness_nm_per_rad == 150.0                      # k_p
     assert (s.pitch_damping_nms_per_rad, s.yaw_damping_nms_per_rad) == (10.0, 10.0)     # d_p, d_y
+    # k_y deviates (docs/paper-notes.md, "Yaw springs"); the paper's value via the overlay.
+    assert s.yaw_stiffness_nm_per_rad == 150.0
+    assert paper.robot.intersegment.yaw_stiffness_nm_per_rad == 10.0  # k_y
 
 
 def test_section_6_simulation_values(cfg):
     sim, p = cfg.sim, cfg.gait.propulsion
     assert (sim.physics_dt_s, sim.control_dt_s, sim.gravity_mps2) == (0.001, 0.01, 9.81)
     assert sim.physics_steps_per_tick == 10
-    # Delta_1: 0.02 m both sides straight; 0.04 m outer and 0.01 m inner when turning
-    assert (p.straight_m, p.turn_fast_m, p.turn_slow_m) == (0.02, 0.04, 0.01)
+    # Delta_1 of VI.B: 0.02 m both sides straight; 0.04 m outer and 0.01 m inner when
+    # turning.  The shipped values keep those ratios at 2/5 of the size (docs/paper-notes.md,
+    # "Stance"); the paper's values come back with the overlay config/paper.yaml.
+    assert (p.straight_m, p.turn_fast_m, p.turn_slow_m) == (0.008, 0.016, 0.004)
+    paper = load_config(SHIPPED, overlays=[paper_overlay_path()]).gait.propulsion
+    assert (paper.straight_m, paper.turn_fast_m, paper.turn_slow_m) == (0.02, 0.04, 0.01)
+
+
+def test_paper_overlay_holds_exactly_the_deviations():
+    """config/paper.yaml sets only keys whose shipped value differs from it."""
+    from fcp_gait_ros.config import flatten, load_yaml_params, _flatten_dict
+    shipped = flatten(load_config(SHIPPED))
+    overlay = _flatten_dict(load_yaml_params(paper_overlay_path()))
+    assert overlay, "the overlay is empty"
+    same = sorted(k for k, v in overlay.items() if shipped[k] == v)
+    assert same == [], f"paper.yaml repeats shipped values: {same}"
 
 
 # --------------------------------------------------------------------------- errors

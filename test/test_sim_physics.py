@@ -173,7 +173,7 @@ def test_probe_depths_see_a_box_and_not_the_robot():
             assert np.allclose(s.probe_depths, h - 0.1, atol=1e-6)
         # A first-leg tip held right under the probe does not hide the terrain.
         geom = kinematics.LegGeometry.from_robot(cfg.robot)
-        x, y = candidate_points(cfg.gait, Side.LEFT)[0]
+        x, y = candidate_points(cfg, Side.LEFT)[0]
         q = kinematics.inverse(geom, (x, y, 0.0), Side.LEFT).angles
         leg = sim.robot.legs[0]
         for j, a in zip(leg.motors, q):
@@ -196,7 +196,7 @@ def test_probe_depths_on_a_heightfield_and_stairs():
         depths = sim.probe_depths(frames)
         for k, side in enumerate(Side):
             origin, rot = frames[k]
-            for m, (x, y) in enumerate(candidate_points(cfg.gait, side)):
+            for m, (x, y) in enumerate(candidate_points(cfg, side)):
                 world = origin + rot @ np.array([x, y, 0.0])
                 expected = origin[2] - height_at(sim.terrain, world[0], world[1], grid)
                 # triangles vs bilinear interpolation inside a 5 cm cell

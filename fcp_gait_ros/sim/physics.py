@@ -295,7 +295,7 @@ class Simulation:
         starts, ends = [], []
         for k, side in enumerate((Side.LEFT, Side.RIGHT)):
             origin, rot = frames[k]
-            for x, y in candidate_points(self.cfg.gait, side):
+            for x, y in candidate_points(self.cfg, side):
                 starts.append((origin + rot @ np.array([x, y, -PROBE_RANGE_M])).tolist())
                 ends.append((origin + rot @ np.array([x, y, PROBE_RANGE_M])).tolist())
         hits = p.rayTestBatch(starts, ends, collisionFilterMask=TERRAIN_GROUP,
