@@ -8,6 +8,7 @@ pb = pytest.importorskip("pybullet")
 
 from fcp_gait_ros import kinematics, modes  # noqa: E402
 from fcp_gait_ros.allocation import candidate_points  # noqa: E402
+from fcp_gait_ros.frames import backward_sign  # noqa: E402
 from fcp_gait_ros.config import load_config  # noqa: E402
 from fcp_gait_ros.frames import Side  # noqa: E402
 from fcp_gait_ros.messages import LegCommand  # noqa: E402
@@ -206,8 +207,9 @@ def test_probe_depths_on_a_heightfield_and_stairs():
         assert not np.array_equal(other.z, grid.z)
     finally:
         sim.close()
-    x_fr = cfg.gait.allocation.front_x_m
-    stairs = _scenario({"type": "stairs", "start_x_m": x_fr - 0.1, "steps": 3, "rise_m": 0.2, "run_m": 1.0})
+    # Every candidate point (forward X_fr ahead; turning 0.25-0.44 m ahead) on the first tread.
+    nearest = min(-backward_sign(side) * x for side in Side for x, _ in candidate_points(cfg, side))
+    stairs = _scenario({"type": "stairs", "start_x_m": nearest - 0.1, "steps": 3, "rise_m": 0.2, "run_m": 1.0})
     sim = Simulation(cfg, stairs)
     try:
         s = sim.leg_states()[0]
