@@ -17,6 +17,8 @@ import json
 import sys
 import time
 
+import yaml
+
 from fcp_gait_ros.allocation import parse_command
 from fcp_gait_ros.config import ConfigError, load_config, replace_flat
 from fcp_gait_ros.kinematic_plant import DEFAULT_SWING_SPEED, DEFAULT_TRACKING, KinematicPlant
@@ -68,6 +70,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="reading of the In-Mode-4 guard (default: the config's)")
     parser.add_argument("--tracking", type=float, default=DEFAULT_TRACKING)
     parser.add_argument("--swing-speed", type=float, default=DEFAULT_SWING_SPEED)
+    parser.add_argument("--param", action="append", default=[], metavar="KEY:=VALUE",
+                        help="override one parameter of the config (repeatable), e.g. gait.allocation.front_x_m:=0.5")
     parser.add_argument("--json", action="store_true", help="print the JSON object only")
     args = parser.parse_args(argv)
     try:
@@ -82,6 +86,11 @@ def main(argv: list[str] | None = None) -> int:
             overrides["robot.segments"] = args.segments
         if args.guard is not None:
             overrides["gait.in_mode_4_guard"] = args.guard
+        for item in args.param:
+            key, sep, value = item.partition(":=")
+            if not sep or not key:
+                raise ValueError(f"--param expects KEY:=VALUE, got {item!r}")
+            overrides[key.strip()] = yaml.safe_load(value)
         if overrides:
             cfg = replace_flat(cfg, overrides, source="command line")
     except (ValueError, ConfigError) as exc:
