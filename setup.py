@@ -21,6 +21,8 @@ CONSOLE_SCRIPTS = [
     "fcp-sim = fcp_gait_ros.ros.sim_node:main",
     "fcp-teleop = fcp_gait_ros.ros.teleop:main",
     "fcp-graph-check = fcp_gait_ros.ros.graph_check:main",
+    # the benchmark (docs/performance.md)
+    "fcp-bench = fcp_gait_ros.bench.cli:main",
 ]
 
 # Pip names of the Python libraries package.xml lists as rosdep keys (test/test_package.py

@@ -87,6 +87,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--startup-timeout", type=float, default=120.0, metavar="S",
                    help="wall seconds for the graph to come up (default 120)")
     p.add_argument("--quiet", action="store_true", help="no progress, only errors and the final line")
+    p.add_argument("--tick-times", type=Path, default=None, metavar="FILE.npz",
+                   help="benchmark instrumentation (fcp-bench): when the simulator published each leg's "
+                        "state and received its command, per tick")
     return p
 
 
@@ -209,7 +212,7 @@ def main(argv: Optional[list[str]] = None) -> int:
         from fcp_gait_ros.launch.direct import run_direct
         summary = run_direct(cfg, scenario, ticks, run_dir=run_dir, summary_path=args.summary,
                              progress=not args.quiet, realtime=args.realtime, gui=args.gui, stop=stop,
-                             stream=out)
+                             stream=out, tick_times=args.tick_times)
         _final_line(summary, run_dir, err)
         return EXIT_INTERRUPTED if summary.get("interrupted") else EXIT_OK
 
@@ -284,7 +287,17 @@ class _Run:
             out += ["--seed", str(a.seed)]
         if a.gui:
             out.append("--gui")
+        if a.tick_times is not None:
+            out += ["--tick-times", str(a.tick_times)]
         return out
+
+    def _record_meta(self, layout: str, cli: bool):
+        """The bag's run metadata (full parameters, resolved scenario, ticks) and, at its
+        close, the run summary, so that ``fcp-bag resim`` can re-run it (bag/runmeta.py)."""
+        from fcp_gait_ros.bag import runmeta
+        make = runmeta.recorder_cli_args if cli else runmeta.recorder_kwargs
+        return make(self.cfg, self.scenario, self.ticks, seed=self.args.seed, layout=layout,
+                    summary_file=self.run_dir / "summary.json")
 
     def execute(self) -> int:
         from fcp_gait_ros.ros.common import init_context, make_executor
@@ -303,7 +316,8 @@ class _Run:
                 recorder_name = "fcp_bag_recorder"
                 ch.start("recorder", "/" + recorder_name,
                          [py, "-u", "-m", "fcp_gait_ros.bag", "record", str(a.record), "--scenario",
-                          self.scenario.source, "--node-name", recorder_name])
+                          self.scenario.source, "--node-name", recorder_name,
+                          *self._record_meta("processes", cli=True)])
             if sim_local:
                 ch.start("sim", "/fcp/simulator", [py, "-u", "-m", "fcp_gait_ros.ros.sim_node",
                                                     *self._sim_args("processes"), "--ros-args", *self.param_args])
@@ -384,14 +398,15 @@ class _Run:
         self.say(f"all nodes in this process; their log: {log}")
         self.sim_node = SimNode(self.scenario, duration_s=self.ticks * self.cfg.sim.control_dt_s,
                                 run_dir=self.run_dir, layout="single-process", realtime=a.realtime,
-                                gui=a.gui, context=self.context, cli_args=ros_args)
+                                gui=a.gui, context=self.context, cli_args=ros_args, tick_times=a.tick_times)
         self._owned = [self.sim_node, OperatorNode(context=self.context, cli_args=ros_args)]
         for seg, side in leg_ids(self.cfg.robot.segments):
             self._owned.append(LegNode(f"{side.value}{seg}", context=self.context, cli_args=ros_args))
         self.nodes = [o.node for o in self._owned]
         if recorder is not None:
             from fcp_gait_ros.bag.recorder import Recorder
-            self._recorder = Recorder("fcp_bag_recorder", str(recorder), None, "sim", context=self.context)
+            self._recorder = Recorder("fcp_bag_recorder", str(recorder), None, "sim", context=self.context,
+                                      **self._record_meta("single-process", cli=False))
             self.nodes.append(self._recorder)
 
     def _child_died(self, dead) -> int:

@@ -56,7 +56,8 @@ class SimNode:
     def __init__(self, scenario, *, duration_s: Optional[float] = None, run_dir: Optional[Path] = None,
                  summary_path: Optional[Path] = None, layout: str = "processes",
                  realtime: bool = False, progress: bool = False, autostart: bool = False,
-                 gui: bool = False, context=None, cli_args: Optional[list[str]] = None):
+                 gui: bool = False, context=None, cli_args: Optional[list[str]] = None,
+                 tick_times: Optional[Path] = None):
         from rclpy.node import Node
         from geometry_msgs.msg import PoseArray
         from rosgraph_msgs.msg import Clock
@@ -93,6 +94,11 @@ class SimNode:
         self.tick = 0                               # tick whose commands are awaited
         self._slots: list = [None] * self.n_legs
         self._received = 0
+        # benchmark instrumentation (fcp-bench): state published / command received per leg
+        self.tick_times = None
+        if tick_times is not None:
+            from fcp_gait_ros.bench.ticktimes import TickTimes
+            self.tick_times = TickTimes(self.total_ticks, self.n_legs, tick_times, layout)
 
         # /clock, the states and the commands travel as serialized bytes (ros/cdr.py)
         self.pub_clock = node.create_publisher(Clock, CLOCK, q)
@@ -159,6 +165,8 @@ class SimNode:
                       f"scenario '{self.scenario.name}'{' in real time' if self.realtime else ''}")
         self.publish_status()
         self.wall_start = time.perf_counter()
+        if self.tick_times is not None:
+            self.tick_times.loop_start_ns = time.perf_counter_ns()
         self._begin_tick()
 
     # ------------------------------------------------------------------ the tick
@@ -169,8 +177,16 @@ class SimNode:
         self.pub_clock.publish(cdr.encode_clock(stamp_ns))
         states = self.run.leg_states()
         encode = cdr.encode_leg_state
-        for pub, frame, s in zip(self.pub_states, self._frames, states):
-            pub.publish(encode(s, stamp_ns, frame))
+        tt = self.tick_times
+        if tt is None:
+            for pub, frame, s in zip(self.pub_states, self._frames, states):
+                pub.publish(encode(s, stamp_ns, frame))
+        else:
+            row, now_ns = tt.published[k], tt.now
+            for j, (pub, frame, s) in enumerate(zip(self.pub_states, self._frames, states)):
+                data = encode(s, stamp_ns, frame)
+                row[j] = now_ns()
+                pub.publish(data)
         self._deadline_timer.reset()
         sim = self.cfg.sim
         if k % sim.pose_publish_period_ticks == 0:
@@ -184,12 +200,15 @@ class SimNode:
 
     def _command_cb(self, j: int):
         slots = self._slots
+        tt = self.tick_times
 
         def cb(data: bytes):
             if self.state != "running" or cdr.tick_of(data) != self.tick:
                 self.stale_commands += 1
                 return
             if slots[j] is None:
+                if tt is not None:
+                    tt.received[self.tick, j] = tt.now()
                 slots[j] = data
                 self._received += 1
                 if self._received == self.n_legs:
@@ -255,6 +274,9 @@ class SimNode:
             return
         self._deadline_timer.cancel()
         self.wall_time_s = time.perf_counter() - self.wall_start if self.wall_start else 0.0
+        if self.tick_times is not None:
+            self.tick_times.loop_end_ns = time.perf_counter_ns()
+            self.tick_times.write(self.run.tick)
         summary = self.run.summary(self.layout, self.wall_time_s, self.deadline_misses)
         summary["ticks"] = self.run.tick
         if self.run.tick:
@@ -376,6 +398,8 @@ def add_sim_arguments(parser) -> None:
                         help="start when every endpoint is matched (no launcher)")
     parser.add_argument("--seed", type=int, default=None, help="heightfield seed")
     parser.add_argument("--gui", action="store_true", help="PyBullet GUI (needs a display)")
+    parser.add_argument("--tick-times", type=Path, default=None, metavar="FILE.npz",
+                        help="write when each state went out and its command came back (fcp-bench)")
 
 
 def main(argv: Optional[list[str]] = None) -> int:
@@ -399,7 +423,8 @@ def main(argv: Optional[list[str]] = None) -> int:
         try:
             sim = SimNode(scenario, duration_s=args.duration, run_dir=args.run_dir, summary_path=args.summary,
                           layout=args.layout, realtime=args.realtime, progress=args.progress,
-                          autostart=args.autostart, gui=args.gui, context=context)
+                          autostart=args.autostart, gui=args.gui, context=context,
+                          tick_times=args.tick_times)
         except (ParameterError, ConfigError, OptionError, ValueError) as exc:
             return fail(PROG, str(exc))
         executor = make_executor(context)

@@ -1,0 +1,97 @@
+"""fcp-bench smoke run: one ROS layout, 1 s of sim time, and the physics-only part.
+
+Checks that the JSON has every field with a sane value (types, ranges, consistency);
+the numbers themselves are the benchmark's, not a test's: no speed thresholds here.
+Also the pure parts: the latency statistics and the table.
+"""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+SECONDS = 1.0
+
+
+@pytest.fixture(scope="module")
+def bench(ros_env, tmp_path_factory):
+    out = tmp_path_factory.mktemp("bench")
+    path = out / "bench.json"
+    proc = subprocess.run([sys.executable, "-m", "fcp_gait_ros.bench.cli", "--layouts", "single-process",
+                           "--seconds", str(SECONDS), "--json", str(path), "--keep", str(out / "runs")],
+                          env=ros_env, capture_output=True, text=True, timeout=110)
+    return proc, path, out
+
+
+@pytest.mark.ros
+def test_smoke_run_writes_every_field(bench):
+    proc, path, _ = bench
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    r = json.loads(path.read_text())
+    assert r["layouts"] == ["single-process"] and r["seconds"] == SECONDS and r["scenario"] == "flat"
+    m = r["machine"]
+    assert m["cores"] >= 1 and m["python"] and m["pybullet"]
+    assert len(r["load_end"]) == 3
+    block = r["segments"]["10"]
+    assert block["trajectories_identical"] is True
+    (run,) = block["runs"]
+    assert run["layout"] == "single-process" and run["segments"] == 10 and run["exit_code"] == 0
+    assert run["ticks"] == 100 and abs(run["sim_s"] - SECONDS) < 1e-9
+    assert run["rtf"] > 0 and run["wall_s"] > 0 and run["wall_total_s"] >= run["wall_s"]
+    assert abs(run["wall_ms_per_tick"] - 1e3 * run["wall_s"] / run["ticks"]) < 0.01
+    assert run["cpu_s"] > 0 and 0 < run["cpu_loop_s"] <= run["cpu_s"] + 0.2
+    assert run["cpu_ms_per_tick"] > 0 and run["cpu_startup_s"] is not None
+    lat = run["latency_ms"]
+    assert lat["count"] == 100 * 20
+    assert 0 < lat["p50"] <= lat["p99"] <= lat["max"] and lat["mean"] > 0
+    # a command cannot come back later than the tick took
+    assert lat["max"] < 1e3 * run["wall_s"]
+    assert run["deadline_misses"] == 0
+    assert 10 < run["peak_rss_mb"] < 4096 and 0 < run["peak_pss_mb"] <= run["peak_rss_mb"]
+    assert run["processes"] == 1                     # everything in the launcher's process
+    assert len(run["trajectory_sha256"]) == 64 and run["forward_m"] > 0 and run["fallen"] is False
+    assert set(run["wall_ms_per_tick_split"]) == {"legs", "simulator"}
+    assert run["rtf_vs_direct"] is None              # no direct run to compare with
+    assert 0 < run["physics_share"] and 0 < run["physics_share_cpu"]
+    for key in ("load_before", "load_after"):
+        assert len(run[key]) == 3
+    ph = block["physics"]
+    assert ph["ticks"] == 100 and ph["segments"] == 10
+    for part in ("physics", "physics_and_states"):
+        p = ph[part]
+        assert p["wall_s"] > 0 and p["cpu_s"] > 0 and p["rtf"] > 0 and p["cpu_ms_per_tick"] > 0
+        assert p["us_per_physics_step"] > 0
+    assert ph["physics_and_states"]["cpu_ms_per_tick"] > 0
+    names = {t["target"] for t in r["targets"]}
+    assert "single-process RTF >= 2.0" in names and "single-process peak RSS <= 400 MB" in names
+    assert all(isinstance(t["met"], bool) for t in r["targets"])
+
+
+@pytest.mark.ros
+def test_smoke_run_prints_the_table_and_keeps_the_runs(bench):
+    proc, _, out = bench
+    text = proc.stdout
+    assert "| N  | layout" in text and "single-process" in text and "physics only" in text
+    assert "load average" in text and "trajectories identical" in text
+    run_dir = out / "runs" / "N10-single-process"
+    assert (run_dir / "summary.json").is_file() and (run_dir / "tick_times.npz").is_file()
+
+
+def test_latency_stats_ignore_missing_stamps():
+    from fcp_gait_ros.bench.ticktimes import latency_stats
+    pub = np.array([[1_000_000, 2_000_000], [3_000_000, 0]], dtype=np.int64)
+    rec = np.array([[2_000_000, 4_000_000], [4_000_000, 5_000_000]], dtype=np.int64)
+    s = latency_stats(pub, rec)
+    assert s["count"] == 3 and s["max"] == 2.0 and s["p50"] == 1.0
+    assert latency_stats(np.zeros((2, 2), np.int64), rec)["count"] == 0
+
+
+def test_bad_options_exit_2():
+    for args in (["--layouts", "nope"], ["--segments", "x"], ["--segments", "1"], ["--seconds", "0"]):
+        proc = subprocess.run([sys.executable, "-m", "fcp_gait_ros.bench.cli", *args], capture_output=True,
+                              text=True, timeout=60)
+        assert proc.returncode == 2, (args, proc.stderr)
+        assert "fcp-bench: error:" in proc.stderr
