@@ -26,6 +26,9 @@ __all__ = ["SimulationRun", "Progress", "FALL_CHECK_PERIOD_TICKS", "DEADLOCK_S"]
 
 #: How often the run checks for a fall (trunk on the ground or upside down) [ticks].
 FALL_CHECK_PERIOD_TICKS = 10
+#: A trunk touching the terrain for this long without a break has fallen [s]; shorter
+#: touches (a trunk bumping a stair's edge while climbing) are counted, not a fall.
+FALL_CONTACT_S = 0.5
 #: A leg in one mode for this long counts as a deadlock [s].
 DEADLOCK_S = 20.0
 
@@ -49,6 +52,8 @@ class SimulationRun:
         self.trunk_xy: list[np.ndarray] = []
         self.fallen_reason: Optional[str] = None
         self.ik_clamped_commands = 0
+        self.trunk_contact_ticks = 0                 # ticks with any trunk on the terrain
+        self._contact_run: dict[str, int] = {}       # trunk -> consecutive checks in contact
 
     @property
     def tick(self) -> int:
@@ -80,6 +85,8 @@ class SimulationRun:
         self.advance(self._pending)
 
     def _check_fall(self) -> None:
+        """Fallen (issue 4): a non-finite state, a trunk upside down, or a trunk lying on
+        the terrain for FALL_CONTACT_S without a break."""
         sim = self.sim
         if not sim.is_finite():
             self.fallen_reason = f"non-finite state at t={sim.time_s:.2f} s"
@@ -88,9 +95,16 @@ class SimulationRun:
         if rolled:
             self.fallen_reason = f"trunk {rolled[0]} upside down at t={sim.time_s:.2f} s"
             return
-        trunks = [name for name in sim.body_ground_contacts() if name.startswith("trunk")]
+        trunks = {name for name in sim.body_ground_contacts() if name.startswith("trunk")}
         if trunks:
-            self.fallen_reason = f"{trunks[0]} touched the ground at t={sim.time_s:.2f} s"
+            self.trunk_contact_ticks += FALL_CHECK_PERIOD_TICKS
+        self._contact_run = {t: self._contact_run.get(t, 0) + 1 for t in trunks}
+        limit = FALL_CONTACT_S / (FALL_CHECK_PERIOD_TICKS * self.cfg.sim.control_dt_s)
+        for trunk, checks in sorted(self._contact_run.items()):
+            if checks > limit:
+                self.fallen_reason = (f"{trunk} lay on the ground for {FALL_CONTACT_S} s "
+                                      f"(t={sim.time_s:.2f} s)")
+                return
 
     def segments_on_top(self) -> Optional[int]:
         """Stairs: trunks whose centre is over the top tread and above it; else None."""
@@ -115,6 +129,7 @@ class SimulationRun:
             "forward_m": m["forward_m"], "lateral_m": m["lateral_m"],
             "heading_change_deg": m["heading_change_deg"],
             "fallen": self.fallen_reason is not None, "fallen_reason": self.fallen_reason,
+            "trunk_contact_s": round(self.trunk_contact_ticks * self.cfg.sim.control_dt_s, 2),
             "segments_on_top": self.segments_on_top(),
             "relay_error_m": {k: m["relay_error_m"][k] for k in ("median", "p95", "max", "count")},
             "coupled_swing_violations": m["coupled_swing_violations"],
