@@ -67,8 +67,8 @@ class SimulationRun:
     def advance(self, commands: Sequence[LegCommand]) -> None:
         """Record tick k (modes of ``commands``, world state), apply them, step to k+1."""
         sim = self.sim
-        poses = sim.trunk_poses()
-        self.metrics.on_tick(sim.tick, [c.mode for c in commands], poses, sim.tip_world_positions())
+        poses, tips = sim.observed()        # as leg_states() read them at this state
+        self.metrics.on_tick(sim.tick, [c.mode for c in commands], poses, tips)
         self.ik_clamped_commands += sum(1 for c in commands if c.ik_clamped)
         if self.keep_history:
             self.trunk_xy.append(poses[:, :3].copy())

@@ -43,11 +43,131 @@ PROBE_RANGE_M = 1.0
 
 def quat_to_matrix(q) -> np.ndarray:
     """Rotation matrix of a unit quaternion (x, y, z, w)."""
-    x, y, z, w = (float(v) for v in q)
+    x, y, z, w = q.tolist() if isinstance(q, np.ndarray) else (float(v) for v in q)
     return np.array([
         [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
         [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
         [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+class _ActualStateReader:
+    """Joint angles and velocities of one body straight from PyBullet's actual-state
+    arrays, instead of ``getJointStates``.
+
+    ``getJointStates`` copies a ~2 kB ``b3JointInfo`` (two 1024-byte name fields) per
+    joint to find its q/u index: for the 6N + 2(N-1) joints of the robot that is about
+    half of the Python-side cost of a physics step.  The same C API (exported by the
+    pybullet extension: ``b3RequestActualStateCommandInit``,
+    ``b3SubmitClientCommandAndWaitStatus``, ``b3GetStatusActualState``) gives the whole
+    q / q-dot vectors in one command; a joint's values are ``q[qIndex]`` and
+    ``qdot[uIndex]`` (``getJointInfo``), exactly the doubles ``getJointStates`` would
+    return.  The client handle lives in pybullet's static ``sPhysicsClients1`` table,
+    found through the extension's ELF symbol table.
+
+    Used only if every step of that works and the result equals ``getJointStates``
+    bit for bit on the current state (checked at every ``Simulation.reset``); otherwise,
+    or with ``FCP_SIM_JOINT_STATES=pybullet`` in the environment, the simulation uses
+    ``getJointStates`` (docs/performance.md).
+    """
+
+    _lib = None          # (ctypes library, base address, symbols) once per process, or False
+
+    @classmethod
+    def _load(cls):
+        if cls._lib is not None:
+            return cls._lib
+        cls._lib = False
+        try:
+            import ctypes
+            import mmap
+            import struct
+            path = p.__file__
+            want = {b"sPhysicsClients1", b"sNumPhysicsClients", b"b3GetStatusActualState"}
+            found: dict[bytes, int] = {}
+            with open(path, "rb") as f, mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) as m:
+                if m[:4] != b"\x7fELF" or m[4] != 2:
+                    return False
+                shoff, = struct.unpack_from("<Q", m, 0x28)
+                shentsize, shnum = struct.unpack_from("<HH", m, 0x3A)
+                sections = [struct.unpack_from("<IIQQQQIIQQ", m, shoff + i * shentsize) for i in range(shnum)]
+                for sh in sections:
+                    if sh[1] != 2:                      # SHT_SYMTAB
+                        continue
+                    strtab = sections[sh[6]]
+                    names = m[strtab[4]:strtab[4] + strtab[5]]
+                    offsets = {}
+                    for name in want:
+                        k = names.find(b"\0" + name + b"\0")
+                        if k >= 0:
+                            offsets[k + 1] = name
+                    sym = np.frombuffer(m[sh[4]:sh[4] + sh[5]], dtype=np.dtype(
+                        [("name", "<u4"), ("info", "u1"), ("other", "u1"), ("shndx", "<u2"),
+                         ("value", "<u8"), ("size", "<u8")]))
+                    for off, name in offsets.items():
+                        hit = np.nonzero(sym["name"] == off)[0]
+                        if hit.size:
+                            found[name] = int(sym["value"][hit[0]])
+            if len(found) != len(want):
+                return False
+            lib = ctypes.CDLL(path)
+            vp, ip, dp = ctypes.c_void_p, ctypes.c_int, ctypes.POINTER(ctypes.c_double)
+            lib.b3RequestActualStateCommandInit.restype = vp
+            lib.b3RequestActualStateCommandInit.argtypes = [vp, ip]
+            lib.b3SubmitClientCommandAndWaitStatus.restype = vp
+            lib.b3SubmitClientCommandAndWaitStatus.argtypes = [vp, vp]
+            lib.b3GetStatusActualState.restype = ip
+            lib.b3GetStatusActualState.argtypes = [vp, ctypes.POINTER(ip), ctypes.POINTER(ip), ctypes.POINTER(ip),
+                                                   ctypes.POINTER(dp), ctypes.POINTER(dp), ctypes.POINTER(dp),
+                                                   ctypes.POINTER(dp)]
+            base = ctypes.cast(lib.b3GetStatusActualState, vp).value - found[b"b3GetStatusActualState"]
+            cls._lib = (lib, base, found)
+        except Exception:       # any surprise: the plain getJointStates path
+            cls._lib = False
+        return cls._lib
+
+    def __init__(self, client: int, body: int, joints: list[int]):
+        import ctypes
+        loaded = self._load()
+        if not loaded:
+            raise RuntimeError("PyBullet's C API is not reachable")
+        lib, base, sym = loaded
+        if not 0 <= client < 1024 or ctypes.c_int.from_address(base + sym[b"sNumPhysicsClients"]).value < 1:
+            raise RuntimeError("no PyBullet client in the table")
+        handle = ctypes.c_void_p.from_address(base + sym[b"sPhysicsClients1"] + 8 * client).value
+        if not handle:
+            raise RuntimeError(f"PyBullet client {client} has no handle")
+        self._lib, self._handle, self._body = lib, handle, body
+        info = [p.getJointInfo(body, j, physicsClientId=client) for j in joints]
+        self._qi = np.array([i[3] for i in info], dtype=np.intp)
+        self._ui = np.array([i[4] for i in info], dtype=np.intp)
+        if np.any(self._qi < 0) or np.any(self._ui < 0):
+            raise RuntimeError("a joint without a degree of freedom")
+        self._args = [ctypes.c_int(), ctypes.c_int(), ctypes.c_int(), ctypes.POINTER(ctypes.c_double)(),
+                      ctypes.POINTER(ctypes.c_double)(), ctypes.POINTER(ctypes.c_double)(),
+                      ctypes.POINTER(ctypes.c_double)()]
+        self._refs = [ctypes.byref(a) for a in self._args]
+        self._views: dict = {}
+
+    def read(self) -> tuple[np.ndarray, np.ndarray]:
+        lib, h = self._lib, self._handle
+        status = lib.b3SubmitClientCommandAndWaitStatus(h, lib.b3RequestActualStateCommandInit(h, self._body))
+        if not status or not lib.b3GetStatusActualState(status, *self._refs):
+            raise RuntimeError("PyBullet actual-state request failed")
+        a = self._args
+        nq, nu = a[1].value, a[2].value
+        q = self._view(a[4], nq)
+        v = self._view(a[5], nu)
+        return q[self._qi], v[self._ui]
+
+    def _view(self, ptr, n: int) -> np.ndarray:
+        import ctypes
+        key = (ctypes.addressof(ptr.contents), n)
+        view = self._views.get(key)
+        if view is None:
+            if len(self._views) > 8:
+                self._views.clear()
+            view = self._views[key] = np.ctypeslib.as_array(ptr, shape=(n,))
+        return view
 
 
 def explicit_damping_margin(cfg) -> float:
@@ -86,6 +206,11 @@ class Simulation:
                           "(< 1.05); motor 3 may chatter (docs/simulation.md, 'Stability')")
         self._order = leg_order(cfg.robot.segments)
         self._leg_slot = {key: k for k, key in enumerate(self._order)}
+        w = cfg.robot.half_width_m
+        # constant per side: the leg frame's origin and axes in the trunk frame
+        self._side_origin = {side: leg_origin(side, w) for side in Side}
+        self._side_axes = {side: leg_axes(side) for side in Side}
+        self.joint_state_reader = "pybullet"
         self.reset()
 
     # ------------------------------------------------------------------ lifecycle
@@ -140,6 +265,25 @@ class Simulation:
         self._k = np.array([inter.pitch_stiffness_nm_per_rad, inter.yaw_stiffness_nm_per_rad] * n1)
         self._d = np.array([inter.pitch_damping_nms_per_rad, inter.yaw_damping_nms_per_rad] * n1)
         self._tau = np.zeros(len(self._joints))
+        g = cfg.gait
+        self._kp, self._kd, self._limit = g.kp, g.kd, robot.motor_torque_limit_nm
+        self._steps_per_tick = sim.physics_steps_per_tick
+        self._read_joints = self._pybullet_joint_states
+        self.joint_state_reader = "pybullet"
+        if os.environ.get("FCP_SIM_JOINT_STATES", "") != "pybullet":
+            try:
+                reader = _ActualStateReader(c, body, self._joints)
+                q0, v0 = reader.read()
+                q1, v1 = self._pybullet_joint_states()
+                if q0.tobytes() == q1.tobytes() and v0.tobytes() == v1.tobytes():
+                    self._read_joints = reader.read
+                    self.joint_state_reader = "c-api"
+            except Exception:
+                pass
+        # the height probe's rays: candidate points (config only) at both ends of the ray
+        self._probe_points = {side: [(np.array([x, y, -PROBE_RANGE_M]), np.array([x, y, PROBE_RANGE_M]))
+                                     for x, y in candidate_points(cfg, side)] for side in Side}
+        self._observed = None
         self._tip_list = [leg.tip for leg in self.robot.legs]
         self._trunk_links = [t for t in self.robot.trunks if t >= 0]
         self._name_of_link = {v: k for k, v in self.robot.link_index.items()}
@@ -195,15 +339,19 @@ class Simulation:
             k = self._leg_slot[key]
             self._desired[3 * k:3 * k + 3] = q
 
+    def _pybullet_joint_states(self) -> tuple[np.ndarray, np.ndarray]:
+        states = p.getJointStates(self.robot.body, self._joints, physicsClientId=self.client)
+        return np.array([s[0] for s in states]), np.array([s[1] for s in states])
+
     def physics_step(self) -> None:
         """One physics step: eq. (1) on every motor, springs on the intersegment joints."""
         c, body = self.client, self.robot.body
-        states = p.getJointStates(body, self._joints, physicsClientId=c)
-        q = np.array([s[0] for s in states])
-        v = np.array([s[1] for s in states])
-        nm, g, r = self._nm, self.cfg.gait, self.cfg.robot
+        q, v = self._read_joints()
+        nm = self._nm
         tau = self._tau
-        tau[:nm] = modes.pd_torque(g.kp, g.kd, self._desired, q[:nm], v[:nm], r.motor_torque_limit_nm)
+        # eq. (1), the same operations as modes.pd_torque (bit for bit), without its
+        # per-call conversions
+        tau[:nm] = np.clip(self._kp * (self._desired - q[:nm]) - self._kd * v[:nm], -self._limit, self._limit)
         tau[nm:] = -self._k * q[nm:] - self._d * v[nm:]
         p.setJointMotorControlArray(body, self._joints, p.TORQUE_CONTROL, forces=tau.tolist(),
                                     physicsClientId=c)
@@ -217,8 +365,9 @@ class Simulation:
 
     def step_tick(self) -> None:
         """Advance one control tick (cfg.sim.physics_steps_per_tick physics steps)."""
-        for _ in range(self.cfg.sim.physics_steps_per_tick):
-            self.physics_step()
+        step = self.physics_step
+        for _ in range(self._steps_per_tick):
+            step()
         self.tick += 1
 
     # ------------------------------------------------------------------ state
@@ -226,8 +375,7 @@ class Simulation:
     def joint_states(self) -> tuple[np.ndarray, np.ndarray]:
         """(angles, velocities) of every joint: motors in leg order (2N x 3), then
         pitch_2, yaw_2, pitch_3, ... (as one flat array each)."""
-        states = p.getJointStates(self.robot.body, self._joints, physicsClientId=self.client)
-        return np.array([s[0] for s in states]), np.array([s[1] for s in states])
+        return self._read_joints()
 
     def trunk_poses(self) -> np.ndarray:
         """Pose of every trunk centre in the world: (N, 7) rows x, y, z, qx, qy, qz, qw."""
@@ -280,12 +428,12 @@ class Simulation:
     def leg_frames(self, poses: np.ndarray | None = None) -> list[tuple[np.ndarray, np.ndarray]]:
         """(origin, R) of every leg frame C_i^s in the world, leg order: x_world = origin + R x_leg."""
         poses = self.trunk_poses() if poses is None else poses
-        w = self.cfg.robot.half_width_m
+        origins, axes = self._side_origin, self._side_axes
+        rts = [quat_to_matrix(pose[3:]) for pose in poses]
         out = []
         for seg, side in self._order:
-            pose = poses[seg - 1]
-            rt = quat_to_matrix(pose[3:])
-            out.append((pose[:3] + rt @ leg_origin(side, w), rt @ leg_axes(side)))
+            rt = rts[seg - 1]
+            out.append((poses[seg - 1, :3] + rt @ origins[side], rt @ axes[side]))
         return out
 
     def probe_depths(self, frames=None) -> np.ndarray:
@@ -295,9 +443,9 @@ class Simulation:
         starts, ends = [], []
         for k, side in enumerate((Side.LEFT, Side.RIGHT)):
             origin, rot = frames[k]
-            for x, y in candidate_points(self.cfg, side):
-                starts.append((origin + rot @ np.array([x, y, -PROBE_RANGE_M])).tolist())
-                ends.append((origin + rot @ np.array([x, y, PROBE_RANGE_M])).tolist())
+            for low, high in self._probe_points[side]:
+                starts.append((origin + rot @ low).tolist())
+                ends.append((origin + rot @ high).tolist())
         hits = p.rayTestBatch(starts, ends, collisionFilterMask=TERRAIN_GROUP,
                               physicsClientId=self.client)
         out = np.full(6, np.nan)
@@ -318,23 +466,40 @@ class Simulation:
         tips = self.tip_world_positions()
         forces = self.tip_normal_forces()
         probes = self.probe_depths(frames[:2])
+        # what the run's metrics read at this state (SimulationRun.advance), read once
+        self._observed = (self.physics_steps, self.tick, poses, tips)
         threshold = self.cfg.sim.contact_force_threshold_n
         nan3 = np.full(3, np.nan)
+        # rows of fresh arrays: no copies needed (nothing else holds them)
+        qm, vm = qm.copy(), vm.copy()
+        positions, orientations = poses[:, :3].copy(), poses[:, 3:].copy()
+        forces = forces.tolist()
+        qp = qp.tolist()
         out = []
+        append = out.append
         for k, (seg, side) in enumerate(self._order):
             origin, rot = frames[k]
             tip_leg = rot.T @ (tips[k] - origin)
-            yaw, pitch = (0.0, 0.0) if seg == 1 else (float(qp[seg - 2, 1]), float(qp[seg - 2, 0]))
-            out.append(LegState(
+            yaw, pitch = (0.0, 0.0) if seg == 1 else (qp[seg - 2][1], qp[seg - 2][0])
+            f = forces[k]
+            append(LegState(
                 tick=tick, segment=seg, side=side,
-                joint_angles=qm[k].copy(), joint_velocities=vm[k].copy(),
-                tip_position=tip_leg, contact=bool(forces[k] > threshold),
-                normal_force=float(forces[k]),
+                joint_angles=qm[k], joint_velocities=vm[k],
+                tip_position=tip_leg, contact=f > threshold,
+                normal_force=f,
                 intersegment_yaw=yaw, intersegment_pitch=pitch,
-                trunk_position=poses[seg - 1, :3].copy(),
-                trunk_orientation=poses[seg - 1, 3:].copy(),
+                trunk_position=positions[seg - 1],
+                trunk_orientation=orientations[seg - 1],
                 probe_depths=probes[side.index].copy() if seg == 1 else nan3.copy()))
         return out
+
+    def observed(self) -> tuple[np.ndarray, np.ndarray]:
+        """(trunk_poses(), tip_world_positions()) of the current state: the arrays the
+        last ``leg_states()`` read if nothing has stepped since, else read now."""
+        obs = self._observed
+        if obs is not None and obs[0] == self.physics_steps and obs[1] == self.tick:
+            return obs[2], obs[3]
+        return self.trunk_poses(), self.tip_world_positions()
 
     def standing_commands(self, tick: int | None = None) -> list[LegCommand]:
         """Commands holding every tip at modes.initial_tip (mode 4), for tests and benches."""
