@@ -11,9 +11,12 @@ outer side's steps get longer, and since every rear leg steps where its fore leg
 the body follows a curve.  The automaton turns the pair by the error between a
 reference heading (the "desired moving direction" of V.A) and the head's own heading.
 
-Fig. 10: the depth of P_new_1 is the terrain under the candidate point as the leg's own
-height probe measures it (LegState.probe_depths), so a new point on an obstacle lies
-on its top.  The tip approaches it from H above (mode 3, see automaton.py).
+Fig. 10: the depth of P_new_1 is the terrain under the point as the leg's own height
+probe measures it (LegState.probe_depths: the forward point and two points beyond it).
+When the probe sees terrain higher than at the point, by more than H/2, within that
+look-ahead -- "when an obstacle exists ahead of the robot" -- the point is made on the
+obstacle, on the farthest higher sample.  The tip approaches it from H above (mode 3,
+see automaton.py).
 
 Section V.B / VI.B: Delta_1 = 0.02 m both sides straight; turning left 0.04 m on the
 right and 0.01 m on the left, mirrored for a right turn.  ``stop`` sets Delta_1 = 0:
@@ -30,11 +33,15 @@ import numpy as np
 from fcp_gait_ros.frames import Side, backward_sign
 from fcp_gait_ros.messages import AllocationMode, Command, SteeringCommand
 
-__all__ = ["CANDIDATE_ORDER", "candidate_points", "turn_angle", "new_first_contact_point",
+__all__ = ["CANDIDATE_ORDER", "PROBE_SAMPLES", "candidate_points", "probe_points", "turn_angle",
+           "new_first_contact_point",
            "steering_for", "COMMAND_WORDS", "parse_command"]
 
 #: Order of LegState.probe_depths: the candidate of each allocation mode.
 CANDIDATE_ORDER = (AllocationMode.FORWARD, AllocationMode.LEFT, AllocationMode.RIGHT)
+
+#: Samples of the first legs' height probe along the forward line (LegState.probe_depths).
+PROBE_SAMPLES = 3
 
 #: Teleop words (std_msgs/String on /fcp/teleop) and the commands they mean.
 COMMAND_WORDS = {"forward": Command.FORWARD, "left": Command.LEFT,
@@ -81,11 +88,19 @@ def _candidate(cfg, side: Side, mode: AllocationMode, rotation: Optional[float] 
 
 
 def candidate_points(cfg, side: Side) -> list[tuple[float, float]]:
-    """(x, y) in C_1^s of the candidate point of each mode, in CANDIDATE_ORDER.
-
-    The simulator's height probe of a first leg measures the terrain under these points.
-    """
+    """(x, y) in C_1^s of the nominal point of each mode, in CANDIDATE_ORDER."""
     return [_candidate(cfg, side, mode) for mode in CANDIDATE_ORDER]
+
+
+def probe_points(cfg, side: Side) -> list[tuple[float, float]]:
+    """(x, y) in C_1^s under which a first leg's height probe measures the terrain
+    (LegState.probe_depths): the forward point and PROBE_SAMPLES - 1 points beyond it,
+    gait.allocation.probe_spacing_m apart on the target line -- the look-ahead that lets
+    the leg see an obstacle before its trunk runs into it (Fig. 10)."""
+    gait = cfg.gait
+    sigma = backward_sign(side)
+    return [(-sigma * (gait.allocation.front_x_m + k * gait.allocation.probe_spacing_m), gait.target_y_m)
+            for k in range(PROBE_SAMPLES)]
 
 
 def new_first_contact_point(cfg, side: Side, mode: AllocationMode, probe_depths,
@@ -95,10 +110,19 @@ def new_first_contact_point(cfg, side: Side, mode: AllocationMode, probe_depths,
 
     Without a valid probe reading the point lies at the nominal ground depth L_z/2.
     """
+    gait = cfg.gait
     x, y = _candidate(cfg, side, mode, rotation)
-    depth = float(probe_depths[CANDIDATE_ORDER.index(mode)]) if probe_depths is not None else math.nan
-    if not math.isfinite(depth):
-        depth = cfg.gait.control_area.lz_m / 2.0
+    depths = [float(d) for d in probe_depths] if probe_depths is not None else []
+    depth = depths[0] if depths and math.isfinite(depths[0]) else gait.control_area.lz_m / 2.0
+    # Fig. 10: terrain higher than at the point, by more than H/2, within the look-ahead is
+    # an obstacle ahead: make the point on it, on the farthest higher sample (margin on
+    # its top for the rear legs, whose points lie 2R further back each).
+    higher = [k for k, d in enumerate(depths) if k > 0 and math.isfinite(d)
+              and d < depth - gait.allocation.obstacle_clearance_m / 2.0]
+    if higher:
+        k = higher[-1]
+        x += -backward_sign(side) * k * gait.allocation.probe_spacing_m
+        depth = depths[k]
     return np.array([x, y, depth])
 
 

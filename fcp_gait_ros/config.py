@@ -134,6 +134,7 @@ class Allocation:
     inner_y_m: float = _positive()
     outer_y_m: float = _positive()
     obstacle_clearance_m: float = _positive()
+    probe_spacing_m: float = _positive()
     hold_heading: bool
     turn_rate_rad_per_s: float = _positive()
 

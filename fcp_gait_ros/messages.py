@@ -50,7 +50,7 @@ class LegState:
     intersegment_pitch: float         # psi_i [rad]
     trunk_position: np.ndarray        # [m] in odom
     trunk_orientation: np.ndarray     # quaternion (x, y, z, w), B_i in odom
-    probe_depths: np.ndarray          # [m] z in C_i^s under the forward/left/right candidates
+    probe_depths: np.ndarray          # [m] z in C_i^s under allocation.probe_points (first legs)
 
 
 @dataclass(slots=True)

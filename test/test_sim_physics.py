@@ -7,7 +7,7 @@ import pytest
 pb = pytest.importorskip("pybullet")
 
 from fcp_gait_ros import kinematics, modes  # noqa: E402
-from fcp_gait_ros.allocation import candidate_points  # noqa: E402
+from fcp_gait_ros.allocation import candidate_points, probe_points  # noqa: E402
 from fcp_gait_ros.frames import backward_sign  # noqa: E402
 from fcp_gait_ros.config import load_config  # noqa: E402
 from fcp_gait_ros.frames import Side  # noqa: E402
@@ -163,9 +163,11 @@ def test_apply_commands_validation_and_partial_update(cfg):
 
 def test_probe_depths_see_a_box_and_not_the_robot():
     cfg = load_config(overrides={"robot.segments": 3})
-    # Candidate points lie X_fr ahead of the first legs' origins, y = +-(W + Y).
+    # Probe points lie X_fr, X_fr + s and X_fr + 2s ahead of the first legs' origins,
+    # y = +-(W + Y): a box from X_fr - 0.1 to X_fr + 2s + 0.1 is under all three.
     x_fr = cfg.gait.allocation.front_x_m
-    scen = _scenario({"type": "box", "size_m": [0.3, 2.0, 0.1], "position_m": [x_fr, 0.0]})
+    s = cfg.gait.allocation.probe_spacing_m
+    scen = _scenario({"type": "box", "size_m": [2 * s + 0.2, 2.0, 0.1], "position_m": [x_fr + s, 0.0]})
     sim = Simulation(cfg, scen)
     try:
         states = sim.leg_states()
@@ -197,7 +199,7 @@ def test_probe_depths_on_a_heightfield_and_stairs():
         depths = sim.probe_depths(frames)
         for k, side in enumerate(Side):
             origin, rot = frames[k]
-            for m, (x, y) in enumerate(candidate_points(cfg, side)):
+            for m, (x, y) in enumerate(probe_points(cfg, side)):
                 world = origin + rot @ np.array([x, y, 0.0])
                 expected = origin[2] - height_at(sim.terrain, world[0], world[1], grid)
                 # triangles vs bilinear interpolation inside a 5 cm cell
@@ -207,8 +209,8 @@ def test_probe_depths_on_a_heightfield_and_stairs():
         assert not np.array_equal(other.z, grid.z)
     finally:
         sim.close()
-    # Every candidate point (forward X_fr ahead; turning 0.25-0.44 m ahead) on the first tread.
-    nearest = min(-backward_sign(side) * x for side in Side for x, _ in candidate_points(cfg, side))
+    # Every probe point (X_fr ahead and two beyond) on the first tread.
+    nearest = min(-backward_sign(side) * x for side in Side for x, _ in probe_points(cfg, side))
     stairs = _scenario({"type": "stairs", "start_x_m": nearest - 0.1, "steps": 3, "rise_m": 0.2, "run_m": 1.0})
     sim = Simulation(cfg, stairs)
     try:

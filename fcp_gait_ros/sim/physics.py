@@ -25,7 +25,7 @@ import numpy as np
 import pybullet as p
 
 from fcp_gait_ros import kinematics, modes
-from fcp_gait_ros.allocation import candidate_points
+from fcp_gait_ros.allocation import probe_points
 from fcp_gait_ros.frames import Side, leg_axes, leg_origin
 from fcp_gait_ros.messages import LegCommand, LegState
 from fcp_gait_ros.scenario import FlatTerrain, Scenario
@@ -280,9 +280,9 @@ class Simulation:
                     self.joint_state_reader = "c-api"
             except Exception:
                 pass
-        # the height probe's rays: candidate points (config only) at both ends of the ray
+        # the height probe's rays under allocation.probe_points (config only), both ends
         self._probe_points = {side: [(np.array([x, y, -PROBE_RANGE_M]), np.array([x, y, PROBE_RANGE_M]))
-                                     for x, y in candidate_points(cfg, side)] for side in Side}
+                                     for x, y in probe_points(cfg, side)] for side in Side}
         self._observed = None
         self._tip_list = [leg.tip for leg in self.robot.legs]
         self._trunk_links = [t for t in self.robot.trunks if t >= 0]

@@ -23,4 +23,4 @@ float64 intersegment_yaw         # phi_i [rad]: yaw of the joint to the fore tru
 float64 intersegment_pitch       # psi_i [rad]: pitch of that joint (eq. (3)); > 0 = fore trunk nose-down. 0 for i = 1
 
 geometry_msgs/Pose trunk_pose    # [m], unit quaternion: pose of this leg's own trunk (frame B_i: x forward, y left, z up) in "odom"
-float64[3] probe_depths          # [m] first legs only: z in C_i^s (down) of the terrain under the forward, left-turn and right-turn candidate points of section V.A; NaN if no terrain is found or i > 1
+float64[3] probe_depths          # [m] first legs only: z in C_i^s (down) of the terrain under the forward point of section V.A and two points beyond it (allocation.probe_points); NaN if no terrain is found or i > 1
