@@ -147,7 +147,15 @@ def _fore_tip_in_area1(a: "LegAutomaton", t: _Tick) -> bool:
 
 
 def _new_point_in_area(a: "LegAutomaton", t: _Tick) -> bool:
-    return a.p_new_odom is not None and tip_in_box(a.cfg, a.area, a._first_point_in_leg(t.state))
+    """P_new_1 has entered A_1 "when the robot moves forward" (V.A): its footprint (x, y)
+    lies in A_1's; its depth is the terrain's, which a climbing or pitched head may see
+    outside A_1's depth range (the landing search then finds the ground)."""
+    if a.p_new_odom is None:
+        return False
+    p = a._first_point_in_leg(t.state)
+    margin = a.cfg.robot.tip.radius_m
+    return all(lo - margin <= float(v) <= hi + margin
+               for v, lo, hi in zip(p[:2], a.area.lower[:2], a.area.upper[:2]))
 
 
 def _always(a: "LegAutomaton", t: _Tick) -> bool:
