@@ -451,7 +451,7 @@ def test_unwritable_output_is_a_one_line_error_at_start(tmp_path):
 
 
 _FULL_DISK = textwrap.dedent("""
-    import json, resource, signal, sys, time
+    import json, os, resource, signal, sys, time
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from std_msgs.msg import String
@@ -472,8 +472,11 @@ _FULL_DISK = textwrap.dedent("""
         ex.spin_once(timeout_sec=0.05)
     t_error = None
     k = 0
-    while time.monotonic() - t0 < 6:
-        pub.publish(String(data="%06d" % k + "x" * 2000))
+    # incompressible payloads: zstd turns a repeated character into almost nothing, and
+    # the limit was then reached only at the end of the loop (CI, 2026-12-14)
+    payloads = [os.urandom(1000).hex() for _ in range(64)]
+    while time.monotonic() - t0 < 30:
+        pub.publish(String(data="%06d" % k + payloads[k % 64]))
         k += 1
         ex.spin_once(timeout_sec=0.005)
         if rec.error is not None and t_error is None:
