@@ -51,6 +51,10 @@ class IkResult:
     clamped: bool
 
 
+#: Targets further than this are shrunk toward the leg origin first (they are clamped anyway).
+_HUGE_M = 1e100
+
+
 def forward(geom: LegGeometry, angles, side: Side) -> np.ndarray:
     """Tip position in C_i^s for motor angles (theta_1, theta_2, theta_3)."""
     t1, t2, t3 = angles
@@ -68,8 +72,13 @@ def inverse(geom: LegGeometry, target, side: Side, previous_yaw: float = 0.0) ->
     """
     x, y, z = (float(v) for v in target)
     clamped = False
+    if not math.isfinite(previous_yaw):    # a NaN joint reading must not come back as an angle
+        previous_yaw = 0.0
     if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
         return IkResult(_clip((previous_yaw, 0.0, -1.0), geom)[0], True)
+    big = max(abs(x), abs(y), abs(z))
+    if big > _HUGE_M:                      # shrink along its direction: no overflow to inf * 0
+        x, y, z = (v / big * _HUGE_M for v in (x, y, z))
     x_back = backward_sign(side) * x
     horizontal = math.hypot(x_back, y)
     t1 = math.atan2(-x_back, y) if horizontal > 1e-9 else previous_yaw
@@ -89,6 +98,10 @@ def inverse(geom: LegGeometry, target, side: Side, previous_yaw: float = 0.0) ->
     cos_knee = (rho * rho + up * up - geom.l2 ** 2 - geom.l3 ** 2) / (2.0 * geom.l2 * geom.l3)
     t3 = -math.acos(min(1.0, max(-1.0, cos_knee)))
     t2 = math.atan2(up, rho) - math.atan2(geom.l3 * math.sin(t3), geom.l2 + geom.l3 * math.cos(t3))
+    if t2 > math.pi:                       # the difference of two atan2 spans (-2 pi, 2 pi)
+        t2 -= 2.0 * math.pi
+    elif t2 <= -math.pi:
+        t2 += 2.0 * math.pi
     angles, limited = _clip((t1, t2, t3), geom)
     return IkResult(angles, clamped or limited)
 

@@ -1,0 +1,530 @@
+"""The Mealy automata of Fig. 7, transition by transition (issue 3: first, middle, end legs).
+
+Every test builds LegState / NeighbourInputs by hand and steps one automaton (or the two
+of one segment, exchanging their In-Mode-4 messages with one tick of delay, as the
+lockstep loop does).  Pinned here, with the readings automaton.py documents:
+
+* 4 -> 1 only on a rear ``Contact`` (the landing counter grew), after a one-tick announce
+  (``ready_to_leave``), with the coupled leg in stance; ties go to the leg that left
+  stance fewer times, then to the priority side (left on odd segments); an event whose
+  guard is false stays pending; with ``lift_when_fore_ready`` the fore contact point must
+  be in reach too;
+* 1 -> 2 at P_up; in 2 ``Get(P_{i-1})``; 2 -> 3 once the fore leg is in stance and its tip
+  has passed A_i's front face, with ``Update(P_new_i)`` of eq. (2);
+* 3 -> 4 on touchdown, Delta_i := Delta_{i-1} and the ``Contact`` counter + 1;
+* the end leg leaves at the End line, the first leg allocates P_new_1 at 4 -> 1 and goes
+  2 -> 3 when P_new_1 has entered A_1, Delta_1 from the operator at touchdown;
+* output messages and events; the literal In-Mode-4 guard lets both legs of a segment
+  swing together (why it is not the default).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from fcp_gait_ros import allocation, modes
+from fcp_gait_ros.automaton import (EndLegAutomaton, FirstLegAutomaton, LegAutomaton,
+                                    MiddleLegAutomaton, Mode, NeighbourInputs, Role, Transition,
+                                    has_priority, make_automaton, role_of)
+from fcp_gait_ros.config import load_config, replace_flat
+from fcp_gait_ros.frames import Side, backward_sign
+from fcp_gait_ros.messages import (NAN3, AllocationMode, Command, Contact, ForeLegPosition,
+                                   InMode4, LegState)
+
+CFG = load_config()
+N = CFG.robot.segments
+GAIT = CFG.gait
+W, L = CFG.robot.half_width_m, CFG.robot.joint_offset_m
+DEPTH = GAIT.control_area.lz_m / 2.0          # ground depth under a level trunk
+IDENTITY = np.array([0.0, 0.0, 0.0, 1.0])
+
+
+def leg_state(segment, side, tip, contact=True, tick=0, yaw=0.0, trunk_x=0.0, probe=None):
+    return LegState(tick=tick, segment=segment, side=side, joint_angles=np.zeros(3),
+                    joint_velocities=np.zeros(3), tip_position=np.asarray(tip, dtype=float),
+                    contact=contact, normal_force=10.0 if contact else 0.0,
+                    intersegment_yaw=yaw, intersegment_pitch=0.0,
+                    trunk_position=np.array([trunk_x, 0.0, DEPTH]), trunk_orientation=IDENTITY,
+                    probe_depths=np.full(3, DEPTH) if probe is None else probe)
+
+
+def back(side, x_back, y=None, z=DEPTH):
+    """A point of C_i^s given by how far behind the leg origin it is."""
+    return np.array([backward_sign(side) * x_back, GAIT.target_y_m if y is None else y, z])
+
+
+def fore_msg(segment, side, x_back, mode=Mode.STANCE, delta=0.011):
+    tip = back(side, x_back)
+    return ForeLegPosition(tick=0, segment=segment - 1, side=side, mode=int(mode), tip_position=tip,
+                           contact_point=tip.copy() if mode == Mode.STANCE else NAN3.copy(),
+                           propulsion_distance=delta)
+
+
+def rear_msg(segment, side, count):
+    return Contact(tick=0, segment=segment + 1, side=side, contact_count=count)
+
+
+def partner_msg(segment, side, in_mode_4=True, ready=False):
+    return InMode4(tick=0, segment=segment, side=side.other, in_mode_4=in_mode_4, ready_to_leave=ready)
+
+
+#: fore tip positions (x behind the fore leg's origin) in and out of reach of leg i:
+#: mapped into C_i they lie 2L further forward, A_i's front face is at -L_x/2.
+IN_REACH = 2 * L - GAIT.control_area.lx_m / 2.0 + 0.05
+OUT_OF_REACH = 2 * L - GAIT.control_area.lx_m / 2.0 - CFG.robot.tip.radius_m - 0.05
+
+
+def middle_inputs(segment, side, rear=0, partner_in=True, partner_ready=False, fore_x=IN_REACH,
+                  fore_mode=Mode.STANCE, delta=0.011):
+    return NeighbourInputs(fore=fore_msg(segment, side, fore_x, fore_mode, delta),
+                           rear=rear_msg(segment, side, rear),
+                           partner=partner_msg(segment, side, partner_in, partner_ready))
+
+
+def stance_tip(side):
+    return back(side, 0.1)
+
+
+# ----------------------------------------------------------------------------- tables
+
+def _table(cls):
+    return [(int(t.source), int(t.target), t.in_event, t.out_events) for t in cls.TRANSITIONS]
+
+
+def test_transition_tables_of_fig_7():
+    assert _table(MiddleLegAutomaton) == [
+        (1, 2, None, ()),
+        (2, 3, None, ("Update",)),
+        (3, 4, "Touchdown", ("InheritDelta", "Contact")),
+        (4, 1, "Contact", ("ConsumeContact",)),
+    ]
+    assert _table(EndLegAutomaton) == [
+        (1, 2, None, ()),
+        (2, 3, None, ("Update",)),
+        (3, 4, "Touchdown", ("InheritDelta", "Contact")),
+        (4, 1, None, ()),                                     # End line: no rear leg, no event
+    ]
+    assert _table(FirstLegAutomaton) == [
+        (1, 2, None, ()),
+        (2, 3, None, ()),                                     # P_new_1 is its own, no Update
+        (3, 4, "Touchdown", ("InheritDelta", "Contact")),
+        (4, 1, "Contact", ("ConsumeContact", "Allocate")),
+    ]
+    for cls in (MiddleLegAutomaton, EndLegAutomaton, FirstLegAutomaton):
+        assert len(cls.transition_table()) == 4
+
+
+def test_roles_and_priority():
+    assert [role_of(i, 5) for i in (1, 2, 4, 5)] == [Role.FIRST, Role.MIDDLE, Role.MIDDLE, Role.END]
+    with pytest.raises(ValueError):
+        role_of(0, 5)
+    assert isinstance(make_automaton(CFG, 1, Side.LEFT), FirstLegAutomaton)
+    assert isinstance(make_automaton(CFG, N, Side.RIGHT), EndLegAutomaton)
+    assert isinstance(make_automaton(CFG, 2, Side.RIGHT), MiddleLegAutomaton)
+    assert has_priority(1, Side.LEFT) and has_priority(2, Side.RIGHT)
+    assert not has_priority(1, Side.RIGHT) and not has_priority(4, Side.LEFT)
+
+
+def test_event_driven_transitions_are_tried_before_guard_only_ones():
+    class Both(MiddleLegAutomaton):
+        TRANSITIONS = (
+            Transition(Mode.STANCE, Mode.MIDAIR, None, lambda a, t: True, (), "guard only"),
+            Transition(Mode.STANCE, Mode.LEAVING, "Contact", lambda a, t: True, (), "event"),
+        )
+    a = Both(CFG, 3, Side.LEFT)
+    r = a.step(leg_state(3, Side.LEFT, stance_tip(Side.LEFT)), middle_inputs(3, Side.LEFT, rear=1))
+    assert r.fired.label == "event" and r.mode is Mode.LEAVING
+    b = Both(CFG, 3, Side.LEFT)
+    r = b.step(leg_state(3, Side.LEFT, stance_tip(Side.LEFT)), middle_inputs(3, Side.LEFT, rear=0))
+    assert r.fired.label == "guard only" and r.mode is Mode.MIDAIR
+
+
+# ----------------------------------------------------------------------------- 4 -> 1
+
+@pytest.mark.parametrize("side", list(Side))
+def test_middle_leg_leaves_on_rear_contact_after_announcing(side):
+    seg = 4
+    a = MiddleLegAutomaton(CFG, seg, side)
+    tip = stance_tip(side)
+    r = a.step(leg_state(seg, side, tip, tick=0), middle_inputs(seg, side, rear=0))
+    assert r.mode is Mode.STANCE and r.fired is None and "InMode4" in r.out_events
+    assert r.in_mode_4.in_mode_4 and not r.in_mode_4.ready_to_leave
+    # the rear leg landed: Contact.  First tick: announce only.
+    r = a.step(leg_state(seg, side, tip, tick=1), middle_inputs(seg, side, rear=1))
+    assert r.mode is Mode.STANCE and r.fired is None and r.in_mode_4.ready_to_leave
+    # next tick, partner in stance and not announcing: leave
+    r = a.step(leg_state(seg, side, tip, tick=2), middle_inputs(seg, side, rear=1))
+    assert r.mode is Mode.LEAVING and (int(r.fired.source), int(r.fired.target)) == (4, 1)
+    assert "ConsumeContact" in r.out_events and a.rear_count_seen == 1
+    assert not r.in_mode_4.in_mode_4 and not r.in_mode_4.ready_to_leave
+    assert np.allclose(r.desired_tip, modes.midair_point(GAIT, side))
+    assert np.all(np.isnan(r.fore_position.contact_point))          # not a contact point any more
+    assert r.contact.contact_count == 0                             # leaving is not landing
+
+
+def test_no_contact_no_departure_and_a_contact_counts_once():
+    side, seg = Side.RIGHT, 5
+    a = MiddleLegAutomaton(CFG, seg, side)
+    tip = stance_tip(side)
+    for k in range(30):                                   # rear count unchanged: stays
+        r = a.step(leg_state(seg, side, tip, tick=k), middle_inputs(seg, side, rear=0))
+        assert r.mode is Mode.STANCE and not r.in_mode_4.ready_to_leave
+    a.step(leg_state(seg, side, tip, tick=30), middle_inputs(seg, side, rear=1))
+    assert a.step(leg_state(seg, side, tip, tick=31), middle_inputs(seg, side, rear=1)).mode is Mode.LEAVING
+    # back in stance (by hand) with the same rear count: that Contact was consumed
+    a.mode = Mode.STANCE
+    for k in range(32, 40):
+        r = a.step(leg_state(seg, side, tip, tick=k), middle_inputs(seg, side, rear=1))
+        assert r.mode is Mode.STANCE and not r.in_mode_4.ready_to_leave
+
+
+def test_contact_stays_pending_while_the_partner_swings():
+    side, seg = Side.LEFT, 6
+    a = MiddleLegAutomaton(CFG, seg, side)
+    tip = stance_tip(side)
+    for k in range(20):                                   # partner in the air: announce, wait
+        r = a.step(leg_state(seg, side, tip, tick=k), middle_inputs(seg, side, rear=1, partner_in=False))
+        assert r.mode is Mode.STANCE and r.in_mode_4.ready_to_leave
+    r = a.step(leg_state(seg, side, tip, tick=20), middle_inputs(seg, side, rear=1, partner_in=True))
+    assert r.mode is Mode.LEAVING                         # the pending event fires
+
+
+def test_contact_stays_pending_until_the_fore_point_is_in_reach():
+    """gait.lift_when_fore_ready (shipped): no announce while the fore point is out of reach."""
+    assert GAIT.lift_when_fore_ready
+    side, seg = Side.RIGHT, 3
+    a = MiddleLegAutomaton(CFG, seg, side)
+    tip = stance_tip(side)
+    for k in range(10):
+        r = a.step(leg_state(seg, side, tip, tick=k), middle_inputs(seg, side, rear=1, fore_x=OUT_OF_REACH))
+        assert r.mode is Mode.STANCE and not r.in_mode_4.ready_to_leave
+    for k in range(10, 15):     # the fore leg swings: no contact point, still pending
+        r = a.step(leg_state(seg, side, tip, tick=k),
+                   middle_inputs(seg, side, rear=1, fore_x=IN_REACH, fore_mode=Mode.MIDAIR))
+        assert r.mode is Mode.STANCE and not r.in_mode_4.ready_to_leave
+    r = a.step(leg_state(seg, side, tip, tick=15), middle_inputs(seg, side, rear=1, fore_x=IN_REACH))
+    assert r.mode is Mode.STANCE and r.in_mode_4.ready_to_leave
+    r = a.step(leg_state(seg, side, tip, tick=16), middle_inputs(seg, side, rear=1, fore_x=IN_REACH))
+    assert r.mode is Mode.LEAVING
+    # the paper's Fig. 7 (lift_when_fore_ready false): the fore point does not matter
+    b = MiddleLegAutomaton(replace_flat(CFG, {"gait.lift_when_fore_ready": False}), seg, side)
+    b.step(leg_state(seg, side, tip, tick=0), middle_inputs(seg, side, rear=1, fore_x=OUT_OF_REACH))
+    assert b.step(leg_state(seg, side, tip, tick=1),
+                  middle_inputs(seg, side, rear=1, fore_x=OUT_OF_REACH)).mode is Mode.LEAVING
+
+
+def _run_pair(cfg, segment, ticks, rear_counts, partner_start=(True, True), tips=None):
+    """Both legs of a segment, their In-Mode-4 messages crossing with one tick of delay.
+
+    ``rear_counts(k, side)`` is the rear leg's landing count seen at tick k.  A leg that
+    has left stance is put back to stance by hand after 5 ticks (a landing without a
+    fore leg to follow).  Returns the modes per tick and side."""
+    legs = {s: MiddleLegAutomaton(cfg, segment, s) for s in Side}
+    last = {s: InMode4(-1, segment, s, True, False) for s in Side}
+    history = []
+    swing_since = {s: None for s in Side}
+    for k in range(ticks):
+        out = {}
+        for s, a in legs.items():
+            inputs = NeighbourInputs(fore=fore_msg(segment, s, IN_REACH), rear=rear_msg(segment, s, rear_counts(k, s)),
+                                     partner=last[s.other])
+            out[s] = a.step(leg_state(segment, s, stance_tip(s), tick=k), inputs)
+        for s, a in legs.items():
+            if a.mode is not Mode.STANCE:
+                swing_since[s] = k if swing_since[s] is None else swing_since[s]
+                if k - swing_since[s] >= 5:
+                    a.mode, swing_since[s] = Mode.STANCE, None
+        last = {s: out[s].in_mode_4 for s in Side}
+        history.append({s: out[s].mode for s in Side})
+    return legs, history
+
+
+def test_simultaneous_contacts_the_priority_leg_goes_first_then_the_other():
+    seg = 3                                        # odd: left has priority
+    legs, hist = _run_pair(CFG, seg, 40, lambda k, s: 1)
+    first_left = next(k for k, h in enumerate(hist) if h[Side.LEFT] is not Mode.STANCE)
+    first_right = next(k for k, h in enumerate(hist) if h[Side.RIGHT] is not Mode.STANCE)
+    assert first_left < first_right
+    assert not any(h[Side.LEFT] is not Mode.STANCE and h[Side.RIGHT] is not Mode.STANCE for h in hist)
+    legs, hist = _run_pair(CFG, 4, 40, lambda k, s: 1)            # even: right first
+    first_left = next(k for k, h in enumerate(hist) if h[Side.LEFT] is not Mode.STANCE)
+    first_right = next(k for k, h in enumerate(hist) if h[Side.RIGHT] is not Mode.STANCE)
+    assert first_right < first_left
+
+
+def test_ties_go_to_the_leg_that_left_fewer_times():
+    """Segment 5 (left has priority).  Wave 0: only the left leg's rear leg lands, the left
+    leg leaves alone.  Wave 1: both rear legs land in the same tick -- a tie, which the
+    right leg wins: it has left stance fewer times (a fixed priority would let the same
+    side lead every wave).  The legs never swing together."""
+    seg = 5
+    assert has_priority(seg, Side.LEFT)
+    counts = {Side.LEFT: lambda k: 1 if k < 20 else 2, Side.RIGHT: lambda k: 0 if k < 20 else 1}
+    legs, hist = _run_pair(CFG, seg, 40, lambda k, s: counts[s](k))
+
+    def first_departure(side, after):
+        return next(k for k in range(after, len(hist)) if hist[k][side] is not Mode.STANCE)
+
+    assert first_departure(Side.LEFT, 0) < 20 and first_departure(Side.RIGHT, 0) >= 20
+    assert first_departure(Side.RIGHT, 20) < first_departure(Side.LEFT, 20)
+    assert (legs[Side.LEFT].leave_count, legs[Side.RIGHT].leave_count) == (2, 1)
+    assert legs[Side.RIGHT].partner_leave_count == legs[Side.LEFT].leave_count
+    assert not any(h[Side.LEFT] is not Mode.STANCE and h[Side.RIGHT] is not Mode.STANCE for h in hist)
+
+
+# ----------------------------------------------------------------------------- 1 -> 2 -> 3 -> 4
+
+@pytest.mark.parametrize("side", list(Side))
+def test_middle_leg_swing_and_landing(side):
+    seg = 4
+    a = MiddleLegAutomaton(CFG, seg, side)
+    a.mode = Mode.LEAVING
+    p_up = modes.midair_point(GAIT, side)
+    # 1: still far from P_up
+    r = a.step(leg_state(seg, side, stance_tip(side), contact=False), middle_inputs(seg, side))
+    assert r.mode is Mode.LEAVING and r.fired is None and np.allclose(r.desired_tip, p_up)
+    # 1 -> 2 at P_up (within midair_tolerance)
+    near = p_up + np.array([0.0, 0.0, 0.9 * GAIT.midair_tolerance_m])
+    r = a.step(leg_state(seg, side, near, contact=False), middle_inputs(seg, side, fore_x=OUT_OF_REACH))
+    assert r.mode is Mode.MIDAIR and (int(r.fired.source), int(r.fired.target)) == (1, 2)
+    assert "Get" in r.out_events and np.allclose(a.fore_seen, back(side, OUT_OF_REACH))
+    # 2: fore tip not yet in Area 1 / fore leg swinging: stay at P_up, Get every tick
+    for fore_x, fore_mode in ((OUT_OF_REACH, Mode.STANCE), (IN_REACH, Mode.APPROACHING)):
+        r = a.step(leg_state(seg, side, p_up, contact=False),
+                   middle_inputs(seg, side, fore_x=fore_x, fore_mode=fore_mode))
+        assert r.mode is Mode.MIDAIR and r.fired is None and "Get" in r.out_events
+        assert np.allclose(r.desired_tip, p_up)
+    # 2 -> 3: the fore tip (in stance) has entered Area 1; Update(P_new_i) of eq. (2)
+    yaw = 0.05
+    r = a.step(leg_state(seg, side, p_up, contact=False, yaw=yaw), middle_inputs(seg, side, fore_x=IN_REACH))
+    assert r.mode is Mode.APPROACHING and (int(r.fired.source), int(r.fired.target)) == (2, 3)
+    assert "Update" in r.out_events
+    expected = modes.new_contact_point(back(side, IN_REACH), yaw, 0.0, side, W, L,
+                                       GAIT.relay_offset_radius_m)
+    assert np.allclose(a.p_new, expected)
+    # 3: approaching, P_new_i updated from the fore leg's latest contact point every tick
+    r = a.step(leg_state(seg, side, p_up, contact=False, yaw=yaw),
+               middle_inputs(seg, side, fore_x=IN_REACH + 0.01))
+    assert r.mode is Mode.APPROACHING and "Update" in r.out_events
+    expected = modes.new_contact_point(back(side, IN_REACH + 0.01), yaw, 0.0, side, W, L,
+                                       GAIT.relay_offset_radius_m)
+    assert np.allclose(a.p_new, expected) and np.allclose(r.desired_tip, expected)
+    assert r.contact.contact_count == 0
+    # 3 -> 4 on touchdown: Delta inherited from the fore leg, Contact counter + 1
+    r = a.step(leg_state(seg, side, expected, contact=True, yaw=yaw),
+               middle_inputs(seg, side, fore_x=IN_REACH + 0.01, delta=0.0137))
+    assert r.mode is Mode.STANCE and (int(r.fired.source), int(r.fired.target)) == (3, 4)
+    assert r.fired.in_event == "Touchdown"
+    assert r.out_events[:2] == ("InheritDelta", "Contact") and "InMode4" in r.out_events
+    assert a.propulsion_distance == 0.0137 and r.fore_position.propulsion_distance == 0.0137
+    assert r.contact.contact_count == 1 and a.contact_count == 1
+    assert r.in_mode_4.in_mode_4
+    assert np.allclose(r.fore_position.contact_point, expected)       # the new contact point
+
+
+def test_touchdown_outside_mode_3_is_no_event_and_no_touchdown_keeps_mode_3():
+    side, seg = Side.LEFT, 2
+    a = MiddleLegAutomaton(CFG, seg, side)
+    a.mode = Mode.MIDAIR
+    r = a.step(leg_state(seg, side, modes.midair_point(GAIT, side), contact=True),
+               middle_inputs(seg, side, fore_x=OUT_OF_REACH))
+    assert r.mode is Mode.MIDAIR
+    a.mode = Mode.APPROACHING
+    for k in range(40):                 # never touching: stays in 3 (the landing search goes down)
+        r = a.step(leg_state(seg, side, a.p_new, contact=False, tick=k), middle_inputs(seg, side))
+        assert r.mode is Mode.APPROACHING
+    assert r.desired_tip[2] > a.p_new[2]               # searching below P_new_i
+    assert r.desired_tip[2] <= a.p_new[2] + GAIT.landing.max_search_m + 1e-12
+
+
+def test_new_contact_point_is_kept_inside_the_control_area():
+    side, seg = Side.RIGHT, 3
+    a = MiddleLegAutomaton(CFG, seg, side)
+    a.mode = Mode.MIDAIR
+    far_out = ForeLegPosition(0, seg - 1, side, 4, back(side, IN_REACH, y=0.9),
+                              back(side, IN_REACH, y=0.9), 0.01)
+    a.step(leg_state(seg, side, modes.midair_point(GAIT, side), contact=False),
+           NeighbourInputs(fore=far_out, rear=rear_msg(seg, side, 0), partner=partner_msg(seg, side)))
+    assert a.mode is Mode.APPROACHING
+    from fcp_gait_ros.control_area import control_area
+    box = control_area(CFG)
+    assert box.contains(a.p_new) and math.isclose(a.p_new[1], box.upper[1])
+
+
+# ----------------------------------------------------------------------------- stance readings
+
+@pytest.mark.parametrize("side", list(Side))
+def test_stance_set_point(side):
+    """Eq. (5) with both legs down; hold while the partner swings; brace behind P_target."""
+    seg = 4
+    a = MiddleLegAutomaton(CFG, seg, side)
+    target = modes.target_point(GAIT, side)
+    tip = stance_tip(side)
+    r = a.step(leg_state(seg, side, tip), middle_inputs(seg, side))
+    assert np.allclose(r.desired_tip, modes.stance_desired_point(tip, target, a.propulsion_distance))
+    assert math.isclose(float(np.linalg.norm(r.desired_tip - tip)), a.propulsion_distance)
+    r = a.step(leg_state(seg, side, tip), middle_inputs(seg, side, partner_in=False))
+    assert not GAIT.stance.propel_in_single_stance and np.allclose(r.desired_tip, tip)
+    behind = back(side, GAIT.control_area.lx_m / 2.0 + 0.05)
+    r = a.step(leg_state(seg, side, behind), middle_inputs(seg, side))
+    assert GAIT.stance.brace_at_target and np.allclose(r.desired_tip, target)
+
+
+# ----------------------------------------------------------------------------- end leg
+
+@pytest.mark.parametrize("side", list(Side))
+def test_end_leg_leaves_at_the_end_line(side):
+    a = EndLegAutomaton(CFG, N, side)
+    inputs = NeighbourInputs(fore=fore_msg(N, side, IN_REACH), rear=None, partner=partner_msg(N, side))
+    before = back(side, GAIT.end_line_x_m - 0.01)
+    for k in range(10):
+        r = a.step(leg_state(N, side, before, tick=k), inputs)
+        assert r.mode is Mode.STANCE and not r.in_mode_4.ready_to_leave
+    after = back(side, GAIT.end_line_x_m + 0.001)
+    r = a.step(leg_state(N, side, after, tick=10), inputs)
+    assert r.mode is Mode.STANCE and r.in_mode_4.ready_to_leave           # announce
+    r = a.step(leg_state(N, side, after, tick=11), inputs)
+    assert r.mode is Mode.LEAVING and r.fired.in_event is None and "End line" in r.fired.label
+    # the End line also waits for the partner
+    b = EndLegAutomaton(CFG, N, side)
+    swinging = NeighbourInputs(fore=inputs.fore, rear=None, partner=partner_msg(N, side, in_mode_4=False))
+    for k in range(5):
+        assert b.step(leg_state(N, side, after, tick=k), swinging).mode is Mode.STANCE
+    assert b.step(leg_state(N, side, after, tick=5), inputs).mode is Mode.LEAVING
+
+
+def test_end_leg_lands_like_a_middle_leg():
+    side = Side.LEFT
+    a = EndLegAutomaton(CFG, N, side)
+    a.mode = Mode.MIDAIR
+    inputs = NeighbourInputs(fore=fore_msg(N, side, IN_REACH, delta=0.009), rear=None,
+                             partner=partner_msg(N, side))
+    r = a.step(leg_state(N, side, modes.midair_point(GAIT, side), contact=False), inputs)
+    assert r.mode is Mode.APPROACHING
+    r = a.step(leg_state(N, side, a.p_new, contact=True), inputs)
+    assert r.mode is Mode.STANCE and a.propulsion_distance == 0.009 and r.contact.contact_count == 1
+
+
+# ----------------------------------------------------------------------------- first leg
+
+def steering(command: Command, sequence: int = 0):
+    return allocation.steering_for(GAIT, command, 0, sequence)
+
+
+@pytest.mark.parametrize("side", list(Side))
+def test_first_leg_allocates_at_4_to_1_and_approaches_when_p_new_enters_a1(side):
+    a = FirstLegAutomaton(CFG, 1, side)
+    tip = stance_tip(side)
+
+    def inputs(rear, command=Command.FORWARD):
+        return NeighbourInputs(fore=None, rear=rear_msg(1, side, rear), partner=partner_msg(1, side),
+                               steering=steering(command))
+
+    assert a.step(leg_state(1, side, tip, tick=0), inputs(0)).mode is Mode.STANCE
+    assert a.p_new_odom is None
+    a.step(leg_state(1, side, tip, tick=1), inputs(1))                          # announce
+    r = a.step(leg_state(1, side, tip, tick=2), inputs(1))
+    assert r.mode is Mode.LEAVING and r.fired.out_events == ("ConsumeContact", "Allocate")
+    expected = allocation.new_first_contact_point(CFG, side, AllocationMode.FORWARD, np.full(3, DEPTH), 0.0)
+    assert np.allclose(a.p_new, expected)
+    # P_new_1 is kept in odom: the trunk at x = 0 there
+    assert np.allclose(a.p_new_odom[0], GAIT.allocation.front_x_m)
+    # 1 -> 2 at P_up
+    r = a.step(leg_state(1, side, modes.midair_point(GAIT, side), contact=False), inputs(1))
+    assert r.mode is Mode.MIDAIR
+    # 2: P_new_1 still ahead of A_1's front face (tip sphere): stay
+    front = GAIT.control_area.lx_m / 2.0 + CFG.robot.tip.radius_m          # -x_back of the face
+    short = GAIT.allocation.front_x_m - front - 0.005
+    r = a.step(leg_state(1, side, modes.midair_point(GAIT, side), contact=False, trunk_x=short), inputs(1))
+    assert r.mode is Mode.MIDAIR and r.fired is None
+    # the trunk walked on: P_new_1 has entered A_1 -> 3
+    on = GAIT.allocation.front_x_m - front + 0.005
+    r = a.step(leg_state(1, side, modes.midair_point(GAIT, side), contact=False, trunk_x=on), inputs(1))
+    assert r.mode is Mode.APPROACHING and (int(r.fired.source), int(r.fired.target)) == (2, 3)
+    p_leg = back(side, -(GAIT.allocation.front_x_m - on))
+    assert np.allclose(a.p_new, p_leg)
+    # approaching from H above (Fig. 10) until over the point
+    assert np.allclose(r.desired_tip, p_leg - np.array([0.0, 0.0, GAIT.allocation.obstacle_clearance_m]))
+    # touchdown: Delta_1 from the operator's steering for this side
+    r = a.step(leg_state(1, side, p_leg, contact=True, trunk_x=on), inputs(1, Command.LEFT))
+    assert r.mode is Mode.STANCE and r.contact.contact_count == 1
+    assert a.propulsion_distance == steering(Command.LEFT).propulsion_distance(side)
+
+
+def test_first_leg_turn_allocation_and_heading_reference():
+    side = Side.RIGHT
+    a = FirstLegAutomaton(CFG, 1, side)
+    tip = stance_tip(side)
+    inputs = NeighbourInputs(fore=None, rear=rear_msg(1, side, 1), partner=partner_msg(1, side),
+                             steering=steering(Command.LEFT, sequence=1))
+    a.step(leg_state(1, side, tip, tick=0), inputs)
+    a.step(leg_state(1, side, tip, tick=1), inputs)
+    assert a.mode is Mode.LEAVING
+    # the reference heading latched at the new command and turned left for two ticks
+    rate = GAIT.allocation.turn_rate_rad_per_s * CFG.sim.control_dt_s
+    assert math.isclose(a.heading_reference, 2 * rate)
+    error = min(2 * rate, allocation.turn_angle(CFG))
+    expected = allocation.new_first_contact_point(CFG, side, AllocationMode.LEFT, np.full(3, DEPTH),
+                                                  error if GAIT.allocation.hold_heading else None)
+    assert np.allclose(a.p_new, expected)
+    assert math.isclose(a.p_new[1], GAIT.allocation.outer_y_m)           # right leg is outer
+
+
+def test_first_leg_has_no_fore_and_needs_no_fore_message():
+    side = Side.LEFT
+    a = FirstLegAutomaton(CFG, 1, side)
+    a.mode = Mode.MIDAIR
+    r = a.step(leg_state(1, side, modes.midair_point(GAIT, side), contact=False),
+               NeighbourInputs(fore=None, rear=rear_msg(1, side, 0), partner=partner_msg(1, side),
+                               steering=steering(Command.FORWARD)))
+    assert r.mode is Mode.MIDAIR and "Get" not in r.out_events      # no P_new_1 yet: waits
+
+
+# ----------------------------------------------------------------------------- literal guard
+
+def test_literal_in_mode_4_guard_lets_both_legs_of_a_segment_swing_together():
+    """Literal reading: leave on Contact when the partner is *not* in mode 4.  Its partner
+    already swinging, a leg leaves at once: both legs of the segment are in the air -- the
+    opposite of "to avoid the both legs being the swing phase simultaneously"."""
+    literal = replace_flat(CFG, {"gait.in_mode_4_guard": "literal"})
+    seg = 5
+    left, right = MiddleLegAutomaton(literal, seg, Side.LEFT), MiddleLegAutomaton(literal, seg, Side.RIGHT)
+    right.mode = Mode.LEAVING                                          # partner in swing
+    r_right = right.step(leg_state(seg, Side.RIGHT, stance_tip(Side.RIGHT), contact=False),
+                         middle_inputs(seg, Side.RIGHT))
+    r_left = left.step(leg_state(seg, Side.LEFT, stance_tip(Side.LEFT)),
+                       NeighbourInputs(fore=fore_msg(seg, Side.LEFT, IN_REACH), rear=rear_msg(seg, Side.LEFT, 1),
+                                       partner=r_right.in_mode_4))
+    assert r_left.mode is Mode.LEAVING and r_right.mode is Mode.LEAVING     # both swing
+    # ... and with the partner in stance it never leaves
+    still = MiddleLegAutomaton(literal, seg, Side.LEFT)
+    for k in range(10):
+        r = still.step(leg_state(seg, Side.LEFT, stance_tip(Side.LEFT), tick=k),
+                       middle_inputs(seg, Side.LEFT, rear=1, partner_in=True))
+        assert r.mode is Mode.STANCE
+    # the shipped reading refuses the first case
+    shipped = MiddleLegAutomaton(CFG, seg, Side.LEFT)
+    for k in range(10):
+        r = shipped.step(leg_state(seg, Side.LEFT, stance_tip(Side.LEFT), tick=k),
+                         NeighbourInputs(fore=fore_msg(seg, Side.LEFT, IN_REACH),
+                                         rear=rear_msg(seg, Side.LEFT, 1), partner=r_right.in_mode_4))
+        assert r.mode is Mode.STANCE
+    assert CFG.gait.in_mode_4_guard == "partner_in_stance"
+
+
+# ----------------------------------------------------------------------------- messages
+
+def test_outputs_are_values_not_shared_state():
+    side, seg = Side.LEFT, 3
+    a, b = MiddleLegAutomaton(CFG, seg, side), MiddleLegAutomaton(CFG, seg + 1, side)
+    assert a.p_new is not b.p_new and a.target is not b.target
+    state = leg_state(seg, side, stance_tip(side))
+    r = a.step(state, middle_inputs(seg, side))
+    r.fore_position.tip_position[:] = 99.0
+    r.fore_position.contact_point[:] = 99.0
+    assert np.allclose(state.tip_position, stance_tip(side))
+    assert r.fore_position.mode == 4 and r.fore_position.segment == seg and r.fore_position.side is side
+    assert r.contact.segment == seg and r.in_mode_4.segment == seg
+    assert isinstance(a, LegAutomaton)
