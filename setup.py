@@ -23,6 +23,9 @@ CONSOLE_SCRIPTS = [
     "fcp-graph-check = fcp_gait_ros.ros.graph_check:main",
     # the benchmark (docs/performance.md)
     "fcp-bench = fcp_gait_ros.bench.cli:main",
+    # bags (docs/bags.md) and the figures of a run folder or bag (fcp_gait_ros/report)
+    "fcp-bag = fcp_gait_ros.bag.cli:main",
+    "fcp-report = fcp_gait_ros.report.cli:main",
 ]
 
 # Pip names of the Python libraries package.xml lists as rosdep keys (test/test_package.py
