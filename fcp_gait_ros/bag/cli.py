@@ -2,9 +2,11 @@
 
     fcp-bag record OUT.mcap [--topics T ... | --regex RE] [--exclude RE] [--clock sim|wall]
                             [--scenario FILE] [--meta KEY=VALUE ...] [--attach FILE ...]
+                            [--summary-file FILE]
     fcp-bag play BAG.mcap [--rate R] [--start S] [--duration S] [--topics T ...] [--loop]
     fcp-bag info BAG.mcap [--verify]
     fcp-bag recover BAG.mcap [-o OUT.mcap]
+    fcp-bag resim BAG.mcap [--layout direct]
 
 Errors are one line on stderr (``fcp-bag: error: ...``), exit code 1 (2 for command-line
 usage errors); no traceback (``FCP_BAG_DEBUG=1`` shows it).  Arguments after
@@ -234,6 +236,13 @@ def _cmd_record(args, ros_args) -> int:
         except OSError as err:
             raise BagError(f"cannot read parameter file {params}: {err.strerror}") from None
     topics = args.topics if args.topics else (args.regex if args.regex else None)
+    if args.nice:
+        # a lower CPU priority: the recorder drains its DDS queues when the graph's
+        # lockstep critical path leaves a core idle, instead of competing with it
+        try:
+            os.nice(args.nice)
+        except OSError as err:
+            _warn(f"--nice {args.nice}: {err.strerror}")
     flag = _StopFlag()
     _install_stop(flag)
     rclpy = _init_ros(ros_args)
@@ -243,7 +252,8 @@ def _cmd_record(args, ros_args) -> int:
         recorder = Recorder(args.node_name, args.output, topics, args.clock,
                             exclude=args.exclude, include_hidden=args.include_hidden,
                             metadata=metadata, attachments=attachments,
-                            chunk_size=args.chunk_size, overwrite=args.overwrite)
+                            chunk_size=args.chunk_size, overwrite=args.overwrite,
+                            summary_file=args.summary_file)
         print(f"{_PROG}: recording to {args.output} (clock: {args.clock}); Ctrl-C stops",
               file=sys.stderr, flush=True)
         executor = _make_executor()
@@ -349,10 +359,15 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict[str, object]]:
     p.add_argument("--parameters", metavar="FILE", help="parameter file stored in metadata")
     p.add_argument("--meta", nargs="+", metavar="KEY=VALUE", help="extra metadata")
     p.add_argument("--attach", nargs="+", metavar="FILE", help="files to attach")
+    p.add_argument("--summary-file", metavar="FILE",
+                   help="run summary JSON to store in the bag at the end (fcp-launch passes "
+                        "the run folder's summary.json)")
     p.add_argument("--duration", type=_float_pos, metavar="S", help="stop after S wall seconds")
     p.add_argument("--chunk-size", type=int, default=None, metavar="BYTES",
                    help="uncompressed chunk size (default 1 MiB)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing file")
+    p.add_argument("--nice", type=int, default=0, metavar="N",
+                   help="lower the recorder's CPU priority by N (fcp-launch --record uses 10)")
     p.add_argument("--node-name", default="fcp_bag_recorder")
 
     p = sub.add_parser("play", help="republish a bag with its recorded timing")

@@ -25,7 +25,11 @@ It works like ``ros2 bag record`` (rosbag2 Jazzy ``rosbag2_transport/recorder.cp
 * a write error (full disk...) is logged once, recording stops, the node and the graph go
   on; :attr:`Recorder.error` holds the :class:`BagWriteError`;
 * :meth:`close` (also called by ``destroy_node``) writes the summary: Ctrl-C leaves a
-  complete, indexed file.
+  complete, indexed file.  Before it, a metadata record ``fcp_gait_ros.result`` (see
+  :data:`RESULT_METADATA`): the wall time between the first and the last ``/clock``
+  received, and -- with ``summary_file`` (``fcp-launch --record`` passes the run folder's
+  ``summary.json``) -- the run summary the simulator wrote at the end of the run, its
+  ``trajectory_sha256`` in particular (``fcp-bag resim`` compares against it).
 """
 from __future__ import annotations
 
@@ -41,11 +45,13 @@ from rclpy.qos import HistoryPolicy
 
 from fcp_gait_ros.bag.errors import BagError, BagWriteError, UnknownTypeError
 from fcp_gait_ros.bag.qos import adapt_request_to_offers
+# name of the metadata record written at close (wall time of the recording, run summary)
+from fcp_gait_ros.bag.runmeta import RESULT_METADATA
 from fcp_gait_ros.bag.schema import get_message_class, has_header
 from fcp_gait_ros.bag.writer import (DEFAULT_CHUNK_SIZE, DEFAULT_FLUSH_INTERVAL, Attachment,
                                      BagWriter)
 
-__all__ = ["Recorder", "topic_selector"]
+__all__ = ["Recorder", "topic_selector", "RESULT_METADATA"]
 
 _STAMP = struct.Struct("<iI")
 _CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
@@ -91,7 +97,8 @@ class Recorder(Node):
                  attachments: Iterable[Attachment | str] = (),
                  discovery_period: float = 0.5, chunk_size: int = DEFAULT_CHUNK_SIZE,
                  flush_interval: float = DEFAULT_FLUSH_INTERVAL, overwrite: bool = False,
-                 writer_thread: bool = True, clock_topic: str = "/clock", **node_kwargs):
+                 writer_thread: bool = True, clock_topic: str = "/clock",
+                 summary_file: str | None = None, **node_kwargs):
         if clock not in ("sim", "wall"):
             raise ValueError(f"clock must be 'sim' or 'wall', not {clock!r}")
         meta = {"clock": clock}
@@ -115,6 +122,11 @@ class Recorder(Node):
         self._closed = False
         self._lock = threading.Lock()
         self._started = time.monotonic()
+        self._started_wall = time.time()
+        self.summary_file = summary_file
+        self._clock_count = 0
+        self._clock_first: tuple[int, float] | None = None   # (sim ns, wall s) of the first /clock
+        self._clock_last: tuple[int, float] | None = None
         self._clock_warned = False
         self._thread: threading.Thread | None = None
         self._wake = threading.Event()
@@ -265,6 +277,10 @@ class Recorder(Node):
             self._sim_now = now
             if not self._recording:
                 return
+            self._clock_last = (now, time.time())
+            if self._clock_first is None:
+                self._clock_first = self._clock_last
+            self._clock_count += 1
             if self._pending:
                 self._release_pending(now)
             if cid is not None:
@@ -347,10 +363,40 @@ class Recorder(Node):
                     f"{len(self._pending)} messages arrived before any {self.clock_topic} "
                     "and were not written")
             self._drain()
+            self._write_result()
         try:
             self.writer.close()
         except BagWriteError as err:
             self._on_write_error(err)
+
+    def _result(self) -> dict:
+        out: dict = {"clock_messages": self._clock_count}
+        if self._clock_first is not None:
+            (s0, w0), (s1, w1) = self._clock_first, self._clock_last
+            out.update(first_clock_ns=s0, last_clock_ns=s1, clock_wall_time_s=round(w1 - w0, 6))
+        if self.summary_file:
+            import json
+            import os
+            try:
+                if os.stat(self.summary_file).st_mtime >= self._started_wall - 1.0:
+                    with open(self.summary_file, encoding="utf-8") as f:
+                        summary = json.load(f)
+                    out["summary"] = json.dumps(summary, sort_keys=True)
+                    for key in ("trajectory_sha256", "ticks", "wall_time_s", "rtf", "layout",
+                                "deadline_misses", "interrupted"):
+                        if key in summary:
+                            out[key] = summary[key]
+            except (OSError, ValueError) as err:
+                self._warn_once("summary", f"no run summary in the bag: {self.summary_file}: {err}")
+        return out
+
+    def _write_result(self) -> None:
+        try:
+            self.writer.add_metadata(RESULT_METADATA, self._result())
+        except BagWriteError as err:
+            self._on_write_error(err)
+        except Exception as err:  # never lose the bag over its epilogue
+            self._warn_once("result", f"could not write the {RESULT_METADATA} record: {err}")
 
     def destroy_node(self):
         self.close()

@@ -291,6 +291,14 @@ class _Run:
             out += ["--tick-times", str(a.tick_times)]
         return out
 
+    def _record_meta(self, layout: str, cli: bool):
+        """The bag's run metadata (full parameters, resolved scenario, ticks) and, at its
+        close, the run summary, so that ``fcp-bag resim`` can re-run it (bag/runmeta.py)."""
+        from fcp_gait_ros.bag import runmeta
+        make = runmeta.recorder_cli_args if cli else runmeta.recorder_kwargs
+        return make(self.cfg, self.scenario, self.ticks, seed=self.args.seed, layout=layout,
+                    summary_file=self.run_dir / "summary.json")
+
     def execute(self) -> int:
         from fcp_gait_ros.ros.common import init_context, make_executor
         from fcp_gait_ros.ros.topics import graph_spec
@@ -308,7 +316,8 @@ class _Run:
                 recorder_name = "fcp_bag_recorder"
                 ch.start("recorder", "/" + recorder_name,
                          [py, "-u", "-m", "fcp_gait_ros.bag", "record", str(a.record), "--scenario",
-                          self.scenario.source, "--node-name", recorder_name])
+                          self.scenario.source, "--node-name", recorder_name,
+                          *self._record_meta("processes", cli=True)])
             if sim_local:
                 ch.start("sim", "/fcp/simulator", [py, "-u", "-m", "fcp_gait_ros.ros.sim_node",
                                                     *self._sim_args("processes"), "--ros-args", *self.param_args])
@@ -396,7 +405,8 @@ class _Run:
         self.nodes = [o.node for o in self._owned]
         if recorder is not None:
             from fcp_gait_ros.bag.recorder import Recorder
-            self._recorder = Recorder("fcp_bag_recorder", str(recorder), None, "sim", context=self.context)
+            self._recorder = Recorder("fcp_bag_recorder", str(recorder), None, "sim", context=self.context,
+                                      **self._record_meta("single-process", cli=False))
             self.nodes.append(self._recorder)
 
     def _child_died(self, dead) -> int:

@@ -1,0 +1,290 @@
+"""re-run the recorded scenario with the recorded commands and compare the trajectories
+
+    fcp-bag resim BAG.mcap [--layout direct] [--quiet] [--json FILE]
+
+Everything comes from the bag (bag/runmeta.py), nothing from the files on disk:
+
+* the parameters (the full set the nodes ran with) and the scenario (terrain, as run) from
+  the ``fcp_gait_ros`` metadata record (or the attached scenario file), the tick count
+  from ``ticks`` (or the recorded run summary);
+* the operator commands from ``/fcp/steering``: every change of ``sequence`` at tick k
+  gives (k, command) -- falling back to the ``/fcp/teleop`` words (``word@TICK``) and
+  ``/cmd_vel``;
+
+then runs it in the direct layout (``lockstep.DirectLoop`` + ``runner.SimulationRun``, no
+ROS) and compares:
+
+* the trunk poses of every recorded ``/fcp/trunk_poses`` message (every
+  ``sim.pose_publish_period_ticks`` ticks) with the re-simulated ones at the same tick:
+  exact float64 equality;
+* the re-simulated ``trajectory_sha256`` (every trunk pose of every tick) with the
+  recorded run's (``fcp_gait_ros.result`` metadata, or the simulator's final status);
+* the steering of every tick with the recorded ``/fcp/steering`` (a difference there means
+  the schedule was not reproduced).
+
+Prints ``EQUAL`` or ``DIFFERENT`` (first differing tick, max deviation) on stdout, progress
+on stderr; exit code 0 equal, 1 different, 2 the bag cannot be re-simulated (what is
+missing is named).
+"""
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from fcp_gait_ros.bag.errors import BagError
+from fcp_gait_ros.bag.runmeta import ResimError
+
+__all__ = ["add_arguments", "run", "resimulate"]
+
+EXIT_EQUAL, EXIT_DIFFERENT, EXIT_CANNOT = 0, 1, 2
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("bag", help="a bag recorded by fcp-launch --record")
+    parser.add_argument("--layout", choices=("direct",), default="direct",
+                        help="layout of the re-simulation (direct: no ROS, the reference)")
+    parser.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
+    parser.add_argument("--json", metavar="FILE", default=None,
+                        help="also write the comparison as JSON to FILE ('-': stdout)")
+
+
+def _progress(stream, quiet: bool):
+    state = {"last": 0.0, "t0": time.perf_counter()}
+    tty = hasattr(stream, "isatty") and stream.isatty()
+    period = 1.0 if tty else 10.0
+
+    def update(k: int, total: int, force: bool = False) -> None:
+        if quiet:
+            return
+        now = time.perf_counter()
+        if not force and now - state["last"] < period:
+            return
+        state["last"] = now
+        wall = now - state["t0"]
+        line = f"resim: tick {k} / {total} ({100.0 * k / max(1, total):.0f} %), {wall:.1f} s wall"
+        if tty:
+            stream.write("\r" + line + ("\n" if force else ""))
+        else:
+            stream.write(line + "\n")
+        stream.flush()
+    return update
+
+
+def _steering_tuple(s):
+    return (int(s.command), int(s.allocation), float(s.propulsion_distance_left).hex(),
+            float(s.propulsion_distance_right).hex(), int(s.sequence))
+
+
+def _import_pybullet_quietly() -> None:
+    """Import pybullet with its banner ("pybullet build time: ...", printed by the C
+    library on stdout) sent to stderr: stdout carries only the verdict."""
+    if "pybullet" in sys.modules:
+        return
+    import ctypes
+    import os
+    try:
+        sys.stdout.flush()
+        saved = os.dup(1)
+    except (OSError, ValueError, AttributeError):
+        import pybullet  # noqa: F401
+        return
+    try:
+        os.dup2(2, 1)
+        import pybullet  # noqa: F401
+        try:
+            ctypes.CDLL(None).fflush(None)
+        except (OSError, AttributeError):
+            pass
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
+def resimulate(path, *, progress=None, log=None) -> dict:
+    """Re-simulate the bag at ``path``; returns the comparison (``equal`` and details)."""
+    from fcp_gait_ros.bag.reader import BagReader
+    from fcp_gait_ros.bag.runmeta import load_run_spec, recorded_result, recorded_schedule
+    from fcp_gait_ros.bag.summary import _trunk_poses
+    log = log or (lambda text: None)
+    with BagReader(path) as reader:
+        for w in reader.warnings:
+            log(f"warning: {w}")
+        spec = load_run_spec(reader)
+        cfg, scenario = spec.cfg, spec.scenario
+        sched = recorded_schedule(reader, cfg)
+        if sched.source == "none":
+            raise ResimError(f"{path}: the bag holds no operator commands (no /fcp/steering, "
+                             "/fcp/teleop or /cmd_vel messages); cannot re-simulate it")
+        dt = cfg.sim.control_dt_s
+        recorded_poses = (_trunk_poses(reader, dt) if "/fcp/trunk_poses" in reader.topics()
+                          else {})
+        result = recorded_result(reader)
+    ticks = spec.ticks
+    if result.get("ticks") and result["ticks"] != ticks:
+        log(f"the recorded run stopped after {result['ticks']} of {ticks} ticks: re-simulating "
+            f"{result['ticks']}")
+        ticks = int(result["ticks"])
+    recorded_hash = result.get("trajectory_sha256")
+    if not recorded_poses and not recorded_hash:
+        raise ResimError(f"{path}: nothing to compare with: the bag has no /fcp/trunk_poses and "
+                         "no recorded trajectory_sha256")
+    summary = (result.get("summary") or {})
+    misses = summary.get("deadline_misses", (result.get("status") or {}).get("deadline_misses"))
+    notes = list(sched.notes)
+    if misses:
+        notes.append(f"the recorded run had {misses} deadline miss(es): it is not deterministic, "
+                     "a difference is expected")
+    if summary.get("schedule_slips"):
+        notes.append(f"the recorded run had {summary['schedule_slips']} teleop schedule slip(s)")
+    log(f"re-simulating '{scenario.name}' ({scenario.terrain.type} terrain, scenario from "
+        f"{spec.scenario_source}), {ticks} ticks ({ticks * dt:.2f} s sim), parameters from the "
+        f"bag, commands from {sched.source}: {sched.words()}")
+
+    _import_pybullet_quietly()
+    from fcp_gait_ros.lockstep import DirectLoop
+    from fcp_gait_ros.runner import SimulationRun
+    wanted = {k for k in recorded_poses if 0 <= k < ticks}
+    got: dict[int, np.ndarray] = {}
+    steering: dict = {}
+    run = SimulationRun(cfg, scenario, keep_history=False)
+    try:
+        def observe(k, states, commands):
+            if k in wanted:
+                got[k] = np.array(run.sim.trunk_poses(), dtype=np.float64, copy=True)
+
+        loop = DirectLoop(cfg, run, list(sched.schedule), observers=[observe])
+        operator_steering = loop.operator.steering
+
+        def steering_spy(tick):
+            s = operator_steering(tick)
+            steering[tick] = s
+            return s
+        loop.operator.steering = steering_spy
+        t0 = time.perf_counter()
+        for _ in range(ticks):
+            loop.step()
+            if progress is not None and loop.tick % 10 == 0:
+                progress(loop.tick, ticks)
+        wall = time.perf_counter() - t0
+        if progress is not None:
+            progress(loop.tick, ticks, True)
+        resim_summary = run.summary("direct", wall)
+    finally:
+        run.close()
+
+    # trunk poses, tick by tick
+    differing, first, max_pos, max_quat = [], None, 0.0, 0.0
+    for k in sorted(wanted):
+        a, b = recorded_poses[k], got[k]
+        if a.shape != b.shape:
+            differing.append(k)
+            first = k if first is None else first
+            max_pos = max_quat = float("inf")
+            continue
+        if not np.array_equal(a, b):
+            differing.append(k)
+            first = k if first is None else first
+            d = np.abs(a - b)
+            max_pos = max(max_pos, float(np.nanmax(d[:, :3])))
+            max_quat = max(max_quat, float(np.nanmax(d[:, 3:])))
+    poses_equal = not differing
+    # steering, tick by tick
+    steer_diff = [k for k in sorted(sched.steering)
+                  if k < ticks and (k not in steering or
+                                    _steering_tuple(steering[k]) != _steering_tuple(sched.steering[k]))]
+    hash_equal = None if not recorded_hash else recorded_hash == resim_summary["trajectory_sha256"]
+    equal = poses_equal and hash_equal is not False
+    out = {
+        "bag": str(path), "equal": equal, "scenario": scenario.name,
+        "terrain": scenario.terrain.type, "ticks": ticks, "layout": "direct",
+        "commands": sched.words(), "commands_source": sched.source,
+        "pose_samples": len(wanted), "pose_samples_differing": len(differing),
+        "first_differing_tick": first,
+        "first_differing_time_s": None if first is None else round(first * dt, 6),
+        "max_position_deviation_m": max_pos if differing else 0.0,
+        "max_orientation_deviation": max_quat if differing else 0.0,
+        "trajectory_sha256": resim_summary["trajectory_sha256"],
+        "recorded_trajectory_sha256": recorded_hash,
+        "trajectory_sha256_source": result.get("source") if recorded_hash else None,
+        "trajectory_sha256_equal": hash_equal,
+        "steering_ticks_compared": len([k for k in sched.steering if k < ticks]),
+        "steering_ticks_differing": len(steer_diff),
+        "first_steering_difference": steer_diff[0] if steer_diff else None,
+        "wall_time_s": round(wall, 3), "notes": notes,
+        "resim_summary": {k: resim_summary[k] for k in ("forward_m", "lateral_m",
+                                                         "heading_change_deg", "fallen")},
+    }
+    return out
+
+
+def _format(r: dict) -> list[str]:
+    lines = []
+    compared = []
+    if r["pose_samples"]:
+        compared.append(f"{r['pose_samples']} trunk-pose samples of /fcp/trunk_poses")
+    if r["recorded_trajectory_sha256"]:
+        compared.append(f"trajectory_sha256 (recorded in {r['trajectory_sha256_source']})")
+    if r["steering_ticks_compared"]:
+        compared.append(f"the steering of {r['steering_ticks_compared']} ticks")
+    lines.append(f"resim: '{r['scenario']}' ({r['terrain']}), {r['ticks']} ticks in the direct "
+                 f"layout ({r['wall_time_s']:.1f} s wall); commands from {r['commands_source']}: "
+                 f"{r['commands']}")
+    lines.append("compared: " + ", ".join(compared))
+    for note in r["notes"]:
+        lines.append(f"note: {note}")
+    if r["steering_ticks_differing"]:
+        lines.append(f"steering: {r['steering_ticks_differing']} tick(s) differ from the recorded "
+                     f"/fcp/steering, the first at tick {r['first_steering_difference']} (the "
+                     "recorded commands were not reproduced)")
+    h = r["recorded_trajectory_sha256"]
+    if r["equal"]:
+        text = "EQUAL: "
+        parts = []
+        if r["pose_samples"]:
+            parts.append(f"all {r['pose_samples']} recorded trunk-pose samples are bit-identical")
+        if h:
+            parts.append(f"trajectory_sha256 {r['trajectory_sha256'][:16]}... matches")
+        lines.append(text + "; ".join(parts))
+    else:
+        parts = []
+        if r["pose_samples_differing"]:
+            parts.append(f"trunk poses first differ at tick {r['first_differing_tick']} "
+                         f"(t={r['first_differing_time_s']:.2f} s), {r['pose_samples_differing']} of "
+                         f"{r['pose_samples']} samples differ; max deviation "
+                         f"{r['max_position_deviation_m']:.3g} m (position), "
+                         f"{r['max_orientation_deviation']:.3g} (quaternion)")
+        elif r["pose_samples"]:
+            parts.append(f"all {r['pose_samples']} trunk-pose samples equal")
+        if r["trajectory_sha256_equal"] is False:
+            parts.append(f"trajectory_sha256 {r['trajectory_sha256'][:16]}... != recorded "
+                         f"{h[:16]}...")
+        lines.append("DIFFERENT: " + "; ".join(parts))
+    return lines
+
+
+def run(args) -> int:
+    err = sys.stderr
+    progress = _progress(err, args.quiet)
+
+    def log(text):
+        if not args.quiet:
+            print(f"fcp-bag resim: {text}", file=err, flush=True)
+    try:
+        result = resimulate(args.bag, progress=progress, log=log)
+    except ResimError:
+        raise
+    except BagError as exc:             # unreadable bag: not "DIFFERENT" (exit 1)
+        raise ResimError(str(exc)) from None
+    for line in _format(result):
+        print(line, flush=True)
+    if args.json:
+        text = json.dumps(result, indent=2, default=str) + "\n"
+        if args.json == "-":
+            sys.stdout.write(text)
+        else:
+            Path(args.json).write_text(text)
+    return EXIT_EQUAL if result["equal"] else EXIT_DIFFERENT

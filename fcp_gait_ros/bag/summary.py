@@ -1,0 +1,302 @@
+"""The run summary of a recorded run, computed from the messages in the bag (``fcp-bag info``).
+
+:func:`compute_summary` reads
+
+* the head trunk's pose of every tick from ``/fcp/leg_L1/state`` (``trunk_position`` and
+  ``trunk_orientation``: the same values the simulator's metrics use), else from
+  ``/fcp/trunk_poses`` (every ``sim.pose_publish_period_ticks`` ticks): distance along the
+  initial heading, lateral offset, heading change (unwrapped tick by tick, as
+  ``metrics.RunMetrics``);
+* falls from ``/fcp/trunk_poses`` (every trunk): a trunk upside down (its z axis below the
+  horizon, as the simulator's ``rolled_over``), or a trunk's lowest corner within
+  :data:`GROUND_TOUCH_M` of the terrain under it (the terrain and trunk size from the
+  bag's scenario and parameters) -- an estimate, the simulator itself checks contacts;
+* steps per leg: landings (mode 3 -> 4) in each leg's ``/fcp/leg_XX/command`` modes, as
+  ``metrics.RunMetrics`` counts them;
+* duration: the ``/clock`` ticks; the commands from ``/fcp/steering`` (runmeta);
+* wall time and RTF when the bag knows them (``fcp_gait_ros.result``: the simulator's
+  summary, or the recorder's wall time between the first and the last ``/clock``);
+
+and, when the bag holds the simulator's own summary, says whether the figures agree.
+:func:`run_summary` formats it as the lines of the "Run summary" section of ``info``.
+No rclpy, no pybullet.
+"""
+from __future__ import annotations
+
+import math
+import re
+from typing import Optional
+
+import numpy as np
+
+from fcp_gait_ros.bag.writer import METADATA_NAME
+
+__all__ = ["compute_summary", "run_summary", "GROUND_TOUCH_M"]
+
+#: a trunk corner closer than this to the terrain counts as touching it [m]
+GROUND_TOUCH_M = 0.002
+
+_COMMAND_TOPIC = re.compile(r"^/fcp/leg_([LR])(\d+)/command$")
+
+
+def _load_cfg(reader):
+    from fcp_gait_ros.bag.runmeta import ResimError, _parameters
+    meta = reader.metadata().get(METADATA_NAME, {})
+    try:
+        return _parameters(meta, reader.path)
+    except ResimError:
+        return None
+
+
+def _load_scenario(reader):
+    from fcp_gait_ros.bag.runmeta import ResimError, _scenario
+    meta = reader.metadata().get(METADATA_NAME, {})
+    try:
+        return _scenario(reader, meta, reader.path)[0]
+    except ResimError:
+        return None
+
+
+def _heading(q) -> float:
+    x, y, z, w = q
+    return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
+def _wrap(a: float) -> float:
+    return math.atan2(math.sin(a), math.cos(a))
+
+
+def _head_path(reader, topics) -> tuple[Optional[np.ndarray], str]:
+    """(ticks x 8 array: tick, x y z qx qy qz qw of the head trunk) and its source."""
+    if "/fcp/leg_L1/state" in topics and topics["/fcp/leg_L1/state"].message_count:
+        from fcp_gait_ros.ros.cdr import LEG_STATE
+        rows = {}
+        for m in reader.messages(["/fcp/leg_L1/state"]):
+            v = LEG_STATE.unpack(m.data)
+            rows[v[0]] = (v[0], *v[16:23])
+        return np.array([rows[k] for k in sorted(rows)], dtype=np.float64), "/fcp/leg_L1/state"
+    if "/fcp/trunk_poses" in topics and topics["/fcp/trunk_poses"].message_count:
+        poses, dt = _trunk_poses(reader), _dt(reader)
+        if poses:
+            rows = [(k, *p[0]) for k, p in sorted(poses.items())]
+            return np.array(rows, dtype=np.float64), "/fcp/trunk_poses"
+    return None, "none"
+
+
+def _dt(reader, cfg=None) -> float:
+    if cfg is not None:
+        return cfg.sim.control_dt_s
+    meta = reader.metadata().get(METADATA_NAME, {})
+    try:
+        return float(meta["control_dt_s"])
+    except (KeyError, ValueError):
+        return 0.01
+
+
+def _trunk_poses(reader, dt: float | None = None) -> dict[int, np.ndarray]:
+    """tick -> N x 7 trunk poses of /fcp/trunk_poses (tick from the header stamp)."""
+    from fcp_gait_ros.bag.cdrmini import decode_pose_array
+    dt_ns = int(round((dt or _dt(reader)) * 1e9))
+    out = {}
+    for m in reader.messages(["/fcp/trunk_poses"]):
+        stamp, _frame, poses = decode_pose_array(m.data)
+        out[int(round(stamp / dt_ns))] = poses
+    return out
+
+
+def _falls(poses: dict[int, np.ndarray], cfg, scenario, dt: float) -> dict:
+    """Upside-down trunks and the smallest trunk-ground clearance over the samples."""
+    out: dict = {"samples": len(poses), "fallen": False, "reason": None,
+                 "min_clearance_m": None}
+    if not poses:
+        return out
+    ticks = sorted(poses)
+    arr = np.stack([poses[k] for k in ticks])            # S x N x 7
+    x, y, z, w = (arr[..., 3 + i] for i in range(4))
+    r22 = 1 - 2 * (x * x + y * y)
+    if not np.all(np.isfinite(arr)):
+        s = int(np.nonzero(~np.all(np.isfinite(arr), axis=(1, 2)))[0][0])
+        out.update(fallen=True, reason=f"non-finite trunk pose at t={ticks[s] * dt:.2f} s")
+        return out
+    upside = r22 < 0
+    first_up = int(np.argmax(upside.any(axis=1))) if upside.any() else None
+    first_touch, clearance = None, None
+    if cfg is not None:
+        t = cfg.robot.trunk
+        half = np.array([t.depth_m, t.width_m, t.height_m]) / 2.0
+        corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * half
+        # rotation matrices of every trunk of every sample
+        R = np.empty(arr.shape[:2] + (3, 3))
+        R[..., 0, 0] = 1 - 2 * (y * y + z * z)
+        R[..., 0, 1] = 2 * (x * y - z * w)
+        R[..., 0, 2] = 2 * (x * z + y * w)
+        R[..., 1, 0] = 2 * (x * y + z * w)
+        R[..., 1, 1] = 1 - 2 * (x * x + z * z)
+        R[..., 1, 2] = 2 * (y * z - x * w)
+        R[..., 2, 0] = 2 * (x * z - y * w)
+        R[..., 2, 1] = 2 * (y * z + x * w)
+        R[..., 2, 2] = r22
+        world = np.einsum("snij,cj->snci", R, corners) + arr[..., None, :3]   # S x N x 8 x 3
+        ground = np.zeros(world.shape[:3])
+        terrain = getattr(scenario, "terrain", None)
+        if terrain is not None and terrain.type != "flat":
+            from fcp_gait_ros.sim.terrain import heightfield_grid, height_at
+            grid = heightfield_grid(terrain) if terrain.type == "heightfield" else None
+            flat_xy = world[..., :2].reshape(-1, 2)
+            ground = np.array([height_at(terrain, float(a), float(b), grid) for a, b in flat_xy]
+                              ).reshape(world.shape[:3])
+        gap = (world[..., 2] - ground).min(axis=2)                              # S x N
+        clearance = float(gap.min())
+        touched = gap < GROUND_TOUCH_M
+        if touched.any():
+            first_touch = int(np.argmax(touched.any(axis=1)))
+        out["min_clearance_m"] = clearance
+    events = []
+    if first_up is not None:
+        seg = int(np.argmax(upside[first_up])) + 1
+        events.append((first_up, f"trunk {seg} upside down at t={ticks[first_up] * dt:.2f} s"))
+    if first_touch is not None:
+        seg = int(np.argmax(gap[first_touch] < GROUND_TOUCH_M)) + 1
+        events.append((first_touch, f"trunk{seg} within {GROUND_TOUCH_M * 1000:.0f} mm of the "
+                                    f"ground at t={ticks[first_touch] * dt:.2f} s"))
+    if events:
+        out.update(fallen=True, reason=min(events)[1])
+    return out
+
+
+def _steps(reader, topics) -> Optional[dict]:
+    from fcp_gait_ros.ros.cdr import LEG_COMMAND
+    legs = {}
+    for topic in topics:
+        m = _COMMAND_TOPIC.match(topic)
+        if m:
+            legs[topic] = f"{m.group(1)}{m.group(2)}"
+    if not legs:
+        return None
+    modes: dict[str, dict[int, int]] = {t: {} for t in legs}
+    for m in reader.messages(list(legs)):
+        v = LEG_COMMAND.unpack(m.data)
+        modes[m.topic][v[0]] = v[9]
+    steps = {}
+    for topic, by_tick in modes.items():
+        seq = [by_tick[k] for k in sorted(by_tick)]
+        steps[legs[topic]] = sum(1 for a, b in zip(seq, seq[1:]) if a == 3 and b == 4)
+    return steps
+
+
+def compute_summary(reader) -> dict:
+    """The run summary from the recorded messages (keys below; None where not derivable)."""
+    from fcp_gait_ros.bag.runmeta import recorded_result, recorded_schedule
+    topics = reader.topics()
+    cfg = _load_cfg(reader)
+    scenario = _load_scenario(reader)
+    dt = _dt(reader, cfg)
+    out: dict = {"scenario": getattr(scenario, "name", None)
+                 or reader.metadata().get(METADATA_NAME, {}).get("scenario"),
+                 "terrain": getattr(getattr(scenario, "terrain", None), "type", None),
+                 "control_dt_s": dt}
+    clock = topics.get("/clock")
+    out["ticks"] = clock.message_count if clock is not None else None
+    out["sim_time_s"] = round(out["ticks"] * dt, 6) if out["ticks"] else reader.info().duration / 1e9
+    # commands
+    if cfg is not None:
+        sched = recorded_schedule(reader, cfg)
+        out["commands"] = sched.words() if sched.schedule else None
+        out["commands_source"] = sched.source
+    else:
+        out["commands"], out["commands_source"] = None, None
+    # head trunk path
+    path, source = _head_path(reader, topics)
+    out["pose_source"] = source
+    if path is not None and len(path):
+        p0, p1 = path[0], path[-1]
+        h0 = _heading(p0[4:8])
+        d = p1[1:3] - p0[1:3]
+        out["forward_m"] = round(float(d[0] * math.cos(h0) + d[1] * math.sin(h0)), 4)
+        out["lateral_m"] = round(float(-d[0] * math.sin(h0) + d[1] * math.cos(h0)), 4)
+        heading, last = 0.0, h0
+        for row in path[1:]:
+            h = _heading(row[4:8])
+            heading += _wrap(h - last)
+            last = h
+        out["heading_change_deg"] = round(math.degrees(heading), 3)
+        out["pose_ticks"] = (int(p0[0]), int(p1[0]))
+    else:
+        out.update(forward_m=None, lateral_m=None, heading_change_deg=None, pose_ticks=None)
+    # falls
+    if "/fcp/trunk_poses" in topics and topics["/fcp/trunk_poses"].message_count:
+        out["falls"] = _falls(_trunk_poses(reader, dt), cfg, scenario, dt)
+    else:
+        out["falls"] = None
+    # steps
+    steps = _steps(reader, topics)
+    out["steps_per_leg"] = steps
+    # wall time
+    result = recorded_result(reader)
+    summary = result.get("summary")
+    out["recorded_summary"] = summary
+    out["trajectory_sha256"] = result.get("trajectory_sha256")
+    out["wall_time_s"] = out["rtf"] = None
+    if summary and summary.get("wall_time_s"):
+        out["wall_time_s"], out["rtf"] = summary["wall_time_s"], summary.get("rtf")
+        out["wall_source"] = "simulator summary"
+    elif result.get("clock_wall_time_s") and result.get("clock_messages", 0) > 1:
+        wall = result["clock_wall_time_s"]
+        out["wall_time_s"] = round(wall, 3)
+        out["rtf"] = round((result["clock_messages"] - 1) * dt / wall, 3) if wall > 0 else None
+        out["wall_source"] = "recorder, first to last /clock"
+    return out
+
+
+def _agree(ours, theirs, tol) -> str:
+    if ours is None or theirs is None:
+        return ""
+    return "agrees" if abs(ours - theirs) <= tol else f"simulator summary: {theirs}"
+
+
+def run_summary(reader) -> list[str]:
+    """Lines of the "Run summary" section of ``fcp-bag info``."""
+    s = compute_summary(reader)
+    lines = []
+    scen = s["scenario"] or "unknown"
+    lines.append(f"scenario:        {scen}" + (f" ({s['terrain']} terrain)" if s["terrain"] else ""))
+    if s["ticks"]:
+        lines.append(f"sim time:        {s['sim_time_s']:.2f} s ({s['ticks']} ticks of "
+                     f"{s['control_dt_s']} s on /clock)")
+    if s["commands"]:
+        lines.append(f"commands:        {s['commands']} (from {s['commands_source']})")
+    rec = s["recorded_summary"] or {}
+    if s["forward_m"] is not None:
+        note = _agree(s["forward_m"], rec.get("forward_m"), 1e-3)
+        lines.append(f"distance:        {s['forward_m']:+.3f} m along the initial heading, lateral "
+                     f"{s['lateral_m']:+.3f} m (head trunk, {s['pose_source']}"
+                     + (f"; {note}" if note else "") + ")")
+        note = _agree(s["heading_change_deg"], rec.get("heading_change_deg"), 0.05)
+        lines.append(f"heading change:  {s['heading_change_deg']:+.1f} deg" + (f" ({note})" if note else ""))
+    f = s["falls"]
+    if f is not None:
+        if f["fallen"]:
+            text = f"FALLEN: {f['reason']}"
+        else:
+            text = "none: no trunk upside down"
+            if f["min_clearance_m"] is not None:
+                text += f", lowest trunk corner {f['min_clearance_m'] * 1000:.0f} mm above the terrain"
+        text += f" ({f['samples']} samples of /fcp/trunk_poses"
+        if "fallen" in rec:
+            text += ("; agrees" if bool(rec["fallen"]) == f["fallen"]
+                     else f"; simulator summary: fallen {rec['fallen']}, {rec.get('fallen_reason')}")
+        lines.append(f"falls:           {text})")
+    steps = s["steps_per_leg"]
+    if steps:
+        values = list(steps.values())
+        text = f"min {min(values)}, max {max(values)}, total {sum(values)} over {len(values)} legs"
+        r = rec.get("steps_per_leg")
+        if isinstance(r, dict) and "min" in r:
+            text += (" (agrees)" if (r["min"], r["max"]) == (min(values), max(values))
+                     else f" (simulator summary: min {r['min']}, max {r['max']})")
+        lines.append(f"steps per leg:   {text}")
+    if s["wall_time_s"]:
+        lines.append(f"wall time:       {s['wall_time_s']:.2f} s, RTF {s['rtf']} ({s['wall_source']})")
+    if s["trajectory_sha256"]:
+        lines.append(f"trajectory:      {s['trajectory_sha256']} (fcp-bag resim checks it)")
+    return lines
