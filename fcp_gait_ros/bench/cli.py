@@ -2,6 +2,7 @@
 
     fcp-bench [--seconds 10] [--segments 10[,20,...]] [--layouts direct,single-process,processes]
               [--scenario flat] [--json FILE] [--keep DIR] [--no-physics] [--domain-id ID]
+              [--record]
 
 For every N of ``--segments`` it runs, back to back, the same straight walk (scenario
 ``flat``: forward from t = 0, ``--seconds`` of sim time) once per layout, each as its own
@@ -28,6 +29,11 @@ commands).  Per run it reports
   layout's;
 * ``trajectory_sha256`` (every layout must give the same).
 
+``--record``: each ROS layout runs a second time right after the first, as
+``<layout>+record``, with ``fcp-launch --record`` (docs/bags.md); that run also gets
+``bag_mb``, ``bag_mb_per_min`` (per sim minute) and ``record_overhead`` = 1 - its RTF / the
+plain run's RTF (issue 7's target: < 15 %).  Its trajectory must be the same too.
+
 It prints a table and the load average next to it (wall-clock figures are only
 meaningful on an otherwise idle machine: see ``load_before`` / ``load_after``), and
 writes everything to ``--json``.
@@ -52,7 +58,8 @@ PROG = "fcp-bench"
 LAYOUTS = ("direct", "single-process", "processes")
 #: issue 8's targets for N = 10 on a 2-core machine
 TARGETS = {"processes_rtf": 1.0, "single_process_rtf": 2.0, "ros_vs_direct": 0.5,
-           "processes_peak_rss_mb": 1536.0, "single_process_peak_rss_mb": 400.0, "deadline_misses": 0}
+           "processes_peak_rss_mb": 1536.0, "single_process_peak_rss_mb": 400.0, "deadline_misses": 0,
+           "record_overhead": 0.15}     # issue 7: recording slows the graph by less than 15 %
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -71,6 +78,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sample-period", type=float, default=0.1, metavar="S",
                    help="resource sampling period (default 0.1 s)")
     p.add_argument("--startup-timeout", type=float, default=180.0, metavar="S")
+    p.add_argument("--record", action="store_true",
+                   help="also run each ROS layout with fcp-launch --record (the recording overhead)")
     p.add_argument("--quiet", action="store_true", help="only the table")
     return p
 
@@ -133,7 +142,7 @@ def run_physics(segments: int, seconds: float, scenario: str) -> dict:
 
 def run_layout(layout: str, segments: int, seconds: float, scenario: str, run_dir: Path, *,
                domain_id: Optional[int] = None, sample_period_s: float = 0.1,
-               startup_timeout_s: float = 180.0) -> dict:
+               startup_timeout_s: float = 180.0, record: Optional[Path] = None) -> dict:
     """One fcp-launch run with every measurement of the benchmark (see the module doc)."""
     from fcp_gait_ros.bench.monitor import TreeMonitor
     from fcp_gait_ros.bench.ticktimes import load_latency
@@ -145,6 +154,8 @@ def run_layout(layout: str, segments: int, seconds: float, scenario: str, run_di
             "--startup-timeout", repr(startup_timeout_s)]
     if domain_id is not None and layout != "direct":
         argv += ["--domain-id", str(domain_id)]
+    if record is not None:
+        argv += ["--record", str(record)]
     load = _load()
     c0 = _children_cpu()
     t0 = time.perf_counter()
@@ -163,7 +174,7 @@ def run_layout(layout: str, segments: int, seconds: float, scenario: str, run_di
     cpu = _children_cpu() - c0
     # the exact total at the exit closes the CPU time series
     mon.samples = [x for x in mon.samples if x[0] < t1_ns] + [(t1_ns, max(cpu, mon.samples[-1][1]))]
-    result = {"layout": layout, "segments": segments, "exit_code": rc, "load_before": load, "load_after": _load(),
+    result = {"layout": layout + ("+record" if record is not None else ""), "segments": segments, "exit_code": rc, "load_before": load, "load_after": _load(),
               "wall_total_s": round(wall_total, 3), "cpu_s": round(cpu, 3),
               "peak_rss_mb": round(mon.peak_rss / 2**20, 1), "peak_pss_mb": round(mon.peak_pss / 2**20, 1),
               "processes": mon.peak_processes, "run_dir": str(run_dir)}
@@ -178,6 +189,10 @@ def run_layout(layout: str, segments: int, seconds: float, scenario: str, run_di
                    "forward_m": s["forward_m"], "fallen": s["fallen"]})
     if "wall_ms_per_tick" in s:
         result["wall_ms_per_tick_split"] = s["wall_ms_per_tick"]
+    if record is not None:
+        size = record.stat().st_size if record.is_file() else 0
+        result["bag_mb"] = round(size / 1e6, 3)
+        result["bag_mb_per_min"] = round(size / 1e6 / (s["sim_time_s"] / 60.0), 3) if s["sim_time_s"] else None
     tt = load_latency(ticks_path)
     result["latency_ms"] = tt["latency_ms"] if tt else None
     cpu_loop = mon.cpu_between(tt["loop_start_ns"], tt["loop_end_ns"]) if tt else None
@@ -228,6 +243,9 @@ def _derive(block: dict) -> None:
     ph = block.get("physics")
     for r in block["runs"]:
         r["rtf_vs_direct"] = round(r["rtf"] / direct["rtf"], 3) if direct and direct["rtf"] else None
+        plain = runs.get(r["layout"][:-len("+record")]) if r["layout"].endswith("+record") else None
+        if plain is not None and plain["rtf"]:
+            r["record_overhead"] = round(1.0 - r["rtf"] / plain["rtf"], 3)
         if ph:
             r["physics_share"] = round(ph["physics"]["wall_ms_per_tick"] / r["wall_ms_per_tick"], 3)
             if r.get("cpu_ms_per_tick"):
@@ -261,6 +279,10 @@ def targets(results: dict) -> list[dict]:
         if r is not None and r.get("rtf_vs_direct") is not None:
             add(f"{name} RTF >= 0.5 x direct", r["rtf_vs_direct"], TARGETS["ros_vs_direct"],
                 r["rtf_vs_direct"] >= TARGETS["ros_vs_direct"])
+    for r in block["runs"]:
+        if r.get("record_overhead") is not None:
+            add(f"{r['layout']} recording overhead < 15 %", r["record_overhead"], TARGETS["record_overhead"],
+                r["record_overhead"] < TARGETS["record_overhead"])
     for r in block["runs"]:
         add(f"{r['layout']} deadline misses == 0", r["deadline_misses"], 0, r["deadline_misses"] == 0)
     return out
@@ -302,18 +324,26 @@ def main(argv: Optional[list[str]] = None) -> int:
                 if not args.quiet:
                     print(f"{PROG}: N={n}: physics only ...", file=err, flush=True)
                 block["physics"] = run_physics(n, args.seconds, args.scenario)
-            for layout in layouts:
+            plan = [(layout, False) for layout in layouts]
+            if args.record:
+                plan = [x for layout in layouts
+                        for x in ([(layout, False)] + ([(layout, True)] if layout != "direct" else []))]
+            for layout, record in plan:
+                label = layout + ("+record" if record else "")
                 if not args.quiet:
-                    print(f"{PROG}: N={n}: {layout} (load {' '.join(map(str, _load()))}) ...", file=err, flush=True)
-                r = run_layout(layout, n, args.seconds, args.scenario, root / f"N{n}-{layout}",
+                    print(f"{PROG}: N={n}: {label} (load {' '.join(map(str, _load()))}) ...", file=err, flush=True)
+                run_dir = root / f"N{n}-{label}"
+                r = run_layout(layout, n, args.seconds, args.scenario, run_dir,
                                domain_id=args.domain_id, sample_period_s=args.sample_period,
-                               startup_timeout_s=args.startup_timeout)
+                               startup_timeout_s=args.startup_timeout,
+                               record=run_dir / "bench.mcap" if record else None)
                 block["runs"].append(r)
                 if not args.quiet:
                     lat = r["latency_ms"] or {}
                     print(f"{PROG}:   RTF {r['rtf']}, CPU {r['cpu_s']} s ({r['cpu_ms_per_tick']} ms/tick in the "
                           f"loop), latency p50 {lat.get('p50')} ms, peak RSS {r['peak_rss_mb']} MB, "
-                          f"trajectory {r['trajectory_sha256'][:16]}", file=err, flush=True)
+                          f"trajectory {r['trajectory_sha256'][:16]}"
+                          + (f", bag {r['bag_mb']} MB" if record else ""), file=err, flush=True)
             _derive(block)
     except RuntimeError as exc:
         print(f"{PROG}: error: {exc}", file=err)
@@ -333,6 +363,9 @@ def main(argv: Optional[list[str]] = None) -> int:
         runs = {r["layout"]: r for r in block["runs"]}
         parts = [f"{k} RTF / direct RTF = {r['rtf_vs_direct']:.2f}" for k, r in runs.items()
                  if k != "direct" and r.get("rtf_vs_direct") is not None]
+        parts += [f"{k}: recording overhead {r['record_overhead']:+.1%}, bag {r['bag_mb']:.1f} MB "
+                  f"({r['bag_mb_per_min']:.1f} MB per sim minute)"
+                  for k, r in runs.items() if r.get("record_overhead") is not None]
         ph = block.get("physics")
         if ph:
             parts += [f"physics share of {k}'s wall time {r['physics_share']:.0%}" for k, r in runs.items()]
