@@ -143,8 +143,12 @@ def test_run_summary_from_messages_equals_the_simulators(run):
     from fcp_gait_ros.bag import BagReader
     from fcp_gait_ros.bag.summary import compute_summary
     bag, _, summary = run
+    from fcp_gait_ros.bag.runmeta import recorded_result
     with BagReader(bag) as reader:
         s = compute_summary(reader)
+        stored = recorded_result(reader)
+    # the bag holds the run folder's final summary.json (schedule slips included)
+    assert stored["source"] == "metadata 'fcp_gait_ros.result'" and stored["summary"] == summary
     assert s["ticks"] == TICKS and s["sim_time_s"] == summary["sim_time_s"]
     assert s["pose_source"] == "/fcp/leg_L1/state" and s["pose_ticks"] == (0, TICKS - 1)
     for key in ("forward_m", "lateral_m", "heading_change_deg"):

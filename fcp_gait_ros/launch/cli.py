@@ -429,14 +429,15 @@ class _Run:
                 self.say(note)
 
     def _finished(self, t0: float) -> int:
-        self._stop_children()
         if not self.sup.drive:
+            self._stop_children()
             self.say("the simulator (on another host) finished the run; nodes stopped")
             return EXIT_OK
         summary_path = self.run_dir / "summary.json"
         try:
             summary = json.loads(summary_path.read_text())
         except (OSError, ValueError):
+            self._stop_children()
             self.error(f"the simulator reported the end of the run but wrote no summary ({summary_path})")
             return EXIT_FAIL
         summary["schedule_slips"] = len(self.sup.slips)
@@ -446,6 +447,9 @@ class _Run:
                 self.error(f"teleop schedule slip: {s} (the run is not comparable with the direct layout)")
         text = json.dumps(summary, indent=2) + "\n"
         summary_path.write_text(text)
+        # only now stop the nodes: the recorder (stopped last) stores this summary, with the
+        # schedule slips, in the bag (bag/recorder.py, fcp_gait_ros.result)
+        self._stop_children()
         if self.args.summary is not None:
             self.args.summary.parent.mkdir(parents=True, exist_ok=True)
             self.args.summary.write_text(text)
