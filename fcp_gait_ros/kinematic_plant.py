@@ -1,221 +1,363 @@
 """An idealised body for verifying the automata without dynamics (issue 3, item 7).
 
-* Stance tips (commanded mode 4, or landed) stay fixed in the world -- unless the
-  other legs drag one out of its leg's reach: then it slides to the nearest reachable
-  point, as a real foot slips (counted in ``slips``).
-* Swing tips move in their leg frame straight toward the commanded tip position (the
-  forward kinematics of the commanded angles) at ``swing_speed``; in mode 3 a tip that
-  reaches its target touches the ground there.
-* The trunks move as a chain on flat ground.  The push of a stance leg is the opposite
-  of its desired tip displacement P_hat - P of eq. (5), in its trunk frame.  Each tick
-  the head advances along its heading by ``tracking`` times the mean forward push of all
-  stance legs (a leg at or past its target pulls back by at most Delta_i, as eq. (5)
-  makes it; the others can drag it; the chain never backs up), slides
-  sideways by the mean sideways push of the head legs, and turns by the difference of
-  the mean forward pushes of all right and all left stance legs over the track width
-  (the whole body resists or helps a turn, as the rear legs inherit Delta_1).  Every other trunk follows the
-  path the head's centre has traced, 2L per segment behind it -- the ideal of FCP, in
-  which each leg steps where the one before it stood.
+The plant is a quasi-static compliant chain on flat ground; it sees only the legs'
+commands, like the simulator, and never reads the automata.
 
-The plant never reads the automata: it sees only commands, like the simulator.
-No rclpy or pybullet here.
+* **Trunks move as a chain.**  The configuration is the head's planar pose (x, y, yaw)
+  and the N-1 intersegment yaws phi_i; trunk i's centre lies 2L behind trunk i-1's along
+  the two half-trunks through joint i (joint at +L in trunk i, -L in trunk i-1), so the
+  joints never come apart.  Pitch is zero, every trunk stays L_z/2 above the ground
+  plane of the tip centres (P_target's depth).
+* **Stance tips stay fixed in the world.**  A tip on the ground does not move; only the
+  trunks move relative to it.  If the body's motion carries a stance tip out of its
+  leg's reach (IK clamped), it slides to the nearest reachable point, as a real foot
+  slips (counted in ``slips`` / ``slip_m``).
+* **The body moves as the stance legs push it.**  Each stance leg commanded in mode 4
+  asks for its tip to move, in its leg frame, from where it is to the commanded tip
+  (the forward kinematics of the commanded joint angles: eq. (5)'s P_hat, as the joints
+  can realise it).  With the tips fixed, that is a request on the chain's configuration.
+  Every tick the chain takes ``tracking`` times the Gauss-Newton step toward the
+  least-squares equilibrium of all those requests -- every leg the same stiffness --
+  and of the passive yaw springs k_y of the intersegment joints, weighted against the
+  legs' Cartesian stiffness (``yaw_spring``, m^2/rad^2, default k_y l^2 / K_p with the
+  lever l from motor 2 to P_target).  That is the static balance of eq. (1)'s PD legs
+  acting on a massless chain with viscous ground friction (``tracking`` < 1 sets the body's
+  speed: 0.1 moves the body by a tenth of the legs' requested lead per tick).  A leg
+  that holds its tip (desired = measured) resists motion, a braced leg behind P_target
+  pulls back, and a left/right difference of Delta yaws the trunks -- nothing is
+  scripted: the head's path, the body's curvature and its speed all come out of the
+  legs' commands.
+* **Swing tips reach their targets.**  A tip in the air moves in its leg frame straight
+  toward the commanded tip at ``swing_speed``; it touches down (and its contact flag goes
+  up) where its path meets the ground -- a mode-3 tip aimed at a point on the ground
+  lands exactly there.  A tip aimed above the ground hovers until the automaton's
+  landing search lowers its target.  Tips in modes 1-2 never go below the ground.
+
+Limits: planar (no pitch, no roll, flat ground only: the probes report the ground's
+depth); no dynamics (no inertia, no tipping over, no support forces); the legs'
+stiffness is isotropic and equal.  No rclpy or pybullet here.
 """
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from typing import Optional, Sequence
 
 import numpy as np
 
 from fcp_gait_ros import kinematics, modes
-from fcp_gait_ros.frames import Side, leg_axes, leg_origin
+from fcp_gait_ros.frames import Side, backward_sign, leg_axes, leg_origin
 from fcp_gait_ros.lockstep import leg_ids
 from fcp_gait_ros.messages import LegCommand, LegState
 
-__all__ = ["KinematicPlant", "DEFAULT_TRACKING", "DEFAULT_SWING_SPEED"]
+__all__ = ["KinematicPlant", "DEFAULT_TRACKING", "DEFAULT_SWING_SPEED", "default_yaw_spring",
+           "batch_forward", "batch_inverse"]
 
-#: Fraction of the stance legs' desired displacement the body achieves per tick.
+#: Fraction of the step to the stance legs' equilibrium the body makes per tick.
 DEFAULT_TRACKING = 0.1
 #: Speed of a swing tip relative to its trunk [m/s].
 DEFAULT_SWING_SPEED = 1.0
-#: A swing tip within this distance of its mode-3 target has landed [m].
-LANDING_TOLERANCE_M = 1e-3
+#: Regularisation of the body step (keeps it defined with few legs on the ground).
+DAMPING = 1e-6
+#: A tip this close above the ground touches it [m].
+CONTACT_TOLERANCE_M = 1e-9
 
 
 def _yaw_quat(yaw: float) -> np.ndarray:
     return np.array([0.0, 0.0, math.sin(yaw / 2.0), math.cos(yaw / 2.0)])
 
 
+def default_yaw_spring(cfg) -> float:
+    """k_y of the intersegment joints over the legs' Cartesian stiffness [m^2/rad^2].
+
+    A PD leg (eq. (1), K_p per joint) is about K_p / l^2 stiff at its tip, l the lever
+    from motor 2 to P_target; a yaw spring of k_y [N m/rad] bent by phi stores
+    k_y phi^2 / 2, as much as a leg displaced by phi * sqrt(k_y l^2 / K_p).
+    """
+    robot, gait = cfg.robot, cfg.gait
+    target = modes.target_point(gait, Side.LEFT)
+    lever2 = (math.hypot(float(target[0]), float(target[1])) - robot.link_lengths[0]) ** 2 \
+        + float(target[2]) ** 2
+    return robot.intersegment.yaw_stiffness_nm_per_rad * lever2 / gait.kp
+
+
+# ----------------------------------------------------------------------------- batch IK / FK
+
+def batch_forward(geom: kinematics.LegGeometry, angles: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+    """kinematics.forward for many legs at once: angles (m, 3), sigma (m,) = backward_sign."""
+    t1, t2, t3 = angles[:, 0], angles[:, 1], angles[:, 2]
+    radial = geom.l1 + geom.l2 * np.cos(t2) + geom.l3 * np.cos(t2 + t3)
+    up = geom.l2 * np.sin(t2) + geom.l3 * np.sin(t2 + t3)
+    return np.stack([sigma * (-np.sin(t1) * radial), np.cos(t1) * radial, -up], axis=1)
+
+
+def batch_inverse(geom: kinematics.LegGeometry, targets: np.ndarray, sigma: np.ndarray,
+                  previous_yaw: Optional[np.ndarray] = None) -> tuple[np.ndarray, np.ndarray]:
+    """kinematics.inverse for many legs at once: (angles (m, 3), clamped (m,)).
+
+    The same arithmetic, element by element (test/test_core_harness.py checks it against
+    kinematics.inverse).
+    """
+    p = np.asarray(targets, dtype=float)
+    m = p.shape[0]
+    prev = np.zeros(m) if previous_yaw is None else np.asarray(previous_yaw, dtype=float)
+    prev = np.where(np.isfinite(prev), prev, 0.0)
+    lo, hi = np.asarray(geom.lower), np.asarray(geom.upper)
+    finite = np.all(np.isfinite(p), axis=1)
+    p = np.where(finite[:, None], p, 0.0)
+    big = np.max(np.abs(p), axis=1, keepdims=True)
+    p = np.where(big > kinematics._HUGE_M, p / np.maximum(big, 1.0) * kinematics._HUGE_M, p)
+    x_back, y, z = sigma * p[:, 0], p[:, 1], p[:, 2]
+    horizontal = np.hypot(x_back, y)
+    t1 = np.where(horizontal > 1e-9, np.arctan2(-x_back, y), prev)
+    t1c = np.minimum(np.maximum(t1, lo[0]), hi[0])
+    clamped = ~((lo[0] <= t1) & (t1 <= hi[0]))
+    t1 = t1c
+    radial = -np.sin(t1) * x_back + np.cos(t1) * y
+    rho, up = radial - geom.l1, -z
+    reach_max, reach_min = geom.l2 + geom.l3, abs(geom.l2 - geom.l3)
+    dist = np.hypot(rho, up)
+    out = (dist > reach_max) | (dist < reach_min)
+    clamped |= out
+    scale = np.where(dist > reach_max, reach_max, reach_min) / np.maximum(dist, 1e-12)
+    tiny = dist <= 1e-12
+    rho = np.where(out, np.where(tiny, reach_min, rho * scale), rho)
+    up = np.where(out, np.where(tiny, 0.0, up * scale), up)
+    cos_knee = (rho * rho + up * up - geom.l2 ** 2 - geom.l3 ** 2) / (2.0 * geom.l2 * geom.l3)
+    t3 = -np.arccos(np.clip(cos_knee, -1.0, 1.0))
+    t2 = np.arctan2(up, rho) - np.arctan2(geom.l3 * np.sin(t3), geom.l2 + geom.l3 * np.cos(t3))
+    t2 = np.where(t2 > math.pi, t2 - 2.0 * math.pi, np.where(t2 <= -math.pi, t2 + 2.0 * math.pi, t2))
+    angles = np.stack([t1, t2, t3], axis=1)
+    angles = np.where(finite[:, None], angles, np.stack([prev, np.zeros(m), -np.ones(m)], axis=1))
+    clipped = np.minimum(np.maximum(angles, lo), hi)
+    limited = np.any(np.abs(clipped - angles) > 1e-12, axis=1)
+    return clipped, clamped | limited | ~finite
+
+
 class KinematicPlant:
     """Planar chain of N trunks with 2N ideal legs (see module docstring)."""
 
     def __init__(self, cfg, tracking: float = DEFAULT_TRACKING,
-                 swing_speed: float = DEFAULT_SWING_SPEED):
+                 swing_speed: float = DEFAULT_SWING_SPEED, yaw_spring: Optional[float] = None):
+        if not 0.0 < tracking <= 1.0:
+            raise ValueError(f"tracking must lie in (0, 1], got {tracking}")
+        if swing_speed <= 0.0:
+            raise ValueError(f"swing_speed must be positive, got {swing_speed}")
+        if yaw_spring is not None and yaw_spring < 0.0:
+            raise ValueError(f"yaw_spring must not be negative, got {yaw_spring}")
         self.cfg = cfg
-        self.n = cfg.robot.segments
+        self.n = n = cfg.robot.segments
         self.tracking = tracking
+        self.swing_speed = swing_speed
         self.swing_step = swing_speed * cfg.sim.control_dt_s
+        self.yaw_spring = default_yaw_spring(cfg) if yaw_spring is None else float(yaw_spring)
         self.geometry = kinematics.LegGeometry.from_robot(cfg.robot)
         self.w, self.l = cfg.robot.half_width_m, cfg.robot.joint_offset_m
         self.height = cfg.gait.control_area.lz_m / 2.0          # leg origin above tip centres
-        self.track = 2.0 * (self.w + cfg.gait.target_y_m)
-        self.ids = leg_ids(self.n)
-        self.pose = np.array([[-2.0 * self.l * (i - 1), 0.0, 0.0] for i in range(1, self.n + 1)])
-        tail = -2.0 * self.l * self.n - 1.0                       # the path the body stands on
-        self.path = [np.array([tail, 0.0]), np.array([0.0, 0.0])]
-        self.arc = [0.0, -tail]
-        tip0 = modes.initial_tip(cfg.gait)
-        self.tip_leg = [tip0.copy() for _ in self.ids]            # swing tips, leg frame
-        self.stance = [True for _ in self.ids]
-        self.tip_world = [self._leg_to_world(j, tip0) for j in range(len(self.ids))]
+        self.ids = leg_ids(n)
+        self.sides = [side for _, side in self.ids]
+        self.trunk_of = np.array([segment - 1 for segment, _ in self.ids])
+        self.sigma = np.array([backward_sign(side) for side in self.sides])
+        # C_i^s -> B_i: p_trunk = diag * p + origin (leg_axes are diagonal, self-inverse).
+        self.diag = np.array([np.diag(leg_axes(side)) for side in self.sides])
+        self.origin = np.array([leg_origin(side, self.w) for side in self.sides])
+        # Configuration: head (x, y, yaw) and phi_2..phi_N (phi[0] unused, always 0).
+        self.head = np.zeros(3)
+        self.phi = np.zeros(n)
+        self._update_chain()
+        legs = 2 * n
+        self.stance = np.ones(legs, dtype=bool)
+        self.tip_leg = np.tile(modes.initial_tip(cfg.gait), (legs, 1))   # swing tips, leg frame
+        self.tip_world = self._leg_to_world(self.tip_leg)
+        self.tip_world[:, 2] = 0.0
         self.commands: list[LegCommand] | None = None
-        self.slips, self.slip_m = 0, 0.0                          # ticks x legs slipping, distance
+        self.slips, self.slip_m = 0, 0.0                          # legs x ticks slipping, distance
+        self._refresh()
 
-    # ------------------------------------------------------------------ frames
-    def _trunk_rotation(self, i: int) -> np.ndarray:
-        c, s = math.cos(self.pose[i, 2]), math.sin(self.pose[i, 2])
-        return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    # ------------------------------------------------------------------ chain
+    def _update_chain(self) -> None:
+        """Trunk yaws, centres and joints from the configuration (head pose, phi)."""
+        self.yaw = self.head[2] + np.cumsum(self.phi)
+        u = np.stack([np.cos(self.yaw), np.sin(self.yaw)], axis=1)
+        self.centre = np.zeros((self.n, 2))
+        self.joint = np.zeros((self.n, 2))                      # joint[i]: between i-1 and i
+        self.centre[0] = self.head[:2]
+        for i in range(1, self.n):
+            self.joint[i] = self.centre[i - 1] - self.l * u[i - 1]
+            self.centre[i] = self.joint[i] - self.l * u[i]
+        c, s = u[:, 0], u[:, 1]
+        self.rot2 = np.stack([np.stack([c, -s], 1), np.stack([s, c], 1)], 1)   # (n, 2, 2)
 
-    def _trunk_position(self, i: int) -> np.ndarray:
-        return np.array([self.pose[i, 0], self.pose[i, 1], self.height])
+    def intersegment_yaw(self, segment: int) -> float:
+        """phi_i of the joint between trunks i-1 and i (> 0: the fore trunk turned right)."""
+        return float(self.phi[segment - 1]) if segment > 1 else 0.0
 
-    def _leg_to_world(self, j: int, p: np.ndarray) -> np.ndarray:
-        segment, side = self.ids[j]
-        i = segment - 1
-        p_trunk = leg_axes(side) @ p + leg_origin(side, self.w)
-        return self._trunk_rotation(i) @ p_trunk + self._trunk_position(i)
+    # ------------------------------------------------------------------ frames (all legs)
+    def _leg_to_world(self, p_leg: np.ndarray) -> np.ndarray:
+        p_trunk = self.diag * p_leg + self.origin
+        rot = self.rot2[self.trunk_of]
+        out = np.empty_like(p_trunk)
+        out[:, :2] = np.einsum('mab,mb->ma', rot, p_trunk[:, :2]) + self.centre[self.trunk_of]
+        out[:, 2] = p_trunk[:, 2] + self.height
+        return out
 
-    def _world_to_leg(self, j: int, p: np.ndarray) -> np.ndarray:
-        segment, side = self.ids[j]
-        i = segment - 1
-        p_trunk = self._trunk_rotation(i).T @ (p - self._trunk_position(i))
-        return leg_axes(side).T @ (p_trunk - leg_origin(side, self.w))
+    def _world_to_leg(self, p_world: np.ndarray) -> np.ndarray:
+        rot = self.rot2[self.trunk_of]
+        p_trunk = np.empty_like(p_world)
+        p_trunk[:, :2] = np.einsum('mba,mb->ma', rot, p_world[:, :2] - self.centre[self.trunk_of])
+        p_trunk[:, 2] = p_world[:, 2] - self.height
+        return self.diag * (p_trunk - self.origin)
+
+    def _tips_in_leg(self) -> np.ndarray:
+        return np.where(self.stance[:, None], self._world_to_leg(self.tip_world), self.tip_leg)
+
+    def _refresh(self) -> None:
+        """Tips in their leg frames and their joint angles, after the plant moved; stance
+        tips the body carried out of reach slip first."""
+        tips = self._tips_in_leg()
+        angles, clamped = batch_inverse(self.geometry, tips, self.sigma)
+        slipping = np.nonzero(clamped & self.stance)[0]
+        if slipping.size:
+            self._slip(slipping, tips)
+            tips = self._tips_in_leg()
+            angles, clamped = batch_inverse(self.geometry, tips, self.sigma)
+        self.tips, self.angles, self.clamped = tips, angles, clamped
 
     def tip_in_leg(self, j: int) -> np.ndarray:
-        return self._world_to_leg(j, self.tip_world[j]) if self.stance[j] else self.tip_leg[j]
+        return self.tips[j].copy()
 
     # ------------------------------------------------------------------ plant API
     def leg_states(self, tick: int) -> list[LegState]:
         states = []
+        nan3 = np.full(3, np.nan)
+        probe = np.full(3, self.height)                  # flat ground under every candidate
         for j, (segment, side) in enumerate(self.ids):
             i = segment - 1
-            tip = self.tip_in_leg(j)
-            ik = kinematics.inverse(self.geometry, tip, side)
-            yaw = float(self.pose[i, 2] - self.pose[i - 1, 2]) if segment > 1 else 0.0
             states.append(LegState(
                 tick=tick, segment=segment, side=side,
-                joint_angles=np.array(ik.angles), joint_velocities=np.zeros(3),
-                tip_position=tip, contact=self.stance[j],
-                normal_force=0.0, intersegment_yaw=yaw, intersegment_pitch=0.0,
-                trunk_position=self._trunk_position(i),
-                trunk_orientation=_yaw_quat(float(self.pose[i, 2])),
-                probe_depths=np.full(3, self.height) if segment == 1 else np.full(3, np.nan)))
+                joint_angles=self.angles[j].copy(), joint_velocities=np.zeros(3),
+                tip_position=self.tips[j].copy(), contact=bool(self.stance[j]),
+                normal_force=0.0, intersegment_yaw=self.intersegment_yaw(segment),
+                intersegment_pitch=0.0,
+                trunk_position=np.array([self.centre[i, 0], self.centre[i, 1], self.height]),
+                trunk_orientation=_yaw_quat(float(self.yaw[i])),
+                probe_depths=probe.copy() if segment == 1 else nan3.copy()))
         return states
 
     def apply_commands(self, commands: Sequence[LegCommand]) -> None:
         self.commands = list(commands)
 
     def step_tick(self) -> None:
-        targets = [kinematics.forward(self.geometry, c.desired_joint_angles, c.side)
-                   for c in self.commands]
-        self._move_body(targets)
-        self._slip()
-        for j, command in enumerate(self.commands):
-            if command.mode == 4:
+        cmd_angles = np.array([c.desired_joint_angles for c in self.commands], dtype=float)
+        mode = np.array([c.mode for c in self.commands])
+        targets = batch_forward(self.geometry, cmd_angles, self.sigma)   # what the joints realise
+        self._move_body(targets, self.stance & (mode == 4))
+        tips = self._tips_in_leg()
+        for j in range(2 * self.n):
+            if mode[j] == 4:
                 if not self.stance[j]:            # commanded stance in the air: drop onto the ground
-                    self._land(j, self.tip_leg[j])
+                    self._land(j, tips[j])
                 continue
             if self.stance[j]:                     # lift off
-                self.tip_leg[j] = self._world_to_leg(j, self.tip_world[j])
+                self.tip_leg[j] = tips[j]
                 self.stance[j] = False
-            self._swing(j, targets[j], landing=command.mode == 3)
+            self._swing(j, targets[j], landing=mode[j] == 3)
+        self._refresh()
 
-    def _slip(self) -> None:
-        """A stance tip dragged out of the leg's reach slides to the nearest reachable point."""
-        for j, (segment, side) in enumerate(self.ids):
-            if not self.stance[j]:
-                continue
-            ik = kinematics.inverse(self.geometry, self.tip_in_leg(j), side)
-            if ik.clamped:
-                held = self._leg_to_world(j, kinematics.forward(self.geometry, ik.angles, side))
-                held[2] = 0.0
-                self.slip_m += float(np.linalg.norm(held - self.tip_world[j]))
-                self.slips += 1
-                self.tip_world[j] = held
+    # ------------------------------------------------------------------ legs
+    def _slip(self, legs: np.ndarray, tips: np.ndarray) -> None:
+        """Stance tips dragged out of their leg's reach slide to the nearest reachable point
+        on the ground (as a real foot slips)."""
+        for j in legs:
+            side, p = self.sides[j], tips[j]
+            for _ in range(3):                     # reachable, and on the ground
+                ik = kinematics.inverse(self.geometry, p, side)
+                if not ik.clamped:
+                    break
+                p = self._one_leg_to_world(j, kinematics.forward(self.geometry, ik.angles, side))
+                p[2] = 0.0
+                p = self._one_world_to_leg(j, p)
+            held = self._one_leg_to_world(j, p)
+            held[2] = 0.0
+            self.slip_m += float(np.linalg.norm(held - self.tip_world[j]))
+            self.slips += 1
+            self.tip_world[j] = held
+
+    def _one_leg_to_world(self, j: int, p: np.ndarray) -> np.ndarray:
+        i = self.trunk_of[j]
+        t = self.diag[j] * p + self.origin[j]
+        return np.array([*(self.rot2[i] @ t[:2] + self.centre[i]), t[2] + self.height])
+
+    def _one_world_to_leg(self, j: int, p: np.ndarray) -> np.ndarray:
+        i = self.trunk_of[j]
+        xy = self.rot2[i].T @ (p[:2] - self.centre[i])
+        return self.diag[j] * (np.array([xy[0], xy[1], p[2] - self.height]) - self.origin[j])
 
     def _swing(self, j: int, target: np.ndarray, landing: bool) -> None:
-        d = target - self.tip_leg[j]
+        start = self.tip_leg[j]
+        d = target - start
         dist = float(np.linalg.norm(d))
-        self.tip_leg[j] = target.copy() if dist <= self.swing_step else self.tip_leg[j] + d * (self.swing_step / dist)
-        if landing and dist <= self.swing_step + LANDING_TOLERANCE_M:
-            self._land(j, self.tip_leg[j])
+        end = target.copy() if dist <= self.swing_step else start + d * (self.swing_step / dist)
+        ground = self.height                       # leg-frame z of the ground (level trunks)
+        if end[2] >= ground - CONTACT_TOLERANCE_M:
+            if landing:                            # the path meets the ground: touch down there
+                f = (ground - start[2]) / (end[2] - start[2]) if end[2] > start[2] else 1.0
+                self._land(j, start + min(1.0, max(0.0, f)) * (end - start))
+                return
+            end[2] = ground - CONTACT_TOLERANCE_M  # modes 1-2: the tip stays above the ground
+        self.tip_leg[j] = end
 
     def _land(self, j: int, tip_leg: np.ndarray) -> None:
-        world = self._leg_to_world(j, tip_leg)
+        world = self._one_leg_to_world(j, tip_leg)
         world[2] = 0.0                             # flat ground at the tip-centre plane
         self.tip_world[j] = world
         self.stance[j] = True
 
-    def _move_body(self, targets: list[np.ndarray]) -> None:
-        forward = {Side.LEFT: [], Side.RIGHT: []}
-        head_lateral = []
-        for j, (segment, side) in enumerate(self.ids):
-            if not (self.stance[j] and self.commands[j].mode == 4):
-                continue
-            push = -(leg_axes(side) @ (targets[j] - self.tip_in_leg(j)))   # trunk frame
-            forward[side].append(push[0])
-            if segment == 1:
-                head_lateral.append(push[1])
-        pushes = forward[Side.LEFT] + forward[Side.RIGHT]
-        if not pushes:
+    # ------------------------------------------------------------------ body
+    def _move_body(self, targets: np.ndarray, pushing: np.ndarray) -> None:
+        """``tracking`` of a Gauss-Newton step toward the stance legs' equilibrium.
+
+        Unknowns dq = (dx, dy, dyaw of the head, dphi_2..dphi_N).  A stance tip w fixed in
+        the world is seen from trunk i at p = R_i^T (w - c_i); translating the head moves
+        it by -R_i^T dt, turning the chain by dr about a point o (the head's centre for the
+        head's yaw, joint k for phi_k, k <= i) by -dr J R_i^T (w - o).
+        """
+        legs = np.nonzero(pushing)[0]
+        if legs.size == 0:
             return
-        # The chain only advances (a chain driven backward along its path jackknifes).
-        ds = max(0.0, self.tracking * float(np.mean(pushes)))
-        lateral = self.tracking * float(np.mean(head_lateral)) if head_lateral else 0.0
-        dtheta = 0.0
-        if forward[Side.LEFT] and forward[Side.RIGHT]:
-            dtheta = self.tracking * float(np.mean(forward[Side.RIGHT]) - np.mean(forward[Side.LEFT])) / self.track
-        pose = self.pose[0]
-        pose[2] += dtheta
-        c, s = math.cos(pose[2]), math.sin(pose[2])
-        pose[0] += ds * c - lateral * s
-        pose[1] += ds * s + lateral * c
-        self._follow_path()
-
-    def _follow_path(self) -> None:
-        """Every other trunk follows the path the head's centre has traced (FCP's ideal)."""
-        head = self.pose[0, :2].copy()
-        step = float(np.linalg.norm(head - self.path[-1]))
-        if step > 1e-12:
-            self.path.append(head)
-            self.arc.append(self.arc[-1] + step)
-        arc = np.asarray(self.arc)
-        pts = np.asarray(self.path)
-        s_head = arc[-1]
-
-        def at(s: float) -> np.ndarray:
-            return np.array([np.interp(s, arc, pts[:, 0]), np.interp(s, arc, pts[:, 1])])
-
-        for i in range(1, self.n):
-            centre_s = s_head - 2.0 * self.l * i
-            front, rear = at(centre_s + self.l), at(centre_s - self.l)
-            self.pose[i, :2] = at(centre_s)
-            d = front - rear
-            if float(d @ d) > 1e-18:
-                self.pose[i, 2] = math.atan2(d[1], d[0])
-        # Keep only the part of the path the tail still needs.
-        keep = int(np.searchsorted(arc, s_head - 2.0 * self.l * self.n - 1.0)) - 1
-        if keep > 0:
-            del self.path[:keep], self.arc[:keep]
+        n = self.n
+        trunk = self.trunk_of[legs]
+        tips = self._world_to_leg(self.tip_world)[legs]
+        lead = (self.diag[legs] * (targets[legs] - tips))[:, :2]        # requested tip motion, B_i
+        rt = np.transpose(self.rot2[trunk], (0, 2, 1))                   # R_i^T, (m, 2, 2)
+        w = self.tip_world[legs, :2]
+        a = np.zeros((legs.size, 2, n + 2))
+        a[:, :, 0:2] = -rt
+        pivots = np.concatenate([self.centre[:1], self.joint[1:]])       # o of head yaw, phi_2..N
+        v = np.einsum('mab,mkb->mka', rt, w[:, None, :] - pivots[None, :, :])   # R^T (w - o)
+        jv = np.stack([-v[..., 1], v[..., 0]], axis=-1)                  # J R^T (w - o)
+        mask = np.arange(n)[None, :] <= trunk[:, None]                   # chain pivots before trunk i
+        a[:, :, 2:] = -np.transpose(jv * mask[..., None], (0, 2, 1))
+        a = a.reshape(-1, n + 2)
+        b = lead.reshape(-1)
+        h = a.T @ a + DAMPING * np.eye(n + 2)
+        g = a.T @ b
+        if n > 1 and self.yaw_spring > 0.0:                              # yaw_spring (phi + dphi)^2
+            idx = np.arange(3, n + 2)
+            h[idx, idx] += self.yaw_spring
+            g[idx] -= self.yaw_spring * self.phi[1:]
+        dq = self.tracking * np.linalg.solve(h, g)
+        self.head += dq[:3]
+        self.phi[1:] += dq[3:]
+        self._update_chain()
 
     # ------------------------------------------------------------------ observation
     def trunk_poses(self) -> np.ndarray:
         out = np.zeros((self.n, 7))
-        for i in range(self.n):
-            out[i, :3] = self._trunk_position(i)
-            out[i, 3:] = _yaw_quat(float(self.pose[i, 2]))
+        out[:, :2] = self.centre
+        out[:, 2] = self.height
+        out[:, 5] = np.sin(self.yaw / 2.0)
+        out[:, 6] = np.cos(self.yaw / 2.0)
         return out
 
     def tip_world_positions(self) -> np.ndarray:
-        return np.array([self.tip_world[j] if self.stance[j] else self._leg_to_world(j, self.tip_leg[j])
-                         for j in range(len(self.ids))])
+        return np.where(self.stance[:, None], self.tip_world, self._leg_to_world(self.tip_leg))

@@ -17,39 +17,97 @@ import json
 import sys
 import time
 
+import numpy as np
 import yaml
 
 from fcp_gait_ros.allocation import parse_command
 from fcp_gait_ros.config import ConfigError, load_config, replace_flat
 from fcp_gait_ros.kinematic_plant import DEFAULT_SWING_SPEED, DEFAULT_TRACKING, KinematicPlant
 from fcp_gait_ros.lockstep import DirectLoop
-from fcp_gait_ros.metrics import RunMetrics
+from fcp_gait_ros.control_area import control_area
+from fcp_gait_ros.metrics import RunMetrics, percentiles
+from fcp_gait_ros.pose import quat_to_matrix
 
 __all__ = ["run_verification", "main"]
 
-#: A leg that stays this long in one mode counts as a deadlock [s].
+#: A leg that stays this long in one mode counts as a deadlock [s].  The longest normal
+#: stay is a stance that waits for the relay wave to come back to the leg: ~8 s at N = 3,
+#: ~17 s at N = 20 on this harness (docs/verification.md).
 DEADLOCK_S = 20.0
+#: A relayed point farther than this outside A_i was clamped into it by the automaton [m].
+CLAMP_TOLERANCE_M = 1e-3
+
+
+class RelayAudit:
+    """Splits the relay errors of RunMetrics by whether the relayed point was allowed.
+
+    At every landing of a leg i > 1 (mode 3 -> 4) it takes, like RunMetrics, the fore leg's
+    contact point moved 2R backward along the fore trunk's x axis, and expresses it in the
+    landing leg's frame C_i^s.  If that point lies outside A_i, the automaton clamped
+    P_new_i into A_i ("the area in which the leg tip is permitted to contact a terrain",
+    automaton._update), and the landing is off the relayed point *by design*; those
+    landings are counted in ``relay_clamped_landings`` with their clamp distance, and
+    ``relay_error_unclamped_m`` holds the errors of all the others.
+    """
+
+    def __init__(self, cfg, plant: KinematicPlant):
+        self.plant, self.radius = plant, cfg.gait.relay_offset_radius_m
+        self.area = control_area(cfg)
+        self.prev_modes = None
+        self.unclamped: list[float] = []
+        self.clamp_m: list[float] = []
+
+    def on_tick(self, k, states, commands) -> None:
+        modes = [c.mode for c in commands]
+        if self.prev_modes is not None:
+            tips = self.plant.tip_world_positions()
+            poses = self.plant.trunk_poses()
+            for j, (was, now) in enumerate(zip(self.prev_modes, modes)):
+                if j < 2 or not (was == 3 and now == 4):
+                    continue
+                backward = -quat_to_matrix(poses[j // 2 - 1, 3:7])[:, 0]
+                relayed = tips[j - 2] + 2.0 * self.radius * backward
+                error = float(np.linalg.norm(tips[j] - relayed))
+                in_leg = self.plant._one_world_to_leg(j, relayed)
+                clamp = float(np.linalg.norm(in_leg - np.clip(in_leg, self.area.lower, self.area.upper)))
+                if clamp > CLAMP_TOLERANCE_M:
+                    self.clamp_m.append(clamp)
+                else:
+                    self.unclamped.append(error)
+        self.prev_modes = modes
+
+    def summary(self) -> dict:
+        return {"relay_error_unclamped_m": percentiles(self.unclamped),
+                "relay_clamped_landings": len(self.clamp_m),
+                "relay_clamp_m": percentiles(self.clamp_m)}
 
 
 def run_verification(cfg, ticks: int, commands: list[str], tracking: float = DEFAULT_TRACKING,
-                     swing_speed: float = DEFAULT_SWING_SPEED) -> dict:
-    """Run the harness and return its summary dict."""
+                     swing_speed: float = DEFAULT_SWING_SPEED, yaw_spring: float | None = None,
+                     deadlock_s: float = DEADLOCK_S) -> dict:
+    """Run the harness and return its summary dict (the ticks split evenly between the
+    commands, in order)."""
     dt = cfg.sim.control_dt_s
     phase_ticks = max(1, ticks // max(1, len(commands)))
     schedule = [(k * phase_ticks, parse_command(c)) for k, c in enumerate(commands)]
-    plant = KinematicPlant(cfg, tracking=tracking, swing_speed=swing_speed)
+    plant = KinematicPlant(cfg, tracking=tracking, swing_speed=swing_speed, yaw_spring=yaw_spring)
     metrics = RunMetrics(cfg.robot.segments, dt, cfg.gait.relay_offset_radius_m,
-                         deadlock_ticks=int(DEADLOCK_S / dt),
+                         deadlock_ticks=int(round(deadlock_s / dt)),
                          phases=[(k * dt, c.name.lower()) for k, c in schedule])
+    relay = RelayAudit(cfg, plant)
     loop = DirectLoop(cfg, plant, schedule, observers=[
         lambda k, states, cmds: metrics.on_tick(k, [c.mode for c in cmds], plant.trunk_poses(),
-                                                plant.tip_world_positions())])
+                                                plant.tip_world_positions()),
+        relay.on_tick])
     start = time.perf_counter()
     loop.run(ticks)
     summary = metrics.summary()
+    summary.update(relay.summary())
     summary.update({"segments": cfg.robot.segments, "commands": commands,
                     "tracking": tracking, "swing_speed_mps": swing_speed,
+                    "yaw_spring_m2": round(plant.yaw_spring, 6), "deadlock_s": deadlock_s,
                     "in_mode_4_guard": cfg.gait.in_mode_4_guard,
+                    "lift_when_fore_ready": cfg.gait.lift_when_fore_ready,
                     "slip_events": plant.slips, "slip_m": round(plant.slip_m, 4),
                     "wall_time_s": round(time.perf_counter() - start, 3)})
     return summary
@@ -68,8 +126,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--config", default=None, help="parameter file (default: config/fcp_gait.yaml)")
     parser.add_argument("--guard", choices=("partner_in_stance", "literal"), default=None,
                         help="reading of the In-Mode-4 guard (default: the config's)")
-    parser.add_argument("--tracking", type=float, default=DEFAULT_TRACKING)
-    parser.add_argument("--swing-speed", type=float, default=DEFAULT_SWING_SPEED)
+    parser.add_argument("--tracking", type=float, default=DEFAULT_TRACKING,
+                        help="fraction of the step to the stance legs' equilibrium the body makes per tick")
+    parser.add_argument("--swing-speed", type=float, default=DEFAULT_SWING_SPEED,
+                        help="speed of a swing tip relative to its trunk [m/s]")
+    parser.add_argument("--yaw-spring", type=float, default=None,
+                        help="intersegment yaw springs over leg stiffness [m^2/rad^2] (default: k_y l^2 / K_p)")
+    parser.add_argument("--deadlock-s", type=float, default=DEADLOCK_S,
+                        help="a leg this long in one mode is a deadlock [s]")
     parser.add_argument("--param", action="append", default=[], metavar="KEY:=VALUE",
                         help="override one parameter of the config (repeatable), e.g. gait.allocation.front_x_m:=0.5")
     parser.add_argument("--json", action="store_true", help="print the JSON object only")
@@ -80,6 +144,10 @@ def main(argv: list[str] | None = None) -> int:
             parse_command(c)
         if args.ticks <= 0:
             raise ValueError("--ticks must be positive")
+        if not 0.0 < args.tracking <= 1.0 or args.swing_speed <= 0.0 or args.deadlock_s <= 0.0 \
+                or (args.yaw_spring is not None and args.yaw_spring < 0.0):
+            raise ValueError("--tracking must lie in (0, 1], --swing-speed and --deadlock-s be "
+                             "positive, --yaw-spring not negative")
         cfg = load_config(args.config)
         overrides = {}
         if args.segments is not None:
@@ -96,7 +164,8 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, ConfigError) as exc:
         print(f"verify: error: {exc}", file=sys.stderr)
         return 2
-    summary = run_verification(cfg, args.ticks, commands, args.tracking, args.swing_speed)
+    summary = run_verification(cfg, args.ticks, commands, args.tracking, args.swing_speed,
+                               args.yaw_spring, args.deadlock_s)
     if args.json:
         print(json.dumps(summary))
     else:
