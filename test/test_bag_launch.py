@@ -277,3 +277,25 @@ def test_resim_of_a_bag_without_parameters_is_a_clear_error(run, mprocs, tmp_pat
     errors = [ln for ln in out.splitlines() if ln.startswith("fcp-bag: error:")]
     assert len(errors) == 1 and "no 'parameters'" in errors[0], out
     assert "Traceback" not in out
+
+
+def test_resim_of_a_recovered_interrupted_bag_compares_what_it_holds(run, mprocs, tmp_path):
+    """A recording cut off mid-run (as by kill -9), recovered: no result record, no final
+    status; resim re-runs only as far as the bag goes and compares that part."""
+    bag, _, _ = run
+    cut = tmp_path / "cut.mcap"
+    data = bag.read_bytes()
+    cut.write_bytes(data[: len(data) * 2 // 3])
+    rc, out = _cli(mprocs, "recover", cut, "-o", tmp_path / "fixed.mcap", name="recover", timeout=60)
+    assert rc == 0, out
+    report = tmp_path / "resim.json"
+    rc, out = _cli(mprocs, "resim", tmp_path / "fixed.mcap", "--json", report, name="resim-cut", timeout=150)
+    assert rc == 0, out
+    r = json.loads(report.read_text())
+    assert r["recorded_trajectory_sha256"] is None and 0 < r["ticks"] < TICKS
+    from fcp_gait_ros.bag import BagReader
+    with BagReader(tmp_path / "fixed.mcap") as reader:
+        held = reader.topics()["/fcp/trunk_poses"].message_count
+    assert r["pose_samples"] == held > 0 and r["pose_samples_differing"] == 0
+    assert any(f"the bag ends at tick {r['ticks'] - 1} of the run's {TICKS}" in n for n in r["notes"]), r["notes"]
+    assert re.search(rf"^EQUAL: all {r['pose_samples']} recorded trunk-pose samples are bit-identical$", out, re.M), out

@@ -135,6 +135,21 @@ def resimulate(path, *, progress=None, log=None) -> dict:
     summary = (result.get("summary") or {})
     misses = summary.get("deadline_misses", (result.get("status") or {}).get("deadline_misses"))
     notes = list(sched.notes)
+    if not recorded_hash:
+        # no result record and no final status: a recording that ended early (a killed
+        # recorder, a recovered file); re-simulate only as far as the bag goes
+        last = max([*recorded_poses, *sched.steering, 0]) + 1
+        if last < ticks:
+            notes.append(f"the bag ends at tick {last - 1} of the run's {ticks} (recording "
+                         f"interrupted?): re-simulated {last} ticks, compared up to there")
+            ticks = last
+    recorded_rev = spec.metadata.get("git_revision")
+    if recorded_rev:
+        from fcp_gait_ros.bag.writer import git_revision
+        current = git_revision()
+        if recorded_rev != current or current.endswith("+dirty"):
+            notes.append(f"recorded at git revision {recorded_rev}, re-simulated at {current}: a "
+                         "change of the code (or uncommitted changes) can make the runs differ")
     if misses:
         notes.append(f"the recorded run had {misses} deadline miss(es): it is not deterministic, "
                      "a difference is expected")
