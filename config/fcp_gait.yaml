@@ -71,7 +71,7 @@
         outer_y_m: 0.3             # Y_out: lateral coordinate of the outer leg's point in a turn
         obstacle_clearance_m: 0.1  # H: the tip passes this high above a new point on an obstacle
         probe_spacing_m: 0.1       # the height probe looks this far apart beyond the forward point (not in the paper)
-        hold_heading: true         # turn the points toward a reference heading (not in the paper; "Heading")
+        hold_heading: false        # true: turn the points toward a reference heading (not in the paper; docs/paper-notes.md "Heading")
         turn_rate_rad_per_s: 0.1   # the reference heading's turn rate during left / right
       propulsion:                  # section V.B and VI.B (Delta_1); deviation: paper 0.02 / 0.04 / 0.01 ("Stance")
         straight_m: 0.008          # both sides, walking straight

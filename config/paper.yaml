@@ -10,7 +10,6 @@
     gait:
       allocation:
         front_x_m: 0.5             # X_fr of Table II (shipped: 0.35, "Cycle budget")
-        hold_heading: false        # the paper places the forward point straight ahead
       propulsion:                  # Delta_1 of VI.B (shipped: 0.008 / 0.016 / 0.004, "Stance")
         straight_m: 0.02
         turn_fast_m: 0.04
