@@ -1,0 +1,57 @@
+"""Short versions of the shipped scenarios, run in the direct layout (no ROS), for the gait
+regression tests (test_gait_regression.py).  ``python test/gait_short_runs.py NAME`` prints
+the measured figures of one run as JSON -- the numbers the thresholds were derived from.
+"""
+from __future__ import annotations
+
+import json
+import sys
+import time
+
+import numpy as np
+
+from fcp_gait_ros.config import load_config
+from fcp_gait_ros.lockstep import DirectLoop, schedule_ticks
+from fcp_gait_ros.runner import SimulationRun
+from fcp_gait_ros.scenario import load_scenario, parse_scenario
+
+#: name -> (scenario dict overrides or shipped name, sim seconds)
+SHORT_RUNS = {
+    "flat": ("flat", 12.0),
+    # forward 2 s, left 10 s, right 10 s: both turns on a body already walking
+    "turn": ({"name": "turn_short", "duration_s": 22.0, "terrain": {"type": "flat"},
+              "commands": [{"t": 0.0, "command": "forward"}, {"t": 2.0, "command": "left"},
+                           {"t": 12.0, "command": "right"}]}, 22.0),
+    "stairs": ("stairs", 12.0),
+    "box": ("box", 12.0),
+    "rough": ("rough", 12.0),
+}
+
+
+def run_short(name: str) -> dict:
+    """The run summary of the short run ``name`` plus the head's highest trunk z [m]."""
+    spec, duration = SHORT_RUNS[name]
+    scenario = load_scenario(spec) if isinstance(spec, str) else parse_scenario(spec)
+    cfg = load_config()
+    dt = cfg.sim.control_dt_s
+    run = SimulationRun(cfg, scenario, keep_history=False)
+    try:
+        head_z = []
+        loop = DirectLoop(cfg, run, schedule_ticks([(c.t, c.value) for c in scenario.commands], dt),
+                          observers=[lambda k, s, c: head_z.append(float(run.sim.trunk_poses()[0, 2]))])
+        start = time.perf_counter()
+        loop.run(int(round(duration / dt)))
+        summary = run.summary("direct", time.perf_counter() - start)
+        summary["head_max_z_m"] = max(head_z)
+        summary["head_z0_m"] = head_z[0]
+        return summary
+    finally:
+        run.close()
+
+
+if __name__ == "__main__":
+    out = run_short(sys.argv[1])
+    print(json.dumps({k: out[k] for k in ("forward_m", "lateral_m", "heading_change_deg", "fallen",
+                                          "fallen_reason", "relay_error_m", "steps_per_leg",
+                                          "coupled_swing_violations", "phases", "head_max_z_m",
+                                          "head_z0_m", "rtf")}, default=float))
