@@ -50,7 +50,7 @@ from fcp_gait_ros.lockstep import leg_ids
 from fcp_gait_ros.messages import LegCommand, LegState
 
 __all__ = ["KinematicPlant", "DEFAULT_TRACKING", "DEFAULT_SWING_SPEED", "default_yaw_spring",
-           "batch_forward", "batch_inverse"]
+           "leg_stiffness", "friction_force_cap", "batch_forward", "batch_inverse"]
 
 #: Fraction of the step to the stance legs' equilibrium the body makes per tick.
 DEFAULT_TRACKING = 0.1
@@ -60,10 +60,37 @@ DEFAULT_SWING_SPEED = 1.0
 DAMPING = 1e-6
 #: A tip this close above the ground touches it [m].
 CONTACT_TOLERANCE_M = 1e-9
+#: The friction-limited equilibrium is solved by iteratively reweighted least squares;
+#: it stops when no leg changes between holding and sliding, or after this many passes.
+FRICTION_ITERATIONS = 30
 
 
 def _yaw_quat(yaw: float) -> np.ndarray:
     return np.array([0.0, 0.0, math.sin(yaw / 2.0), math.cos(yaw / 2.0)])
+
+
+def _lever_squared(cfg) -> float:
+    """l^2: squared lever from motor 2 to P_target [m^2]."""
+    target = modes.target_point(cfg.gait, Side.LEFT)
+    return (math.hypot(float(target[0]), float(target[1])) - cfg.robot.link_lengths[0]) ** 2 \
+        + float(target[2]) ** 2
+
+
+def leg_stiffness(cfg) -> float:
+    """Cartesian stiffness of a PD stance leg at its tip, K_p / l^2 [N/m] (eq. (1))."""
+    return cfg.gait.kp / _lever_squared(cfg)
+
+
+def friction_force_cap(cfg, stance_legs: int) -> float:
+    """Coulomb limit of one stance tip's horizontal force [N]: mu * m g / (legs on the ground).
+
+    mu is the tip's times the ground's friction coefficient (PyBullet multiplies them),
+    m the simulated robot's mass (sim.model.total_mass), shared equally by the stance legs.
+    """
+    from fcp_gait_ros.sim.model import total_mass
+    m = cfg.robot.materials
+    mu = m.tip_friction * m.ground_friction
+    return mu * total_mass(cfg) * cfg.sim.gravity_mps2 / max(1, stance_legs)
 
 
 def default_yaw_spring(cfg) -> float:
@@ -73,11 +100,7 @@ def default_yaw_spring(cfg) -> float:
     from motor 2 to P_target; a yaw spring of k_y [N m/rad] bent by phi stores
     k_y phi^2 / 2, as much as a leg displaced by phi * sqrt(k_y l^2 / K_p).
     """
-    robot, gait = cfg.robot, cfg.gait
-    target = modes.target_point(gait, Side.LEFT)
-    lever2 = (math.hypot(float(target[0]), float(target[1])) - robot.link_lengths[0]) ** 2 \
-        + float(target[2]) ** 2
-    return robot.intersegment.yaw_stiffness_nm_per_rad * lever2 / gait.kp
+    return cfg.robot.intersegment.yaw_stiffness_nm_per_rad * _lever_squared(cfg) / cfg.gait.kp
 
 
 # ----------------------------------------------------------------------------- batch IK / FK
@@ -137,7 +160,8 @@ class KinematicPlant:
     """Planar chain of N trunks with 2N ideal legs (see module docstring)."""
 
     def __init__(self, cfg, tracking: float = DEFAULT_TRACKING,
-                 swing_speed: float = DEFAULT_SWING_SPEED, yaw_spring: Optional[float] = None):
+                 swing_speed: float = DEFAULT_SWING_SPEED, yaw_spring: Optional[float] = None,
+                 friction: bool = True):
         if not 0.0 < tracking <= 1.0:
             raise ValueError(f"tracking must lie in (0, 1], got {tracking}")
         if swing_speed <= 0.0:
@@ -150,6 +174,8 @@ class KinematicPlant:
         self.swing_speed = swing_speed
         self.swing_step = swing_speed * cfg.sim.control_dt_s
         self.yaw_spring = default_yaw_spring(cfg) if yaw_spring is None else float(yaw_spring)
+        self.friction = bool(friction)
+        self.stiffness = leg_stiffness(cfg)                       # N/m per stance leg
         self.geometry = kinematics.LegGeometry.from_robot(cfg.robot)
         self.w, self.l = cfg.robot.half_width_m, cfg.robot.joint_offset_m
         self.height = cfg.gait.control_area.lz_m / 2.0          # leg origin above tip centres
@@ -171,6 +197,7 @@ class KinematicPlant:
         self.tip_world[:, 2] = 0.0
         self.commands: list[LegCommand] | None = None
         self.slips, self.slip_m = 0, 0.0                          # legs x ticks slipping, distance
+        self.friction_slips, self.friction_slip_m = 0, 0.0        # ... of those, over the friction cap
         self._refresh()
 
     # ------------------------------------------------------------------ chain
@@ -314,12 +341,21 @@ class KinematicPlant:
 
     # ------------------------------------------------------------------ body
     def _move_body(self, targets: np.ndarray, pushing: np.ndarray) -> None:
-        """``tracking`` of a Gauss-Newton step toward the stance legs' equilibrium.
+        """``tracking`` of the step toward the stance legs' friction-limited equilibrium.
 
         Unknowns dq = (dx, dy, dyaw of the head, dphi_2..dphi_N).  A stance tip w fixed in
         the world is seen from trunk i at p = R_i^T (w - c_i); translating the head moves
         it by -R_i^T dt, turning the chain by dr about a point o (the head's centre for the
         head's yaw, joint k for phi_k, k <= i) by -dr J R_i^T (w - o).
+
+        Each leg is a spring of stiffness k (``stiffness``) between its tip and its set
+        point: after the step its residual r_j = lead_j - A_j dq pulls the tip with k r_j.
+        Coulomb friction holds a tip only up to ``friction_force_cap`` (F): a leg whose
+        spring force would exceed it slides, and then pushes the body with exactly F along
+        r_j.  The equilibrium of those capped springs and the yaw springs minimises a Huber
+        energy (quadratic up to |r_j| = F/k, linear beyond), solved here by iteratively
+        reweighted least squares.  The sliding tips move ``tracking`` of their excess
+        (|r_j| - F/k along r_j) in the world, as the body moves ``tracking`` of dq.
         """
         legs = np.nonzero(pushing)[0]
         if legs.size == 0:
@@ -337,15 +373,41 @@ class KinematicPlant:
         jv = np.stack([-v[..., 1], v[..., 0]], axis=-1)                  # J R^T (w - o)
         mask = np.arange(n)[None, :] <= trunk[:, None]                   # chain pivots before trunk i
         a[:, :, 2:] = -np.transpose(jv * mask[..., None], (0, 2, 1))
-        a = a.reshape(-1, n + 2)
-        b = lead.reshape(-1)
-        h = a.T @ a + DAMPING * np.eye(n + 2)
-        g = a.T @ b
+        h0 = DAMPING * np.eye(n + 2)
+        g0 = np.zeros(n + 2)
         if n > 1 and self.yaw_spring > 0.0:                              # yaw_spring (phi + dphi)^2
             idx = np.arange(3, n + 2)
-            h[idx, idx] += self.yaw_spring
-            g[idx] -= self.yaw_spring * self.phi[1:]
-        dq = self.tracking * np.linalg.solve(h, g)
+            h0[idx, idx] += self.yaw_spring
+            g0[idx] -= self.yaw_spring * self.phi[1:]
+        weight = np.ones(legs.size)
+        cap = friction_force_cap(self.cfg, legs.size) / self.stiffness if self.friction else math.inf
+        sliding = np.zeros(legs.size, dtype=bool)
+        for _ in range(FRICTION_ITERATIONS):
+            aw = a * weight[:, None, None]
+            h = h0 + np.einsum('mai,maj->ij', aw, a)
+            g = g0 + np.einsum('mai,ma->i', aw, lead)
+            dq = np.linalg.solve(h, g)
+            if not self.friction:
+                break
+            resid = lead - np.einsum('mai,i->ma', a, dq)
+            norm = np.linalg.norm(resid, axis=1)
+            now = norm > cap
+            weight_new = np.where(now, cap / np.maximum(norm, 1e-300), 1.0)
+            converged = np.array_equal(now, sliding) and np.allclose(weight_new, weight, rtol=1e-9, atol=0.0)
+            sliding, weight = now, weight_new
+            if converged:
+                break
+        if self.friction and sliding.any():
+            excess = self.tracking * (norm[sliding] - cap)
+            move_b = resid[sliding] / norm[sliding, None] * excess[:, None]     # in B_i
+            move_w = np.einsum('mab,mb->ma', self.rot2[trunk[sliding]], move_b)
+            self.tip_world[legs[sliding], :2] += move_w
+            self.slips += int(sliding.sum())
+            self.friction_slips += int(sliding.sum())
+            dist = float(np.sum(excess))
+            self.slip_m += dist
+            self.friction_slip_m += dist
+        dq = self.tracking * dq
         self.head += dq[:3]
         self.phi[1:] += dq[3:]
         self._update_chain()

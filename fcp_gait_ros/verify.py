@@ -22,7 +22,8 @@ import yaml
 
 from fcp_gait_ros.allocation import parse_command
 from fcp_gait_ros.config import ConfigError, load_config, replace_flat
-from fcp_gait_ros.kinematic_plant import DEFAULT_SWING_SPEED, DEFAULT_TRACKING, KinematicPlant
+from fcp_gait_ros.kinematic_plant import (DEFAULT_SWING_SPEED, DEFAULT_TRACKING, KinematicPlant,
+                                          friction_force_cap)
 from fcp_gait_ros.lockstep import DirectLoop
 from fcp_gait_ros.control_area import control_area
 from fcp_gait_ros.metrics import RunMetrics, percentiles
@@ -84,13 +85,14 @@ class RelayAudit:
 
 def run_verification(cfg, ticks: int, commands: list[str], tracking: float = DEFAULT_TRACKING,
                      swing_speed: float = DEFAULT_SWING_SPEED, yaw_spring: float | None = None,
-                     deadlock_s: float = DEADLOCK_S) -> dict:
+                     deadlock_s: float = DEADLOCK_S, friction: bool = True) -> dict:
     """Run the harness and return its summary dict (the ticks split evenly between the
     commands, in order)."""
     dt = cfg.sim.control_dt_s
     phase_ticks = max(1, ticks // max(1, len(commands)))
     schedule = [(k * phase_ticks, parse_command(c)) for k, c in enumerate(commands)]
-    plant = KinematicPlant(cfg, tracking=tracking, swing_speed=swing_speed, yaw_spring=yaw_spring)
+    plant = KinematicPlant(cfg, tracking=tracking, swing_speed=swing_speed, yaw_spring=yaw_spring,
+                           friction=friction)
     metrics = RunMetrics(cfg.robot.segments, dt, cfg.gait.relay_offset_radius_m,
                          deadlock_ticks=int(round(deadlock_s / dt)),
                          phases=[(k * dt, c.name.lower()) for k, c in schedule])
@@ -109,6 +111,10 @@ def run_verification(cfg, ticks: int, commands: list[str], tracking: float = DEF
                     "in_mode_4_guard": cfg.gait.in_mode_4_guard,
                     "lift_when_fore_ready": cfg.gait.lift_when_fore_ready,
                     "slip_events": plant.slips, "slip_m": round(plant.slip_m, 4),
+                    "friction": friction, "leg_stiffness_n_per_m": round(plant.stiffness, 1),
+                    "friction_cap_all_stance_n": round(friction_force_cap(cfg, 2 * cfg.robot.segments), 2),
+                    "friction_slip_events": plant.friction_slips,
+                    "friction_slip_m": round(plant.friction_slip_m, 4),
                     "wall_time_s": round(time.perf_counter() - start, 3)})
     return summary
 
@@ -134,6 +140,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="intersegment yaw springs over leg stiffness [m^2/rad^2] (default: k_y l^2 / K_p)")
     parser.add_argument("--deadlock-s", type=float, default=DEADLOCK_S,
                         help="a leg this long in one mode is a deadlock [s]")
+    parser.add_argument("--no-friction", action="store_true",
+                        help="stance tips hold any force (the body model before the friction cap)")
     parser.add_argument("--param", action="append", default=[], metavar="KEY:=VALUE",
                         help="override one parameter of the config (repeatable), e.g. gait.allocation.front_x_m:=0.5")
     parser.add_argument("--json", action="store_true", help="print the JSON object only")
@@ -165,7 +173,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"verify: error: {exc}", file=sys.stderr)
         return 2
     summary = run_verification(cfg, args.ticks, commands, args.tracking, args.swing_speed,
-                               args.yaw_spring, args.deadlock_s)
+                               args.yaw_spring, args.deadlock_s, friction=not args.no_friction)
     if args.json:
         print(json.dumps(summary))
     else:
