@@ -2,19 +2,19 @@
 
 Part 1, the idealised body (fcp_gait_ros.kinematic_plant) is what it claims to be:
 its batch IK/FK equal fcp_gait_ros.kinematics; the trunks form a chain whose joint
-angles are the phi_i of frames.fore_to_leg; stance tips stay fixed in the world; swing
-tips reach their targets and touch down where their path meets the ground; the body
-moves as the stance legs push it (straight for equal leads, turning left when the right
-legs lead more, as V.B says).
+angles are the phi_i of frames.fore_to_leg; stance tips below the friction cap stay
+fixed in the world, a tip whose spring force would exceed mu m g / (stance legs) slides
+until it pulls with exactly that force; swing tips reach their targets and touch down
+where their path meets the ground; the body moves as the stance legs push it (straight
+for equal leads, turning left when the right legs lead more, as V.B says).
 
-Part 2, the automata on that body (fcp_gait_ros.verify.run_verification), N = 3, 5, 10,
-20: every leg steps, no deadlock, zero coupled-swing violations, relay error below the
-tip radius, and a left command turns left, a right command right.  With the shipped
-configuration the harness jams in the first stride (gait.lift_when_fore_ready, see JAM
-below and docs/verification.md, "The shipped gait jams"): that case is a strict xfail,
-so it fails loudly once the gait is fixed, and the jam itself is pinned by a test.  The
-same checks with the paper's Fig. 7 lift rule (lift on the rear leg's Contact alone)
-pass, which shows the body model is not the cause.
+Part 2, the automata on that body (fcp_gait_ros.verify.run_verification), shipped
+configuration, N = 3, 5, 10, 20: every leg steps, no deadlock, zero coupled-swing
+violations, relay error below the tip radius, and a left command turns left, a right
+command right.  With feet that hold any force (``friction=False``, the body model before
+the friction cap) the shipped gait jams in its first stride (gait.lift_when_fore_ready,
+docs/verification.md, "Why the friction cap matters"); that jam is pinned by a test.
+The paper's Fig. 7 lift rule passes the same checks (N = 3).
 """
 from __future__ import annotations
 
@@ -31,7 +31,8 @@ from fcp_gait_ros import frames, kinematics, modes
 from fcp_gait_ros.config import load_config, replace_flat
 from fcp_gait_ros.frames import Side
 from fcp_gait_ros.kinematic_plant import (KinematicPlant, batch_forward, batch_inverse,
-                                          default_yaw_spring)
+                                          default_yaw_spring, friction_force_cap, leg_stiffness)
+from fcp_gait_ros.sim.model import total_mass
 from fcp_gait_ros.lockstep import DirectLoop, leg_index
 from fcp_gait_ros.messages import Command, LegCommand
 from fcp_gait_ros.verify import RelayAudit, is_clean, main, run_verification
@@ -40,14 +41,6 @@ CFG = load_config()
 GEOM = kinematics.LegGeometry.from_robot(CFG.robot)
 TIP_RADIUS = CFG.robot.tip.radius_m
 FIG7 = {"gait.lift_when_fore_ready": False}      # the paper's Fig. 7: lift on Contact alone
-
-JAM = ("shipped gait.lift_when_fore_ready jams the idealised body in its first stride: from "
-       "VI.A's start (all tips at x = 0) the stepping wave runs tail to head, every leg 2..N "
-       "lands just behind its fore leg's old point, 0.27 m before P_target, but may lift "
-       "only once leg 1's new point (X_fr ahead) has come 0.33 m back into its reach; "
-       "it reaches P_target first, is braced there and holds the body, which alone could "
-       "bring that point (docs/verification.md, 'The shipped gait jams')")
-
 
 def cfg_for(segments: int, **overrides) -> object:
     return replace_flat(CFG, {"robot.segments": segments, **overrides})
@@ -241,9 +234,10 @@ def test_a_mode_3_target_above_the_ground_hovers_and_modes_1_2_never_go_below_it
 
 
 def test_stance_tips_stay_fixed_in_the_world_during_a_run():
-    """Whole automata on the body: a tip on the ground does not move unless it slips."""
+    """Whole automata on the body with rigid feet (no friction cap): a tip on the ground
+    does not move unless it slips out of reach."""
     cfg = cfg_for(3, **FIG7)
-    plant = KinematicPlant(cfg)
+    plant = KinematicPlant(cfg, friction=False)
     seen = {}
 
     def observe(k, states, commands):
@@ -262,6 +256,61 @@ def test_stance_tips_stay_fixed_in_the_world_during_a_run():
                 assert np.array_equal(p0, p1), (j, k0)
                 moved += 1
     assert moved > 1000 and plant.head[0] > 0.05
+
+
+def test_friction_cap_is_mu_m_g_over_the_stance_legs_and_the_spring_is_kp_over_l2():
+    cfg = cfg_for(3)
+    mu = CFG.robot.materials.tip_friction * CFG.robot.materials.ground_friction
+    assert friction_force_cap(cfg, 6) == pytest.approx(mu * total_mass(cfg) * CFG.sim.gravity_mps2 / 6)
+    assert friction_force_cap(cfg, 6) == pytest.approx(32.5, abs=0.1)       # N = 3, all on the ground
+    assert leg_stiffness(cfg) == pytest.approx(
+        CFG.gait.kp / ((math.hypot(0.3, CFG.gait.target_y_m) - 0.2) ** 2 + 0.2 ** 2))
+
+
+def _push_segment_2(plant, lead):
+    """Both legs of segment 2 lead their tips by ``lead`` straight back, the others hold."""
+    commands = _hold_commands(plant)
+    for side in Side:
+        j = leg_index(2, side)
+        target = plant.tip_in_leg(j) + np.array([frames.backward_sign(side) * lead, 0.0, 0.0])
+        commands[j] = _command(plant, j, target, 4)
+    plant.apply_commands(commands)
+    plant.step_tick()
+    return [kinematics.forward(GEOM, commands[leg_index(2, side)].desired_joint_angles, side)
+            for side in Side]                       # what the joints realise (the plant's P_hat)
+
+
+def test_a_leg_below_the_friction_cap_holds_its_tip():
+    """2 pushers of 5 mm against 4 holders: springs balance at 5/3 mm of body travel, the
+    pushers then pull with k * 3.3 mm = 17 N < 32.5 N, and no tip moves."""
+    plant = KinematicPlant(cfg_for(3), tracking=1.0)
+    tips0 = plant.tip_world_positions().copy()
+    _push_segment_2(plant, 0.005)
+    assert plant.head[0] == pytest.approx(2 * 0.005 / 6, rel=1e-6)
+    assert plant.slips == 0 and np.array_equal(plant.tip_world_positions(), tips0)
+
+
+def test_a_leg_over_the_friction_cap_slides_and_pulls_with_the_cap():
+    """2 pushers of 50 mm (k * 50 mm = 250 N) against 4 holders: with rigid feet the body
+    moves 2 * 50 / 6 mm; with the cap each pusher slides until it pulls with F, and the
+    holders balance 2 F with 4 k d, d = F / 2k; the holders' tips stay put."""
+    cfg = cfg_for(3)
+    rigid = KinematicPlant(cfg, tracking=1.0, friction=False)
+    _push_segment_2(rigid, 0.05)
+    assert rigid.head[0] == pytest.approx(2 * 0.05 / 6, rel=1e-6) and rigid.slips == 0
+    plant = KinematicPlant(cfg, tracking=1.0)
+    tips0 = plant.tip_world_positions().copy()
+    desired = _push_segment_2(plant, 0.05)
+    k, force = leg_stiffness(cfg), friction_force_cap(cfg, 6)
+    assert plant.head[0] == pytest.approx(force / (2 * k), rel=1e-6)
+    assert abs(plant.head[1]) < 1e-12 and abs(plant.head[2]) < 1e-12
+    assert plant.slips == plant.friction_slips == 2
+    for side, p_hat in zip(Side, desired):
+        j = leg_index(2, side)
+        assert np.linalg.norm(p_hat - plant.tip_in_leg(j)) == pytest.approx(force / k, rel=1e-6)
+    moved = np.linalg.norm(plant.tip_world_positions() - tips0, axis=1)
+    assert [j for j in range(6) if moved[j] > 0] == [leg_index(2, s) for s in Side]
+    assert plant.friction_slip_m == pytest.approx(2 * (0.05 - force / (2 * k) - force / k), rel=1e-6)
 
 
 # ============================================================================ part 2: the automata
@@ -289,24 +338,29 @@ RUNS = [(3, 2500, "forward", 10.0), (5, 2500, "right", 14.0), (10, 2500, "left",
 
 
 @pytest.fixture(scope="module")
-def fig7_runs():
-    return {n: run_verification(cfg_for(n, **FIG7), ticks, [command], deadlock_s=dead)
+def shipped_runs():
+    return {n: run_verification(cfg_for(n), ticks, [command], deadlock_s=dead)
             for n, ticks, command, dead in RUNS}
 
 
 @pytest.mark.parametrize("segments", [n for n, *_ in RUNS])
-def test_harness_is_clean_with_the_paper_fig7_gait(fig7_runs, segments):
-    _check_clean(fig7_runs[segments], segments)
+def test_harness_is_clean_with_the_shipped_gait(shipped_runs, segments):
+    _check_clean(shipped_runs[segments], segments)
+    assert shipped_runs[segments]["lift_when_fore_ready"] is True and shipped_runs[segments]["friction"]
 
 
-def test_left_turns_left_and_right_turns_right(fig7_runs):
-    assert fig7_runs[10]["phases"][0]["command"] == "left"
-    assert fig7_runs[10]["heading_change_deg"] > 5.0
-    assert fig7_runs[5]["phases"][0]["command"] == "right"
-    assert fig7_runs[5]["heading_change_deg"] < -5.0
+def test_left_turns_left_and_right_turns_right(shipped_runs):
+    assert shipped_runs[10]["phases"][0]["command"] == "left"
+    assert shipped_runs[10]["heading_change_deg"] > 5.0
+    assert shipped_runs[5]["phases"][0]["command"] == "right"
+    assert shipped_runs[5]["heading_change_deg"] < -5.0
     for n in (3, 20):                        # forward stays roughly straight
-        assert abs(fig7_runs[n]["heading_change_deg"]) < 10.0
-        assert fig7_runs[n]["forward_m"] > 0.3
+        assert abs(shipped_runs[n]["heading_change_deg"]) < 10.0
+        assert shipped_runs[n]["forward_m"] > 0.3
+
+
+def test_harness_is_clean_with_the_paper_fig7_gait():
+    _check_clean(run_verification(cfg_for(3, **FIG7), 2500, ["forward"], deadlock_s=10.0), 3)
 
 
 def test_relay_audit_tells_a_clamped_landing_from_a_missed_one():
@@ -329,17 +383,22 @@ def test_relay_audit_tells_a_clamped_landing_from_a_missed_one():
     assert out["relay_clamped_landings"] == 1 and out["relay_clamp_m"]["max"] > 0.1
 
 
-@pytest.mark.xfail(strict=True, reason=JAM)
-def test_harness_is_clean_with_the_shipped_gait():
-    summary = run_verification(cfg_for(3), 1500, ["forward"], deadlock_s=8.0)
-    _check_clean(summary, 3)
+def test_with_rigid_feet_the_shipped_gait_jams_and_with_friction_it_does_not():
+    """The same 15 s at N = 3: feet that hold any force deadlock (8 s threshold), feet
+    under the friction cap do not."""
+    rigid = run_verification(cfg_for(3), 1500, ["forward"], deadlock_s=8.0, friction=False)
+    assert rigid["deadlock"] and not is_clean(rigid) and rigid["slip_events"] == 0
+    capped = run_verification(cfg_for(3), 1500, ["forward"], deadlock_s=8.0)
+    _check_clean(capped, 3)
+    assert capped["friction_slip_events"] > 0
 
 
-def test_the_jam_is_a_braced_leg_waiting_for_its_fore_point():
-    """What the strict xfail above sees: the shipped gait stops in its first cycle with
-    every leg in stance, the body at a standstill and some leg behind P_target."""
+def test_the_rigid_feet_jam_is_a_braced_leg_waiting_for_its_fore_point():
+    """With rigid feet the shipped gait stops in its first cycle with every leg in stance,
+    the body at a standstill and some leg behind P_target: the braced legs hold the body
+    that alone could bring leg 1's new point into leg 2's reach."""
     cfg = cfg_for(3)
-    plant = KinematicPlant(cfg)
+    plant = KinematicPlant(cfg, friction=False)
     loop = DirectLoop(cfg, plant, [(0, Command.FORWARD)], [])
     loop.run(1200)
     head = plant.head.copy()
