@@ -8,25 +8,30 @@ commands, like the simulator, and never reads the automata.
   the two half-trunks through joint i (joint at +L in trunk i, -L in trunk i-1), so the
   joints never come apart.  Pitch is zero, every trunk stays L_z/2 above the ground
   plane of the tip centres (P_target's depth).
-* **Stance tips stay fixed in the world.**  A tip on the ground does not move; only the
-  trunks move relative to it.  If the body's motion carries a stance tip out of its
-  leg's reach (IK clamped), it slides to the nearest reachable point, as a real foot
-  slips (counted in ``slips`` / ``slip_m``).
+* **Stance tips hold up to the friction limit.**  A tip on the ground does not move
+  while its leg's force stays below the Coulomb cap F = mu m g / n (mu = tip x ground
+  friction of config ``robot.materials``, m = sim.model.total_mass, n = legs in mode-4
+  stance); a tip whose force would exceed F slides toward its set point until it pulls
+  with exactly F (counted in ``slips`` / ``slip_m`` and ``friction_slips`` /
+  ``friction_slip_m``).  If the body's motion carries a stance tip out of its leg's
+  reach (IK clamped), it slides to the nearest reachable point (counted in ``slips``).
+  ``friction=False`` gives the former rigid feet (any force held).
 * **The body moves as the stance legs push it.**  Each stance leg commanded in mode 4
-  asks for its tip to move, in its leg frame, from where it is to the commanded tip
-  (the forward kinematics of the commanded joint angles: eq. (5)'s P_hat, as the joints
-  can realise it).  With the tips fixed, that is a request on the chain's configuration.
-  Every tick the chain takes ``tracking`` times the Gauss-Newton step toward the
-  least-squares equilibrium of all those requests -- every leg the same stiffness --
-  and of the passive yaw springs k_y of the intersegment joints, weighted against the
-  legs' Cartesian stiffness (``yaw_spring``, m^2/rad^2, default k_y l^2 / K_p with the
-  lever l from motor 2 to P_target).  That is the static balance of eq. (1)'s PD legs
-  acting on a massless chain with viscous ground friction (``tracking`` < 1 sets the body's
-  speed: 0.1 moves the body by a tenth of the legs' requested lead per tick).  A leg
-  that holds its tip (desired = measured) resists motion, a braced leg behind P_target
-  pulls back, and a left/right difference of Delta yaws the trunks -- nothing is
-  scripted: the head's path, the body's curvature and its speed all come out of the
-  legs' commands.
+  is a spring of stiffness k = K_p / l^2 (eq. (1)'s PD gain over the squared lever from
+  motor 2 to P_target, ``leg_stiffness``) between its tip and its commanded tip (the
+  forward kinematics of the commanded joint angles: eq. (5)'s P_hat, as the joints can
+  realise it).  With the tips fixed, that is a request on the chain's configuration.
+  Every tick the chain takes ``tracking`` times the step toward the equilibrium of those
+  springs, each capped at F (a Huber energy, solved by reweighted least squares), and of
+  the passive yaw springs k_y of the intersegment joints, weighted against the legs'
+  stiffness (``yaw_spring``, m^2/rad^2, default k_y l^2 / K_p); the sliding tips move
+  ``tracking`` of their excess over F / k.  That is the static balance of eq. (1)'s PD
+  legs on a massless chain with viscous body motion (``tracking`` < 1 sets the body's
+  speed: 0.1 moves the body by a tenth of the way per tick).  A leg that holds its tip
+  (desired = measured) resists motion, a braced leg behind P_target pulls back -- with
+  at most F, beyond which it is dragged --, and a left/right difference of Delta yaws
+  the trunks -- nothing is scripted: the head's path, the body's curvature and its
+  speed all come out of the legs' commands.
 * **Swing tips reach their targets.**  A tip in the air moves in its leg frame straight
   toward the commanded tip at ``swing_speed``; it touches down (and its contact flag goes
   up) where its path meets the ground -- a mode-3 tip aimed at a point on the ground
@@ -34,8 +39,9 @@ commands, like the simulator, and never reads the automata.
   landing search lowers its target.  Tips in modes 1-2 never go below the ground.
 
 Limits: planar (no pitch, no roll, flat ground only: the probes report the ground's
-depth); no dynamics (no inertia, no tipping over, no support forces); the legs'
-stiffness is isotropic and equal.  No rclpy or pybullet here.
+depth); no dynamics (no inertia, no tipping over, no computed support forces: the
+weight is shared equally by the stance legs); the legs' stiffness is isotropic and equal;
+static = kinetic friction.  No rclpy or pybullet here.
 """
 from __future__ import annotations
 
