@@ -190,7 +190,23 @@ class Player:
                             self._stop.is_set())
         return result
 
+    def flush(self, timeout_s: float = 2.0) -> bool:
+        """Wait until every reliable subscriber has acknowledged what was published (like
+        rosbag2's player before it exits), so the last messages are not lost with the
+        process; True if all were acknowledged within ``timeout_s``."""
+        from rclpy.duration import Duration
+        ok = True
+        deadline = time.monotonic() + timeout_s
+        for p in list(self.publishers.values()) + ([self._clock_pub] if self._clock_pub else []):
+            left = max(0.0, deadline - time.monotonic())
+            try:
+                ok = p.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))) and ok
+            except Exception:   # best-effort publishers, a destroyed context
+                pass
+        return ok
+
     def close(self) -> None:
+        self.flush()
         for p in list(self.publishers.values()) + ([self._clock_pub] if self._clock_pub else []):
             try:
                 self.node.destroy_publisher(p)
