@@ -1,6 +1,6 @@
 """``fcp-bench``: real-time factor, tick latency, CPU time and memory of each layout.
 
-    fcp-bench [--seconds 10] [--segments 10[,20,...]] [--layouts direct,single-process,processes]
+    fcp-bench [--seconds 10] [--segments 10[,5,8,12]] [--layouts direct,single-process,processes]
               [--scenario flat] [--json FILE] [--keep DIR] [--no-physics] [--domain-id ID]
               [--record]
 
@@ -60,13 +60,19 @@ LAYOUTS = ("direct", "single-process", "processes")
 TARGETS = {"processes_rtf": 1.0, "single_process_rtf": 2.0, "ros_vs_direct": 0.5,
            "processes_peak_rss_mb": 1536.0, "single_process_peak_rss_mb": 400.0, "deadline_misses": 0,
            "record_overhead": 0.15}     # issue 7: recording slows the graph by less than 15 %
+#: The largest N PyBullet 3.2.7 can simulate: the robot is one multibody with 10N - 2 links,
+#: and PyBullet's actual-state command (behind getBasePositionAndOrientation) holds at most
+#: MAX_NUM_LINKS = 128 links per body (SharedMemoryCommands.h).  Measured: N = 12 (118 links)
+#: runs; N = 13 (128 links) and N = 20 fail at the first trunk_poses() (docs/performance.md).
+MAX_SEGMENTS = 12
 
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--seconds", type=float, default=10.0, help="sim seconds per run (default 10)")
-    p.add_argument("--segments", default="10", help="comma-separated N, e.g. 5,10,20,40 (default 10)")
+    p.add_argument("--segments", default="10", help=f"comma-separated N, e.g. 5,8,10,12 (default 10; 2..{MAX_SEGMENTS}: "
+                        "PyBullet's 128-link limit per body)")
     p.add_argument("--layouts", default=",".join(LAYOUTS),
                    help="comma-separated, run in this order (default direct,single-process,processes)")
     p.add_argument("--scenario", default="flat", help="scenario (default flat: straight walk)")
@@ -304,6 +310,10 @@ def main(argv: Optional[list[str]] = None) -> int:
         return 2
     if not segments or min(segments) < 2:
         print(f"{PROG}: error: --segments must be integers >= 2", file=err)
+        return 2
+    if max(segments) > MAX_SEGMENTS:
+        print(f"{PROG}: error: --segments {max(segments)}: at most {MAX_SEGMENTS} (the robot is one PyBullet "
+              f"body with 10N - 2 links; PyBullet's state queries fail at 128 links per body)", file=err)
         return 2
     if not args.seconds > 0:
         print(f"{PROG}: error: --seconds must be > 0", file=err)
