@@ -9,7 +9,7 @@ import pytest
 pb = pytest.importorskip("pybullet")
 
 from fcp_gait_ros import kinematics  # noqa: E402
-from fcp_gait_ros.config import load_config  # noqa: E402
+from fcp_gait_ros.config import ConfigError, load_config  # noqa: E402
 from fcp_gait_ros.frames import Side, fore_to_leg, intersegment_rotation_trunk  # noqa: E402
 from fcp_gait_ros.sim import model  # noqa: E402
 from fcp_gait_ros.sim.physics import Simulation, quat_to_matrix  # noqa: E402
@@ -93,6 +93,35 @@ def test_urdf_for_any_n(cfg):
         assert text.count("<link name=\"trunk_") == n
         assert text.count("_tip\">") == 2 * n
         assert text.count("name=\"pitch_") == n - 1
+
+
+def test_link_count_and_the_pybullet_link_limit():
+    # 10 N - 2 links; N = 12 is the largest robot PyBullet's body queries hold (measured:
+    # N = 13, 128 links, fails in getBasePositionAndOrientation)
+    c = pb.connect(pb.DIRECT)
+    try:
+        for n in (3, model.MAX_SEGMENTS):
+            robot = model.load_robot(c, load_config(overrides={"robot.segments": n}), (0.0, 0.0, 0.3))
+            assert pb.getNumJoints(robot.body, physicsClientId=c) == model.link_count(n)
+            pb.getBasePositionAndOrientation(robot.body, physicsClientId=c)
+            pb.removeBody(robot.body, physicsClientId=c)
+        assert model.MAX_SEGMENTS == 12
+        with pytest.raises(ConfigError, match=r"robot\.segments: 13 segments are 128 links"):
+            model.load_robot(c, load_config(overrides={"robot.segments": 13}), (0.0, 0.0, 0.3))
+    finally:
+        pb.disconnect(c)
+
+
+def test_launcher_refuses_too_many_segments_before_starting(tmp_path):
+    import subprocess
+    import sys
+    out = subprocess.run([sys.executable, "-m", "fcp_gait_ros.launch.cli", "--layout", "direct",
+                          "--param", "robot.segments:=13", "--duration", "0.1", "--quiet",
+                          "--run-dir", str(tmp_path / "run")], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2, out.stderr
+    assert "robot.segments" in out.stderr and "N <= 12" in out.stderr
+    assert "Traceback" not in out.stderr
+    assert not (tmp_path / "run").exists()
 
 
 def _set_random_pose(sim, rng):

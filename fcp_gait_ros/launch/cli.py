@@ -179,6 +179,8 @@ def main(argv: Optional[list[str]] = None) -> int:
             if not Path(f).is_file():
                 raise OptionError(f"--params {f}: no such parameter file")
         cfg = load_config(None, overrides=overrides, overlays=overlays)
+        from fcp_gait_ros.sim.model import check_segments
+        check_segments(cfg)                       # PyBullet's link limit, before anything starts
         scenario = resolve_scenario(args.scenario, args.seed)
         duration = args.duration if args.duration is not None else scenario.duration_s
         ticks = ticks_for(duration, cfg.sim.control_dt_s)

@@ -191,15 +191,43 @@ class RobotIndex:
     tip_links: frozenset = frozenset()
 
 
+#: Links of the robot: per segment a trunk, the pitch and yaw links of the joint to the
+#: fore trunk (not on the first) and 2 x (3 links + tip) -- 10 N - 2 links in one body.
+def link_count(segments: int) -> int:
+    return 10 * segments - 2
+
+
+#: PyBullet's state queries of a body hold fewer than 128 links (B3_MAX_NUM_LINKS...):
+#: N = 13 (128 links) fails in getBasePositionAndOrientation, N = 12 (118) works (measured).
+PYBULLET_MAX_LINKS = 127
+MAX_SEGMENTS = max(n for n in range(3, 100) if link_count(n) <= PYBULLET_MAX_LINKS)
+
+
+def check_segments(cfg) -> None:
+    """ConfigError naming robot.segments if PyBullet cannot simulate that many segments."""
+    from fcp_gait_ros.config import ConfigError
+    n = cfg.robot.segments
+    if n > MAX_SEGMENTS:
+        raise ConfigError("simulator", "robot.segments",
+                          f"{n} segments are {link_count(n)} links in one PyBullet body; PyBullet "
+                          f"holds at most {PYBULLET_MAX_LINKS}, so the simulator takes N <= {MAX_SEGMENTS} "
+                          "(the kinematic harness fcp-verify takes any N)")
+
+
 def load_robot(client, cfg, position, orientation=(0.0, 0.0, 0.0, 1.0)) -> RobotIndex:
-    """Write the URDF to a temporary file, load it into ``client`` and index its joints."""
+    """Write the URDF to a temporary file, load it into ``client`` and index its joints.
+
+    ConfigError (key ``robot.segments``) when the robot has more links than one PyBullet
+    body can hold (:data:`MAX_SEGMENTS`).
+    """
     import pybullet as p
+    check_segments(cfg)
     text = build_urdf(cfg)
     fd, path = tempfile.mkstemp(prefix="fcp_centipede_", suffix=".urdf")
     try:
         with os.fdopen(fd, "w") as fh:
             fh.write(text)
-        flags = p.URDF_USE_INERTIA_FROM_FILE | (p.URDF_FCP_MERGE_DISABLED_XX_FIXED_LINKS if os.environ.get("MERGE") else 0)      # no self-collision: see docs/simulation.md
+        flags = p.URDF_USE_INERTIA_FROM_FILE      # no self-collision: see docs/simulation.md
         body = p.loadURDF(path, basePosition=list(position), baseOrientation=list(orientation),
                           useFixedBase=False, flags=flags, physicsClientId=client)
     finally:
