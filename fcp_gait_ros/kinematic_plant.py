@@ -10,7 +10,7 @@ commands, like the simulator, and never reads the automata.
   plane of the tip centres (P_target's depth).
 * **Stance tips hold up to the friction limit.**  A tip on the ground does not move
   while its leg's force stays below the Coulomb cap F = mu m g / n (mu = tip x ground
-  friction of config ``robot.materials``, m = sim.model.total_mass, n = legs in mode-4
+  friction of config ``robot.materials``, m = body_mass.total_mass, n = legs in mode-4
   stance); a tip whose force would exceed F slides toward its set point until it pulls
   with exactly F (counted in ``slips`` / ``slip_m`` and ``friction_slips`` /
   ``friction_slip_m``).  If the body's motion carries a stance tip out of its leg's
@@ -91,9 +91,9 @@ def friction_force_cap(cfg, stance_legs: int) -> float:
     """Coulomb limit of one stance tip's horizontal force [N]: mu * m g / (legs on the ground).
 
     mu is the tip's times the ground's friction coefficient (PyBullet multiplies them),
-    m the simulated robot's mass (sim.model.total_mass), shared equally by the stance legs.
+    m the simulated robot's mass (body_mass.total_mass), shared equally by the stance legs.
     """
-    from fcp_gait_ros.sim.model import total_mass
+    from fcp_gait_ros.body_mass import total_mass
     m = cfg.robot.materials
     mu = m.tip_friction * m.ground_friction
     return mu * total_mass(cfg) * cfg.sim.gravity_mps2 / max(1, stance_legs)

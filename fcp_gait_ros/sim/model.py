@@ -35,6 +35,8 @@ __all__ = ["INTERSEGMENT_LINK_MASS_KG", "INTERSEGMENT_LINK_INERTIA_KGM2", "LegJo
            "RobotIndex", "build_urdf", "load_robot", "box_inertia", "sphere_inertia",
            "leg_order", "total_mass"]
 
+from fcp_gait_ros.body_mass import INTERSEGMENT_LINK_MASS_KG, total_mass  # noqa: E402  (pure; re-exported)
+
 #: The link between the pitch and yaw joint of an intersegment joint (not in Table I).
 #: Featherstone needs a body there; with too little inertia the explicit spring-damper
 #: torques diverge (docs/simulation.md).  Its mass is extra to Table I.  1e-3 kg m^2
@@ -42,7 +44,6 @@ __all__ = ["INTERSEGMENT_LINK_MASS_KG", "INTERSEGMENT_LINK_INERTIA_KGM2", "LegJo
 #: the explicit d_p/d_y dampers of Table II and the legs' K_d excite a mode alternating
 #: between segments that grows until the robot bounces off the ground (measured: all 20
 #: contacts lost at t = 2.2 s of stance-only propulsion); 1e-2 kg m^2 is stable.
-INTERSEGMENT_LINK_MASS_KG = 0.05
 INTERSEGMENT_LINK_INERTIA_KGM2 = 1e-2
 
 
@@ -60,13 +61,6 @@ def sphere_inertia(mass: float, radius: float) -> float:
 def leg_order(segments: int) -> list[tuple[int, Side]]:
     """[(1, L), (1, R), (2, L), ..., (N, R)]: the order of every per-leg list."""
     return [(i, s) for i in range(1, segments + 1) for s in (Side.LEFT, Side.RIGHT)]
-
-
-def total_mass(cfg) -> float:
-    """Mass of the simulated robot: Table I x N plus the intersegment links."""
-    r = cfg.robot
-    leg = r.link1.mass_kg + r.link2.mass_kg + r.link3.mass_kg + r.tip.mass_kg
-    return r.segments * (r.trunk.mass_kg + 2 * leg) + (r.segments - 1) * INTERSEGMENT_LINK_MASS_KG
 
 
 def _f(v: float) -> str:
