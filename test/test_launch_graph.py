@@ -2,11 +2,11 @@
 
 One scenario on flat ground with teleop commands at t = 0 and three more during the run
 (so the launcher's schedule is exercised: one within the first ticks, sent before the
-start, two sent during the run), 2.5 s of sim time, run once per layout (module-scoped):
+start, two sent during the run), 8 s of sim time (paced to the wall clock in the ROS layouts), run once per layout (module-scoped):
 
 * both ROS layouts: every node comes up, fcp-graph-check passes while it runs, the run
   folder holds a log per node, the summary and the history;
-* the head moves forward in those 2.5 s (nothing more is asked of the gait, which is
+* the head moves forward in those 8 s (nothing more is asked of the gait, which is
   still being tuned);
 * EQUIVALENCE: ``processes``, ``single-process`` and ``direct`` give the same
   ``trajectory_sha256`` -- every trunk pose of every tick bit-identical.
@@ -22,7 +22,11 @@ import rosproc
 
 pytestmark = pytest.mark.ros
 
-DURATION_S = 2.5
+#: Long enough, paced to the wall clock in the ROS layouts (--realtime, which does not change
+#: the lockstep trajectory), that fcp-graph-check -- a new process that must discover 22
+#: nodes -- sees the graph before the run ends (a 2.5 s run as fast as possible had ended
+#: once in a CI dry run: "0 nodes").
+DURATION_S = 8.0
 SCENARIO = """\
 name: flat_steer
 description: flat ground, forward, a short left turn, forward again (test of the layouts)
@@ -59,9 +63,10 @@ def runs(mprocs, scenario_file, tmp_path_factory):
     for layout in LAYOUTS:
         run_dir = tmp_path_factory.mktemp(f"run-{layout}")
         summary = run_dir / "copy" / "summary.json"
+        pace = ["--realtime"] if layout != "direct" else []
         launcher = mprocs.start_module("fcp_gait_ros.launch.cli", "--layout", layout, "--scenario", scenario_file,
                                        "--duration", DURATION_S, "--run-dir", run_dir, "--summary", summary,
-                                       name=f"launch-{layout}", timeout=180)
+                                       *pace, name=f"launch-{layout}", timeout=180)
         check = None
         if layout != "direct":
             launcher.wait_for_output("nodes up and matched", timeout=120)
