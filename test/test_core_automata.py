@@ -528,3 +528,31 @@ def test_outputs_are_values_not_shared_state():
     assert r.fore_position.mode == 4 and r.fore_position.segment == seg and r.fore_position.side is side
     assert r.contact.segment == seg and r.in_mode_4.segment == seg
     assert isinstance(a, LegAutomaton)
+
+
+@pytest.mark.parametrize("side", list(Side))
+def test_p_new_1_enters_a1_by_its_footprint_whatever_its_depth(side):
+    """P_new_1 stays on the ground in odom; a trunk that has since dropped (or pitched) sees
+    it above A_1's depth range.  It still enters A_1 once its (x, y) does
+    (docs/paper-notes.md, "P_new_1 in A_1")."""
+    a = FirstLegAutomaton(CFG, 1, side)
+    tip = stance_tip(side)
+
+    def inputs(rear):
+        return NeighbourInputs(fore=None, rear=rear_msg(1, side, rear), partner=partner_msg(1, side),
+                               steering=steering(Command.FORWARD))
+
+    def low(state, rise=0.25):
+        state.trunk_position = state.trunk_position + np.array([0.0, 0.0, rise])
+        return state
+
+    a.step(leg_state(1, side, tip, tick=0), inputs(0))
+    a.step(leg_state(1, side, tip, tick=1), inputs(1))
+    a.step(leg_state(1, side, tip, tick=2), inputs(1))
+    assert a.p_new is not None
+    a.step(low(leg_state(1, side, modes.midair_point(GAIT, side), contact=False)), inputs(1))
+    front = GAIT.control_area.lx_m / 2.0 + CFG.robot.tip.radius_m
+    on = GAIT.allocation.front_x_m - front + 0.005
+    r = a.step(low(leg_state(1, side, modes.midair_point(GAIT, side), contact=False, trunk_x=on)), inputs(1))
+    assert a.p_new[2] > a.area.upper[2] + 0.04                        # below A_1's bottom face
+    assert r.mode is Mode.APPROACHING

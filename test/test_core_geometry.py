@@ -286,3 +286,27 @@ def test_first_leg_allocation_forward_and_turning():
                             gait.allocation.outer_y_m, abs_tol=1e-12)
         assert math.isclose(allocation.new_first_contact_point(CFG, inner, mode, depth)[1],
                             gait.allocation.inner_y_m, abs_tol=1e-12)
+
+
+@pytest.mark.parametrize("side", list(Side))
+def test_new_first_point_goes_on_an_obstacle_seen_ahead(side):
+    """Fig. 10: terrain higher than under the forward point by more than H/2 within the
+    probe's look-ahead is an obstacle: the point goes on the farthest higher sample; a
+    smaller bump, a missing reading or flat ground leave the forward point."""
+    from fcp_gait_ros.messages import AllocationMode
+    gait = CFG.gait
+    h, s = gait.allocation.obstacle_clearance_m, gait.allocation.probe_spacing_m
+    sigma = frames.backward_sign(side)
+    forward = allocation.new_first_contact_point(CFG, side, AllocationMode.FORWARD, np.full(3, 0.2))
+    assert np.allclose(forward, [-sigma * gait.allocation.front_x_m, gait.target_y_m, 0.2])
+    assert np.allclose(allocation.probe_points(CFG, side),
+                       [(-sigma * (gait.allocation.front_x_m + k * s), gait.target_y_m) for k in range(3)])
+    box = allocation.new_first_contact_point(CFG, side, AllocationMode.FORWARD, np.array([0.2, 0.05, 0.05]))
+    assert np.allclose(box, [-sigma * (gait.allocation.front_x_m + 2 * s), gait.target_y_m, 0.05])
+    edge = allocation.new_first_contact_point(CFG, side, AllocationMode.FORWARD, np.array([0.2, 0.05, 0.2]))
+    assert np.allclose(edge, [-sigma * (gait.allocation.front_x_m + s), gait.target_y_m, 0.05])
+    bump = allocation.new_first_contact_point(CFG, side, AllocationMode.FORWARD,
+                                              np.array([0.2, 0.2 - 0.4 * h, 0.2 - 0.4 * h]))
+    assert np.allclose(bump, forward)
+    unseen = allocation.new_first_contact_point(CFG, side, AllocationMode.FORWARD, np.full(3, np.nan))
+    assert np.allclose(unseen, [forward[0], forward[1], gait.control_area.lz_m / 2.0])
