@@ -11,6 +11,8 @@ Fixtures:
                     timeout=...)`` / ``start_module`` start Python programs in their own
                     process group; at the end of the test all of them are stopped by PID
                     (SIGINT, SIGTERM, SIGKILL); a failing test gets their output in its report.
+  ``mprocs``        the same, shared by the tests of one module (a run made once per module
+                    by a module-scoped fixture); stopped when the module ends.
   ``rclpy_context`` an initialised ``rclpy.Context`` of the test process, shut down after.
 
 Marker ``ros``: the test needs ROS 2 (rclpy, DDS discovery).  At the end of the session,
@@ -49,6 +51,15 @@ def procs(request, ros_env, tmp_path):
     """Start subprocesses for this test; all are stopped by PID when it ends."""
     manager = rosproc.ProcessManager(ros_env, tmp_path / "procs", owner=request.node.nodeid)
     request.node._fcp_procs = manager
+    yield manager
+    manager.stop_all()
+
+
+@pytest.fixture(scope="module")
+def mprocs(request, ros_env, tmp_path_factory):
+    """Subprocesses shared by the tests of one module; all stopped by PID when it ends."""
+    manager = rosproc.ProcessManager(ros_env, tmp_path_factory.mktemp("procs"),
+                                     owner=request.module.__name__)
     yield manager
     manager.stop_all()
 

@@ -29,8 +29,6 @@ from pathlib import Path
 
 import pytest
 
-import rosproc
-
 pytestmark = pytest.mark.ros
 
 TICKS = 300
@@ -48,13 +46,6 @@ commands:
 """
 SEGMENTS = 10
 COMMANDS = f"forward@0 left@{LEFT_TICK} forward@{FORWARD_TICK}"
-
-
-@pytest.fixture(scope="module")
-def mprocs(ros_env, tmp_path_factory):
-    manager = rosproc.ProcessManager(ros_env, tmp_path_factory.mktemp("procs"), owner=__name__)
-    yield manager
-    manager.stop_all()
 
 
 @pytest.fixture(scope="module")

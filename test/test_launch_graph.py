@@ -18,8 +18,6 @@ from pathlib import Path
 
 import pytest
 
-import rosproc
-
 pytestmark = pytest.mark.ros
 
 #: Long enough, paced to the wall clock in the ROS layouts (--realtime, which does not change
@@ -40,13 +38,6 @@ commands:
   - {t: 1.6, command: forward}
 """
 LAYOUTS = ("processes", "single-process", "direct")
-
-
-@pytest.fixture(scope="module")
-def mprocs(ros_env, tmp_path_factory):
-    manager = rosproc.ProcessManager(ros_env, tmp_path_factory.mktemp("procs"), owner=__name__)
-    yield manager
-    manager.stop_all()
 
 
 @pytest.fixture(scope="module")
