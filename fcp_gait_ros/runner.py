@@ -54,6 +54,8 @@ class SimulationRun:
         self.ik_clamped_commands = 0
         self.trunk_contact_ticks = 0                 # ticks with any trunk on the terrain
         self._contact_run: dict[str, int] = {}       # trunk -> consecutive checks in contact
+        self.most_on_top = 0                         # stairs: most trunks on the top tread at once
+        self.all_on_top_at_s: Optional[float] = None # stairs: sim time all N first were
 
     @property
     def tick(self) -> int:
@@ -72,8 +74,10 @@ class SimulationRun:
         self.ik_clamped_commands += sum(1 for c in commands if c.ik_clamped)
         if self.keep_history:
             self.trunk_xy.append(poses[:, :3].copy())
-        if sim.tick % FALL_CHECK_PERIOD_TICKS == 0 and self.fallen_reason is None:
-            self._check_fall()
+        if sim.tick % FALL_CHECK_PERIOD_TICKS == 0:
+            self._track_on_top(poses)
+            if self.fallen_reason is None:
+                self._check_fall()
         sim.apply_commands(commands)
         sim.step_tick()
 
@@ -106,17 +110,29 @@ class SimulationRun:
                                       f"(t={sim.time_s:.2f} s)")
                 return
 
-    def segments_on_top(self) -> Optional[int]:
-        """Stairs: trunks whose centre is over the top tread and above it; else None."""
+    def segments_on_top(self, poses=None) -> Optional[int]:
+        """Stairs: trunks whose centre is over the top tread and above it (now, or in the
+        (N, >= 3) trunk ``poses`` given); else None."""
         terrain = self.scenario.terrain
         if not isinstance(terrain, StairsTerrain):
             return None
         top = terrain.steps * terrain.rise_m
         count = 0
-        for x, y, z in self.sim.trunk_poses()[:, :3]:
+        for x, y, z in (self.sim.trunk_poses() if poses is None else poses)[:, :3]:
             if height_at(terrain, x, y) >= top - 1e-9 and z > top:
                 count += 1
         return count
+
+    def _track_on_top(self, poses) -> None:
+        """The most trunks on the top tread at once, and when all N first were: issue 6's
+        stairs floor is "all N trunks above the top tread within 120 s" (the top tread is
+        4 m long, so a body that keeps walking has left it again by the end of the run)."""
+        count = self.segments_on_top(poses)
+        if count is None:
+            return
+        self.most_on_top = max(self.most_on_top, count)
+        if count == self.cfg.robot.segments and self.all_on_top_at_s is None:
+            self.all_on_top_at_s = round(self.sim.time_s, 3)
 
     def summary(self, layout: str, wall_time_s: float, deadline_misses: int = 0) -> dict:
         m = self.metrics.summary()
@@ -130,7 +146,10 @@ class SimulationRun:
             "heading_change_deg": m["heading_change_deg"],
             "fallen": self.fallen_reason is not None, "fallen_reason": self.fallen_reason,
             "trunk_contact_s": round(self.trunk_contact_ticks * self.cfg.sim.control_dt_s, 2),
-            "segments_on_top": self.segments_on_top(),
+            "segments_on_top": (self.most_on_top if isinstance(self.scenario.terrain, StairsTerrain)
+                                else None),
+            "segments_on_top_end": self.segments_on_top(),
+            "all_on_top_at_s": self.all_on_top_at_s,
             "relay_error_m": {k: m["relay_error_m"][k] for k in ("median", "p95", "max", "count")},
             "coupled_swing_violations": m["coupled_swing_violations"],
             "pair_swing_ticks": m["pair_swing_ticks"],

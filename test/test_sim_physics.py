@@ -299,3 +299,31 @@ def test_shipped_scenarios_build_and_stand(name):
         assert np.all(np.isfinite(states[0].probe_depths)) and np.all(np.isfinite(states[1].probe_depths))
     finally:
         sim.close()
+
+
+def test_stairs_summary_counts_the_most_trunks_on_the_top_tread_during_the_run():
+    """'All N trunks above the top tread within 120 s' (issue 6): the most at once and when
+    all N first were, not only the count at the end (a body that walks on leaves the 4 m
+    top tread again)."""
+    from fcp_gait_ros.runner import SimulationRun
+    cfg = load_config(overrides={"robot.segments": 3})
+    stairs = {"type": "stairs", "start_x_m": 1.5, "steps": 3, "rise_m": 0.2, "run_m": 1.0, "top_run_m": 2.0}
+    run = SimulationRun(cfg, _scenario(stairs), keep_history=False)
+    try:
+        top_x = 1.5 + 2 * 1.0 + 0.5                       # on the top tread (3.5 .. 5.5 m)
+        on_top = np.array([[top_x + 0.4, 0.0, 0.8], [top_x, 0.0, 0.8], [top_x - 0.4, 0.0, 0.8]])
+        run._track_on_top(on_top[:2] - [0.0, 0.0, 0.5])    # below the tread's height: not on it
+        assert run.most_on_top == 0
+        run._track_on_top(on_top)
+        run._track_on_top(on_top + [5.0, 0.0, 0.0])        # walked off the far end
+        s = run.summary("direct", 1.0)
+        assert s["segments_on_top"] == 3 and s["all_on_top_at_s"] == 0.0
+        assert s["segments_on_top_end"] == 0                # the robot itself is still at the start
+    finally:
+        run.close()
+    flat = SimulationRun(cfg, _scenario({"type": "flat"}), keep_history=False)
+    try:
+        s = flat.summary("direct", 1.0)
+        assert s["segments_on_top"] is None and s["segments_on_top_end"] is None
+    finally:
+        flat.close()

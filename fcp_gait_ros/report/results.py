@@ -431,7 +431,9 @@ def floor_checks(results: Sequence[dict]) -> list[tuple[str, str, str, Optional[
             rows.append((name, label, r["error"] or "no result", None))
             continue
         n, top = s["segments"], s.get("segments_on_top")
-        measured = f"{top}/{n} on top, {'fallen' if s['fallen'] else 'standing'}"
+        when = s.get("all_on_top_at_s")
+        measured = (f"{top}/{n} on top at most" + (f" (all at t = {when:.1f} s)" if when is not None else "")
+                    + f", {'fallen' if s['fallen'] else 'standing'}")
         passed = (top == n and not s["fallen"]) if (ok(r, 120.0) or top == n) else None
         rows.append((name, label, measured, passed))
     for r in by.get("rough", []):
@@ -546,7 +548,8 @@ def write_results_md(results: Sequence[dict], path: Path, figures_dir: Path, *, 
         "",
         "Columns: forward / lateral displacement of the head trunk in its initial heading "
         "frame; heading change of the head per teleop phase (positive = left); *segments on "
-        "top*: stairs only, trunks whose centre is over the top tread and above it; relay "
+        "top*: stairs only, the most trunks at once whose centre is over the top tread and "
+        "above it during the run (the 4 m top tread is left again by a body that walks on); relay "
         "error: distance between a landing tip and its fore leg's contact point moved 2R "
         "backward, over all landings of legs 2..N; coupled-swing violations: ticks in which "
         "both legs of a segment swing; RTF: sim time / wall time of the run (several runs "
