@@ -52,6 +52,9 @@ import time
 from pathlib import Path
 from typing import Optional
 
+# the largest N PyBullet can simulate: one body of 10N - 2 links, fewer than 128 allowed
+from fcp_gait_ros.sim.model import MAX_SEGMENTS
+
 __all__ = ["main", "build_parser", "run_layout", "machine_info", "LAYOUTS", "TARGETS"]
 
 PROG = "fcp-bench"
@@ -60,11 +63,6 @@ LAYOUTS = ("direct", "single-process", "processes")
 TARGETS = {"processes_rtf": 1.0, "single_process_rtf": 2.0, "ros_vs_direct": 0.5,
            "processes_peak_rss_mb": 1536.0, "single_process_peak_rss_mb": 400.0, "deadline_misses": 0,
            "record_overhead": 0.15}     # issue 7: recording slows the graph by less than 15 %
-#: The largest N PyBullet 3.2.7 can simulate: the robot is one multibody with 10N - 2 links,
-#: and PyBullet's actual-state command (behind getBasePositionAndOrientation) holds at most
-#: MAX_NUM_LINKS = 128 links per body (SharedMemoryCommands.h).  Measured: N = 12 (118 links)
-#: runs; N = 13 (128 links) and N = 20 fail at the first trunk_poses() (docs/performance.md).
-MAX_SEGMENTS = 12
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -185,9 +185,9 @@ class RobotIndex:
     tip_links: frozenset = frozenset()
 
 
-#: Links of the robot: per segment a trunk, the pitch and yaw links of the joint to the
-#: fore trunk (not on the first) and 2 x (3 links + tip) -- 10 N - 2 links in one body.
 def link_count(segments: int) -> int:
+    """Links of the robot's one PyBullet body: per segment a trunk, the pitch and yaw links
+    of the joint to the fore trunk (not on the first) and 2 x (3 links + tip): 10 N - 2."""
     return 10 * segments - 2
 
 
