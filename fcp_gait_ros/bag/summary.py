@@ -30,6 +30,7 @@ from typing import Optional
 import numpy as np
 
 from fcp_gait_ros.bag.writer import METADATA_NAME
+from fcp_gait_ros.pose import wrap_angle, yaw_of
 
 __all__ = ["compute_summary", "run_summary", "GROUND_TOUCH_M"]
 
@@ -55,15 +56,6 @@ def _load_scenario(reader):
         return _scenario(reader, meta, reader.path)[0]
     except ResimError:
         return None
-
-
-def _heading(q) -> float:
-    x, y, z, w = q
-    return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-
-
-def _wrap(a: float) -> float:
-    return math.atan2(math.sin(a), math.cos(a))
 
 
 def _head_path(reader, topics) -> tuple[Optional[np.ndarray], str]:
@@ -210,14 +202,14 @@ def compute_summary(reader) -> dict:
     out["pose_source"] = source
     if path is not None and len(path):
         p0, p1 = path[0], path[-1]
-        h0 = _heading(p0[4:8])
+        h0 = yaw_of(p0[4:8])
         d = p1[1:3] - p0[1:3]
         out["forward_m"] = round(float(d[0] * math.cos(h0) + d[1] * math.sin(h0)), 4)
         out["lateral_m"] = round(float(-d[0] * math.sin(h0) + d[1] * math.cos(h0)), 4)
         heading, last = 0.0, h0
         for row in path[1:]:
-            h = _heading(row[4:8])
-            heading += _wrap(h - last)
+            h = yaw_of(row[4:8])
+            heading += wrap_angle(h - last)
             last = h
         out["heading_change_deg"] = round(math.degrees(heading), 3)
         out["pose_ticks"] = (int(p0[0]), int(p1[0]))
