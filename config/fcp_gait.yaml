@@ -77,6 +77,7 @@
         straight_m: 0.008          # both sides, walking straight
         turn_fast_m: 0.016         # outer side when turning (right side for a left turn)
         turn_slow_m: 0.004         # inner side when turning
+        heading_gain_m_per_rad: 0.015  # forward: Delta_1 -/+ this x heading error on the left / right (0 = the paper's open loop; docs/paper-notes.md "Heading")
       stance:                      # mode 4 on a dynamic body (docs/paper-notes.md, "Stance")
         hold_support: true         # hold the leg origin L_z/2 above the contact along gravity
         support_rate_m: 0.002      # per tick, the held height moves toward L_z/2 by at most this

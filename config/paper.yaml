@@ -14,6 +14,7 @@
         straight_m: 0.02
         turn_fast_m: 0.04
         turn_slow_m: 0.01
+        heading_gain_m_per_rad: 0.0   # the paper's open loop (shipped 0.015, "Heading")
       lift_when_fore_ready: false  # Fig. 7: leave on the rear Contact, wait at P_up
       stance:                      # eq. (5) literally: P_i = the measured tip
         hold_support: false

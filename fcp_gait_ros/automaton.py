@@ -52,7 +52,7 @@ from fcp_gait_ros import modes
 from fcp_gait_ros.allocation import new_first_contact_point, turn_angle
 from fcp_gait_ros.control_area import clamp_to_area, control_area, fore_tip_in_area1, tip_in_box
 from fcp_gait_ros.frames import Side
-from fcp_gait_ros.messages import (NAN3, AllocationMode, Contact, ForeLegPosition, InMode4,
+from fcp_gait_ros.messages import (NAN3, AllocationMode, Command, Contact, ForeLegPosition, InMode4,
                                    LegState, SteeringCommand)
 from fcp_gait_ros.pose import trunk_to_world, world_to_trunk, wrap_angle, yaw_of
 
@@ -426,8 +426,31 @@ class FirstLegAutomaton(LegAutomaton):
     )
 
     def _inherited_delta(self, tick: _Tick) -> float:
+        """Delta_1 of this side from the operator (V.B); walking forward, with
+        gait.propulsion.heading_gain_m_per_rad > 0, shifted by the heading error (see
+        _heading_delta)."""
         steering = tick.inputs.steering
-        return steering.propulsion_distance(self.side) if steering is not None else self.propulsion_distance
+        if steering is None:
+            return self.propulsion_distance
+        delta = steering.propulsion_distance(self.side)
+        if steering.command is Command.FORWARD and self.gait.propulsion.heading_gain_m_per_rad > 0.0:
+            delta = self._heading_delta(delta, tick.state)
+        return delta
+
+    def _heading_delta(self, delta: float, state: LegState) -> float:
+        """Hold the heading of the last operator command with V.B's own turning lever.
+
+        Reading (docs/paper-notes.md, "Heading"): "forward" means the desired moving
+        direction the operator last set; a head that has yawed off it gets the stroke
+        speeds of a turn back toward it, Delta_1 -/+ gain * error on the left / right
+        (error > 0: the reference lies to the left), kept within
+        [turn_slow_m, turn_fast_m].  The error is the head's own attitude against its
+        own odometry, so no node needs more than its own state.
+        """
+        prop = self.gait.propulsion
+        sign = -1.0 if self.side is Side.LEFT else 1.0
+        shifted = delta + sign * prop.heading_gain_m_per_rad * self._heading_error(state)
+        return min(prop.turn_fast_m, max(prop.turn_slow_m, shifted))
 
     def step(self, state: LegState, inputs: NeighbourInputs) -> TickResult:
         self._track_reference_heading(state, inputs.steering)
@@ -467,8 +490,10 @@ class FirstLegAutomaton(LegAutomaton):
         mode = steering.allocation if steering is not None else AllocationMode.FORWARD
         rotation = self._heading_error(tick.state) if self.gait.allocation.hold_heading else None
         p_leg = new_first_contact_point(self.cfg, self.side, mode, tick.state.probe_depths, rotation)
-        # A point outside A_1's depth range would never enter A_1: keep it inside.
-        p_leg[2] = min(max(p_leg[2], self.area.lower[2]), self.area.upper[2])
+        # The point stays on the sensed terrain, also below A_1's depth range (a step
+        # down, a raised or pitched head): the 2 -> 3 guard checks its footprint only, and
+        # a point lifted into A_1 would leave the tip hovering above lower ground
+        # (docs/paper-notes.md, "P_new_1 in A_1").
         self.p_new = p_leg
         self.p_new_odom = trunk_to_world(self._leg_to_trunk(p_leg), tick.state.trunk_position,
                                          tick.state.trunk_orientation)

@@ -145,6 +145,7 @@ class Propulsion:
     straight_m: float = field(metadata={"min": 0.0})
     turn_fast_m: float = field(metadata={"min": 0.0})
     turn_slow_m: float = field(metadata={"min": 0.0})
+    heading_gain_m_per_rad: float = field(metadata={"min": 0.0})
 
 
 @dataclass(frozen=True)

@@ -4,6 +4,7 @@ the measured figures of one run as JSON -- the numbers the thresholds were deriv
 """
 from __future__ import annotations
 
+import functools
 import json
 import sys
 import time
@@ -28,8 +29,10 @@ SHORT_RUNS = {
 }
 
 
+@functools.lru_cache(maxsize=None)
 def run_short(name: str) -> dict:
-    """The run summary of the short run ``name`` plus the head's highest trunk z [m]."""
+    """The run summary of the short run ``name`` plus the head's highest trunk z [m]
+    (computed once per test session; callers only read it)."""
     spec, duration = SHORT_RUNS[name]
     scenario = load_scenario(spec) if isinstance(spec, str) else parse_scenario(spec)
     cfg = load_config()

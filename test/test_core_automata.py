@@ -453,6 +453,28 @@ def test_first_leg_allocates_at_4_to_1_and_approaches_when_p_new_enters_a1(side)
     assert a.propulsion_distance == steering(Command.LEFT).propulsion_distance(side)
 
 
+@pytest.mark.parametrize("side", list(Side))
+def test_first_leg_point_stays_on_ground_below_its_area(side):
+    """A step down (the far side of the box): the probe sees ground 0.15 m below A_1's
+    bottom face.  P_new_1 stays on that ground -- lifted into A_1 it would leave the tip
+    hovering 0.15 m above it at the end of its landing search -- and still enters A_1
+    by its footprint."""
+    a = FirstLegAutomaton(CFG, 1, side)
+    low = GAIT.control_area.lz_m / 2.0 + 0.15
+    assert low > a.area.upper[2]
+    tip = stance_tip(side)
+    inputs = NeighbourInputs(fore=None, rear=rear_msg(1, side, 1), partner=partner_msg(1, side),
+                             steering=steering(Command.FORWARD))
+    a.step(leg_state(1, side, tip, tick=0, probe=np.full(3, low)), inputs)
+    a.step(leg_state(1, side, tip, tick=1, probe=np.full(3, low)), inputs)
+    assert a.mode is Mode.LEAVING
+    assert math.isclose(a.p_new[2], low)
+    a.mode = Mode.MIDAIR
+    on = GAIT.allocation.front_x_m                     # the trunk walked X_fr on: point at x = 0
+    r = a.step(leg_state(1, side, modes.midair_point(GAIT, side), contact=False, trunk_x=on), inputs)
+    assert r.mode is Mode.APPROACHING and math.isclose(a.p_new[2], low)
+
+
 def test_first_leg_turn_allocation_and_heading_reference():
     side = Side.RIGHT
     a = FirstLegAutomaton(CFG, 1, side)
@@ -470,6 +492,47 @@ def test_first_leg_turn_allocation_and_heading_reference():
                                                   error if GAIT.allocation.hold_heading else None)
     assert np.allclose(a.p_new, expected)
     assert math.isclose(a.p_new[1], GAIT.allocation.outer_y_m)           # right leg is outer
+
+
+def _touchdown_delta(cfg, side, command, yaw_after):
+    """Delta_1 a first leg takes at touchdown, its head yawed by ``yaw_after`` [rad] since
+    the operator's command was latched (at yaw 0)."""
+    a = FirstLegAutomaton(cfg, 1, side)
+    inputs = NeighbourInputs(fore=None, rear=rear_msg(1, side, 0), partner=partner_msg(1, side),
+                             steering=allocation.steering_for(cfg.gait, command, 0, 1))
+    a.step(leg_state(1, side, stance_tip(side)), inputs)             # latches the reference
+    a.mode = Mode.APPROACHING
+    state = leg_state(1, side, stance_tip(side), contact=True, tick=1)
+    state.trunk_orientation = np.array([0.0, 0.0, math.sin(yaw_after / 2), math.cos(yaw_after / 2)])
+    r = a.step(state, inputs)
+    assert r.mode is Mode.STANCE
+    return a.propulsion_distance
+
+
+@pytest.mark.parametrize("gain", [0.0, 0.015, 1.0])
+def test_heading_hold_shifts_forward_delta_toward_the_latched_heading(gain):
+    """Walking forward, a head yawed right of the heading it had at the command (error
+    > 0) gets the stroke speeds of a left turn: right Delta_1 up, left down, by gain x
+    error, within [turn_slow_m, turn_fast_m]; gain 0 is the paper's open loop."""
+    cfg = replace_flat(CFG, {"gait.propulsion.heading_gain_m_per_rad": gain})
+    prop = cfg.gait.propulsion
+    error = 0.1                                                       # rad, head yawed right
+    left = _touchdown_delta(cfg, Side.LEFT, Command.FORWARD, -error)
+    right = _touchdown_delta(cfg, Side.RIGHT, Command.FORWARD, -error)
+    expect = lambda sign: min(prop.turn_fast_m, max(prop.turn_slow_m, prop.straight_m + sign * gain * error))
+    assert math.isclose(left, expect(-1.0)) and math.isclose(right, expect(+1.0))
+    if gain > 0.0:
+        assert left < prop.straight_m < right
+    # mirrored error, mirrored speeds
+    assert math.isclose(_touchdown_delta(cfg, Side.LEFT, Command.FORWARD, +error), right)
+
+
+def test_heading_hold_leaves_turns_and_stop_to_the_operator():
+    cfg = replace_flat(CFG, {"gait.propulsion.heading_gain_m_per_rad": 0.05})
+    for command in (Command.LEFT, Command.RIGHT, Command.STOP):
+        for side in Side:
+            expected = allocation.steering_for(cfg.gait, command, 0, 1).propulsion_distance(side)
+            assert math.isclose(_touchdown_delta(cfg, side, command, -0.1), expected)
 
 
 def test_first_leg_has_no_fore_and_needs_no_fore_message():
