@@ -17,6 +17,8 @@ import sys
 import time
 from pathlib import Path
 
+from fcp_gait_ros.report.snapshots import default_times
+
 __all__ = ["main"]
 
 #: (scenario, sim seconds of the full demo, of --quick)
@@ -81,14 +83,13 @@ def main(argv: list[str] | None = None) -> int:
             cmd += ["--record", str(run_dir / f"{scenario}.mcap")]
         if args.gui:
             cmd.append("--gui")
+        if scenario == "stairs":                        # Fig. 12: rendered by the simulator itself
+            cmd += ["--snapshot-times", ",".join(f"{t:g}" for t in default_times(duration))]
         if _run(cmd) != 0:
             failed.append(scenario)
             continue
         summaries.append(json.loads((run_dir / "summary.json").read_text()))
-        report = [_python(), "-m", "fcp_gait_ros.report", str(run_dir)]
-        if scenario == "stairs":
-            report += ["--snapshots", "--scenario", scenario]
-        _run(report)
+        _run([_python(), "-m", "fcp_gait_ros.report", str(run_dir)])   # snapshots.png from snapshots.npz
     print(f"\nFCP demo ({time.perf_counter() - start:.0f} s wall), runs and figures in {out}/\n")
     print(summary_table(summaries))
     if failed:

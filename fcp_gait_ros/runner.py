@@ -41,10 +41,17 @@ class SimulationRun:
     control period.  ``summary()`` is the run summary (issue 4, item 7).
     """
 
-    def __init__(self, cfg, scenario: Scenario, gui: bool = False, keep_history: bool = True):
+    def __init__(self, cfg, scenario: Scenario, gui: bool = False, keep_history: bool = True,
+                 snapshot_times_s: Optional[Sequence[float]] = None, run_ticks: Optional[int] = None):
         self.cfg, self.scenario = cfg, scenario
         self.sim = Simulation(cfg, scenario, gui=gui)
         dt = cfg.sim.control_dt_s
+        self.snapshots = None                        # renders the world at chosen ticks
+        if snapshot_times_s:
+            from fcp_gait_ros.report.snapshots import SnapshotObserver, snapshot_ticks
+            last = run_ticks if run_ticks is not None else int(round(scenario.duration_s / dt))
+            self.snapshots = SnapshotObserver(self.sim, snapshot_ticks(snapshot_times_s, dt, last), dt,
+                                              terrain=scenario.terrain)
         self.metrics = RunMetrics(cfg.robot.segments, dt, cfg.gait.relay_offset_radius_m,
                                   deadlock_ticks=int(DEADLOCK_S / dt),
                                   phases=[(c.t, c.command) for c in scenario.commands])
@@ -74,6 +81,8 @@ class SimulationRun:
         self.ik_clamped_commands += sum(1 for c in commands if c.ik_clamped)
         if self.keep_history:
             self.trunk_xy.append(poses[:, :3].copy())
+        if self.snapshots is not None:
+            self.snapshots(sim.tick, None, commands)
         if sim.tick % FALL_CHECK_PERIOD_TICKS == 0:
             self._track_on_top(poses)
             if self.fallen_reason is None:
@@ -172,6 +181,17 @@ class SimulationRun:
             trunk_xyz=np.array(self.trunk_xy, dtype=np.float32),
             landings=json.dumps(metrics.landings),
             phases=json.dumps([p.as_dict() for p in metrics.phases]))
+
+    def write_snapshots(self, path: Path) -> bool:
+        """The frames rendered during the run (``snapshot_times_s``), if any, as an .npz
+        of ``times_s`` and ``images``, which ``fcp-report RUN_DIR`` composes into
+        snapshots.png without re-running the scenario; False when there are none."""
+        frames = self.snapshots.frames if self.snapshots is not None else []
+        if not frames:
+            return False
+        np.savez_compressed(path, times_s=np.array([t for t, _ in frames]),
+                            images=np.stack([img for _, img in frames]))
+        return True
 
     def close(self) -> None:
         self.sim.close()

@@ -9,13 +9,16 @@ start, two sent during the run), 8 s of sim time (paced to the wall clock in the
 * the head moves forward in those 8 s (nothing more is asked of the gait, which is
   still being tuned);
 * EQUIVALENCE: ``processes``, ``single-process`` and ``direct`` give the same
-  ``trajectory_sha256`` -- every trunk pose of every tick bit-identical.
+  ``trajectory_sha256`` -- every trunk pose of every tick bit-identical -- with the
+  simulator rendering snapshots during the run (``--snapshot-times``) in every layout,
+  so rendering is shown not to change the trajectory either.
 """
 from __future__ import annotations
 
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 pytestmark = pytest.mark.ros
@@ -38,6 +41,7 @@ commands:
   - {t: 1.6, command: forward}
 """
 LAYOUTS = ("processes", "single-process", "direct")
+SNAPSHOT_TIMES = "0,4"
 
 
 @pytest.fixture(scope="module")
@@ -57,7 +61,8 @@ def runs(mprocs, scenario_file, tmp_path_factory):
         pace = ["--realtime"] if layout != "direct" else []
         launcher = mprocs.start_module("fcp_gait_ros.launch.cli", "--layout", layout, "--scenario", scenario_file,
                                        "--duration", DURATION_S, "--run-dir", run_dir, "--summary", summary,
-                                       *pace, name=f"launch-{layout}", timeout=180)
+                                       "--snapshot-times", SNAPSHOT_TIMES, *pace, name=f"launch-{layout}",
+                                       timeout=180)
         check = None
         if layout != "direct":
             launcher.wait_for_output("nodes up and matched", timeout=120)
@@ -81,6 +86,9 @@ def test_run_completes_and_writes_its_folder(runs, layout):
     assert s["deadline_misses"] == 0
     assert json.loads((r["run_dir"] / "summary.json").read_text())["trajectory_sha256"] == s["trajectory_sha256"]
     assert (r["run_dir"] / "history.npz").is_file()
+    with np.load(r["run_dir"] / "snapshots.npz") as snaps:     # rendered by the simulator
+        assert list(snaps["times_s"]) == [0.0, 4.0]
+        assert snaps["images"].shape[0] == 2 and snaps["images"].std() > 10
     if layout == "processes":
         logs = {p.stem for p in (r["run_dir"] / "logs").glob("*.log")}
         assert {"sim", "operator"} | {f"leg_{s}{i}" for i in range(1, 11) for s in "LR"} <= logs

@@ -388,6 +388,31 @@ def test_snapshots_render_and_do_not_change_the_trajectory(tmp_path):
     assert cam.width == 1200 and 200 < cam.height < 400
 
 
+def test_run_with_snapshot_times_gives_snapshots_png_without_a_re_run(tmp_path, capsys):
+    """fcp-launch --snapshot-times: the simulator renders during the run into
+    snapshots.npz, and fcp-report RUN_DIR composes snapshots.png from it (no re-run);
+    a corrupt snapshots.npz is a warning, not a traceback."""
+    from fcp_gait_ros.report.cli import make_figures, quiet_pybullet_import
+    quiet_pybullet_import()
+    from fcp_gait_ros.config import load_config
+    from fcp_gait_ros.launch.direct import run_direct
+    from fcp_gait_ros.scenario import load_scenario
+    cfg = load_config()
+    run_dir = tmp_path / "run"
+    run_direct(cfg, load_scenario("stairs"), 20, run_dir=run_dir, progress=False, snapshot_times=[0.0, 0.1])
+    with np.load(run_dir / "snapshots.npz") as snaps:
+        assert list(snaps["times_s"]) == [0.0, 0.1] and snaps["images"].std() > 10
+    written = make_figures(run_dir, warn=lambda text: pytest.fail(text))
+    assert run_dir / "snapshots.png" in written and _is_png(run_dir / "snapshots.png")
+    assert "re-running" not in capsys.readouterr().err
+    (run_dir / "snapshots.npz").write_bytes(b"not an npz")
+    (run_dir / "snapshots.png").unlink()
+    warnings = []
+    written = make_figures(run_dir, warn=warnings.append)
+    assert not (run_dir / "snapshots.png").exists()
+    assert len(warnings) == 1 and "unreadable snapshots" in warnings[0]
+
+
 # --------------------------------------------------------------------------- results page
 
 def test_scenario_copy_seed_and_duration(tmp_path):

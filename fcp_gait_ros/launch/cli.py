@@ -57,6 +57,7 @@ class _LineStream:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from fcp_gait_ros.launch.options import parse_times
     p = argparse.ArgumentParser(
         prog=PROG, description="Run the FCP centipede: simulator, operator and one node per leg.",
         epilog="Arguments after --ros-args: '-p key:=value' (same as --param) and "
@@ -87,6 +88,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--startup-timeout", type=float, default=120.0, metavar="S",
                    help="wall seconds for the graph to come up (default 120)")
     p.add_argument("--quiet", action="store_true", help="no progress, only errors and the final line")
+    p.add_argument("--snapshot-times", type=parse_times, default=None, metavar="T,T,...",
+                   help="the simulator renders the world at these sim times [s] into "
+                        "RUN_DIR/snapshots.npz (fcp-report RUN_DIR makes snapshots.png of them)")
     p.add_argument("--tick-times", type=Path, default=None, metavar="FILE.npz",
                    help="benchmark instrumentation (fcp-bench): when the simulator published each leg's "
                         "state and received its command, per tick")
@@ -214,7 +218,7 @@ def main(argv: Optional[list[str]] = None) -> int:
         from fcp_gait_ros.launch.direct import run_direct
         summary = run_direct(cfg, scenario, ticks, run_dir=run_dir, summary_path=args.summary,
                              progress=not args.quiet, realtime=args.realtime, gui=args.gui, stop=stop,
-                             stream=out, tick_times=args.tick_times)
+                             stream=out, tick_times=args.tick_times, snapshot_times=args.snapshot_times)
         _final_line(summary, run_dir, err)
         return EXIT_INTERRUPTED if summary.get("interrupted") else EXIT_OK
 
@@ -291,6 +295,8 @@ class _Run:
             out.append("--gui")
         if a.tick_times is not None:
             out += ["--tick-times", str(a.tick_times)]
+        if a.snapshot_times:
+            out += ["--snapshot-times", ",".join(repr(t) for t in a.snapshot_times)]
         return out
 
     def _record_meta(self, layout: str, cli: bool):
@@ -400,7 +406,8 @@ class _Run:
         self.say(f"all nodes in this process; their log: {log}")
         self.sim_node = SimNode(self.scenario, duration_s=self.ticks * self.cfg.sim.control_dt_s,
                                 run_dir=self.run_dir, layout="single-process", realtime=a.realtime,
-                                gui=a.gui, context=self.context, cli_args=ros_args, tick_times=a.tick_times)
+                                gui=a.gui, context=self.context, cli_args=ros_args, tick_times=a.tick_times,
+                                snapshot_times=a.snapshot_times)
         self._owned = [self.sim_node, OperatorNode(context=self.context, cli_args=ros_args)]
         for seg, side in leg_ids(self.cfg.robot.segments):
             self._owned.append(LegNode(f"{side.value}{seg}", context=self.context, cli_args=ros_args))

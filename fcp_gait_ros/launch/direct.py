@@ -18,12 +18,13 @@ __all__ = ["run_direct"]
 
 def run_direct(cfg, scenario, ticks: int, *, run_dir: Optional[Path], summary_path: Optional[Path] = None,
                progress: bool = True, realtime: bool = False, gui: bool = False,
-               stop=None, stream=None, tick_times: Optional[Path] = None) -> dict:
+               stop=None, stream=None, tick_times: Optional[Path] = None,
+               snapshot_times: Optional[list] = None) -> dict:
     """Run ``ticks`` control ticks; write summary.json/history.npz; return the summary."""
     from fcp_gait_ros.runner import Progress, SimulationRun
     from fcp_gait_ros.launch.options import write_run_outputs
     dt = cfg.sim.control_dt_s
-    run = SimulationRun(cfg, scenario, gui=gui)
+    run = SimulationRun(cfg, scenario, gui=gui, snapshot_times_s=snapshot_times, run_ticks=ticks)
     try:
         schedule = schedule_ticks([(c.t, c.value) for c in scenario.commands], dt)
         loop = DirectLoop(cfg, run, schedule, observers=[])

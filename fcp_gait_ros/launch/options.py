@@ -7,6 +7,8 @@
 """
 from __future__ import annotations
 
+import math
+
 import dataclasses
 import json
 import time
@@ -17,7 +19,7 @@ import yaml
 
 from fcp_gait_ros.scenario import HeightfieldTerrain, Scenario, ScenarioError, load_scenario
 
-__all__ = ["resolve_scenario", "parse_param_overrides", "default_run_dir", "ticks_for", "OptionError",
+__all__ = ["resolve_scenario", "parse_param_overrides", "default_run_dir", "ticks_for", "parse_times", "OptionError",
            "write_run_outputs"]
 
 
@@ -69,6 +71,18 @@ def default_run_dir(scenario_name: str, root: str | Path = "runs") -> Path:
     return path
 
 
+def parse_times(text: str) -> list[float]:
+    """argparse type of ``T,T,...``: comma-separated sim times [s], each >= 0."""
+    import argparse
+    try:
+        times = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated seconds, got {text!r}") from None
+    if not times or any(not (t >= 0 and math.isfinite(t)) for t in times):
+        raise argparse.ArgumentTypeError(f"expected one or more times >= 0, got {text!r}")
+    return times
+
+
 def ticks_for(duration_s: float, control_dt_s: float) -> int:
     """Number of control ticks of a run of ``duration_s`` (at least 1)."""
     if not duration_s > 0:
@@ -84,6 +98,7 @@ def write_run_outputs(run, summary: dict, run_dir: Optional[Path], summary_path:
         run_dir.mkdir(parents=True, exist_ok=True)
         (run_dir / "summary.json").write_text(text)
         run.write_history(run_dir / "history.npz")
+        run.write_snapshots(run_dir / "snapshots.npz")
     if summary_path is not None:
         summary_path = Path(summary_path)
         summary_path.parent.mkdir(parents=True, exist_ok=True)

@@ -10,9 +10,11 @@
 
 The first form writes ``contacts.png`` (first legs' contact points, Fig. 11 analogue),
 ``gait.png`` (gait diagram) and ``paths.png`` (trunk paths) into ``--out`` (default: the
-run folder, or the folder of the bag / history file) and prints their paths; with
-``--snapshots`` also ``snapshots.png``, rendered from a direct re-run of the run's
-scenario (``--scenario`` overrides it; ``--times`` chooses the frames).  The second runs
+run folder, or the folder of the bag / history file) and prints their paths; and
+``snapshots.png`` when the run folder holds ``snapshots.npz`` (frames the simulator
+rendered during the run, ``fcp-launch --snapshot-times``) or with ``--snapshots``,
+rendered from a direct re-run of the run's scenario (``--scenario`` overrides it;
+``--times`` chooses the frames).  The second runs
 every shipped scenario and writes ``docs/results.md`` (fcp_gait_ros.report.results).
 
 Errors are one line on stderr (``fcp-report: error: ...``), exit code 1 (2 for a usage
@@ -29,6 +31,8 @@ import time
 import traceback
 from pathlib import Path
 from typing import Callable, Optional, Sequence
+
+import numpy as np
 
 from fcp_gait_ros.report.errors import ReportError
 
@@ -79,13 +83,8 @@ def _parse_window(text: str) -> tuple[float, float]:
 
 
 def _parse_times(text: str) -> list[float]:
-    try:
-        times = [float(v) for v in text.split(",") if v.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected comma-separated seconds, got {text!r}") from None
-    if not times or any(t < 0 for t in times):
-        raise argparse.ArgumentTypeError(f"expected one or more times >= 0, got {text!r}")
-    return times
+    from fcp_gait_ros.launch.options import parse_times
+    return parse_times(text)
 
 
 def _parse_ints(text: str) -> list[int]:
@@ -199,6 +198,9 @@ def make_figures(source, out_dir=None, *, frames=None, title: Optional[str] = No
     else:
         written.append(F.paths_figure(data.trunk_xyz, data.trunk_t, out / "paths.png", regions=regions,
                                       title=f"{name}: trunk paths of the {data.segments} segments", **kw))
+    recorded = (src if src.is_dir() else src.parent) / "snapshots.npz"
+    if frames is None and not snapshots and recorded.is_file():
+        frames = _recorded_frames(recorded, warn)
     if frames is None and snapshots:
         quiet_pybullet_import()
         from fcp_gait_ros.config import load_config
@@ -221,6 +223,17 @@ def make_figures(source, out_dir=None, *, frames=None, title: Optional[str] = No
         written.append(F.snapshots_figure(frames, out / "snapshots.png",
                                           title=f"{snap_name}: snapshots, side camera", **kw))
     return written
+
+
+def _recorded_frames(path: Path, warn: Callable[[str], None]):
+    """The (t, image) frames the simulator rendered during the run (fcp-launch
+    --snapshot-times), or None with a warning when the file cannot be read."""
+    try:
+        with np.load(path) as data:
+            return [(float(t), img) for t, img in zip(data["times_s"], data["images"])]
+    except (OSError, ValueError, KeyError) as exc:
+        warn(f"{path}: unreadable snapshots ({type(exc).__name__}: {exc}); none drawn")
+        return None
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,10 +1,11 @@
 """Rendered snapshots of a run (the analogue of Fig. 12): PyBullet's headless TinyRenderer.
 
-The figures of a finished run have no PyBullet state, so snapshots come from a direct
-run of the scenario: :class:`SnapshotObserver` is a tick observer of
-:class:`fcp_gait_ros.lockstep.DirectLoop` that renders the world at chosen ticks (the
-state of tick k, before the step), so the report's own runs render while they measure;
-:func:`render_snapshots` re-runs a scenario for them.  The direct layout is
+A finished run has no PyBullet state, so snapshots are rendered while a run goes on:
+:class:`SnapshotObserver` renders the world at chosen ticks (the state of tick k, before
+the step). It is a tick observer of :class:`fcp_gait_ros.lockstep.DirectLoop` (the
+report's own runs render while they measure), the simulator of every layout uses it for
+``fcp-launch --snapshot-times`` (runner.SimulationRun, into RUN_DIR/snapshots.npz), and
+:func:`render_snapshots` re-runs a scenario for a run that was made without them.  The direct layout is
 deterministic (docs/simulation.md), so a re-run with the same code and configuration
 is the recorded run; :func:`render_snapshots` says whether the trajectory hash matched.
 

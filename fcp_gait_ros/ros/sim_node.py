@@ -45,7 +45,7 @@ from fcp_gait_ros.ros.params import ParameterError, declare_config
 from fcp_gait_ros.ros.topics import (CLOCK, MARKERS, NAMESPACE, ODOM_FRAME, SIM_NODE, SIM_START, SIM_STATUS,
                                      TRUNK_POSES, leg_topic, qos)
 from fcp_gait_ros.frames import leg_name
-from fcp_gait_ros.launch.options import write_run_outputs
+from fcp_gait_ros.launch.options import parse_times, write_run_outputs
 
 __all__ = ["SimNode", "main", "add_sim_arguments"]
 
@@ -57,7 +57,7 @@ class SimNode:
                  summary_path: Optional[Path] = None, layout: str = "processes",
                  realtime: bool = False, progress: bool = False, autostart: bool = False,
                  gui: bool = False, context=None, cli_args: Optional[list[str]] = None,
-                 tick_times: Optional[Path] = None):
+                 tick_times: Optional[Path] = None, snapshot_times: Optional[list] = None):
         from rclpy.node import Node
         from geometry_msgs.msg import PoseArray
         from rosgraph_msgs.msg import Clock
@@ -82,7 +82,8 @@ class SimNode:
         self.dt = cfg.sim.control_dt_s
         self.total_ticks = ticks_for(duration_s if duration_s is not None else scenario.duration_s, self.dt)
         self.stamps = cv.StampMaker(self.dt)
-        self.run = SimulationRun(cfg, scenario, gui=gui)
+        self.run = SimulationRun(cfg, scenario, gui=gui, snapshot_times_s=snapshot_times,
+                                 run_ticks=self.total_ticks)
         self.legs = leg_ids(cfg.robot.segments)
         self.n_legs = len(self.legs)
         self.progress = Progress(self.total_ticks * self.dt) if progress else None
@@ -400,6 +401,8 @@ def add_sim_arguments(parser) -> None:
     parser.add_argument("--gui", action="store_true", help="PyBullet GUI (needs a display)")
     parser.add_argument("--tick-times", type=Path, default=None, metavar="FILE.npz",
                         help="write when each state went out and its command came back (fcp-bench)")
+    parser.add_argument("--snapshot-times", type=parse_times, default=None, metavar="T,T,...",
+                        help="render the world at these sim times [s] into RUN_DIR/snapshots.npz")
 
 
 def main(argv: Optional[list[str]] = None) -> int:
@@ -424,7 +427,7 @@ def main(argv: Optional[list[str]] = None) -> int:
             sim = SimNode(scenario, duration_s=args.duration, run_dir=args.run_dir, summary_path=args.summary,
                           layout=args.layout, realtime=args.realtime, progress=args.progress,
                           autostart=args.autostart, gui=args.gui, context=context,
-                          tick_times=args.tick_times)
+                          tick_times=args.tick_times, snapshot_times=args.snapshot_times)
         except (ParameterError, ConfigError, OptionError, ValueError) as exc:
             return fail(PROG, str(exc))
         executor = make_executor(context)
