@@ -26,6 +26,16 @@ import time
 from pathlib import Path
 from typing import IO, Iterable, Mapping, Sequence
 
+
+#: fcp-launch arguments for runs whose tests need every tick in lockstep (deadline_misses
+#: 0: bit-identical layouts, bags that resim EQUAL).  The 1 s wall-clock deadlines of
+#: config/fcp_gait.yaml once expired at tick 1 of a CI run on 2 cores (23 processes and a
+#: recorder starting at once: leg_L6 answered after more than 1 s), which made the
+#: trajectory depend on the machine; what a missed deadline does is tested on its own in
+#: test_ros_sim_node.py and test_ros_leg_node.py.
+LOCKSTEP_ARGS = ("--param", "sim.command_deadline_s:=10.0", "--param", "sim.neighbour_deadline_s:=10.0")
+
+
 __all__ = ["session_domain_id", "isolate_environment", "RosProcess", "ProcessManager",
            "STARTED", "leftovers", "kill_leftovers", "DOMAIN_ID_RANGE"]
 

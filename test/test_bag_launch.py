@@ -28,6 +28,7 @@ import time
 from pathlib import Path
 
 import pytest
+from rosproc import LOCKSTEP_ARGS
 
 pytestmark = pytest.mark.ros
 
@@ -57,7 +58,7 @@ def run(mprocs, tmp_path_factory):
     bag = base / "run.mcap"
     launcher = mprocs.start_module("fcp_gait_ros.launch.cli", "--scenario", scenario, "--duration",
                                    TICKS * 0.01, "--run-dir", base / "run", "--record", bag, "--quiet",
-                                   name="launch", timeout=200)
+                                   *LOCKSTEP_ARGS, name="launch", timeout=200)
     rc = launcher.wait(200)
     assert rc == 0, launcher.output()
     summary = json.loads((base / "run" / "summary.json").read_text())

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from rosproc import LOCKSTEP_ARGS
 
 pytestmark = pytest.mark.ros
 
@@ -61,7 +62,8 @@ def runs(mprocs, scenario_file, tmp_path_factory):
         pace = ["--realtime"] if layout != "direct" else []
         launcher = mprocs.start_module("fcp_gait_ros.launch.cli", "--layout", layout, "--scenario", scenario_file,
                                        "--duration", DURATION_S, "--run-dir", run_dir, "--summary", summary,
-                                       "--snapshot-times", SNAPSHOT_TIMES, *pace, name=f"launch-{layout}",
+                                       "--snapshot-times", SNAPSHOT_TIMES, *pace, *LOCKSTEP_ARGS,
+                                       name=f"launch-{layout}",
                                        timeout=180)
         check = None
         if layout != "direct":
