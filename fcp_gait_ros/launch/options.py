@@ -7,10 +7,9 @@
 """
 from __future__ import annotations
 
-import math
-
 import dataclasses
 import json
+import math
 import time
 from pathlib import Path
 from typing import Any, Iterable, Optional

@@ -5,9 +5,10 @@ A finished run has no PyBullet state, so snapshots are rendered while a run goes
 the step). It is a tick observer of :class:`fcp_gait_ros.lockstep.DirectLoop` (the
 report's own runs render while they measure), the simulator of every layout uses it for
 ``fcp-launch --snapshot-times`` (runner.SimulationRun, into RUN_DIR/snapshots.npz), and
-:func:`render_snapshots` re-runs a scenario for a run that was made without them.  The direct layout is
-deterministic (docs/simulation.md), so a re-run with the same code and configuration
-is the recorded run; :func:`render_snapshots` says whether the trajectory hash matched.
+:func:`render_snapshots` re-runs a scenario for a run that was made without them.  The
+direct layout is deterministic (docs/simulation.md), so a re-run with the same code and
+configuration is the recorded run; :func:`render_snapshots` says whether the trajectory
+hash matched.
 
 Rendering reads the world and never changes it: a run with snapshots gives the same
 trajectory as one without (test/test_report.py checks it).
