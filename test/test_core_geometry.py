@@ -310,4 +310,3 @@ def test_new_first_point_goes_on_an_obstacle_seen_ahead(side):
     assert np.allclose(bump, forward)
     unseen = allocation.new_first_contact_point(CFG, side, AllocationMode.FORWARD, np.full(3, np.nan))
     assert np.allclose(unseen, [forward[0], forward[1], gait.control_area.lz_m / 2.0])
-

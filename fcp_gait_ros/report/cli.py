@@ -82,11 +82,6 @@ def _parse_window(text: str) -> tuple[float, float]:
     return a, b
 
 
-def _parse_times(text: str) -> list[float]:
-    from fcp_gait_ros.launch.options import parse_times
-    return parse_times(text)
-
-
 def _parse_ints(text: str) -> list[int]:
     try:
         return [int(v) for v in text.split(",") if v.strip()]
@@ -237,6 +232,7 @@ def _recorded_frames(path: Path, warn: Callable[[str], None]):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from fcp_gait_ros.launch.options import parse_times
     p = argparse.ArgumentParser(
         prog=PROG, description="Figures of a run (a run folder, a history.npz or an MCAP bag), "
                                "or, with --results, the results page docs/results.md.")
@@ -250,7 +246,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--snapshots", action="store_true",
                    help="also snapshots.png: re-run the scenario (direct layout) and render frames")
     p.add_argument("--scenario", metavar="NAME|FILE", help="scenario to re-run for --snapshots")
-    p.add_argument("--times", type=_parse_times, metavar="T,T,...",
+    p.add_argument("--times", type=parse_times, metavar="T,T,...",
                    help="sim times of the snapshots [s] (default: 6 from 0 to the end)")
     p.add_argument("--dpi", type=int, help="resolution of the PNG files (default 90)")
     p.add_argument("--config", metavar="FILE", help="parameter file for runs (default: the shipped one)")
