@@ -48,8 +48,9 @@ class SimulationRun:
         dt = cfg.sim.control_dt_s
         self.snapshots = None                        # renders the world at chosen ticks
         if snapshot_times_s:
+            from fcp_gait_ros.launch.options import ticks_for
             from fcp_gait_ros.report.snapshots import SnapshotObserver, snapshot_ticks
-            last = run_ticks if run_ticks is not None else int(round(scenario.duration_s / dt))
+            last = run_ticks if run_ticks is not None else ticks_for(scenario.duration_s, dt)
             self.snapshots = SnapshotObserver(self.sim, snapshot_ticks(snapshot_times_s, dt, last), dt,
                                               terrain=scenario.terrain)
         self.metrics = RunMetrics(cfg.robot.segments, dt, cfg.gait.relay_offset_radius_m,
