@@ -52,6 +52,8 @@
         tip_restitution: 0.2
         link_restitution: 0.1
         ground_restitution: 0.1
+        tip_contact_stiffness_n_per_m: 0.0   # rubber tip compliance; 0 = PyBullet's rigid contact (config/climbing.yaml: 10000)
+        tip_contact_damping_ns_per_m: 0.0    # its damping; 0 with a rigid contact
     gait:                          # Table II and section III-V
       kp: 600.0                    # K_p of eq. (1) [N m/rad]
       kd: 10.0                     # K_d of eq. (1) [N m s/rad]
@@ -84,6 +86,13 @@
         brace_at_target: true      # a tip at or behind P_target is pulled back toward P_target ...
         brace_max_lead_m: 1.0      # ... by a set point at most this far ahead of it
         propel_in_single_stance: false  # a leg whose coupled leg swings only holds (not in the paper)
+        load_gain_m: 0.0           # load sharing (not in the paper; docs/paper-notes.md "Load sharing"): 0 = off.
+                                   # Per tick, the held depth moves by this x the relative load error ...
+        load_target_n: 36.0        # ... toward carrying this normal force (robot weight / 2N) ...
+        load_height_rate: 0.01     # ... and back toward L_z/2 by this fraction of the difference
+        load_filter: 0.1           # weight of a tick's normal force reading in the filtered load, (0, 1]
+        load_extend_m: 0.15        # the held depth stays within L_z/2 + this ...
+        load_retract_m: 0.08       # ... and L_z/2 - this
       landing:                     # mode 3 once P_new_i is reached without touchdown
         search_speed_mps: 0.3      # the target then goes down along gravity at this speed
         max_search_m: 0.15         # at most this far below P_new_i

@@ -207,6 +207,7 @@ class LegAutomaton:
         self.partner_was_in_stance = True
         self.ticks_in_mode = 0
         self.support_depth: Optional[float] = None                  # stance: held depth [m]
+        self.load_estimate = 0.0                                    # stance: filtered normal force [N]
         self.search_depth = 0.0                                     # mode 3: landing search [m]
         self.search_step = self.gait.landing.search_speed_mps * cfg.sim.control_dt_s
 
@@ -316,7 +317,9 @@ class LegAutomaton:
           point rides on its sagging tip lets the trunk down; with gait.stance.hold_support
           the set point is moved along gravity (the trunk's own attitude) so that the leg
           origin stays L_z/2 above the contact -- P_target's depth -- approached at
-          gait.stance.support_rate_m per tick from the depth the tip landed at.
+          gait.stance.support_rate_m per tick from the depth the tip landed at.  With
+          gait.stance.load_gain_m > 0 the held depth also follows the leg's own filtered
+          normal force toward gait.stance.load_target_n ("Load sharing").
         * End of stroke: with gait.stance.brace_at_target a tip that has reached or passed
           P_target is pulled back toward it with a lead of up to brace_max_lead_m, instead
           of Delta_i, so that the other legs cannot drag it out of its area.
@@ -338,8 +341,15 @@ class LegAutomaton:
         goal = float(self.target[2])          # L_z/2: P_target's depth, as on a level trunk
         if self.support_depth is None:        # first stance tick: start where the tip is
             self.support_depth = float(np.asarray(state.tip_position) @ down)
-        step = stance.support_rate_m
-        self.support_depth += min(step, max(-step, goal - self.support_depth))
+            self.load_estimate = float(state.normal_force)
+        if stance.load_gain_m > 0.0:          # load sharing (docs/paper-notes.md)
+            self.load_estimate = modes.filtered_load(self.load_estimate, float(state.normal_force),
+                                                     stance.load_filter)
+            self.support_depth = modes.load_shared_depth(self.support_depth, self.load_estimate,
+                                                         goal, stance)
+        else:
+            step = stance.support_rate_m
+            self.support_depth += min(step, max(-step, goal - self.support_depth))
         return modes.hold_support_depth(desired, down, self.support_depth)
 
     def _update(self, tick: _Tick) -> None:

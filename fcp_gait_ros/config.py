@@ -90,6 +90,8 @@ class Materials:
     tip_restitution: float = field(metadata={"min": 0.0})
     link_restitution: float = field(metadata={"min": 0.0})
     ground_restitution: float = field(metadata={"min": 0.0})
+    tip_contact_stiffness_n_per_m: float = field(metadata={"min": 0.0})   # 0: rigid contact
+    tip_contact_damping_ns_per_m: float = field(metadata={"min": 0.0})
 
 
 @dataclass(frozen=True)
@@ -156,6 +158,12 @@ class Stance:
     brace_at_target: bool
     brace_max_lead_m: float = _positive()
     propel_in_single_stance: bool
+    load_gain_m: float = field(metadata={"min": 0.0})        # 0: hold L_z/2 only
+    load_target_n: float = field(metadata={"min": 0.0})
+    load_height_rate: float = field(metadata={"min": 0.0})
+    load_filter: float = _positive()
+    load_extend_m: float = field(metadata={"min": 0.0})
+    load_retract_m: float = field(metadata={"min": 0.0})
 
 
 @dataclass(frozen=True)
@@ -437,6 +445,19 @@ def _check_consistency(cfg: FcpConfig, source: str) -> None:
         raise ConfigError(source, "robot.half_width_m", "leg origins must lie inside the trunk (W < trunk width / 2)")
     if robot.joint_offset_m <= robot.trunk.depth_m / 2:
         raise ConfigError(source, "robot.joint_offset_m", "the intersegment joint must lie outside the trunk (L > depth / 2)")
+    mat = robot.materials
+    if (mat.tip_contact_stiffness_n_per_m > 0.0) != (mat.tip_contact_damping_ns_per_m > 0.0):
+        raise ConfigError(source, "robot.materials.tip_contact_stiffness_n_per_m",
+                          "a compliant tip needs both a stiffness and a damping (or both 0 for a rigid "
+                          f"contact), got {mat.tip_contact_stiffness_n_per_m} N/m and "
+                          f"{mat.tip_contact_damping_ns_per_m} N s/m")
+    stance = gait.stance
+    if stance.load_filter > 1.0:
+        raise ConfigError(source, "gait.stance.load_filter",
+                          f"is the weight of a new force reading per tick, in (0, 1]; got {stance.load_filter}")
+    if stance.load_gain_m > 0.0 and stance.load_target_n <= 0.0:
+        raise ConfigError(source, "gait.stance.load_target_n",
+                          "must be positive when gait.stance.load_gain_m shares the load")
     # The control area must be reachable (imported here: kinematics depends on this module).
     from fcp_gait_ros.control_area import unreachable_corners
     bad = unreachable_corners(cfg)

@@ -17,6 +17,7 @@ from fcp_gait_ros.frames import Side, backward_sign, intersegment_rotation_leg
 
 __all__ = ["midair_point", "target_point", "initial_tip", "new_contact_point",
            "stance_desired_point", "behind_target", "down_in_leg_frame", "hold_support_depth",
+           "filtered_load", "load_shared_depth",
            "crossed_end_line", "pd_torque"]
 
 
@@ -96,6 +97,28 @@ def hold_support_depth(point, down, depth: float) -> np.ndarray:
     (measured along gravity): the stance leg holds its mounting point at that height."""
     p = np.asarray(point, dtype=float)
     return p + (depth - float(p @ down)) * down
+
+
+def filtered_load(estimate: float, normal_force: float, weight: float) -> float:
+    """One tick of the stance leg's load estimate: an exponential filter of the tip's
+    normal force [N] with ``weight`` = gait.stance.load_filter (contact forces chatter
+    from one physics step to the next)."""
+    return estimate + weight * (normal_force - estimate)
+
+
+def load_shared_depth(depth: float, load: float, goal: float, stance) -> float:
+    """One tick of the held depth under load sharing (docs/paper-notes.md, "Load sharing").
+
+    A leg carrying less than load_target_n extends (holds its origin higher above the
+    contact), one carrying more retracts, by load_gain_m per unit of relative load error;
+    load_height_rate pulls the depth back toward ``goal`` (L_z/2). The step is at most
+    support_rate_m, and the depth stays within [goal - load_retract_m, goal + load_extend_m].
+    """
+    error = max(-1.0, min(1.0, (stance.load_target_n - load) / stance.load_target_n))
+    delta = stance.load_gain_m * error + stance.load_height_rate * (goal - depth)
+    step = stance.support_rate_m
+    depth += min(step, max(-step, delta))
+    return min(goal + stance.load_extend_m, max(goal - stance.load_retract_m, depth))
 
 
 def crossed_end_line(tip, side: Side, end_line_x: float) -> bool:

@@ -135,8 +135,8 @@ class SimulationRun:
 
     def _track_on_top(self, poses) -> None:
         """The most trunks on the top tread at once, and when all N first were: issue 6's
-        stairs floor is "all N trunks above the top tread within 120 s" (the top tread is
-        4 m long, so a body that keeps walking has left it again by the end of the run)."""
+        stairs floor is "all N trunks above the top tread within 120 s"; the most on top
+        at once is reported, since a body may walk off a finite top again."""
         count = self.segments_on_top(poses)
         if count is None:
             return

@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 
-from fcp_gait_ros.config import load_config
+from fcp_gait_ros.config import config_dir, load_config
 from fcp_gait_ros.lockstep import DirectLoop, schedule_ticks
 from fcp_gait_ros.runner import SimulationRun
 from fcp_gait_ros.scenario import load_scenario, parse_scenario
@@ -26,7 +26,11 @@ SHORT_RUNS = {
     "stairs": ("stairs", 12.0),
     "box": ("box", 12.0),
     "rough": ("rough", 12.0),
+    # the stairs with the climbing overlay: all trunks on top by 32.7 s in the 120 s run
+    "climbing": ("stairs", 40.0),
 }
+#: name -> parameter overlay (config/) of that run; the others use the shipped file alone
+OVERLAYS = {"climbing": "climbing.yaml"}
 
 
 @functools.lru_cache(maxsize=None)
@@ -35,7 +39,7 @@ def run_short(name: str) -> dict:
     (computed once per test session; callers only read it)."""
     spec, duration = SHORT_RUNS[name]
     scenario = load_scenario(spec) if isinstance(spec, str) else parse_scenario(spec)
-    cfg = load_config()
+    cfg = load_config(overlays=[config_dir() / OVERLAYS[name]] if name in OVERLAYS else ())
     dt = cfg.sim.control_dt_s
     run = SimulationRun(cfg, scenario, keep_history=False)
     try:
@@ -57,4 +61,4 @@ if __name__ == "__main__":
     print(json.dumps({k: out[k] for k in ("forward_m", "lateral_m", "heading_change_deg", "fallen",
                                           "fallen_reason", "relay_error_m", "steps_per_leg",
                                           "coupled_swing_violations", "phases", "head_max_z_m",
-                                          "head_z0_m", "rtf")}, default=float))
+                                          "head_z0_m", "segments_on_top", "all_on_top_at_s", "rtf")}, default=float))

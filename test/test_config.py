@@ -243,3 +243,31 @@ def test_override_is_validated():
         load_config(SHIPPED, overrides={"robot.segments": 2})
     assert str(info.value) == f"{SHIPPED} (with overrides): robot.segments: must be >= 3, got 2"
     assert load_config(SHIPPED, overrides={"gait.kp": 500}).gait.kp == 500.0
+
+
+def test_compliant_tip_needs_stiffness_and_damping(tmp_path):
+    tree = _set(_shipped_tree(), "robot.materials.tip_contact_stiffness_n_per_m", 10000.0)
+    err = _error(_write(tmp_path, tree))
+    assert err.key == "robot.materials.tip_contact_stiffness_n_per_m"
+    assert "both a stiffness and a damping" in str(err)
+
+
+def test_load_sharing_values_are_checked(tmp_path):
+    err = _error(_write(tmp_path, _set(_shipped_tree(), "gait.stance.load_filter", 1.5)))
+    assert err.key == "gait.stance.load_filter" and "(0, 1]" in str(err)
+    tree = _set(_set(_shipped_tree(), "gait.stance.load_gain_m", 0.001), "gait.stance.load_target_n", 0.0)
+    err = _error(_write(tmp_path, tree, "b.yaml"))
+    assert err.key == "gait.stance.load_target_n"
+
+
+def test_climbing_overlay_loads_and_turns_load_sharing_and_compliant_tips_on():
+    """config/climbing.yaml (docs/climbing/results.md) over the shipped file."""
+    from fcp_gait_ros.config import config_dir, flatten, load_yaml_params, _flatten_dict
+    path = config_dir() / "climbing.yaml"
+    shipped = flatten(load_config(SHIPPED))
+    overlay = _flatten_dict(load_yaml_params(path))
+    assert sorted(k for k, v in overlay.items() if shipped[k] == v) == []   # no repeated values
+    assert shipped["gait.stance.load_gain_m"] == 0.0                # off in the shipped file
+    assert shipped["robot.materials.tip_contact_stiffness_n_per_m"] == 0.0
+    cfg = load_config(SHIPPED, overlays=[path])
+    assert cfg.gait.stance.load_gain_m > 0.0 and cfg.robot.materials.tip_contact_stiffness_n_per_m > 0.0

@@ -372,6 +372,55 @@ def test_stance_set_point(side):
     assert GAIT.stance.brace_at_target and np.allclose(r.desired_tip, target)
 
 
+def _load_leg_state(seg, side, tip, force):
+    s = leg_state(seg, side, tip)
+    s.normal_force = force
+    return s
+
+
+@pytest.mark.parametrize("side", list(Side))
+def test_load_sharing_extends_an_unloaded_leg_and_retracts_an_overloaded_one(side):
+    """Load sharing (docs/paper-notes.md): the held depth follows the leg's own normal
+    force toward load_target_n, within its bounds; with load_gain_m 0 it is not there."""
+    cfg = replace_flat(CFG, {"gait.stance.load_gain_m": 0.0005})
+    stance = cfg.gait.stance
+    seg, tip = 4, stance_tip(side)
+    depths = {}
+    for force in (0.0, stance.load_target_n, 10.0 * stance.load_target_n):
+        a = MiddleLegAutomaton(cfg, seg, side)
+        for k in range(2000):           # 20 time constants of load_height_rate
+            r = a.step(_load_leg_state(seg, side, tip, force), middle_inputs(seg, side))
+        depths[force] = float(r.desired_tip[2])
+    unloaded, shared, overloaded = (depths[f] for f in sorted(depths))
+    assert math.isclose(shared, DEPTH, abs_tol=1e-9)            # carrying its share: L_z/2
+    # the equilibrium of load_gain_m x error against load_height_rate x offset, in bounds
+    reach = stance.load_gain_m / stance.load_height_rate
+    assert math.isclose(unloaded - DEPTH, min(reach, stance.load_extend_m), rel_tol=1e-6)
+    assert math.isclose(DEPTH - overloaded, min(reach, stance.load_retract_m), rel_tol=1e-6)
+    # off: the unloaded leg holds L_z/2 exactly as before
+    a = MiddleLegAutomaton(CFG, seg, side)
+    for k in range(50):
+        r = a.step(_load_leg_state(seg, side, tip, 0.0), middle_inputs(seg, side))
+    assert math.isclose(float(r.desired_tip[2]), DEPTH, abs_tol=1e-12)
+
+
+def test_load_shared_depth_is_bounded_per_tick_and_in_total():
+    stance = replace_flat(CFG, {"gait.stance.load_gain_m": 1.0}).gait.stance   # a huge gain
+    goal = DEPTH
+    d = modes.load_shared_depth(goal, 0.0, goal, stance)
+    assert math.isclose(d - goal, stance.support_rate_m)                 # one step at most
+    for _ in range(1000):
+        d = modes.load_shared_depth(d, 0.0, goal, stance)
+    assert math.isclose(d, goal + stance.load_extend_m)
+    for _ in range(1000):
+        d = modes.load_shared_depth(d, 1e6, goal, stance)
+    assert math.isclose(d, goal - stance.load_retract_m)
+    est = 0.0
+    for _ in range(10):
+        est = modes.filtered_load(est, 100.0, stance.load_filter)
+    assert math.isclose(est, 100.0 * (1.0 - (1.0 - stance.load_filter) ** 10))
+
+
 # ----------------------------------------------------------------------------- end leg
 
 @pytest.mark.parametrize("side", list(Side))

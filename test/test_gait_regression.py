@@ -1,7 +1,8 @@
 """Gait regression: short versions of the shipped scenarios (issue 6), direct layout.
 
 The thresholds come from the runs of test/gait_short_runs.py with the shipped
-configuration (measured values in the comments, 2026-12-15, PyBullet 3.2.7); they leave a
+configuration (the climbing run: config/climbing.yaml over it; measured values in the
+comments, 2026-12-15, PyBullet 3.2.7); they leave a
 margin for machine noise, not for behaviour.  The direct layout gives the trajectories of
 the ROS layouts bit for bit (test_launch_graph.py), so this is the default layout's gait.
 The full-length runs are docs/results.md's (fcp-report --results).
@@ -46,12 +47,20 @@ def test_head_climbs_the_first_two_steps_of_the_stairs():
     assert s["head_max_z_m"] - s["head_z0_m"] >= 0.3, s["head_max_z_m"]   # +0.33 m
 
 
-@pytest.mark.xfail(strict=True, reason="known failure of the stairs floor (docs/tuning.md): "
-                   "the chain pushes the stalled head sideways at the second riser and the head "
-                   "trunk rests on its edge from 9.5 s")
+@pytest.mark.xfail(strict=True, reason="known failure of the stairs floor with the shipped "
+                   "configuration (docs/tuning.md): the chain pushes the stalled head sideways at "
+                   "the second riser and the head trunk rests on its edge")
 def test_head_does_not_lie_on_the_stairs():
-    s = run_short("stairs")                                # fallen at 10.0 s (trunk_1 on the edge)
+    s = run_short("stairs")                                # fallen at 10.7 s (trunk_1 on the edge)
     assert not s["fallen"], s["fallen_reason"]
+
+
+def test_climbing_overlay_gets_every_trunk_on_top_of_the_stairs():
+    """config/climbing.yaml: load sharing, compliant tips, k_y 600, k_p 300, L_z 0.45."""
+    s = run_short("climbing")                              # 40 s of the stairs run
+    _walks(s)                                              # not fallen in 40 s (nor in 120 s)
+    assert s["segments_on_top"] == 10, s["segments_on_top"]
+    assert s["all_on_top_at_s"] <= 36.0, s["all_on_top_at_s"]   # 32.7 s
 
 
 def test_head_gets_on_top_of_the_box():

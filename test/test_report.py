@@ -429,6 +429,26 @@ def test_scenario_copy_seed_and_duration(tmp_path):
     assert full[0].duration_s == 120.0 and full[0].snapshot_times == []
 
 
+def test_results_overlays_reach_the_config_and_the_processes_command(tmp_path, monkeypatch):
+    """fcp-report --results --params FILE: the overlay is laid over the configuration of
+    every run, and a processes run passes it on to fcp-launch."""
+    from fcp_gait_ros.report import results as R
+    from fcp_gait_ros.report.cli import build_parser
+    args = build_parser().parse_args(["--results", "--params", "a.yaml", "--params", "b.yaml"])
+    assert args.params == ["a.yaml", "b.yaml"]
+    jobs = R.plan_jobs(tmp_path, ["flat"], [], snapshots=False, overlay_files=["/x/a.yaml"])
+    seen = {}
+
+    def fake_run(cmd, **kw):
+        seen["cmd"] = cmd
+        raise RuntimeError("stop here")
+    monkeypatch.setattr(R, "_launcher_command", lambda: ["fcp-launch"])
+    monkeypatch.setattr(R.subprocess, "run", fake_run)
+    with pytest.raises(RuntimeError):
+        R._run_processes(jobs[0], None)
+    assert seen["cmd"][-2:] == ["--params", "/x/a.yaml"]
+
+
 def _result(key, scenario, **summary):
     base = {"scenario": scenario, "segments": 10, "sim_time_s": 30.0, "forward_m": 3.5,
             "lateral_m": 0.1, "heading_change_deg": 0.0, "fallen": False, "fallen_reason": None,
@@ -504,7 +524,7 @@ def test_terrain_regions_and_figures_with_them(tmp_path):
     from fcp_gait_ros.report.cli import terrain_regions
     from fcp_gait_ros.scenario import load_scenario
     stairs = terrain_regions(load_scenario("stairs").terrain)
-    assert [(r[0], r[2]) for r in stairs] == [(1.5, 2.5), (2.5, 3.5), (3.5, 7.5)]
+    assert [(r[0], r[2]) for r in stairs] == [(1.5, 2.5), (2.5, 3.5), (3.5, 33.5)]
     (box,) = terrain_regions(load_scenario("box").terrain)
     assert box[:4] == (1.5, -1.0, 2.0, 1.0)
     assert terrain_regions(load_scenario("flat").terrain) == []

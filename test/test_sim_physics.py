@@ -327,3 +327,27 @@ def test_stairs_summary_counts_the_most_trunks_on_the_top_tread_during_the_run()
         assert s["segments_on_top"] is None and s["segments_on_top_end"] is None
     finally:
         flat.close()
+
+
+def test_compliant_tips_get_the_configured_contact_stiffness_and_sink_under_load(cfg):
+    """robot.materials.tip_contact_*: PyBullet's soft contact on the tips only; a standing
+    robot's tips sink into the ground, which a rigid contact does not let them do."""
+    from fcp_gait_ros.config import replace_flat
+    soft = replace_flat(cfg, {"robot.materials.tip_contact_stiffness_n_per_m": 10000.0,
+                              "robot.materials.tip_contact_damping_ns_per_m": 400.0})
+    sinking = {}
+    for name, c in (("rigid", cfg), ("soft", soft)):
+        with Simulation(c) as sim:
+            body, tip = sim.robot.body, sorted(sim.robot.tip_links)[0]
+            info = pb.getDynamicsInfo(body, tip, physicsClientId=sim.client)
+            trunk = pb.getDynamicsInfo(body, -1, physicsClientId=sim.client)
+            if name == "soft":
+                assert info[8] == pytest.approx(400.0) and info[9] == pytest.approx(10000.0)
+                assert trunk[9] != pytest.approx(10000.0)          # the trunk keeps a rigid contact
+            for _ in range(100):                                   # 1 s standing
+                sim.apply_commands(sim.standing_commands())
+                sim.step_tick()
+            radius = c.robot.tip.radius_m
+            sinking[name] = radius - float(np.min(sim.tip_world_positions()[:, 2]))
+    assert sinking["rigid"] < 0.002
+    assert 0.002 < sinking["soft"] < 0.006            # about 36 N per tip over 10 kN/m

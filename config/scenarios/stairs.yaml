@@ -1,6 +1,7 @@
 # Climbing over stairs (Fig. 12): three 0.2 m steps of 1.0 m run, the first riser 1.5 m
-# ahead of the head trunk's centre.  The top tread is 4 m long so that the whole body
-# (about 3.3 m) can end up on it.
+# ahead of the head trunk's centre.  The top tread is 30 m long and the stairs 8 m wide:
+# a body that has climbed keeps walking forward for the rest of the 120 s, and on a 4 m
+# x 4 m top it walked off the far end or the side and fell (docs/tuning.md).
 name: stairs
 description: Three 0.2 m steps (1.0 m run) starting 1.5 m ahead; walk forward for 120 s.
 duration_s: 120.0
@@ -10,7 +11,7 @@ terrain:
   steps: 3
   rise_m: 0.2
   run_m: 1.0
-  width_m: 4.0
-  top_run_m: 4.0
+  width_m: 8.0
+  top_run_m: 30.0
 commands:
   - {t: 0.0, command: forward}

@@ -161,7 +161,8 @@ def make_figures(source, out_dir=None, *, frames=None, title: Optional[str] = No
                  gait_window: Optional[tuple[float, float]] = None, snapshots: bool = False,
                  scenario: Optional[str] = None, times: Optional[Sequence[float]] = None,
                  dpi: Optional[int] = None, warn: Optional[Callable[[str], None]] = None,
-                 progress: bool = False, config_path: Optional[str] = None) -> list[Path]:
+                 progress: bool = False, config_path: Optional[str] = None,
+                 overlays: Sequence[str] = ()) -> list[Path]:
     """Write the figures of ``source`` (run folder, history or bag) into ``out_dir``.
 
     ``frames``: already rendered snapshots ((t, image) pairs) to compose into
@@ -201,7 +202,7 @@ def make_figures(source, out_dir=None, *, frames=None, title: Optional[str] = No
         from fcp_gait_ros.config import load_config
         from fcp_gait_ros.report.snapshots import _stderr_progress, default_times, render_snapshots
         scen = snapshot_scenario(data, scenario)
-        cfg = load_config(config_path)
+        cfg = load_config(config_path, overlays=overlays)
         times = list(times) if times else default_times(data.duration_s or scen.duration_s)
         sys.stderr.write(f"{PROG}: re-running {scen.name} (direct layout) to {max(times):g} s "
                          "for the snapshots\n")
@@ -250,6 +251,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="sim times of the snapshots [s] (default: 6 from 0 to the end)")
     p.add_argument("--dpi", type=int, help="resolution of the PNG files (default 90)")
     p.add_argument("--config", metavar="FILE", help="parameter file for runs (default: the shipped one)")
+    p.add_argument("--params", action="append", default=[], metavar="FILE",
+                   help="parameter overlay laid over --config, as fcp-launch --params "
+                        "(repeatable, later wins; e.g. config/climbing.yaml)")
     r = p.add_argument_group("results page (--results)")
     r.add_argument("--results", action="store_true",
                    help="run every shipped scenario and write docs/results.md")
@@ -282,11 +286,12 @@ def _results(args, argv: Sequence[str]) -> int:
         R._launcher_command()          # fail early, with one line, if there is no launcher
     from fcp_gait_ros.config import ConfigError, load_config
     try:
-        cfg = load_config(args.config)       # once: every run of the page uses the same one
+        cfg = load_config(args.config, overlays=args.params)   # once: every run of the page uses it
     except (ConfigError, OSError) as err:
         raise ReportError(" ".join(str(err).split())) from None
     jobs = R.plan_jobs(runs, scenarios, seeds, args.duration, args.layout, not args.no_snapshots,
-                       params_file=str(Path(args.config).resolve()) if args.config else None)
+                       params_file=str(Path(args.config).resolve()) if args.config else None,
+                       overlay_files=[str(Path(f).resolve()) for f in args.params])
     total = sum(j.duration_s for j in jobs)
     sys.stderr.write(f"{PROG}: {len(jobs)} runs ({', '.join(j.label for j in jobs)}), {total:g} s "
                      f"of sim time in the {args.layout} layout, {jobs_at_once} at a time\n")
@@ -296,7 +301,9 @@ def _results(args, argv: Sequence[str]) -> int:
     command = "fcp-report " + " ".join(shlex.quote(a) for a in argv)
     written = R.write_results_md(results, docs / "results.md", docs / "figures", command=command,
                                  layout=args.layout, total_wall_s=wall,
-                                 config=f"`{cfg_source(args.config)}`, parameters sha256 "
+                                 config=f"`{cfg_source(args.config)}`"
+                                        + "".join(f" + `{cfg_source(f)}`" for f in args.params)
+                                        + ", parameters sha256 "
                                         f"`{R.config_digest(cfg)}`")
     for f in [docs / "results.md", *written]:
         print(f)
@@ -334,7 +341,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             raise ReportError(f"--dpi must be within 20..600, got {args.dpi}")
         written = make_figures(args.input, args.out, title=args.title, gait_window=args.gait_window,
                                snapshots=args.snapshots, scenario=args.scenario, times=args.times,
-                               dpi=args.dpi, progress=True, config_path=args.config)
+                               dpi=args.dpi, progress=True, config_path=args.config,
+                               overlays=args.params)
         for f in written:
             print(f)
         return 0

@@ -73,6 +73,7 @@ class Job:
     seed: Optional[int] = None
     scenario_duration_s: Optional[float] = None
     params_file: Optional[str] = None        # processes layout: --params for fcp-launch
+    overlay_files: tuple = ()                # ... and the overlays laid over it, in order
 
 
 def write_scenario_copy(src: Path, dst: Path, seed: Optional[int] = None,
@@ -99,7 +100,7 @@ def write_scenario_copy(src: Path, dst: Path, seed: Optional[int] = None,
 def plan_jobs(runs_dir: Path, scenarios: Sequence[str] = DEFAULT_SCENARIOS,
               rough_seeds: Sequence[int] = DEFAULT_ROUGH_SEEDS, duration_s: Optional[float] = None,
               layout: str = "direct", snapshots: bool = True,
-              params_file: Optional[str] = None) -> list[Job]:
+              params_file: Optional[str] = None, overlay_files: Sequence[str] = ()) -> list[Job]:
     from fcp_gait_ros.scenario import ScenarioError, load_scenario, scenario_path
     jobs = []
     for name in scenarios:
@@ -121,7 +122,7 @@ def plan_jobs(runs_dir: Path, scenarios: Sequence[str] = DEFAULT_SCENARIOS,
                 from fcp_gait_ros.report.snapshots import default_times
                 times = default_times(duration, SNAPSHOT_COUNT)
             jobs.append(Job(key, label, name, str(copy), duration, str(run_dir), layout, times, seed,
-                            scen.duration_s, params_file))
+                            scen.duration_s, params_file, tuple(overlay_files)))
     return jobs
 
 
@@ -213,6 +214,8 @@ def _run_processes(job: Job, cfg) -> tuple[dict, list]:
                                  "--run-dir", job.run_dir]
     if job.params_file:
         cmd += ["--params", job.params_file]
+    for overlay in job.overlay_files:
+        cmd += ["--params", overlay]
     sys.stderr.write(f"[{job.label}] {' '.join(shlex.quote(c) for c in cmd)}\n")
     proc = subprocess.run(cmd, stdout=subprocess.DEVNULL)
     summary_path = Path(job.run_dir) / "summary.json"
@@ -549,7 +552,7 @@ def write_results_md(results: Sequence[dict], path: Path, figures_dir: Path, *, 
         "Columns: forward / lateral displacement of the head trunk in its initial heading "
         "frame; heading change of the head per teleop phase (positive = left); *segments on "
         "top*: stairs only, the most trunks at once whose centre is over the top tread and "
-        "above it during the run (the 4 m top tread is left again by a body that walks on); relay "
+        "above it during the run; relay "
         "error: distance between a landing tip and its fore leg's contact point moved 2R "
         "backward, over all landings of legs 2..N; coupled-swing violations: ticks in which "
         "both legs of a segment swing; RTF: sim time / wall time of the run (several runs "

@@ -256,6 +256,9 @@ class Simulation:
                              restitution=mat.tip_restitution if tip else mat.link_restitution,
                              jointDamping=0.0, physicsClientId=c)
             p.setCollisionFilterGroupMask(body, link, ROBOT_GROUP, TERRAIN_GROUP, physicsClientId=c)
+            if tip and mat.tip_contact_stiffness_n_per_m > 0.0:      # compliant rubber tip
+                p.changeDynamics(body, link, contactStiffness=mat.tip_contact_stiffness_n_per_m,
+                                 contactDamping=mat.tip_contact_damping_ns_per_m, physicsClientId=c)
         self._motor = list(self.robot.motor_joints)
         self._passive = list(self.robot.passive_joints)
         self._joints = self._motor + self._passive
