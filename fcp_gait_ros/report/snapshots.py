@@ -57,15 +57,15 @@ def framed_camera(x0: float, x1: float, z_extent: float, z_target: float, *, wid
 
 
 def auto_camera(terrain, trunk_xyz: np.ndarray, width: int = 1200) -> Camera:
-    """A fixed side camera for the scenario: from the robot's tail at the start to the end of
-    a stairs' top tread (or past a box by a body length); on other terrain a camera that
-    follows the body (same framing, target at the mean trunk position)."""
+    """A fixed side camera for the scenario: from the robot's tail at the start to a body
+    length past a stairs' top riser or a box; on other terrain a camera that follows the
+    body (same framing, target at the mean trunk position)."""
     from fcp_gait_ros.scenario import BoxTerrain, StairsTerrain
     xyz = np.asarray(trunk_xyz, dtype=float)
     x0 = float(xyz[:, 0].min()) - 0.4
     length = float(xyz[:, 0].max() - xyz[:, 0].min())
     if isinstance(terrain, StairsTerrain):
-        x1 = terrain.start_x_m + (terrain.steps - 1) * terrain.run_m + terrain.top_run + 0.2
+        x1 = terrain.start_x_m + (terrain.steps - 1) * terrain.run_m + length + 0.6
         top = terrain.top_height_m
         return framed_camera(x0, x1, top + 2.2, 0.3 + top / 3.0, width=width)
     if isinstance(terrain, BoxTerrain):
