@@ -427,9 +427,9 @@ def test_scenario_copy_seed_and_duration(tmp_path):
     assert jobs[3].snapshot_times[0] == 0.0 and jobs[3].snapshot_times[-1] == 12.0
     full = plan_jobs(tmp_path / "full", ["stairs"], [], snapshots=False)
     assert full[0].duration_s == 120.0 and full[0].snapshot_times == []
-    # the snapshots of a full run show the climb: the first 50 s, not the walk on the top
+    # the snapshots of a full run show the climb: the first 40 s, not the walk on the top
     full = plan_jobs(tmp_path / "full2", ["stairs"], [])
-    assert full[0].snapshot_times == [0.0, 10.0, 20.0, 30.0, 40.0, 50.0]
+    assert full[0].snapshot_times == [0.0, 8.0, 16.0, 24.0, 32.0, 40.0]
 
 
 def test_results_overlays_reach_the_config_and_the_processes_command(tmp_path, monkeypatch):

@@ -47,7 +47,7 @@ SNAPSHOT_SCENARIOS = ("stairs",)
 SNAPSHOT_COUNT = 6
 #: the snapshots (stairs) span the first this many seconds of the run: the climb (the
 #: climbing overlay has every trunk on top by 32.7 s); later the body walks out of frame
-SNAPSHOT_WINDOW_S = 50.0
+SNAPSHOT_WINDOW_S = 40.0
 #: (run key, figure file in the run folder) -> name in docs/figures, in page order.
 DOC_FIGURES = (
     ("turn", "contacts.png", "turn_contacts.png",
