@@ -88,13 +88,18 @@ def test_section_6_simulation_values(cfg):
     assert (paper.straight_m, paper.turn_fast_m, paper.turn_slow_m) == (0.02, 0.04, 0.01)
 
 
-def test_paper_overlay_holds_exactly_the_deviations():
-    """config/paper.yaml sets only keys whose shipped value differs from it."""
+def _overlay_and_repeats(path) -> tuple[dict, list]:
+    """The overlay's flat keys, and those whose value equals the shipped file's."""
     from fcp_gait_ros.config import flatten, load_yaml_params, _flatten_dict
     shipped = flatten(load_config(SHIPPED))
-    overlay = _flatten_dict(load_yaml_params(paper_overlay_path()))
+    overlay = _flatten_dict(load_yaml_params(path))
+    return overlay, sorted(k for k, v in overlay.items() if shipped[k] == v)
+
+
+def test_paper_overlay_holds_exactly_the_deviations():
+    """config/paper.yaml sets only keys whose shipped value differs from it."""
+    overlay, same = _overlay_and_repeats(paper_overlay_path())
     assert overlay, "the overlay is empty"
-    same = sorted(k for k, v in overlay.items() if shipped[k] == v)
     assert same == [], f"paper.yaml repeats shipped values: {same}"
 
 
@@ -262,12 +267,11 @@ def test_load_sharing_values_are_checked(tmp_path):
 
 def test_climbing_overlay_loads_and_turns_load_sharing_and_compliant_tips_on():
     """config/climbing.yaml (docs/climbing/results.md) over the shipped file."""
-    from fcp_gait_ros.config import config_dir, flatten, load_yaml_params, _flatten_dict
+    from fcp_gait_ros.config import config_dir
     path = config_dir() / "climbing.yaml"
-    shipped = flatten(load_config(SHIPPED))
-    overlay = _flatten_dict(load_yaml_params(path))
-    assert sorted(k for k, v in overlay.items() if shipped[k] == v) == []   # no repeated values
-    assert shipped["gait.stance.load_gain_m"] == 0.0                # off in the shipped file
-    assert shipped["robot.materials.tip_contact_stiffness_n_per_m"] == 0.0
+    _, same = _overlay_and_repeats(path)
+    assert same == [], f"climbing.yaml repeats shipped values: {same}"
+    shipped = load_config(SHIPPED)                                   # both off in the shipped file
+    assert shipped.gait.stance.load_gain_m == 0.0 and shipped.robot.materials.tip_contact_stiffness_n_per_m == 0.0
     cfg = load_config(SHIPPED, overlays=[path])
     assert cfg.gait.stance.load_gain_m > 0.0 and cfg.robot.materials.tip_contact_stiffness_n_per_m > 0.0
