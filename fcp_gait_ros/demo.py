@@ -20,8 +20,7 @@ import time
 from pathlib import Path
 
 from fcp_gait_ros.config import config_dir
-from fcp_gait_ros.report.results import SNAPSHOT_WINDOW_S
-from fcp_gait_ros.report.snapshots import default_times
+from fcp_gait_ros.report.snapshots import climb_times
 
 __all__ = ["main"]
 
@@ -91,8 +90,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.gui:
             cmd.append("--gui")
         if scenario == "stairs":                        # Fig. 12: rendered by the simulator itself
-            times = default_times(min(duration, SNAPSHOT_WINDOW_S))   # the climb
-            cmd += ["--snapshot-times", ",".join(f"{t:g}" for t in times)]
+            cmd += ["--snapshot-times", ",".join(f"{t:g}" for t in climb_times(duration))]
         if _run(cmd) != 0:
             failed.append(scenario)
             continue

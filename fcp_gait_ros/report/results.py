@@ -45,9 +45,6 @@ DEFAULT_ROUGH_SEEDS = (1, 2, 3, 4, 5)
 LAYOUTS = ("direct", "processes")
 SNAPSHOT_SCENARIOS = ("stairs",)
 SNAPSHOT_COUNT = 6
-#: the snapshots (stairs) span the first this many seconds of the run: the climb (the
-#: climbing overlay has every trunk on top by 32.7 s); later the body walks out of frame
-SNAPSHOT_WINDOW_S = 40.0
 #: (run key, figure file in the run folder) -> name in docs/figures, in page order.
 DOC_FIGURES = (
     ("turn", "contacts.png", "turn_contacts.png",
@@ -122,8 +119,8 @@ def plan_jobs(runs_dir: Path, scenarios: Sequence[str] = DEFAULT_SCENARIOS,
                                        None if duration_s is None else duration)
             times = []
             if snapshots and name in SNAPSHOT_SCENARIOS:
-                from fcp_gait_ros.report.snapshots import default_times
-                times = default_times(min(duration, SNAPSHOT_WINDOW_S), SNAPSHOT_COUNT)
+                from fcp_gait_ros.report.snapshots import climb_times
+                times = climb_times(duration, SNAPSHOT_COUNT)
             jobs.append(Job(key, label, name, str(copy), duration, str(run_dir), layout, times, seed,
                             scen.duration_s, params_file, tuple(overlay_files)))
     return jobs

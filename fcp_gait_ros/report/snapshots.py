@@ -24,7 +24,7 @@ from typing import Callable, Optional, Sequence
 import numpy as np
 
 __all__ = ["Camera", "auto_camera", "render", "SnapshotObserver", "SnapshotRun",
-           "render_snapshots", "default_times", "snapshot_ticks"]
+           "render_snapshots", "default_times", "climb_times", "snapshot_ticks"]
 
 
 @dataclass(frozen=True)
@@ -100,6 +100,16 @@ def default_times(duration_s: float, count: int = 6) -> list[float]:
     if count <= 1:
         return [0.0]
     return [round(duration_s * k / (count - 1), 3) for k in range(count)]
+
+
+#: the stairs' snapshots span the first this many seconds of a run: the climb (the
+#: climbing overlay has every trunk on top by 32.7 s); later the body walks out of frame
+CLIMB_WINDOW_S = 40.0
+
+
+def climb_times(duration_s: float, count: int = 6) -> list[float]:
+    """``count`` snapshot times of a stairs run: evenly spaced over its first CLIMB_WINDOW_S."""
+    return default_times(min(duration_s, CLIMB_WINDOW_S), count)
 
 
 def snapshot_ticks(times_s: Sequence[float], control_dt_s: float, run_ticks: int) -> list[int]:
