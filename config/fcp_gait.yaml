@@ -73,6 +73,7 @@
         outer_y_m: 0.3             # Y_out: lateral coordinate of the outer leg's point in a turn
         obstacle_clearance_m: 0.1  # H: the tip passes this high above a new point on an obstacle
         probe_spacing_m: 0.1       # the height probe looks this far apart beyond the forward point (not in the paper)
+        reach_timeout_s: 0.0       # after this long in mode 2, P_new_1 is pulled into A_1's footprint (0 = wait for ever; not in the paper)
         hold_heading: false        # true: turn the points toward a reference heading (not in the paper; docs/paper-notes.md "Heading")
         turn_rate_rad_per_s: 0.1   # the reference heading's turn rate during left / right
       propulsion:                  # section V.B and VI.B (Delta_1); deviation: paper 0.02 / 0.04 / 0.01 ("Stance")
@@ -93,11 +94,14 @@
         load_filter: 0.1           # weight of a tick's normal force reading in the filtered load, (0, 1]
         load_extend_m: 0.15        # the held depth stays within L_z/2 + this ...
         load_retract_m: 0.08       # ... and L_z/2 - this
+        load_single_stance_factor: 1.0  # a leg whose coupled leg is not in mode 4 aims at this x load_target_n
       landing:                     # mode 3 once P_new_i is reached without touchdown
         search_speed_mps: 0.3      # the target then goes down along gravity at this speed
         max_search_m: 0.15         # at most this far below P_new_i
+        approach_height_m: 0.0     # legs 2..N approach P_new_i from this high above it (0 = straight at it)
       midair_tolerance_m: 0.03     # mode 1 -> 2 when |tip - P_up| is below this (not in the paper)
       lift_when_fore_ready: true   # leave mode 4 only when the fore contact point is in reach (not in the paper)
+      fore_ready_timeout_s: 0.0    # ... or after waiting this long for it with the exit otherwise due (0 = wait for ever)
       in_mode_4_guard: partner_in_stance   # partner_in_stance | literal (docs/paper-notes.md)
     operator:                      # operator node (sections V.A, V.B)
       initial_command: forward     # forward | left | right | stop, in force before any teleop input

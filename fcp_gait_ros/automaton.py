@@ -154,8 +154,11 @@ def _new_point_in_area(a: "LegAutomaton", t: _Tick) -> bool:
         return False
     p = a._first_point_in_leg(t.state)
     margin = a.cfg.robot.tip.radius_m
-    return all(lo - margin <= float(v) <= hi + margin
-               for v, lo, hi in zip(p[:2], a.area.lower[:2], a.area.upper[:2]))
+    if all(lo - margin <= float(v) <= hi + margin
+           for v, lo, hi in zip(p[:2], a.area.lower[:2], a.area.upper[:2])):
+        return True
+    timeout = a.gait.allocation.reach_timeout_s
+    return timeout > 0.0 and a.ticks_in_mode * a.cfg.sim.control_dt_s >= timeout
 
 
 def _always(a: "LegAutomaton", t: _Tick) -> bool:
@@ -206,6 +209,7 @@ class LegAutomaton:
         self.partner_leave_count = 0                                # ... by the coupled leg
         self.partner_was_in_stance = True
         self.ticks_in_mode = 0
+        self.fore_wait_ticks = 0                                    # stance: ticks waiting for the fore point
         self.support_depth: Optional[float] = None                  # stance: held depth [m]
         self.load_estimate = 0.0                                    # stance: filtered normal force [N]
         self.search_depth = 0.0                                     # mode 3: landing search [m]
@@ -221,13 +225,22 @@ class LegAutomaton:
         return frozenset(events)
 
     def _exit_condition(self, t: _Tick) -> bool:
-        """What lets this leg leave mode 4 (a pending rear Contact; the End line)."""
-        return "Contact" in t.events and self._fore_ready(t)
+        """What lets this leg leave mode 4: its exit trigger, and the fore point in reach."""
+        return self._exit_trigger(t) and self._fore_ready(t)
+
+    def _exit_trigger(self, t: _Tick) -> bool:
+        """A pending rear Contact (Fig. 7, first and middle legs)."""
+        return "Contact" in t.events
 
     def _fore_ready(self, t: _Tick) -> bool:
         """With gait.lift_when_fore_ready: the fore leg's contact point is already in reach
-        (the 2 -> 3 guard holds), so the leg will not hang at P_up (docs/paper-notes.md)."""
+        (the 2 -> 3 guard holds), so the leg will not hang at P_up (docs/paper-notes.md);
+        with gait.fore_ready_timeout_s > 0, also once the leg has waited that long for it
+        with its exit trigger due (a body that cannot advance never brings it in reach)."""
         if not self.gait.lift_when_fore_ready or self.role is Role.FIRST:
+            return True
+        timeout = self.gait.fore_ready_timeout_s
+        if timeout > 0.0 and self.fore_wait_ticks * self.cfg.sim.control_dt_s >= timeout:
             return True
         return _fore_tip_in_area1(self, t)
 
@@ -248,6 +261,8 @@ class LegAutomaton:
         desired = self._mode_action(tick, out_events)
         ready = self.mode is Mode.STANCE and self._exit_condition(tick)
         self.announced = ready
+        waiting = self.mode is Mode.STANCE and not ready and self._exit_trigger(tick)
+        self.fore_wait_ticks = self.fore_wait_ticks + 1 if waiting else 0
         self.ticks_in_mode = 0 if fired else self.ticks_in_mode + 1
         return TickResult(
             mode=self.mode, desired_tip=desired, fired=fired, out_events=tuple(out_events),
@@ -287,6 +302,8 @@ class LegAutomaton:
                 self.rear_count_seen = tick.inputs.rear.contact_count
         elif event == "Allocate":                  # first legs: produce P_new_1
             self._allocate(tick)
+        elif event == "Reach":                     # first legs entering mode 3
+            self._reach(tick)
         elif event == "Update":                    # entering mode 3
             self._update(tick)
 
@@ -345,8 +362,10 @@ class LegAutomaton:
         if stance.load_gain_m > 0.0:          # load sharing (docs/paper-notes.md)
             self.load_estimate = modes.filtered_load(self.load_estimate, float(state.normal_force),
                                                      stance.load_filter)
+            single = partner is not None and not partner.in_mode_4
+            share = stance.load_target_n * (stance.load_single_stance_factor if single else 1.0)
             self.support_depth = modes.load_shared_depth(self.support_depth, self.load_estimate,
-                                                         goal, stance)
+                                                         goal, stance, share)
         else:
             step = stance.support_rate_m
             self.support_depth += min(step, max(-step, goal - self.support_depth))
@@ -364,6 +383,11 @@ class LegAutomaton:
         self.p_new = clamp_to_area(self.cfg, p_new)   # contact is permitted in A_i only
 
     def _approach_point(self, state: LegState) -> np.ndarray:
+        """P_new_i, approached from gait.landing.approach_height_m above until the tip is over it."""
+        height = self.gait.landing.approach_height_m
+        d = state.tip_position - self.p_new
+        if height > 0.0 and math.hypot(float(d[0]), float(d[1])) > self.gait.midair_tolerance_m:
+            return self.p_new - np.array([0.0, 0.0, height])
         return self.p_new
 
     def _landing_search(self, state: LegState, point: np.ndarray) -> np.ndarray:
@@ -415,9 +439,8 @@ class EndLegAutomaton(LegAutomaton):
            "[tip behind End line, In Mode 4 of the coupled leg]"),
     )
 
-    def _exit_condition(self, t: _Tick) -> bool:
-        return (modes.crossed_end_line(t.state.tip_position, self.side, self.gait.end_line_x_m)
-                and self._fore_ready(t))
+    def _exit_trigger(self, t: _Tick) -> bool:
+        return modes.crossed_end_line(t.state.tip_position, self.side, self.gait.end_line_x_m)
 
 
 class FirstLegAutomaton(LegAutomaton):
@@ -427,7 +450,7 @@ class FirstLegAutomaton(LegAutomaton):
     steering_sequence: Optional[int] = None
     TRANSITIONS = (
         _MIDDLE[0],
-        _T(Mode.MIDAIR, Mode.APPROACHING, None, _new_point_in_area, (),
+        _T(Mode.MIDAIR, Mode.APPROACHING, None, _new_point_in_area, ("Reach",),
            "[P_new_1 in A_1]"),
         _T(Mode.APPROACHING, Mode.STANCE, "Touchdown", _always, ("InheritDelta", "Contact"),
            "Touchdown/Delta_1 := operator's Delta_1; Contact"),
@@ -507,6 +530,20 @@ class FirstLegAutomaton(LegAutomaton):
         self.p_new = p_leg
         self.p_new_odom = trunk_to_world(self._leg_to_trunk(p_leg), tick.state.trunk_position,
                                          tick.state.trunk_orientation)
+
+    def _reach(self, tick: _Tick) -> None:
+        """P_new_1's footprint pulled into A_1's (plus the tip radius), its depth kept: a
+        no-op for a point the guard saw enter A_1; with gait.allocation.reach_timeout_s,
+        the nearest reachable point for a head that could not advance to it."""
+        p = self._first_point_in_leg(tick.state)
+        margin = self.cfg.robot.tip.radius_m
+        pulled = p.copy()
+        lower, upper = np.asarray(self.area.lower[:2]), np.asarray(self.area.upper[:2])
+        pulled[:2] = np.clip(p[:2], lower - margin, upper + margin)
+        if not np.array_equal(pulled, p):
+            self.p_new = pulled
+            self.p_new_odom = trunk_to_world(self._leg_to_trunk(pulled), tick.state.trunk_position,
+                                             tick.state.trunk_orientation)
 
     def _first_point_in_leg(self, state: LegState) -> np.ndarray:
         p_trunk = world_to_trunk(self.p_new_odom, state.trunk_position, state.trunk_orientation)

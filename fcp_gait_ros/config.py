@@ -137,6 +137,7 @@ class Allocation:
     outer_y_m: float = _positive()
     obstacle_clearance_m: float = _positive()
     probe_spacing_m: float = _positive()
+    reach_timeout_s: float = field(metadata={"min": 0.0})
     hold_heading: bool
     turn_rate_rad_per_s: float = _positive()
 
@@ -164,6 +165,7 @@ class Stance:
     load_filter: float = _positive()
     load_extend_m: float = field(metadata={"min": 0.0})
     load_retract_m: float = field(metadata={"min": 0.0})
+    load_single_stance_factor: float = _positive()
 
 
 @dataclass(frozen=True)
@@ -171,6 +173,7 @@ class Landing:
     """Mode 3 after P_new_i is reached without touchdown (docs/paper-notes.md)."""
     search_speed_mps: float = _positive()
     max_search_m: float = _positive()
+    approach_height_m: float = field(metadata={"min": 0.0})
 
 
 @dataclass(frozen=True)
@@ -191,6 +194,7 @@ class GaitConfig:
     landing: Landing
     midair_tolerance_m: float = _positive()
     lift_when_fore_ready: bool
+    fore_ready_timeout_s: float = field(metadata={"min": 0.0})
     in_mode_4_guard: str = _choice("partner_in_stance", "literal")
 
 

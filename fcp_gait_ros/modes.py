@@ -106,7 +106,7 @@ def filtered_load(estimate: float, normal_force: float, weight: float) -> float:
     return estimate + weight * (normal_force - estimate)
 
 
-def load_shared_depth(depth: float, load: float, goal: float, stance) -> float:
+def load_shared_depth(depth: float, load: float, goal: float, stance, share: float | None = None) -> float:
     """One tick of the held depth under load sharing (docs/paper-notes.md, "Load sharing").
 
     A leg carrying less than load_target_n extends (holds its origin higher above the
@@ -114,7 +114,8 @@ def load_shared_depth(depth: float, load: float, goal: float, stance) -> float:
     load_height_rate pulls the depth back toward ``goal`` (L_z/2). The step is at most
     support_rate_m, and the depth stays within [goal - load_retract_m, goal + load_extend_m].
     """
-    error = max(-1.0, min(1.0, (stance.load_target_n - load) / stance.load_target_n))
+    share = stance.load_target_n if share is None else share
+    error = max(-1.0, min(1.0, (share - load) / share))
     delta = stance.load_gain_m * error + stance.load_height_rate * (goal - depth)
     step = stance.support_rate_m
     depth += min(step, max(-step, delta))

@@ -108,7 +108,7 @@ def test_transition_tables_of_fig_7():
     ]
     assert _table(FirstLegAutomaton) == [
         (1, 2, None, ()),
-        (2, 3, None, ()),                                     # P_new_1 is its own, no Update
+        (2, 3, None, ("Reach",)),                             # P_new_1 is its own, no Update
         (3, 4, "Touchdown", ("InheritDelta", "Contact")),
         (4, 1, "Contact", ("ConsumeContact", "Allocate")),
     ]
@@ -213,6 +213,31 @@ def test_contact_stays_pending_until_the_fore_point_is_in_reach():
     b.step(leg_state(seg, side, tip, tick=0), middle_inputs(seg, side, rear=1, fore_x=OUT_OF_REACH))
     assert b.step(leg_state(seg, side, tip, tick=1),
                   middle_inputs(seg, side, rear=1, fore_x=OUT_OF_REACH)).mode is Mode.LEAVING
+
+
+def test_fore_ready_timeout_lifts_a_leg_whose_fore_point_stays_out_of_reach():
+    """gait.fore_ready_timeout_s: a leg whose rear Contact is pending but whose fore point
+    stays out of reach (a body that cannot advance) leaves after waiting that long, as
+    Fig. 7 has it; 0 (shipped) waits for ever."""
+    side, seg, timeout = Side.LEFT, 3, 0.5
+    wait_ticks = round(timeout / CFG.sim.control_dt_s)
+    cfg = replace_flat(CFG, {"gait.fore_ready_timeout_s": timeout})
+    a, b = MiddleLegAutomaton(cfg, seg, side), MiddleLegAutomaton(CFG, seg, side)
+    tip = stance_tip(side)
+    modes_a, modes_b = [], []
+    for k in range(3 * wait_ticks):
+        inputs = middle_inputs(seg, side, rear=1, fore_x=OUT_OF_REACH)
+        modes_a.append(a.step(leg_state(seg, side, tip, tick=k), inputs).mode)
+        modes_b.append(b.step(leg_state(seg, side, tip, tick=k), inputs).mode)
+    left_at = modes_a.index(Mode.LEAVING)
+    assert left_at == wait_ticks + 1                # announce after the wait, leave a tick later
+    assert all(m is Mode.STANCE for m in modes_b)
+    # the wait counts only while the exit is due: no rear Contact, no count
+    c = MiddleLegAutomaton(cfg, seg, side)
+    for k in range(3 * wait_ticks):
+        c.step(leg_state(seg, side, tip, tick=k), middle_inputs(seg, side, rear=0, fore_x=OUT_OF_REACH))
+    r = c.step(leg_state(seg, side, tip, tick=k + 1), middle_inputs(seg, side, rear=1, fore_x=OUT_OF_REACH))
+    assert r.mode is Mode.STANCE and not r.in_mode_4.ready_to_leave
 
 
 def _run_pair(cfg, segment, ticks, rear_counts, partner_start=(True, True), tips=None):
@@ -324,6 +349,26 @@ def test_middle_leg_swing_and_landing(side):
     assert np.allclose(r.fore_position.contact_point, expected)       # the new contact point
 
 
+@pytest.mark.parametrize("side", list(Side))
+def test_middle_leg_approaches_its_point_from_above(side):
+    """gait.landing.approach_height_m: in mode 3 the set point is that far above P_new_i
+    until the tip is over it (within midair_tolerance_m), then P_new_i; 0 (shipped) aims
+    straight at P_new_i."""
+    seg, height = 5, 0.02
+    for h in (height, 0.0):
+        a = MiddleLegAutomaton(replace_flat(CFG, {"gait.landing.approach_height_m": h}), seg, side)
+        a.mode = Mode.MIDAIR
+        p_up = modes.midair_point(GAIT, side)
+        r = a.step(leg_state(seg, side, p_up, contact=False), middle_inputs(seg, side))
+        assert r.mode is Mode.APPROACHING
+        p_new = a.p_new.copy()
+        r = a.step(leg_state(seg, side, p_up, contact=False), middle_inputs(seg, side))
+        assert np.allclose(r.desired_tip, p_new - np.array([0.0, 0.0, h]))       # far: from above
+        over = p_new - np.array([0.0, 0.0, 0.05])                                  # over the point
+        r = a.step(leg_state(seg, side, over, contact=False), middle_inputs(seg, side))
+        assert np.allclose(r.desired_tip, p_new)
+
+
 def test_touchdown_outside_mode_3_is_no_event_and_no_touchdown_keeps_mode_3():
     side, seg = Side.LEFT, 2
     a = MiddleLegAutomaton(CFG, seg, side)
@@ -402,6 +447,32 @@ def test_load_sharing_extends_an_unloaded_leg_and_retracts_an_overloaded_one(sid
     for k in range(50):
         r = a.step(_load_leg_state(seg, side, tip, 0.0), middle_inputs(seg, side))
     assert math.isclose(float(r.desired_tip[2]), DEPTH, abs_tol=1e-12)
+
+
+@pytest.mark.parametrize("side", list(Side))
+def test_a_leg_in_single_stance_aims_at_the_segment_share(side):
+    """gait.stance.load_single_stance_factor: while the coupled leg is not in mode 4, the
+    leg alone carries its segment, so it aims at factor x load_target_n. A leg reading
+    twice the share retracts in double stance and extends in single stance (factor 3)."""
+    cfg = replace_flat(CFG, {"gait.stance.load_gain_m": 0.0005,
+                             "gait.stance.load_single_stance_factor": 3.0})
+    seg, tip = 4, stance_tip(side)
+    force = 2.0 * cfg.gait.stance.load_target_n
+    depth = {}
+    for partner_in in (True, False):
+        a = MiddleLegAutomaton(cfg, seg, side)
+        for k in range(200):
+            r = a.step(_load_leg_state(seg, side, tip, force),
+                       middle_inputs(seg, side, partner_in=partner_in))
+        depth[partner_in] = float(r.desired_tip[2])
+    assert depth[True] < DEPTH < depth[False]
+    # factor 1 (shipped): the partner's mode does not change the share
+    cfg1 = replace_flat(CFG, {"gait.stance.load_gain_m": 0.0005})
+    a, b = MiddleLegAutomaton(cfg1, seg, side), MiddleLegAutomaton(cfg1, seg, side)
+    for k in range(50):
+        ra = a.step(_load_leg_state(seg, side, tip, force), middle_inputs(seg, side, partner_in=True))
+        rb = b.step(_load_leg_state(seg, side, tip, force), middle_inputs(seg, side, partner_in=False))
+    assert math.isclose(float(ra.desired_tip[2]), float(rb.desired_tip[2]))
 
 
 def test_load_shared_depth_is_bounded_per_tick_and_in_total():
@@ -500,6 +571,36 @@ def test_first_leg_allocates_at_4_to_1_and_approaches_when_p_new_enters_a1(side)
     r = a.step(leg_state(1, side, p_leg, contact=True, trunk_x=on), inputs(1, Command.LEFT))
     assert r.mode is Mode.STANCE and r.contact.contact_count == 1
     assert a.propulsion_distance == steering(Command.LEFT).propulsion_distance(side)
+
+
+@pytest.mark.parametrize("side", list(Side))
+def test_reach_timeout_pulls_p_new_1_into_a1_for_a_head_that_cannot_advance(side):
+    """gait.allocation.reach_timeout_s: a first leg that has waited that long in mode 2
+    for P_new_1 (the head stalled) takes the nearest point of A_1's footprint (plus the tip
+    radius), at the point's depth; 0 (shipped) waits for ever."""
+    timeout = 0.3
+    wait_ticks = round(timeout / CFG.sim.control_dt_s)
+    front = GAIT.control_area.lx_m / 2.0 + CFG.robot.tip.radius_m          # -x_back of the face
+    for cfg, expect_reach in ((replace_flat(CFG, {"gait.allocation.reach_timeout_s": timeout}), True),
+                              (CFG, False)):
+        a = FirstLegAutomaton(cfg, 1, side)
+        inputs = NeighbourInputs(fore=None, rear=rear_msg(1, side, 1), partner=partner_msg(1, side),
+                                 steering=steering(Command.FORWARD))
+        tip = stance_tip(side)
+        a.step(leg_state(1, side, tip, tick=0), inputs)
+        a.step(leg_state(1, side, tip, tick=1), inputs)                  # announce, then leave
+        assert a.step(leg_state(1, side, tip, tick=2), inputs).mode is Mode.LEAVING
+        p_up = modes.midair_point(GAIT, side)
+        assert a.step(leg_state(1, side, p_up, contact=False), inputs).mode is Mode.MIDAIR
+        seen = []
+        for k in range(2 * wait_ticks):                                  # the trunk stays at x = 0
+            seen.append(a.step(leg_state(1, side, p_up, contact=False, tick=3 + k), inputs).mode)
+        if not expect_reach:
+            assert all(m is Mode.MIDAIR for m in seen)
+            continue
+        assert seen.index(Mode.APPROACHING) == wait_ticks               # waited timeout_s in mode 2
+        assert np.allclose(a.p_new, back(side, -front))                   # on A_1's front face
+        assert math.isclose(float(a.p_new[2]), DEPTH)                     # at the ground's depth
 
 
 @pytest.mark.parametrize("side", list(Side))
