@@ -11,7 +11,7 @@ terrain:
   steps: 3
   rise_m: 0.2
   run_m: 1.0
-  width_m: 8.0
-  top_run_m: 30.0
+  width_m: 20.0
+  top_run_m: 60.0
 commands:
   - {t: 0.0, command: forward}
