@@ -36,9 +36,9 @@
       half_width_m: 0.15           # W (Table II): lateral offset of each leg origin from the centre line
       joint_offset_m: 0.175        # L (Table II): trunk centre to intersegment joint centre
       intersegment:                # passive pitch / yaw springs between trunks (Table II)
-        pitch_stiffness_nm_per_rad: 150.0   # k_p
+        pitch_stiffness_nm_per_rad: 300.0   # k_p. Deviation: paper 150 (docs/paper-notes.md, "Load sharing")
         pitch_damping_nms_per_rad: 10.0     # d_p
-        yaw_stiffness_nm_per_rad: 150.0     # k_y. Deviation: paper 10 (docs/paper-notes.md, "Yaw springs")
+        yaw_stiffness_nm_per_rad: 600.0     # k_y. Deviation: paper 10 (docs/paper-notes.md, "Yaw springs")
         yaw_damping_nms_per_rad: 10.0       # d_y
         pitch_limit_rad: 0.8
         yaw_limit_rad: 0.8
@@ -52,15 +52,15 @@
         tip_restitution: 0.2
         link_restitution: 0.1
         ground_restitution: 0.1
-        tip_contact_stiffness_n_per_m: 0.0   # rubber tip compliance; 0 = PyBullet's rigid contact (config/climbing.yaml: 10000)
-        tip_contact_damping_ns_per_m: 0.0    # its damping; 0 with a rigid contact
+        tip_contact_stiffness_n_per_m: 10000.0   # rubber tip compliance; 0 = PyBullet's rigid contact ("Compliant tips")
+        tip_contact_damping_ns_per_m: 400.0      # its damping; 0 with a rigid contact
     gait:                          # Table II and section III-V
       kp: 600.0                    # K_p of eq. (1) [N m/rad]
       kd: 10.0                     # K_d of eq. (1) [N m s/rad]
       control_area:                # A_i, cuboid L_x x L_y x L_z in C_i (section II)
         lx_m: 0.6
         ly_m: 0.5
-        lz_m: 0.4
+        lz_m: 0.45                 # deviation: paper 0.4; the trunk is held 0.225 m above its contacts, clear of a 0.2 m riser
       midair_x_m: 0.05             # X_up: P_up = (+-X_up, Y_up, -Z_up)
       midair_y_m: 0.4              # Y_up
       midair_z_m: 0.1              # Z_up
@@ -73,7 +73,7 @@
         outer_y_m: 0.3             # Y_out: lateral coordinate of the outer leg's point in a turn
         obstacle_clearance_m: 0.1  # H: the tip passes this high above a new point on an obstacle
         probe_spacing_m: 0.1       # the height probe looks this far apart beyond the forward point (not in the paper)
-        reach_timeout_s: 0.0       # after this long in mode 2, P_new_1 is pulled into A_1's footprint (0 = wait for ever; not in the paper)
+        reach_timeout_s: 2.0       # after this long in mode 2, P_new_1 is pulled into A_1's footprint (0 = wait for ever; not in the paper)
         hold_heading: false        # true: turn the points toward a reference heading (not in the paper; docs/paper-notes.md "Heading")
         turn_rate_rad_per_s: 0.1   # the reference heading's turn rate during left / right
       propulsion:                  # section V.B and VI.B (Delta_1); deviation: paper 0.02 / 0.04 / 0.01 ("Stance")
@@ -87,21 +87,21 @@
         brace_at_target: true      # a tip at or behind P_target is pulled back toward P_target ...
         brace_max_lead_m: 1.0      # ... by a set point at most this far ahead of it
         propel_in_single_stance: false  # a leg whose coupled leg swings only holds (not in the paper)
-        load_gain_m: 0.0           # load sharing (not in the paper; docs/paper-notes.md "Load sharing"): 0 = off.
+        load_gain_m: 0.0005        # load sharing (not in the paper; docs/paper-notes.md "Load sharing"): 0 = off.
                                    # Per tick, the held depth moves by this x the relative load error ...
         load_target_n: 36.0        # ... toward carrying this normal force (robot weight / 2N) ...
         load_height_rate: 0.01     # ... and back toward L_z/2 by this fraction of the difference
         load_filter: 0.1           # weight of a tick's normal force reading in the filtered load, (0, 1]
         load_extend_m: 0.15        # the held depth stays within L_z/2 + this ...
         load_retract_m: 0.08       # ... and L_z/2 - this
-        load_single_stance_factor: 1.0  # a leg whose coupled leg is not in mode 4 aims at this x load_target_n
+        load_single_stance_factor: 3.0  # a leg whose coupled leg is not in mode 4 aims at this x load_target_n
       landing:                     # mode 3 once P_new_i is reached without touchdown
         search_speed_mps: 0.3      # the target then goes down along gravity at this speed
         max_search_m: 0.15         # at most this far below P_new_i
-        approach_height_m: 0.0     # legs 2..N approach P_new_i from this high above it (0 = straight at it)
+        approach_height_m: 0.02    # legs 2..N approach P_new_i from this high above it (0 = straight at it; not in the paper)
       midair_tolerance_m: 0.03     # mode 1 -> 2 when |tip - P_up| is below this (not in the paper)
       lift_when_fore_ready: true   # leave mode 4 only when the fore contact point is in reach (not in the paper)
-      fore_ready_timeout_s: 0.0    # ... or after waiting this long for it with the exit otherwise due (0 = wait for ever)
+      fore_ready_timeout_s: 2.0    # ... or after waiting this long for it with the exit otherwise due (0 = wait for ever)
       in_mode_4_guard: partner_in_stance   # partner_in_stance | literal (docs/paper-notes.md)
     operator:                      # operator node (sections V.A, V.B)
       initial_command: forward     # forward | left | right | stop, in force before any teleop input

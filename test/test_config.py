@@ -54,7 +54,7 @@ def test_table_2_parameters(cfg):
     assert r.segments == 10 and r.legs == 20                         # N
     assert (g.kp, g.kd) == (600.0, 10.0)                              # K_p, K_d
     a = g.control_area
-    assert (a.lx_m, a.ly_m, a.lz_m) == (0.6, 0.5, 0.4)                # L_x, L_y, L_z
+    assert (a.lx_m, a.ly_m) == (0.6, 0.5)                             # L_x, L_y
     assert (g.midair_x_m, g.midair_y_m, g.midair_z_m) == (0.05, 0.4, 0.1)  # X_up, Y_up, Z_up
     assert (r.half_width_m, r.joint_offset_m) == (0.15, 0.175)        # W, L
     assert g.relay_offset_radius_m == 0.035                           # R
@@ -69,10 +69,13 @@ def test_table_2_parameters(cfg):
     paper = load_config(SHIPPED, overlays=[paper_overlay_path()])
     assert paper.gait.allocation.front_x_m == 0.5                     # X_fr
     s = r.intersegment
-    assert s.pitch_stiffness_nm_per_rad == 150.0                      # k_p
+    # L_z, k_p and k_y deviate (docs/paper-notes.md, "Load sharing", "Yaw springs"); the
+    # paper's values via the overlay.
+    assert (a.lz_m, s.pitch_stiffness_nm_per_rad) == (0.45, 300.0)
+    assert paper.gait.control_area.lz_m == 0.4                        # L_z
+    assert paper.robot.intersegment.pitch_stiffness_nm_per_rad == 150.0   # k_p
     assert (s.pitch_damping_nms_per_rad, s.yaw_damping_nms_per_rad) == (10.0, 10.0)     # d_p, d_y
-    # k_y deviates (docs/paper-notes.md, "Yaw springs"); the paper's value via the overlay.
-    assert s.yaw_stiffness_nm_per_rad == 150.0
+    assert s.yaw_stiffness_nm_per_rad == 600.0
     assert paper.robot.intersegment.yaw_stiffness_nm_per_rad == 10.0  # k_y
 
 
@@ -251,7 +254,7 @@ def test_override_is_validated():
 
 
 def test_compliant_tip_needs_stiffness_and_damping(tmp_path):
-    tree = _set(_shipped_tree(), "robot.materials.tip_contact_stiffness_n_per_m", 10000.0)
+    tree = _set(_shipped_tree(), "robot.materials.tip_contact_damping_ns_per_m", 0.0)
     err = _error(_write(tmp_path, tree))
     assert err.key == "robot.materials.tip_contact_stiffness_n_per_m"
     assert "both a stiffness and a damping" in str(err)
@@ -265,13 +268,17 @@ def test_load_sharing_values_are_checked(tmp_path):
     assert err.key == "gait.stance.load_target_n"
 
 
-def test_climbing_overlay_loads_and_turns_load_sharing_and_compliant_tips_on():
-    """config/climbing.yaml (docs/climbing/results.md) over the shipped file."""
-    from fcp_gait_ros.config import config_dir
-    path = config_dir() / "climbing.yaml"
-    _, same = _overlay_and_repeats(path)
-    assert same == [], f"climbing.yaml repeats shipped values: {same}"
-    shipped = load_config(SHIPPED)                                   # both off in the shipped file
-    assert shipped.gait.stance.load_gain_m == 0.0 and shipped.robot.materials.tip_contact_stiffness_n_per_m == 0.0
-    cfg = load_config(SHIPPED, overlays=[path])
-    assert cfg.gait.stance.load_gain_m > 0.0 and cfg.robot.materials.tip_contact_stiffness_n_per_m > 0.0
+def test_paper_overlay_turns_every_mechanism_not_in_the_paper_off():
+    """The shipped file turns on what the paper does not have (docs/paper-notes.md); over
+    it, config/paper.yaml turns each of them off again."""
+    shipped = load_config(SHIPPED)
+    paper = load_config(SHIPPED, overlays=[paper_overlay_path()])
+
+    def mechanisms(c):
+        g, m = c.gait, c.robot.materials
+        return (g.stance.load_gain_m, m.tip_contact_stiffness_n_per_m, m.tip_contact_damping_ns_per_m,
+                g.landing.approach_height_m, g.fore_ready_timeout_s, g.allocation.reach_timeout_s,
+                g.propulsion.heading_gain_m_per_rad)
+    assert all(v > 0.0 for v in mechanisms(shipped)), mechanisms(shipped)
+    assert all(v == 0.0 for v in mechanisms(paper)), mechanisms(paper)
+    assert paper.gait.stance.load_single_stance_factor == 1.0
