@@ -88,6 +88,9 @@ def run_verification(cfg, ticks: int, commands: list[str], tracking: float = DEF
                      deadlock_s: float = DEADLOCK_S, friction: bool = True) -> dict:
     """Run the harness and return its summary dict (the ticks split evenly between the
     commands, in order)."""
+    # The harness models no contact forces (LegState.normal_force is 0): load sharing,
+    # which follows the tip's normal force, would read every stance leg as unloaded.
+    cfg = replace_flat(cfg, {"gait.stance.load_gain_m": 0.0})
     dt = cfg.sim.control_dt_s
     phase_ticks = max(1, ticks // max(1, len(commands)))
     schedule = [(k * phase_ticks, parse_command(c)) for k, c in enumerate(commands)]

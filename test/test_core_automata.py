@@ -39,6 +39,8 @@ GAIT = CFG.gait
 W, L = CFG.robot.half_width_m, CFG.robot.joint_offset_m
 DEPTH = GAIT.control_area.lz_m / 2.0          # ground depth under a level trunk
 IDENTITY = np.array([0.0, 0.0, 0.0, 1.0])
+#: the shipped file without load sharing: the held depth is L_z/2 exactly
+CFG_NO_LOAD = replace_flat(CFG, {"gait.stance.load_gain_m": 0.0})
 
 
 def leg_state(segment, side, tip, contact=True, tick=0, yaw=0.0, trunk_x=0.0, probe=None):
@@ -335,7 +337,8 @@ def test_middle_leg_swing_and_landing(side):
     assert r.mode is Mode.APPROACHING and "Update" in r.out_events
     expected = modes.new_contact_point(back(side, IN_REACH + 0.01), yaw, 0.0, side, W, L,
                                        GAIT.relay_offset_radius_m)
-    assert np.allclose(a.p_new, expected) and np.allclose(r.desired_tip, expected)
+    above = expected - np.array([0.0, 0.0, GAIT.landing.approach_height_m])   # from above, still far
+    assert np.allclose(a.p_new, expected) and np.allclose(r.desired_tip, above)
     assert r.contact.contact_count == 0
     # 3 -> 4 on touchdown: Delta inherited from the fore leg, Contact counter + 1
     r = a.step(leg_state(seg, side, expected, contact=True, yaw=yaw),
@@ -404,7 +407,7 @@ def test_new_contact_point_is_kept_inside_the_control_area():
 def test_stance_set_point(side):
     """Eq. (5) with both legs down; hold while the partner swings; brace behind P_target."""
     seg = 4
-    a = MiddleLegAutomaton(CFG, seg, side)
+    a = MiddleLegAutomaton(CFG_NO_LOAD, seg, side)
     target = modes.target_point(GAIT, side)
     tip = stance_tip(side)
     r = a.step(leg_state(seg, side, tip), middle_inputs(seg, side))
@@ -443,7 +446,7 @@ def test_load_sharing_extends_an_unloaded_leg_and_retracts_an_overloaded_one(sid
     assert math.isclose(unloaded - DEPTH, min(reach, stance.load_extend_m), rel_tol=1e-6)
     assert math.isclose(DEPTH - overloaded, min(reach, stance.load_retract_m), rel_tol=1e-6)
     # off: the unloaded leg holds L_z/2 exactly as before
-    a = MiddleLegAutomaton(CFG, seg, side)
+    a = MiddleLegAutomaton(CFG_NO_LOAD, seg, side)
     for k in range(50):
         r = a.step(_load_leg_state(seg, side, tip, 0.0), middle_inputs(seg, side))
     assert math.isclose(float(r.desired_tip[2]), DEPTH, abs_tol=1e-12)
@@ -466,8 +469,8 @@ def test_a_leg_in_single_stance_aims_at_the_segment_share(side):
                        middle_inputs(seg, side, partner_in=partner_in))
         depth[partner_in] = float(r.desired_tip[2])
     assert depth[True] < DEPTH < depth[False]
-    # factor 1 (shipped): the partner's mode does not change the share
-    cfg1 = replace_flat(CFG, {"gait.stance.load_gain_m": 0.0005})
+    # factor 1: the partner's mode does not change the share
+    cfg1 = replace_flat(CFG, {"gait.stance.load_gain_m": 0.0005, "gait.stance.load_single_stance_factor": 1.0})
     a, b = MiddleLegAutomaton(cfg1, seg, side), MiddleLegAutomaton(cfg1, seg, side)
     for k in range(50):
         ra = a.step(_load_leg_state(seg, side, tip, force), middle_inputs(seg, side, partner_in=True))

@@ -169,7 +169,7 @@ def test_yaw_springs_straighten_a_bent_chain_held_by_its_legs():
             assert np.allclose(plant.phi[1:], [0.2, -0.1], atol=1e-9)
     assert default_yaw_spring(CFG) == pytest.approx(
         CFG.robot.intersegment.yaw_stiffness_nm_per_rad
-        * ((math.hypot(0.3, CFG.gait.target_y_m) - 0.2) ** 2 + 0.2 ** 2) / CFG.gait.kp)
+        * ((math.hypot(0.3, CFG.gait.target_y_m) - 0.2) ** 2 + (CFG.gait.control_area.lz_m / 2.0) ** 2) / CFG.gait.kp)
 
 
 @pytest.mark.parametrize("side", list(Side))
@@ -264,7 +264,7 @@ def test_friction_cap_is_mu_m_g_over_the_stance_legs_and_the_spring_is_kp_over_l
     assert friction_force_cap(cfg, 6) == pytest.approx(mu * total_mass(cfg) * CFG.sim.gravity_mps2 / 6)
     assert friction_force_cap(cfg, 6) == pytest.approx(32.5, abs=0.1)       # N = 3, all on the ground
     assert leg_stiffness(cfg) == pytest.approx(
-        CFG.gait.kp / ((math.hypot(0.3, CFG.gait.target_y_m) - 0.2) ** 2 + 0.2 ** 2))
+        CFG.gait.kp / ((math.hypot(0.3, CFG.gait.target_y_m) - 0.2) ** 2 + (CFG.gait.control_area.lz_m / 2.0) ** 2))
 
 
 def _push_segment_2(plant, lead):
@@ -334,7 +334,7 @@ def _check_clean(summary, segments):
 #: (N, ticks, command, deadlock threshold [s]): long enough for every leg to step and for
 #: a jam to outlast the threshold; the threshold above the longest normal stay measured.
 RUNS = [(3, 2500, "forward", 10.0), (5, 2500, "right", 14.0), (10, 2500, "left", 15.0),
-        (20, 2200, "forward", 17.5)]
+        (20, 2200, "forward", 18.5)]          # N = 20, L_z 0.45: longest normal stay 17.68 s
 
 
 @pytest.fixture(scope="module")
@@ -383,21 +383,28 @@ def test_relay_audit_tells_a_clamped_landing_from_a_missed_one():
     assert out["relay_clamped_landings"] == 1 and out["relay_clamp_m"]["max"] > 0.1
 
 
+#: the shipped gait without the fore-ready timeout: a leg waits for its fore point for ever
+NO_TIMEOUT = {"gait.fore_ready_timeout_s": 0.0}
+
+
 def test_with_rigid_feet_the_shipped_gait_jams_and_with_friction_it_does_not():
     """The same 15 s at N = 3: feet that hold any force deadlock (8 s threshold), feet
-    under the friction cap do not."""
-    rigid = run_verification(cfg_for(3), 1500, ["forward"], deadlock_s=8.0, friction=False)
+    under the friction cap do not; nor do rigid feet with the fore-ready timeout
+    (gait.fore_ready_timeout_s, shipped 2 s), which lifts the braced leg of the jam below."""
+    rigid = run_verification(cfg_for(3, **NO_TIMEOUT), 1500, ["forward"], deadlock_s=8.0, friction=False)
     assert rigid["deadlock"] and not is_clean(rigid) and rigid["slip_events"] == 0
-    capped = run_verification(cfg_for(3), 1500, ["forward"], deadlock_s=8.0)
+    capped = run_verification(cfg_for(3, **NO_TIMEOUT), 1500, ["forward"], deadlock_s=8.0)
     _check_clean(capped, 3)
     assert capped["friction_slip_events"] > 0
+    timed_out = run_verification(cfg_for(3), 1500, ["forward"], deadlock_s=8.0, friction=False)
+    assert is_clean(timed_out) and timed_out["steps_per_leg"]["min"] >= 2, timed_out["steps_per_leg"]
 
 
 def test_the_rigid_feet_jam_is_a_braced_leg_waiting_for_its_fore_point():
     """With rigid feet the shipped gait stops in its first cycle with every leg in stance,
     the body at a standstill and some leg behind P_target: the braced legs hold the body
     that alone could bring leg 1's new point into leg 2's reach."""
-    cfg = cfg_for(3)
+    cfg = cfg_for(3, **NO_TIMEOUT)
     plant = KinematicPlant(cfg, friction=False)
     loop = DirectLoop(cfg, plant, [(0, Command.FORWARD)], [])
     loop.run(1200)

@@ -527,7 +527,7 @@ def test_terrain_regions_and_figures_with_them(tmp_path):
     from fcp_gait_ros.report.cli import terrain_regions
     from fcp_gait_ros.scenario import load_scenario
     stairs = terrain_regions(load_scenario("stairs").terrain)
-    assert [(r[0], r[2]) for r in stairs] == [(1.5, 2.5), (2.5, 3.5), (3.5, 33.5)]
+    assert [(r[0], r[2]) for r in stairs] == [(1.5, 2.5), (2.5, 3.5), (3.5, 63.5)]
     (box,) = terrain_regions(load_scenario("box").terrain)
     assert box[:4] == (1.5, -1.0, 2.0, 1.0)
     assert terrain_regions(load_scenario("flat").terrain) == []

@@ -335,8 +335,10 @@ def test_compliant_tips_get_the_configured_contact_stiffness_and_sink_under_load
     from fcp_gait_ros.config import replace_flat
     soft = replace_flat(cfg, {"robot.materials.tip_contact_stiffness_n_per_m": 10000.0,
                               "robot.materials.tip_contact_damping_ns_per_m": 400.0})
+    rigid = replace_flat(cfg, {"robot.materials.tip_contact_stiffness_n_per_m": 0.0,
+                               "robot.materials.tip_contact_damping_ns_per_m": 0.0})
     sinking = {}
-    for name, c in (("rigid", cfg), ("soft", soft)):
+    for name, c in (("rigid", rigid), ("soft", soft)):
         with Simulation(c) as sim:
             body, tip = sim.robot.body, sorted(sim.robot.tip_links)[0]
             info = pb.getDynamicsInfo(body, tip, physicsClientId=sim.client)
