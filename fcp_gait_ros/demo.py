@@ -6,9 +6,8 @@ runs the ``turn`` and ``stairs`` scenarios with the whole node graph (default la
 one process per node), records each run as an MCAP bag, writes the figures of each run
 (first legs' contact points, gait diagram, trunk paths; snapshots of the stairs climb)
 and prints one summary table.  Everything lands in runs/demo-<time>/.  ``--quick``
-shortens both runs (for a first look, or a slow machine).  The stairs run uses the
-climbing overlay config/climbing.yaml, with which all ten trunks get on the top tread
-(the shipped configuration does not climb: docs/results.md, docs/climbing/results.md).
+shortens both runs (for a first look, or a slow machine).  Both use the shipped
+configuration, config/fcp_gait.yaml (measured: docs/results.md).
 """
 from __future__ import annotations
 
@@ -19,13 +18,12 @@ import sys
 import time
 from pathlib import Path
 
-from fcp_gait_ros.config import config_dir
 from fcp_gait_ros.report.snapshots import climb_times
 
 __all__ = ["main"]
 
-#: (scenario, sim seconds of the full demo, of --quick, parameter overlay in config/ or None)
-RUNS = (("turn", 60.0, 20.0, None), ("stairs", 120.0, 30.0, "climbing.yaml"))
+#: (scenario, sim seconds of the full demo, of --quick)
+RUNS = (("turn", 60.0, 20.0), ("stairs", 120.0, 30.0))
 
 #: Columns of the summary table: (header, summary key or phase extractor, format)
 COLUMNS = (("scenario", "scenario", "{}"), ("layout", "layout", "{}"),
@@ -77,16 +75,13 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     summaries, failed = [], []
     start = time.perf_counter()
-    for scenario, full_s, quick_s, overlay in RUNS:
+    for scenario, full_s, quick_s in RUNS:
         run_dir = out / scenario
         duration = quick_s if args.quick else full_s
         cmd = [_python(), "-m", "fcp_gait_ros.launch.cli", "--layout", args.layout, "--scenario", scenario,
                "--duration", str(duration), "--run-dir", str(run_dir)]
         if args.layout != "direct":                     # the direct layout has no topics
             cmd += ["--record", str(run_dir / f"{scenario}.mcap")]
-        if overlay is not None:
-            cmd += ["--params", str(config_dir() / overlay)]
-            print(f"{scenario}: with config/{overlay}", flush=True)
         if args.gui:
             cmd.append("--gui")
         if scenario == "stairs":                        # Fig. 12: rendered by the simulator itself
@@ -98,9 +93,6 @@ def main(argv: list[str] | None = None) -> int:
         _run([_python(), "-m", "fcp_gait_ros.report", str(run_dir)])   # snapshots.png from snapshots.npz
     print(f"\nFCP demo ({time.perf_counter() - start:.0f} s wall), runs and figures in {out}/\n")
     print(summary_table(summaries))
-    for scenario, _, _, overlay in RUNS:
-        if overlay is not None:
-            print(f"({scenario} ran with config/{overlay} laid over config/fcp_gait.yaml)")
     if failed:
         print(f"\nfailed: {', '.join(failed)} (see the node logs in {out}/<scenario>/)", file=sys.stderr)
         return 1

@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 
-from fcp_gait_ros.config import config_dir, load_config
+from fcp_gait_ros.config import load_config
 from fcp_gait_ros.lockstep import DirectLoop, schedule_ticks
 from fcp_gait_ros.runner import SimulationRun
 from fcp_gait_ros.scenario import load_scenario, parse_scenario
@@ -19,38 +19,40 @@ from fcp_gait_ros.scenario import load_scenario, parse_scenario
 #: name -> (scenario dict overrides or shipped name, sim seconds)
 SHORT_RUNS = {
     "flat": ("flat", 12.0),
-    # forward 2 s, left 10 s, right 10 s: both turns on a body already walking
-    "turn": ({"name": "turn_short", "duration_s": 22.0, "terrain": {"type": "flat"},
+    # forward 2 s, left 10 s, forward 5 s, right 10 s: both turns on a body already walking,
+    # with a forward phase between them as in turn.yaml (straight from left into right, the
+    # right phase still turned left: +23 deg, the rear legs carry the left turn's Delta)
+    "turn": ({"name": "turn_short", "duration_s": 27.0, "terrain": {"type": "flat"},
               "commands": [{"t": 0.0, "command": "forward"}, {"t": 2.0, "command": "left"},
-                           {"t": 12.0, "command": "right"}]}, 22.0),
-    "stairs": ("stairs", 12.0),
+                           {"t": 12.0, "command": "forward"}, {"t": 17.0, "command": "right"}]}, 27.0),
+    # the climb: all trunks on the top tread by 32.3 s in the 120 s run
+    "stairs": ("stairs", 40.0),
     "box": ("box", 12.0),
     "rough": ("rough", 12.0),
-    # the stairs with the climbing overlay: all trunks on top by 32.7 s in the 120 s run
-    "climbing": ("stairs", 40.0),
 }
-#: name -> parameter overlay (config/) of that run; the others use the shipped file alone
-OVERLAYS = {"climbing": "climbing.yaml"}
 
 
 @functools.lru_cache(maxsize=None)
 def run_short(name: str) -> dict:
-    """The run summary of the short run ``name`` plus the head's highest trunk z [m]
-    (computed once per test session; callers only read it)."""
+    """The run summary of the short run ``name`` plus the head trunk's path (x, y, z per
+    tick, world frame [m]) and its highest z (computed once per test session; callers
+    only read it)."""
     spec, duration = SHORT_RUNS[name]
     scenario = load_scenario(spec) if isinstance(spec, str) else parse_scenario(spec)
-    cfg = load_config(overlays=[config_dir() / OVERLAYS[name]] if name in OVERLAYS else ())
+    cfg = load_config()
     dt = cfg.sim.control_dt_s
     run = SimulationRun(cfg, scenario, keep_history=False)
     try:
-        head_z = []
+        head = []
         loop = DirectLoop(cfg, run, schedule_ticks([(c.t, c.value) for c in scenario.commands], dt),
-                          observers=[lambda k, s, c: head_z.append(float(run.sim.trunk_poses()[0, 2]))])
+                          observers=[lambda k, s, c: head.append(run.sim.trunk_poses()[0, :3].copy())])
         start = time.perf_counter()
         loop.run(int(round(duration / dt)))
         summary = run.summary("direct", time.perf_counter() - start)
-        summary["head_max_z_m"] = max(head_z)
-        summary["head_z0_m"] = head_z[0]
+        path = np.array(head)
+        summary["head_max_z_m"] = float(path[:, 2].max())
+        summary["head_z0_m"] = float(path[0, 2])
+        summary["head_path_m"] = path
         return summary
     finally:
         run.close()
@@ -62,3 +64,5 @@ if __name__ == "__main__":
                                           "fallen_reason", "relay_error_m", "steps_per_leg",
                                           "coupled_swing_violations", "phases", "head_max_z_m",
                                           "head_z0_m", "segments_on_top", "all_on_top_at_s", "rtf")}, default=float))
+    path = out["head_path_m"]
+    print(json.dumps({"head_first_past_x_1.75_m": [float(v) for v in path[np.argmax(path[:, 0] >= 1.75)]]}))

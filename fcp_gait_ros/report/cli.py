@@ -253,7 +253,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--config", metavar="FILE", help="parameter file for runs (default: the shipped one)")
     p.add_argument("--params", action="append", default=[], metavar="FILE",
                    help="parameter overlay laid over --config, as fcp-launch --params "
-                        "(repeatable, later wins; e.g. config/climbing.yaml)")
+                        "(repeatable, later wins; e.g. config/paper.yaml)")
     r = p.add_argument_group("results page (--results)")
     r.add_argument("--results", action="store_true",
                    help="run every shipped scenario and write docs/results.md")

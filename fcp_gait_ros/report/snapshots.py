@@ -103,7 +103,7 @@ def default_times(duration_s: float, count: int = 6) -> list[float]:
 
 
 #: the stairs' snapshots span the first this many seconds of a run: the climb (the
-#: climbing overlay has every trunk on top by 32.7 s); later the body walks out of frame
+#: shipped configuration has every trunk on top by 32.3 s); later the body walks out of frame
 CLIMB_WINDOW_S = 40.0
 
 
