@@ -153,9 +153,8 @@ def _new_point_in_area(a: "LegAutomaton", t: _Tick) -> bool:
     if a.p_new_odom is None:
         return False
     p = a._first_point_in_leg(t.state)
-    margin = a.cfg.robot.tip.radius_m
-    if all(lo - margin <= float(v) <= hi + margin
-           for v, lo, hi in zip(p[:2], a.area.lower[:2], a.area.upper[:2])):
+    lower, upper = a._footprint_bounds()
+    if all(lo <= float(v) <= hi for v, lo, hi in zip(p[:2], lower, upper)):
         return True
     timeout = a.gait.allocation.reach_timeout_s
     return timeout > 0.0 and a.ticks_in_mode * a.cfg.sim.control_dt_s >= timeout
@@ -382,9 +381,13 @@ class LegAutomaton:
             self.side, robot.half_width_m, robot.joint_offset_m, self.gait.relay_offset_radius_m)
         self.p_new = clamp_to_area(self.cfg, p_new)   # contact is permitted in A_i only
 
+    def _approach_height(self) -> float:
+        """How far above P_new_i mode 3 aims until the tip is over it (0: straight at it)."""
+        return self.gait.landing.approach_height_m
+
     def _approach_point(self, state: LegState) -> np.ndarray:
-        """P_new_i, approached from gait.landing.approach_height_m above until the tip is over it."""
-        height = self.gait.landing.approach_height_m
+        """P_new_i, approached from _approach_height() above until the tip is over it."""
+        height = self._approach_height()
         d = state.tip_position - self.p_new
         if height > 0.0 and math.hypot(float(d[0]), float(d[1])) > self.gait.midair_tolerance_m:
             return self.p_new - np.array([0.0, 0.0, height])
@@ -536,10 +539,8 @@ class FirstLegAutomaton(LegAutomaton):
         no-op for a point the guard saw enter A_1; with gait.allocation.reach_timeout_s,
         the nearest reachable point for a head that could not advance to it."""
         p = self._first_point_in_leg(tick.state)
-        margin = self.cfg.robot.tip.radius_m
         pulled = p.copy()
-        lower, upper = np.asarray(self.area.lower[:2]), np.asarray(self.area.upper[:2])
-        pulled[:2] = np.clip(p[:2], lower - margin, upper + margin)
+        pulled[:2] = np.clip(p[:2], *self._footprint_bounds())
         if not np.array_equal(pulled, p):
             self.p_new = pulled
             self.p_new_odom = trunk_to_world(self._leg_to_trunk(pulled), tick.state.trunk_position,
@@ -553,12 +554,14 @@ class FirstLegAutomaton(LegAutomaton):
         if self.p_new_odom is not None:
             self.p_new = self._first_point_in_leg(tick.state)
 
-    def _approach_point(self, state: LegState) -> np.ndarray:
-        """Approach P_new_1 from H above until the tip is over it (H of Table II, Fig. 10)."""
-        d = state.tip_position - self.p_new
-        if math.hypot(float(d[0]), float(d[1])) > self.gait.midair_tolerance_m:
-            return self.p_new - np.array([0.0, 0.0, self.gait.allocation.obstacle_clearance_m])
-        return self.p_new
+    def _approach_height(self) -> float:
+        """P_new_1 is approached from H above (H of Table II, Fig. 10)."""
+        return self.gait.allocation.obstacle_clearance_m
+
+    def _footprint_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """A_1's (x, y) range widened by the tip radius: where P_new_1 counts as in A_1."""
+        margin = self.cfg.robot.tip.radius_m
+        return (np.asarray(self.area.lower[:2]) - margin, np.asarray(self.area.upper[:2]) + margin)
 
     def _leg_to_trunk(self, p: np.ndarray) -> np.ndarray:
         from fcp_gait_ros.frames import leg_axes, leg_origin
