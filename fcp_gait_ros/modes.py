@@ -109,8 +109,10 @@ def filtered_load(estimate: float, normal_force: float, weight: float) -> float:
 def load_shared_depth(depth: float, load: float, goal: float, stance, share: float | None = None) -> float:
     """One tick of the held depth under load sharing (docs/paper-notes.md, "Load sharing").
 
-    A leg carrying less than load_target_n extends (holds its origin higher above the
-    contact), one carrying more retracts, by load_gain_m per unit of relative load error;
+    A leg carrying less than ``share`` [N] (default load_target_n; the automaton passes
+    load_single_stance_factor x load_target_n in single stance) extends (holds its origin
+    higher above the contact), one carrying more retracts, by load_gain_m per unit of
+    relative load error;
     load_height_rate pulls the depth back toward ``goal`` (L_z/2). The step is at most
     support_rate_m, and the depth stays within [goal - load_retract_m, goal + load_extend_m].
     """
