@@ -58,11 +58,24 @@ def run_short(name: str) -> dict:
         run.close()
 
 
+def head_where_x_reaches(summary: dict, x: float) -> np.ndarray:
+    """The head trunk's (x, y, z) [m] at the first tick its x reached ``x`` (the last tick's
+    if it never did)."""
+    path = summary["head_path_m"]
+    reached = path[:, 0] >= x
+    return path[int(np.argmax(reached)) if reached.any() else -1]
+
+
+def box_centre_x(name: str = "box") -> float:
+    """x [m] of the box's centre line in the shipped scenario ``name``."""
+    return float(load_scenario(name).terrain.position_m[0])
+
+
 if __name__ == "__main__":
     out = run_short(sys.argv[1])
     print(json.dumps({k: out[k] for k in ("forward_m", "lateral_m", "heading_change_deg", "fallen",
                                           "fallen_reason", "relay_error_m", "steps_per_leg",
                                           "coupled_swing_violations", "phases", "head_max_z_m",
                                           "head_z0_m", "segments_on_top", "all_on_top_at_s", "rtf")}, default=float))
-    path = out["head_path_m"]
-    print(json.dumps({"head_first_past_x_1.75_m": [float(v) for v in path[np.argmax(path[:, 0] >= 1.75)]]}))
+    if sys.argv[1] == "box":
+        print(json.dumps({"head_over_box_centre_m": [float(v) for v in head_where_x_reaches(out, box_centre_x())]}))

@@ -8,12 +8,11 @@ The full-length runs are docs/results.md's (fcp-report --results).
 """
 from __future__ import annotations
 
-import numpy as np
 import pytest
 
 pytest.importorskip("pybullet")
 
-from gait_short_runs import run_short  # noqa: E402  (test/ is on sys.path under pytest)
+from gait_short_runs import box_centre_x, head_where_x_reaches, run_short  # noqa: E402  (test/ is on sys.path under pytest)
 
 pytestmark = pytest.mark.timeout(600)   # a 22 s sim run on a loaded 2-core machine
 
@@ -51,9 +50,9 @@ def test_every_trunk_climbs_the_stairs_and_none_falls():
 def test_head_goes_over_the_box_not_around_it():
     s = run_short("box")                                   # 12 s; box 0.15 m high, x 1.5-2.0 m, |y| < 1 m
     _walks(s)
-    path = s["head_path_m"]
-    x, y = path[np.argmax(path[:, 0] >= 1.75), :2]         # the head over the box's centre line
-    assert x >= 1.75 and abs(y) <= 0.8, (x, y)             # measured y = +0.03 m: over it, not around
+    centre = box_centre_x()                                # 1.75 m
+    x, y, _ = head_where_x_reaches(s, centre)              # the head over the box's centre line
+    assert x >= centre and abs(y) <= 0.8, (x, y)           # measured y = +0.03 m: over it, not around
     assert s["forward_m"] >= 2.0, s["forward_m"]           # 3.13 m: over it, not stopped
 
 
