@@ -13,7 +13,7 @@ PACKAGE = "fcp_gait_ros"
 # Later issues add theirs here (fcp-launch, fcp-teleop, fcp-graph-check, fcp-bag,
 # fcp-report, fcp-bench); test/test_package.py imports every target.
 CONSOLE_SCRIPTS = [
-    "fcp-verify = fcp_gait_ros.verify:main",
+    "fcp-verify = fcp_gait_ros.harness.verify:main",
     # the node graph (docs/graph.md)
     "fcp-launch = fcp_gait_ros.launch.cli:main",
     "fcp-leg = fcp_gait_ros.ros.leg_node:main",

@@ -8,4 +8,4 @@ set -euo pipefail
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 "$ROOT/scripts/setup.sh"
 cd "$ROOT"
-exec "$ROOT/.venv/bin/python" -m fcp_gait_ros.demo "$@"
+exec "$ROOT/.venv/bin/python" -m fcp_gait_ros.launch.demo "$@"

@@ -7,14 +7,12 @@ from __future__ import annotations
 import functools
 import json
 import sys
-import time
 
 import numpy as np
 
-from fcp_gait_ros.config import load_config
-from fcp_gait_ros.lockstep import DirectLoop, schedule_ticks
-from fcp_gait_ros.runner import SimulationRun
-from fcp_gait_ros.scenario import load_scenario, parse_scenario
+from fcp_gait_ros.core.config import load_config
+from fcp_gait_ros.core.scenario import load_scenario, parse_scenario
+from fcp_gait_ros.sim.run import run_scenario
 
 #: name -> (scenario dict overrides or shipped name, sim seconds)
 SHORT_RUNS = {
@@ -40,22 +38,17 @@ def run_short(name: str) -> dict:
     spec, duration = SHORT_RUNS[name]
     scenario = load_scenario(spec) if isinstance(spec, str) else parse_scenario(spec)
     cfg = load_config()
-    dt = cfg.sim.control_dt_s
-    run = SimulationRun(cfg, scenario, keep_history=False)
-    try:
-        head = []
-        loop = DirectLoop(cfg, run, schedule_ticks([(c.t, c.value) for c in scenario.commands], dt),
-                          observers=[lambda k, s, c: head.append(run.sim.trunk_poses()[0, :3].copy())])
-        start = time.perf_counter()
-        loop.run(int(round(duration / dt)))
-        summary = run.summary("direct", time.perf_counter() - start)
-        path = np.array(head)
-        summary["head_max_z_m"] = float(path[:, 2].max())
-        summary["head_z0_m"] = float(path[0, 2])
-        summary["head_path_m"] = path
-        return summary
-    finally:
-        run.close()
+    head = []
+
+    def record_head(run, loop):
+        loop.observers.append(lambda k, s, c: head.append(run.sim.trunk_poses()[0, :3].copy()))
+    summary = run_scenario(cfg, scenario, ticks=int(round(duration / cfg.sim.control_dt_s)),
+                           keep_history=False, hooks=[record_head]).summary
+    path = np.array(head)
+    summary["head_max_z_m"] = float(path[:, 2].max())
+    summary["head_z0_m"] = float(path[0, 2])
+    summary["head_path_m"] = path
+    return summary
 
 
 def head_where_x_reaches(summary: dict, x: float) -> np.ndarray:

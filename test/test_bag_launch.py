@@ -231,10 +231,10 @@ def _copy(src: Path, dst: Path, edit_message=None, edit_meta=None) -> None:
 
 
 def test_resim_of_a_bag_with_edited_steering_is_different(run, mprocs, tmp_path):
-    from fcp_gait_ros.allocation import steering_for
+    from fcp_gait_ros.core.allocation import steering_for
     from fcp_gait_ros.bag import BagReader
     from fcp_gait_ros.bag.runmeta import load_run_spec
-    from fcp_gait_ros.messages import Command
+    from fcp_gait_ros.core.messages import Command
     from fcp_gait_ros.ros import cdr
     bag, _, _ = run
     with BagReader(bag) as reader:      # the parameters the run had, not today's config file

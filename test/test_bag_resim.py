@@ -21,8 +21,8 @@ import pytest
 from fcp_gait_ros.bag import BagWriter
 from fcp_gait_ros.bag.runmeta import (RESULT_METADATA, load_run_spec, recorded_schedule,
                                       run_metadata, scenario_attachment, scenario_to_dict)
-from fcp_gait_ros.config import load_config
-from fcp_gait_ros.messages import Command
+from fcp_gait_ros.core.config import load_config
+from fcp_gait_ros.core.messages import Command
 from fcp_gait_ros.ros import cdr
 
 DT_NS = 10_000_000
@@ -84,7 +84,7 @@ def _write_spec_bag(path, cfg, scenario, ticks, *, seed=None, drop=(), attach=Tr
 
 
 def test_run_metadata_reads_back_into_the_same_configuration_and_scenario(tmp_path):
-    from fcp_gait_ros.launch.options import resolve_scenario
+    from fcp_gait_ros.core.options import resolve_scenario
     cfg = load_config(None, overrides={"gait.kp": 555.5, "sim.pose_publish_period_ticks": 3})
     scenario = resolve_scenario("rough", seed=7)
     path = tmp_path / "spec.mcap"
@@ -105,7 +105,7 @@ def test_run_metadata_reads_back_into_the_same_configuration_and_scenario(tmp_pa
 
 def _steering(gait, plan, ticks):
     """SteeringCommands of ticks 0..ticks-1; plan: [(tick, command, sequence)]."""
-    from fcp_gait_ros.allocation import steering_for
+    from fcp_gait_ros.core.allocation import steering_for
     out, cur = [], None
     plan = list(plan)
     for k in range(ticks):
@@ -117,8 +117,8 @@ def _steering(gait, plan, ticks):
 
 def test_schedule_from_steering_reproduces_every_ticks_steering(tmp_path):
     from fcp_gait_ros.bag import BagReader
-    from fcp_gait_ros.launch.options import resolve_scenario
-    from fcp_gait_ros.operator_logic import Operator
+    from fcp_gait_ros.core.options import resolve_scenario
+    from fcp_gait_ros.core.operator_logic import Operator
     cfg = load_config()
     assert cfg.operator.initial_command == "forward"
     recorded = _steering(cfg.gait, [(0, Command.FORWARD, 0), (20, Command.LEFT, 1),
@@ -143,7 +143,7 @@ def test_schedule_from_steering_reproduces_every_ticks_steering(tmp_path):
 
 def test_schedule_falls_back_to_teleop_words(tmp_path):
     from fcp_gait_ros.bag import BagReader
-    from fcp_gait_ros.launch.options import resolve_scenario
+    from fcp_gait_ros.core.options import resolve_scenario
     cfg = load_config()
     path = tmp_path / "teleop.mcap"
     _write_spec_bag(path, cfg, resolve_scenario("flat"), 100,
@@ -161,9 +161,9 @@ def direct_bag(tmp_path_factory):
     """A bag written from a short direct run (steering and trunk poses of every 5th tick,
     the summary at the end), like the simulator and the recorder write them."""
     pytest.importorskip("rclpy")
-    from fcp_gait_ros.launch.options import resolve_scenario
-    from fcp_gait_ros.lockstep import DirectLoop
-    from fcp_gait_ros.runner import SimulationRun
+    from fcp_gait_ros.core.options import resolve_scenario
+    from fcp_gait_ros.core.lockstep import DirectLoop
+    from fcp_gait_ros.sim.run import SimulationRun
     cfg = load_config()
     scenario = resolve_scenario("flat")
     ticks = 30
@@ -237,7 +237,7 @@ def test_resim_reports_first_differing_tick_and_deviation(direct_bag, tmp_path, 
 ])
 def test_what_resim_needs_is_named_when_missing(tmp_path, capsys, case, message):
     from fcp_gait_ros.bag.cli import main
-    from fcp_gait_ros.launch.options import resolve_scenario
+    from fcp_gait_ros.core.options import resolve_scenario
     cfg = load_config()
     scenario = resolve_scenario("flat")
     path = tmp_path / "bag.mcap"

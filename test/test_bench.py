@@ -81,7 +81,7 @@ def test_smoke_run_prints_the_table_and_keeps_the_runs(bench):
 
 
 def test_latency_stats_ignore_missing_stamps():
-    from fcp_gait_ros.bench.ticktimes import latency_stats
+    from fcp_gait_ros.sim.ticktimes import latency_stats
     pub = np.array([[1_000_000, 2_000_000], [3_000_000, 0]], dtype=np.int64)
     rec = np.array([[2_000_000, 4_000_000], [4_000_000, 5_000_000]], dtype=np.int64)
     s = latency_stats(pub, rec)

@@ -17,14 +17,14 @@ import numpy as np
 import pybullet as pb
 import pytest
 
-from fcp_gait_ros import kinematics, modes
-from fcp_gait_ros.config import load_config
-from fcp_gait_ros.frames import Side
+from fcp_gait_ros.core import kinematics, modes
+from fcp_gait_ros.core.config import load_config
+from fcp_gait_ros.core.frames import Side
 from fcp_gait_ros.sim.physics import Simulation
 
 SCRIPT = """
 import sys
-from fcp_gait_ros.config import load_config
+from fcp_gait_ros.core.config import load_config
 from fcp_gait_ros.sim.physics import Simulation
 from test_bench_physics import swing
 sim = Simulation(load_config(overrides={"robot.segments": 4}))

@@ -1,6 +1,6 @@
 """config/fcp_gait.yaml holds Tables I and II of the paper; every bad value is named.
 
-The shipped parameter file loads into the frozen dataclasses of fcp_gait_ros.config with
+The shipped parameter file loads into the frozen dataclasses of fcp_gait_ros.core.config with
 the numbers of Table I (dimensions and masses) and Table II (gait and joint parameters)
 and the time steps of section VI.  Each kind of configuration error produces a
 ConfigError whose text names the file and the dotted key.
@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from fcp_gait_ros.config import (ConfigError, FcpConfig, default_config_path, load_config,
+from fcp_gait_ros.core.config import (ConfigError, FcpConfig, default_config_path, load_config,
                                  paper_overlay_path)
 
 SHIPPED = Path(__file__).resolve().parent.parent / "config" / "fcp_gait.yaml"
@@ -93,7 +93,7 @@ def test_section_6_simulation_values(cfg):
 
 def _overlay_and_repeats(path) -> tuple[dict, list]:
     """The overlay's flat keys, and those whose value equals the shipped file's."""
-    from fcp_gait_ros.config import flatten, load_yaml_params, _flatten_dict
+    from fcp_gait_ros.core.config import flatten, load_yaml_params, _flatten_dict
     shipped = flatten(load_config(SHIPPED))
     overlay = _flatten_dict(load_yaml_params(path))
     return overlay, sorted(k for k, v in overlay.items() if shipped[k] == v)

@@ -24,13 +24,13 @@ import math
 import numpy as np
 import pytest
 
-from fcp_gait_ros import allocation, modes
-from fcp_gait_ros.automaton import (EndLegAutomaton, FirstLegAutomaton, LegAutomaton,
+from fcp_gait_ros.core import allocation, modes
+from fcp_gait_ros.core.automaton import (EndLegAutomaton, FirstLegAutomaton, LegAutomaton,
                                     MiddleLegAutomaton, Mode, NeighbourInputs, Role, Transition,
                                     has_priority, make_automaton, role_of)
-from fcp_gait_ros.config import load_config, replace_flat
-from fcp_gait_ros.frames import Side, backward_sign
-from fcp_gait_ros.messages import (NAN3, AllocationMode, Command, Contact, ForeLegPosition,
+from fcp_gait_ros.core.config import load_config, replace_flat
+from fcp_gait_ros.core.frames import Side, backward_sign
+from fcp_gait_ros.core.messages import (NAN3, AllocationMode, Command, Contact, ForeLegPosition,
                                    InMode4, LegState)
 
 CFG = load_config()
@@ -396,7 +396,7 @@ def test_new_contact_point_is_kept_inside_the_control_area():
     a.step(leg_state(seg, side, modes.midair_point(GAIT, side), contact=False),
            NeighbourInputs(fore=far_out, rear=rear_msg(seg, side, 0), partner=partner_msg(seg, side)))
     assert a.mode is Mode.APPROACHING
-    from fcp_gait_ros.control_area import control_area
+    from fcp_gait_ros.core.control_area import control_area
     box = control_area(CFG)
     assert box.contains(a.p_new) and math.isclose(a.p_new[1], box.upper[1])
 

@@ -28,10 +28,10 @@ import pytest
 from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 
-from fcp_gait_ros import allocation, control_area, frames, kinematics, modes
-from fcp_gait_ros.config import load_config
-from fcp_gait_ros.frames import Side
-from fcp_gait_ros.messages import Command
+from fcp_gait_ros.core import allocation, control_area, frames, kinematics, modes
+from fcp_gait_ros.core.config import load_config
+from fcp_gait_ros.core.frames import Side
+from fcp_gait_ros.core.messages import Command
 
 CFG = load_config()
 GEOM = kinematics.LegGeometry.from_robot(CFG.robot)
@@ -182,7 +182,7 @@ def test_intersegment_angle_signs():
 def _random_rotation(rng) -> np.ndarray:
     q = rng.normal(size=4)
     q /= np.linalg.norm(q)
-    from fcp_gait_ros.pose import quat_to_matrix
+    from fcp_gait_ros.core.pose import quat_to_matrix
     return quat_to_matrix(q)
 
 
@@ -262,7 +262,7 @@ def test_first_leg_allocation_forward_and_turning():
     """Forward: on the target line, X_fr ahead of the leg origin, outside A_1.  Turning
     left the pair's midpoint moves left and the outer (right) point lies further ahead,
     at y = Y_out, the inner one at y = Y_in; mirrored for right."""
-    from fcp_gait_ros.messages import AllocationMode
+    from fcp_gait_ros.core.messages import AllocationMode
     gait = CFG.gait
     depth = np.full(3, 0.2)
 
@@ -293,7 +293,7 @@ def test_new_first_point_goes_on_an_obstacle_seen_ahead(side):
     """Fig. 10: terrain higher than under the forward point by more than H/2 within the
     probe's look-ahead is an obstacle: the point goes on the farthest higher sample; a
     smaller bump, a missing reading or flat ground leave the forward point."""
-    from fcp_gait_ros.messages import AllocationMode
+    from fcp_gait_ros.core.messages import AllocationMode
     gait = CFG.gait
     h, s = gait.allocation.obstacle_clearance_m, gait.allocation.probe_spacing_m
     sigma = frames.backward_sign(side)

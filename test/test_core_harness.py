@@ -1,14 +1,14 @@
 """The kinematic verification harness (issue 3, item 7) and what it finds.
 
-Part 1, the idealised body (fcp_gait_ros.kinematic_plant) is what it claims to be:
-its batch IK/FK equal fcp_gait_ros.kinematics; the trunks form a chain whose joint
+Part 1, the idealised body (fcp_gait_ros.harness.kinematic_plant) is what it claims to be:
+its batch IK/FK equal fcp_gait_ros.core.kinematics; the trunks form a chain whose joint
 angles are the phi_i of frames.fore_to_leg; stance tips below the friction cap stay
 fixed in the world, a tip whose spring force would exceed mu m g / (stance legs) slides
 until it pulls with exactly that force; swing tips reach their targets and touch down
 where their path meets the ground; the body moves as the stance legs push it (straight
 for equal leads, turning left when the right legs lead more, as V.B says).
 
-Part 2, the automata on that body (fcp_gait_ros.verify.run_verification), shipped
+Part 2, the automata on that body (fcp_gait_ros.harness.verify.run_verification), shipped
 configuration, N = 3, 5, 10, 20: every leg steps, no deadlock, zero coupled-swing
 violations, relay error below the tip radius, and a left command turns left, a right
 command right.  With feet that hold any force (``friction=False``, the body model before
@@ -27,15 +27,15 @@ import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
-from fcp_gait_ros import frames, kinematics, modes
-from fcp_gait_ros.config import load_config, replace_flat
-from fcp_gait_ros.frames import Side
-from fcp_gait_ros.kinematic_plant import (KinematicPlant, batch_forward, batch_inverse,
+from fcp_gait_ros.core import frames, kinematics, modes
+from fcp_gait_ros.core.config import load_config, replace_flat
+from fcp_gait_ros.core.frames import Side
+from fcp_gait_ros.harness.kinematic_plant import (KinematicPlant, batch_forward, batch_inverse,
                                           default_yaw_spring, friction_force_cap, leg_stiffness)
 from fcp_gait_ros.sim.model import total_mass
-from fcp_gait_ros.lockstep import DirectLoop, leg_index
-from fcp_gait_ros.messages import Command, LegCommand
-from fcp_gait_ros.verify import RelayAudit, is_clean, main, run_verification
+from fcp_gait_ros.core.lockstep import DirectLoop, leg_index
+from fcp_gait_ros.core.messages import Command, LegCommand
+from fcp_gait_ros.harness.verify import RelayAudit, is_clean, main, run_verification
 
 CFG = load_config()
 GEOM = kinematics.LegGeometry.from_robot(CFG.robot)
@@ -92,7 +92,7 @@ def test_chain_joints_coincide_and_phi_is_the_frames_intersegment_yaw():
     plant._update_chain()
     plant._refresh()
     poses = plant.trunk_poses()
-    from fcp_gait_ros.pose import quat_to_matrix
+    from fcp_gait_ros.core.pose import quat_to_matrix
     w, l = cfg.robot.half_width_m, cfg.robot.joint_offset_m
     states = plant.leg_states(0)
     for i in range(1, 5):

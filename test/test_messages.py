@@ -172,7 +172,7 @@ def test_sample_sets_every_field(name):
 
 def test_constants():
     from fcp_gait_msgs.msg import LegState, SteeringCommand
-    from fcp_gait_ros.messages import AllocationMode, Command
+    from fcp_gait_ros.core.messages import AllocationMode, Command
 
     assert (LegState.SIDE_LEFT, LegState.SIDE_RIGHT) == (0, 1)
     for c in Command:

@@ -48,7 +48,7 @@ ROS_DEPENDENCIES = {
 }
 # Entry points whose module is being written in a parallel issue: skipped (explicitly)
 # only while the module's file does not exist.
-NOT_YET_WRITTEN = {"fcp_gait_ros.verify"}
+NOT_YET_WRITTEN = {"fcp_gait_ros.harness.verify"}
 
 
 def _setup_kwargs() -> dict:

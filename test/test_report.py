@@ -358,13 +358,14 @@ def test_cli_usage_errors(capsys):
 # --------------------------------------------------------------------------- snapshots (PyBullet)
 
 def test_snapshots_render_and_do_not_change_the_trajectory(tmp_path):
-    from fcp_gait_ros.report.cli import quiet_pybullet_import
+    from fcp_gait_ros.report.run_figures import quiet_pybullet_import
     quiet_pybullet_import()
-    from fcp_gait_ros.config import load_config
-    from fcp_gait_ros.lockstep import DirectLoop, schedule_ticks
-    from fcp_gait_ros.report.snapshots import framed_camera, render_snapshots
-    from fcp_gait_ros.runner import SimulationRun
-    from fcp_gait_ros.scenario import load_scenario
+    from fcp_gait_ros.core.config import load_config
+    from fcp_gait_ros.core.lockstep import DirectLoop, schedule_ticks
+    from fcp_gait_ros.report.snapshots import render_snapshots
+    from fcp_gait_ros.sim.camera import framed_camera
+    from fcp_gait_ros.sim.run import SimulationRun
+    from fcp_gait_ros.core.scenario import load_scenario
     cfg = load_config()
     scen = load_scenario("stairs")
     ticks = 20
@@ -392,11 +393,11 @@ def test_run_with_snapshot_times_gives_snapshots_png_without_a_re_run(tmp_path, 
     """fcp-launch --snapshot-times: the simulator renders during the run into
     snapshots.npz, and fcp-report RUN_DIR composes snapshots.png from it (no re-run);
     a corrupt snapshots.npz is a warning, not a traceback."""
-    from fcp_gait_ros.report.cli import make_figures, quiet_pybullet_import
+    from fcp_gait_ros.report.run_figures import make_figures, quiet_pybullet_import
     quiet_pybullet_import()
-    from fcp_gait_ros.config import load_config
+    from fcp_gait_ros.core.config import load_config
     from fcp_gait_ros.launch.direct import run_direct
-    from fcp_gait_ros.scenario import load_scenario
+    from fcp_gait_ros.core.scenario import load_scenario
     cfg = load_config()
     run_dir = tmp_path / "run"
     run_direct(cfg, load_scenario("stairs"), 20, run_dir=run_dir, progress=False, snapshot_times=[0.0, 0.1])
@@ -417,7 +418,7 @@ def test_run_with_snapshot_times_gives_snapshots_png_without_a_re_run(tmp_path, 
 
 def test_scenario_copy_seed_and_duration(tmp_path):
     from fcp_gait_ros.report.results import plan_jobs
-    from fcp_gait_ros.scenario import load_scenario
+    from fcp_gait_ros.core.scenario import load_scenario
     jobs = plan_jobs(tmp_path, ["turn", "rough", "stairs"], [7, 8], duration_s=12.0)
     assert [j.key for j in jobs] == ["turn", "rough-seed7", "rough-seed8", "stairs"]
     rough = load_scenario(jobs[1].scenario_file)
@@ -524,8 +525,8 @@ def test_results_processes_layout_without_launcher_is_one_line(tmp_path, monkeyp
 
 
 def test_terrain_regions_and_figures_with_them(tmp_path):
-    from fcp_gait_ros.report.cli import terrain_regions
-    from fcp_gait_ros.scenario import load_scenario
+    from fcp_gait_ros.report.run_figures import terrain_regions
+    from fcp_gait_ros.core.scenario import load_scenario
     stairs = terrain_regions(load_scenario("stairs").terrain)
     assert [(r[0], r[2]) for r in stairs] == [(1.5, 2.5), (2.5, 3.5), (3.5, 63.5)]
     (box,) = terrain_regions(load_scenario("box").terrain)

@@ -14,8 +14,8 @@ import struct
 import numpy as np
 import pytest
 
-from fcp_gait_ros.frames import Side
-from fcp_gait_ros.messages import (AllocationMode, Command, Contact, ForeLegPosition, InMode4, LegCommand,
+from fcp_gait_ros.core.frames import Side
+from fcp_gait_ros.core.messages import (AllocationMode, Command, Contact, ForeLegPosition, InMode4, LegCommand,
                                    LegState, SteeringCommand)
 
 rclpy = pytest.importorskip("rclpy")

@@ -19,11 +19,11 @@ import pytest
 
 pytestmark = pytest.mark.ros
 
-from fcp_gait_ros.config import load_config  # noqa: E402
-from fcp_gait_ros.frames import Side  # noqa: E402
-from fcp_gait_ros.kinematic_plant import KinematicPlant  # noqa: E402
-from fcp_gait_ros.lockstep import DirectLoop, leg_index  # noqa: E402
-from fcp_gait_ros.messages import Command  # noqa: E402
+from fcp_gait_ros.core.config import load_config  # noqa: E402
+from fcp_gait_ros.core.frames import Side  # noqa: E402
+from fcp_gait_ros.harness.kinematic_plant import KinematicPlant  # noqa: E402
+from fcp_gait_ros.core.lockstep import DirectLoop, leg_index  # noqa: E402
+from fcp_gait_ros.core.messages import Command  # noqa: E402
 
 TICKS = 60
 

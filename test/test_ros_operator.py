@@ -14,8 +14,8 @@ import pytest
 
 pytestmark = pytest.mark.ros
 
-from fcp_gait_ros.allocation import steering_for  # noqa: E402
-from fcp_gait_ros.messages import AllocationMode, Command  # noqa: E402
+from fcp_gait_ros.core.allocation import steering_for  # noqa: E402
+from fcp_gait_ros.core.messages import AllocationMode, Command  # noqa: E402
 
 
 class Harness:

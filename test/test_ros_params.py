@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from fcp_gait_ros.config import default_config_path, flatten, load_config, paper_overlay_path
+from fcp_gait_ros.core.config import default_config_path, flatten, load_config, paper_overlay_path
 
 pytestmark = pytest.mark.ros
 
@@ -58,7 +58,7 @@ def test_misspelled_override_is_an_error_naming_it(rclpy_context):
 
 
 def test_wrong_type_and_invalid_value_are_errors(rclpy_context):
-    from fcp_gait_ros.config import ConfigError
+    from fcp_gait_ros.core.config import ConfigError
     from fcp_gait_ros.ros.params import ParameterError
     with pytest.raises(ParameterError, match="gait.kp"):
         _leg(rclpy_context, "-p", "gait.kp:=fast")

@@ -6,7 +6,7 @@ import copy
 import pytest
 import yaml
 
-from fcp_gait_ros.scenario import (BoxTerrain, FlatTerrain, HeightfieldTerrain, ScenarioError,
+from fcp_gait_ros.core.scenario import (BoxTerrain, FlatTerrain, HeightfieldTerrain, ScenarioError,
                                    StairsTerrain, list_scenarios, load_scenario, parse_scenario)
 
 SHIPPED = {"flat", "turn", "stairs", "rough", "box"}

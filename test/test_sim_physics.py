@@ -6,13 +6,13 @@ import pytest
 
 pb = pytest.importorskip("pybullet")
 
-from fcp_gait_ros import kinematics, modes  # noqa: E402
-from fcp_gait_ros.allocation import candidate_points, probe_points  # noqa: E402
-from fcp_gait_ros.frames import backward_sign  # noqa: E402
-from fcp_gait_ros.config import load_config  # noqa: E402
-from fcp_gait_ros.frames import Side  # noqa: E402
-from fcp_gait_ros.messages import LegCommand  # noqa: E402
-from fcp_gait_ros.scenario import parse_scenario  # noqa: E402
+from fcp_gait_ros.core import kinematics, modes  # noqa: E402
+from fcp_gait_ros.core.allocation import candidate_points, probe_points  # noqa: E402
+from fcp_gait_ros.core.frames import backward_sign  # noqa: E402
+from fcp_gait_ros.core.config import load_config  # noqa: E402
+from fcp_gait_ros.core.frames import Side  # noqa: E402
+from fcp_gait_ros.core.messages import LegCommand  # noqa: E402
+from fcp_gait_ros.core.scenario import parse_scenario  # noqa: E402
 from fcp_gait_ros.sim.physics import Simulation  # noqa: E402
 from fcp_gait_ros.sim.terrain import height_at, heightfield_grid  # noqa: E402
 
@@ -284,7 +284,7 @@ def test_explicit_pd_at_1ms_does_not_chatter_with_table_1_inertias():
 
 @pytest.mark.parametrize("name", ["flat", "turn", "stairs", "rough", "box"])
 def test_shipped_scenarios_build_and_stand(name):
-    from fcp_gait_ros.scenario import load_scenario
+    from fcp_gait_ros.core.scenario import load_scenario
     cfg = load_config(overrides={"robot.segments": 3})
     sim = Simulation(cfg, load_scenario(name))
     try:
@@ -305,7 +305,7 @@ def test_stairs_summary_counts_the_most_trunks_on_the_top_tread_during_the_run()
     """'All N trunks above the top tread within 120 s' (issue 6): the most at once and when
     all N first were, not only the count at the end (a body that walks on leaves the 4 m
     top tread again)."""
-    from fcp_gait_ros.runner import SimulationRun
+    from fcp_gait_ros.sim.run import SimulationRun
     cfg = load_config(overrides={"robot.segments": 3})
     stairs = {"type": "stairs", "start_x_m": 1.5, "steps": 3, "rise_m": 0.2, "run_m": 1.0, "top_run_m": 2.0}
     run = SimulationRun(cfg, _scenario(stairs), keep_history=False)
@@ -332,7 +332,7 @@ def test_stairs_summary_counts_the_most_trunks_on_the_top_tread_during_the_run()
 def test_compliant_tips_get_the_configured_contact_stiffness_and_sink_under_load(cfg):
     """robot.materials.tip_contact_*: PyBullet's soft contact on the tips only; a standing
     robot's tips sink into the ground, which a rigid contact does not let them do."""
-    from fcp_gait_ros.config import replace_flat
+    from fcp_gait_ros.core.config import replace_flat
     soft = replace_flat(cfg, {"robot.materials.tip_contact_stiffness_n_per_m": 10000.0,
                               "robot.materials.tip_contact_damping_ns_per_m": 400.0})
     rigid = replace_flat(cfg, {"robot.materials.tip_contact_stiffness_n_per_m": 0.0,

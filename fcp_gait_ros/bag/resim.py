@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import json
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -50,28 +49,6 @@ def add_arguments(parser) -> None:
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
     parser.add_argument("--json", metavar="FILE", default=None,
                         help="also write the comparison as JSON to FILE ('-': stdout)")
-
-
-def _progress(stream, quiet: bool):
-    state = {"last": 0.0, "t0": time.perf_counter()}
-    tty = hasattr(stream, "isatty") and stream.isatty()
-    period = 1.0 if tty else 10.0
-
-    def update(k: int, total: int, force: bool = False) -> None:
-        if quiet:
-            return
-        now = time.perf_counter()
-        if not force and now - state["last"] < period:
-            return
-        state["last"] = now
-        wall = now - state["t0"]
-        line = f"resim: tick {k} / {total} ({100.0 * k / max(1, total):.0f} %), {wall:.1f} s wall"
-        if tty:
-            stream.write("\r" + line + ("\n" if force else ""))
-        else:
-            stream.write(line + "\n")
-        stream.flush()
-    return update
 
 
 def _steering_tuple(s):
@@ -104,8 +81,9 @@ def _import_pybullet_quietly() -> None:
         os.close(saved)
 
 
-def resimulate(path, *, progress=None, log=None) -> dict:
-    """Re-simulate the bag at ``path``; returns the comparison (``equal`` and details)."""
+def resimulate(path, *, progress_stream=None, log=None) -> dict:
+    """Re-simulate the bag at ``path``; returns the comparison (``equal`` and details).
+    With ``progress_stream``, the run's progress line goes there."""
     from fcp_gait_ros.bag.reader import BagReader
     from fcp_gait_ros.bag.runmeta import load_run_spec, recorded_result, recorded_schedule
     from fcp_gait_ros.bag.summary import _trunk_poses
@@ -160,18 +138,16 @@ def resimulate(path, *, progress=None, log=None) -> dict:
         f"bag, commands from {sched.source}: {sched.words()}")
 
     _import_pybullet_quietly()
-    from fcp_gait_ros.lockstep import DirectLoop
-    from fcp_gait_ros.runner import SimulationRun
+    from fcp_gait_ros.sim.run import run_scenario
     wanted = {k for k in recorded_poses if 0 <= k < ticks}
     got: dict[int, np.ndarray] = {}
     steering: dict = {}
-    run = SimulationRun(cfg, scenario, keep_history=False)
-    try:
+
+    def spy(run, loop):
         def observe(k, states, commands):
             if k in wanted:
                 got[k] = np.array(run.sim.trunk_poses(), dtype=np.float64, copy=True)
-
-        loop = DirectLoop(cfg, run, list(sched.schedule), observers=[observe])
+        loop.observers.append(observe)
         operator_steering = loop.operator.steering
 
         def steering_spy(tick):
@@ -179,17 +155,11 @@ def resimulate(path, *, progress=None, log=None) -> dict:
             steering[tick] = s
             return s
         loop.operator.steering = steering_spy
-        t0 = time.perf_counter()
-        for _ in range(ticks):
-            loop.step()
-            if progress is not None and loop.tick % 10 == 0:
-                progress(loop.tick, ticks)
-        wall = time.perf_counter() - t0
-        if progress is not None:
-            progress(loop.tick, ticks, True)
-        resim_summary = run.summary("direct", wall)
-    finally:
-        run.close()
+    from fcp_gait_ros.sim.progress import Progress
+    progress = None if progress_stream is None else Progress(ticks * dt, label="resim", stream=progress_stream)
+    resim = run_scenario(cfg, scenario, ticks=ticks, schedule=sched.schedule, keep_history=False,
+                         hooks=[spy], progress=progress)
+    wall, resim_summary = resim.wall_time_s, resim.summary
 
     # trunk poses, tick by tick
     differing, first, max_pos, max_quat = [], None, 0.0, 0.0
@@ -283,13 +253,12 @@ def _format(r: dict) -> list[str]:
 
 def run(args) -> int:
     err = sys.stderr
-    progress = _progress(err, args.quiet)
 
     def log(text):
         if not args.quiet:
             print(f"fcp-bag resim: {text}", file=err, flush=True)
     try:
-        result = resimulate(args.bag, progress=progress, log=log)
+        result = resimulate(args.bag, progress_stream=None if args.quiet else err, log=log)
     except ResimError:
         raise
     except BagError as exc:             # unreadable bag: not "DIFFERENT" (exit 1)

@@ -48,7 +48,7 @@ class ResimError(BagError):
 
 # ------------------------------------------------------------------------------ writing side
 def scenario_to_dict(scenario) -> dict:
-    """A :class:`~fcp_gait_ros.scenario.Scenario` in the scenario-file schema
+    """A :class:`~fcp_gait_ros.core.scenario.Scenario` in the scenario-file schema
     (``parse_scenario`` of the result gives the same scenario back)."""
     terrain = {k: (list(v) if isinstance(v, tuple) else v)
                for k, v in dataclasses.asdict(scenario.terrain).items() if v is not None}
@@ -60,7 +60,7 @@ def scenario_to_dict(scenario) -> dict:
 def run_metadata(cfg, scenario, ticks: int, *, seed: Optional[int] = None,
                  layout: Optional[str] = None) -> dict[str, str]:
     """The ``fcp_gait_ros`` metadata entries of a launcher run (strings)."""
-    from fcp_gait_ros.config import flatten
+    from fcp_gait_ros.core.config import flatten
     dt = cfg.sim.control_dt_s
     out = {
         "scenario": scenario.name,
@@ -132,7 +132,7 @@ class RunSpec:
 def _parameters(meta: dict, path) -> Any:
     import yaml
 
-    from fcp_gait_ros.config import ConfigError, _flatten_dict, from_flat
+    from fcp_gait_ros.core.config import ConfigError, _flatten_dict, from_flat
     text = meta.get("parameters")
     if not text:
         raise ResimError(f"{path}: the bag has no 'parameters' in its '{METADATA_NAME}' metadata "
@@ -162,7 +162,7 @@ def _parameters(meta: dict, path) -> Any:
 def _scenario(reader, meta: dict, path):
     import yaml
 
-    from fcp_gait_ros.scenario import HeightfieldTerrain, ScenarioError, parse_scenario
+    from fcp_gait_ros.core.scenario import HeightfieldTerrain, ScenarioError, parse_scenario
     try:
         if meta.get("scenario_resolved"):
             data = json.loads(meta["scenario_resolved"])
@@ -287,7 +287,7 @@ def _chain(prev, final, n: int) -> list:
     """n commands, each different from the one before (starting after ``prev``), ending
     with ``final``: what the operator must have received for its sequence number to grow
     by n within one tick."""
-    from fcp_gait_ros.messages import Command
+    from fcp_gait_ros.core.messages import Command
     out = []
     cur = prev
     for i in range(n - 1):
@@ -308,7 +308,7 @@ def recorded_schedule(reader, cfg, steering_topic: str = "/fcp/steering",
     rebuilt as a chain of commands), else from the teleop input: ``word@TICK`` at TICK, a
     plain word (or a /cmd_vel Twist) one tick after the ``/clock`` it was logged at
     (before the first ``/clock``: tick 0) -- an approximation the notes mention."""
-    from fcp_gait_ros.allocation import parse_command
+    from fcp_gait_ros.core.allocation import parse_command
     from fcp_gait_ros.ros.cdr import decode_steering
     topics = reader.topics()
     initial = parse_command(cfg.operator.initial_command)
@@ -349,7 +349,7 @@ def recorded_schedule(reader, cfg, steering_topic: str = "/fcp/steering",
         return RecordedSchedule(schedule, steering_topic, steering, notes)
     # fallback: the teleop input
     from fcp_gait_ros.bag.cdrmini import decode_string
-    from fcp_gait_ros.operator_logic import twist_to_command
+    from fcp_gait_ros.core.operator_logic import twist_to_command
     dt_ns = int(round(cfg.sim.control_dt_s * 1e9))
     items, notes, sources = [], [], []
     approx = 0

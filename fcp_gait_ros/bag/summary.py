@@ -30,7 +30,7 @@ from typing import Optional
 import numpy as np
 
 from fcp_gait_ros.bag.writer import METADATA_NAME
-from fcp_gait_ros.pose import wrap_angle, yaw_of
+from fcp_gait_ros.core.pose import wrap_angle, yaw_of
 
 __all__ = ["compute_summary", "run_summary", "GROUND_TOUCH_M"]
 

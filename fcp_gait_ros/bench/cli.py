@@ -149,7 +149,7 @@ def run_layout(layout: str, segments: int, seconds: float, scenario: str, run_di
                startup_timeout_s: float = 180.0, record: Optional[Path] = None) -> dict:
     """One fcp-launch run with every measurement of the benchmark (see the module doc)."""
     from fcp_gait_ros.bench.monitor import TreeMonitor
-    from fcp_gait_ros.bench.ticktimes import load_latency
+    from fcp_gait_ros.sim.ticktimes import load_latency
     run_dir.mkdir(parents=True, exist_ok=True)
     summary_path, ticks_path = run_dir / "bench-summary.json", run_dir / "tick_times.npz"
     argv = [sys.executable, "-m", "fcp_gait_ros.launch.cli", "--layout", layout, "--scenario", scenario,

@@ -19,8 +19,8 @@ __all__ = ["measure", "main"]
 
 
 def measure(segments: int, seconds: float, scenario: str = "flat") -> dict:
-    from fcp_gait_ros.config import load_config
-    from fcp_gait_ros.scenario import load_scenario
+    from fcp_gait_ros.core.config import load_config
+    from fcp_gait_ros.core.scenario import load_scenario
     from fcp_gait_ros.sim.physics import Simulation
     cfg = load_config(overrides={"robot.segments": segments})
     dt = cfg.sim.control_dt_s

@@ -18,6 +18,10 @@ import pstats
 import sys
 import time
 
+from fcp_gait_ros.core.config import load_config
+from fcp_gait_ros.core.scenario import load_scenario
+from fcp_gait_ros.sim.run import scenario_loop
+
 __all__ = ["profile_direct", "main"]
 
 #: (label, module suffix or None, function name) -> cumulative time of that function per tick
@@ -28,23 +32,10 @@ PARTS = [
     ("  2N LegController.step", "controller.py", "step"),
     ("  neighbour_inputs", "lockstep.py", "neighbour_inputs"),
     ("  Simulation.leg_states", "physics.py", "leg_states"),
-    ("  SimulationRun.advance (metrics + physics)", "runner.py", "advance"),
+    ("  SimulationRun.advance (metrics + physics)", "run.py", "advance"),
     ("  RunMetrics.on_tick", "metrics.py", "on_tick"),
     ("  Operator.steering", "operator_logic.py", "steering"),
 ]
-
-
-def _build(segments: int, scenario: str):
-    from fcp_gait_ros.config import load_config
-    from fcp_gait_ros.lockstep import DirectLoop, schedule_ticks
-    from fcp_gait_ros.runner import SimulationRun
-    from fcp_gait_ros.scenario import load_scenario
-    cfg = load_config(overrides={"robot.segments": segments})
-    sc = load_scenario(scenario)
-    run = SimulationRun(cfg, sc, keep_history=False)
-    loop = DirectLoop(cfg, run, schedule_ticks([(c.t, c.value) for c in sc.commands], cfg.sim.control_dt_s),
-                      observers=[])
-    return run, loop
 
 
 def _cum(stats: pstats.Stats, suffix, name) -> tuple[float, int]:
@@ -58,8 +49,10 @@ def _cum(stats: pstats.Stats, suffix, name) -> tuple[float, int]:
 
 def profile_direct(ticks: int = 500, segments: int = 10, scenario: str = "flat", warmup: int = 100,
                    pstats_path=None) -> dict:
-    run, loop = _build(segments, scenario)
-    try:
+    """``warmup`` ticks, then ``ticks`` timed ticks, then ``ticks`` ticks under cProfile, on
+    the loop of :func:`fcp_gait_ros.sim.run.scenario_loop`."""
+    cfg = load_config(overrides={"robot.segments": segments})
+    with scenario_loop(cfg, load_scenario(scenario), keep_history=False) as (_run, loop):
         for _ in range(warmup):
             loop.step()
         t0 = time.perf_counter()
@@ -71,8 +64,6 @@ def profile_direct(ticks: int = 500, segments: int = 10, scenario: str = "flat",
         for _ in range(ticks):
             loop.step()
         prof.disable()
-    finally:
-        run.close()
     if pstats_path:
         prof.dump_stats(str(pstats_path))
     st = pstats.Stats(prof)

@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import signal
 import sys
 import time
 from pathlib import Path
@@ -56,8 +55,18 @@ class _LineStream:
         return False
 
 
+def default_run_dir(scenario_name: str, root: str | Path = "runs") -> Path:
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    base = Path(root) / f"{scenario_name}-{stamp}"
+    path, n = base, 1
+    while path.exists():
+        n += 1
+        path = Path(f"{base}-{n}")
+    return path
+
+
 def build_parser() -> argparse.ArgumentParser:
-    from fcp_gait_ros.launch.options import parse_times
+    from fcp_gait_ros.core.options import parse_times
     p = argparse.ArgumentParser(
         prog=PROG, description="Run the FCP centipede: simulator, operator and one node per leg.",
         epilog="Arguments after --ros-args: '-p key:=value' (same as --param) and "
@@ -128,7 +137,7 @@ def _split_ros_args(argv: list[str]) -> tuple[list[str], list[str], list[str]]:
 
 def _parse_only(text: Optional[str], segments: int):
     """--only -> (sim?, operator?, set of (segment, side)) or None for everything."""
-    from fcp_gait_ros.lockstep import leg_ids
+    from fcp_gait_ros.core.lockstep import leg_ids
     from fcp_gait_ros.ros.topics import parse_leg_name
     if text is None:
         return None
@@ -173,10 +182,9 @@ def main(argv: Optional[list[str]] = None) -> int:
     overrides_text = list(args.param) + ros_overrides
 
     # ---------------------------------------------------------------- validate everything first
-    from fcp_gait_ros.config import ConfigError, default_config_path, load_config
-    from fcp_gait_ros.launch.options import (OptionError, default_run_dir, parse_param_overrides,
-                                             resolve_scenario, ticks_for)
-    from fcp_gait_ros.scenario import ScenarioError
+    from fcp_gait_ros.core.config import ConfigError, default_config_path, load_config
+    from fcp_gait_ros.core.options import OptionError, parse_param_overrides, resolve_scenario, ticks_for
+    from fcp_gait_ros.core.scenario import ScenarioError
     try:
         overrides = parse_param_overrides(overrides_text)
         for f in overlays:
@@ -233,7 +241,7 @@ def main(argv: Optional[list[str]] = None) -> int:
     os.environ.pop("ROS_LOCALHOST_ONLY", None)
     os.environ.setdefault("ROS_LOG_DIR", str(run_dir / "logs" / "ros"))
     param_args = _ros_param_args(default_config_path(), overlays, overrides_text)
-    from fcp_gait_ros.lockstep import schedule_ticks
+    from fcp_gait_ros.core.lockstep import schedule_ticks
     ticks_of = schedule_ticks([(c.t, c.value) for c in scenario.commands], cfg.sim.control_dt_s)
     schedule = [(tick, c.command) for (tick, _), c in zip(ticks_of, scenario.commands)]
     run = _Run(args, cfg, scenario, ticks, run_dir, param_args, schedule, only, stop, out)
@@ -277,7 +285,7 @@ class _Run:
 
     # ---------------------------------------------------------------- what runs where
     def _local_roles(self):
-        from fcp_gait_ros.lockstep import leg_ids
+        from fcp_gait_ros.core.lockstep import leg_ids
         if self.only is None:
             return True, True, list(leg_ids(self.cfg.robot.segments))
         sim, op, legs = self.only
@@ -386,11 +394,10 @@ class _Run:
                 return self._finished(t0)
 
     def _build_single_process(self, recorder: Optional[Path]) -> None:
-        from fcp_gait_ros.lockstep import leg_ids
+        from fcp_gait_ros.core.lockstep import leg_ids
         from fcp_gait_ros.ros.leg_node import LegNode
         from fcp_gait_ros.ros.operator_node import OperatorNode
         from fcp_gait_ros.ros.sim_node import SimNode
-        from fcp_gait_ros.ros.params import ParameterError
         ros_args = ["--ros-args", *self.param_args]
         a = self.args
         log = self.run_dir / "logs" / "single-process.log"

@@ -30,36 +30,16 @@ import sys
 import time
 from collections import deque
 from pathlib import Path
-from typing import Callable, Optional, Sequence
+from typing import Optional, Sequence
 
-__all__ = ["Child", "Children", "Supervisor", "tail", "ProgressLine", "SCHEDULE_LEAD_TICKS"]
+from fcp_gait_ros.sim.progress import Progress
+
+__all__ = ["Child", "Children", "Supervisor", "tail", "SCHEDULE_LEAD_TICKS"]
 
 #: A scheduled command goes out as ``word@TICK`` when /clock reaches TICK minus this: the
 #: operator holds it and applies it exactly at TICK (ros/operator_node.py), so it only
 #: has to arrive before /clock(TICK) does -- ten ticks of margin, not a race.
 SCHEDULE_LEAD_TICKS = 10
-
-
-class ProgressLine:
-    """The status line of fcp_gait_ros.runner.Progress (same format), without importing
-    the simulator: sim time, real-time factor, distance of the head."""
-
-    def __init__(self, total_s: float, period_s: float = 1.0, stream=None):
-        self.total_s, self.period_s = total_s, period_s
-        self.stream = stream if stream is not None else sys.stderr
-        self.start = time.perf_counter()
-        self.last = -float("inf")
-
-    def update(self, sim_time_s: float, distance_m: float, force: bool = False) -> None:
-        now = time.perf_counter()
-        if not force and now - self.last < self.period_s:
-            return
-        self.last = now
-        wall = now - self.start
-        rtf = sim_time_s / wall if wall > 0 else 0.0
-        self.stream.write(f"  sim {sim_time_s:7.2f} / {self.total_s:.1f} s   RTF {rtf:5.2f}   "
-                          f"distance {distance_m:+6.2f} m{chr(10) if force else chr(13)}")
-        self.stream.flush()
 
 
 def tail(path: Path, lines: int = 12) -> str:
@@ -207,8 +187,8 @@ class Supervisor:
         from geometry_msgs.msg import PoseArray
         from rosgraph_msgs.msg import Clock
         from std_msgs.msg import Empty, String
-        from fcp_gait_ros.operator_logic import Operator
-        from fcp_gait_ros.allocation import parse_command
+        from fcp_gait_ros.core.operator_logic import Operator
+        from fcp_gait_ros.core.allocation import parse_command
         from fcp_gait_ros.ros import convert as cv
         from fcp_gait_ros.ros.topics import (CLOCK, NAMESPACE, OPERATOR_STATUS, READY, SIM_START, SIM_STATUS,
                                              TELEOP, TRUNK_POSES, qos, ready_qos)
@@ -244,7 +224,6 @@ class Supervisor:
         self.tick: Optional[int] = None
         self.head_x0: Optional[float] = None
         self.head_dx = 0.0
-        self._Progress = ProgressLine
         self.progress = None
         self._tty = hasattr(self.out, "isatty") and self.out.isatty()
         # schedule: (tick, word); tick-0 words go before the first tick
@@ -442,10 +421,7 @@ class Supervisor:
         self._start_sent_at = time.monotonic()
         self.pub_start.publish(self._Empty())
         if not self.quiet:
-            period = 1.0 if self._tty else 10.0
-            self.progress = self._Progress(self.total_ticks * self.dt, period_s=period, stream=self.out)
-            if not self._tty:
-                self.progress.last = time.perf_counter()
+            self.progress = Progress(self.total_ticks * self.dt, stream=self.out)
 
     def fail(self, message: str) -> None:
         if self.phase not in ("failed",):

@@ -1,7 +1,7 @@
 """Figures and results of runs (issue 6 items 4-5, issue 7 item 5).
 
 * :mod:`fcp_gait_ros.report.data` -- :class:`RunData`, read from a run folder
-  (``summary.json`` + ``history.npz`` of :class:`fcp_gait_ros.runner.SimulationRun`) or
+  (``summary.json`` + ``history.npz`` of :class:`fcp_gait_ros.sim.run.SimulationRun`) or
   reconstructed from an MCAP bag of the graph;
 * :mod:`fcp_gait_ros.report.figures` -- the figures (pure matplotlib, Agg): first legs'
   contact points (Fig. 11 analogue), gait diagram, trunk paths, snapshot strip;

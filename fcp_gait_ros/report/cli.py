@@ -30,48 +30,13 @@ import sys
 import time
 import traceback
 from pathlib import Path
-from typing import Callable, Optional, Sequence
+from typing import Optional, Sequence
 
-import numpy as np
 
 from fcp_gait_ros.report.errors import ReportError
+from fcp_gait_ros.report.run_figures import GAIT_WINDOW_S, PROG, REPO, make_figures
 
-__all__ = ["main", "build_parser", "make_figures", "quiet_pybullet_import", "default_gait_window",
-           "snapshot_scenario"]
-
-PROG = "fcp-report"
-#: A gait diagram of a longer run shows this window (wider ones squeeze the stripes).
-GAIT_WINDOW_S = 15.0
-
-
-def quiet_pybullet_import() -> None:
-    """Import pybullet with its 'pybullet build time' banner (printed on fd 2) suppressed."""
-    if "pybullet" in sys.modules:
-        return
-    try:
-        sys.stderr.flush()
-        saved = os.dup(2)
-    except (OSError, ValueError):
-        import pybullet  # noqa: F401
-        return
-    try:
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, 2)
-        os.close(devnull)
-        import pybullet  # noqa: F401
-    finally:
-        os.dup2(saved, 2)
-        os.close(saved)
-
-
-def default_gait_window(duration_s: float) -> Optional[tuple[float, float]]:
-    """The whole run up to 20 s; else 15 s from t = 5 s (past the start-up)."""
-    if duration_s <= 20.0:
-        return None
-    t0 = 5.0
-    return (t0, min(duration_s, t0 + GAIT_WINDOW_S))
-
-
+__all__ = ["main", "build_parser"]
 def _parse_window(text: str) -> tuple[float, float]:
     try:
         a, b = (float(v) for v in text.split(":"))
@@ -90,7 +55,7 @@ def _parse_ints(text: str) -> list[int]:
 
 
 def _parse_names(text: str) -> list[str]:
-    from fcp_gait_ros.scenario import list_scenarios
+    from fcp_gait_ros.core.scenario import list_scenarios
     names = [v.strip() for v in text.split(",") if v.strip()]
     known = list_scenarios()
     for n in names:
@@ -109,131 +74,8 @@ def _positive(text: str) -> float:
     return v
 
 
-def snapshot_scenario(data, override: Optional[str] = None):
-    """The scenario to re-run for snapshots: ``override``, else the run folder's
-    scenario.yaml, else the shipped scenario the run names."""
-    from fcp_gait_ros.scenario import ScenarioError, load_scenario
-    src = Path(data.source)
-    candidates = [override] if override else []
-    if not override:
-        folder = src if src.is_dir() else src.parent
-        if (folder / "scenario.yaml").is_file():
-            candidates.append(str(folder / "scenario.yaml"))
-        if data.scenario:
-            candidates.append(data.scenario)
-    if not candidates:
-        raise ReportError(f"{src}: the run does not name its scenario; give --scenario NAME|FILE")
-    try:
-        return load_scenario(candidates[0])
-    except ScenarioError as err:
-        raise ReportError(str(err)) from None
-
-
-def terrain_regions(terrain) -> list[tuple]:
-    """Footprints (x0, y0, x1, y1, label) of a scenario's terrain for the xy figures."""
-    from fcp_gait_ros.scenario import BoxTerrain, HeightfieldTerrain, StairsTerrain
-    if isinstance(terrain, StairsTerrain):
-        out, half = [], terrain.width_m / 2.0
-        for k in range(terrain.steps):
-            x0 = terrain.start_x_m + k * terrain.run_m
-            x1 = x0 + (terrain.top_run if k == terrain.steps - 1 else terrain.run_m)
-            out.append((x0, -half, x1, half, f"stairs ({terrain.steps} x {terrain.rise_m:g} m)"))
-        return out
-    if isinstance(terrain, BoxTerrain):
-        (sx, sy, sz), (px, py) = terrain.size_m, terrain.position_m
-        return [(px - sx / 2, py - sy / 2, px + sx / 2, py + sy / 2, f"box ({sz:g} m high)")]
-    if isinstance(terrain, HeightfieldTerrain):
-        lx, ly = terrain.size_m
-        return [(terrain.start_x_m, -ly / 2, terrain.start_x_m + lx, ly / 2,
-                 f"rough ground (\u00b1{terrain.amplitude_m:g} m, seed {terrain.seed})")]
-    return []
-
-
-def _regions_of(data) -> list[tuple]:
-    """The terrain footprints of the run's scenario when it can be found, else none."""
-    try:
-        return terrain_regions(snapshot_scenario(data).terrain)
-    except ReportError:
-        return []
-
-
-def make_figures(source, out_dir=None, *, frames=None, title: Optional[str] = None,
-                 gait_window: Optional[tuple[float, float]] = None, snapshots: bool = False,
-                 scenario: Optional[str] = None, times: Optional[Sequence[float]] = None,
-                 dpi: Optional[int] = None, warn: Optional[Callable[[str], None]] = None,
-                 progress: bool = False, config_path: Optional[str] = None,
-                 overlays: Sequence[str] = ()) -> list[Path]:
-    """Write the figures of ``source`` (run folder, history or bag) into ``out_dir``.
-
-    ``frames``: already rendered snapshots ((t, image) pairs) to compose into
-    snapshots.png; ``snapshots=True`` renders them by re-running the scenario."""
-    from fcp_gait_ros.report import figures as F
-    from fcp_gait_ros.report.data import load_input
-    warn = warn or (lambda text: sys.stderr.write(f"{PROG}: warning: {text}\n"))
-    data = load_input(source, warn=warn)
-    src = Path(source)
-    out = Path(out_dir) if out_dir is not None else (src if src.is_dir() else src.parent)
-    kw = {} if dpi is None else {"dpi": dpi}
-    name = title or data.scenario or src.stem
-    written = []
-    regions = _regions_of(data)
-    contacts = data.contact_points(1)
-    written.append(F.contacts_figure(
-        data.head_xy, contacts["L"], contacts["R"], out / "contacts.png", head_t=data.trunk_t,
-        phases=data.phase_list(), regions=regions,
-        title=f"{name}: contact points of the first legs L1, R1 and the head path", **kw))
-    if data.ticks == 0:
-        warn(f"{data.source}: no modes: no gait diagram")
-    else:
-        window = gait_window if gait_window is not None else default_gait_window(data.ticks * data.control_dt_s)
-        span = "" if window is None else f", {window[0]:g}–{window[1]:g} s"
-        written.append(F.gait_figure(data.modes, data.control_dt_s, out / "gait.png", t_range=window,
-                                     title=f"{name}: gait diagram{span}", **kw))
-    if len(data.trunk_xyz) == 0:
-        warn(f"{data.source}: no trunk poses: no paths figure")
-    else:
-        written.append(F.paths_figure(data.trunk_xyz, data.trunk_t, out / "paths.png", regions=regions,
-                                      title=f"{name}: trunk paths of the {data.segments} segments", **kw))
-    recorded = (src if src.is_dir() else src.parent) / "snapshots.npz"
-    if frames is None and not snapshots and recorded.is_file():
-        frames = _recorded_frames(recorded, warn)
-    if frames is None and snapshots:
-        quiet_pybullet_import()
-        from fcp_gait_ros.config import load_config
-        from fcp_gait_ros.report.snapshots import _stderr_progress, default_times, render_snapshots
-        scen = snapshot_scenario(data, scenario)
-        cfg = load_config(config_path, overlays=overlays)
-        times = list(times) if times else default_times(data.duration_s or scen.duration_s)
-        sys.stderr.write(f"{PROG}: re-running {scen.name} (direct layout) to {max(times):g} s "
-                         "for the snapshots\n")
-        res = render_snapshots(cfg, scen, times, recorded_summary=data.summary,
-                               progress=_stderr_progress(scen.name) if progress else None)
-        snap_name = title or scen.name
-        if res.matches_recorded is False:
-            warn("the re-run's trajectory differs from the recorded run's (code or "
-                 "configuration changed since): the snapshots show the re-run")
-        frames = res.frames
-    else:
-        snap_name = name
-    if frames:
-        written.append(F.snapshots_figure(frames, out / "snapshots.png",
-                                          title=f"{snap_name}: snapshots, side camera", **kw))
-    return written
-
-
-def _recorded_frames(path: Path, warn: Callable[[str], None]):
-    """The (t, image) frames the simulator rendered during the run (fcp-launch
-    --snapshot-times), or None with a warning when the file cannot be read."""
-    try:
-        with np.load(path) as data:
-            return [(float(t), img) for t, img in zip(data["times_s"], data["images"])]
-    except (OSError, ValueError, KeyError) as exc:
-        warn(f"{path}: unreadable snapshots ({type(exc).__name__}: {exc}); none drawn")
-        return None
-
-
 def build_parser() -> argparse.ArgumentParser:
-    from fcp_gait_ros.launch.options import parse_times
+    from fcp_gait_ros.core.options import parse_times
     p = argparse.ArgumentParser(
         prog=PROG, description="Figures of a run (a run folder, a history.npz or an MCAP bag), "
                                "or, with --results, the results page docs/results.md.")
@@ -284,7 +126,7 @@ def _results(args, argv: Sequence[str]) -> int:
         raise ReportError(f"--jobs must be >= 1, got {args.jobs}")
     if args.layout == "processes":
         R._launcher_command()          # fail early, with one line, if there is no launcher
-    from fcp_gait_ros.config import ConfigError, load_config
+    from fcp_gait_ros.core.config import ConfigError, load_config
     try:
         cfg = load_config(args.config, overlays=args.params)   # once: every run of the page uses it
     except (ConfigError, OSError) as err:
@@ -317,10 +159,9 @@ def _results(args, argv: Sequence[str]) -> int:
 
 
 def cfg_source(path: Optional[str]) -> str:
-    from fcp_gait_ros.config import default_config_path
+    from fcp_gait_ros.core.config import default_config_path
     p = Path(path) if path else default_config_path()
     try:
-        from fcp_gait_ros.report.results import REPO
         return str(p.resolve().relative_to(REPO))
     except ValueError:
         return str(p)

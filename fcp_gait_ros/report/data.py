@@ -1,6 +1,6 @@
 """What the figures need of a run, from a run folder or from an MCAP bag.
 
-:class:`RunData` holds, in the leg order of fcp_gait_ros.lockstep (L1, R1, L2, R2, ...):
+:class:`RunData` holds, in the leg order of fcp_gait_ros.core.lockstep (L1, R1, L2, R2, ...):
 
 * ``modes`` (ticks x 2N int8): the control mode of every leg after tick k's transition
   (1-3 swing, 4 stance, 0 = not known, e.g. a message missing from a bag);
@@ -15,12 +15,12 @@
 Sources:
 
 * :func:`load_run_dir` / :func:`load_history`: ``summary.json`` and ``history.npz`` as
-  :class:`fcp_gait_ros.runner.SimulationRun` writes them (``fcp-launch --run-dir DIR``);
+  :class:`fcp_gait_ros.sim.run.SimulationRun` writes them (``fcp-launch --run-dir DIR``);
 * :func:`load_bag`: a bag of the graph -- modes from ``/fcp/leg_*/command``, trunk paths
   from ``/fcp/trunk_poses`` (else from the legs' ``trunk_pose``), first legs' contact
   points from ``/fcp/leg_L1/state`` and ``/fcp/leg_R1/state``: the tip position (leg frame
   C_1^s) at the tick the leg's mode goes 3 -> 4, moved to the world with that state's
-  ``trunk_pose`` and the leg frame of fcp_gait_ros.frames (origin (0, +-W, 0) in the
+  ``trunk_pose`` and the leg frame of fcp_gait_ros.core.frames (origin (0, +-W, 0) in the
   trunk frame, axes ``leg_axes(side)``); phases from ``/fcp/teleop`` (when the bag is on
   the sim clock), else from the scenario stored in the bag.
 
@@ -39,8 +39,8 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from fcp_gait_ros.frames import Side, leg_axes, leg_origin
-from fcp_gait_ros.pose import quat_to_matrix
+from fcp_gait_ros.core.frames import Side, leg_axes, leg_origin
+from fcp_gait_ros.core.pose import quat_to_matrix
 from fcp_gait_ros.report.errors import ReportError
 
 __all__ = ["RunData", "load_input", "load_run_dir", "load_history", "load_bag",
@@ -240,7 +240,7 @@ def _leg_command_fields(data: bytes):
 
 def _bag_config(meta: dict, warn):
     """The configuration the bag was recorded with (metadata 'parameters'), else the default."""
-    from fcp_gait_ros.config import load_config
+    from fcp_gait_ros.core.config import load_config
     text = meta.get("parameters")
     if text:
         try:
@@ -258,7 +258,7 @@ def _bag_config(meta: dict, warn):
 
 def _bag_scenario_phases(reader, meta: dict, warn) -> tuple[Optional[str], list]:
     """(scenario name, phases without t1) from the scenario attached to or named in the bag."""
-    from fcp_gait_ros.scenario import ScenarioError, load_scenario, parse_scenario
+    from fcp_gait_ros.core.scenario import ScenarioError, load_scenario, parse_scenario
     import yaml
     name = meta.get("scenario") or None
     scen = None
@@ -429,7 +429,7 @@ def _load_bag(reader, p: Path, cfg, warn, warnings) -> RunData:
     # phases: /fcp/teleop on the sim clock, else the bag's scenario
     name, phases = _bag_scenario_phases(reader, meta, warn)
     if TELEOP in topics and meta.get("clock", "sim") == "sim":
-        from fcp_gait_ros.allocation import COMMAND_WORDS
+        from fcp_gait_ros.core.allocation import COMMAND_WORDS
         tele = []
         try:
             for msg, m in reader.decoded(TELEOP, warn=warn):

@@ -25,7 +25,6 @@ import shlex
 import shutil
 import subprocess
 import sys
-import time
 import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,13 +32,13 @@ from typing import Optional, Sequence
 
 import yaml
 
+from fcp_gait_ros.report.run_figures import REPO, make_figures, quiet_pybullet_import
 from fcp_gait_ros.report.errors import ReportError
 
 __all__ = ["Job", "plan_jobs", "format_table", "write_scenario_copy", "run_job", "run_all", "write_results_md",
            "machine_info", "DEFAULT_SCENARIOS", "DEFAULT_ROUGH_SEEDS", "LAYOUTS", "DOC_FIGURES",
            "floor_checks", "REPO"]
 
-REPO = Path(__file__).resolve().parents[2]
 DEFAULT_SCENARIOS = ("flat", "turn", "stairs", "rough", "box")
 DEFAULT_ROUGH_SEEDS = (1, 2, 3, 4, 5)
 LAYOUTS = ("direct", "processes")
@@ -101,7 +100,7 @@ def plan_jobs(runs_dir: Path, scenarios: Sequence[str] = DEFAULT_SCENARIOS,
               rough_seeds: Sequence[int] = DEFAULT_ROUGH_SEEDS, duration_s: Optional[float] = None,
               layout: str = "direct", snapshots: bool = True,
               params_file: Optional[str] = None, overlay_files: Sequence[str] = ()) -> list[Job]:
-    from fcp_gait_ros.scenario import ScenarioError, load_scenario, scenario_path
+    from fcp_gait_ros.core.scenario import ScenarioError, load_scenario, scenario_path
     jobs = []
     for name in scenarios:
         src = scenario_path(name)
@@ -128,67 +127,16 @@ def plan_jobs(runs_dir: Path, scenarios: Sequence[str] = DEFAULT_SCENARIOS,
 
 # --------------------------------------------------------------------------- running
 
-class _LineProgress:
-    """``[label] sim t / T s  RTF r  forward d m`` on stderr every ``period_s`` of wall time."""
-
-    def __init__(self, label: str, total_s: float, period_s: float = 10.0, stream=None):
-        self.label, self.total, self.period = label, total_s, period_s
-        self.stream = stream or sys.stderr
-        self.start = time.perf_counter()
-        self.last = self.start
-
-    def __call__(self, sim_s: float, forward_m: float, force: bool = False) -> None:
-        now = time.perf_counter()
-        if not force and now - self.last < self.period:
-            return
-        if force and getattr(self, "_printed", None) == sim_s:
-            return
-        self.last, self._printed = now, sim_s
-        wall = now - self.start
-        rtf = sim_s / wall if wall > 0 else 0.0
-        self.stream.write(f"[{self.label}] sim {sim_s:6.1f} / {self.total:.1f} s   RTF {rtf:4.2f}   "
-                          f"head x {forward_m:+6.2f} m\n")
-        self.stream.flush()
-
-
 def _run_direct(job: Job, cfg) -> tuple[dict, list]:
-    from fcp_gait_ros.lockstep import DirectLoop, schedule_ticks
-    from fcp_gait_ros.report.snapshots import SnapshotObserver, snapshot_ticks
-    from fcp_gait_ros.runner import SimulationRun
-    from fcp_gait_ros.scenario import load_scenario
+    from fcp_gait_ros.core.scenario import load_scenario
+    from fcp_gait_ros.sim.progress import Progress
+    from fcp_gait_ros.sim.run import run_scenario
     scen = load_scenario(job.scenario_file)
-    dt = cfg.sim.control_dt_s
-    ticks = int(round(job.duration_s / dt))
-    run = SimulationRun(cfg, scen)
-    try:
-        observers, snap = [], None
-        render_s = [0.0]
-        if job.snapshot_times:
-            snap = SnapshotObserver(run.sim, snapshot_ticks(job.snapshot_times, dt, ticks), dt,
-                                    None, scen.terrain)
-
-            def timed(k, states, commands):
-                t = time.perf_counter()
-                snap(k, states, commands)
-                render_s[0] += time.perf_counter() - t
-            observers.append(timed)
-        loop = DirectLoop(cfg, run, schedule_ticks([(c.t, c.value) for c in scen.commands], dt), observers)
-        progress = _LineProgress(job.label, ticks * dt)
-        start = time.perf_counter()
-        done, chunk = 0, max(1, int(round(0.5 / dt)))
-        while done < ticks:
-            n = min(chunk, ticks - done)
-            loop.run(n)
-            done += n
-            progress(done * dt, float(run.sim.trunk_poses()[0, 0]))
-        wall = time.perf_counter() - start - render_s[0]
-        summary = run.summary("direct", wall_time_s=wall)
-        progress(done * dt, float(run.sim.trunk_poses()[0, 0]), force=True)
-        run.write_history(Path(job.run_dir) / "history.npz")
-    finally:
-        run.close()
-    (Path(job.run_dir) / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    return summary, (snap.frames if snap is not None else [])
+    ticks = int(round(job.duration_s / cfg.sim.control_dt_s))
+    result = run_scenario(cfg, scen, ticks=ticks, snapshot_times=job.snapshot_times or None,
+                          progress=Progress(job.duration_s, label=job.label, period_s=10.0),
+                          run_dir=Path(job.run_dir))
+    return result.summary, result.frames
 
 
 def _launcher_command() -> list[str]:
@@ -225,12 +173,13 @@ def _run_processes(job: Job, cfg) -> tuple[dict, list]:
     frames = []
     if job.snapshot_times:
         from fcp_gait_ros.report.snapshots import render_snapshots
-        from fcp_gait_ros.scenario import load_scenario
+        from fcp_gait_ros.core.scenario import load_scenario
         sys.stderr.write(f"[{job.label}] snapshots: direct re-run of the scenario\n")
-        progress = _LineProgress(job.label + " snapshots", max(job.snapshot_times))
+        from fcp_gait_ros.sim.progress import Progress
         res = render_snapshots(cfg, load_scenario(job.scenario_file), job.snapshot_times,
                                recorded_summary=summary,
-                               progress=lambda t, total: progress(t, float("nan")))
+                               progress=Progress(max(job.snapshot_times), label=job.label + " snapshots",
+                                                 period_s=10.0))
         if res.matches_recorded is False:
             sys.stderr.write(f"[{job.label}] warning: the direct re-run for the snapshots differs "
                              "from the recorded run\n")
@@ -242,7 +191,7 @@ def config_digest(cfg) -> str:
     """First 12 hex digits of the sha256 of the configuration (all parameters, sorted)."""
     import hashlib
 
-    from fcp_gait_ros.config import flatten
+    from fcp_gait_ros.core.config import flatten
     text = json.dumps(flatten(cfg), sort_keys=True, default=str)
     return hashlib.sha256(text.encode("utf-8")).hexdigest()[:12]
 
@@ -251,18 +200,17 @@ def run_job(job: Job, cfg=None) -> dict:
     """Run one job with the configuration ``cfg`` (None: load the shipped one) and make its
     figures in its run folder; a dict for the page (never raises).  The caller loads the
     configuration once for all jobs, so that every run of a page uses the same one."""
-    from fcp_gait_ros.report import cli
-    cli.quiet_pybullet_import()
+    quiet_pybullet_import()
     out = {"job": dataclasses.asdict(job), "summary": None, "error": None, "figures": {}}
     try:
         if cfg is None:
-            from fcp_gait_ros.config import load_config
+            from fcp_gait_ros.core.config import load_config
             cfg = load_config()
         out["config_sha256"] = config_digest(cfg)
         runner = _run_processes if job.layout == "processes" else _run_direct
         summary, frames = runner(job, cfg)
         out["summary"] = summary
-        figs = cli.make_figures(job.run_dir, job.run_dir, frames=frames, title=job.label)
+        figs = make_figures(job.run_dir, job.run_dir, frames=frames, title=job.label)
         out["figures"] = {Path(f).name: str(f) for f in figs}
         out["extra"] = _extra_metrics(job)
     except KeyboardInterrupt:
@@ -278,7 +226,7 @@ def run_job(job: Job, cfg=None) -> dict:
 def _extra_metrics(job: Job) -> dict:
     """Metrics the summary lacks: the box run's 'whole body past the box'."""
     from fcp_gait_ros.report.data import load_run_dir
-    from fcp_gait_ros.scenario import BoxTerrain, load_scenario
+    from fcp_gait_ros.core.scenario import BoxTerrain, load_scenario
     scen = load_scenario(job.scenario_file)
     extra = {}
     if isinstance(scen.terrain, BoxTerrain):

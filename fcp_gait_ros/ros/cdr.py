@@ -23,8 +23,8 @@ from functools import lru_cache
 
 import numpy as np
 
-from fcp_gait_ros.frames import Side
-from fcp_gait_ros.messages import (AllocationMode, Command, Contact, ForeLegPosition, InMode4, LegCommand,
+from fcp_gait_ros.core.frames import Side
+from fcp_gait_ros.core.messages import (AllocationMode, Command, Contact, ForeLegPosition, InMode4, LegCommand,
                                    LegState, SteeringCommand)
 
 __all__ = ["ENCAPSULATION", "Codec", "LEG_STATE", "LEG_COMMAND", "FORE_POSITION", "CONTACT", "IN_MODE_4",

@@ -1,4 +1,4 @@
-"""Plain dataclasses (fcp_gait_ros.messages) <-> fcp_gait_msgs, field by field.
+"""Plain dataclasses (fcp_gait_ros.core.messages) <-> fcp_gait_msgs, field by field.
 
 Every float64 value crosses unchanged (no rounding, no float32): fixed arrays are
 numpy float64 arrays on both sides, so a layout that runs over ROS computes with the
@@ -21,8 +21,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from fcp_gait_ros.frames import Side, leg_name
-from fcp_gait_ros.messages import (AllocationMode, Command, Contact, ForeLegPosition, InMode4,
+from fcp_gait_ros.core.frames import Side, leg_name
+from fcp_gait_ros.core.messages import (AllocationMode, Command, Contact, ForeLegPosition, InMode4,
                                    LegCommand, LegState, SteeringCommand)
 
 __all__ = ["StampMaker", "new_msg", "fill_leg_state", "from_msg_leg_state",

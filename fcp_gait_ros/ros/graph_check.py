@@ -107,8 +107,8 @@ def main(argv: Optional[list[str]] = None) -> int:
     args = parser.parse_args(own)
     segments = args.segments
     if segments is None:
-        from fcp_gait_ros.config import ConfigError, load_config
-        from fcp_gait_ros.launch.options import OptionError, parse_param_overrides
+        from fcp_gait_ros.core.config import ConfigError, load_config
+        from fcp_gait_ros.core.options import OptionError, parse_param_overrides
         try:
             cfg = load_config(None, parse_param_overrides(args.param), args.params)
         except (ConfigError, OptionError) as exc:

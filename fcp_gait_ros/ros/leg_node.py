@@ -1,6 +1,6 @@
 """The leg-controller node: one instance per leg, ``/fcp/leg_L3`` (docs/graph.md).
 
-It wraps one :class:`fcp_gait_ros.controller.LegController` and talks only to its
+It wraps one :class:`fcp_gait_ros.core.controller.LegController` and talks only to its
 neighbours.  Subscriptions: its own ``state``; the fore leg's ``position`` (segment > 1);
 the rear leg's ``contact`` (segment < N); the partner's ``in_mode_4``; ``/fcp/steering``
 (segment 1).  Publications: its ``command`` (to the simulator), ``position`` (segment <
@@ -30,10 +30,10 @@ import sys
 import time
 from typing import Optional
 
-from fcp_gait_ros.automaton import NeighbourInputs
-from fcp_gait_ros.config import ConfigError
-from fcp_gait_ros.controller import LegController, initial_outputs
-from fcp_gait_ros.frames import Side, leg_name
+from fcp_gait_ros.core.automaton import NeighbourInputs
+from fcp_gait_ros.core.config import ConfigError
+from fcp_gait_ros.core.controller import LegController, initial_outputs
+from fcp_gait_ros.core.frames import Side, leg_name
 from fcp_gait_ros.ros import cdr
 from fcp_gait_ros.ros.common import (EXIT_USAGE, ReadyReporter, StopFlag, die_with_parent, fail,
                                      init_context, make_executor, shutdown, spin_until, split_ros_args)

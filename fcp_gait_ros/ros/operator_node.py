@@ -28,10 +28,10 @@ import sys
 import time
 from typing import Optional
 
-from fcp_gait_ros.allocation import parse_command
-from fcp_gait_ros.config import ConfigError
-from fcp_gait_ros.messages import Command
-from fcp_gait_ros.operator_logic import Operator, Rejected
+from fcp_gait_ros.core.allocation import parse_command
+from fcp_gait_ros.core.config import ConfigError
+from fcp_gait_ros.core.messages import Command
+from fcp_gait_ros.core.operator_logic import Operator, Rejected
 from fcp_gait_ros.ros import cdr
 from fcp_gait_ros.ros import convert as cv
 from fcp_gait_ros.ros.common import (ReadyReporter, StopFlag, die_with_parent, fail, init_context,

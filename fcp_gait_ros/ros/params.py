@@ -1,13 +1,13 @@
 """ROS parameters of every node: the whole config schema, declared and typed.
 
-Every node of the graph declares every dotted name of :func:`fcp_gait_ros.config.flatten`
+Every node of the graph declares every dotted name of :func:`fcp_gait_ros.core.config.flatten`
 (``gait.kp``, ``robot.segments``, ...) with its type and a descriptor (the comment of
 that key in config/fcp_gait.yaml, read-only: the configuration is frozen for a run),
 plus its own extras (a leg: ``segment`` and ``side``).  Values come from the parameter
 files given with ``--ros-args --params-file`` and from ``-p name:=value`` overrides;
 without any, the shipped config/fcp_gait.yaml.  An override that names no declared
 parameter (a misspelling) is an error naming it, never silently ignored; the values
-are then validated by :func:`fcp_gait_ros.config.from_flat` (ConfigError names the key).
+are then validated by :func:`fcp_gait_ros.core.config.from_flat` (ConfigError names the key).
 """
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ import re
 from functools import lru_cache
 from typing import Any, Mapping
 
-from fcp_gait_ros.config import FcpConfig, default_config_path, flatten, from_flat, load_config
+from fcp_gait_ros.core.config import FcpConfig, default_config_path, flatten, from_flat, load_config
 
 __all__ = ["ParameterError", "declare_config", "yaml_comments", "check_overrides"]
 

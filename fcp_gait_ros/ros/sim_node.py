@@ -2,7 +2,7 @@
 
 Each control tick k it publishes ``/clock`` (k * control_dt) and then the 2N LegStates
 of tick k, waits until every leg's LegCommand of tick k has arrived, and advances the
-:class:`fcp_gait_ros.runner.SimulationRun` by one tick (ten physics steps).  A command
+:class:`fcp_gait_ros.sim.run.SimulationRun` by one tick (ten physics steps).  A command
 still missing ``sim.command_deadline_s`` of wall time after the states went out is
 replaced by that leg's last command; each such tick counts as a deadline miss (logged
 once per leg); the run goes on.
@@ -33,10 +33,9 @@ import time
 from pathlib import Path
 from typing import Optional
 
-import numpy as np
 
-from fcp_gait_ros.config import ConfigError
-from fcp_gait_ros.lockstep import leg_ids
+from fcp_gait_ros.core.config import ConfigError
+from fcp_gait_ros.core.lockstep import leg_ids
 from fcp_gait_ros.ros import cdr
 from fcp_gait_ros.ros import convert as cv
 from fcp_gait_ros.ros.common import (ReadyReporter, StopFlag, die_with_parent, fail, init_context,
@@ -44,8 +43,9 @@ from fcp_gait_ros.ros.common import (ReadyReporter, StopFlag, die_with_parent, f
 from fcp_gait_ros.ros.params import ParameterError, declare_config
 from fcp_gait_ros.ros.topics import (CLOCK, MARKERS, NAMESPACE, ODOM_FRAME, SIM_NODE, SIM_START, SIM_STATUS,
                                      TRUNK_POSES, leg_topic, qos)
-from fcp_gait_ros.frames import leg_name
-from fcp_gait_ros.launch.options import parse_times, write_run_outputs
+from fcp_gait_ros.core.frames import leg_name
+from fcp_gait_ros.core.options import parse_times
+from fcp_gait_ros.sim.run import write_run_outputs
 
 __all__ = ["SimNode", "main", "add_sim_arguments"]
 
@@ -64,8 +64,9 @@ class SimNode:
         from std_msgs.msg import Empty, String
         from visualization_msgs.msg import MarkerArray
         from fcp_gait_msgs.msg import LegCommand, LegState
-        from fcp_gait_ros.launch.options import ticks_for
-        from fcp_gait_ros.runner import Progress, SimulationRun
+        from fcp_gait_ros.core.options import ticks_for
+        from fcp_gait_ros.sim.progress import Progress
+        from fcp_gait_ros.sim.run import SimulationRun
 
         self.node = node = Node(SIM_NODE, namespace=NAMESPACE, context=context, cli_args=cli_args,
                                 start_parameter_services=False)
@@ -98,7 +99,7 @@ class SimNode:
         # benchmark instrumentation (fcp-bench): state published / command received per leg
         self.tick_times = None
         if tick_times is not None:
-            from fcp_gait_ros.bench.ticktimes import TickTimes
+            from fcp_gait_ros.sim.ticktimes import TickTimes
             self.tick_times = TickTimes(self.total_ticks, self.n_legs, tick_times, layout)
 
         # /clock, the states and the commands travel as serialized bytes (ros/cdr.py)
@@ -407,8 +408,8 @@ def add_sim_arguments(parser) -> None:
 
 def main(argv: Optional[list[str]] = None) -> int:
     import argparse
-    from fcp_gait_ros.launch.options import OptionError, resolve_scenario
-    from fcp_gait_ros.scenario import ScenarioError
+    from fcp_gait_ros.core.options import OptionError, resolve_scenario
+    from fcp_gait_ros.core.scenario import ScenarioError
     argv = list(sys.argv[1:] if argv is None else argv)
     own, ros_args = split_ros_args(argv)
     parser = argparse.ArgumentParser(prog=PROG, description="The lockstep simulator node of the FCP graph.")

@@ -3,7 +3,7 @@
     fcp-teleop left            send one word on /fcp/teleop, exit 0
     fcp-teleop                 interactive: arrow keys or w/a/d/s, q quits
 
-The words are forward, left, right and stop (``fcp_gait_ros.allocation.COMMAND_WORDS``);
+The words are forward, left, right and stop (``fcp_gait_ros.core.allocation.COMMAND_WORDS``);
 an unknown word is an error listing them (exit 2).  A single word is sent once the
 operator's subscription is matched (``--timeout`` seconds at most, exit 1 otherwise)
 and, when the operator's status topic is heard, the command it reports is printed.
@@ -19,7 +19,7 @@ import sys
 import time
 from typing import Optional
 
-from fcp_gait_ros.allocation import COMMAND_WORDS
+from fcp_gait_ros.core.allocation import COMMAND_WORDS
 from fcp_gait_ros.ros.common import (StopFlag, fail, init_context, make_executor, split_ros_args)
 from fcp_gait_ros.ros.topics import OPERATOR_STATUS, TELEOP, qos
 

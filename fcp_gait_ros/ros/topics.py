@@ -8,8 +8,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from fcp_gait_ros.frames import Side, leg_name
-from fcp_gait_ros.lockstep import leg_ids
+from fcp_gait_ros.core.frames import Side, leg_name
+from fcp_gait_ros.core.lockstep import leg_ids
 
 __all__ = ["NAMESPACE", "SIM_NODE", "OPERATOR_NODE", "STEERING", "TELEOP", "CMD_VEL",
            "OPERATOR_STATUS", "CLOCK", "TRUNK_POSES", "MARKERS", "SIM_START", "SIM_STATUS",

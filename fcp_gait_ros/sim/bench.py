@@ -15,10 +15,10 @@ import time
 
 import numpy as np
 
-from fcp_gait_ros import kinematics, modes
-from fcp_gait_ros.config import load_config
-from fcp_gait_ros.frames import Side
-from fcp_gait_ros.scenario import load_scenario
+from fcp_gait_ros.core import kinematics, modes
+from fcp_gait_ros.core.config import load_config
+from fcp_gait_ros.core.frames import Side
+from fcp_gait_ros.core.scenario import load_scenario
 from fcp_gait_ros.sim.physics import Simulation
 
 

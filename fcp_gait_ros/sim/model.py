@@ -29,13 +29,13 @@ import os
 import tempfile
 from dataclasses import dataclass, field
 
-from fcp_gait_ros.frames import Side, leg_name
+from fcp_gait_ros.core.frames import Side, leg_name
 
 __all__ = ["INTERSEGMENT_LINK_MASS_KG", "INTERSEGMENT_LINK_INERTIA_KGM2", "LegJoints",
            "RobotIndex", "build_urdf", "load_robot", "box_inertia", "sphere_inertia",
            "leg_order", "total_mass"]
 
-from fcp_gait_ros.body_mass import INTERSEGMENT_LINK_MASS_KG, total_mass  # noqa: E402  (pure; re-exported)
+from fcp_gait_ros.core.body_mass import INTERSEGMENT_LINK_MASS_KG, total_mass  # noqa: E402  (pure; re-exported)
 
 #: The link between the pitch and yaw joint of an intersegment joint (not in Table I).
 #: Featherstone needs a body there; with too little inertia the explicit spring-damper
@@ -199,7 +199,7 @@ MAX_SEGMENTS = max(n for n in range(3, 100) if link_count(n) <= PYBULLET_MAX_LIN
 
 def check_segments(cfg) -> None:
     """ConfigError naming robot.segments if PyBullet cannot simulate that many segments."""
-    from fcp_gait_ros.config import ConfigError
+    from fcp_gait_ros.core.config import ConfigError
     n = cfg.robot.segments
     if n > MAX_SEGMENTS:
         raise ConfigError("simulator", "robot.segments",
@@ -245,5 +245,5 @@ def load_robot(client, cfg, position, orientation=(0.0, 0.0, 0.0, 1.0)) -> Robot
 
 
 if __name__ == "__main__":   # dump the URDF of the shipped configuration
-    from fcp_gait_ros.config import load_config
+    from fcp_gait_ros.core.config import load_config
     print(build_urdf(load_config()), end="")

@@ -3,7 +3,7 @@
 :class:`Simulation` owns one PyBullet client (DIRECT unless a GUI is asked for and a
 display exists).  Each control tick the caller
 
-1. reads :meth:`Simulation.leg_states` (one :class:`~fcp_gait_ros.messages.LegState` per
+1. reads :meth:`Simulation.leg_states` (one :class:`~fcp_gait_ros.core.messages.LegState` per
    leg, in the order L1, R1, L2, R2, ..., LN, RN),
 2. hands the legs' answers to :meth:`Simulation.apply_commands` (the latest desired
    angles of every leg are kept; a leg without a new command keeps its old one),
@@ -24,11 +24,11 @@ import warnings
 import numpy as np
 import pybullet as p
 
-from fcp_gait_ros import kinematics, modes
-from fcp_gait_ros.allocation import probe_points
-from fcp_gait_ros.frames import Side, leg_axes, leg_origin
-from fcp_gait_ros.messages import LegCommand, LegState
-from fcp_gait_ros.scenario import FlatTerrain, Scenario
+from fcp_gait_ros.core import kinematics, modes
+from fcp_gait_ros.core.allocation import probe_points
+from fcp_gait_ros.core.frames import Side, leg_axes, leg_origin
+from fcp_gait_ros.core.messages import LegCommand, LegState
+from fcp_gait_ros.core.scenario import FlatTerrain, Scenario
 from fcp_gait_ros.sim.model import RobotIndex, leg_order, load_robot, total_mass
 from fcp_gait_ros.sim.terrain import build_terrain
 

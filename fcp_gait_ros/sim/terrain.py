@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fcp_gait_ros.scenario import (BoxTerrain, FlatTerrain, HeightfieldTerrain, StairsTerrain,
+from fcp_gait_ros.core.scenario import (BoxTerrain, FlatTerrain, HeightfieldTerrain, StairsTerrain,
                                    Terrain)
 
 __all__ = ["HeightGrid", "heightfield_grid", "height_at", "build_terrain",

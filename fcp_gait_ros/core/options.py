@@ -1,25 +1,24 @@
-"""Pure helpers of the launcher and the simulator node (no rclpy, no pybullet).
+"""Command-line values every program shares (launcher, simulator node, report, tools).
 
 * :func:`resolve_scenario`: a scenario name or file, with ``--seed`` applied;
 * :func:`parse_param_overrides`: ``key:=value`` strings (YAML values, like ``ros2 run
   ... -p``) into a dict;
-* :func:`default_run_dir`: ``runs/<scenario>-<timestamp>``.
+* :func:`parse_times`, :func:`ticks_for`: sim times and tick counts.
+
+Pure: no rclpy, no pybullet.
 """
 from __future__ import annotations
 
 import dataclasses
-import json
+import argparse
 import math
-import time
-from pathlib import Path
 from typing import Any, Iterable, Optional
 
 import yaml
 
-from fcp_gait_ros.scenario import HeightfieldTerrain, Scenario, ScenarioError, load_scenario
+from fcp_gait_ros.core.scenario import HeightfieldTerrain, Scenario, ScenarioError, load_scenario
 
-__all__ = ["resolve_scenario", "parse_param_overrides", "default_run_dir", "ticks_for", "parse_times", "OptionError",
-           "write_run_outputs"]
+__all__ = ["resolve_scenario", "parse_param_overrides", "ticks_for", "parse_times", "OptionError"]
 
 
 class OptionError(ValueError):
@@ -60,19 +59,8 @@ def parse_param_overrides(items: Iterable[str]) -> dict[str, Any]:
     return out
 
 
-def default_run_dir(scenario_name: str, root: str | Path = "runs") -> Path:
-    stamp = time.strftime("%Y%m%d-%H%M%S")
-    base = Path(root) / f"{scenario_name}-{stamp}"
-    path, n = base, 1
-    while path.exists():
-        n += 1
-        path = Path(f"{base}-{n}")
-    return path
-
-
 def parse_times(text: str) -> list[float]:
     """argparse type of ``T,T,...``: comma-separated sim times [s], each >= 0."""
-    import argparse
     try:
         times = [float(v) for v in text.split(",") if v.strip()]
     except ValueError:
@@ -89,16 +77,3 @@ def ticks_for(duration_s: float, control_dt_s: float) -> int:
     return max(1, int(round(duration_s / control_dt_s)))
 
 
-def write_run_outputs(run, summary: dict, run_dir: Optional[Path], summary_path: Optional[Path] = None) -> None:
-    """summary.json and history.npz into the run folder (and the summary to ``summary_path``)."""
-    text = json.dumps(summary, indent=2) + "\n"
-    if run_dir is not None:
-        run_dir = Path(run_dir)
-        run_dir.mkdir(parents=True, exist_ok=True)
-        (run_dir / "summary.json").write_text(text)
-        run.write_history(run_dir / "history.npz")
-        run.write_snapshots(run_dir / "snapshots.npz")
-    if summary_path is not None:
-        summary_path = Path(summary_path)
-        summary_path.parent.mkdir(parents=True, exist_ok=True)
-        summary_path.write_text(text)

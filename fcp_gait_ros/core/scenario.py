@@ -36,8 +36,8 @@ from typing import Any, Mapping, Union
 
 import yaml
 
-from fcp_gait_ros.allocation import COMMAND_WORDS
-from fcp_gait_ros.messages import Command
+from fcp_gait_ros.core.allocation import COMMAND_WORDS
+from fcp_gait_ros.core.messages import Command
 
 __all__ = ["ScenarioError", "FlatTerrain", "StairsTerrain", "HeightfieldTerrain", "BoxTerrain",
            "Terrain", "TimedCommand", "Scenario", "TERRAIN_TYPES", "load_scenario",

@@ -10,10 +10,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fcp_gait_ros import kinematics, modes
-from fcp_gait_ros.automaton import Mode, NeighbourInputs, TickResult, make_automaton
-from fcp_gait_ros.frames import Side
-from fcp_gait_ros.messages import Contact, ForeLegPosition, InMode4, LegCommand, LegState
+from fcp_gait_ros.core import kinematics, modes
+from fcp_gait_ros.core.automaton import Mode, NeighbourInputs, TickResult, make_automaton
+from fcp_gait_ros.core.frames import Side
+from fcp_gait_ros.core.messages import Contact, ForeLegPosition, InMode4, LegCommand, LegState
 
 __all__ = ["LegOutputs", "LegController", "initial_outputs"]
 

@@ -24,8 +24,8 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from fcp_gait_ros.frames import Side
-from fcp_gait_ros.pose import quat_to_matrix, wrap_angle, yaw_of
+from fcp_gait_ros.core.frames import Side
+from fcp_gait_ros.core.pose import quat_to_matrix, wrap_angle, yaw_of
 
 __all__ = ["Phase", "RunMetrics", "percentiles"]
 

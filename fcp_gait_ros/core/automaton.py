@@ -48,13 +48,13 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from fcp_gait_ros import modes
-from fcp_gait_ros.allocation import new_first_contact_point, turn_angle
-from fcp_gait_ros.control_area import clamp_to_area, control_area, fore_tip_in_area1, tip_in_box
-from fcp_gait_ros.frames import Side
-from fcp_gait_ros.messages import (NAN3, AllocationMode, Command, Contact, ForeLegPosition, InMode4,
+from fcp_gait_ros.core import modes
+from fcp_gait_ros.core.allocation import new_first_contact_point, turn_angle
+from fcp_gait_ros.core.control_area import clamp_to_area, control_area, fore_tip_in_area1, tip_in_box
+from fcp_gait_ros.core.frames import Side
+from fcp_gait_ros.core.messages import (NAN3, AllocationMode, Command, Contact, ForeLegPosition, InMode4,
                                    LegState, SteeringCommand)
-from fcp_gait_ros.pose import trunk_to_world, world_to_trunk, wrap_angle, yaw_of
+from fcp_gait_ros.core.pose import trunk_to_world, world_to_trunk, wrap_angle, yaw_of
 
 __all__ = ["Mode", "Role", "role_of", "Transition", "NeighbourInputs", "TickResult",
            "LegAutomaton", "FirstLegAutomaton", "MiddleLegAutomaton", "EndLegAutomaton",
@@ -564,11 +564,11 @@ class FirstLegAutomaton(LegAutomaton):
         return (np.asarray(self.area.lower[:2]) - margin, np.asarray(self.area.upper[:2]) + margin)
 
     def _leg_to_trunk(self, p: np.ndarray) -> np.ndarray:
-        from fcp_gait_ros.frames import leg_axes, leg_origin
+        from fcp_gait_ros.core.frames import leg_axes, leg_origin
         return leg_axes(self.side) @ p + leg_origin(self.side, self.cfg.robot.half_width_m)
 
     def _trunk_to_leg(self, p: np.ndarray) -> np.ndarray:
-        from fcp_gait_ros.frames import leg_axes, leg_origin
+        from fcp_gait_ros.core.frames import leg_axes, leg_origin
         return leg_axes(self.side).T @ (p - leg_origin(self.side, self.cfg.robot.half_width_m))
 
 

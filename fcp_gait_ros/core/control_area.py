@@ -20,8 +20,8 @@ from typing import Optional
 
 import numpy as np
 
-from fcp_gait_ros.frames import Side, backward_sign, fore_to_leg, leg_to_fore
-from fcp_gait_ros import kinematics
+from fcp_gait_ros.core.frames import Side, backward_sign, fore_to_leg, leg_to_fore
+from fcp_gait_ros.core import kinematics
 
 __all__ = ["Cuboid", "control_area", "in_area", "area_of", "tip_in_box", "fore_tip_in_area1",
            "clamp_to_area",

@@ -463,7 +463,7 @@ def _check_consistency(cfg: FcpConfig, source: str) -> None:
         raise ConfigError(source, "gait.stance.load_target_n",
                           "must be positive when gait.stance.load_gain_m shares the load")
     # The control area must be reachable (imported here: kinematics depends on this module).
-    from fcp_gait_ros.control_area import unreachable_corners
+    from fcp_gait_ros.core.control_area import unreachable_corners
     bad = unreachable_corners(cfg)
     if bad:
         corner = ", ".join(f"{c:+.3f}" for c in bad[0])

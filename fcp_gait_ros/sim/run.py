@@ -1,28 +1,31 @@
 """A simulated run of a scenario: the PyBullet world, its metrics and its summary.
 
-Shared by the ``direct`` layout (fcp_gait_ros.lockstep.DirectLoop calls it as its
+Shared by the ``direct`` layout (fcp_gait_ros.core.lockstep.DirectLoop calls it as its
 plant) and the ROS simulator node, so that every layout measures the same way.
 Imports pybullet (through fcp_gait_ros.sim), never rclpy.
 """
 from __future__ import annotations
 
 import json
-import math
-import sys
 import time
-from dataclasses import dataclass
+from contextlib import contextmanager
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Optional, Sequence
+from typing import Callable, Iterator, Optional, Protocol, Sequence
 
 import numpy as np
 
-from fcp_gait_ros.messages import LegCommand, LegState
-from fcp_gait_ros.metrics import RunMetrics
-from fcp_gait_ros.scenario import Scenario, StairsTerrain
+from fcp_gait_ros.core.lockstep import DirectLoop, TickObserver, schedule_ticks
+from fcp_gait_ros.core.messages import Command, LegCommand, LegState
+from fcp_gait_ros.core.metrics import RunMetrics
+from fcp_gait_ros.core.options import ticks_for
+from fcp_gait_ros.core.scenario import Scenario, StairsTerrain
+from fcp_gait_ros.sim.camera import SnapshotObserver, snapshot_ticks
 from fcp_gait_ros.sim.physics import Simulation
+from fcp_gait_ros.sim.progress import Progress
 from fcp_gait_ros.sim.terrain import height_at
 
-__all__ = ["SimulationRun", "Progress", "FALL_CHECK_PERIOD_TICKS", "DEADLOCK_S"]
+__all__ = ["SimulationRun", "RunResult", "run_scenario", "scenario_loop", "scenario_schedule", "write_run_outputs", "FALL_CHECK_PERIOD_TICKS", "DEADLOCK_S"]
 
 #: How often the run checks for a fall (trunk on the ground or upside down) [ticks].
 FALL_CHECK_PERIOD_TICKS = 10
@@ -48,8 +51,6 @@ class SimulationRun:
         dt = cfg.sim.control_dt_s
         self.snapshots = None                        # renders the world at chosen ticks
         if snapshot_times_s:
-            from fcp_gait_ros.launch.options import ticks_for
-            from fcp_gait_ros.report.snapshots import SnapshotObserver, snapshot_ticks
             last = run_ticks if run_ticks is not None else ticks_for(scenario.duration_s, dt)
             self.snapshots = SnapshotObserver(self.sim, snapshot_ticks(snapshot_times_s, dt, last), dt,
                                               terrain=scenario.terrain)
@@ -91,7 +92,7 @@ class SimulationRun:
         sim.apply_commands(commands)
         sim.step_tick()
 
-    # The Plant protocol of fcp_gait_ros.lockstep, for the direct layout.
+    # The Plant protocol of fcp_gait_ros.core.lockstep, for the direct layout.
     def apply_commands(self, commands: Sequence[LegCommand]) -> None:
         self._pending = commands
 
@@ -198,25 +199,118 @@ class SimulationRun:
         self.sim.close()
 
 
+def scenario_schedule(scenario: Scenario, control_dt_s: float) -> list[tuple[int, Command]]:
+    """The scenario's teleop commands as (tick, command), in order."""
+    return schedule_ticks([(c.t, c.value) for c in scenario.commands], control_dt_s)
+
+
+class StopFlag(Protocol):
+    stopped: bool
+
+
+#: Called once with the run and its loop before the first tick: where a caller adds
+#: tick observers, wraps a controller for timing or spies on the operator.  It may
+#: return a callable, which is called once the last tick has run.
+RunHook = Callable[[SimulationRun, DirectLoop], Optional[Callable[[], None]]]
+
+
 @dataclass
-class Progress:
-    """One status line on stderr about once per ``period_s`` of wall time."""
-    total_s: float
-    period_s: float = 1.0
-    stream: object = sys.stderr
+class RunResult:
+    """What :func:`run_scenario` returns.  ``run`` is closed (no PyBullet state), but its
+    metrics, history and rendered frames stay readable."""
+    summary: dict
+    run: SimulationRun
+    loop: DirectLoop
+    wall_time_s: float
+    interrupted: bool = False
+    frames: list = field(default_factory=list)
 
-    def __post_init__(self):
-        self.start = time.perf_counter()
-        self.last = -math.inf
 
-    def update(self, sim_time_s: float, distance_m: float, force: bool = False) -> None:
-        now = time.perf_counter()
-        if not force and now - self.last < self.period_s:
-            return
-        self.last = now
-        wall = now - self.start
-        rtf = sim_time_s / wall if wall > 0 else 0.0
-        end = "\n" if force else "\r"
-        self.stream.write(f"  sim {sim_time_s:7.2f} / {self.total_s:.1f} s   RTF {rtf:5.2f}   "
-                          f"distance {distance_m:+6.2f} m{end}")
-        self.stream.flush()
+@contextmanager
+def scenario_loop(cfg, scenario: Scenario, *, schedule: Optional[Sequence[tuple[int, Command]]] = None,
+                  observers: Sequence[TickObserver] = (), gui: bool = False, keep_history: bool = True,
+                  snapshot_times: Optional[Sequence[float]] = None,
+                  run_ticks: Optional[int] = None) -> Iterator[tuple[SimulationRun, DirectLoop]]:
+    """The (run, loop) pair :func:`run_scenario` steps, for a caller that must step it
+    tick by tick itself (the benchmark's profile); closed on exit."""
+    dt = cfg.sim.control_dt_s
+    schedule = scenario_schedule(scenario, dt) if schedule is None else list(schedule)
+    run = SimulationRun(cfg, scenario, gui=gui, keep_history=keep_history,
+                        snapshot_times_s=snapshot_times, run_ticks=run_ticks)
+    try:
+        yield run, DirectLoop(cfg, run, schedule, observers=list(observers))
+    finally:
+        run.close()
+
+
+def run_scenario(cfg, scenario: Scenario, *, ticks: Optional[int] = None,
+                 schedule: Optional[Sequence[tuple[int, Command]]] = None,
+                 observers: Sequence[TickObserver] = (), hooks: Sequence[RunHook] = (),
+                 progress: Optional[Progress] = None, stop: Optional[StopFlag] = None,
+                 realtime: bool = False, gui: bool = False, keep_history: bool = True,
+                 snapshot_times: Optional[Sequence[float]] = None, layout: str = "direct",
+                 run_dir: Optional[Path] = None, summary_path: Optional[Path] = None) -> RunResult:
+    """Run ``scenario`` in one process: the 2N controllers and the operator called directly
+    (:class:`~fcp_gait_ros.core.lockstep.DirectLoop`, the tick semantics of every layout)
+    on a :class:`SimulationRun`.  The one way to run a scenario without ROS: the launcher's
+    direct layout, resim, the report, the benchmark profile, the campaigns and the tests
+    all call it.
+
+    ``ticks``: control ticks to run (default: the scenario's duration); ``schedule``:
+    (tick, command) pairs (default: the scenario's commands); ``observers``: called as
+    ``observer(tick, states, commands)`` every tick; ``hooks``: called once as
+    ``hook(run, loop)`` before the first tick (see RunHook); ``progress``: updated every 10 ticks;
+    ``stop``: an object whose ``stopped`` ends the run early (``interrupted``);
+    ``realtime``: never faster than the wall clock.  With ``run_dir`` / ``summary_path``
+    the summary (and history, snapshots) are written there.
+    """
+    dt = cfg.sim.control_dt_s
+    ticks = ticks_for(scenario.duration_s, dt) if ticks is None else int(ticks)
+    with scenario_loop(cfg, scenario, schedule=schedule, observers=observers, gui=gui,
+                       keep_history=keep_history, snapshot_times=snapshot_times, run_ticks=ticks) as (run, loop):
+        finishers = [f for f in (hook(run, loop) for hook in hooks) if f is not None]
+        x0 = float(run.sim.trunk_poses()[0, 0])
+        if progress is not None:
+            progress.restart()
+        interrupted = False
+        start = time.perf_counter()
+        for _ in range(ticks):
+            if stop is not None and stop.stopped:
+                interrupted = True
+                break
+            loop.step()
+            k = loop.tick
+            if realtime:
+                delay = start + k * dt - time.perf_counter()
+                if delay > 0:
+                    time.sleep(delay)
+            if progress is not None and k % 10 == 0:
+                progress.update(k * dt, float(run.sim.trunk_poses()[0, 0]) - x0)
+        wall = time.perf_counter() - start
+        for finish in finishers:
+            finish()
+        summary = run.summary(layout, wall, 0)
+        summary["ticks"] = run.tick
+        if interrupted:
+            summary["interrupted"] = True
+        if progress is not None:
+            progress.update(run.tick * dt, float(run.sim.trunk_poses()[0, 0]) - x0, force=True)
+        if run_dir is not None or summary_path is not None:
+            write_run_outputs(run, summary, run_dir, summary_path)
+        frames = run.snapshots.frames if run.snapshots is not None else []
+    return RunResult(summary, run, loop, wall, interrupted, frames)
+
+
+def write_run_outputs(run, summary: dict, run_dir: Optional[Path], summary_path: Optional[Path] = None) -> None:
+    """summary.json and history.npz into the run folder (and the summary to ``summary_path``)."""
+    text = json.dumps(summary, indent=2) + "\n"
+    if run_dir is not None:
+        run_dir = Path(run_dir)
+        run_dir.mkdir(parents=True, exist_ok=True)
+        (run_dir / "summary.json").write_text(text)
+        run.write_history(run_dir / "history.npz")
+        run.write_snapshots(run_dir / "snapshots.npz")
+    if summary_path is not None:
+        summary_path = Path(summary_path)
+        summary_path.parent.mkdir(parents=True, exist_ok=True)
+        summary_path.write_text(text)

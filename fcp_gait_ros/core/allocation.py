@@ -30,8 +30,8 @@ from typing import Optional
 
 import numpy as np
 
-from fcp_gait_ros.frames import Side, backward_sign
-from fcp_gait_ros.messages import AllocationMode, Command, SteeringCommand
+from fcp_gait_ros.core.frames import Side, backward_sign
+from fcp_gait_ros.core.messages import AllocationMode, Command, SteeringCommand
 
 __all__ = ["CANDIDATE_ORDER", "PROBE_SAMPLES", "candidate_points", "probe_points", "turn_angle",
            "new_first_contact_point",
@@ -106,7 +106,7 @@ def probe_points(cfg, side: Side) -> list[tuple[float, float]]:
 def new_first_contact_point(cfg, side: Side, mode: AllocationMode, probe_depths,
                             rotation: Optional[float] = None) -> np.ndarray:
     """P_new_1 in C_1^s for an allocation mode (Fig. 9) on the sensed terrain (Fig. 10),
-    turned by ``rotation`` (see _candidate; fcp_gait_ros.automaton passes the heading error).
+    turned by ``rotation`` (see _candidate; fcp_gait_ros.core.automaton passes the heading error).
 
     Without a valid probe reading the point lies at the nominal ground depth L_z/2.
     """

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fcp_gait_ros.frames import Side, backward_sign
+from fcp_gait_ros.core.frames import Side, backward_sign
 
 __all__ = ["LegGeometry", "IkResult", "forward", "inverse"]
 

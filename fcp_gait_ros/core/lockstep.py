@@ -17,11 +17,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable, Iterable, Optional, Protocol, Sequence
 
-from fcp_gait_ros.automaton import NeighbourInputs
-from fcp_gait_ros.controller import LegController, LegOutputs, initial_outputs
-from fcp_gait_ros.frames import Side
-from fcp_gait_ros.messages import Command, LegCommand, LegState, SteeringCommand
-from fcp_gait_ros.operator_logic import Operator
+from fcp_gait_ros.core.automaton import NeighbourInputs
+from fcp_gait_ros.core.controller import LegController, LegOutputs, initial_outputs
+from fcp_gait_ros.core.frames import Side
+from fcp_gait_ros.core.messages import Command, LegCommand, LegState, SteeringCommand
+from fcp_gait_ros.core.operator_logic import Operator
 
 __all__ = ["leg_ids", "leg_index", "neighbour_inputs", "Plant", "TickObserver",
            "schedule_ticks", "DirectLoop"]

@@ -1,10 +1,10 @@
 """Kinematic verification of the FCP automata (issue 3, item 7).
 
-    python -m fcp_gait_ros.verify --ticks 20000 --segments 10 --commands forward,left,right --json
+    python -m fcp_gait_ros.harness.verify --ticks 20000 --segments 10 --commands forward,left,right --json
 
 runs all 2N automata as independent controllers exchanging only message objects with
-one tick of delay (fcp_gait_ros.lockstep) on the idealised body of
-fcp_gait_ros.kinematic_plant, splits the ticks evenly between the commands, and prints
+one tick of delay (fcp_gait_ros.core.lockstep) on the idealised body of
+fcp_gait_ros.harness.kinematic_plant, splits the ticks evenly between the commands, and prints
 one JSON object: ticks, steps_per_leg, relay_error_m, coupled_swing_violations,
 pair_swing_ticks, adjacent_swing_ticks, deadlock, heading_change_deg per phase, ...
 Exit code 0 when the run is clean (no violation, no deadlock, every leg stepping),
@@ -20,14 +20,14 @@ import time
 import numpy as np
 import yaml
 
-from fcp_gait_ros.allocation import parse_command
-from fcp_gait_ros.config import ConfigError, load_config, replace_flat
-from fcp_gait_ros.kinematic_plant import (DEFAULT_SWING_SPEED, DEFAULT_TRACKING, KinematicPlant,
+from fcp_gait_ros.core.allocation import parse_command
+from fcp_gait_ros.core.config import ConfigError, load_config, replace_flat
+from fcp_gait_ros.harness.kinematic_plant import (DEFAULT_SWING_SPEED, DEFAULT_TRACKING, KinematicPlant,
                                           friction_force_cap)
-from fcp_gait_ros.lockstep import DirectLoop
-from fcp_gait_ros.control_area import control_area
-from fcp_gait_ros.metrics import RunMetrics, percentiles
-from fcp_gait_ros.pose import quat_to_matrix
+from fcp_gait_ros.core.lockstep import DirectLoop
+from fcp_gait_ros.core.control_area import control_area
+from fcp_gait_ros.core.metrics import RunMetrics, percentiles
+from fcp_gait_ros.core.pose import quat_to_matrix
 
 __all__ = ["run_verification", "main"]
 
@@ -128,7 +128,7 @@ def is_clean(summary: dict) -> bool:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m fcp_gait_ros.verify", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m fcp_gait_ros.harness.verify", description=__doc__.split("\n\n")[0])
     parser.add_argument("--ticks", type=int, default=20000, help="control ticks to run (10 ms each)")
     parser.add_argument("--segments", type=int, default=None, help="N (default: the config's)")
     parser.add_argument("--commands", default="forward", help="comma-separated: forward,left,right,stop")

@@ -12,7 +12,7 @@ from enum import IntEnum
 
 import numpy as np
 
-from fcp_gait_ros.frames import Side
+from fcp_gait_ros.core.frames import Side
 
 __all__ = ["Command", "AllocationMode", "LegState", "LegCommand", "ForeLegPosition",
            "Contact", "InMode4", "SteeringCommand", "NAN3"]
