@@ -1,37 +1,18 @@
 """The simulator's speed-ups change nothing (docs/performance.md):
 
-* the joint states read through PyBullet's C API (``Simulation.joint_state_reader ==
-  "c-api"``) equal ``getJointStates`` bit for bit, in motion, and a run with the plain
-  ``getJointStates`` path (``FCP_SIM_JOINT_STATES=pybullet``) ends in the same state;
 * ``Simulation.observed()`` returns what ``trunk_poses()`` / ``tip_world_positions()``
   read, and reads again once the world has stepped;
 * the physics-only benchmark reports sane numbers.
 """
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
-
 import numpy as np
-import pybullet as pb
 import pytest
 
 from fcp_gait_ros.core import kinematics, modes
 from fcp_gait_ros.core.config import load_config
 from fcp_gait_ros.core.frames import Side
 from fcp_gait_ros.sim.physics import Simulation
-
-SCRIPT = """
-import sys
-from fcp_gait_ros.core.config import load_config
-from fcp_gait_ros.sim.physics import Simulation
-from test_bench_physics import swing
-sim = Simulation(load_config(overrides={"robot.segments": 4}))
-swing(sim, 60)
-sys.stdout.write(sim.joint_state_reader + " " + sim.state_digest().hex())
-"""
-
 
 def swing(sim: Simulation, ticks: int) -> None:
     """Half the legs between the stance pose and P_up every 0.2 s (contacts come and go)."""
@@ -50,31 +31,6 @@ def swing(sim: Simulation, ticks: int) -> None:
 def sim():
     with Simulation(load_config(overrides={"robot.segments": 4})) as s:
         yield s
-
-
-def test_c_api_joint_states_equal_get_joint_states(sim):
-    if sim.joint_state_reader != "c-api":
-        pytest.skip("this pybullet build does not expose the actual-state C API (getJointStates is used)")
-    for _ in range(6):
-        swing(sim, 7)
-        q, v = sim.joint_states()
-        states = pb.getJointStates(sim.robot.body, sim._joints, physicsClientId=sim.client)
-        assert q.tobytes() == np.array([s[0] for s in states]).tobytes()
-        assert v.tobytes() == np.array([s[1] for s in states]).tobytes()
-        assert np.any(v != 0.0)
-
-
-def test_both_joint_state_paths_give_the_same_run():
-    here = os.path.dirname(__file__)
-    out = {}
-    for mode in ("", "pybullet"):
-        env = dict(os.environ, FCP_SIM_JOINT_STATES=mode, PYTHONPATH=here + os.pathsep + os.environ.get("PYTHONPATH", ""))
-        proc = subprocess.run([sys.executable, "-c", SCRIPT], env=env, capture_output=True, text=True, timeout=100)
-        assert proc.returncode == 0, proc.stderr
-        reader, digest = proc.stdout.split()
-        out[mode] = (reader, digest)
-    assert out["pybullet"][0] == "pybullet"
-    assert out[""][1] == out["pybullet"][1]
 
 
 def test_observed_is_the_state_leg_states_read(sim):

@@ -17,7 +17,6 @@ Every call sequence is deterministic: the same calls give bit-identical states
 """
 from __future__ import annotations
 
-import math
 import os
 import warnings
 
@@ -48,126 +47,6 @@ def quat_to_matrix(q) -> np.ndarray:
         [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
         [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
         [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
-
-
-class _ActualStateReader:
-    """Joint angles and velocities of one body straight from PyBullet's actual-state
-    arrays, instead of ``getJointStates``.
-
-    ``getJointStates`` copies a ~2 kB ``b3JointInfo`` (two 1024-byte name fields) per
-    joint to find its q/u index: for the 6N + 2(N-1) joints of the robot that is about
-    half of the Python-side cost of a physics step.  The same C API (exported by the
-    pybullet extension: ``b3RequestActualStateCommandInit``,
-    ``b3SubmitClientCommandAndWaitStatus``, ``b3GetStatusActualState``) gives the whole
-    q / q-dot vectors in one command; a joint's values are ``q[qIndex]`` and
-    ``qdot[uIndex]`` (``getJointInfo``), exactly the doubles ``getJointStates`` would
-    return.  The client handle lives in pybullet's static ``sPhysicsClients1`` table,
-    found through the extension's ELF symbol table.
-
-    Used only if every step of that works and the result equals ``getJointStates``
-    bit for bit on the current state (checked at every ``Simulation.reset``); otherwise,
-    or with ``FCP_SIM_JOINT_STATES=pybullet`` in the environment, the simulation uses
-    ``getJointStates`` (docs/performance.md).
-    """
-
-    _lib = None          # (ctypes library, base address, symbols) once per process, or False
-
-    @classmethod
-    def _load(cls):
-        if cls._lib is not None:
-            return cls._lib
-        cls._lib = False
-        try:
-            import ctypes
-            import mmap
-            import struct
-            path = p.__file__
-            want = {b"sPhysicsClients1", b"sNumPhysicsClients", b"b3GetStatusActualState"}
-            found: dict[bytes, int] = {}
-            with open(path, "rb") as f, mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) as m:
-                if m[:4] != b"\x7fELF" or m[4] != 2:
-                    return False
-                shoff, = struct.unpack_from("<Q", m, 0x28)
-                shentsize, shnum = struct.unpack_from("<HH", m, 0x3A)
-                sections = [struct.unpack_from("<IIQQQQIIQQ", m, shoff + i * shentsize) for i in range(shnum)]
-                for sh in sections:
-                    if sh[1] != 2:                      # SHT_SYMTAB
-                        continue
-                    strtab = sections[sh[6]]
-                    names = m[strtab[4]:strtab[4] + strtab[5]]
-                    offsets = {}
-                    for name in want:
-                        k = names.find(b"\0" + name + b"\0")
-                        if k >= 0:
-                            offsets[k + 1] = name
-                    sym = np.frombuffer(m[sh[4]:sh[4] + sh[5]], dtype=np.dtype(
-                        [("name", "<u4"), ("info", "u1"), ("other", "u1"), ("shndx", "<u2"),
-                         ("value", "<u8"), ("size", "<u8")]))
-                    for off, name in offsets.items():
-                        hit = np.nonzero(sym["name"] == off)[0]
-                        if hit.size:
-                            found[name] = int(sym["value"][hit[0]])
-            if len(found) != len(want):
-                return False
-            lib = ctypes.CDLL(path)
-            vp, ip, dp = ctypes.c_void_p, ctypes.c_int, ctypes.POINTER(ctypes.c_double)
-            lib.b3RequestActualStateCommandInit.restype = vp
-            lib.b3RequestActualStateCommandInit.argtypes = [vp, ip]
-            lib.b3SubmitClientCommandAndWaitStatus.restype = vp
-            lib.b3SubmitClientCommandAndWaitStatus.argtypes = [vp, vp]
-            lib.b3GetStatusActualState.restype = ip
-            lib.b3GetStatusActualState.argtypes = [vp, ctypes.POINTER(ip), ctypes.POINTER(ip), ctypes.POINTER(ip),
-                                                   ctypes.POINTER(dp), ctypes.POINTER(dp), ctypes.POINTER(dp),
-                                                   ctypes.POINTER(dp)]
-            base = ctypes.cast(lib.b3GetStatusActualState, vp).value - found[b"b3GetStatusActualState"]
-            cls._lib = (lib, base, found)
-        except Exception:       # any surprise: the plain getJointStates path
-            cls._lib = False
-        return cls._lib
-
-    def __init__(self, client: int, body: int, joints: list[int]):
-        import ctypes
-        loaded = self._load()
-        if not loaded:
-            raise RuntimeError("PyBullet's C API is not reachable")
-        lib, base, sym = loaded
-        if not 0 <= client < 1024 or ctypes.c_int.from_address(base + sym[b"sNumPhysicsClients"]).value < 1:
-            raise RuntimeError("no PyBullet client in the table")
-        handle = ctypes.c_void_p.from_address(base + sym[b"sPhysicsClients1"] + 8 * client).value
-        if not handle:
-            raise RuntimeError(f"PyBullet client {client} has no handle")
-        self._lib, self._handle, self._body = lib, handle, body
-        info = [p.getJointInfo(body, j, physicsClientId=client) for j in joints]
-        self._qi = np.array([i[3] for i in info], dtype=np.intp)
-        self._ui = np.array([i[4] for i in info], dtype=np.intp)
-        if np.any(self._qi < 0) or np.any(self._ui < 0):
-            raise RuntimeError("a joint without a degree of freedom")
-        self._args = [ctypes.c_int(), ctypes.c_int(), ctypes.c_int(), ctypes.POINTER(ctypes.c_double)(),
-                      ctypes.POINTER(ctypes.c_double)(), ctypes.POINTER(ctypes.c_double)(),
-                      ctypes.POINTER(ctypes.c_double)()]
-        self._refs = [ctypes.byref(a) for a in self._args]
-        self._views: dict = {}
-
-    def read(self) -> tuple[np.ndarray, np.ndarray]:
-        lib, h = self._lib, self._handle
-        status = lib.b3SubmitClientCommandAndWaitStatus(h, lib.b3RequestActualStateCommandInit(h, self._body))
-        if not status or not lib.b3GetStatusActualState(status, *self._refs):
-            raise RuntimeError("PyBullet actual-state request failed")
-        a = self._args
-        nq, nu = a[1].value, a[2].value
-        q = self._view(a[4], nq)
-        v = self._view(a[5], nu)
-        return q[self._qi], v[self._ui]
-
-    def _view(self, ptr, n: int) -> np.ndarray:
-        import ctypes
-        key = (ctypes.addressof(ptr.contents), n)
-        view = self._views.get(key)
-        if view is None:
-            if len(self._views) > 8:
-                self._views.clear()
-            view = self._views[key] = np.ctypeslib.as_array(ptr, shape=(n,))
-        return view
 
 
 def explicit_damping_margin(cfg) -> float:
@@ -210,7 +89,6 @@ class Simulation:
         # constant per side: the leg frame's origin and axes in the trunk frame
         self._side_origin = {side: leg_origin(side, w) for side in Side}
         self._side_axes = {side: leg_axes(side) for side in Side}
-        self.joint_state_reader = "pybullet"
         self.reset()
 
     # ------------------------------------------------------------------ lifecycle
@@ -272,17 +150,6 @@ class Simulation:
         self._kp, self._kd, self._limit = g.kp, g.kd, robot.motor_torque_limit_nm
         self._steps_per_tick = sim.physics_steps_per_tick
         self._read_joints = self._pybullet_joint_states
-        self.joint_state_reader = "pybullet"
-        if os.environ.get("FCP_SIM_JOINT_STATES", "") != "pybullet":
-            try:
-                reader = _ActualStateReader(c, body, self._joints)
-                q0, v0 = reader.read()
-                q1, v1 = self._pybullet_joint_states()
-                if q0.tobytes() == q1.tobytes() and v0.tobytes() == v1.tobytes():
-                    self._read_joints = reader.read
-                    self.joint_state_reader = "c-api"
-            except Exception:
-                pass
         # the height probe's rays under allocation.probe_points (config only), both ends
         self._probe_points = {side: [(np.array([x, y, -PROBE_RANGE_M]), np.array([x, y, PROBE_RANGE_M]))
                                      for x, y in probe_points(cfg, side)] for side in Side}
