@@ -116,3 +116,8 @@
       neighbour_deadline_s: 1.0    # wall-clock wait of a leg node for its neighbours' messages
       pose_publish_period_ticks: 5     # trunk poses at 20 Hz
       marker_publish_period_ticks: 10  # markers at 10 Hz
+      perturbation:                # the initial state of a run, perturbed reproducibly (fcp-launch --perturb-seed)
+        seed: 0                    # 0: the nominal start of section VI.A; S > 0: the perturbation drawn from seed S
+        position_m: 0.003          # the robot's start position moves by up to this in x and y
+        yaw_rad: 0.003             # ... its heading by up to this (0.17 deg)
+        joint_rad: 0.005           # ... and every motor's initial angle by up to this

@@ -9,7 +9,8 @@ start, two sent during the run), 8 s of sim time (paced to the wall clock in the
 * the head moves forward in those 8 s (nothing more is asked of the gait, which is
   still being tuned);
 * EQUIVALENCE: ``processes``, ``single-process`` and ``direct`` give the same
-  ``trajectory_sha256`` -- every trunk pose of every tick bit-identical -- with the
+  ``trajectory_sha256`` -- every trunk pose of every tick bit-identical -- from a
+  perturbed start (``--perturb-seed``), with the
   simulator rendering snapshots during the run (``--snapshot-times``) in every layout,
   so rendering is shown not to change the trajectory either.
 """
@@ -43,6 +44,8 @@ commands:
 """
 LAYOUTS = ("processes", "single-process", "direct")
 SNAPSHOT_TIMES = "0,4"
+#: the layouts must agree on a perturbed start too (every node gets the seed as a parameter)
+PERTURB_SEED = 7
 
 
 @pytest.fixture(scope="module")
@@ -62,7 +65,8 @@ def runs(mprocs, scenario_file, tmp_path_factory):
         pace = ["--realtime"] if layout != "direct" else []
         launcher = mprocs.start_module("fcp_gait_ros.launch.cli", "--layout", layout, "--scenario", scenario_file,
                                        "--duration", DURATION_S, "--run-dir", run_dir, "--summary", summary,
-                                       "--snapshot-times", SNAPSHOT_TIMES, *pace, *LOCKSTEP_ARGS,
+                                       "--snapshot-times", SNAPSHOT_TIMES, "--perturb-seed", PERTURB_SEED,
+                                       *pace, *LOCKSTEP_ARGS,
                                        name=f"launch-{layout}",
                                        timeout=180)
         check = None
@@ -84,6 +88,7 @@ def test_run_completes_and_writes_its_folder(runs, layout):
     assert r["rc"] == 0, r["output"]
     s = r["summary"]
     assert s is not None and s["layout"] == layout and s["scenario"] == "flat_steer"
+    assert s["perturb_seed"] == PERTURB_SEED
     assert s["ticks"] == int(DURATION_S / 0.01) and abs(s["sim_time_s"] - DURATION_S) < 0.011
     assert s["deadline_misses"] == 0
     assert json.loads((r["run_dir"] / "summary.json").read_text())["trajectory_sha256"] == s["trajectory_sha256"]

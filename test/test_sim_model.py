@@ -12,7 +12,8 @@ from fcp_gait_ros.core import kinematics  # noqa: E402
 from fcp_gait_ros.core.config import ConfigError, load_config  # noqa: E402
 from fcp_gait_ros.core.frames import Side, fore_to_leg, intersegment_rotation_trunk  # noqa: E402
 from fcp_gait_ros.sim import model  # noqa: E402
-from fcp_gait_ros.sim.physics import Simulation, quat_to_matrix  # noqa: E402
+from fcp_gait_ros.core.pose import quat_to_matrix  # noqa: E402
+from fcp_gait_ros.sim.physics import Simulation  # noqa: E402
 
 
 @pytest.fixture(scope="module")

@@ -52,6 +52,7 @@ from fcp_gait_ros.core import modes
 from fcp_gait_ros.core.allocation import new_first_contact_point, turn_angle
 from fcp_gait_ros.core.control_area import clamp_to_area, control_area, fore_tip_in_area1, tip_in_box
 from fcp_gait_ros.core.frames import Side
+from fcp_gait_ros.core.linalg import dot, matvec, matvec_t, norm
 from fcp_gait_ros.core.messages import (NAN3, AllocationMode, Command, Contact, ForeLegPosition, InMode4,
                                    LegState, SteeringCommand)
 from fcp_gait_ros.core.pose import trunk_to_world, world_to_trunk, wrap_angle, yaw_of
@@ -135,7 +136,7 @@ class _Tick:
 
 def _reached_midair(a: "LegAutomaton", t: _Tick) -> bool:
     d = t.state.tip_position - a.midair
-    return math.sqrt(float(d @ d)) < a.gait.midair_tolerance_m
+    return norm(d) < a.gait.midair_tolerance_m
 
 
 def _fore_tip_in_area1(a: "LegAutomaton", t: _Tick) -> bool:
@@ -356,7 +357,7 @@ class LegAutomaton:
         down = modes.down_in_leg_frame(state.trunk_orientation, self.side)
         goal = float(self.target[2])          # L_z/2: P_target's depth, as on a level trunk
         if self.support_depth is None:        # first stance tick: start where the tip is
-            self.support_depth = float(np.asarray(state.tip_position) @ down)
+            self.support_depth = dot(state.tip_position, down)
             self.load_estimate = float(state.normal_force)
         if stance.load_gain_m > 0.0:          # load sharing (docs/paper-notes.md)
             self.load_estimate = modes.filtered_load(self.load_estimate, float(state.normal_force),
@@ -398,7 +399,7 @@ class LegAutomaton:
         ground (terrain lower than the point, a tilted trunk) keeps going down along gravity
         at gait.landing.search_speed_mps instead of hovering there (docs/paper-notes.md)."""
         d = state.tip_position - point
-        if self.search_depth > 0.0 or math.sqrt(float(d @ d)) < self.gait.midair_tolerance_m:
+        if self.search_depth > 0.0 or norm(d) < self.gait.midair_tolerance_m:
             self.search_depth = min(self.search_depth + self.search_step, self.gait.landing.max_search_m)
         down = modes.down_in_leg_frame(state.trunk_orientation, self.side)
         return point + self.search_depth * down
@@ -565,11 +566,11 @@ class FirstLegAutomaton(LegAutomaton):
 
     def _leg_to_trunk(self, p: np.ndarray) -> np.ndarray:
         from fcp_gait_ros.core.frames import leg_axes, leg_origin
-        return leg_axes(self.side) @ p + leg_origin(self.side, self.cfg.robot.half_width_m)
+        return matvec(leg_axes(self.side), p) + leg_origin(self.side, self.cfg.robot.half_width_m)
 
     def _trunk_to_leg(self, p: np.ndarray) -> np.ndarray:
         from fcp_gait_ros.core.frames import leg_axes, leg_origin
-        return leg_axes(self.side).T @ (p - leg_origin(self.side, self.cfg.robot.half_width_m))
+        return matvec_t(leg_axes(self.side), p - leg_origin(self.side, self.cfg.robot.half_width_m))
 
 
 def make_automaton(cfg, segment: int, side: Side) -> LegAutomaton:

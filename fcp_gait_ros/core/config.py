@@ -22,7 +22,7 @@ import yaml
 
 __all__ = [
     "ConfigError", "Box", "Tip", "Intersegment", "Materials", "RobotConfig",
-    "ControlArea", "Allocation", "Propulsion", "GaitConfig", "OperatorConfig", "SimConfig",
+    "ControlArea", "Allocation", "Propulsion", "GaitConfig", "OperatorConfig", "Perturbation", "SimConfig",
     "FcpConfig",
     "config_dir", "default_config_path", "paper_overlay_path", "load_config", "load_yaml_params", "from_flat", "flatten",
     "replace_flat",
@@ -206,6 +206,15 @@ class OperatorConfig:
 
 
 @dataclass(frozen=True)
+class Perturbation:
+    """A seeded perturbation of a run's initial state (seed 0: none, the nominal start)."""
+    seed: int = field(metadata={"min": 0})
+    position_m: float = field(metadata={"min": 0.0})
+    yaw_rad: float = field(metadata={"min": 0.0})
+    joint_rad: float = field(metadata={"min": 0.0})
+
+
+@dataclass(frozen=True)
 class SimConfig:
     """Time steps and the lockstep protocol of the simulator."""
     physics_dt_s: float = _positive()
@@ -217,6 +226,7 @@ class SimConfig:
     neighbour_deadline_s: float = _positive()
     pose_publish_period_ticks: int = field(metadata={"min": 1})
     marker_publish_period_ticks: int = field(metadata={"min": 1})
+    perturbation: Perturbation
 
     @property
     def physics_steps_per_tick(self) -> int:

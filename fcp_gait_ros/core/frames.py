@@ -24,6 +24,8 @@ from enum import Enum
 
 import numpy as np
 
+from fcp_gait_ros.core.linalg import matmul, matvec, matvec_t
+
 __all__ = [
     "Side", "backward_sign", "leg_axes", "leg_origin", "leg_name",
     "rot_x", "rot_y", "rot_z", "trunk_to_leg_rotation",
@@ -100,12 +102,12 @@ def intersegment_rotation_trunk(yaw: float, pitch: float) -> np.ndarray:
 
     Equal to R_z(-phi) R_y(psi) in B_i for the phi, psi of eq. (3) (z up there, down in C_i).
     """
-    return rot_z(-yaw) @ rot_y(pitch)
+    return matmul(rot_z(-yaw), rot_y(pitch))
 
 
 def intersegment_rotation_leg(yaw: float, pitch: float, side: Side) -> np.ndarray:
     """R1(phi_i) R2^s(psi_i) of eq. (3), in leg axes (the double sign read as (r, l))."""
-    return rot_z(yaw) @ rot_y(pitch if side is Side.LEFT else -pitch)
+    return matmul(rot_z(yaw), rot_y(pitch if side is Side.LEFT else -pitch))
 
 
 def fore_to_leg(point_fore: np.ndarray, yaw: float, pitch: float, side: Side,
@@ -118,7 +120,7 @@ def fore_to_leg(point_fore: np.ndarray, yaw: float, pitch: float, side: Side,
     p = np.asarray(point_fore, dtype=float)
     w = np.array([p[0] - sigma * joint_offset, p[1] + half_width, p[2]])
     b = np.array([-sigma * joint_offset, -half_width, 0.0])
-    return intersegment_rotation_leg(yaw, pitch, side) @ w + b
+    return matvec(intersegment_rotation_leg(yaw, pitch, side), w) + b
 
 
 def leg_to_fore(point_leg: np.ndarray, yaw: float, pitch: float, side: Side,
@@ -127,5 +129,5 @@ def leg_to_fore(point_leg: np.ndarray, yaw: float, pitch: float, side: Side,
     sigma = backward_sign(side)
     p = np.asarray(point_leg, dtype=float)
     b = np.array([-sigma * joint_offset, -half_width, 0.0])
-    w = intersegment_rotation_leg(yaw, pitch, side).T @ (p - b)
+    w = matvec_t(intersegment_rotation_leg(yaw, pitch, side), p - b)
     return np.array([w[0] + sigma * joint_offset, w[1] - half_width, w[2]])

@@ -25,6 +25,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from fcp_gait_ros.core.frames import Side
+from fcp_gait_ros.core.linalg import norm
 from fcp_gait_ros.core.pose import quat_to_matrix, wrap_angle, yaw_of
 
 __all__ = ["Phase", "RunMetrics", "percentiles"]
@@ -132,7 +133,7 @@ class RunMetrics:
             fore = j - 2
             backward = -quat_to_matrix(poses[segment - 2][3:7])[:, 0]     # -x of trunk i-1
             expected = tip_world[fore] + 2.0 * self.relay_radius * backward
-            error = float(np.linalg.norm(tip_world[j] - expected))
+            error = norm(tip_world[j] - expected)
             self.relay_errors.append(error)
             record["relay_error_m"] = error
         self.landings.append(record)

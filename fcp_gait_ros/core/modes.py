@@ -9,11 +9,11 @@ No rclpy or pybullet here.
 """
 from __future__ import annotations
 
-import math
 
 import numpy as np
 
 from fcp_gait_ros.core.frames import Side, backward_sign, intersegment_rotation_leg
+from fcp_gait_ros.core.linalg import dot, matmul, matvec, matvec_t, norm
 
 __all__ = ["midair_point", "target_point", "initial_tip", "new_contact_point",
            "stance_desired_point", "behind_target", "down_in_leg_frame", "hold_support_depth",
@@ -56,7 +56,7 @@ def new_contact_point(fore_contact, yaw: float, pitch: float, side: Side,
     x, y, z = (float(v) for v in fore_contact)
     w = np.array([x + sigma * (2.0 * relay_radius - joint_offset), y + half_width, z])   # eq. (4)
     b = np.array([-sigma * joint_offset, -half_width, 0.0])                              # eq. (4)
-    return intersegment_rotation_leg(yaw, pitch, side) @ w + b                           # eq. (2), (3)
+    return matvec(intersegment_rotation_leg(yaw, pitch, side), w) + b                          # eq. (2), (3)
 
 
 def stance_desired_point(contact_point, target, propulsion_distance: float) -> np.ndarray:
@@ -68,7 +68,7 @@ def stance_desired_point(contact_point, target, propulsion_distance: float) -> n
     p = np.asarray(contact_point, dtype=float)
     t = np.asarray(target, dtype=float)
     d = t - p
-    dist = math.sqrt(float(d @ d))
+    dist = norm(d)
     if dist <= propulsion_distance or dist < 1e-12:
         return t.copy()
     return p + d * (propulsion_distance / dist)
@@ -88,15 +88,15 @@ def down_in_leg_frame(trunk_orientation, side: Side) -> np.ndarray:
     """
     from fcp_gait_ros.core.frames import leg_axes
     from fcp_gait_ros.core.pose import quat_to_matrix
-    r_world_leg = quat_to_matrix(trunk_orientation) @ leg_axes(side)
-    return r_world_leg.T @ np.array([0.0, 0.0, -1.0])
+    r_world_leg = matmul(quat_to_matrix(trunk_orientation), leg_axes(side))
+    return matvec_t(r_world_leg, (0.0, 0.0, -1.0))
 
 
 def hold_support_depth(point, down, depth: float) -> np.ndarray:
     """``point`` moved along ``down`` so that it lies ``depth`` below the leg origin
     (measured along gravity): the stance leg holds its mounting point at that height."""
     p = np.asarray(point, dtype=float)
-    return p + (depth - float(p @ down)) * down
+    return p + (depth - dot(p, down)) * down
 
 
 def filtered_load(estimate: float, normal_force: float, weight: float) -> float:

@@ -8,6 +8,8 @@ import math
 
 import numpy as np
 
+from fcp_gait_ros.core.linalg import matvec, matvec_t
+
 __all__ = ["quat_to_matrix", "yaw_of", "trunk_to_world", "world_to_trunk", "wrap_angle"]
 
 
@@ -29,12 +31,12 @@ def yaw_of(q) -> float:
 
 def trunk_to_world(p, position, orientation) -> np.ndarray:
     """A point of a trunk frame expressed in the world (odom) frame."""
-    return quat_to_matrix(orientation) @ np.asarray(p, dtype=float) + np.asarray(position, dtype=float)
+    return matvec(quat_to_matrix(orientation), p) + np.asarray(position, dtype=float)
 
 
 def world_to_trunk(p, position, orientation) -> np.ndarray:
     """A world (odom) point expressed in a trunk frame."""
-    return quat_to_matrix(orientation).T @ (np.asarray(p, dtype=float) - np.asarray(position, dtype=float))
+    return matvec_t(quat_to_matrix(orientation), np.asarray(p, dtype=float) - np.asarray(position, dtype=float))
 
 
 def wrap_angle(a: float) -> float:

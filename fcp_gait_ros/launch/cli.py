@@ -83,6 +83,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="run folder (default runs/<scenario>-<timestamp>)")
     p.add_argument("--gui", action="store_true", help="PyBullet GUI (needs a display)")
     p.add_argument("--seed", type=int, default=None, help="seed of a heightfield scenario")
+    p.add_argument("--perturb-seed", type=int, default=None, metavar="S",
+                   help="perturb the initial state reproducibly with seed S (0: the nominal start); "
+                        "the same as --param sim.perturbation.seed:=S")
     p.add_argument("--params", action="append", default=[], metavar="FILE",
                    help="parameter file laid over config/fcp_gait.yaml (repeatable, later wins)")
     p.add_argument("--param", action="append", default=[], metavar="KEY:=VALUE",
@@ -180,6 +183,8 @@ def main(argv: Optional[list[str]] = None) -> int:
     args = build_parser().parse_args(own)
     overlays = list(args.params) + ros_files
     overrides_text = list(args.param) + ros_overrides
+    if args.perturb_seed is not None:
+        overrides_text.append(f"sim.perturbation.seed:={args.perturb_seed}")
 
     # ---------------------------------------------------------------- validate everything first
     from fcp_gait_ros.core.config import ConfigError, default_config_path, load_config

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import os
 import warnings
+from dataclasses import dataclass
 
 import numpy as np
 import pybullet as p
@@ -26,12 +27,14 @@ import pybullet as p
 from fcp_gait_ros.core import kinematics, modes
 from fcp_gait_ros.core.allocation import probe_points
 from fcp_gait_ros.core.frames import Side, leg_axes, leg_origin
+from fcp_gait_ros.core.linalg import matmul, matvec, matvec_t
 from fcp_gait_ros.core.messages import LegCommand, LegState
+from fcp_gait_ros.core.pose import quat_to_matrix
 from fcp_gait_ros.core.scenario import FlatTerrain, Scenario
 from fcp_gait_ros.sim.model import RobotIndex, leg_order, load_robot, total_mass
 from fcp_gait_ros.sim.terrain import build_terrain
 
-__all__ = ["Simulation", "explicit_damping_margin", "ROBOT_GROUP", "TERRAIN_GROUP", "PROBE_RANGE_M", "quat_to_matrix"]
+__all__ = ["Simulation", "InitialStart", "initial_start", "explicit_damping_margin", "ROBOT_GROUP", "TERRAIN_GROUP", "PROBE_RANGE_M"]
 
 #: Collision filter groups: robot links collide with the terrain only (no self-collision,
 #: and the probe rays see only the terrain).
@@ -40,13 +43,26 @@ ROBOT_GROUP, TERRAIN_GROUP = 0x2, 0x1
 PROBE_RANGE_M = 1.0
 
 
-def quat_to_matrix(q) -> np.ndarray:
-    """Rotation matrix of a unit quaternion (x, y, z, w)."""
-    x, y, z, w = q.tolist() if isinstance(q, np.ndarray) else (float(v) for v in q)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+@dataclass(frozen=True)
+class InitialStart:
+    """Offsets of a run's initial state from the nominal start (VI.A)."""
+    dx: float = 0.0                  # [m] of the head trunk's start position
+    dy: float = 0.0
+    yaw: float = 0.0                 # [rad] of the robot's start heading
+    joint_offsets: tuple = ()        # [rad] per motor, leg order; empty: none
+
+
+def initial_start(perturbation, motors: int) -> InitialStart:
+    """The perturbation of ``sim.perturbation`` (seed 0: none): uniform within
+    +-position_m in x and y, +-yaw_rad of heading, +-joint_rad on every motor, drawn from
+    ``numpy.random.default_rng(seed)`` -- the same numbers on every machine."""
+    if perturbation.seed == 0:
+        return InitialStart(joint_offsets=(0.0,) * motors)
+    rng = np.random.default_rng(perturbation.seed)
+    dx, dy = (float(v) for v in rng.uniform(-perturbation.position_m, perturbation.position_m, 2))
+    yaw = float(rng.uniform(-perturbation.yaw_rad, perturbation.yaw_rad))
+    joints = tuple(float(v) for v in rng.uniform(-perturbation.joint_rad, perturbation.joint_rad, motors))
+    return InitialStart(dx, dy, yaw, joints)
 
 
 def explicit_damping_margin(cfg) -> float:
@@ -112,13 +128,15 @@ class Simulation:
         # frame, the trunks in a straight line along +x, the tip spheres resting on z = 0.
         tip0 = modes.initial_tip(cfg.gait)
         height = float(tip0[2]) + robot.tip.radius_m
-        self.robot: RobotIndex = load_robot(c, cfg, (0.0, 0.0, height))
+        start = initial_start(sim.perturbation, 6 * robot.segments)
+        self.robot: RobotIndex = load_robot(c, cfg, (start.dx, start.dy, height),
+                                            p.getQuaternionFromEuler((0.0, 0.0, start.yaw)))
         body = self.robot.body
         self.initial_angles = {side: kinematics.inverse(self._geom, tip0, side).angles for side in Side}
         desired = []
         for leg in self.robot.legs:
             for j, q in zip(leg.motors, self.initial_angles[leg.side]):
-                p.resetJointState(body, j, q, 0.0, physicsClientId=c)
+                p.resetJointState(body, j, q + start.joint_offsets[len(desired)], 0.0, physicsClientId=c)
                 desired.append(q)
         self._desired = np.array(desired, dtype=float)
         n_joints = p.getNumJoints(body, physicsClientId=c)
@@ -303,7 +321,7 @@ class Simulation:
         out = []
         for seg, side in self._order:
             rt = rts[seg - 1]
-            out.append((poses[seg - 1, :3] + rt @ origins[side], rt @ axes[side]))
+            out.append((poses[seg - 1, :3] + matvec(rt, origins[side]), matmul(rt, axes[side])))
         return out
 
     def probe_depths(self, frames=None) -> np.ndarray:
@@ -314,8 +332,8 @@ class Simulation:
         for k, side in enumerate((Side.LEFT, Side.RIGHT)):
             origin, rot = frames[k]
             for low, high in self._probe_points[side]:
-                starts.append((origin + rot @ low).tolist())
-                ends.append((origin + rot @ high).tolist())
+                starts.append((origin + matvec(rot, low)).tolist())
+                ends.append((origin + matvec(rot, high)).tolist())
         hits = p.rayTestBatch(starts, ends, collisionFilterMask=TERRAIN_GROUP,
                               physicsClientId=self.client)
         out = np.full(6, np.nan)
@@ -349,7 +367,7 @@ class Simulation:
         append = out.append
         for k, (seg, side) in enumerate(self._order):
             origin, rot = frames[k]
-            tip_leg = rot.T @ (tips[k] - origin)
+            tip_leg = matvec_t(rot, tips[k] - origin)
             yaw, pitch = (0.0, 0.0) if seg == 1 else (qp[seg - 2][1], qp[seg - 2][0])
             f = forces[k]
             append(LegState(

@@ -151,6 +151,7 @@ class SimulationRun:
         return {
             "scenario": self.scenario.name, "layout": layout,
             "segments": self.cfg.robot.segments,
+            "perturb_seed": self.cfg.sim.perturbation.seed,
             "sim_time_s": sim_time, "wall_time_s": round(wall_time_s, 3),
             "rtf": round(sim_time / wall_time_s, 3) if wall_time_s > 0 else None,
             "forward_m": m["forward_m"], "lateral_m": m["lateral_m"],
