@@ -1,8 +1,12 @@
 """fcp_gait_ros.report: figures, run folders and bags as input, the CLI, the results page.
 
-* every figure function writes a non-empty PNG from small synthetic arrays;
-* the gait diagram draws 2N rows (L1..LN, then R1..RN) with the colour of each mode where
-  a known mode matrix has it;
+* each figure, read back from its matplotlib Figure before it is saved, shows the data it
+  was given: the gait diagram's two panels hold the left and the right legs' mode rows
+  (head to tail) in the modes' colours, the contact figure the first legs' points and the
+  head path per command, the paths figure every trunk's path and height, the snapshot
+  strip each frame with its time; axes, labels, legends and terrain footprints too;
+* the saved gait PNG shows each swing mode at its ticks, and a large PNG falls back to a
+  palette;
 * ``fcp-report RUN_DIR`` writes contacts/gait/paths.png and prints their paths;
 * a bag written with BagWriter from synthetic LegCommand/LegState/PoseArray messages gives
   the same modes, trunk paths and first-leg contact points as the equivalent history;
@@ -150,6 +154,17 @@ def _write_bag(path: Path, pose_every: int = 5, drop_state_tick: int | None = No
 
 
 # --------------------------------------------------------------------------- figures
+# The builders (*_plot) return the matplotlib Figure: the tests read back what it shows
+# (plotted data, axes, labels, legend).  The writers (*_figure) save that figure as PNG.
+
+def _legend_texts(fig_or_ax) -> list[str]:
+    legends = fig_or_ax.legends if hasattr(fig_or_ax, "legends") else [fig_or_ax.get_legend()]
+    return [t.get_text() for lg in legends if lg is not None for t in lg.get_texts()]
+
+
+def _lines_by_label(ax) -> dict:
+    return {line.get_label(): line for line in ax.lines if not line.get_label().startswith("_")}
+
 
 def test_gait_rows_order_and_rgb():
     modes = _modes()
@@ -161,15 +176,44 @@ def test_gait_rows_order_and_rgb():
     assert rgb.shape == (2 * N, T, 3)
     assert tuple(rgb[1, 5 + 8 * 2]) == F.hex_to_rgb(F.MODE_COLOURS[1])      # L2 = leg 2
     assert tuple(rgb[1, 0]) == F.hex_to_rgb(F.MODE_COLOURS[4])
+    with pytest.raises(ValueError, match="T x 2N"):
+        F.gait_rows(np.zeros((4, 3)))
 
 
-def _colour_mask(img: np.ndarray, colour: str, tol: int = 6) -> np.ndarray:
-    return np.all(np.abs(img[..., :3].astype(int) - np.array(F.hex_to_rgb(colour))) <= tol, axis=-1)
+def test_gait_plot_shows_each_legs_modes_in_its_row():
+    """Upper panel: the left legs' mode matrix, head (top) to tail; lower panel: the
+    right legs'; x in sim time; each mode drawn in its colour; the legend names the modes."""
+    from matplotlib.colors import to_rgba
+    modes = _modes()
+    fig = F.gait_plot(modes, DT, title="synthetic")
+    upper, lower = fig.axes
+    for p, (ax, side) in enumerate(((upper, "L"), (lower, "R"))):
+        (image,) = ax.images
+        shown = np.asarray(image.get_array())
+        assert np.array_equal(shown, modes[:, p::2].T)          # row r = leg (r + 1, side)
+        assert [t.get_text() for t in ax.get_yticklabels()] == [f"{side}{i}" for i in range(1, N + 1)]
+        assert image.get_extent() == [0.0, T * DT, N - 0.5, -0.5]   # row 0 (head) at the top
+        rgba = image.to_rgba(shown)
+        for mode, colour in F.MODE_COLOURS.items():
+            if (shown == mode).any():
+                assert np.allclose(rgba[shown == mode], to_rgba(colour)), (side, mode)
+    assert "left legs" in upper.get_ylabel() and "right legs" in lower.get_ylabel()
+    assert lower.get_xlabel() == "sim time [s]"
+    assert _legend_texts(fig) == [F.MODE_LABELS[k] for k in (1, 2, 3, 4)]
+    assert fig.get_suptitle() == "synthetic"
 
 
-def test_gait_figure_rows_and_colours(tmp_path):
-    """The PNG has two panels of N rows; in row r of a panel each swing mode appears in the
-    columns of its ticks (a diagonal: each leg later than the one in front)."""
+def test_gait_plot_window_shows_only_its_ticks():
+    modes = _modes()
+    fig = F.gait_plot(modes, DT, t_range=(0.1, 0.3))
+    image = fig.axes[0].images[0]
+    assert np.array_equal(np.asarray(image.get_array()), modes[10:30, 0::2].T)
+    assert image.get_extent()[:2] == [pytest.approx(0.1), pytest.approx(0.3)]
+
+
+def test_gait_figure_png_shows_the_diagonal(tmp_path):
+    """The saved PNG: two panels of N rows; in row r of a panel each swing mode appears in
+    the columns of its ticks (a diagonal: each leg later than the one in front)."""
     from PIL import Image
     modes = _modes()
     out = F.gait_figure(modes, DT, tmp_path / "gait.png", dpi=80)
@@ -196,31 +240,96 @@ def test_gait_figure_rows_and_colours(tmp_path):
             assert _colour_mask(line, F.MODE_COLOURS[4])[0].mean() > 0.5
 
 
-def test_gait_figure_window(tmp_path):
-    out = F.gait_figure(_modes(), DT, tmp_path / "g.png", t_range=(0.1, 0.3))
-    assert _is_png(out)
+def _colour_mask(img: np.ndarray, colour: str, tol: int = 6) -> np.ndarray:
+    return np.all(np.abs(img[..., :3].astype(int) - np.array(F.hex_to_rgb(colour))) <= tol, axis=-1)
 
 
-def test_contacts_and_paths_figures(tmp_path):
+def test_contacts_plot_shows_the_points_and_the_head_path_per_command():
     head = np.array([_trunks(k)[0][0, :2] for k in range(T)])
+    t = np.arange(T) * DT
     left = np.array([[0.1, 0.4, 0.0], [0.3, 0.45, 0.0]])
     right = np.array([[0.2, -0.3, 0.0]])
-    out = F.contacts_figure(head, left, right, tmp_path / "c.png", head_t=np.arange(T) * DT,
-                            phases=_phases(), title="synthetic")
-    assert _is_png(out)
-    assert _is_png(F.contacts_figure(np.zeros((0, 2)), [], [], tmp_path / "empty.png"))
+    box = (0.5, -1.0, 1.0, 1.0, "box")
+    fig = F.contacts_plot(head, left, right, head_t=t, phases=_phases(), title="synthetic",
+                          regions=[box])
+    (ax,) = fig.axes
+    lines = _lines_by_label(ax)
+    assert np.array_equal(lines["contact points of left first leg (2)"].get_xydata(), left[:, :2])
+    assert np.array_equal(lines["contact points of right first leg (1)"].get_xydata(), right[:, :2])
+    assert lines["contact points of left first leg (2)"].get_color() == F.SIDE_COLOURS["L"]
+    assert lines["contact points of right first leg (1)"].get_color() == F.SIDE_COLOURS["R"]
+    # the head path in one piece per phase, each starting where the one before ended
+    forward, left_turn = lines["head path: forward"], lines["head path: left"]
+    assert np.array_equal(forward.get_xydata(), head[:21])             # t 0 .. 0.2 s
+    assert np.array_equal(left_turn.get_xydata(), head[19:])           # from tick 20, joined
+    assert forward.get_color() == F.COMMAND_COLOURS["forward"]
+    assert left_turn.get_color() == F.COMMAND_COLOURS["left"]
+    assert np.array_equal(lines["head start"].get_xydata(), head[:1])
+    assert sorted(a.get_text() for a in ax.texts) == ["0 s: forward", "0.2 s: left"]
+    (patch,) = ax.patches
+    assert (patch.get_x(), patch.get_y(), patch.get_width(), patch.get_height()) == (0.5, -1.0, 0.5, 2.0)
+    assert "box" in _legend_texts(ax)
+    assert (ax.get_xlabel(), ax.get_ylabel(), ax.get_title()) == ("x (odom) [m]", "y (odom) [m]", "synthetic")
+
+
+def test_contacts_plot_without_phases_and_empty():
+    head = np.array([[0.0, 0.0], [0.1, 0.0], [0.2, 0.05]])
+    (ax,) = F.contacts_plot(head, [], []).axes
+    assert np.array_equal(_lines_by_label(ax)["head path"].get_xydata(), head)
+    assert "contact points" not in " ".join(_lines_by_label(ax))
+    (ax,) = F.contacts_plot(np.zeros((0, 2)), [], []).axes
+    assert len(ax.lines) == 0 and ax.get_legend() is None
+    assert [t.get_text() for t in ax.texts] == ["no head path and no contact points"]
+
+
+def test_paths_plot_shows_every_trunk_path_and_height():
     trunk = np.array([_trunks(k)[0] for k in range(T)])
-    assert _is_png(F.paths_figure(trunk, np.arange(T) * DT, tmp_path / "p.png"))
+    t = np.arange(T) * DT
+    fig = F.paths_plot(trunk, t, regions=[(1.5, -1.0, 2.5, 1.0, "step 1")])
+    ax, az = fig.axes
+    for i in range(N):
+        assert np.array_equal(ax.lines[i].get_xydata(), trunk[:, i, :2]), i
+        assert np.array_equal(az.lines[i].get_xydata(), np.column_stack([t, trunk[:, i, 2]])), i
+    lines = _lines_by_label(ax)
+    assert np.array_equal(lines["body at start"].get_xydata(), trunk[0, :, :2])
+    assert np.array_equal(lines["body at 0.6 s"].get_xydata(), trunk[-1, :, :2])
+    assert sorted(_legend_texts(ax)) == ["body at 0.6 s", "body at start", "segment 1 (head)",
+                                         f"segment {N} (tail)", "step 1"]
+    assert ax.get_title() == f"Trunk paths of the {N} segments"
+    assert (az.get_xlabel(), az.get_ylabel()) == ("sim time [s]", "trunk height z [m]")
+    with pytest.raises(ValueError, match="S x N x 3"):
+        F.paths_plot(trunk[:, :, :2], t)
 
 
-def test_snapshots_figure_and_palette_fallback(tmp_path):
+def test_snapshots_plot_shows_each_frame_with_its_time():
     rng = np.random.default_rng(0)
     frames = [(t, rng.integers(0, 255, (60, 160, 3), dtype=np.uint8)) for t in (0.0, 1.0, 2.5)]
-    out = F.snapshots_figure(frames, tmp_path / "s.png", title="noise", frame_width_px=300)
-    data = out.read_bytes()
-    assert data[:8] == PNG and len(data) <= F.MAX_BYTES * 1.5
+    fig = F.snapshots_plot(frames, title="noise")
+    assert len(fig.axes) == 3
+    for ax, (time_s, img) in zip(fig.axes, frames):
+        assert np.array_equal(np.asarray(ax.images[0].get_array()), img)
+        assert [t.get_text() for t in ax.texts] == [f"t = {time_s:g} s"]
+    # panoramic frames (wider than 2:1) go in one column, top to bottom
+    boxes = [ax.get_position() for ax in fig.axes]
+    assert len({round(b.x0, 6) for b in boxes}) == 1 and boxes[0].y0 > boxes[1].y0 > boxes[2].y0
+    assert fig.get_suptitle() == "noise"
+    square = [(t, np.zeros((50, 50, 3), dtype=np.uint8)) for t in (0.0, 1.0, 2.0)]
+    boxes = [ax.get_position() for ax in F.snapshots_plot(square).axes]
+    assert boxes[0].y0 == boxes[1].y0 > boxes[2].y0 and boxes[0].x0 < boxes[1].x0    # two columns
     with pytest.raises(ValueError):
-        F.snapshots_figure([], tmp_path / "none.png")
+        F.snapshots_plot([])
+
+
+def test_large_png_falls_back_to_a_palette(tmp_path):
+    from PIL import Image
+    rng = np.random.default_rng(0)
+    frames = [(t, rng.integers(0, 255, (60, 160, 3), dtype=np.uint8)) for t in (0.0, 1.0, 2.5)]
+    raw = F.save_png(F.snapshots_plot(frames), tmp_path / "raw.png", max_bytes=None)
+    assert raw.stat().st_size > F.MAX_BYTES                 # noise does not compress
+    out = F.snapshots_figure(frames, tmp_path / "s.png")
+    assert out.read_bytes()[:8] == PNG and out.stat().st_size < raw.stat().st_size
+    with Image.open(out) as small, Image.open(raw) as full:
+        assert small.mode == "P" and small.size == full.size
 
 
 # --------------------------------------------------------------------------- inputs
@@ -361,21 +470,14 @@ def test_snapshots_render_and_do_not_change_the_trajectory(tmp_path):
     from fcp_gait_ros.report.run_figures import quiet_pybullet_import
     quiet_pybullet_import()
     from fcp_gait_ros.core.config import load_config
-    from fcp_gait_ros.core.lockstep import DirectLoop, schedule_ticks
+    from fcp_gait_ros.core.scenario import load_scenario
     from fcp_gait_ros.report.snapshots import render_snapshots
     from fcp_gait_ros.sim.camera import framed_camera
-    from fcp_gait_ros.sim.run import SimulationRun
-    from fcp_gait_ros.core.scenario import load_scenario
+    from fcp_gait_ros.sim.run import run_scenario
     cfg = load_config()
     scen = load_scenario("stairs")
     ticks = 20
-    plain = SimulationRun(cfg, scen, keep_history=False)
-    try:
-        DirectLoop(cfg, plain, schedule_ticks([(c.t, c.value) for c in scen.commands],
-                                              cfg.sim.control_dt_s), []).run(ticks)
-        reference = plain.summary("direct", 1.0)
-    finally:
-        plain.close()
+    reference = run_scenario(cfg, scen, ticks=ticks, keep_history=False).summary
     res = render_snapshots(cfg, scen, [0.0, ticks * cfg.sim.control_dt_s],
                            recorded_summary=reference)
     assert res.matches_recorded is True
@@ -383,8 +485,9 @@ def test_snapshots_render_and_do_not_change_the_trajectory(tmp_path):
     img = res.frames[0][1]
     assert img.dtype == np.uint8 and img.ndim == 3 and img.shape[2] == 3
     assert img.std() > 10                                    # not a blank frame
-    out = F.snapshots_figure(res.frames, tmp_path / "snapshots.png")
-    assert _is_png(out)
+    fig = F.snapshots_plot(res.frames)
+    assert [np.array_equal(np.asarray(ax.images[0].get_array()), frame)
+            for ax, (_, frame) in zip(fig.axes, res.frames)] == [True, True]
     cam = framed_camera(-3.5, 7.5, 2.8, 0.5)
     assert cam.width == 1200 and 200 < cam.height < 400
 
@@ -524,7 +627,7 @@ def test_results_processes_layout_without_launcher_is_one_line(tmp_path, monkeyp
                         "--runs-dir", str(tmp_path / "r")]) == 1
 
 
-def test_terrain_regions_and_figures_with_them(tmp_path):
+def test_terrain_regions_and_figures_with_them():
     from fcp_gait_ros.report.run_figures import terrain_regions
     from fcp_gait_ros.core.scenario import load_scenario
     stairs = terrain_regions(load_scenario("stairs").terrain)
@@ -533,5 +636,10 @@ def test_terrain_regions_and_figures_with_them(tmp_path):
     assert box[:4] == (1.5, -1.0, 2.0, 1.0)
     assert terrain_regions(load_scenario("flat").terrain) == []
     trunk = np.array([_trunks(k)[0] for k in range(T)])
-    assert _is_png(F.paths_figure(trunk, np.arange(T) * DT, tmp_path / "p.png", regions=stairs))
-    assert _is_png(F.contacts_figure(trunk[:, 0, :2], [], [], tmp_path / "c.png", regions=[box]))
+    ax = F.paths_plot(trunk, np.arange(T) * DT, regions=stairs).axes[0]
+    assert [(p.get_x(), p.get_x() + p.get_width()) for p in ax.patches] == [(r[0], r[2]) for r in stairs]
+    assert _legend_texts(ax).count(stairs[0][4]) == 1           # one legend entry for the treads
+    ax = F.contacts_plot(trunk[:, 0, :2], [], [], regions=[box]).axes[0]
+    (patch,) = ax.patches
+    assert (patch.get_x(), patch.get_y(), patch.get_x() + patch.get_width(),
+            patch.get_y() + patch.get_height()) == box[:4]

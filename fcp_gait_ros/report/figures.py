@@ -1,19 +1,26 @@
-"""The figures of a run, as PNG files: pure matplotlib with the Agg backend, arrays in.
+"""The figures of a run: pure matplotlib, arrays in, a ``Figure`` or a PNG file out.
 
-* :func:`contacts_figure` -- Fig. 11 analogue: the first legs' contact points on the
-  ground plane (left and right in two colours) with the head path, coloured and labelled
-  by the teleop command in force;
-* :func:`gait_figure` -- gait diagram: the mode of every leg over time, left legs L1..LN
-  (head to tail) in the upper panel, right legs in the lower one, so the contact point
-  travelling tail-wards shows as diagonal stripes (:func:`gait_rows` gives the matrix);
-* :func:`paths_figure` -- the trunk paths of all N segments in the xy plane (and their
-  heights over time);
-* :func:`snapshots_figure` -- rendered frames (fcp_gait_ros.report.snapshots) composed into
-  one image with time labels (Fig. 12 analogue).
+Each figure has a builder that returns the :class:`matplotlib.figure.Figure` (what the
+tests inspect: the plotted data, the axes, the labels) and a writer that saves it as PNG
+and returns the path:
 
-Every function writes ``out`` and returns its path.  Figures are small (dpi 90 by
-default); :func:`save_png` re-encodes a PNG with a 256-colour palette when it is larger
-than ``max_bytes``.  No rclpy, no pybullet.
+* :func:`contacts_plot` / :func:`contacts_figure` -- Fig. 11 analogue: the first legs'
+  contact points on the ground plane (left and right in two colours) with the head path,
+  coloured and labelled by the teleop command in force;
+* :func:`gait_plot` / :func:`gait_figure` -- gait diagram: the mode of every leg over
+  time, left legs L1..LN (head to tail) in the upper panel, right legs in the lower one,
+  so the contact point travelling tail-wards shows as diagonal stripes (:func:`gait_rows`
+  gives the matrix);
+* :func:`paths_plot` / :func:`paths_figure` -- the trunk paths of all N segments in the
+  xy plane (and their heights over time);
+* :func:`snapshots_plot` / :func:`snapshots_figure` -- rendered frames
+  (fcp_gait_ros.report.snapshots) composed into one image with time labels (Fig. 12
+  analogue).
+
+The figures are plain ``Figure`` objects, not pyplot's: nothing is kept in a global
+registry, and saving renders with Agg.  Figures are small (dpi 90 by default);
+:func:`save_png` re-encodes a PNG with a 256-colour palette when it is larger than
+``max_bytes``.  No rclpy, no pybullet.
 """
 from __future__ import annotations
 
@@ -22,16 +29,16 @@ from pathlib import Path
 from typing import Optional, Sequence
 
 import matplotlib
+import numpy as np
+from matplotlib.colors import ListedColormap
+from matplotlib.figure import Figure
+from matplotlib.patches import Patch, Rectangle
+from PIL import Image
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.colors import ListedColormap  # noqa: E402
-from matplotlib.patches import Patch  # noqa: E402
-
-__all__ = ["MODE_COLOURS", "SIDE_COLOURS", "COMMAND_COLOURS", "DEFAULT_DPI", "MAX_BYTES",
-           "save_png", "gait_rows", "gait_rgb", "gait_figure", "contacts_figure",
-           "paths_figure", "snapshots_figure", "hex_to_rgb"]
+__all__ = ["MODE_COLOURS", "MODE_LABELS", "SIDE_COLOURS", "COMMAND_COLOURS", "DEFAULT_DPI",
+           "MAX_BYTES", "save_png", "gait_rows", "gait_rgb", "gait_plot", "gait_figure",
+           "contacts_plot", "contacts_figure", "paths_plot", "paths_figure", "snapshots_plot",
+           "snapshots_figure", "hex_to_rgb"]
 
 DEFAULT_DPI = 90
 #: PNGs larger than this are re-encoded with a 256-colour palette (docs/figures stay small).
@@ -51,16 +58,14 @@ def hex_to_rgb(colour: str) -> tuple[int, int, int]:
     return int(c[0:2], 16), int(c[2:4], 16), int(c[4:6], 16)
 
 
-def save_png(fig, out, dpi: int = DEFAULT_DPI, max_bytes: Optional[int] = MAX_BYTES) -> Path:
-    """Save ``fig`` as PNG to ``out`` (folders created), close it, return the path."""
+def save_png(fig: Figure, out, dpi: int = DEFAULT_DPI, max_bytes: Optional[int] = MAX_BYTES) -> Path:
+    """Save ``fig`` as PNG to ``out`` (folders created), return the path."""
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": None})
-    plt.close(fig)
     data = buf.getvalue()
     if max_bytes is not None and len(data) > max_bytes:
-        from PIL import Image
         img = Image.open(io.BytesIO(data)).convert("RGB")
         small = io.BytesIO()
         img.quantize(colors=256, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE) \
@@ -73,7 +78,6 @@ def save_png(fig, out, dpi: int = DEFAULT_DPI, max_bytes: Optional[int] = MAX_BY
 
 def _draw_regions(ax, regions) -> None:
     """Shade terrain footprints: (x0, y0, x1, y1, label) rectangles in the xy plane."""
-    from matplotlib.patches import Rectangle
     for k, (x0, y0, x1, y1, label) in enumerate(regions or ()):
         ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, facecolor="0.85", edgecolor="0.55",
                                lw=0.8, alpha=0.6, zorder=0, label=label if k == 0 else None))
@@ -102,11 +106,12 @@ def gait_rgb(modes: np.ndarray) -> np.ndarray:
     return lut[np.clip(rows.astype(np.int64), 0, 255)]
 
 
-def gait_figure(modes: np.ndarray, control_dt_s: float, out, *,
-                t_range: Optional[tuple[float, float]] = None, title: Optional[str] = None,
-                dpi: int = DEFAULT_DPI, width_in: float = 10.0) -> Path:
+def gait_plot(modes: np.ndarray, control_dt_s: float, *,
+              t_range: Optional[tuple[float, float]] = None, title: Optional[str] = None,
+              width_in: float = 10.0) -> Figure:
     """Swing/stance of all 2N legs over time: two panels (left legs, right legs), legs head
-    (top) to tail (bottom), one column per tick, colours :data:`MODE_COLOURS`."""
+    (top) to tail (bottom), one column per tick (``t_range``: the ticks of that window of
+    sim time [s]), colours :data:`MODE_COLOURS`, x in sim time."""
     m = np.asarray(modes)
     labels, rows = gait_rows(m)
     n = m.shape[1] // 2
@@ -118,8 +123,8 @@ def gait_figure(modes: np.ndarray, control_dt_s: float, out, *,
     rows = rows[:, k0:k1]
     cmap = ListedColormap([MODE_COLOURS[k] for k in range(5)])
     height = 1.15 + 0.19 * 2 * n + 0.12
-    fig, axes = plt.subplots(2, 1, figsize=(width_in, height), sharex=True,
-                             gridspec_kw={"hspace": 0.12})
+    fig = Figure(figsize=(width_in, height))
+    axes = fig.subplots(2, 1, sharex=True, gridspec_kw={"hspace": 0.12})
     extent = (k0 * control_dt_s, k1 * control_dt_s, n - 0.5, -0.5)
     for p, (ax, side) in enumerate(zip(axes, ("left", "right"))):
         ax.imshow(np.clip(rows[p * n:(p + 1) * n], 0, 4), cmap=cmap, vmin=-0.5, vmax=4.5,
@@ -133,7 +138,15 @@ def gait_figure(modes: np.ndarray, control_dt_s: float, out, *,
     fig.legend(handles=handles, loc="upper center", ncol=4, fontsize=8, frameon=False,
                bbox_to_anchor=(0.5, 1.0 - 0.3 / height))
     fig.subplots_adjust(left=0.08, right=0.99, top=1.0 - 0.65 / height, bottom=0.5 / height)
-    return save_png(fig, out, dpi)
+    return fig
+
+
+def gait_figure(modes: np.ndarray, control_dt_s: float, out, *,
+                t_range: Optional[tuple[float, float]] = None, title: Optional[str] = None,
+                dpi: int = DEFAULT_DPI, width_in: float = 10.0) -> Path:
+    """:func:`gait_plot` as a PNG file ``out``."""
+    return save_png(gait_plot(modes, control_dt_s, t_range=t_range, title=title, width_in=width_in),
+                    out, dpi)
 
 
 # --------------------------------------------------------------------------- contact points
@@ -149,10 +162,9 @@ def _phase_slices(t: np.ndarray, phases: Sequence[dict]) -> list[tuple[dict, np.
     return out
 
 
-def contacts_figure(head_xy: np.ndarray, left: np.ndarray, right: np.ndarray, out, *,
-                    head_t: Optional[np.ndarray] = None, phases: Sequence[dict] = (),
-                    title: Optional[str] = None, regions: Sequence[tuple] = (),
-                    dpi: int = DEFAULT_DPI) -> Path:
+def contacts_plot(head_xy: np.ndarray, left: np.ndarray, right: np.ndarray, *,
+                  head_t: Optional[np.ndarray] = None, phases: Sequence[dict] = (),
+                  title: Optional[str] = None, regions: Sequence[tuple] = ()) -> Figure:
     """The first legs' contact points (``left``, ``right``: K x 2 or K x 3 world points) on
     the ground plane, with the head path (S x 2) coloured by the command in force;
     ``regions``: terrain footprints (x0, y0, x1, y1, label) drawn underneath."""
@@ -160,7 +172,8 @@ def contacts_figure(head_xy: np.ndarray, left: np.ndarray, right: np.ndarray, ou
     left = np.asarray(left, dtype=float).reshape(-1, np.asarray(left).shape[-1] if np.size(left) else 3)
     right = np.asarray(right, dtype=float).reshape(-1, np.asarray(right).shape[-1] if np.size(right) else 3)
     t = np.arange(len(head), dtype=float) if head_t is None else np.asarray(head_t, dtype=float)
-    fig, ax = plt.subplots(figsize=(8.0, 6.5))
+    fig = Figure(figsize=(8.0, 6.5))
+    ax = fig.subplots()
     _draw_regions(ax, regions)
     slices = _phase_slices(t, phases) if len(head) else []
     if slices:
@@ -198,13 +211,22 @@ def contacts_figure(head_xy: np.ndarray, left: np.ndarray, right: np.ndarray, ou
                 ha="center", va="center", color="0.4")
     ax.set_title(title or "Contact points of the first legs", fontsize=10)
     fig.tight_layout()
-    return save_png(fig, out, dpi)
+    return fig
+
+
+def contacts_figure(head_xy: np.ndarray, left: np.ndarray, right: np.ndarray, out, *,
+                    head_t: Optional[np.ndarray] = None, phases: Sequence[dict] = (),
+                    title: Optional[str] = None, regions: Sequence[tuple] = (),
+                    dpi: int = DEFAULT_DPI) -> Path:
+    """:func:`contacts_plot` as a PNG file ``out``."""
+    return save_png(contacts_plot(head_xy, left, right, head_t=head_t, phases=phases, title=title,
+                                  regions=regions), out, dpi)
 
 
 # --------------------------------------------------------------------------- trunk paths
 
-def paths_figure(trunk_xyz: np.ndarray, t: np.ndarray, out, *, title: Optional[str] = None,
-                 regions: Sequence[tuple] = (), dpi: int = DEFAULT_DPI) -> Path:
+def paths_plot(trunk_xyz: np.ndarray, t: np.ndarray, *, title: Optional[str] = None,
+               regions: Sequence[tuple] = ()) -> Figure:
     """Trunk paths of all N segments in the xy plane (segment 1 = head, darkest), the body
     at the start (grey) and at the end (black), and the trunk heights over time;
     ``regions``: terrain footprints (x0, y0, x1, y1, label) drawn underneath."""
@@ -213,9 +235,10 @@ def paths_figure(trunk_xyz: np.ndarray, t: np.ndarray, out, *, title: Optional[s
         raise ValueError(f"trunk_xyz must be S x N x 3, got shape {xyz.shape}")
     t = np.asarray(t, dtype=float)
     n = xyz.shape[1]
-    fig, (ax, az) = plt.subplots(2, 1, figsize=(7.5, 7.5), gridspec_kw={"height_ratios": [3, 1.1]})
+    fig = Figure(figsize=(7.5, 7.5))
+    ax, az = fig.subplots(2, 1, gridspec_kw={"height_ratios": [3, 1.1]})
     _draw_regions(ax, regions)
-    colours = plt.get_cmap("viridis")(np.linspace(0.0, 0.9, max(n, 2)))
+    colours = matplotlib.colormaps["viridis"](np.linspace(0.0, 0.9, max(n, 2)))
     for i in range(n):
         label = "segment 1 (head)" if i == 0 else (f"segment {n} (tail)" if i == n - 1 else None)
         ax.plot(xyz[:, i, 0], xyz[:, i, 1], "-", lw=1.0 if i else 1.8, color=colours[i],
@@ -235,17 +258,23 @@ def paths_figure(trunk_xyz: np.ndarray, t: np.ndarray, out, *, title: Optional[s
     az.set_xlabel("sim time [s]")
     az.set_ylabel("trunk height z [m]")
     fig.tight_layout()
-    return save_png(fig, out, dpi)
+    return fig
+
+
+def paths_figure(trunk_xyz: np.ndarray, t: np.ndarray, out, *, title: Optional[str] = None,
+                 regions: Sequence[tuple] = (), dpi: int = DEFAULT_DPI) -> Path:
+    """:func:`paths_plot` as a PNG file ``out``."""
+    return save_png(paths_plot(trunk_xyz, t, title=title, regions=regions), out, dpi)
 
 
 # --------------------------------------------------------------------------- snapshots
 
-def snapshots_figure(frames: Sequence[tuple[float, np.ndarray]], out, *,
-                     ncols: Optional[int] = None, title: Optional[str] = None,
-                     frame_width_px: Optional[int] = None, dpi: int = DEFAULT_DPI) -> Path:
+def snapshots_plot(frames: Sequence[tuple[float, np.ndarray]], *, ncols: Optional[int] = None,
+                   title: Optional[str] = None, frame_width_px: Optional[int] = None,
+                   dpi: int = DEFAULT_DPI) -> Figure:
     """Compose rendered frames ((sim time, H x W x 3 uint8) pairs) into one image, in rows
     of ``ncols`` (default: 1 for panoramic frames wider than 2:1, else 2), each labelled
-    with its time."""
+    with its time; a frame is ``frame_width_px`` wide when saved at ``dpi``."""
     if not frames:
         raise ValueError("no frames to compose")
     h, w = np.asarray(frames[0][1]).shape[:2]
@@ -258,7 +287,7 @@ def snapshots_figure(frames: Sequence[tuple[float, np.ndarray]], out, *,
     fw = frame_width_px / dpi
     fh = fw * h / w
     top = 0.35 if title else 0.05
-    fig = plt.figure(figsize=(ncols * fw, nrows * (fh + 0.05) + top))
+    fig = Figure(figsize=(ncols * fw, nrows * (fh + 0.05) + top))
     for k, (time_s, img) in enumerate(frames):
         r, c = divmod(k, ncols)
         left = c / ncols
@@ -270,4 +299,12 @@ def snapshots_figure(frames: Sequence[tuple[float, np.ndarray]], out, *,
                 bbox={"boxstyle": "round,pad=0.25", "fc": "white", "ec": "0.6", "alpha": 0.9})
     if title:
         fig.suptitle(title, fontsize=10, y=1.0 - 0.08 / fig.get_figheight())
-    return save_png(fig, out, dpi)
+    return fig
+
+
+def snapshots_figure(frames: Sequence[tuple[float, np.ndarray]], out, *,
+                     ncols: Optional[int] = None, title: Optional[str] = None,
+                     frame_width_px: Optional[int] = None, dpi: int = DEFAULT_DPI) -> Path:
+    """:func:`snapshots_plot` as a PNG file ``out``."""
+    return save_png(snapshots_plot(frames, ncols=ncols, title=title, frame_width_px=frame_width_px,
+                                   dpi=dpi), out, dpi)
