@@ -1,7 +1,8 @@
 # Climbing over stairs (Fig. 12): three 0.2 m steps of 1.0 m run, the first riser 1.5 m
-# ahead of the head trunk's centre.  The top tread is 30 m long and the stairs 8 m wide:
-# a body that has climbed keeps walking forward for the rest of the 120 s, and on a 4 m
-# x 4 m top it walked off the far end or the side and fell (docs/tuning.md).
+# ahead of the head trunk's centre.  The top tread is 60 m long and the stairs 20 m wide:
+# a body that has climbed keeps walking forward for the rest of the 120 s, and on smaller
+# tops it walked off the far end or the side and fell (docs/paper-notes.md, "What was
+# tried and taken back").
 name: stairs
 description: Three 0.2 m steps (1.0 m run) starting 1.5 m ahead; walk forward for 120 s.
 duration_s: 120.0
