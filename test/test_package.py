@@ -6,13 +6,13 @@
   requirements.txt pins each of them;
 * the ROS packages package.xml depends on are installed in this interpreter;
 * every data file of setup.py exists and is installed into the venv's share folder;
+* setup.py installs every sub-package of fcp_gait_ros, and nothing else;
 * every console_scripts target imports and is callable, and is the installed entry point.
 """
 from __future__ import annotations
 
 import importlib
 import importlib.metadata
-import importlib.util
 import os
 import re
 import runpy
@@ -46,9 +46,6 @@ ROS_DEPENDENCIES = {
     "rosgraph_msgs": "rosgraph_msgs.msg",
     "fcp_gait_msgs": "fcp_gait_msgs.msg",
 }
-# Entry points whose module is being written in a parallel issue: skipped (explicitly)
-# only while the module's file does not exist.
-NOT_YET_WRITTEN = {"fcp_gait_ros.harness.verify"}
 
 
 def _setup_kwargs() -> dict:
@@ -168,17 +165,22 @@ def test_data_files_exist_and_are_installed():
             assert installed.read_bytes() == (ROOT / source).read_bytes(), installed
 
 
-def test_packages_found():
-    assert "fcp_gait_ros" in SETUP["packages"]
-    assert not [p for p in SETUP["packages"] if p == "test" or p.startswith("test.")]
+def test_every_sub_package_is_installed():
+    """A non-editable install (colcon, a wheel) gets every floor of fcp_gait_ros: each
+    folder with Python files is a package (has __init__.py), and setup.py lists exactly
+    those packages, without the tests."""
+    folders = {p.parent for p in (ROOT / "fcp_gait_ros").rglob("*.py") if "__pycache__" not in p.parts}
+    without_init = sorted(str(f.relative_to(ROOT)) for f in folders if not (f / "__init__.py").is_file())
+    assert without_init == [], f"find_packages() would leave out {without_init}: add an __init__.py"
+    expected = {".".join(f.relative_to(ROOT).parts) for f in folders}
+    assert {"fcp_gait_ros", "fcp_gait_ros.core", "fcp_gait_ros.sim", "fcp_gait_ros.ros"} <= expected
+    assert set(SETUP["packages"]) == expected
 
 
 @pytest.mark.parametrize("entry", CONSOLE_SCRIPTS, ids=lambda e: e.split("=")[0].strip())
 def test_console_script_target(entry):
     name, target = (s.strip() for s in entry.split("="))
     module, _, attr = target.partition(":")
-    if module in NOT_YET_WRITTEN and importlib.util.find_spec(module) is None:
-        pytest.skip(f"{module} does not exist yet (written in a parallel issue)")
     function = getattr(importlib.import_module(module), attr)
     assert callable(function), target
     installed = {ep.name: ep.value for ep in importlib.metadata.entry_points(group="console_scripts")
