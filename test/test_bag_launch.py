@@ -1,4 +1,4 @@
-"""A bag of a real run, end to end (issue 7): ``fcp-launch --record`` in the default
+"""A bag of a real run, end to end (docs/bags.md): ``fcp-launch --record`` in the default
 ``processes`` layout, then every tool on that bag.
 
 One short run on flat ground with three commands (forward at t=0, left at 0.4 s, forward

@@ -1,4 +1,4 @@
-"""Recorder and Player on a live ROS 2 graph (issue 7).
+"""Recorder and Player on a live ROS 2 graph (docs/bags.md).
 
 Isolation: test/conftest.py gives the session its own ROS_DOMAIN_ID and LOCALHOST
 discovery before rclpy is imported; subprocesses are started by the ``procs`` fixture

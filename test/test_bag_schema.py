@@ -1,4 +1,4 @@
-"""Schema text, type hashes and QoS YAML exactly as rosbag2 Jazzy writes them (issue 7).
+"""Schema text, type hashes and QoS YAML exactly as rosbag2 Jazzy writes them (docs/bags.md).
 
 The expected texts are built here independently of fcp_gait_ros.bag.schema: the
 dependency tree comes from the generated Python classes (``_fields_and_field_types``),
@@ -49,7 +49,8 @@ def _msg_text(type_name: str) -> str:
 
 
 def expected_schema(root: str) -> str:
-    """The rule of the issue, from the Python classes' field types (independent path)."""
+    """rosbag2's rule (docs/bags.md, "Schema text"), from the Python classes' field types
+    (independent path)."""
     seen: set[str] = set()
 
     def deps(t: str) -> list[str]:

@@ -1,4 +1,4 @@
-"""The Mealy automata of Fig. 7, transition by transition (issue 3: first, middle, end legs).
+"""The Mealy automata of Fig. 7, transition by transition (first, middle, end legs).
 
 Every test builds LegState / NeighbourInputs by hand and steps one automaton (or the two
 of one segment, exchanging their In-Mode-4 messages with one tick of delay, as the

@@ -1,4 +1,4 @@
-"""The kinematic verification harness (issue 3, item 7) and what it finds.
+"""The kinematic verification harness (docs/verification.md) and what it finds.
 
 Part 1, the idealised body (fcp_gait_ros.harness.kinematic_plant) is what it claims to be:
 its batch IK/FK equal fcp_gait_ros.core.kinematics; the trunks form a chain whose joint
@@ -322,7 +322,7 @@ def _check_clean(summary, segments):
     assert not summary["deadlock"], summary["longest_in_one_mode_ticks"]
     relay = summary["relay_error_m"]
     assert relay["count"] >= 2 * (segments - 1)
-    # p95 of all landings, as the issue's Done-when; and the max of every landing whose
+    # p95 of all landings (docs/verification.md, "Metrics"); and the max of every landing whose
     # relayed point lay in A_i (the automaton clamps the others into A_i by design).
     assert relay["p95"] < TIP_RADIUS, relay
     unclamped = summary["relay_error_unclamped_m"]

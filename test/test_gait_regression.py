@@ -1,7 +1,7 @@
-"""Gait regression: short versions of the shipped scenarios (issue 6), direct layout.
+"""Gait regression: short versions of the shipped scenarios (docs/results.md), direct layout.
 
 The thresholds come from the runs of test/gait_short_runs.py with the shipped
-configuration (measured values in the comments, 2026-12-15, PyBullet 3.2.7); they leave a
+configuration (measured values in the comments, PyBullet 3.2.7); they leave a
 margin for machine noise, not for behaviour.  The direct layout gives the trajectories of
 the ROS layouts bit for bit (test_launch_graph.py), so this is the default layout's gait.
 The full-length runs are docs/results.md's (fcp-report --results).

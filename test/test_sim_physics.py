@@ -302,7 +302,7 @@ def test_shipped_scenarios_build_and_stand(name):
 
 
 def test_stairs_summary_counts_the_most_trunks_on_the_top_tread_during_the_run():
-    """'All N trunks above the top tread within 120 s' (issue 6): the most at once and when
+    """'All N trunks above the top tread within 120 s' (the stairs floor): the most at once and when
     all N first were, not only the count at the end (a body that walks on leaves the 4 m
     top tread again)."""
     from fcp_gait_ros.sim.run import SimulationRun

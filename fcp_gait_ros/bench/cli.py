@@ -32,7 +32,7 @@ commands).  Per run it reports
 ``--record``: each ROS layout runs a second time right after the first, as
 ``<layout>+record``, with ``fcp-launch --record`` (docs/bags.md); that run also gets
 ``bag_mb``, ``bag_mb_per_min`` (per sim minute) and ``record_overhead`` = 1 - its RTF / the
-plain run's RTF (issue 7's target: < 15 %).  Its trajectory must be the same too.
+plain run's RTF (target: < 15 %).  Its trajectory must be the same too.
 
 It prints a table and the load average next to it (wall-clock figures are only
 meaningful on an otherwise idle machine: see ``load_before`` / ``load_after``), and
@@ -59,10 +59,10 @@ __all__ = ["main", "build_parser", "run_layout", "machine_info", "LAYOUTS", "TAR
 
 PROG = "fcp-bench"
 LAYOUTS = ("direct", "single-process", "processes")
-#: issue 8's targets for N = 10 on a 2-core machine
+#: the benchmark's targets for N = 10 on a 2-core machine (docs/performance.md)
 TARGETS = {"processes_rtf": 1.0, "single_process_rtf": 2.0, "ros_vs_direct": 0.5,
            "processes_peak_rss_mb": 1536.0, "single_process_peak_rss_mb": 400.0, "deadline_misses": 0,
-           "record_overhead": 0.15}     # issue 7: recording slows the graph by less than 15 %
+           "record_overhead": 0.15}     # recording slows the graph by less than 15 % (docs/bags.md)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -159,7 +159,7 @@ class RunMetrics:
 
     # ------------------------------------------------------------------ summary
     def summary(self) -> dict:
-        """The metrics part of the run summary (issue 4 item 7 and issue 3 item 7)."""
+        """The metrics part of the run summary (the simulator's and the harness's)."""
         self._close_phase(self.ticks * self.dt)
         h0 = yaw_of(self.initial_pose[3:7]) if self.initial_pose is not None else 0.0
         d = (self.last_pose[:2] - self.initial_pose[:2]) if self.initial_pose is not None else np.zeros(2)

@@ -1,6 +1,6 @@
 """Scenario files (``config/scenarios/*.yaml``): the terrain and the teleop commands of a run.
 
-Schema (issue 4, extended backward-compatibly; docs/simulation.md, "Scenarios")::
+Schema (extended backward-compatibly; docs/simulation.md, "Terrains")::
 
     name: stairs              # string, required
     description: ...          # string, optional

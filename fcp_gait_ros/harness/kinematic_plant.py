@@ -1,4 +1,4 @@
-"""An idealised body for verifying the automata without dynamics (issue 3, item 7).
+"""An idealised body for verifying the automata without dynamics (docs/verification.md).
 
 The plant is a quasi-static compliant chain on flat ground; it sees only the legs'
 commands, like the simulator, and never reads the automata.

@@ -1,4 +1,4 @@
-"""Kinematic verification of the FCP automata (issue 3, item 7).
+"""Kinematic verification of the FCP automata (docs/verification.md).
 
     python -m fcp_gait_ros.harness.verify --ticks 20000 --segments 10 --commands forward,left,right --json
 

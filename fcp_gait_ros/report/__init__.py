@@ -1,4 +1,4 @@
-"""Figures and results of runs (issue 6 items 4-5, issue 7 item 5).
+"""Figures and results of runs: ``fcp-report`` (docs/results.md).
 
 * :mod:`fcp_gait_ros.report.data` -- :class:`RunData`, read from a run folder
   (``summary.json`` + ``history.npz`` of :class:`fcp_gait_ros.sim.run.SimulationRun`) or

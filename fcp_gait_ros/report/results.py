@@ -5,9 +5,9 @@ allows, ``--jobs`` runs at a time) flat, turn, stairs, rough with five heightfie
 and box, each for its scenario's duration (or ``--duration S``).  Every run gets a run
 folder (``runs/results/<run>/``: the exact scenario file it ran, ``summary.json``,
 ``history.npz`` and its figures); the stairs run also renders snapshots while it runs.
-Then ``docs/results.md`` gets the table of measured metrics, the floors of issue 6
-checked against them, the figures (copied to ``docs/figures/``), the machine, and the
-command that regenerates the page.
+Then ``docs/results.md`` gets the table of measured metrics, the floors (the minimum
+each scenario must reach) checked against them, the figures (copied to
+``docs/figures/``), the machine, and the command that regenerates the page.
 
 ``--layout processes`` runs each scenario with ``fcp-launch --layout processes
 --scenario FILE --run-dir DIR`` (the launcher writes the same run folder); snapshots then
@@ -330,7 +330,7 @@ def _phase(summary: dict, command: str) -> list[dict]:
 
 
 def floor_checks(results: Sequence[dict]) -> list[tuple[str, str, str, Optional[bool]]]:
-    """(floor, run, measured, passed) for the floors of issue 6; passed None: not measurable
+    """(floor, run, measured, passed) for the floors of the results page; passed None: not measurable
     (a run shorter than the floor's duration, or a failed run)."""
     rows = []
     by = {}
@@ -506,7 +506,7 @@ def write_results_md(results: Sequence[dict], path: Path, figures_dir: Path, *, 
         "both legs of a segment swing; RTF: sim time / wall time of the run (several runs "
         "shared the machine when `--jobs` > 1).",
         "",
-        "## Floors of issue 6",
+        "## Floors: the minimum each scenario must reach",
         "",
         "| floor | run | measured | holds |",
         "| --- | --- | --- | --- |",
@@ -514,7 +514,7 @@ def write_results_md(results: Sequence[dict], path: Path, figures_dir: Path, *, 
     for name, label, measured, passed in floor_checks(results):
         mark = "–" if passed is None else ("yes" if passed else "**no**")
         lines.append(f"| {name} | {label} | {measured} | {mark} |")
-    lines += ["", "Issue 6 asks for these in the default `processes` layout; the layout of this "
+    lines += ["", "The floors are set for the default `processes` layout; the layout of this "
               f"page is `{layout}` (the layouts give bit-identical trajectories).", ""]
     if copied:
         lines += ["## Figures", ""]

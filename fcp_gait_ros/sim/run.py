@@ -41,7 +41,7 @@ class SimulationRun:
 
     ``leg_states()`` gives the states of the current tick; ``advance(commands)`` records
     the commands' modes with the world state of that tick, applies them and steps one
-    control period.  ``summary()`` is the run summary (issue 4, item 7).
+    control period.  ``summary()`` is the run summary (``summary.json``).
     """
 
     def __init__(self, cfg, scenario: Scenario, gui: bool = False, keep_history: bool = True,
@@ -100,7 +100,7 @@ class SimulationRun:
         self.advance(self._pending)
 
     def _check_fall(self) -> None:
-        """Fallen (issue 4): a non-finite state, a trunk upside down, or a trunk lying on
+        """Fallen: a non-finite state, a trunk upside down, or a trunk lying on
         the terrain for FALL_CONTACT_S without a break."""
         sim = self.sim
         if not sim.is_finite():
@@ -135,9 +135,9 @@ class SimulationRun:
         return count
 
     def _track_on_top(self, poses) -> None:
-        """The most trunks on the top tread at once, and when all N first were: issue 6's
-        stairs floor is "all N trunks above the top tread within 120 s"; the most on top
-        at once is reported, since a body may walk off a finite top again."""
+        """The most trunks on the top tread at once, and when all N first were: the stairs
+        floor of the results page is "all N trunks above the top tread within 120 s"; the
+        most on top at once is reported, since a body may walk off a finite top again."""
         count = self.segments_on_top(poses)
         if count is None:
             return
