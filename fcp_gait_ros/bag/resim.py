@@ -11,7 +11,7 @@ Everything comes from the bag (bag/runmeta.py), nothing from the files on disk:
   gives (k, command) -- falling back to the ``/fcp/teleop`` words (``word@TICK``) and
   ``/cmd_vel``;
 
-then runs it in the direct layout (``lockstep.DirectLoop`` + ``runner.SimulationRun``, no
+then runs it in the direct layout (``lockstep.DirectLoop`` + ``sim.run.SimulationRun``, no
 ROS) and compares:
 
 * the trunk poses of every recorded ``/fcp/trunk_poses`` message (every

@@ -6,7 +6,7 @@ the rear leg's ``contact`` (segment < N); the partner's ``in_mode_4``; ``/fcp/st
 (segment 1).  Publications: its ``command`` (to the simulator), ``position`` (segment <
 N), ``contact`` (segment > 1), ``in_mode_4``.
 
-Lockstep (fcp_gait_ros/lockstep.py): the LegState of tick k is answered once the
+Lockstep (fcp_gait_ros/core/lockstep.py): the LegState of tick k is answered once the
 neighbour messages stamped k-1 are there (tick 0: controller.initial_outputs, no wait)
 and, for the first legs, the steering for tick k.  Messages are buffered by tick, so
 the result does not depend on arrival order; older ones are dropped.  The command is
