@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import pytest
 
-pytest.importorskip("pybullet")
-
 from gait_short_runs import box_centre_x, head_where_x_reaches, run_short  # noqa: E402  (test/ is on sys.path under pytest)
 
 pytestmark = pytest.mark.timeout(600)   # a 22 s sim run on a loaded 2-core machine

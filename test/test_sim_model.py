@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-pb = pytest.importorskip("pybullet")
+import pybullet as pb  # a hard dependency: a broken install fails here instead of skipping
 
 from fcp_gait_ros.core import kinematics  # noqa: E402
 from fcp_gait_ros.core.config import ConfigError, load_config  # noqa: E402

@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-pb = pytest.importorskip("pybullet")
+import pybullet as pb  # a hard dependency: a broken install fails here instead of skipping
 
 from fcp_gait_ros.core import kinematics, modes  # noqa: E402
 from fcp_gait_ros.core.allocation import candidate_points, probe_points  # noqa: E402
