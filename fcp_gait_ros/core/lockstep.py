@@ -9,22 +9,22 @@ but the clock and the teleop input, so there is no cycle; a command scheduled at
 holds from tick k.
 
 :class:`DirectLoop` runs that with plain objects in one process; the ROS layouts run it
-over topics (fcp_gait_ros/ros) and must give bit-identical trajectories.
-No rclpy or pybullet here.
+over topics (fcp_gait_ros/ros) and must give bit-identical trajectories.  Both decide what
+a leg computes a tick from with the same :class:`~fcp_gait_ros.core.tickjoin.TickJoin`
+per leg.  No rclpy or pybullet here.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 from typing import Callable, Iterable, Optional, Protocol, Sequence
 
-from fcp_gait_ros.core.automaton import NeighbourInputs
 from fcp_gait_ros.core.controller import LegController, LegOutputs, initial_outputs
 from fcp_gait_ros.core.frames import Side
-from fcp_gait_ros.core.messages import Command, LegCommand, LegState, SteeringCommand
+from fcp_gait_ros.core.messages import Command, LegCommand, LegState
 from fcp_gait_ros.core.operator_logic import Operator
+from fcp_gait_ros.core.tickjoin import Source, TickJoin
 
-__all__ = ["leg_ids", "leg_index", "neighbour_inputs", "Plant", "TickObserver",
-           "schedule_ticks", "DirectLoop"]
+__all__ = ["leg_ids", "leg_index", "Plant", "TickObserver", "schedule_ticks", "DirectLoop"]
 
 
 def leg_ids(segments: int) -> list[tuple[int, Side]]:
@@ -36,18 +36,17 @@ def leg_index(segment: int, side: Side) -> int:
     return 2 * (segment - 1) + side.index
 
 
-def neighbour_inputs(previous: Sequence[LegOutputs], segment: int, side: Side, segments: int,
-                     steering: Optional[SteeringCommand]) -> NeighbourInputs:
-    """The inputs of leg (segment, side) at tick k from all legs' outputs of tick k-1
-    (and, for the first legs, the operator's steering for tick k).
-
-    Only the fore leg, the rear leg and the coupled leg of the same segment are read.
-    """
-    fore = previous[leg_index(segment - 1, side)].fore_position if segment > 1 else None
-    rear = previous[leg_index(segment + 1, side)].contact if segment < segments else None
-    partner = previous[leg_index(segment, side.other)].in_mode_4
-    return NeighbourInputs(fore=fore, rear=rear, partner=partner,
-                           steering=steering if segment == 1 else None)
+def _receivers(segment: int, side: Side, segments: int) -> list[tuple[int, str, Source]]:
+    """Where the messages of leg (segment, side) go: (receiving leg's index, field of
+    LegOutputs, the source as the receiver sees it) -- the fore_position to the rear leg,
+    the contact to the fore leg, in_mode_4 to the coupled leg (docs/graph.md)."""
+    out = []
+    if segment < segments:
+        out.append((leg_index(segment + 1, side), "fore_position", Source.FORE))
+    if segment > 1:
+        out.append((leg_index(segment - 1, side), "contact", Source.REAR))
+    out.append((leg_index(segment, side.other), "in_mode_4", Source.PARTNER))
+    return out
 
 
 class Plant(Protocol):
@@ -68,7 +67,13 @@ def schedule_ticks(commands: Iterable[tuple[float, Command]], control_dt: float)
 
 @dataclass
 class DirectLoop:
-    """All 2N controllers and the operator called directly, with the lockstep semantics."""
+    """All 2N controllers and the operator called directly, with the lockstep semantics.
+
+    Every leg's inputs come out of its :class:`TickJoin`, as in a leg node.  A leg's
+    messages of tick k are offered to its neighbours' joins as soon as it has computed
+    tick k, so the legs after it meet a neighbour a tick ahead -- which the join's
+    buffering by tick stamp makes irrelevant.
+    """
     cfg: object
     plant: Plant
     schedule: list[tuple[int, Command]]
@@ -77,7 +82,12 @@ class DirectLoop:
     def __post_init__(self):
         n = self.cfg.robot.segments
         self.controllers = [LegController(self.cfg, i, s) for i, s in leg_ids(n)]
-        self.previous = [initial_outputs(self.cfg, i, s) for i, s in leg_ids(n)]
+        self.joins = [TickJoin(self.cfg, i, s) for i, s in leg_ids(n)]
+        #: every leg's messages of the last tick computed ("tick -1" before the first)
+        self.previous: list[LegOutputs] = [initial_outputs(self.cfg, i, s) for i, s in leg_ids(n)]
+        self._routes = [[(self.joins[j].offer, field, source) for j, field, source in _receivers(i, s, n)]
+                        for i, s in leg_ids(n)]
+        self._steered = [self.joins[leg_index(1, s)].offer for s in (Side.LEFT, Side.RIGHT)]
         self.operator = Operator(self.cfg)
         self._pending = list(self.schedule)
         self.tick = 0
@@ -88,15 +98,21 @@ class DirectLoop:
 
     def step(self) -> list[LegCommand]:
         """Run tick k; returns the commands of tick k."""
-        k, n = self.tick, self.cfg.robot.segments
+        k = self.tick
         self._apply_schedule(k)
         steering = self.operator.steering(k)
+        for offer in self._steered:
+            offer(Source.STEERING, k, steering)
         states = self.plant.leg_states(k)
         commands, outputs = [], []
-        for controller, state in zip(self.controllers, states):
-            inputs = neighbour_inputs(self.previous, controller.segment, controller.side, n,
-                                      steering)
-            command, out = controller.step(state, inputs)
+        for controller, join, routes, state in zip(self.controllers, self.joins, self._routes, states):
+            ready = join.offer(Source.STATE, k, state)
+            if ready is None:       # cannot happen: every message of tick k-1 was offered
+                raise RuntimeError(f"tick {k}: leg {state.side.value}{state.segment} lacks "
+                                   f"{[s.label for s in join.missing()]}")
+            command, out = controller.step(ready.state, ready.inputs)
+            for offer, field, source in routes:
+                offer(source, k, getattr(out, field))
             commands.append(command)
             outputs.append(out)
         for observe in self.observers:

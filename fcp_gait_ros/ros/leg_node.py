@@ -6,13 +6,15 @@ the rear leg's ``contact`` (segment < N); the partner's ``in_mode_4``; ``/fcp/st
 (segment 1).  Publications: its ``command`` (to the simulator), ``position`` (segment <
 N), ``contact`` (segment > 1), ``in_mode_4``.
 
-Lockstep (fcp_gait_ros/lockstep.py): the LegState of tick k is answered once the
-neighbour messages stamped k-1 are there (tick 0: controller.initial_outputs, no wait)
-and, for the first legs, the steering for tick k.  Messages are buffered by tick, so
-the result does not depend on arrival order; older ones are dropped.  The command is
-published first (the simulator waits for it), then the three neighbour messages of
-tick k.  A neighbour message missing for ``sim.neighbour_deadline_s`` of wall time is
-replaced by the latest one received (warned once per neighbour).
+Lockstep: which messages tick k is computed from is decided by the pure
+:class:`fcp_gait_ros.core.tickjoin.TickJoin` (the direct loop uses the same class): the
+LegState of tick k is answered once the neighbour messages stamped k-1 are there (tick 0:
+controller.initial_outputs, no wait) and, for the first legs, the steering for tick k;
+what no later tick can use is dropped before it is decoded.  This node only decodes,
+offers, and on a ready tick steps the controller and publishes: the command first (the
+simulator waits for it), then the neighbour messages of tick k.  A one-shot wall-clock
+timer of ``sim.neighbour_deadline_s``, armed while the join waits, lets it replace a
+missing neighbour message by the latest one received (warned once per neighbour).
 
 The node's time is the tick of its LegState, never the wall clock; it does not
 subscribe to /clock (a /clock subscription per leg node would add 2N deliveries per
@@ -30,10 +32,10 @@ import sys
 import time
 from typing import Optional
 
-from fcp_gait_ros.core.automaton import NeighbourInputs
 from fcp_gait_ros.core.config import ConfigError
-from fcp_gait_ros.core.controller import LegController, initial_outputs
+from fcp_gait_ros.core.controller import LegController
 from fcp_gait_ros.core.frames import Side, leg_name
+from fcp_gait_ros.core.tickjoin import ReadyTick, Source, TickJoin
 from fcp_gait_ros.ros import cdr
 from fcp_gait_ros.ros.common import (EXIT_USAGE, ReadyReporter, StopFlag, die_with_parent, fail,
                                      init_context, make_executor, shutdown, spin_until, split_ros_args)
@@ -89,17 +91,7 @@ class LegNode:
         q = qos()
 
         self.has_fore, self.has_rear, self.is_first = segment > 1, segment < n, segment == 1
-        # neighbour buffers: tick -> dataclass; tick -1 = the initial state of VI.A
-        self._fore = {-1: initial_outputs(cfg, segment - 1, side).fore_position} if self.has_fore else None
-        self._rear = {-1: initial_outputs(cfg, segment + 1, side).contact} if self.has_rear else None
-        self._partner = {-1: initial_outputs(cfg, segment, side.other).in_mode_4}
-        self._steering: Optional[dict] = {} if self.is_first else None
-        self._states: dict[int, object] = {}
-        self._latest = {"fore": None, "rear": None, "partner": None, "steering": None}
-        self.next_tick = 0
-        self.ticks_done = 0
-        self.late_neighbours: dict[str, int] = {}
-        self._wait_since: Optional[float] = None
+        self.join = TickJoin(cfg, segment, side, self.deadline_s)
 
         # publishers: the messages go out as serialized CDR bytes (fcp_gait_ros/ros/cdr.py)
         self._frame = frame.encode()
@@ -131,99 +123,78 @@ class LegNode:
         pubs = [self.pub_command, self.pub_in_mode_4] + [p for p in (self.pub_position, self.pub_contact) if p]
         self.ready = ReadyReporter(node, [(p, 1) for p in pubs], [(s, 1) for s in subs])
 
-        # one-shot deadline timer, armed only while waiting for a neighbour
+        # one-shot deadline timer, armed only while the join waits for a neighbour
         self._deadline_timer = node.create_timer(self.deadline_s, self._on_deadline)
         self._deadline_timer.cancel()
-        self._names = {"fore": leg_name(segment - 1, side) if self.has_fore else "",
-                       "rear": leg_name(segment + 1, side) if self.has_rear else "",
-                       "partner": leg_name(segment, side.other), "steering": "operator"}
+        self._timer_armed = False
+        self._names = {Source.FORE: leg_name(segment - 1, side) if self.has_fore else "",
+                       Source.REAR: leg_name(segment + 1, side) if self.has_rear else "",
+                       Source.PARTNER: leg_name(segment, side.other), Source.STEERING: "operator"}
+
+    @property
+    def ticks_done(self) -> int:
+        return self.join.ticks_done
+
+    @property
+    def late_neighbours(self) -> dict[str, int]:
+        """Ticks answered with a neighbour's latest message instead of its missing one."""
+        return self.join.late
 
     # ------------------------------------------------------------------ callbacks
-    # Every callback receives serialized bytes; a stale message (older than what the next
-    # tick needs) is dropped before it is decoded.
+    # Every callback receives serialized bytes; what the join cannot use any more (older
+    # than what the next tick needs) is dropped before it is decoded.  The state is
+    # decoded only when its tick is answered.
     def _on_state(self, data: bytes) -> None:
-        self._states[cdr.tick_of(data)] = data
-        self._try()
+        self._offer(Source.STATE, data, None)
 
     def _on_fore(self, data: bytes) -> None:
-        tick = cdr.tick_of(data)
-        if tick >= self.next_tick - 1:
-            self._fore[tick] = cdr.decode_fore_position(data)
-            self._try()
+        self._offer(Source.FORE, data, cdr.decode_fore_position)
 
     def _on_rear(self, data: bytes) -> None:
-        tick = cdr.tick_of(data)
-        if tick >= self.next_tick - 1:
-            self._rear[tick] = cdr.decode_contact(data)
-            self._try()
+        self._offer(Source.REAR, data, cdr.decode_contact)
 
     def _on_partner(self, data: bytes) -> None:
-        tick = cdr.tick_of(data)
-        if tick >= self.next_tick - 1:
-            self._partner[tick] = cdr.decode_in_mode_4(data)
-            self._try()
+        self._offer(Source.PARTNER, data, cdr.decode_in_mode_4)
 
     def _on_steering(self, data: bytes) -> None:
-        tick = cdr.tick_of(data)
-        if tick >= self.next_tick:
-            self._steering[tick] = cdr.decode_steering(data)
-            self._try()
+        self._offer(Source.STEERING, data, cdr.decode_steering)
 
-    # ------------------------------------------------------------------ lockstep
-    def _try(self, force: bool = False) -> None:
-        states = self._states
-        if not states:
+    def _offer(self, source: Source, data: bytes, decode) -> None:
+        tick = cdr.tick_of(data)
+        join = self.join
+        if not join.wants(source, tick):
             return
-        k = max(states) if len(states) > 1 else next(iter(states))
-        if k < self.next_tick:          # a duplicate or stale state
-            states.clear()
-            return
-        prev = k - 1
-        fore = rear = steering = None
-        if self.has_fore:
-            fore = self._fore.get(prev)
-        if self.has_rear:
-            rear = self._rear.get(prev)
-        partner = self._partner.get(prev)
-        if self.is_first:
-            steering = self._steering.get(k)
-        missing = [w for w, v, need in (("fore", fore, self.has_fore), ("rear", rear, self.has_rear),
-                                        ("partner", partner, True), ("steering", steering, self.is_first))
-                   if need and v is None]
-        if missing:
-            if not force:
-                if self._wait_since is None:
-                    self._wait_since = time.monotonic()
-                    self._deadline_timer.reset()
-                return
-            # deadline passed: the latest message of each missing neighbour
-            for w in missing:
-                self.late_neighbours[w] = self.late_neighbours.get(w, 0) + 1
-                if self.late_neighbours[w] == 1:
-                    self.log.warning(f"tick {k}: no {w} message of tick "
-                                     f"{k if w == 'steering' else prev} from {self._names[w]} within "
-                                     f"{self.deadline_s} s; using the latest one it sent "
-                                     "(warned once per neighbour)")
-            buf = {"fore": self._fore, "rear": self._rear, "partner": self._partner, "steering": self._steering}
-            for w in missing:
-                b = buf[w]
-                latest = self._latest[w]
-                if b:
-                    latest = b[max(b)]
-                if w == "fore":
-                    fore = latest
-                elif w == "rear":
-                    rear = latest
-                elif w == "partner":
-                    partner = latest
-                else:
-                    steering = latest
-        if self._wait_since is not None:
-            self._wait_since = None
+        ready = join.offer(source, tick, data if decode is None else decode(data), now=time.monotonic())
+        if ready is not None:
+            self._answer(ready)
+        elif join.waiting and not self._timer_armed:
+            self._deadline_timer.reset()
+            self._timer_armed = True
+
+    def _on_deadline(self) -> None:
+        self._deadline_timer.cancel()
+        self._timer_armed = False
+        ready = self.join.expire(time.monotonic())
+        if ready is not None:
+            self._answer(ready)
+        elif self.join.waiting:                 # woke a little early: wait the rest
+            self._deadline_timer.reset()
+            self._timer_armed = True
+
+    # ------------------------------------------------------------------ a ready tick
+    def _answer(self, ready: ReadyTick) -> None:
+        if self._timer_armed:
             self._deadline_timer.cancel()
-        state = cdr.decode_leg_state(states.pop(k))
-        states.clear()
-        command, out = self.controller.step(state, NeighbourInputs(fore, rear, partner, steering))
+            self._timer_armed = False
+        k = ready.tick
+        for source in ready.replaced:
+            if self.join.late[source.label] == 1:
+                wanted = TickJoin.wanted_tick(source, k)
+                self.log.warning(f"tick {k}: no {source.label} message of tick {wanted} from "
+                                 f"{self._names[source]} within {self.deadline_s} s; using the "
+                                 "latest one it sent (warned once per neighbour)")
+        state = cdr.decode_leg_state(ready.state)
+        command, out = self.controller.step(state, ready.inputs)
         # the simulator's critical path first
         stamp, frame = k * self._dt_ns, self._frame
         self.pub_command.publish(cdr.encode_leg_command(command, stamp, frame))
@@ -232,29 +203,6 @@ class LegNode:
             self.pub_position.publish(cdr.encode_fore_position(out.fore_position, stamp, frame))
         if self.pub_contact is not None:
             self.pub_contact.publish(cdr.encode_contact(out.contact, stamp, frame))
-        # keep only what a later tick can use (k itself and newer)
-        for w, b in (("fore", self._fore), ("rear", self._rear), ("partner", self._partner)):
-            if b is not None and b:
-                if prev in b:
-                    self._latest[w] = b[prev]
-                for t in [t for t in b if t < k]:
-                    del b[t]
-        if self._steering is not None and self._steering:
-            if k in self._steering:
-                self._latest["steering"] = self._steering[k]
-            for t in [t for t in self._steering if t <= k]:
-                del self._steering[t]
-        self.next_tick = k + 1
-        self.ticks_done += 1
-
-    def _on_deadline(self) -> None:
-        self._deadline_timer.cancel()
-        if self._wait_since is None:
-            return
-        if time.monotonic() - self._wait_since < self.deadline_s * 0.999:
-            self._deadline_timer.reset()
-            return
-        self._try(force=True)
 
     def destroy(self) -> None:
         self.node.destroy_node()
