@@ -11,8 +11,8 @@
   origin); an unclamped answer reaches the target exactly, an out-of-reach one is
   flagged and lands on the reachable point the clamp chose.
 * Eq. (2)-(4): P_new_i is the fore leg's contact point moved 2R backward (along the
-  fore leg's x) and carried rigidly into C_i (frames.fore_to_leg), leg_to_fore inverts
-  fore_to_leg; and in the world frame, with two trunk poses built from
+  fore leg's x) and carried rigidly into C_i (frames.fore_to_leg: distances and
+  handedness kept); and in the world frame, with two trunk poses built from
   frames.intersegment_rotation_trunk and the joint at +L in trunk i / -L in trunk i-1,
   the fore point equals the rear leg's P_new mapped to the world minus 2R along the
   fore leg's backward axis.
@@ -156,12 +156,12 @@ def test_new_contact_point_is_the_fore_point_moved_2r_back_and_carried_rigidly(p
 
 @settings(max_examples=300, deadline=None)
 @given(p=points, yaw=angles_small, pitch=angles_small, side=sides)
-def test_leg_to_fore_inverts_fore_to_leg(p, yaw, pitch, side):
+def test_fore_to_leg_is_rigid(p, yaw, pitch, side):
     there = frames.fore_to_leg(p, yaw, pitch, side, W, L)
-    assert np.allclose(frames.leg_to_fore(there, yaw, pitch, side, W, L), p, atol=1e-12)
-    assert np.allclose(frames.fore_to_leg(frames.leg_to_fore(p, yaw, pitch, side, W, L),
-                                          yaw, pitch, side, W, L), p, atol=1e-12)
-    # rigid: distances are kept
+    e = [frames.fore_to_leg(p + u, yaw, pitch, side, W, L) - there for u in np.eye(3)]
+    # the images of the unit steps are orthonormal and right-handed: a proper rigid motion
+    assert np.allclose(np.array(e) @ np.array(e).T, np.eye(3), atol=1e-12)
+    assert np.allclose(np.cross(e[0], e[1]), e[2], atol=1e-12)
     q = p + np.array([0.1, -0.2, 0.3])
     d = frames.fore_to_leg(q, yaw, pitch, side, W, L) - there
     assert math.isclose(float(np.linalg.norm(d)), float(np.linalg.norm(q - p)), rel_tol=1e-12)
@@ -240,6 +240,28 @@ def test_stance_desired_point_at_the_target_and_with_a_huge_delta():
     assert np.array_equal(modes.stance_desired_point(t, t, 0.02), t)
     assert np.array_equal(modes.stance_desired_point(t - 1e-15, t, 0.02), t)
     assert np.array_equal(modes.stance_desired_point(np.zeros(3), t, 1e9), t)
+
+
+# ----------------------------------------------------------------------------- eq. (1)
+
+@settings(max_examples=300, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), scale=st.sampled_from([1e-3, 1.0, 1e3]))
+def test_pd_torque_is_eq_1_saturated_and_the_in_place_form_gives_the_same_bits(seed, scale):
+    """Eq. (1) tau = K_p (theta_hat - theta) - K_d dtheta, clipped at the motor limit; the
+    simulator's in-place form (``out``, a view of its torque vector) is bit-identical."""
+    rng = np.random.default_rng(seed)
+    desired, angle, velocity = (scale * rng.normal(size=12) for _ in range(3))
+    kp, kd, limit = CFG.gait.kp, CFG.gait.kd, CFG.robot.motor_torque_limit_nm
+    expected = np.clip(kp * (desired - angle) - kd * velocity, -limit, limit)
+    assert modes.pd_torque(kp, kd, desired, angle, velocity, limit).tobytes() == expected.tobytes()
+    torques = np.full(20, 7.0)
+    view = torques[4:16]
+    assert modes.pd_torque(kp, kd, desired, angle, velocity, limit, out=view) is view
+    assert view.tobytes() == expected.tobytes()
+    assert np.all(torques[:4] == 7.0) and np.all(torques[16:] == 7.0)      # only the view written
+    free = modes.pd_torque(kp, kd, list(desired), list(angle), list(velocity))   # no limit
+    assert free.tobytes() == (kp * (desired - angle) - kd * velocity).tobytes()
+    assert np.all(np.abs(expected) <= limit)
 
 
 # ----------------------------------------------------------------------------- section V

@@ -50,7 +50,7 @@ import numpy as np
 
 from fcp_gait_ros.core import modes
 from fcp_gait_ros.core.allocation import new_first_contact_point, turn_angle
-from fcp_gait_ros.core.control_area import clamp_to_area, control_area, fore_tip_in_area1, tip_in_box
+from fcp_gait_ros.core.control_area import clamp_to_area, control_area, fore_tip_in_area1
 from fcp_gait_ros.core.frames import Side
 from fcp_gait_ros.core.messages import (NAN3, AllocationMode, Command, Contact, ForeLegPosition, InMode4,
                                    LegState, SteeringCommand)

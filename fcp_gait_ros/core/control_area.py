@@ -16,16 +16,13 @@ Area 3.  No rclpy or pybullet here.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional
 
 import numpy as np
 
-from fcp_gait_ros.core.frames import Side, backward_sign, fore_to_leg, leg_to_fore
+from fcp_gait_ros.core.frames import Side, backward_sign, fore_to_leg
 from fcp_gait_ros.core import kinematics
 
-__all__ = ["Cuboid", "control_area", "in_area", "area_of", "tip_in_box", "fore_tip_in_area1",
-           "clamp_to_area",
-           "unreachable_corners"]
+__all__ = ["Cuboid", "control_area", "fore_tip_in_area1", "clamp_to_area", "unreachable_corners"]
 
 
 @dataclass(frozen=True)
@@ -34,9 +31,9 @@ class Cuboid:
     lower: tuple[float, float, float]
     upper: tuple[float, float, float]
 
-    def contains(self, p, margin: float = 0.0) -> bool:
-        """True if p lies in the box grown by ``margin`` on every face."""
-        return all(lo - margin <= float(v) <= hi + margin for v, lo, hi in zip(p, self.lower, self.upper))
+    def contains(self, p) -> bool:
+        """True if p lies in the box (faces included)."""
+        return all(lo <= float(v) <= hi for v, lo, hi in zip(p, self.lower, self.upper))
 
     def corners(self) -> list[tuple[float, float, float]]:
         return [(x, y, z) for x in (self.lower[0], self.upper[0])
@@ -50,40 +47,6 @@ def control_area(cfg) -> Cuboid:
     y_min = robot.trunk.width_m / 2.0 - robot.half_width_m
     return Cuboid((-area.lx_m / 2.0, y_min, -area.lz_m / 2.0),
                   (area.lx_m / 2.0, y_min + area.ly_m, area.lz_m / 2.0))
-
-
-def in_area(cfg, p) -> bool:
-    """True if the point p (C_i^s) lies in the control area A_i."""
-    return control_area(cfg).contains(p)
-
-
-def area_of(cfg, p, side: Side, fore_angles: Optional[tuple[float, float]],
-            rear_angles: Optional[tuple[float, float]]) -> int:
-    """1, 2 or 3 for a point p of A_i in C_i^s, 0 if p is outside A_i.
-
-    ``fore_angles`` = (phi_i, psi_i) of the joint to the fore trunk (None for the first
-    leg), ``rear_angles`` = (phi_{i+1}, psi_{i+1}) of the joint to the rear trunk (None for
-    the end leg).  A point in both overlaps (only possible with very short segments)
-    counts as Area 1.
-    """
-    box = control_area(cfg)
-    if not box.contains(p):
-        return 0
-    w, l = cfg.robot.half_width_m, cfg.robot.joint_offset_m
-    if fore_angles is not None and box.contains(leg_to_fore(p, *fore_angles, side, w, l)):
-        return 1
-    if rear_angles is not None and box.contains(fore_to_leg(p, *rear_angles, side, w, l)):
-        return 3
-    return 2
-
-
-def tip_in_box(cfg, box: Cuboid, p) -> bool:
-    """The leg tip, a sphere of the tip radius centred at p, has entered ``box``.
-
-    A tip standing on flat ground has its centre exactly on the bottom face of A_i, and
-    P_target lies on an edge: testing the centre alone would let rounding decide.
-    """
-    return box.contains(p, margin=cfg.robot.tip.radius_m)
 
 
 def fore_tip_in_area1(cfg, fore_tip, yaw: float, pitch: float, side: Side) -> bool:

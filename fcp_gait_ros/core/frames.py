@@ -26,9 +26,9 @@ import numpy as np
 
 __all__ = [
     "Side", "backward_sign", "leg_axes", "leg_origin", "leg_name",
-    "rot_x", "rot_y", "rot_z", "trunk_to_leg_rotation",
+    "rot_y", "rot_z",
     "intersegment_rotation_trunk", "intersegment_rotation_leg",
-    "fore_to_leg", "leg_to_fore",
+    "fore_to_leg",
 ]
 
 
@@ -75,16 +75,6 @@ def leg_origin(side: Side, half_width: float) -> np.ndarray:
     return np.array([0.0, half_width if side is Side.LEFT else -half_width, 0.0])
 
 
-def trunk_to_leg_rotation(side: Side) -> np.ndarray:
-    """Rotation taking trunk-frame vectors to leg-frame vectors (M_s transposed)."""
-    return leg_axes(side).T
-
-
-def rot_x(a: float) -> np.ndarray:
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
-
-
 def rot_y(a: float) -> np.ndarray:
     c, s = math.cos(a), math.sin(a)
     return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
@@ -119,13 +109,3 @@ def fore_to_leg(point_fore: np.ndarray, yaw: float, pitch: float, side: Side,
     w = np.array([p[0] - sigma * joint_offset, p[1] + half_width, p[2]])
     b = np.array([-sigma * joint_offset, -half_width, 0.0])
     return intersegment_rotation_leg(yaw, pitch, side) @ w + b
-
-
-def leg_to_fore(point_leg: np.ndarray, yaw: float, pitch: float, side: Side,
-                half_width: float, joint_offset: float) -> np.ndarray:
-    """Inverse of :func:`fore_to_leg`: a point of C_i^s expressed in C_{i-1}^s."""
-    sigma = backward_sign(side)
-    p = np.asarray(point_leg, dtype=float)
-    b = np.array([-sigma * joint_offset, -half_width, 0.0])
-    w = intersegment_rotation_leg(yaw, pitch, side).T @ (p - b)
-    return np.array([w[0] + sigma * joint_offset, w[1] - half_width, w[2]])

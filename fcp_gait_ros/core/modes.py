@@ -129,10 +129,19 @@ def crossed_end_line(tip, side: Side, end_line_x: float) -> bool:
     return backward_sign(side) * float(tip[0]) >= end_line_x
 
 
-def pd_torque(kp: float, kd: float, desired_angle, angle, velocity, limit: float | None = None):
-    """Eq. (1): tau_m = K_p (theta_hat_m - theta_m) - K_d dtheta_m, optionally saturated."""
-    tau = kp * (np.asarray(desired_angle, dtype=float) - np.asarray(angle, dtype=float)) \
-        - kd * np.asarray(velocity, dtype=float)
+def pd_torque(kp: float, kd: float, desired_angle, angle, velocity, limit: float | None = None,
+              out: np.ndarray | None = None) -> np.ndarray:
+    """Eq. (1): tau_m = K_p (theta_hat_m - theta_m) - K_d dtheta_m, optionally saturated
+    at +-``limit``.
+
+    With ``out`` (a float64 array of the arguments' shape, e.g. a view into the
+    simulator's torque vector) the torque is computed in place there, allocating only
+    K_d dtheta_m: the simulator calls this every physics step for all 6N motors.  Both
+    ways give the same bits.
+    """
+    tau = np.subtract(desired_angle, angle, out=out, dtype=float)
+    tau *= kp
+    tau -= np.multiply(velocity, kd, dtype=float)
     if limit is not None:
-        tau = np.clip(tau, -limit, limit)
+        np.clip(tau, -limit, limit, out=tau)
     return tau

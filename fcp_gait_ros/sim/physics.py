@@ -352,9 +352,7 @@ class Simulation:
         q, v = self._read_joints()
         nm = self._nm
         tau = self._tau
-        # eq. (1), the same operations as modes.pd_torque (bit for bit), without its
-        # per-call conversions
-        tau[:nm] = np.clip(self._kp * (self._desired - q[:nm]) - self._kd * v[:nm], -self._limit, self._limit)
+        modes.pd_torque(self._kp, self._kd, self._desired, q[:nm], v[:nm], self._limit, out=tau[:nm])  # eq. (1)
         tau[nm:] = -self._k * q[nm:] - self._d * v[nm:]
         p.setJointMotorControlArray(body, self._joints, p.TORQUE_CONTROL, forces=tau.tolist(),
                                     physicsClientId=c)
