@@ -1,8 +1,10 @@
-"""The Mealy automata of Fig. 7, transition by transition (issue 3: first, middle, end legs).
+"""The Mealy automata of Fig. 7, transition by transition (first, middle, end legs).
 
 Every test builds LegState / NeighbourInputs by hand and steps one automaton (or the two
 of one segment, exchanging their In-Mode-4 messages with one tick of delay, as the
-lockstep loop does).  Pinned here, with the readings automaton.py documents:
+lockstep loop does).  The configuration is the tests' own (``CFG`` below): the paper's
+values with the mechanisms under test switched on here, so retuning the shipped file
+changes no test; a test about another setting says so with ``replace_flat``.  Pinned here, with the readings automaton.py documents:
 
 * 4 -> 1 only on a rear ``Contact`` (the landing counter grew), after a one-tick announce
   (``ready_to_leave``), with the coupled leg in stance; ties go to the leg that left
@@ -25,22 +27,39 @@ import numpy as np
 import pytest
 
 from fcp_gait_ros.core import allocation, modes
-from fcp_gait_ros.core.automaton import (EndLegAutomaton, FirstLegAutomaton, LegAutomaton,
-                                    MiddleLegAutomaton, Mode, NeighbourInputs, Role, Transition,
-                                    has_priority, make_automaton, role_of)
-from fcp_gait_ros.core.config import load_config, replace_flat
+from fcp_gait_ros.core.automaton import (EndLegAutomaton, Event, FirstLegAutomaton, LegAutomaton,
+                                         MiddleLegAutomaton, Mode, NeighbourInputs, Role, Transition,
+                                         has_priority, make_automaton, role_of)
+from fcp_gait_ros.core.config import flatten, load_config, paper_overlay_path, replace_flat
+from fcp_gait_ros.core.mechanisms import (SWITCHES, BraceAtTarget, HoldSupport, LoadSharing, Mechanism,
+                                          SingleStanceHold, mechanisms_of, stance_law)
 from fcp_gait_ros.core.frames import Side, backward_sign
 from fcp_gait_ros.core.messages import (NAN3, AllocationMode, Command, Contact, ForeLegPosition,
                                    InMode4, LegState)
 
-CFG = load_config()
+#: The paper (config/paper.yaml over the schema's file: Table II's values, every mechanism
+#: off) ...
+PAPER = load_config(overlays=[paper_overlay_path()])
+#: ... with the mechanisms most tests here are about switched on, and none else: lift only
+#: when the fore point is in reach (no timeout), legs 2..N approach from above, stance =
+#: eq. (5) + single-stance hold + brace at target + hold support (no load sharing).
+MECHANISMS = {
+    "gait.lift_when_fore_ready": True,
+    "gait.fore_ready_timeout_s": 0.0,
+    "gait.allocation.reach_timeout_s": 0.0,
+    "gait.landing.approach_height_m": 0.02,
+    "gait.stance.hold_support": True,
+    "gait.stance.brace_at_target": True,
+    "gait.stance.propel_in_single_stance": False,
+    "gait.stance.load_gain_m": 0.0,
+    "gait.in_mode_4_guard": "partner_in_stance",
+}
+CFG = replace_flat(PAPER, MECHANISMS)
 N = CFG.robot.segments
 GAIT = CFG.gait
 W, L = CFG.robot.half_width_m, CFG.robot.joint_offset_m
 DEPTH = GAIT.control_area.lz_m / 2.0          # ground depth under a level trunk
 IDENTITY = np.array([0.0, 0.0, 0.0, 1.0])
-#: the shipped file without load sharing: the held depth is L_z/2 exactly
-CFG_NO_LOAD = replace_flat(CFG, {"gait.stance.load_gain_m": 0.0})
 
 
 def leg_state(segment, side, tip, contact=True, tick=0, yaw=0.0, trunk_x=0.0, probe=None):
@@ -98,21 +117,21 @@ def _table(cls):
 def test_transition_tables_of_fig_7():
     assert _table(MiddleLegAutomaton) == [
         (1, 2, None, ()),
-        (2, 3, None, ("Update",)),
-        (3, 4, "Touchdown", ("InheritDelta", "Contact")),
-        (4, 1, "Contact", ("ConsumeContact",)),
+        (2, 3, None, (Event.UPDATE,)),
+        (3, 4, Event.TOUCHDOWN, (Event.INHERIT_DELTA, Event.CONTACT)),
+        (4, 1, Event.CONTACT, (Event.CONSUME_CONTACT,)),
     ]
     assert _table(EndLegAutomaton) == [
         (1, 2, None, ()),
-        (2, 3, None, ("Update",)),
-        (3, 4, "Touchdown", ("InheritDelta", "Contact")),
+        (2, 3, None, (Event.UPDATE,)),
+        (3, 4, Event.TOUCHDOWN, (Event.INHERIT_DELTA, Event.CONTACT)),
         (4, 1, None, ()),                                     # End line: no rear leg, no event
     ]
     assert _table(FirstLegAutomaton) == [
         (1, 2, None, ()),
-        (2, 3, None, ("Reach",)),                             # P_new_1 is its own, no Update
-        (3, 4, "Touchdown", ("InheritDelta", "Contact")),
-        (4, 1, "Contact", ("ConsumeContact", "Allocate")),
+        (2, 3, None, (Event.REACH,)),                         # P_new_1 is its own, no Update
+        (3, 4, Event.TOUCHDOWN, (Event.INHERIT_DELTA, Event.CONTACT)),
+        (4, 1, Event.CONTACT, (Event.CONSUME_CONTACT, Event.ALLOCATE)),
     ]
     for cls in (MiddleLegAutomaton, EndLegAutomaton, FirstLegAutomaton):
         assert len(cls.transition_table()) == 4
@@ -133,7 +152,7 @@ def test_event_driven_transitions_are_tried_before_guard_only_ones():
     class Both(MiddleLegAutomaton):
         TRANSITIONS = (
             Transition(Mode.STANCE, Mode.MIDAIR, None, lambda a, t: True, (), "guard only"),
-            Transition(Mode.STANCE, Mode.LEAVING, "Contact", lambda a, t: True, (), "event"),
+            Transition(Mode.STANCE, Mode.LEAVING, Event.CONTACT, lambda a, t: True, (), "event"),
         )
     a = Both(CFG, 3, Side.LEFT)
     r = a.step(leg_state(3, Side.LEFT, stance_tip(Side.LEFT)), middle_inputs(3, Side.LEFT, rear=1))
@@ -151,7 +170,7 @@ def test_middle_leg_leaves_on_rear_contact_after_announcing(side):
     a = MiddleLegAutomaton(CFG, seg, side)
     tip = stance_tip(side)
     r = a.step(leg_state(seg, side, tip, tick=0), middle_inputs(seg, side, rear=0))
-    assert r.mode is Mode.STANCE and r.fired is None and "InMode4" in r.out_events
+    assert r.mode is Mode.STANCE and r.fired is None and Event.IN_MODE_4 in r.out_events
     assert r.in_mode_4.in_mode_4 and not r.in_mode_4.ready_to_leave
     # the rear leg landed: Contact.  First tick: announce only.
     r = a.step(leg_state(seg, side, tip, tick=1), middle_inputs(seg, side, rear=1))
@@ -159,7 +178,7 @@ def test_middle_leg_leaves_on_rear_contact_after_announcing(side):
     # next tick, partner in stance and not announcing: leave
     r = a.step(leg_state(seg, side, tip, tick=2), middle_inputs(seg, side, rear=1))
     assert r.mode is Mode.LEAVING and (int(r.fired.source), int(r.fired.target)) == (4, 1)
-    assert "ConsumeContact" in r.out_events and a.rear_count_seen == 1
+    assert Event.CONSUME_CONTACT in r.out_events and a.rear_count_seen == 1
     assert not r.in_mode_4.in_mode_4 and not r.in_mode_4.ready_to_leave
     assert np.allclose(r.desired_tip, modes.midair_point(GAIT, side))
     assert np.all(np.isnan(r.fore_position.contact_point))          # not a contact point any more
@@ -194,8 +213,7 @@ def test_contact_stays_pending_while_the_partner_swings():
 
 
 def test_contact_stays_pending_until_the_fore_point_is_in_reach():
-    """gait.lift_when_fore_ready (shipped): no announce while the fore point is out of reach."""
-    assert GAIT.lift_when_fore_ready
+    """gait.lift_when_fore_ready (on in CFG): no announce while the fore point is out of reach."""
     side, seg = Side.RIGHT, 3
     a = MiddleLegAutomaton(CFG, seg, side)
     tip = stance_tip(side)
@@ -220,7 +238,7 @@ def test_contact_stays_pending_until_the_fore_point_is_in_reach():
 def test_fore_ready_timeout_lifts_a_leg_whose_fore_point_stays_out_of_reach():
     """gait.fore_ready_timeout_s: a leg whose rear Contact is pending but whose fore point
     stays out of reach (a body that cannot advance) leaves after waiting that long, as
-    Fig. 7 has it; 0 (shipped) waits for ever."""
+    Fig. 7 has it; 0 (CFG) waits for ever."""
     side, seg, timeout = Side.LEFT, 3, 0.5
     wait_ticks = round(timeout / CFG.sim.control_dt_s)
     cfg = replace_flat(CFG, {"gait.fore_ready_timeout_s": timeout})
@@ -316,25 +334,25 @@ def test_middle_leg_swing_and_landing(side):
     near = p_up + np.array([0.0, 0.0, 0.9 * GAIT.midair_tolerance_m])
     r = a.step(leg_state(seg, side, near, contact=False), middle_inputs(seg, side, fore_x=OUT_OF_REACH))
     assert r.mode is Mode.MIDAIR and (int(r.fired.source), int(r.fired.target)) == (1, 2)
-    assert "Get" in r.out_events and np.allclose(a.fore_seen, back(side, OUT_OF_REACH))
+    assert Event.GET in r.out_events and np.allclose(a.fore_seen, back(side, OUT_OF_REACH))
     # 2: fore tip not yet in Area 1 / fore leg swinging: stay at P_up, Get every tick
     for fore_x, fore_mode in ((OUT_OF_REACH, Mode.STANCE), (IN_REACH, Mode.APPROACHING)):
         r = a.step(leg_state(seg, side, p_up, contact=False),
                    middle_inputs(seg, side, fore_x=fore_x, fore_mode=fore_mode))
-        assert r.mode is Mode.MIDAIR and r.fired is None and "Get" in r.out_events
+        assert r.mode is Mode.MIDAIR and r.fired is None and Event.GET in r.out_events
         assert np.allclose(r.desired_tip, p_up)
     # 2 -> 3: the fore tip (in stance) has entered Area 1; Update(P_new_i) of eq. (2)
     yaw = 0.05
     r = a.step(leg_state(seg, side, p_up, contact=False, yaw=yaw), middle_inputs(seg, side, fore_x=IN_REACH))
     assert r.mode is Mode.APPROACHING and (int(r.fired.source), int(r.fired.target)) == (2, 3)
-    assert "Update" in r.out_events
+    assert Event.UPDATE in r.out_events
     expected = modes.new_contact_point(back(side, IN_REACH), yaw, 0.0, side, W, L,
                                        GAIT.relay_offset_radius_m)
     assert np.allclose(a.p_new, expected)
     # 3: approaching, P_new_i updated from the fore leg's latest contact point every tick
     r = a.step(leg_state(seg, side, p_up, contact=False, yaw=yaw),
                middle_inputs(seg, side, fore_x=IN_REACH + 0.01))
-    assert r.mode is Mode.APPROACHING and "Update" in r.out_events
+    assert r.mode is Mode.APPROACHING and Event.UPDATE in r.out_events
     expected = modes.new_contact_point(back(side, IN_REACH + 0.01), yaw, 0.0, side, W, L,
                                        GAIT.relay_offset_radius_m)
     above = expected - np.array([0.0, 0.0, GAIT.landing.approach_height_m])   # from above, still far
@@ -344,8 +362,8 @@ def test_middle_leg_swing_and_landing(side):
     r = a.step(leg_state(seg, side, expected, contact=True, yaw=yaw),
                middle_inputs(seg, side, fore_x=IN_REACH + 0.01, delta=0.0137))
     assert r.mode is Mode.STANCE and (int(r.fired.source), int(r.fired.target)) == (3, 4)
-    assert r.fired.in_event == "Touchdown"
-    assert r.out_events[:2] == ("InheritDelta", "Contact") and "InMode4" in r.out_events
+    assert r.fired.in_event is Event.TOUCHDOWN
+    assert r.out_events[:2] == (Event.INHERIT_DELTA, Event.CONTACT) and Event.IN_MODE_4 in r.out_events
     assert a.propulsion_distance == 0.0137 and r.fore_position.propulsion_distance == 0.0137
     assert r.contact.contact_count == 1 and a.contact_count == 1
     assert r.in_mode_4.in_mode_4
@@ -355,7 +373,7 @@ def test_middle_leg_swing_and_landing(side):
 @pytest.mark.parametrize("side", list(Side))
 def test_middle_leg_approaches_its_point_from_above(side):
     """gait.landing.approach_height_m: in mode 3 the set point is that far above P_new_i
-    until the tip is over it (within midair_tolerance_m), then P_new_i; 0 (shipped) aims
+    until the tip is over it (within midair_tolerance_m), then P_new_i; 0 (the paper) aims
     straight at P_new_i."""
     seg, height = 5, 0.02
     for h in (height, 0.0):
@@ -407,17 +425,102 @@ def test_new_contact_point_is_kept_inside_the_control_area():
 def test_stance_set_point(side):
     """Eq. (5) with both legs down; hold while the partner swings; brace behind P_target."""
     seg = 4
-    a = MiddleLegAutomaton(CFG_NO_LOAD, seg, side)
+    a = MiddleLegAutomaton(CFG, seg, side)
     target = modes.target_point(GAIT, side)
     tip = stance_tip(side)
     r = a.step(leg_state(seg, side, tip), middle_inputs(seg, side))
     assert np.allclose(r.desired_tip, modes.stance_desired_point(tip, target, a.propulsion_distance))
     assert math.isclose(float(np.linalg.norm(r.desired_tip - tip)), a.propulsion_distance)
     r = a.step(leg_state(seg, side, tip), middle_inputs(seg, side, partner_in=False))
-    assert not GAIT.stance.propel_in_single_stance and np.allclose(r.desired_tip, tip)
+    assert np.allclose(r.desired_tip, tip)
     behind = back(side, GAIT.control_area.lx_m / 2.0 + 0.05)
     r = a.step(leg_state(seg, side, behind), middle_inputs(seg, side))
-    assert GAIT.stance.brace_at_target and np.allclose(r.desired_tip, target)
+    assert np.allclose(r.desired_tip, target)
+
+
+#: What switches each mechanism on, from the paper (the keys SWITCHES must name).
+SWITCH_ON = {
+    Mechanism.SINGLE_STANCE_HOLD: {"gait.stance.propel_in_single_stance": False},
+    Mechanism.BRACE_AT_TARGET: {"gait.stance.brace_at_target": True},
+    Mechanism.HOLD_SUPPORT: {"gait.stance.hold_support": True},
+    Mechanism.LOAD_SHARING: {"gait.stance.hold_support": True, "gait.stance.load_gain_m": 0.0005},
+    Mechanism.APPROACH_FROM_ABOVE: {"gait.landing.approach_height_m": 0.02},
+    Mechanism.LIFT_WHEN_FORE_READY: {"gait.lift_when_fore_ready": True},
+    Mechanism.FORE_READY_TIMEOUT: {"gait.lift_when_fore_ready": True, "gait.fore_ready_timeout_s": 2.0},
+    Mechanism.REACH_TIMEOUT: {"gait.allocation.reach_timeout_s": 2.0},
+    Mechanism.HEADING_HOLD: {"gait.propulsion.heading_gain_m_per_rad": 0.015},
+    Mechanism.POINT_HEADING_HOLD: {"gait.allocation.hold_heading": True},
+}
+#: the mechanism another one needs (load sharing moves the held depth of hold support;
+#: the fore-ready timeout ends the wait of lift-when-fore-ready)
+NEEDS = {Mechanism.LOAD_SHARING: Mechanism.HOLD_SUPPORT, Mechanism.FORE_READY_TIMEOUT: Mechanism.LIFT_WHEN_FORE_READY}
+
+
+def test_the_paper_overlay_switches_every_mechanism_off_and_each_key_switches_one_on():
+    """config/paper.yaml leaves only the landing search (no switch: without it a tip that
+    reached P_new_i above the ground would hover for ever); each mechanism's key, set
+    alone on the paper, switches on that mechanism (and what it needs) and nothing else."""
+    assert mechanisms_of(PAPER.gait) == {Mechanism.LANDING_SEARCH}
+    assert set(SWITCH_ON) == set(Mechanism) - {Mechanism.LANDING_SEARCH}
+    keys = set(flatten(PAPER))
+    for mechanism, overrides in SWITCH_ON.items():
+        key = SWITCHES[mechanism].key
+        assert key in keys and key in overrides, mechanism
+        on = mechanisms_of(replace_flat(PAPER, overrides).gait)
+        expected = {Mechanism.LANDING_SEARCH, mechanism} | ({NEEDS[mechanism]} if mechanism in NEEDS else set())
+        assert on == expected, mechanism
+    assert SWITCHES[Mechanism.LANDING_SEARCH].key is None
+
+
+@pytest.mark.parametrize("side", list(Side))
+def test_the_paper_stance_law_is_eq_5_alone(side):
+    """With the paper's configuration mode 4 aims at eq. (5) exactly -- also behind
+    P_target, with the partner swinging, and on a pitched trunk (no brace, no hold, no
+    support) -- and the stance law has no mechanism."""
+    assert stance_law(PAPER.gait, side).names == ("eq5",)
+    seg = 4
+    a = MiddleLegAutomaton(PAPER, seg, side)
+    target = modes.target_point(PAPER.gait, side)
+    pitch = 0.3
+    tilted = np.array([0.0, math.sin(pitch / 2), 0.0, math.cos(pitch / 2)])
+    tips = [stance_tip(side), back(side, PAPER.gait.control_area.lx_m / 2.0 + 0.05), back(side, -0.1, z=0.1)]
+    for k, (tip, partner_in, orientation) in enumerate(
+            (t, p, o) for t in tips for p in (True, False) for o in (IDENTITY, tilted)):
+        state = leg_state(seg, side, tip, tick=k)
+        state.trunk_orientation = orientation
+        r = a.step(state, middle_inputs(seg, side, partner_in=partner_in))
+        assert r.mode is Mode.STANCE
+        eq5 = modes.stance_desired_point(tip, target, a.propulsion_distance)
+        assert r.desired_tip.tobytes() == eq5.tobytes()
+
+
+def test_the_stance_law_composes_the_mechanisms_switched_on_in_a_fixed_order():
+    def parts(overrides):
+        law = stance_law(replace_flat(PAPER, overrides).gait, Side.LEFT)
+        return [type(m) for m in law.mechanisms], law.names
+    assert parts(SWITCH_ON[Mechanism.SINGLE_STANCE_HOLD]) == ([SingleStanceHold], ("eq5", "single_stance_hold"))
+    assert parts(SWITCH_ON[Mechanism.BRACE_AT_TARGET])[0] == [BraceAtTarget]
+    assert parts(SWITCH_ON[Mechanism.HOLD_SUPPORT])[0] == [HoldSupport]
+    assert parts(SWITCH_ON[Mechanism.LOAD_SHARING])[0] == [LoadSharing]
+    # load sharing without hold support is nothing: it moves the held depth
+    assert parts({"gait.stance.load_gain_m": 0.0005})[0] == []
+    every = {k: v for o in SWITCH_ON.values() for k, v in o.items()}
+    assert parts(every)[1] == ("eq5", "single_stance_hold", "brace_at_target", "load_sharing")
+    assert stance_law(CFG.gait, Side.RIGHT).names == ("eq5", "single_stance_hold", "brace_at_target",
+                                                     "hold_support")
+
+
+@pytest.mark.parametrize("side", list(Side))
+def test_brace_wins_over_the_single_stance_hold(side):
+    """A tip behind P_target is braced toward it even while the partner swings: the
+    brace comes after the hold in the composition."""
+    seg = 4
+    a = MiddleLegAutomaton(CFG, seg, side)
+    target = modes.target_point(GAIT, side)
+    behind = back(side, GAIT.control_area.lx_m / 2.0 + 0.05)
+    r = a.step(leg_state(seg, side, behind), middle_inputs(seg, side, partner_in=False))
+    assert np.allclose(r.desired_tip, modes.stance_desired_point(behind, target, GAIT.stance.brace_max_lead_m))
+    assert not np.allclose(r.desired_tip, behind)
 
 
 def _load_leg_state(seg, side, tip, force):
@@ -446,7 +549,7 @@ def test_load_sharing_extends_an_unloaded_leg_and_retracts_an_overloaded_one(sid
     assert math.isclose(unloaded - DEPTH, min(reach, stance.load_extend_m), rel_tol=1e-6)
     assert math.isclose(DEPTH - overloaded, min(reach, stance.load_retract_m), rel_tol=1e-6)
     # off: the unloaded leg holds L_z/2 exactly as before
-    a = MiddleLegAutomaton(CFG_NO_LOAD, seg, side)
+    a = MiddleLegAutomaton(CFG, seg, side)
     for k in range(50):
         r = a.step(_load_leg_state(seg, side, tip, 0.0), middle_inputs(seg, side))
     assert math.isclose(float(r.desired_tip[2]), DEPTH, abs_tol=1e-12)
@@ -549,7 +652,7 @@ def test_first_leg_allocates_at_4_to_1_and_approaches_when_p_new_enters_a1(side)
     assert a.p_new_odom is None
     a.step(leg_state(1, side, tip, tick=1), inputs(1))                          # announce
     r = a.step(leg_state(1, side, tip, tick=2), inputs(1))
-    assert r.mode is Mode.LEAVING and r.fired.out_events == ("ConsumeContact", "Allocate")
+    assert r.mode is Mode.LEAVING and r.fired.out_events == (Event.CONSUME_CONTACT, Event.ALLOCATE)
     expected = allocation.new_first_contact_point(CFG, side, AllocationMode.FORWARD, np.full(3, DEPTH), 0.0)
     assert np.allclose(a.p_new, expected)
     # P_new_1 is kept in odom: the trunk at x = 0 there
@@ -580,7 +683,7 @@ def test_first_leg_allocates_at_4_to_1_and_approaches_when_p_new_enters_a1(side)
 def test_reach_timeout_pulls_p_new_1_into_a1_for_a_head_that_cannot_advance(side):
     """gait.allocation.reach_timeout_s: a first leg that has waited that long in mode 2
     for P_new_1 (the head stalled) takes the nearest point of A_1's footprint (plus the tip
-    radius), at the point's depth; 0 (shipped) waits for ever."""
+    radius), at the point's depth; 0 (CFG) waits for ever."""
     timeout = 0.3
     wait_ticks = round(timeout / CFG.sim.control_dt_s)
     front = GAIT.control_area.lx_m / 2.0 + CFG.robot.tip.radius_m          # -x_back of the face
@@ -695,7 +798,7 @@ def test_first_leg_has_no_fore_and_needs_no_fore_message():
     r = a.step(leg_state(1, side, modes.midair_point(GAIT, side), contact=False),
                NeighbourInputs(fore=None, rear=rear_msg(1, side, 0), partner=partner_msg(1, side),
                                steering=steering(Command.FORWARD)))
-    assert r.mode is Mode.MIDAIR and "Get" not in r.out_events      # no P_new_1 yet: waits
+    assert r.mode is Mode.MIDAIR and Event.GET not in r.out_events      # no P_new_1 yet: waits
 
 
 # ----------------------------------------------------------------------------- literal guard
@@ -720,14 +823,13 @@ def test_literal_in_mode_4_guard_lets_both_legs_of_a_segment_swing_together():
         r = still.step(leg_state(seg, Side.LEFT, stance_tip(Side.LEFT), tick=k),
                        middle_inputs(seg, Side.LEFT, rear=1, partner_in=True))
         assert r.mode is Mode.STANCE
-    # the shipped reading refuses the first case
-    shipped = MiddleLegAutomaton(CFG, seg, Side.LEFT)
+    # the partner_in_stance reading refuses the first case
+    reading = MiddleLegAutomaton(CFG, seg, Side.LEFT)
     for k in range(10):
-        r = shipped.step(leg_state(seg, Side.LEFT, stance_tip(Side.LEFT), tick=k),
+        r = reading.step(leg_state(seg, Side.LEFT, stance_tip(Side.LEFT), tick=k),
                          NeighbourInputs(fore=fore_msg(seg, Side.LEFT, IN_REACH),
                                          rear=rear_msg(seg, Side.LEFT, 1), partner=r_right.in_mode_4))
         assert r.mode is Mode.STANCE
-    assert CFG.gait.in_mode_4_guard == "partner_in_stance"
 
 
 # ----------------------------------------------------------------------------- messages

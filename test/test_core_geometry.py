@@ -1,4 +1,4 @@
-"""Geometry of the core, property-tested (issue 3: kinematics, eq. (2)-(5), frames).
+"""Geometry of the core, property-tested (kinematics, eq. (1)-(5), frames).
 
 * IK o FK is the identity over the reachable workspace: joint angles within the limits,
   knee up (theta_3 <= 0, the only branch the limits allow) and bent (theta_3 <= -1e-6:

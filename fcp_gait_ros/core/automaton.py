@@ -36,13 +36,20 @@ Readings of the paper (docs/paper-notes.md):
   In-Mode-4 messages it receives every tick -- and equal counts fall back to left legs
   on odd segments, right legs on even ones.  A fixed priority lets the same side lead
   every relay wave, which was measured to yaw the robot toward that side.
-* Stance, landing and heading on a dynamic body: see _stance_point, _landing_search and
-  FirstLegAutomaton._heading_error.
+* Events are :class:`Event` members; a transition's output events run through one
+  table keyed by them (``_OUTPUT_ACTIONS``).
+
+Paper and ours.  The set points of modes 3 and 4 are the paper's laws composed with our
+named mechanisms (core/mechanisms.py: :class:`~fcp_gait_ros.core.mechanisms.StanceLaw`,
+:class:`~fcp_gait_ros.core.mechanisms.ApproachLaw`); the additions to the guards
+(lift when the fore point is in reach, the fore-ready and reach timeouts) and the first
+legs' heading holds are on only where :func:`~fcp_gait_ros.core.mechanisms.mechanisms_of`
+says so.  Each is marked "Ours" below; config/paper.yaml switches them off.
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from enum import Enum, IntEnum
 from typing import Callable, Optional
 
@@ -51,12 +58,13 @@ import numpy as np
 from fcp_gait_ros.core import modes
 from fcp_gait_ros.core.allocation import new_first_contact_point, turn_angle
 from fcp_gait_ros.core.control_area import clamp_to_area, control_area, fore_tip_in_area1
-from fcp_gait_ros.core.frames import Side
+from fcp_gait_ros.core.frames import Side, leg_axes, leg_origin
+from fcp_gait_ros.core.mechanisms import ApproachLaw, Mechanism, mechanisms_of, stance_law
 from fcp_gait_ros.core.messages import (NAN3, AllocationMode, Command, Contact, ForeLegPosition, InMode4,
                                    LegState, SteeringCommand)
 from fcp_gait_ros.core.pose import trunk_to_world, world_to_trunk, wrap_angle, yaw_of
 
-__all__ = ["Mode", "Role", "role_of", "Transition", "NeighbourInputs", "TickResult",
+__all__ = ["Mode", "Role", "Event", "role_of", "Transition", "NeighbourInputs", "TickResult",
            "LegAutomaton", "FirstLegAutomaton", "MiddleLegAutomaton", "EndLegAutomaton",
            "make_automaton", "has_priority"]
 
@@ -73,6 +81,20 @@ class Role(Enum):
     FIRST = "first"
     MIDDLE = "middle"
     END = "end"
+
+
+class Event(Enum):
+    """The events of Fig. 7 and eq. (6): input events (``Contact``, ``Touchdown``) and the
+    output events of transitions and modes."""
+    CONTACT = "Contact"                # in: the rear leg's landing counter grew; out: landed
+    TOUCHDOWN = "Touchdown"            # in: the own tip senses ground
+    INHERIT_DELTA = "InheritDelta"     # out: Delta_i := Delta_{i-1} (first legs: the operator's)
+    CONSUME_CONTACT = "ConsumeContact"  # out: the rear Contact that let the leg leave is used up
+    ALLOCATE = "Allocate"              # out, first legs: produce P_new_1
+    REACH = "Reach"                    # out, first legs entering mode 3
+    UPDATE = "Update"                  # out: Update(P_new_i), eq. (2) (entering and in mode 3)
+    GET = "Get"                        # mode 2: Get(P_{i-1})
+    IN_MODE_4 = "InMode4"              # mode 4: the In-Mode-4 message
 
 
 def role_of(segment: int, segments: int) -> Role:
@@ -102,7 +124,7 @@ class TickResult:
     mode: Mode
     desired_tip: np.ndarray                 # [m] in C_i^s
     fired: Optional["Transition"]           # the transition taken this tick, if any
-    out_events: tuple[str, ...]             # output events of that transition and the mode
+    out_events: tuple[Event, ...]           # output events of that transition and the mode
     fore_position: ForeLegPosition          # -> rear leg
     contact: Contact                        # -> fore leg
     in_mode_4: InMode4                      # -> coupled leg
@@ -113,10 +135,17 @@ class Transition:
     """inEvent[guard]/outEvent; ... of eq. (6)."""
     source: Mode
     target: Mode
-    in_event: Optional[str]                 # "Contact", "Touchdown" or None
+    in_event: Optional[Event]               # Event.CONTACT, Event.TOUCHDOWN or None
     guard: Callable[["LegAutomaton", "_Tick"], bool]
-    out_events: tuple[str, ...]
+    out_events: tuple[Event, ...]
     label: str
+
+    def __post_init__(self):
+        if self.in_event is not None and self.in_event not in (Event.CONTACT, Event.TOUCHDOWN):
+            raise ValueError(f"transition {self.label!r}: {self.in_event!r} is not an input event")
+        unknown = [e for e in self.out_events if e not in _OUTPUT_ACTIONS]
+        if unknown:
+            raise ValueError(f"transition {self.label!r}: no output action for {unknown}")
 
     def enabled(self, automaton: "LegAutomaton", tick: "_Tick") -> bool:
         if self.in_event is not None and self.in_event not in tick.events:
@@ -128,7 +157,7 @@ class Transition:
 class _Tick:
     state: LegState
     inputs: NeighbourInputs
-    events: frozenset
+    events: tuple[Event, ...]               # the input events of this tick
 
 
 # ----------------------------------------------------------------------------- guards
@@ -149,15 +178,16 @@ def _fore_tip_in_area1(a: "LegAutomaton", t: _Tick) -> bool:
 def _new_point_in_area(a: "LegAutomaton", t: _Tick) -> bool:
     """P_new_1 has entered A_1 "when the robot moves forward" (V.A): its footprint (x, y)
     lies in A_1's; its depth is the terrain's, which a climbing or pitched head may see
-    outside A_1's depth range (the landing search then finds the ground)."""
+    outside A_1's depth range (the landing search then finds the ground).
+    Ours (reach_timeout): also once the leg has waited gait.allocation.reach_timeout_s in
+    mode 2 (a head that cannot advance never brings the point in)."""
     if a.p_new_odom is None:
         return False
     p = a._first_point_in_leg(t.state)
     lower, upper = a._footprint_bounds()
     if all(lo <= float(v) <= hi for v, lo, hi in zip(p[:2], lower, upper)):
         return True
-    timeout = a.gait.allocation.reach_timeout_s
-    return timeout > 0.0 and a.ticks_in_mode * a.cfg.sim.control_dt_s >= timeout
+    return a.reach_timeout and a.ticks_in_mode * a.cfg.sim.control_dt_s >= a.gait.allocation.reach_timeout_s
 
 
 def _always(a: "LegAutomaton", t: _Tick) -> bool:
@@ -196,6 +226,12 @@ class LegAutomaton:
         self.midair = modes.midair_point(self.gait, side)
         self.target = modes.target_point(self.gait, side)
         self.area = control_area(cfg)
+        self.mechanisms = on = mechanisms_of(self.gait)              # ours, where switched on
+        self.lift_when_fore_ready = Mechanism.LIFT_WHEN_FORE_READY in on and self.role is not Role.FIRST
+        self.fore_ready_timeout = Mechanism.FORE_READY_TIMEOUT in on
+        self.reach_timeout = Mechanism.REACH_TIMEOUT in on
+        self.stance = stance_law(self.gait, side, on)               # mode 4: eq. (5) + ours
+        self.approach = ApproachLaw(self.gait, side, self._approach_height(), cfg.sim.control_dt_s)
         self.mode = Mode.STANCE                      # VI.A: every leg starts in mode 4
         self.propulsion_distance = self.gait.propulsion.straight_m   # Delta_i
         self.p_new: np.ndarray = modes.initial_tip(self.gait)       # P_new_i in C_i^s
@@ -209,19 +245,13 @@ class LegAutomaton:
         self.partner_was_in_stance = True
         self.ticks_in_mode = 0
         self.fore_wait_ticks = 0                                    # stance: ticks waiting for the fore point
-        self.support_depth: Optional[float] = None                  # stance: held depth [m]
-        self.load_estimate = 0.0                                    # stance: filtered normal force [N]
-        self.search_depth = 0.0                                     # mode 3: landing search [m]
-        self.search_step = self.gait.landing.search_speed_mps * cfg.sim.control_dt_s
 
     # -- events --------------------------------------------------------------------
-    def _events(self, state: LegState, inputs: NeighbourInputs) -> frozenset:
-        events = set()
-        if inputs.rear is not None and inputs.rear.contact_count > self.rear_count_seen:
-            events.add("Contact")
-        if state.contact:
-            events.add("Touchdown")
-        return frozenset(events)
+    def _events(self, state: LegState, inputs: NeighbourInputs) -> tuple[Event, ...]:
+        contact = inputs.rear is not None and inputs.rear.contact_count > self.rear_count_seen
+        if contact:
+            return (Event.CONTACT, Event.TOUCHDOWN) if state.contact else (Event.CONTACT,)
+        return (Event.TOUCHDOWN,) if state.contact else ()
 
     def _exit_condition(self, t: _Tick) -> bool:
         """What lets this leg leave mode 4: its exit trigger, and the fore point in reach."""
@@ -229,17 +259,20 @@ class LegAutomaton:
 
     def _exit_trigger(self, t: _Tick) -> bool:
         """A pending rear Contact (Fig. 7, first and middle legs)."""
-        return "Contact" in t.events
+        return Event.CONTACT in t.events
 
     def _fore_ready(self, t: _Tick) -> bool:
-        """With gait.lift_when_fore_ready: the fore leg's contact point is already in reach
-        (the 2 -> 3 guard holds), so the leg will not hang at P_up (docs/paper-notes.md);
-        with gait.fore_ready_timeout_s > 0, also once the leg has waited that long for it
-        with its exit trigger due (a body that cannot advance never brings it in reach)."""
-        if not self.gait.lift_when_fore_ready or self.role is Role.FIRST:
+        """Paper: always (Fig. 7 leaves on the rear Contact and waits at P_up).
+
+        Ours (lift_when_fore_ready, legs 2..N): the fore leg's contact point is already in
+        reach (the 2 -> 3 guard holds), so the leg will not hang at P_up
+        (docs/paper-notes.md); with fore_ready_timeout, also once the leg has waited
+        gait.fore_ready_timeout_s for it with its exit trigger due (a body that cannot
+        advance never brings it in reach)."""
+        if not self.lift_when_fore_ready:
             return True
-        timeout = self.gait.fore_ready_timeout_s
-        if timeout > 0.0 and self.fore_wait_ticks * self.cfg.sim.control_dt_s >= timeout:
+        if self.fore_ready_timeout and \
+                self.fore_wait_ticks * self.cfg.sim.control_dt_s >= self.gait.fore_ready_timeout_s:
             return True
         return _fore_tip_in_area1(self, t)
 
@@ -282,29 +315,13 @@ class LegAutomaton:
             if tr.enabled(self, tick):
                 self.mode = tr.target
                 if tr.target is Mode.APPROACHING:
-                    self.search_depth = 0.0
+                    self.approach.reset()
                 if tr.source is Mode.STANCE:
                     self.leave_count += 1
                 for event in tr.out_events:
-                    self._output(event, tick)
+                    _OUTPUT_ACTIONS[event](self, tick)
                 return tr
         return None
-
-    def _output(self, event: str, tick: _Tick) -> None:
-        if event == "Contact":                     # landed: tell the fore leg
-            self.contact_count += 1
-            self.support_depth = None
-        elif event == "InheritDelta":              # Delta_i := Delta_{i-1}
-            self.propulsion_distance = self._inherited_delta(tick)
-        elif event == "ConsumeContact":            # the rear Contact that let us leave
-            if tick.inputs.rear is not None:
-                self.rear_count_seen = tick.inputs.rear.contact_count
-        elif event == "Allocate":                  # first legs: produce P_new_1
-            self._allocate(tick)
-        elif event == "Reach":                     # first legs entering mode 3
-            self._reach(tick)
-        elif event == "Update":                    # entering mode 3
-            self._update(tick)
 
     def _inherited_delta(self, tick: _Tick) -> float:
         fore = tick.inputs.fore
@@ -315,60 +332,14 @@ class LegAutomaton:
         if self.mode in (Mode.LEAVING, Mode.MIDAIR):
             if self.mode is Mode.MIDAIR and tick.inputs.fore is not None:
                 self.fore_seen = tick.inputs.fore.tip_position     # Get(P_{i-1})
-                out_events.append("Get")
+                out_events.append(Event.GET)
             return self.midair
         if self.mode is Mode.APPROACHING:
             self._update(tick)
-            out_events.append("Update")
-            return self._landing_search(state, self._approach_point(state))
-        out_events.append("InMode4")
-        return self._stance_point(state, tick.inputs.partner)
-
-    def _stance_point(self, state: LegState, partner: Optional[InMode4] = None) -> np.ndarray:
-        """Mode 4: eq. (5), read for a dynamic body (docs/paper-notes.md, "Stance").
-
-        * Propulsion: P_i is the measured tip, so the set point leads it by Delta_i toward
-          P_target (eq. (5) as printed); the PD law of eq. (1) turns the lead into thrust.
-        * Support: that lead gives no stiffness across its direction, and a leg whose set
-          point rides on its sagging tip lets the trunk down; with gait.stance.hold_support
-          the set point is moved along gravity (the trunk's own attitude) so that the leg
-          origin stays L_z/2 above the contact -- P_target's depth -- approached at
-          gait.stance.support_rate_m per tick from the depth the tip landed at.  With
-          gait.stance.load_gain_m > 0 the held depth also follows the leg's own filtered
-          normal force toward gait.stance.load_target_n ("Load sharing").
-        * End of stroke: with gait.stance.brace_at_target a tip that has reached or passed
-          P_target is pulled back toward it with a lead of up to brace_max_lead_m, instead
-          of Delta_i, so that the other legs cannot drag it out of its area.
-        * Single stance: with gait.stance.propel_in_single_stance false a leg whose coupled
-          leg is in the air holds its tip (no lead) -- one leg pushing alone, off the centre
-          line, yaws its trunk at every swing of the other.
-        """
-        stance = self.gait.stance
-        if stance.brace_at_target and modes.behind_target(state.tip_position, self.target, self.side):
-            desired = modes.stance_desired_point(state.tip_position, self.target, stance.brace_max_lead_m)
-        elif not stance.propel_in_single_stance and partner is not None and not partner.in_mode_4:
-            desired = np.array(state.tip_position, dtype=float)      # hold: support only
-        else:
-            desired = modes.stance_desired_point(state.tip_position, self.target,
-                                                 self.propulsion_distance)   # eq. (5)
-        if not stance.hold_support:
-            return desired
-        down = modes.down_in_leg_frame(state.trunk_orientation, self.side)
-        goal = float(self.target[2])          # L_z/2: P_target's depth, as on a level trunk
-        if self.support_depth is None:        # first stance tick: start where the tip is
-            self.support_depth = float(np.asarray(state.tip_position) @ down)
-            self.load_estimate = float(state.normal_force)
-        if stance.load_gain_m > 0.0:          # load sharing (docs/paper-notes.md)
-            self.load_estimate = modes.filtered_load(self.load_estimate, float(state.normal_force),
-                                                     stance.load_filter)
-            single = partner is not None and not partner.in_mode_4
-            share = stance.load_target_n * (stance.load_single_stance_factor if single else 1.0)
-            self.support_depth = modes.load_shared_depth(self.support_depth, self.load_estimate,
-                                                         goal, stance, share)
-        else:
-            step = stance.support_rate_m
-            self.support_depth += min(step, max(-step, goal - self.support_depth))
-        return modes.hold_support_depth(desired, down, self.support_depth)
+            out_events.append(Event.UPDATE)
+            return self.approach.point(state, self.p_new)
+        out_events.append(Event.IN_MODE_4)
+        return self.stance.point(state, self.propulsion_distance, tick.inputs.partner)
 
     def _update(self, tick: _Tick) -> None:
         """Update(P_new_i): eq. (2) from the fore leg's contact point (middle/end legs)."""
@@ -382,28 +353,14 @@ class LegAutomaton:
         self.p_new = clamp_to_area(self.cfg, p_new)   # contact is permitted in A_i only
 
     def _approach_height(self) -> float:
-        """How far above P_new_i mode 3 aims until the tip is over it (0: straight at it)."""
+        """How far above P_new_i mode 3 aims until the tip is over it.  Paper: 0 (straight
+        at it).  Ours (approach_from_above): gait.landing.approach_height_m."""
         return self.gait.landing.approach_height_m
 
-    def _approach_point(self, state: LegState) -> np.ndarray:
-        """P_new_i, approached from _approach_height() above until the tip is over it."""
-        height = self._approach_height()
-        d = state.tip_position - self.p_new
-        if height > 0.0 and math.hypot(float(d[0]), float(d[1])) > self.gait.midair_tolerance_m:
-            return self.p_new - np.array([0.0, 0.0, height])
-        return self.p_new
-
-    def _landing_search(self, state: LegState, point: np.ndarray) -> np.ndarray:
-        """Mode 3 ends at touchdown (IV.A); a tip that has reached P_new_i without touching
-        ground (terrain lower than the point, a tilted trunk) keeps going down along gravity
-        at gait.landing.search_speed_mps instead of hovering there (docs/paper-notes.md)."""
-        d = state.tip_position - point
-        if self.search_depth > 0.0 or math.sqrt(float(d @ d)) < self.gait.midair_tolerance_m:
-            self.search_depth = min(self.search_depth + self.search_step, self.gait.landing.max_search_m)
-        down = modes.down_in_leg_frame(state.trunk_orientation, self.side)
-        return point + self.search_depth * down
-
     def _allocate(self, tick: _Tick) -> None:
+        raise NotImplementedError
+
+    def _reach(self, tick: _Tick) -> None:
         raise NotImplementedError
 
     def _first_point_in_leg(self, state: LegState) -> np.ndarray:
@@ -415,14 +372,44 @@ class LegAutomaton:
         return [f"{int(t.source)} -> {int(t.target)}: {t.label}" for t in cls.TRANSITIONS]
 
 
+# ----------------------------------------------------------------------------- output events
+
+def _landed(a: LegAutomaton, t: _Tick) -> None:
+    """Contact: count the landing (the fore leg sees it) and start a new stance phase."""
+    a.contact_count += 1
+    a.stance.reset()
+
+
+def _inherit_delta(a: LegAutomaton, t: _Tick) -> None:
+    """Delta_i := Delta_{i-1} (V.B; first legs: the operator's Delta_1)."""
+    a.propulsion_distance = a._inherited_delta(t)
+
+
+def _consume_contact(a: LegAutomaton, t: _Tick) -> None:
+    """The rear Contact that let the leg leave is used up."""
+    if t.inputs.rear is not None:
+        a.rear_count_seen = t.inputs.rear.contact_count
+
+
+#: What each output event of a transition does (eq. (6) "/outEvent; ...").
+_OUTPUT_ACTIONS: dict[Event, Callable[[LegAutomaton, _Tick], None]] = {
+    Event.CONTACT: _landed,
+    Event.INHERIT_DELTA: _inherit_delta,
+    Event.CONSUME_CONTACT: _consume_contact,
+    Event.ALLOCATE: lambda a, t: a._allocate(t),      # first legs: produce P_new_1
+    Event.REACH: lambda a, t: a._reach(t),            # first legs entering mode 3
+    Event.UPDATE: lambda a, t: a._update(t),          # entering mode 3: Update(P_new_i)
+}
+
+
 _T = Transition
 _MIDDLE = (
     _T(Mode.LEAVING, Mode.MIDAIR, None, _reached_midair, (), "[tip at P_up]"),
-    _T(Mode.MIDAIR, Mode.APPROACHING, None, _fore_tip_in_area1, ("Update",),
+    _T(Mode.MIDAIR, Mode.APPROACHING, None, _fore_tip_in_area1, (Event.UPDATE,),
        "[P_(i-1) in Area 1]/Update(P_new_i)"),
-    _T(Mode.APPROACHING, Mode.STANCE, "Touchdown", _always, ("InheritDelta", "Contact"),
+    _T(Mode.APPROACHING, Mode.STANCE, Event.TOUCHDOWN, _always, (Event.INHERIT_DELTA, Event.CONTACT),
        "Touchdown/Delta_i := Delta_(i-1); Contact"),
-    _T(Mode.STANCE, Mode.LEAVING, "Contact", _may_leave, ("ConsumeContact",),
+    _T(Mode.STANCE, Mode.LEAVING, Event.CONTACT, _may_leave, (Event.CONSUME_CONTACT,),
        "Contact[In Mode 4 of the coupled leg]"),
 )
 
@@ -453,23 +440,27 @@ class FirstLegAutomaton(LegAutomaton):
     steering_sequence: Optional[int] = None
     TRANSITIONS = (
         _MIDDLE[0],
-        _T(Mode.MIDAIR, Mode.APPROACHING, None, _new_point_in_area, ("Reach",),
+        _T(Mode.MIDAIR, Mode.APPROACHING, None, _new_point_in_area, (Event.REACH,),
            "[P_new_1 in A_1]"),
-        _T(Mode.APPROACHING, Mode.STANCE, "Touchdown", _always, ("InheritDelta", "Contact"),
+        _T(Mode.APPROACHING, Mode.STANCE, Event.TOUCHDOWN, _always, (Event.INHERIT_DELTA, Event.CONTACT),
            "Touchdown/Delta_1 := operator's Delta_1; Contact"),
-        _T(Mode.STANCE, Mode.LEAVING, "Contact", _may_leave, ("ConsumeContact", "Allocate"),
+        _T(Mode.STANCE, Mode.LEAVING, Event.CONTACT, _may_leave, (Event.CONSUME_CONTACT, Event.ALLOCATE),
            "Contact[In Mode 4 of the coupled leg]/Allocate(P_new_1)"),
     )
 
+    def __init__(self, cfg, segment: int, side: Side):
+        super().__init__(cfg, segment, side)
+        self.heading_hold = Mechanism.HEADING_HOLD in self.mechanisms
+        self.point_heading_hold = Mechanism.POINT_HEADING_HOLD in self.mechanisms
+
     def _inherited_delta(self, tick: _Tick) -> float:
-        """Delta_1 of this side from the operator (V.B); walking forward, with
-        gait.propulsion.heading_gain_m_per_rad > 0, shifted by the heading error (see
-        _heading_delta)."""
+        """Delta_1 of this side from the operator (V.B).  Ours (heading_hold): walking
+        forward, shifted by the heading error (see _heading_delta)."""
         steering = tick.inputs.steering
         if steering is None:
             return self.propulsion_distance
         delta = steering.propulsion_distance(self.side)
-        if steering.command is Command.FORWARD and self.gait.propulsion.heading_gain_m_per_rad > 0.0:
+        if steering.command is Command.FORWARD and self.heading_hold:
             delta = self._heading_delta(delta, tick.state)
         return delta
 
@@ -524,7 +515,7 @@ class FirstLegAutomaton(LegAutomaton):
         """P_new_1 (Fig. 9/10) in C_1 now, stored in odom so it stays put on the ground."""
         steering = tick.inputs.steering
         mode = steering.allocation if steering is not None else AllocationMode.FORWARD
-        rotation = self._heading_error(tick.state) if self.gait.allocation.hold_heading else None
+        rotation = self._heading_error(tick.state) if self.point_heading_hold else None   # ours
         p_leg = new_first_contact_point(self.cfg, self.side, mode, tick.state.probe_depths, rotation)
         # The point stays on the sensed terrain, also below A_1's depth range (a step
         # down, a raised or pitched head): the 2 -> 3 guard checks its footprint only, and
@@ -536,8 +527,8 @@ class FirstLegAutomaton(LegAutomaton):
 
     def _reach(self, tick: _Tick) -> None:
         """P_new_1's footprint pulled into A_1's (plus the tip radius), its depth kept: a
-        no-op for a point the guard saw enter A_1; with gait.allocation.reach_timeout_s,
-        the nearest reachable point for a head that could not advance to it."""
+        no-op for a point the guard saw enter A_1; after the reach timeout (ours), the
+        nearest reachable point for a head that could not advance to it."""
         p = self._first_point_in_leg(tick.state)
         pulled = p.copy()
         pulled[:2] = np.clip(p[:2], *self._footprint_bounds())
@@ -555,7 +546,7 @@ class FirstLegAutomaton(LegAutomaton):
             self.p_new = self._first_point_in_leg(tick.state)
 
     def _approach_height(self) -> float:
-        """P_new_1 is approached from H above (H of Table II, Fig. 10)."""
+        """Paper (a reading of Fig. 10): P_new_1 is approached from H above (Table II)."""
         return self.gait.allocation.obstacle_clearance_m
 
     def _footprint_bounds(self) -> tuple[np.ndarray, np.ndarray]:
@@ -564,11 +555,9 @@ class FirstLegAutomaton(LegAutomaton):
         return (np.asarray(self.area.lower[:2]) - margin, np.asarray(self.area.upper[:2]) + margin)
 
     def _leg_to_trunk(self, p: np.ndarray) -> np.ndarray:
-        from fcp_gait_ros.core.frames import leg_axes, leg_origin
         return leg_axes(self.side) @ p + leg_origin(self.side, self.cfg.robot.half_width_m)
 
     def _trunk_to_leg(self, p: np.ndarray) -> np.ndarray:
-        from fcp_gait_ros.core.frames import leg_axes, leg_origin
         return leg_axes(self.side).T @ (p - leg_origin(self.side, self.cfg.robot.half_width_m))
 
 

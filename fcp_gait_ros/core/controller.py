@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fcp_gait_ros.core import kinematics, modes
-from fcp_gait_ros.core.automaton import Mode, NeighbourInputs, TickResult, make_automaton
+from fcp_gait_ros.core.automaton import Mode, NeighbourInputs, make_automaton
 from fcp_gait_ros.core.frames import Side
 from fcp_gait_ros.core.messages import Contact, ForeLegPosition, InMode4, LegCommand, LegState
 
@@ -44,7 +44,6 @@ class LegController:
         self.cfg, self.segment, self.side = cfg, segment, side
         self.automaton = make_automaton(cfg, segment, side)
         self.geometry = kinematics.LegGeometry.from_robot(cfg.robot)
-        self.last_result: TickResult | None = None
 
     @property
     def mode(self) -> Mode:
@@ -57,7 +56,6 @@ class LegController:
         result = self.automaton.step(state, inputs)
         ik = kinematics.inverse(self.geometry, result.desired_tip, self.side,
                                 previous_yaw=float(state.joint_angles[0]))
-        self.last_result = result
         command = LegCommand(tick=state.tick, segment=self.segment, side=self.side,
                              desired_joint_angles=np.array(ik.angles),
                              desired_tip_position=np.array(result.desired_tip, dtype=float),

@@ -13,7 +13,8 @@ import math
 
 import numpy as np
 
-from fcp_gait_ros.core.frames import Side, backward_sign, intersegment_rotation_leg
+from fcp_gait_ros.core.frames import Side, backward_sign, intersegment_rotation_leg, leg_axes
+from fcp_gait_ros.core.pose import quat_to_matrix
 
 __all__ = ["midair_point", "target_point", "initial_tip", "new_contact_point",
            "stance_desired_point", "behind_target", "down_in_leg_frame", "hold_support_depth",
@@ -86,8 +87,6 @@ def down_in_leg_frame(trunk_orientation, side: Side) -> np.ndarray:
     (0, 0, 1) for a level trunk; the trunk attitude is the segment's own sensing
     (LegState.trunk_pose), as an IMU on that trunk would give it.
     """
-    from fcp_gait_ros.core.frames import leg_axes
-    from fcp_gait_ros.core.pose import quat_to_matrix
     r_world_leg = quat_to_matrix(trunk_orientation) @ leg_axes(side)
     return r_world_leg.T @ np.array([0.0, 0.0, -1.0])
 

@@ -37,8 +37,8 @@ from fcp_gait_ros.core.controller import LegController
 from fcp_gait_ros.core.frames import Side, leg_name
 from fcp_gait_ros.core.tickjoin import ReadyTick, Source, TickJoin
 from fcp_gait_ros.ros import cdr
-from fcp_gait_ros.ros.common import (EXIT_USAGE, ReadyReporter, StopFlag, die_with_parent, fail,
-                                     init_context, make_executor, shutdown, spin_until, split_ros_args)
+from fcp_gait_ros.ros.common import (ReadyReporter, StopFlag, die_with_parent, fail, init_context,
+                                     make_executor, shutdown, spin_until, split_ros_args)
 from fcp_gait_ros.ros.params import ParameterError, declare_config
 from fcp_gait_ros.ros.topics import NAMESPACE, STEERING, leg_topic, parse_leg_name, qos
 
