@@ -12,8 +12,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from fcp_gait_ros.core.frames import Side, backward_sign, intersegment_rotation_leg
+from fcp_gait_ros.core.frames import Side, backward_sign, intersegment_rotation_leg, leg_axes
 from fcp_gait_ros.core.linalg import dot, matmul, matvec, matvec_t, norm
+from fcp_gait_ros.core.pose import quat_to_matrix
 
 __all__ = ["midair_point", "target_point", "initial_tip", "new_contact_point",
            "stance_desired_point", "behind_target", "down_in_leg_frame", "hold_support_depth",
@@ -86,8 +87,6 @@ def down_in_leg_frame(trunk_orientation, side: Side) -> np.ndarray:
     (0, 0, 1) for a level trunk; the trunk attitude is the segment's own sensing
     (LegState.trunk_pose), as an IMU on that trunk would give it.
     """
-    from fcp_gait_ros.core.frames import leg_axes
-    from fcp_gait_ros.core.pose import quat_to_matrix
     r_world_leg = matmul(quat_to_matrix(trunk_orientation), leg_axes(side))
     return matvec_t(r_world_leg, (0.0, 0.0, -1.0))
 
@@ -129,10 +128,19 @@ def crossed_end_line(tip, side: Side, end_line_x: float) -> bool:
     return backward_sign(side) * float(tip[0]) >= end_line_x
 
 
-def pd_torque(kp: float, kd: float, desired_angle, angle, velocity, limit: float | None = None):
-    """Eq. (1): tau_m = K_p (theta_hat_m - theta_m) - K_d dtheta_m, optionally saturated."""
-    tau = kp * (np.asarray(desired_angle, dtype=float) - np.asarray(angle, dtype=float)) \
-        - kd * np.asarray(velocity, dtype=float)
+def pd_torque(kp: float, kd: float, desired_angle, angle, velocity, limit: float | None = None,
+              out: np.ndarray | None = None) -> np.ndarray:
+    """Eq. (1): tau_m = K_p (theta_hat_m - theta_m) - K_d dtheta_m, optionally saturated
+    at +-``limit``.
+
+    With ``out`` (a float64 array of the arguments' shape, e.g. a view into the
+    simulator's torque vector) the torque is computed in place there, allocating only
+    K_d dtheta_m: the simulator calls this every physics step for all 6N motors.  Both
+    ways give the same bits.
+    """
+    tau = np.subtract(desired_angle, angle, out=out, dtype=float)
+    tau *= kp
+    tau -= np.multiply(velocity, kd, dtype=float)
     if limit is not None:
-        tau = np.clip(tau, -limit, limit)
+        np.clip(tau, -limit, limit, out=tau)
     return tau
