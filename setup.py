@@ -34,6 +34,7 @@ CONSOLE_SCRIPTS = [
 INSTALL_REQUIRES = [
     "numpy",
     "pyyaml",
+    "pydantic",
     "pybullet",
     "mcap",
     "mcap-ros2-support",

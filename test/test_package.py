@@ -29,6 +29,7 @@ ROOT = Path(__file__).resolve().parent.parent
 PIP_TO_ROSDEP = {
     "numpy": "python3-numpy",
     "pyyaml": "python3-yaml",
+    "pydantic": "python3-pydantic",
     "pybullet": "python3-pybullet-pip",
     "mcap": "mcap-ros2-support",
     "mcap-ros2-support": "mcap-ros2-support",

@@ -2,113 +2,108 @@
 
 The single source of the values is ``config/fcp_gait.yaml``, a ROS 2 parameter file
 (``/**: ros__parameters: ...``). :func:`load_config` reads it into :class:`FcpConfig`;
-:func:`flatten` and :func:`from_flat` convert between the dataclasses and the dotted
+:func:`flatten` and :func:`from_flat` convert between the models and the dotted
 parameter names a ROS node declares, so the nodes and the pure core share one schema.
 
-Every error names the file and the dotted key: an unknown key, a missing key, a value
-of the wrong type, a non-positive length or mass, N < 3, or a control area the leg
-cannot reach.  This module imports neither rclpy nor pybullet.
-"""
-from __future__ import annotations
+The schema is the models below (frozen pydantic dataclasses, :mod:`fcp_gait_ros.core.schema`):
+each key is one annotated line with its type, its bounds and its description (the ROS
+parameter's description); a model's ``_check`` holds the checks between keys.  A new
+key is one line here and its value in ``config/fcp_gait.yaml``.
 
+Every error is a :class:`ConfigError` naming the file and the dotted key: an unknown key
+(with the nearest known one), a missing key, a value of the wrong type, a non-positive
+length or mass, N < 3, or a control area the leg cannot reach.  This module imports
+neither rclpy nor pybullet.
+"""
+# No "from __future__ import annotations": pydantic reads these annotations at class creation.
 import dataclasses
-import math
+import sys
 import typing
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Annotated, Any, Literal, Mapping
 
 import yaml
+from pydantic import Field, model_validator
+from pydantic.dataclasses import dataclass
+
+from fcp_gait_ros.core.control_area import unreachable_corners
+from fcp_gait_ros.core.errors import ConfigError, unknown_key_message
+from fcp_gait_ros.core.schema import (SCHEMA, Flag, Integer, KeyedError, NonNegative, Positive, doc,
+                                      leaf_fields, validate, vector)
 
 __all__ = [
-    "ConfigError", "Box", "Tip", "Intersegment", "Materials", "RobotConfig",
-    "ControlArea", "Allocation", "Propulsion", "GaitConfig", "OperatorConfig", "SimConfig",
-    "FcpConfig",
-    "config_dir", "default_config_path", "paper_overlay_path", "load_config", "load_yaml_params", "from_flat", "flatten",
-    "replace_flat",
+    "ConfigError", "Box", "Trunk", "Tip", "Intersegment", "Materials", "RobotConfig",
+    "ControlArea", "Allocation", "Propulsion", "Stance", "Landing", "GaitConfig", "OperatorConfig",
+    "SimConfig", "FcpConfig",
+    "config_dir", "default_config_path", "paper_overlay_path", "load_config", "load_yaml_params",
+    "from_flat", "flatten", "replace_flat", "describe",
 ]
 
 
-class ConfigError(ValueError):
-    """A configuration value is missing, unknown, mistyped or physically impossible."""
-
-    def __init__(self, source: str, key: str, message: str):
-        self.source, self.key = source, key
-        super().__init__(f"{source}: {key}: {message}")
-
-
-def _positive(**extra: Any) -> Any:
-    return field(metadata={"positive": True, **extra})
-
-
-def _choice(*choices: str) -> Any:
-    return field(metadata={"choices": choices})
-
-
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=SCHEMA)
 class Box:
     """A rigid link of Table I: length along its main axis, width, height, mass."""
-    length_m: float = _positive()
-    width_m: float = _positive()
-    height_m: float = _positive()
-    mass_kg: float = _positive()
+    length_m: Annotated[Positive, doc("length along the link's axis (motor to motor; motor 3 to the tip centre) [m]")]
+    width_m: Annotated[Positive, doc("width of the link [m]")]
+    height_m: Annotated[Positive, doc("height of the link [m]")]
+    mass_kg: Annotated[Positive, doc("mass of the link [kg]")]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=SCHEMA)
 class Trunk:
     """The trunk of Table I: width (lateral) x depth (longitudinal) x height, mass."""
-    width_m: float = _positive()
-    depth_m: float = _positive()
-    height_m: float = _positive()
-    mass_kg: float = _positive()
+    width_m: Annotated[Positive, doc("lateral size of a trunk (Table I) [m]")]
+    depth_m: Annotated[Positive, doc("longitudinal size of a trunk (Table I) [m]")]
+    height_m: Annotated[Positive, doc("height of a trunk (Table I) [m]")]
+    mass_kg: Annotated[Positive, doc("mass of a trunk (Table I) [kg]")]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=SCHEMA)
 class Tip:
     """The rubber leg tip of Table I (a sphere)."""
-    radius_m: float = _positive()
-    mass_kg: float = _positive()
+    radius_m: Annotated[Positive, doc("radius of the rubber leg tip (Table I) [m]")]
+    mass_kg: Annotated[Positive, doc("mass of the leg tip (Table I) [kg]")]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=SCHEMA)
 class Intersegment:
     """Passive pitch and yaw spring-dampers between trunks (k_p, d_p, k_y, d_y of Table II)."""
-    pitch_stiffness_nm_per_rad: float = _positive()
-    pitch_damping_nms_per_rad: float = _positive()
-    yaw_stiffness_nm_per_rad: float = _positive()
-    yaw_damping_nms_per_rad: float = _positive()
-    pitch_limit_rad: float = _positive()
-    yaw_limit_rad: float = _positive()
+    pitch_stiffness_nm_per_rad: Annotated[Positive, doc("k_p of Table II: pitch stiffness of the intersegment joint [N m/rad]")]
+    pitch_damping_nms_per_rad: Annotated[Positive, doc("d_p of Table II: pitch damping of the intersegment joint [N m s/rad]")]
+    yaw_stiffness_nm_per_rad: Annotated[Positive, doc("k_y of Table II: yaw stiffness of the intersegment joint [N m/rad]")]
+    yaw_damping_nms_per_rad: Annotated[Positive, doc("d_y of Table II: yaw damping of the intersegment joint [N m s/rad]")]
+    pitch_limit_rad: Annotated[Positive, doc("|pitch| limit of the intersegment joint [rad]")]
+    yaw_limit_rad: Annotated[Positive, doc("|yaw| limit of the intersegment joint [rad]")]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=SCHEMA)
 class Materials:
     """Friction and restitution (section VI: aluminium, rubber, asphalt)."""
-    tip_friction: float = _positive()
-    link_friction: float = _positive()
-    ground_friction: float = _positive()
-    tip_restitution: float = field(metadata={"min": 0.0})
-    link_restitution: float = field(metadata={"min": 0.0})
-    ground_restitution: float = field(metadata={"min": 0.0})
-    tip_contact_stiffness_n_per_m: float = field(metadata={"min": 0.0})   # 0: rigid contact
-    tip_contact_damping_ns_per_m: float = field(metadata={"min": 0.0})
+    tip_friction: Annotated[Positive, doc("friction coefficient of the rubber tips (PyBullet multiplies the two bodies')")]
+    link_friction: Annotated[Positive, doc("friction coefficient of the aluminium links and trunks")]
+    ground_friction: Annotated[Positive, doc("friction coefficient of the ground and obstacles")]
+    tip_restitution: Annotated[NonNegative, doc("restitution of the tips")]
+    link_restitution: Annotated[NonNegative, doc("restitution of the links and trunks")]
+    ground_restitution: Annotated[NonNegative, doc("restitution of the ground and obstacles")]
+    tip_contact_stiffness_n_per_m: Annotated[NonNegative, doc("contact stiffness of a compliant tip; 0: PyBullet's rigid contact [N/m]")]
+    tip_contact_damping_ns_per_m: Annotated[NonNegative, doc("contact damping of a compliant tip; 0 with a rigid contact [N s/m]")]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=SCHEMA)
 class RobotConfig:
     """Table I plus the geometric parameters W and L of Table II."""
-    segments: int = field(metadata={"min": 3})
+    segments: Annotated[Integer, Field(ge=3), doc("N of Table II: number of segments (2N legs), at least 3")]
     trunk: Trunk
     link1: Box
     link2: Box
     link3: Box
     tip: Tip
-    half_width_m: float = _positive()
-    joint_offset_m: float = _positive()
+    half_width_m: Annotated[Positive, doc("W of Table II: lateral offset of each leg origin from the centre line [m]")]
+    joint_offset_m: Annotated[Positive, doc("L of Table II: trunk centre to intersegment joint centre [m]")]
     intersegment: Intersegment
-    joint_lower_rad: tuple[float, float, float]
-    joint_upper_rad: tuple[float, float, float]
-    motor_torque_limit_nm: float = _positive()
+    joint_lower_rad: Annotated[vector(3), doc("lower limits of motors 1..3 (angles of docs/kinematics.md) [rad]")]
+    joint_upper_rad: Annotated[vector(3), doc("upper limits of motors 1..3 [rad]")]
+    motor_torque_limit_nm: Annotated[Positive, doc("|tau_m| saturation of eq. (1); not in the paper [N m]")]
     materials: Materials
 
     @property
@@ -120,110 +115,142 @@ class RobotConfig:
     def legs(self) -> int:
         return 2 * self.segments
 
+    @model_validator(mode="after")
+    def _check(self) -> "RobotConfig":
+        for m, (lo, hi) in enumerate(zip(self.joint_lower_rad, self.joint_upper_rad), start=1):
+            if not lo < hi:
+                raise KeyedError("joint_lower_rad", f"motor {m}: lower limit {lo} is not below upper limit {hi}")
+        if self.half_width_m >= self.trunk.width_m / 2:
+            raise KeyedError("half_width_m", "leg origins must lie inside the trunk (W < trunk width / 2)")
+        if self.joint_offset_m <= self.trunk.depth_m / 2:
+            raise KeyedError("joint_offset_m", "the intersegment joint must lie outside the trunk (L > depth / 2)")
+        mat = self.materials
+        if (mat.tip_contact_stiffness_n_per_m > 0.0) != (mat.tip_contact_damping_ns_per_m > 0.0):
+            raise KeyedError("materials.tip_contact_stiffness_n_per_m",
+                             "a compliant tip needs both a stiffness and a damping (or both 0 for a rigid "
+                             f"contact), got {mat.tip_contact_stiffness_n_per_m} N/m and "
+                             f"{mat.tip_contact_damping_ns_per_m} N s/m")
+        return self
 
-@dataclass(frozen=True)
+
+@dataclass(frozen=True, config=SCHEMA)
 class ControlArea:
     """A_i: cuboid of L_x x L_y x L_z in the leg frame C_i (section II)."""
-    lx_m: float = _positive()
-    ly_m: float = _positive()
-    lz_m: float = _positive()
+    lx_m: Annotated[Positive, doc("L_x of Table II: length of the control area A_i [m]")]
+    ly_m: Annotated[Positive, doc("L_y of Table II: width of the control area A_i [m]")]
+    lz_m: Annotated[Positive, doc("L_z of Table II: height of the control area A_i [m]")]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=SCHEMA)
 class Allocation:
     """New contact point of the first legs (section V.A; X_fr, Y_in, Y_out, H of Table II)."""
-    front_x_m: float = _positive()
-    inner_y_m: float = _positive()
-    outer_y_m: float = _positive()
-    obstacle_clearance_m: float = _positive()
-    probe_spacing_m: float = _positive()
-    reach_timeout_s: float = field(metadata={"min": 0.0})
-    hold_heading: bool
-    turn_rate_rad_per_s: float = _positive()
+    front_x_m: Annotated[Positive, doc("X_fr of Table II: the new contact point lies this far ahead of the leg origin [m]")]
+    inner_y_m: Annotated[Positive, doc("Y_in of Table II: lateral coordinate of the inner leg's point in a turn [m]")]
+    outer_y_m: Annotated[Positive, doc("Y_out of Table II: lateral coordinate of the outer leg's point in a turn [m]")]
+    obstacle_clearance_m: Annotated[Positive, doc("H of Table II: the tip passes this high above a new point on an obstacle [m]")]
+    probe_spacing_m: Annotated[Positive, doc("the height probe looks this far apart beyond the forward point; not in the paper [m]")]
+    reach_timeout_s: Annotated[NonNegative, doc("after this long in mode 2, P_new_1 is pulled into A_1's footprint (0: wait for ever); not in the paper [s]")]
+    hold_heading: Annotated[Flag, doc("turn the new points toward a reference heading; not in the paper")]
+    turn_rate_rad_per_s: Annotated[Positive, doc("turn rate of the reference heading during left / right [rad/s]")]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=SCHEMA)
 class Propulsion:
     """Propulsion distance Delta_1 of the first legs (sections V.B and VI.B)."""
-    straight_m: float = field(metadata={"min": 0.0})
-    turn_fast_m: float = field(metadata={"min": 0.0})
-    turn_slow_m: float = field(metadata={"min": 0.0})
-    heading_gain_m_per_rad: float = field(metadata={"min": 0.0})
+    straight_m: Annotated[NonNegative, doc("Delta_1 of both sides when walking straight (section VI.B) [m]")]
+    turn_fast_m: Annotated[NonNegative, doc("Delta_1 of the outer side when turning (section VI.B) [m]")]
+    turn_slow_m: Annotated[NonNegative, doc("Delta_1 of the inner side when turning (section VI.B) [m]")]
+    heading_gain_m_per_rad: Annotated[NonNegative, doc("forward: Delta_1 -/+ this x heading error on the left / right (0: the paper's open loop) [m/rad]")]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=SCHEMA)
 class Stance:
     """Readings of the stance phase (eq. (5)) a dynamic body needs (docs/paper-notes.md)."""
-    hold_support: bool
-    support_rate_m: float = _positive()
-    brace_at_target: bool
-    brace_max_lead_m: float = _positive()
-    propel_in_single_stance: bool
-    load_gain_m: float = field(metadata={"min": 0.0})        # 0: hold L_z/2 only
-    load_target_n: float = field(metadata={"min": 0.0})
-    load_height_rate: float = field(metadata={"min": 0.0})
-    load_filter: float = _positive()
-    load_extend_m: float = field(metadata={"min": 0.0})
-    load_retract_m: float = field(metadata={"min": 0.0})
-    load_single_stance_factor: float = _positive()
+    hold_support: Annotated[Flag, doc("hold the leg origin L_z/2 above the contact along gravity")]
+    support_rate_m: Annotated[Positive, doc("per tick, the held height moves toward L_z/2 by at most this [m]")]
+    brace_at_target: Annotated[Flag, doc("a tip at or behind P_target is pulled back toward P_target")]
+    brace_max_lead_m: Annotated[Positive, doc("... by a set point at most this far ahead of it [m]")]
+    propel_in_single_stance: Annotated[Flag, doc("false: a leg whose coupled leg swings only holds (not in the paper)")]
+    load_gain_m: Annotated[NonNegative, doc("load sharing: per tick, the held depth moves by this x the relative load error (0: off) [m]")]
+    load_target_n: Annotated[NonNegative, doc("load sharing: the normal force a leg aims to carry [N]")]
+    load_height_rate: Annotated[NonNegative, doc("load sharing: per tick, the held depth returns toward L_z/2 by this fraction")]
+    load_filter: Annotated[Positive, Field(le=1), doc("weight of a tick's normal force reading in the filtered load, in (0, 1]")]
+    load_extend_m: Annotated[NonNegative, doc("the held depth stays within L_z/2 + this [m]")]
+    load_retract_m: Annotated[NonNegative, doc("... and L_z/2 - this [m]")]
+    load_single_stance_factor: Annotated[Positive, doc("a leg whose coupled leg is not in mode 4 aims at this x load_target_n")]
+
+    @model_validator(mode="after")
+    def _check(self) -> "Stance":
+        if self.load_gain_m > 0.0 and self.load_target_n <= 0.0:
+            raise KeyedError("load_target_n", "must be positive when gait.stance.load_gain_m shares the load")
+        return self
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=SCHEMA)
 class Landing:
     """Mode 3 after P_new_i is reached without touchdown (docs/paper-notes.md)."""
-    search_speed_mps: float = _positive()
-    max_search_m: float = _positive()
-    approach_height_m: float = field(metadata={"min": 0.0})
+    search_speed_mps: Annotated[Positive, doc("the target then goes down along gravity at this speed [m/s]")]
+    max_search_m: Annotated[Positive, doc("at most this far below P_new_i [m]")]
+    approach_height_m: Annotated[NonNegative, doc("legs 2..N approach P_new_i from this high above it (0: straight at it; not in the paper) [m]")]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=SCHEMA)
 class GaitConfig:
     """Table II and the thresholds sections III-IV leave implicit."""
-    kp: float = _positive()
-    kd: float = _positive()
+    kp: Annotated[Positive, doc("K_p of eq. (1) [N m/rad]")]
+    kd: Annotated[Positive, doc("K_d of eq. (1) [N m s/rad]")]
     control_area: ControlArea
-    midair_x_m: float = field(metadata={"min": 0.0})
-    midair_y_m: float = _positive()
-    midair_z_m: float = field(metadata={"min": 0.0})
-    target_y_m: float = _positive()
-    end_line_x_m: float = field(metadata={"min": 0.0})
-    relay_offset_radius_m: float = field(metadata={"min": 0.0})
+    midair_x_m: Annotated[NonNegative, doc("X_up of Table II: P_up = (+-X_up, Y_up, -Z_up) [m]")]
+    midair_y_m: Annotated[Positive, doc("Y_up of Table II [m]")]
+    midair_z_m: Annotated[NonNegative, doc("Z_up of Table II [m]")]
+    target_y_m: Annotated[Positive, doc("Y_tgt of Table II: P_target = (+-L_x/2, Y_tgt, L_z/2) [m]")]
+    end_line_x_m: Annotated[NonNegative, doc("X_end of Table II: the End line of the end legs at x = +-X_end [m]")]
+    relay_offset_radius_m: Annotated[NonNegative, doc("R of eq. (4) and Table II: a new contact point lies 2R behind the fore leg's [m]")]
     allocation: Allocation
     propulsion: Propulsion
     stance: Stance
     landing: Landing
-    midair_tolerance_m: float = _positive()
-    lift_when_fore_ready: bool
-    fore_ready_timeout_s: float = field(metadata={"min": 0.0})
-    in_mode_4_guard: str = _choice("partner_in_stance", "literal")
+    midair_tolerance_m: Annotated[Positive, doc("mode 1 -> 2 when |tip - P_up| is below this; not in the paper [m]")]
+    lift_when_fore_ready: Annotated[Flag, doc("leave mode 4 only when the fore contact point is in reach; not in the paper")]
+    fore_ready_timeout_s: Annotated[NonNegative, doc("... or after waiting this long for it with the exit otherwise due (0: wait for ever) [s]")]
+    in_mode_4_guard: Annotated[Literal["partner_in_stance", "literal"], doc("partner_in_stance | literal (docs/paper-notes.md)")]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=SCHEMA)
 class OperatorConfig:
     """The operator node: the command before any input, and the /cmd_vel dead band."""
-    initial_command: str = _choice("forward", "left", "right", "stop")
-    twist_deadband: float = field(metadata={"min": 0.0})
+    initial_command: Annotated[Literal["forward", "left", "right", "stop"],
+                               doc("forward | left | right | stop, in force before any teleop input")]
+    twist_deadband: Annotated[NonNegative, doc("|angular.z| [rad/s] and linear.x [m/s] below this count as zero (/cmd_vel)")]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=SCHEMA)
 class SimConfig:
     """Time steps and the lockstep protocol of the simulator."""
-    physics_dt_s: float = _positive()
-    control_dt_s: float = _positive()
-    gravity_mps2: float = _positive()
-    solver_iterations: int = field(metadata={"min": 1})
-    contact_force_threshold_n: float = _positive()
-    command_deadline_s: float = _positive()
-    neighbour_deadline_s: float = _positive()
-    pose_publish_period_ticks: int = field(metadata={"min": 1})
-    marker_publish_period_ticks: int = field(metadata={"min": 1})
+    physics_dt_s: Annotated[Positive, doc("dynamics step (section VI: 1 ms) [s]")]
+    control_dt_s: Annotated[Positive, doc("controller sampling time, a whole multiple of physics_dt_s (section VI: 10 ms) [s]")]
+    gravity_mps2: Annotated[Positive, doc("gravitational acceleration (section VI: 9.81) [m/s^2]")]
+    solver_iterations: Annotated[Integer, Field(ge=1), doc("PyBullet's constraint solver iterations per step")]
+    contact_force_threshold_n: Annotated[Positive, doc("a tip is in contact above this normal force [N]")]
+    command_deadline_s: Annotated[Positive, doc("wall-clock wait for a leg's command before reusing its last one [s]")]
+    neighbour_deadline_s: Annotated[Positive, doc("wall-clock wait of a leg node for its neighbours' messages [s]")]
+    pose_publish_period_ticks: Annotated[Integer, Field(ge=1), doc("trunk poses are published every this many ticks")]
+    marker_publish_period_ticks: Annotated[Integer, Field(ge=1), doc("markers are published every this many ticks")]
 
     @property
     def physics_steps_per_tick(self) -> int:
         return int(round(self.control_dt_s / self.physics_dt_s))
 
+    @model_validator(mode="after")
+    def _check(self) -> "SimConfig":
+        steps = self.control_dt_s / self.physics_dt_s
+        if abs(steps - round(steps)) > 1e-9 or round(steps) < 1:
+            raise KeyedError("control_dt_s", f"must be a whole multiple of sim.physics_dt_s "
+                                             f"({self.physics_dt_s}), got {self.control_dt_s}")
+        return self
 
-@dataclass(frozen=True)
+
+@dataclass(frozen=True, config=SCHEMA)
 class FcpConfig:
     """Everything a node of the graph needs: robot, gait and simulator parameters."""
     robot: RobotConfig
@@ -231,15 +258,24 @@ class FcpConfig:
     operator: OperatorConfig
     sim: SimConfig
 
+    @model_validator(mode="after")
+    def _check(self) -> "FcpConfig":
+        bad = unreachable_corners(self)
+        if bad:
+            corner = ", ".join(f"{c:+.3f}" for c in bad[0])
+            raise KeyedError("gait.control_area",
+                             f"does not fit the leg's reach: corner ({corner}) m of the control area is out of "
+                             f"reach of links {self.robot.link_lengths} m within the joint limits")
+        return self
+
 
 # --------------------------------------------------------------------------- loading
 
 def config_dir() -> Path:
     """The shipped config/ folder: the repository's, or the installed share folder."""
-    here = Path(__file__).resolve().parent
-    if (here.parent / "config" / "fcp_gait.yaml").is_file():
-        return here.parent / "config"
-    import sys
+    repo = Path(__file__).resolve().parent.parent.parent / "config"
+    if (repo / "fcp_gait.yaml").is_file():
+        return repo
     return Path(sys.prefix) / "share" / "fcp_gait_ros" / "config"
 
 
@@ -303,21 +339,14 @@ def load_config(path: str | Path | None = None,
     source = str(path)
     for overlay in overlays:
         extra = _flatten_dict(load_yaml_params(overlay))
-        _check_known(extra, flat, str(overlay))
+        _check_known(extra, str(overlay))
         flat.update(extra)
         source = f"{source} + {overlay}"
     if overrides:
-        _check_known(overrides, flat, f"{source} (overrides)")
+        _check_known(overrides, f"{source} (overrides)")
         flat.update(overrides)
         source = f"{source} (with overrides)"
     return from_flat(flat, source=source)
-
-
-def _check_known(extra: Mapping[str, Any], known: Mapping[str, Any], source: str) -> None:
-    for key in extra:
-        if key not in known:
-            hint = _nearest(key, known)
-            raise ConfigError(source, key, "unknown key" + (f" (did you mean '{hint}'?)" if hint else ""))
 
 
 def _flatten_dict(nested: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -331,19 +360,29 @@ def _flatten_dict(nested: Mapping[str, Any], prefix: str = "") -> dict[str, Any]
     return flat
 
 
+_LEAVES = leaf_fields(FcpConfig)
+# Every dotted name of the schema, sections too: the candidates of a misspelling's hint.
+_NAMES = sorted(set(_LEAVES) | {key.rsplit(".", n)[0] for key in _LEAVES for n in range(1, key.count(".") + 1)})
+
+
+def _check_known(flat: typing.Iterable[str], source: str) -> None:
+    """ConfigError for the first dotted name that is not a key of the schema."""
+    for key in flat:
+        if key not in _LEAVES:
+            raise ConfigError(source, key, unknown_key_message(key, _NAMES))
+
+
 def from_flat(flat: Mapping[str, Any], source: str = "<parameters>") -> FcpConfig:
     """Build :class:`FcpConfig` from dotted parameter names; every key must be known."""
-    known = set(_schema(FcpConfig))
-    unknown = sorted(set(flat) - known)
-    if unknown:
-        hint = _nearest(unknown[0], known)
-        raise ConfigError(source, unknown[0], "unknown key" + (f" (did you mean '{hint}'?)" if hint else ""))
-    missing = sorted(known - set(flat))
-    if missing:
-        raise ConfigError(source, missing[0], "missing key")
-    cfg = _build(FcpConfig, flat, "", source)
-    _check_consistency(cfg, source)
-    return cfg
+    _check_known(sorted(flat), source)
+    nested: dict[str, Any] = {}
+    for key, value in flat.items():
+        *parents, leaf = key.split(".")
+        node = nested
+        for name in parents:
+            node = node.setdefault(name, {})
+        node[leaf] = value
+    return validate(FcpConfig, nested, source, ConfigError)
 
 
 def flatten(cfg: FcpConfig) -> dict[str, Any]:
@@ -363,110 +402,10 @@ def flatten(cfg: FcpConfig) -> dict[str, Any]:
 
 def replace_flat(cfg: FcpConfig, overrides: Mapping[str, Any], source: str = "<overrides>") -> FcpConfig:
     """A copy of ``cfg`` with dotted-name overrides applied and validated."""
-    flat = flatten(cfg)
-    _check_known(overrides, flat, source)
-    flat.update(overrides)
-    return from_flat(flat, source=source)
+    _check_known(overrides, source)
+    return from_flat({**flatten(cfg), **overrides}, source=source)
 
 
-def _schema(cls: type, prefix: str = "") -> dict[str, tuple[Any, Mapping[str, Any]]]:
-    """Dotted name -> (type hint, field metadata) for every leaf of a dataclass tree."""
-    hints = typing.get_type_hints(cls)
-    out: dict[str, tuple[Any, Mapping[str, Any]]] = {}
-    for f in dataclasses.fields(cls):
-        hint = hints[f.name]
-        if dataclasses.is_dataclass(hint):
-            out.update(_schema(hint, f"{prefix}{f.name}."))
-        else:
-            out[f"{prefix}{f.name}"] = (hint, f.metadata)
-    return out
-
-
-def _build(cls: type, flat: Mapping[str, Any], prefix: str, source: str) -> Any:
-    hints = typing.get_type_hints(cls)
-    kwargs = {}
-    for f in dataclasses.fields(cls):
-        hint = hints[f.name]
-        name = f"{prefix}{f.name}"
-        if dataclasses.is_dataclass(hint):
-            kwargs[f.name] = _build(hint, flat, name + ".", source)
-        else:
-            kwargs[f.name] = _coerce(flat[name], hint, f.metadata, name, source)
-    return cls(**kwargs)
-
-
-_TYPE_NAMES = {int: "an integer", float: "a number", bool: "true or false", str: "a string"}
-
-
-def _coerce(value: Any, hint: Any, meta: Mapping[str, Any], key: str, source: str) -> Any:
-    origin = typing.get_origin(hint)
-    if origin is tuple:
-        args = typing.get_args(hint)
-        if not isinstance(value, (list, tuple)) or len(value) != len(args):
-            raise ConfigError(source, key, f"expected a list of {len(args)} numbers, got {value!r}")
-        return tuple(_coerce(v, a, meta, f"{key}[{i}]", source) for i, (v, a) in enumerate(zip(value, args)))
-    if hint is float:
-        # A YAML integer is accepted where a number is expected (600 for 600.0).
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(source, key, f"expected {_TYPE_NAMES[float]}, got {value!r}")
-        value = float(value)
-        if not math.isfinite(value):
-            raise ConfigError(source, key, f"must be finite, got {value!r}")
-    elif hint is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(source, key, f"expected {_TYPE_NAMES[int]}, got {value!r}")
-    elif hint is bool:
-        if not isinstance(value, bool):
-            raise ConfigError(source, key, f"expected {_TYPE_NAMES[bool]}, got {value!r}")
-    elif hint is str:
-        if not isinstance(value, str):
-            raise ConfigError(source, key, f"expected {_TYPE_NAMES[str]}, got {value!r}")
-    if meta.get("positive") and not value > 0:
-        raise ConfigError(source, key, f"must be > 0, got {value!r}")
-    if "min" in meta and value < meta["min"]:
-        raise ConfigError(source, key, f"must be >= {meta['min']}, got {value!r}")
-    if "choices" in meta and value not in meta["choices"]:
-        raise ConfigError(source, key, f"must be one of {', '.join(meta['choices'])}; got {value!r}")
-    return value
-
-
-def _nearest(key: str, known: typing.Iterable[str]) -> str | None:
-    import difflib
-    match = difflib.get_close_matches(key, list(known), n=1, cutoff=0.75)
-    return match[0] if match else None
-
-
-def _check_consistency(cfg: FcpConfig, source: str) -> None:
-    robot, gait, sim = cfg.robot, cfg.gait, cfg.sim
-    for m, (lo, hi) in enumerate(zip(robot.joint_lower_rad, robot.joint_upper_rad), start=1):
-        if not lo < hi:
-            raise ConfigError(source, "robot.joint_lower_rad", f"motor {m}: lower limit {lo} is not below upper limit {hi}")
-    steps = sim.control_dt_s / sim.physics_dt_s
-    if abs(steps - round(steps)) > 1e-9 or round(steps) < 1:
-        raise ConfigError(source, "sim.control_dt_s",
-                          f"must be a whole multiple of sim.physics_dt_s ({sim.physics_dt_s}), got {sim.control_dt_s}")
-    if robot.half_width_m >= robot.trunk.width_m / 2:
-        raise ConfigError(source, "robot.half_width_m", "leg origins must lie inside the trunk (W < trunk width / 2)")
-    if robot.joint_offset_m <= robot.trunk.depth_m / 2:
-        raise ConfigError(source, "robot.joint_offset_m", "the intersegment joint must lie outside the trunk (L > depth / 2)")
-    mat = robot.materials
-    if (mat.tip_contact_stiffness_n_per_m > 0.0) != (mat.tip_contact_damping_ns_per_m > 0.0):
-        raise ConfigError(source, "robot.materials.tip_contact_stiffness_n_per_m",
-                          "a compliant tip needs both a stiffness and a damping (or both 0 for a rigid "
-                          f"contact), got {mat.tip_contact_stiffness_n_per_m} N/m and "
-                          f"{mat.tip_contact_damping_ns_per_m} N s/m")
-    stance = gait.stance
-    if stance.load_filter > 1.0:
-        raise ConfigError(source, "gait.stance.load_filter",
-                          f"is the weight of a new force reading per tick, in (0, 1]; got {stance.load_filter}")
-    if stance.load_gain_m > 0.0 and stance.load_target_n <= 0.0:
-        raise ConfigError(source, "gait.stance.load_target_n",
-                          "must be positive when gait.stance.load_gain_m shares the load")
-    # The control area must be reachable (imported here: kinematics depends on this module).
-    from fcp_gait_ros.core.control_area import unreachable_corners
-    bad = unreachable_corners(cfg)
-    if bad:
-        corner = ", ".join(f"{c:+.3f}" for c in bad[0])
-        raise ConfigError(source, "gait.control_area",
-                          f"does not fit the leg's reach: corner ({corner}) m of the control area is out of "
-                          f"reach of links {robot.link_lengths} m within the joint limits")
+def describe() -> dict[str, str]:
+    """Dotted key -> its description in the schema (a ROS parameter's description)."""
+    return {key: info.description or "" for key, info in _LEAVES.items()}

@@ -5,24 +5,24 @@
   ... -p``) into a dict;
 * :func:`parse_times`, :func:`ticks_for`: sim times and tick counts.
 
+A value that cannot be used raises :class:`~fcp_gait_ros.core.errors.OptionError` (one of the
+:class:`~fcp_gait_ros.core.errors.FcpInputError` family, like ConfigError and ScenarioError).
+
 Pure: no rclpy, no pybullet.
 """
 from __future__ import annotations
 
-import dataclasses
 import argparse
+import dataclasses
 import math
 from typing import Any, Iterable, Optional
 
 import yaml
 
-from fcp_gait_ros.core.scenario import HeightfieldTerrain, Scenario, ScenarioError, load_scenario
+from fcp_gait_ros.core.errors import OptionError, ScenarioError
+from fcp_gait_ros.core.scenario import HeightfieldTerrain, Scenario, load_scenario
 
 __all__ = ["resolve_scenario", "parse_param_overrides", "ticks_for", "parse_times", "OptionError"]
-
-
-class OptionError(ValueError):
-    """A command-line value that cannot be used (the message says which)."""
 
 
 def resolve_scenario(spec: str, seed: Optional[int] = None) -> Scenario:

@@ -1,6 +1,6 @@
 """Scenario files (``config/scenarios/*.yaml``): the terrain and the teleop commands of a run.
 
-Schema (issue 4, extended backward-compatibly; docs/simulation.md, "Scenarios")::
+Schema (docs/simulation.md, "Scenarios")::
 
     name: stairs              # string, required
     description: ...          # string, optional
@@ -24,48 +24,49 @@ the initial heading, y to its left; "opt" keys have the default shown):
 * ``box``: ``size_m`` [x, y, z], ``position_m`` [x, y] (centre of its footprint).
 
 Before the first command (and with an empty list) the robot is commanded ``stop``.
-Every error is a :class:`ScenarioError` naming the file and the key.  Pure module:
+
+The models below are that schema (frozen pydantic dataclasses, :mod:`fcp_gait_ros.core.schema`):
+a new key is one annotated field, a new terrain one model in ``_TERRAINS``, and a file
+that holds a scenario and more (a campaign family with a grid) is a model with a
+:class:`Scenario` field or a subclass of it, validated with
+:func:`fcp_gait_ros.core.schema.validate`.  Every error is a :class:`ScenarioError`
+naming the file and the key (an unknown key with the nearest known one).  Pure module:
 no rclpy, no pybullet.
 """
-from __future__ import annotations
-
-import math
-from dataclasses import dataclass, field
+# No "from __future__ import annotations": pydantic reads these annotations at class creation.
+import sys
 from pathlib import Path
-from typing import Any, Mapping, Union
+from typing import Annotated, Any, Literal, Mapping, Optional, Union
 
 import yaml
+from pydantic import AfterValidator, Field, model_validator
+from pydantic.dataclasses import dataclass
 
 from fcp_gait_ros.core.allocation import COMMAND_WORDS
+from fcp_gait_ros.core.errors import ScenarioError
 from fcp_gait_ros.core.messages import Command
+from fcp_gait_ros.core.schema import (SCHEMA, Integer, KeyedError, NonNegative, Number, Positive, Text,
+                                      validate, vector)
 
 __all__ = ["ScenarioError", "FlatTerrain", "StairsTerrain", "HeightfieldTerrain", "BoxTerrain",
            "Terrain", "TimedCommand", "Scenario", "TERRAIN_TYPES", "load_scenario",
            "parse_scenario", "scenario_dir", "scenario_path", "list_scenarios"]
 
 
-class ScenarioError(ValueError):
-    """A scenario file is malformed: the message names the file and the key."""
-
-    def __init__(self, source: str, key: str, message: str):
-        self.source, self.key = source, key
-        super().__init__(f"{source}: {key}: {message}")
-
-
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=SCHEMA)
 class FlatTerrain:
-    type: str = field(default="flat", init=False)
+    type: Literal["flat"] = "flat"
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=SCHEMA)
 class StairsTerrain:
-    start_x_m: float
-    steps: int
-    rise_m: float
-    run_m: float
-    width_m: float = 4.0
-    top_run_m: float | None = None       # None: run_m
-    type: str = field(default="stairs", init=False)
+    start_x_m: NonNegative
+    steps: Annotated[Integer, Field(ge=1)]
+    rise_m: Positive
+    run_m: Positive
+    width_m: Positive = 4.0
+    top_run_m: Optional[Positive] = None       # None: run_m
+    type: Literal["stairs"] = "stairs"
 
     @property
     def top_run(self) -> float:
@@ -76,45 +77,69 @@ class StairsTerrain:
         return self.steps * self.rise_m
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=SCHEMA)
 class HeightfieldTerrain:
-    amplitude_m: float
-    seed: int
-    start_x_m: float = 0.5
-    size_m: tuple[float, float] = (8.0, 4.0)
-    resolution_m: float = 0.05
-    feature_m: float = 0.2
-    type: str = field(default="heightfield", init=False)
+    amplitude_m: NonNegative
+    seed: Integer
+    start_x_m: NonNegative = 0.5
+    size_m: vector(2, Positive) = (8.0, 4.0)
+    resolution_m: Positive = 0.05
+    feature_m: Positive = 0.2
+    type: Literal["heightfield"] = "heightfield"
+
+    @model_validator(mode="after")
+    def _check(self) -> "HeightfieldTerrain":
+        if self.resolution_m > min(self.size_m) / 2:
+            raise KeyedError("resolution_m", "must be at most half of the patch size")
+        if self.feature_m < self.resolution_m:
+            raise KeyedError("feature_m", "must be >= terrain.resolution_m")
+        return self
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=SCHEMA)
 class BoxTerrain:
-    size_m: tuple[float, float, float]
-    position_m: tuple[float, float]
-    type: str = field(default="box", init=False)
+    size_m: vector(3, Positive)
+    position_m: vector(2)
+    type: Literal["box"] = "box"
 
 
-Terrain = Union[FlatTerrain, StairsTerrain, HeightfieldTerrain, BoxTerrain]
+# One model per value of ``type``; a new terrain is a model above and one entry here.
+_TERRAINS = (FlatTerrain, StairsTerrain, HeightfieldTerrain, BoxTerrain)
+Terrain = Annotated[Union[_TERRAINS], Field(discriminator="type")]
+TERRAIN_TYPES = tuple(cls.type for cls in _TERRAINS)
 
 
-@dataclass(frozen=True)
+def _command_word(word: str) -> str:
+    word = word.strip().lower()
+    if word not in COMMAND_WORDS:
+        raise ValueError(f"unknown command {word!r}; expected one of: {', '.join(COMMAND_WORDS)}")
+    return word
+
+
+def _non_empty(text: str) -> str:
+    if not text.strip():
+        raise ValueError(f"expected a non-empty string, got {text!r}")
+    return text
+
+
+@dataclass(frozen=True, config=SCHEMA)
 class TimedCommand:
-    t: float            # sim time [s] from which the command holds
-    command: str        # forward | left | right | stop
+    t: NonNegative                                          # sim time [s] from which the command holds
+    command: Annotated[Text, AfterValidator(_command_word)]   # forward | left | right | stop
 
     @property
     def value(self) -> Command:
         return COMMAND_WORDS[self.command]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=SCHEMA)
 class Scenario:
-    name: str
-    duration_s: float
+    name: Annotated[Text, AfterValidator(_non_empty)]
+    duration_s: Positive
     terrain: Terrain
     commands: tuple[TimedCommand, ...]
-    description: str = ""
-    source: str = "<scenario>"
+    description: Text = ""
+    source: Text = "<scenario>"          # the file it was read from; not a key of the file
 
     def command_at(self, t: float) -> str:
         """The command word in force at sim time t (``stop`` before the first one)."""
@@ -126,135 +151,24 @@ class Scenario:
                 break
         return word
 
-
-# key -> (kind, required, default); kinds: "pos" (> 0), "nonneg" (>= 0), "num",
-# "int>=1", "int", "vec2pos", "vec3pos", "vec2"
-_TERRAIN_KEYS: dict[str, dict[str, tuple[str, bool, Any]]] = {
-    "flat": {},
-    "stairs": {"start_x_m": ("nonneg", True, None), "steps": ("int>=1", True, None),
-               "rise_m": ("pos", True, None), "run_m": ("pos", True, None),
-               "width_m": ("pos", False, 4.0), "top_run_m": ("pos", False, None)},
-    "heightfield": {"amplitude_m": ("nonneg", True, None), "seed": ("int", True, None),
-                    "start_x_m": ("nonneg", False, 0.5), "size_m": ("vec2pos", False, (8.0, 4.0)),
-                    "resolution_m": ("pos", False, 0.05), "feature_m": ("pos", False, 0.2)},
-    "box": {"size_m": ("vec3pos", True, None), "position_m": ("vec2", True, None)},
-}
-_TERRAIN_CLASSES = {"flat": FlatTerrain, "stairs": StairsTerrain,
-                    "heightfield": HeightfieldTerrain, "box": BoxTerrain}
-TERRAIN_TYPES = tuple(_TERRAIN_KEYS)
-_TOP_KEYS = {"name": True, "description": False, "duration_s": True, "terrain": True, "commands": True}
-
-
-def _number(value: Any, source: str, key: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ScenarioError(source, key, f"expected a number, got {value!r}")
-    value = float(value)
-    if not math.isfinite(value):
-        raise ScenarioError(source, key, f"must be finite, got {value!r}")
-    return value
-
-
-def _check_keys(data: Mapping, allowed: Mapping[str, bool], source: str, prefix: str) -> None:
-    for k in data:
-        if not isinstance(k, str) or k not in allowed:
-            import difflib
-            hint = difflib.get_close_matches(str(k), list(allowed), n=1, cutoff=0.7)
-            raise ScenarioError(source, f"{prefix}{k}", "unknown key"
-                                + (f" (did you mean '{prefix}{hint[0]}'?)" if hint else
-                                   f"; known keys: {', '.join(allowed) or 'none'}"))
-    for k, required in allowed.items():
-        if required and k not in data:
-            raise ScenarioError(source, f"{prefix}{k}", "missing key")
-
-
-def _value(kind: str, value: Any, source: str, key: str) -> Any:
-    if kind in ("pos", "nonneg", "num"):
-        v = _number(value, source, key)
-        if kind == "pos" and not v > 0:
-            raise ScenarioError(source, key, f"must be > 0, got {value!r}")
-        if kind == "nonneg" and v < 0:
-            raise ScenarioError(source, key, f"must be >= 0, got {value!r}")
-        return v
-    if kind in ("int", "int>=1"):
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ScenarioError(source, key, f"expected an integer, got {value!r}")
-        if kind == "int>=1" and value < 1:
-            raise ScenarioError(source, key, f"must be >= 1, got {value!r}")
-        return value
-    n = int(kind[3])
-    if not isinstance(value, (list, tuple)) or len(value) != n:
-        raise ScenarioError(source, key, f"expected a list of {n} numbers, got {value!r}")
-    out = tuple(_number(v, source, f"{key}[{i}]") for i, v in enumerate(value))
-    if kind.endswith("pos"):
-        for i, v in enumerate(out):
-            if not v > 0:
-                raise ScenarioError(source, f"{key}[{i}]", f"must be > 0, got {v!r}")
-    return out
-
-
-def _terrain(data: Any, source: str) -> Terrain:
-    if not isinstance(data, Mapping):
-        raise ScenarioError(source, "terrain", f"expected a mapping, got {data!r}")
-    if "type" not in data:
-        raise ScenarioError(source, "terrain.type", "missing key")
-    kind = data["type"]
-    if kind not in _TERRAIN_KEYS:
-        raise ScenarioError(source, "terrain.type",
-                            f"unknown terrain type {kind!r}; expected one of: {', '.join(TERRAIN_TYPES)}")
-    spec = _TERRAIN_KEYS[kind]
-    _check_keys(data, {"type": True, **{k: req for k, (_, req, _) in spec.items()}}, source, "terrain.")
-    kwargs = {}
-    for k, (vkind, _, default) in spec.items():
-        kwargs[k] = _value(vkind, data[k], source, f"terrain.{k}") if k in data else default
-    if kind == "heightfield":
-        if kwargs["resolution_m"] > min(kwargs["size_m"]) / 2:
-            raise ScenarioError(source, "terrain.resolution_m", "must be at most half of the patch size")
-        if kwargs["feature_m"] < kwargs["resolution_m"]:
-            raise ScenarioError(source, "terrain.feature_m", "must be >= terrain.resolution_m")
-    return _TERRAIN_CLASSES[kind](**kwargs)
-
-
-def _commands(data: Any, duration: float, source: str) -> tuple[TimedCommand, ...]:
-    if not isinstance(data, list):
-        raise ScenarioError(source, "commands", f"expected a list of {{t, command}} entries, got {data!r}")
-    out: list[TimedCommand] = []
-    for i, entry in enumerate(data):
-        key = f"commands[{i}]"
-        if not isinstance(entry, Mapping):
-            raise ScenarioError(source, key, f"expected a mapping {{t, command}}, got {entry!r}")
-        _check_keys(entry, {"t": True, "command": True}, source, f"{key}.")
-        t = _number(entry["t"], source, f"{key}.t")
-        if t < 0:
-            raise ScenarioError(source, f"{key}.t", f"must be >= 0, got {t!r}")
-        if t > duration:
-            raise ScenarioError(source, f"{key}.t", f"lies after duration_s ({duration}), got {t!r}")
-        if out and not t > out[-1].t:
-            raise ScenarioError(source, f"{key}.t",
-                                f"commands must be sorted by strictly increasing t: {t!r} after {out[-1].t!r}")
-        word = entry["command"]
-        if not isinstance(word, str) or word.strip().lower() not in COMMAND_WORDS:
-            raise ScenarioError(source, f"{key}.command",
-                                f"unknown command {word!r}; expected one of: {', '.join(COMMAND_WORDS)}")
-        out.append(TimedCommand(t, word.strip().lower()))
-    return tuple(out)
+    @model_validator(mode="after")
+    def _check(self) -> "Scenario":
+        for i, c in enumerate(self.commands):
+            if c.t > self.duration_s:
+                raise KeyedError(f"commands[{i}].t", f"lies after duration_s ({self.duration_s}), got {c.t!r}")
+            if i and not c.t > self.commands[i - 1].t:
+                raise KeyedError(f"commands[{i}].t", "commands must be sorted by strictly increasing t: "
+                                                     f"{c.t!r} after {self.commands[i - 1].t!r}")
+        return self
 
 
 def parse_scenario(data: Any, source: str = "<scenario>") -> Scenario:
     """Validate a scenario mapping (as read from YAML) into a :class:`Scenario`."""
     if not isinstance(data, Mapping):
         raise ScenarioError(source, "<file>", "expected a mapping at the top level")
-    _check_keys(data, _TOP_KEYS, source, "")
-    name = data["name"]
-    if not isinstance(name, str) or not name.strip():
-        raise ScenarioError(source, "name", f"expected a non-empty string, got {name!r}")
-    description = data.get("description", "")
-    if not isinstance(description, str):
-        raise ScenarioError(source, "description", f"expected a string, got {description!r}")
-    duration = _value("pos", data["duration_s"], source, "duration_s")
-    terrain = _terrain(data["terrain"], source)
-    commands = _commands(data["commands"], duration, source)
-    return Scenario(name=name, duration_s=duration, terrain=terrain, commands=commands,
-                    description=description, source=source)
+    if "source" in data:
+        raise ScenarioError(source, "source", "unknown key (the file's path is the source)")
+    return validate(Scenario, {**data, "source": source}, source, ScenarioError)
 
 
 def load_scenario(path: str | Path) -> Scenario:
@@ -275,10 +189,9 @@ def load_scenario(path: str | Path) -> Scenario:
 def scenario_dir() -> Path:
     """The shipped scenarios: the repo's config/scenarios or the installed share folder."""
     here = Path(__file__).resolve().parent
-    repo = here.parent / "config" / "scenarios"
+    repo = here.parent.parent / "config" / "scenarios"
     if repo.is_dir():
         return repo
-    import sys
     return Path(sys.prefix) / "share" / "fcp_gait_ros" / "config" / "scenarios"
 
 
