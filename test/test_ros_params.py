@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from fcp_gait_ros.core.config import default_config_path, flatten, load_config, paper_overlay_path
+from fcp_gait_ros.core.config import default_config_path, describe, flatten, load_config, paper_overlay_path
 
 pytestmark = pytest.mark.ros
 
@@ -30,6 +30,7 @@ def test_every_config_key_is_declared_with_type_and_description(rclpy_context):
             want = ParameterType.PARAMETER_DOUBLE_ARRAY if isinstance(value, list) else kinds[type(value)]
             assert d.type == want, name
             assert d.read_only, name
+            assert d.description and d.description == describe()[name], name    # the schema's
         assert "K_p of eq. (1)" in declared["gait.kp"].description
         assert node.node.get_parameter("segment").value == 3
         assert node.node.get_parameter("side").value == "L"

@@ -139,7 +139,7 @@ class Scenario:
     terrain: Terrain
     commands: tuple[TimedCommand, ...]
     description: Text = ""
-    source: Text = "<scenario>"          # the file it was read from; not a key of the file
+    source: Annotated[Text, Field(exclude=True)] = "<scenario>"   # the file it was read from; not a key of the file
 
     def command_at(self, t: float) -> str:
         """The command word in force at sim time t (``stop`` before the first one)."""

@@ -132,7 +132,8 @@ def describe(cls: type, err: Mapping[str, Any]) -> tuple[str, str]:
     key, owner, annotation = _locate(cls, err["loc"])
     kind, value, ctx = err["type"], err.get("input"), err.get("ctx") or {}
     if kind in ("unexpected_keyword_argument", "extra_forbidden"):
-        known = [dotted(key.rpartition(".")[0], name) for name in model_fields(owner)] if owner else []
+        known = [dotted(key.rpartition(".")[0], name) for name, info in model_fields(owner).items()
+                 if not info.exclude] if owner else []      # exclude=True: set by the loader, not a key of the file
         return key, unknown_key_message(key, known)
     if kind == "missing":
         return key, "missing key"
