@@ -1,0 +1,101 @@
+"""Small perturbed ensembles of short runs, for the gait regression tests.
+
+A walking body is chaotic: one trajectory says little about the gait, and a threshold on
+one trajectory fails on the next seed or commit.  So each regression test runs a scenario
+from a few perturbed starts (``sim.perturbation.seed``) in the direct layout, in parallel
+(``fcp_gait_ros.sim.run.run_scenario`` in a process pool, one worker per core, at most
+2), and asserts a success count with a margin (test_gait_regression.py says how each
+margin was chosen).  ``FCP_TEST_SEED_OFFSET=K`` shifts every seed by K, so the suite can
+be run with other perturbations: the margins must hold for them too.
+
+    python test/ensembles.py flat 1 11       # print the per-seed figures a threshold rests on
+"""
+from __future__ import annotations
+
+import concurrent.futures as cf
+import functools
+import json
+import os
+import sys
+
+import numpy as np
+
+#: name -> (scenario name or inline scenario, sim seconds)
+SHORT_RUNS = {
+    "flat": ("flat", 12.0),
+    # forward 2 s, left 10 s, forward 5 s, right 10 s: both turns on a body already walking,
+    # with a forward phase between them as in turn.yaml
+    "turn": ({"name": "turn_short", "duration_s": 27.0, "terrain": {"type": "flat"},
+              "commands": [{"t": 0.0, "command": "forward"}, {"t": 2.0, "command": "left"},
+                           {"t": 12.0, "command": "forward"}, {"t": 17.0, "command": "right"}]}, 27.0),
+    "stairs": ("stairs", 20.0),
+    "box": ("box", 12.0),
+    "rough": ("rough", 12.0),
+}
+
+
+def seed_offset() -> int:
+    return int(os.environ.get("FCP_TEST_SEED_OFFSET", "0"))
+
+
+def run_one(name: str, seed: int) -> dict:
+    """The summary of short run ``name`` from perturbation ``seed``, plus the head trunk's
+    path (``head_path_m``: x, y, z per tick, world frame [m])."""
+    from fcp_gait_ros.core.config import load_config
+    from fcp_gait_ros.core.scenario import load_scenario, parse_scenario
+    from fcp_gait_ros.sim.run import run_scenario
+    spec, duration = SHORT_RUNS[name]
+    scenario = load_scenario(spec) if isinstance(spec, str) else parse_scenario(spec, f"<{name}>")
+    cfg = load_config(overrides={"sim.perturbation.seed": seed})
+    head = []
+
+    def record_head(run, loop):
+        loop.observers.append(lambda k, s, c: head.append(run.sim.trunk_poses()[0, :3].copy()))
+    summary = run_scenario(cfg, scenario, ticks=int(round(duration / cfg.sim.control_dt_s)),
+                           keep_history=False, hooks=[record_head]).summary
+    summary["head_path_m"] = np.array(head)
+    return summary
+
+
+@functools.lru_cache(maxsize=None)
+def ensemble(name: str, count: int) -> tuple[dict, ...]:
+    """Runs of ``name`` from seeds 1..count (+ FCP_TEST_SEED_OFFSET), in parallel; computed
+    once per test session."""
+    seeds = [seed_offset() + k for k in range(1, count + 1)]
+    workers = max(1, min(2, os.cpu_count() or 1))
+    with cf.ProcessPoolExecutor(workers) as pool:
+        return tuple(pool.map(run_one, [name] * count, seeds))
+
+
+def phase(summary: dict, command: str) -> dict:
+    """The first phase of ``command`` in a run summary."""
+    return next(p for p in summary["phases"] if p["command"] == command)
+
+
+def head_where_x_reaches(summary: dict, x: float) -> np.ndarray:
+    """The head trunk's (x, y, z) [m] at the first tick its x reached ``x`` (the last tick's
+    if it never did)."""
+    path = summary["head_path_m"]
+    reached = path[:, 0] >= x
+    return path[int(np.argmax(reached)) if reached.any() else -1]
+
+
+def time_head_rises(summary: dict, height_m: float, control_dt_s: float = 0.01):
+    """Sim time [s] at which the head trunk is first ``height_m`` above its start, or None."""
+    path = summary["head_path_m"]
+    hit = np.nonzero(path[:, 2] - path[0, 2] >= height_m)[0]
+    return float(hit[0] * control_dt_s) if hit.size else None
+
+
+if __name__ == "__main__":
+    name, first, stop = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+    for seed in range(first, stop):
+        s = run_one(name, seed)
+        path = s.pop("head_path_m")
+        keep = ("forward_m", "lateral_m", "heading_change_deg", "fallen", "fallen_reason",
+                "coupled_swing_violations", "segments_on_top")
+        print(json.dumps({"seed": seed, **{k: s[k] for k in keep},
+                          "phases": [(p["command"], p["heading_change_deg"]) for p in s["phases"]],
+                          "relay_p95": s["relay_error_m"]["p95"], "steps_min": s["steps_per_leg"]["min"],
+                          "head_rise_m": float(path[:, 2].max() - path[0, 2]),
+                          "head_end_xy": path[-1, :2].tolist()}))
