@@ -26,6 +26,8 @@ CONSOLE_SCRIPTS = [
     # bags (docs/bags.md) and the figures of a run folder or bag (fcp_gait_ros/report)
     "fcp-bag = fcp_gait_ros.bag.cli:main",
     "fcp-report = fcp_gait_ros.report.cli:main",
+    # perturbed ensembles and their success rates (docs/campaigns.md)
+    "fcp-campaign = fcp_gait_ros.campaign.cli:main",
 ]
 
 # Pip names of the Python libraries package.xml lists as rosdep keys (test/test_package.py
@@ -40,7 +42,13 @@ INSTALL_REQUIRES = [
     "rosbags",
     "matplotlib",
     "psutil",
+    "pydantic",
+    "tqdm",
 ]
+
+# Optional extras: `pip install .[cluster]` for `fcp-campaign --scheduler` (Dask distributed;
+# pinned in requirements-cluster.txt, which scripts/setup.sh installs into .venv for the tests).
+EXTRAS_REQUIRE = {"cluster": ["distributed"]}
 
 setup(
     name=PACKAGE,
@@ -58,7 +66,9 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml"))),
         (f"share/{PACKAGE}/config/scenarios", sorted(glob("config/scenarios/*.yaml"))),
+        (f"share/{PACKAGE}/config/families", sorted(glob("config/families/*.yaml"))),
     ],
     install_requires=INSTALL_REQUIRES,
+    extras_require=EXTRAS_REQUIRE,
     entry_points={"console_scripts": CONSOLE_SCRIPTS},
 )

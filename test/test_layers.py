@@ -32,9 +32,10 @@ LAYERS = {
     "sim": {"core"},
     "ros": {"core", "sim"},
     "bag": {"core", "sim", "ros"},
-    "report": {"core", "sim", "bag"},
-    "launch": {"core", "harness", "sim", "ros", "bag", "report"},
-    "bench": {"core", "sim", "ros", "bag", "report", "launch"},
+    "campaign": {"core", "sim"},
+    "report": {"core", "sim", "bag", "campaign"},
+    "launch": {"core", "harness", "sim", "ros", "bag", "report", "campaign"},
+    "bench": {"core", "sim", "ros", "bag", "report", "launch", "campaign"},
 }
 #: Libraries the pure floors must never load.
 BLOCKED = ("rclpy", "pybullet", "pybullet_data", "pybullet_utils", "pybullet_envs", "matplotlib")

@@ -35,6 +35,8 @@ PIP_TO_ROSDEP = {
     "rosbags": "python3-rosbags-pip",
     "matplotlib": "python3-matplotlib",
     "psutil": "python3-psutil",
+    "pydantic": "python3-pydantic",
+    "tqdm": "python3-tqdm",
 }
 # ROS packages package.xml depends on, and the module that proves each is installed.
 ROS_DEPENDENCIES = {

@@ -1,0 +1,177 @@
+"""``fcp-campaign``: run a family of perturbed runs and report success rates per cell.
+
+    fcp-campaign FAMILY.yaml|NAME [--jobs N] [--out DIR] [--repeats N] [--duration S]
+                 [--cell KEY=VALUE ...] [--scheduler ADDRESS] [--retry-errors]
+                 [--dry-run] [--quiet]
+
+Every (cell, repeat) of the family runs in the direct layout; finished runs go to
+``DIR/runs.jsonl`` at once, and a re-run with the same ``--out`` skips them (resume).
+Then ``DIR/cells.json``, ``cells.md`` and ``success.png`` are written (docs/campaigns.md).
+Exit codes: 0 every planned run is done; 1 some run raised (recorded as an error) or a
+worker process died; 2 a bad family file, option or results file (one line naming
+the file and key); 130 stopped with Ctrl-C (finished runs are kept).
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+from typing import Optional
+
+import yaml
+
+from fcp_gait_ros.campaign.family import FamilyError, load_family
+from fcp_gait_ros.campaign.outputs import campaign_aggregate, write_outputs
+from fcp_gait_ros.campaign.plan import plan_family
+from fcp_gait_ros.campaign.results import ResultsError, ResultsFile
+from fcp_gait_ros.campaign.runner import (DaskExecutor, PoolExecutor, SerialExecutor, pending_runs,
+                                          run_campaign)
+
+__all__ = ["main", "build_parser"]
+
+PROG = "fcp-campaign"
+EXIT_OK, EXIT_FAIL, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+#: The real-time factor per core assumed by --dry-run before any run of the family is done.
+ASSUMED_RTF = 1.5
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog=PROG, description="Run a family of perturbed runs in the direct "
+                                "layout and report success rates per cell (docs/campaigns.md).")
+    p.add_argument("family", help="a family file, or the name of a shipped one (config/families/)")
+    p.add_argument("--jobs", type=int, default=None,
+                   help=f"local worker processes (default: the number of cores, {os.cpu_count()}; "
+                        "1 runs in this process)")
+    p.add_argument("--out", type=Path, default=None,
+                   help="the campaign folder (default runs/campaigns/<family name>); re-using it resumes")
+    p.add_argument("--repeats", type=int, default=None, help="perturbed repeats per cell (replaces the file's)")
+    p.add_argument("--duration", type=float, default=None, help="run length [s] of every run (replaces the file's)")
+    p.add_argument("--cell", action="append", default=[], metavar="KEY=VALUE",
+                   help="run only the cells whose grid KEY has VALUE (YAML); repeatable")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="send the runs to the Dask distributed scheduler at ADDRESS (tcp://host:8786); "
+                        "needs the [cluster] extra")
+    p.add_argument("--retry-errors", action="store_true", help="run again the runs recorded as errors")
+    p.add_argument("--dry-run", action="store_true", help="validate and show the plan; run nothing")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    return p
+
+
+def _parse_cells(items: list[str]) -> dict:
+    out = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        if not sep or not key.strip():
+            raise FamilyError("--cell", item, "expected KEY=VALUE")
+        try:
+            out[key.strip()] = yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            raise FamilyError("--cell", item, f"the value is not valid YAML ({exc})") from None
+    return out
+
+
+def main(argv: Optional[list[str]] = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = build_parser().parse_args(argv)
+    err = sys.stderr
+    try:
+        if args.jobs is not None and args.jobs < 1:
+            raise FamilyError("--jobs", str(args.jobs), "must be >= 1")
+        if args.jobs is not None and args.scheduler is not None:
+            raise FamilyError("--jobs", str(args.jobs), "the cluster's workers run the runs with --scheduler")
+        if args.duration is not None and not args.duration > 0:
+            raise FamilyError("--duration", str(args.duration), "must be > 0")
+        if args.repeats is not None and args.repeats < 1:
+            raise FamilyError("--repeats", str(args.repeats), "must be >= 1")
+        family = load_family(args.family)
+        plan = plan_family(family, repeats=args.repeats, duration_s=args.duration, only=_parse_cells(args.cell))
+        out_dir = args.out if args.out is not None else Path("runs") / "campaigns" / family.name
+        results = ResultsFile(out_dir / "runs.jsonl")
+        results.load()
+    except (FamilyError, ResultsError) as exc:
+        print(f"{PROG}: error: {exc}", file=err)
+        return EXIT_USAGE
+    if results.torn is not None:
+        print(f"{PROG}: {results.path}: the last line was torn (a killed campaign?); set aside in "
+              f"{results.path.name}.corrupt, its run runs again: {results.torn[:80]!r}", file=err)
+    todo = pending_runs(plan, results.records, args.retry_errors)
+    jobs = args.jobs if args.jobs is not None else (os.cpu_count() or 1)
+    done = len(plan.runs) - len(todo)
+    foreign = len(set(results.records) - {r.run_id for r in plan.runs})
+    print(f"{PROG}: family '{family.name}': {len(plan.cells)} cell(s), {len(plan.runs)} runs "
+          f"({len(plan.runs) // max(1, len(plan.cells))} per cell), {done} already in {results.path}, "
+          f"{len(todo)} to run ({plan.sim_seconds(todo):g} s simulated)"
+          + (f"; {foreign} other run(s) in the file belong to no run of this plan" if foreign else ""), file=err)
+    if args.dry_run:
+        _print_plan(plan, results.records, todo, jobs if args.scheduler is None else None, err)
+        return EXIT_OK
+    if args.scheduler is not None:
+        try:
+            executor = DaskExecutor(args.scheduler)
+        except ImportError:
+            print(f"{PROG}: error: --scheduler needs Dask distributed: pip install 'fcp_gait_ros[cluster]'", file=err)
+            return EXIT_USAGE
+        except (OSError, TimeoutError) as exc:
+            print(f"{PROG}: error: --scheduler {args.scheduler}: cannot connect ({exc})", file=err)
+            return EXIT_FAIL
+    elif jobs == 1 or len(todo) <= 1:
+        executor = SerialExecutor()
+    else:
+        executor = PoolExecutor(min(jobs, len(todo)))
+    try:
+        outcome = run_campaign(plan, results, executor, retry_errors=args.retry_errors,
+                               progress=not args.quiet, stream=err, todo=todo)
+    finally:
+        executor.close()
+        results.close()
+    agg = campaign_aggregate(plan, results.records, command=[PROG, *argv], wall_time_s=outcome.wall_time_s,
+                             executor=executor.name)
+    paths = write_outputs(agg, out_dir)
+    r = agg["runs"]
+    total_k = sum(c["successes"] for c in agg["cells"])
+    total_n = sum(c["n"] for c in agg["cells"])
+    print(f"{PROG}: ran {outcome.ran} run(s) in {outcome.wall_time_s:.1f} s on {executor.name}; "
+          f"{r['done']}/{r['planned']} done, {total_k}/{total_n} successes, {r['errors']} error(s), "
+          f"{r['missing']} missing; wrote {paths['json']}, {paths['md'].name}, {paths['png'].name}", file=err)
+    for cell in agg["cells"]:
+        rate = "–" if cell["success_rate"] is None else f"{cell['success_rate']:.0%}"
+        ci = "" if cell["wilson95"] is None else f" [{cell['wilson95'][0]:.2f}, {cell['wilson95'][1]:.2f}]"
+        print(f"  {cell['label']}: {cell['successes']}/{cell['n']} {rate}{ci}"
+              + (f", {cell['errors']} error(s)" if cell["errors"] else ""), file=err)
+    if outcome.interrupted:
+        print(f"{PROG}: interrupted; re-run the same command to resume", file=err)
+        return EXIT_INTERRUPTED
+    if outcome.worker_died:
+        print(f"{PROG}: error: {outcome.worker_died}; the finished runs are saved, re-run to resume", file=err)
+        return EXIT_FAIL
+    if r["errors"]:
+        first = next(rec for rec in results.records.values()
+                     if rec.get("status") != "ok" and rec["run_id"] in {s.run_id for s in plan.runs})
+        print(f"{PROG}: {r['errors']} run(s) raised; e.g. seed {first['seed']} of {first['cell']}: "
+              f"{first.get('error')} (their tracebacks are in {results.path.name}; --retry-errors runs them again)",
+              file=err)
+        return EXIT_FAIL
+    return EXIT_OK
+
+
+def _print_plan(plan, records, todo, jobs, err) -> None:
+    todo_ids = {r.run_id for r in todo}
+    for cell in plan.cells:
+        pending = sum(1 for r in cell.runs if r.run_id in todo_ids)
+        print(f"  {cell.label}: {len(cell.runs)} runs of {cell.runs[0].ticks * plan.control_dt_s:g} s, {pending} to run",
+              file=err)
+    sims = [rec["summary"]["sim_time_s"] for rec in records.values() if rec.get("status") == "ok"]
+    walls = [rec["summary"]["wall_time_s"] for rec in records.values() if rec.get("status") == "ok"]
+    rtf, basis = ((sum(sims) / sum(walls), f"RTF {sum(sims) / sum(walls):.2f} measured on {len(sims)} done run(s)")
+                  if walls and sum(walls) > 0 else (ASSUMED_RTF, f"an assumed RTF {ASSUMED_RTF} per core"))
+    sim = plan.sim_seconds(todo)
+    if jobs is None:
+        print(f"{PROG}: dry run: {sim:g} s simulated to run: {sim / rtf:.0f} s of worker time at {basis}", file=err)
+    else:
+        print(f"{PROG}: dry run: {sim:g} s simulated to run: about {sim / rtf / jobs:.0f} s wall on {jobs} "
+              f"worker(s) at {basis}", file=err)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

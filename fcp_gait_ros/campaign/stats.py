@@ -1,0 +1,131 @@
+"""Success criteria of a run, and the per-cell aggregate of a campaign.
+
+* :func:`failed_criteria`: the names of the criteria a run's summary misses (none: success);
+* :func:`wilson_interval`: the Wilson score interval of a success rate (Wilson 1927; the
+  interval Newcombe 1998 recommends for small n: it stays inside [0, 1] and is not
+  degenerate at 0 or n successes, unlike the normal approximation);
+* :func:`aggregate`: per cell n, successes, rate, interval, the criteria that failed, and
+  median / p10 / p90 of each metric.
+"""
+from __future__ import annotations
+
+import math
+import re
+from collections import Counter
+from typing import Any, Iterable, Mapping, Optional
+
+import numpy as np
+
+from fcp_gait_ros.campaign.family import Success
+from fcp_gait_ros.campaign.plan import Plan
+
+__all__ = ["Z95", "wilson_interval", "failed_criteria", "metric_value", "quantiles", "aggregate"]
+
+#: The two-sided 95 % quantile of the standard normal distribution.
+Z95 = 1.959963984540054
+
+
+def wilson_interval(successes: int, n: int, z: float = Z95) -> Optional[tuple[float, float]]:
+    """The Wilson score interval (lower, upper) of ``successes`` in ``n``; None for n = 0."""
+    if n <= 0:
+        return None
+    if not 0 <= successes <= n:
+        raise ValueError(f"successes must be in 0..{n}, got {successes}")
+    p = successes / n
+    z2 = z * z
+    centre = (p + z2 / (2 * n)) / (1 + z2 / n)
+    half = z * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n)) / (1 + z2 / n)
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def failed_criteria(summary: Mapping[str, Any], success: Success) -> list[str]:
+    """The criteria of ``success`` that the run ``summary`` misses, by name."""
+    failed = []
+    if success.not_fallen and summary.get("fallen"):
+        failed.append("not_fallen")
+    if success.all_on_top and summary.get("all_on_top_at_s") is None:
+        failed.append("all_on_top")
+    if success.forward_m_min is not None and not summary["forward_m"] >= success.forward_m_min:
+        failed.append("forward_m_min")
+    if (success.abs_heading_change_deg_max is not None
+            and not abs(summary["heading_change_deg"]) <= success.abs_heading_change_deg_max):
+        failed.append("abs_heading_change_deg_max")
+    if success.abs_lateral_m_max is not None and not abs(summary["lateral_m"]) <= success.abs_lateral_m_max:
+        failed.append("abs_lateral_m_max")
+    phases = summary.get("phases") or []
+    for crit in success.phases:
+        name = f"phases[{crit.index}]"
+        if crit.index >= len(phases):
+            failed.append(f"{name}.missing")
+            continue
+        phase = phases[crit.index]
+        for quantity in ("forward_m", "heading_change_deg"):
+            lo, hi = getattr(crit, f"{quantity}_min"), getattr(crit, f"{quantity}_max")
+            if lo is not None and not phase[quantity] >= lo:
+                failed.append(f"{name}.{quantity}_min")
+            if hi is not None and not phase[quantity] <= hi:
+                failed.append(f"{name}.{quantity}_max")
+    return failed
+
+
+_PHASE = re.compile(r"^phases\[(\d+)\]\.(\w+)$")
+
+
+def metric_value(summary: Mapping[str, Any], name: str) -> Optional[float]:
+    """A metric of a summary (``forward_m``, ``relay_error_m.median``,
+    ``phases[1].heading_change_deg``); None where the run has none (a stairs time never
+    reached, a phase never started)."""
+    m = _PHASE.match(name)
+    if m:
+        phases = summary.get("phases") or []
+        i = int(m.group(1))
+        value = phases[i].get(m.group(2)) if i < len(phases) else None
+    else:
+        value: Any = summary
+        for part in name.split("."):
+            value = value.get(part) if isinstance(value, Mapping) else None
+    if value is None or isinstance(value, bool):
+        return None
+    return float(value)
+
+
+def quantiles(values: Iterable[float]) -> dict:
+    """median, p10, p90 (linear interpolation, as numpy.percentile) and n of ``values``."""
+    a = np.asarray([v for v in values if v is not None and math.isfinite(v)], dtype=float)
+    if a.size == 0:
+        return {"median": None, "p10": None, "p90": None, "n": 0}
+    p10, median, p90 = np.percentile(a, [10, 50, 90])
+    return {"median": float(median), "p10": float(p10), "p90": float(p90), "n": int(a.size)}
+
+
+def aggregate(plan: Plan, records: Mapping[str, Mapping[str, Any]]) -> list[dict]:
+    """One entry per cell of ``plan`` from the results ``records`` (run_id -> record);
+    success is evaluated with the plan's criteria (so a changed criterion applies to old
+    runs too).  Runs not yet done count in ``missing``; runs that raised in ``errors``
+    (neither counts in n)."""
+    success = plan.family.success
+    out = []
+    for cell in plan.cells:
+        summaries, errors, missing = [], 0, 0
+        for spec in cell.runs:
+            rec = records.get(spec.run_id)
+            if rec is None:
+                missing += 1
+            elif rec.get("status") == "ok":
+                summaries.append(rec["summary"])
+            else:
+                errors += 1
+        fails = [failed_criteria(s, success) for s in summaries]
+        n, k = len(summaries), sum(1 for f in fails if not f)
+        interval = wilson_interval(k, n)
+        counts = Counter(name for f in fails for name in f)
+        out.append({
+            "cell": cell.values, "label": cell.label, "planned": len(cell.runs),
+            "n": n, "successes": k, "success_rate": (k / n) if n else None,
+            "wilson95": list(interval) if interval else None,
+            "errors": errors, "missing": missing,
+            "failed_criteria": dict(sorted(counts.items())),
+            "metrics": {name: quantiles(metric_value(s, name) for s in summaries)
+                        for name in plan.family.metrics},
+        })
+    return out
