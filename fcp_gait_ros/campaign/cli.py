@@ -48,7 +48,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--repeats", type=int, default=None, help="perturbed repeats per cell (replaces the file's)")
     p.add_argument("--duration", type=float, default=None, help="run length [s] of every run (replaces the file's)")
     p.add_argument("--cell", action="append", default=[], metavar="KEY=VALUE",
-                   help="run only the cells whose grid KEY has VALUE (YAML); repeatable")
+                   help="run only the cells (grid key) or ensemble members (ensemble key) where KEY has "
+                        "VALUE (YAML); repeatable")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="send the runs to the Dask distributed scheduler at ADDRESS (tcp://host:8786); "
                         "needs the [cluster] extra")

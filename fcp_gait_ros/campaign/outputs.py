@@ -155,7 +155,7 @@ def success_figure(agg: dict):
             keys = [json.dumps(v) if isinstance(v, (list, dict)) else str(v) for v in s["x"]]
             x = np.asarray([categories.index(k) for k in keys], dtype=float) + shift / span * 0.5
         rate = np.asarray(s["rate"], dtype=float)
-        err = np.vstack([rate - np.asarray(s["lo"]), np.asarray(s["hi"]) - rate])
+        err = np.clip(np.vstack([rate - np.asarray(s["lo"]), np.asarray(s["hi"]) - rate]), 0.0, None)
         ax.errorbar(x, rate, yerr=err, marker="o", capsize=4, label=label,
                     linestyle="-" if len(x) > 1 else "none")
     if not numeric:

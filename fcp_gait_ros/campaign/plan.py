@@ -169,7 +169,7 @@ def _section(key: str, family: Family) -> str:
 def plan_family(family: Family, *, repeats: Optional[int] = None, duration_s: Optional[float] = None,
                 only: Optional[Mapping[str, Any]] = None, seed_key: Optional[str] = None) -> Plan:
     """Every run of ``family`` (``repeats`` / ``duration_s`` replace the file's; ``only``
-    keeps the cells whose grid values equal it; ``seed_key``: the perturbation's config key,
+    keeps the cells and ensemble members whose values equal it; ``seed_key``: the perturbation's config key,
     default :data:`SEED_KEY`), each cell's scenario and configuration validated.
     FamilyError on anything that would not run."""
     source = family.source
@@ -183,12 +183,14 @@ def plan_family(family: Family, *, repeats: Optional[int] = None, duration_s: Op
                               "is set by the campaign (seed_offset + repeat); use repeats and seed_offset")
     if duration_s is not None and "duration_s" in family.grid:
         raise FamilyError(source, "grid.duration_s", "varies the duration; --duration cannot replace it")
-    if only:
-        for k, v in only.items():
-            if k not in family.grid:
-                raise FamilyError(source, f"grid.{k}", f"--cell {k}: not a grid key (grid: {', '.join(family.grid) or 'none'})")
-            if not any(v == value for value in family.grid[k]):
-                raise FamilyError(source, f"grid.{k}", f"--cell {k}={v!r}: not one of its values {family.grid[k]!r}")
+    only = dict(only or {})
+    for k, v in only.items():
+        values = family.grid.get(k, family.ensemble.get(k))
+        if values is None:
+            raise FamilyError(source, f"grid.{k}", f"--cell {k}: neither a grid nor an ensemble key "
+                              f"(grid: {', '.join(family.grid) or 'none'}; ensemble: {', '.join(family.ensemble) or 'none'})")
+        if not any(v == value for value in values):
+            raise FamilyError(source, f"{_section(k, family)}.{k}", f"--cell {k}={v!r}: not one of its values {values!r}")
     base, base_source = _base_mapping(family)
     base_duration = float(base["duration_s"])
     fixed_scenario = {k: v for k, v in family.params.items() if is_scenario_key(k)}
@@ -201,11 +203,13 @@ def plan_family(family: Family, *, repeats: Optional[int] = None, duration_s: Op
     cells = []
     for grid_values in itertools.product(*(family.grid[k] for k in grid_keys)):
         values = dict(zip(grid_keys, grid_values))
-        if only and any(values[k] != v for k, v in only.items()):
+        if any(values[k] != v for k, v in only.items() if k in values):
             continue
         cell = Cell(values, cell_label(values))
         for ens_values in itertools.product(*(family.ensemble[k] for k in ens_keys)):
             ens = dict(zip(ens_keys, ens_values))
+            if any(ens[k] != v for k, v in only.items() if k in ens):
+                continue
             varied = {**fixed_scenario, **fixed_config, **values, **ens}
             scen_over = {k: v for k, v in varied.items() if is_scenario_key(k)}
             conf_over = {k: v for k, v in varied.items() if not is_scenario_key(k)}

@@ -35,7 +35,9 @@ def wilson_interval(successes: int, n: int, z: float = Z95) -> Optional[tuple[fl
     z2 = z * z
     centre = (p + z2 / (2 * n)) / (1 + z2 / n)
     half = z * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n)) / (1 + z2 / n)
-    return (max(0.0, centre - half), min(1.0, centre + half))
+    lower = 0.0 if successes == 0 else max(0.0, centre - half)     # exact at the ends (no rounding
+    upper = 1.0 if successes == n else min(1.0, centre + half)     # past the rate itself)
+    return (lower, upper)
 
 
 def failed_criteria(summary: Mapping[str, Any], success: Success) -> list[str]:

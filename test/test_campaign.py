@@ -1,0 +1,438 @@
+"""fcp-campaign (fcp_gait_ros.campaign): family schema errors, grid expansion, the Wilson
+interval, resuming a killed campaign, runs that raise, the outputs' data, and the local
+pool and Dask paths giving the same runs as this process.
+
+Runs are tiny (3 segments, 0.4 s: about 0.15 s each); the whole file takes about 30 s
+on an idle 2-core machine (most of it starting the process pool and the two-worker Dask
+cluster, each in a subprocess of its own, so that multiprocessing's resource tracker
+ends with it).
+
+The perturbation key ``sim.perturbation.seed`` may not exist in the configuration yet;
+then the fixture ``seed_key`` lets the campaign set ``sim.gravity_mps2`` instead
+(8 + repeat: 9, 10, 11 m/s^2), which also changes the trajectory, so the plumbing of
+seeds into runs is tested either way.
+"""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import matplotlib.image
+import pytest
+import yaml
+
+from fcp_gait_ros.campaign import cli, plan as plan_mod, runner
+from fcp_gait_ros.campaign.family import FamilyError, list_families, load_family, parse_family
+from fcp_gait_ros.campaign.outputs import figure_series, success_figure
+from fcp_gait_ros.campaign.plan import plan_family, set_path
+from fcp_gait_ros.campaign.results import ResultsError, ResultsFile
+from fcp_gait_ros.campaign.stats import failed_criteria, wilson_interval
+from fcp_gait_ros.core.config import default_config_path, load_yaml_params
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _has_key(key: str) -> bool:
+    node = load_yaml_params(default_config_path())
+    for part in key.split("."):
+        if not isinstance(node, dict) or part not in node:
+            return False
+        node = node[part]
+    return True
+
+
+@pytest.fixture
+def seed_key(monkeypatch) -> str:
+    """The config key the repeats set: the real perturbation key once it exists."""
+    if _has_key(plan_mod.SEED_KEY):
+        return plan_mod.SEED_KEY
+    monkeypatch.setattr(plan_mod, "SEED_KEY", STAND_IN_KEY)
+    return STAND_IN_KEY
+
+
+#: What the repeats set while the configuration has no perturbation key.
+STAND_IN_KEY = "sim.gravity_mps2"
+
+
+TINY = {
+    "name": "tiny", "description": "plumbing", "base": "turn", "duration_s": 0.4,
+    "params": {"robot.segments": 3},
+    "grid": {"gait.kp": [300.0, 400.0]},
+    "repeats": 3, "seed_offset": 8,
+    "success": {"not_fallen": True, "forward_m_min": 0.1},
+    "metrics": ["forward_m", "heading_change_deg"],
+}
+
+
+def write_family(tmp_path: Path, data: dict, name: str = "family.yaml") -> Path:
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def run_cli(capsys, *args) -> tuple[int, str]:
+    rc = cli.main([str(a) for a in args])
+    return rc, capsys.readouterr().err
+
+
+def lines(path: Path) -> list[dict]:
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
+# ------------------------------------------------------------------ schema errors
+
+@pytest.mark.parametrize("change, key, hint", [
+    ({"repeat": 3}, "repeat", "did you mean 'repeats'?"),
+    ({"success": {"not_falen": True}}, "success.not_falen", "did you mean 'success.not_fallen'?"),
+    ({"success": {"forward_min": 1.0}}, "success.forward_min", "did you mean 'success.forward_m_min'?"),
+    ({"success": {"phases": [{"index": 1, "heading_min": 30}]}}, "success.phases[0].heading_min",
+     "did you mean 'success.phases[0].heading_change_deg_min'?"),
+    ({"metrics": ["forward_mm"]}, "metrics", "did you mean 'forward_m'?"),
+    ({"repeats": 0}, "repeats", "greater than or equal to 1"),
+    ({"base": "stairz"}, "base", "did you mean 'stairs'?"),
+    ({"grid": {"gait.kp": {"rnge": [1, 2]}}}, "grid.gait.kp.rnge", "did you mean 'range'?"),
+    ({"grid": {"gait.kp": {"range": [3, 1]}}}, "grid.gait.kp.range", "is empty"),
+    ({"grid": {"gait.kp": []}}, "grid.gait.kp", "non-empty list"),
+])
+def test_schema_errors_name_the_key_and_the_nearest_valid_one(tmp_path, change, key, hint):
+    path = write_family(tmp_path, {**TINY, **change})
+    with pytest.raises(FamilyError) as exc:
+        load_family(path)
+    assert exc.value.key == key and exc.value.source == str(path)
+    assert hint in str(exc.value)
+
+
+@pytest.mark.parametrize("change, key, hint", [
+    ({"grid": {"gait.kpp": [1.0]}}, "grid.gait.kpp", "did you mean 'gait.kp'?"),
+    ({"grid": {"gait.kp": [300.0, -1.0]}}, "grid.gait.kp", "must be > 0"),
+    ({"grid": {"terrain.rise_m": [0.1]}}, "grid.terrain.rise_m", "unknown key"),          # flat base
+    ({"grid": {"commands[1].command": ["sideways"]}}, "grid.commands[1].command", "unknown command"),
+    ({"grid": {"commands[9].t": [1.0]}}, "grid.commands[9].t", "not in the base scenario"),
+    ({"params": {"robot.segments": 3, "sim.perturbation.seed": 4}}, "params.sim.perturbation.seed",
+     "set by the campaign"),
+    ({"success": {"all_on_top": True}}, "success.all_on_top", "needs a stairs terrain"),
+    ({"success": {"phases": [{"index": 1, "heading_change_deg_min": 30}]}}, "success.phases[0].index",
+     "1 command phase(s) within 0.4 s"),
+])
+def test_cells_are_checked_against_the_scenario_and_config_schemas(tmp_path, seed_key, change, key, hint):
+    data = {**TINY, **change}
+    if change.get("params", {}).get("sim.perturbation.seed"):
+        data["params"] = {**data["params"], seed_key: 4}
+        key = f"params.{seed_key}"
+    with pytest.raises(FamilyError) as exc:
+        plan_family(load_family(write_family(tmp_path, data)))
+    assert exc.value.key == key and hint in str(exc.value)
+
+
+def test_a_bad_family_file_is_one_line_naming_file_and_key_and_exit_2(tmp_path, capsys, seed_key):
+    path = write_family(tmp_path, {**TINY, "grid": {"gait.kpp": [1.0]}})
+    rc, err = run_cli(capsys, path, "--out", tmp_path / "out")
+    errors = [line for line in err.splitlines() if line.startswith("fcp-campaign: error")]
+    assert rc == 2 and len(errors) == 1
+    assert f"{path}: grid.gait.kpp: unknown key" in errors[0]
+    assert not (tmp_path / "out").exists()
+    (tmp_path / "bad.yaml").write_text("name: [unclosed\n")
+    rc, err = run_cli(capsys, tmp_path / "bad.yaml")
+    assert rc == 2 and f"{tmp_path / 'bad.yaml'}: <file>: not valid YAML: line 2" in err
+    assert len(err.strip().splitlines()) == 1
+
+
+def test_every_shipped_family_plans(seed_key):
+    names = list_families()
+    assert names == ["box", "flat", "rough", "stairs", "turn"]
+    for name in names:
+        plan = plan_family(load_family(name))
+        assert plan.runs and all(r.overrides[seed_key] >= 1 for r in plan.runs)
+
+
+# ------------------------------------------------------------------ grid expansion
+
+def test_grid_expansion_cells_ensemble_seeds_and_run_ids(tmp_path, seed_key):
+    data = {**TINY, "base": "rough", "params": {"robot.segments": 3},
+            "grid": {"terrain.amplitude_m": {"range": [0.02, 0.05, 0.01]}, "gait.kp": [300.0, 400.0]},
+            "ensemble": {"terrain.seed": {"range": [1, 4]}}, "repeats": 2, "seed_offset": 8}
+    plan = plan_family(load_family(write_family(tmp_path, data)))
+    assert [c.values for c in plan.cells] == [
+        {"terrain.amplitude_m": a, "gait.kp": k} for a in (0.02, 0.03, 0.04) for k in (300.0, 400.0)]
+    cell = plan.cells[3]
+    assert cell.label == "terrain.amplitude_m=0.03, gait.kp=400.0"
+    assert len(cell.runs) == 3 * 2
+    assert [(r.ensemble["terrain.seed"], r.seed) for r in cell.runs] == [
+        (s, 8 + r) for s in (1, 2, 3) for r in (1, 2)]
+    run = cell.runs[5]
+    assert run.scenario["terrain"]["amplitude_m"] == 0.03 and run.scenario["terrain"]["seed"] == 3
+    assert run.overrides == {"robot.segments": 3, "gait.kp": 400.0, seed_key: 10}
+    assert run.ticks == 40
+    assert len({r.run_id for r in plan.runs}) == len(plan.runs) == 36
+    # --repeats, --duration and --cell replace the file's
+    small = plan_family(load_family(write_family(tmp_path, data)), repeats=1, duration_s=0.2,
+                        only={"gait.kp": 300.0, "terrain.seed": 2})
+    assert [c.values["gait.kp"] for c in small.cells] == [300.0] * 3
+    assert [(r.ensemble, r.seed, r.ticks) for r in small.runs] == [({"terrain.seed": 2}, 9, 20)] * 3
+    with pytest.raises(FamilyError, match="not one of its values"):
+        plan_family(load_family(write_family(tmp_path, data)), only={"gait.kp": 123.0})
+
+
+def test_range_and_indexed_scenario_keys():
+    fam = parse_family({**TINY, "grid": {"gait.kp": {"range": [1, 7, 2]}, "terrain.x": {"range": [0.1, 0.4, 0.1]}}})
+    assert fam.grid == {"gait.kp": [1, 3, 5], "terrain.x": [0.1, 0.2, 0.3]}
+    mapping = {"terrain": {"size_m": [0.5, 2.0, 0.15]}, "commands": [{"t": 0.0, "command": "forward"}]}
+    set_path(mapping, "terrain.size_m[2]", 0.1)
+    set_path(mapping, "commands[0].command", "left")
+    assert mapping == {"terrain": {"size_m": [0.5, 2.0, 0.1]}, "commands": [{"t": 0.0, "command": "left"}]}
+
+
+# ------------------------------------------------------------------ statistics and criteria
+
+@pytest.mark.parametrize("k, n, lo, hi", [
+    # Newcombe (1998), Statistics in Medicine 17:857, Table I, method 3 (Wilson score)
+    (81, 263, 0.2553, 0.3662), (15, 148, 0.0624, 0.1605), (0, 20, 0.0, 0.1611), (1, 29, 0.0061, 0.1718),
+    (5, 10, 0.2366, 0.7634), (10, 10, 0.7225, 1.0),
+])
+def test_wilson_interval_matches_published_values(k, n, lo, hi):
+    got = wilson_interval(k, n)
+    assert got == pytest.approx((lo, hi), abs=5e-5)
+
+
+def test_wilson_interval_of_no_runs_is_none():
+    assert wilson_interval(0, 0) is None
+    with pytest.raises(ValueError):
+        wilson_interval(3, 2)
+
+
+def test_failed_criteria_names_each_missed_criterion():
+    fam = parse_family({**TINY, "success": {"not_fallen": True, "forward_m_min": 1.0, "abs_lateral_m_max": 0.5,
+                                            "abs_heading_change_deg_max": 20.0,
+                                            "phases": [{"index": 1, "heading_change_deg_min": 30.0},
+                                                       {"index": 2, "forward_m_min": 0.0}]}})
+    summary = {"fallen": True, "forward_m": 0.5, "lateral_m": -0.7, "heading_change_deg": -25.0,
+               "all_on_top_at_s": None,
+               "phases": [{"forward_m": 0.4, "heading_change_deg": 0.0}, {"forward_m": 0.1, "heading_change_deg": 12.0}]}
+    assert failed_criteria(summary, fam.success) == [
+        "not_fallen", "forward_m_min", "abs_heading_change_deg_max", "abs_lateral_m_max",
+        "phases[1].heading_change_deg_min", "phases[2].missing"]
+    good = {**summary, "fallen": False, "forward_m": 1.5, "lateral_m": 0.2, "heading_change_deg": 5.0,
+            "phases": [summary["phases"][0], {"forward_m": 0.1, "heading_change_deg": 31.0}, {"forward_m": 0.3,
+                                                                                              "heading_change_deg": 0}]}
+    assert failed_criteria(good, fam.success) == []
+
+
+# ------------------------------------------------------------------ running, resuming
+
+def test_repeats_reach_the_run_and_a_killed_campaign_resumes(tmp_path, capsys, seed_key, monkeypatch):
+    family = write_family(tmp_path, TINY)
+    fresh, resumed = tmp_path / "fresh", tmp_path / "resumed"
+    rc, err = run_cli(capsys, family, "--jobs", "1", "--out", fresh, "--quiet")
+    assert rc == 0, err
+    runs = lines(fresh / "runs.jsonl")
+    assert len(runs) == 6 and all(r["status"] == "ok" for r in runs)
+    assert sorted((r["cell"]["gait.kp"], r["seed"]) for r in runs) == [(k, s) for k in (300.0, 400.0) for s in (9, 10, 11)]
+    shas = {r["run_id"]: r["summary"]["trajectory_sha256"] for r in runs}
+    per_cell = [{r["summary"]["trajectory_sha256"] for r in runs if r["cell"]["gait.kp"] == k} for k in (300.0, 400.0)]
+    assert [len(s) for s in per_cell] == [3, 3], "the repeats' seed must change the run"
+
+    # a campaign killed after 2 runs, while writing the third line
+    resumed.mkdir()
+    text = (fresh / "runs.jsonl").read_text().splitlines(keepends=True)
+    (resumed / "runs.jsonl").write_text("".join(text[:2]) + text[2][:57])
+    executed = []
+    real_execute = runner.execute
+
+    def spy(spec, stop=None):
+        executed.append(spec["run_id"])
+        return real_execute(spec, stop)
+    monkeypatch.setattr(runner, "execute", spy)
+    rc, err = run_cli(capsys, family, "--jobs", "1", "--out", resumed, "--quiet")
+    assert rc == 0, err
+    assert "the last line was torn" in err and "2 already in" in err and "4 to run" in err
+    assert (resumed / "runs.jsonl.corrupt").read_text() == text[2][:57] + "\n"
+    done_before = {json.loads(t)["run_id"] for t in text[:2]}
+    assert sorted(executed) == sorted(set(shas) - done_before)
+    after = (resumed / "runs.jsonl").read_text()
+    assert after.startswith("".join(text[:2]))
+    assert {r["run_id"]: r["summary"]["trajectory_sha256"] for r in lines(resumed / "runs.jsonl")} == shas
+    cells = [json.loads((d / "cells.json").read_text())["cells"] for d in (fresh, resumed)]
+    assert cells[0] == cells[1]
+    forward = [r["summary"]["forward_m"] for r in runs if r["cell"]["gait.kp"] == 300.0]
+    assert cells[0][0]["n"] == 3 and cells[0][0]["missing"] == 0
+    assert cells[0][0]["successes"] == sum(f >= 0.1 for f in forward)
+
+    # a third run has nothing left to do
+    executed.clear()
+    rc, err = run_cli(capsys, family, "--jobs", "1", "--out", resumed, "--quiet")
+    assert rc == 0 and executed == [] and "0 to run" in err
+
+
+def test_a_damaged_line_that_is_not_the_last_is_an_error(tmp_path):
+    path = tmp_path / "runs.jsonl"
+    path.write_text('{"run_id": "a"}\n{"run_id": \n{"run_id": "b"}\n')
+    with pytest.raises(ResultsError, match="line 2"):
+        ResultsFile(path).load()
+
+
+def test_a_run_that_raises_is_recorded_as_an_error_not_a_crash(tmp_path, capsys, seed_key, monkeypatch):
+    family = write_family(tmp_path, {**TINY, "repeats": 2})
+    real = runner.run_scenario
+
+    def flaky(cfg, scenario, **kw):
+        if cfg.robot.segments == 3 and cfg.gait.kp == 400.0 and _seed(cfg, seed_key) == 10:
+            raise RuntimeError("simulated blow-up")
+        return real(cfg, scenario, **kw)
+    monkeypatch.setattr(runner, "run_scenario", flaky)
+    out = tmp_path / "out"
+    rc, err = run_cli(capsys, family, "--jobs", "1", "--out", out, "--quiet")
+    assert rc == 1 and "1 run(s) raised" in err and "simulated blow-up" in err
+    records = lines(out / "runs.jsonl")
+    bad = [r for r in records if r["status"] == "error"]
+    assert len(records) == 4 and len(bad) == 1
+    assert bad[0]["cell"] == {"gait.kp": 400.0} and bad[0]["seed"] == 10
+    assert "RuntimeError: simulated blow-up" in bad[0]["error"] and "flaky" in bad[0]["traceback"]
+    cells = {c["label"]: c for c in json.loads((out / "cells.json").read_text())["cells"]}
+    assert (cells["gait.kp=400.0"]["n"], cells["gait.kp=400.0"]["errors"]) == (1, 1)
+    assert (cells["gait.kp=300.0"]["n"], cells["gait.kp=300.0"]["errors"]) == (2, 0)
+    assert "| 400 | 1 | 1 | 100% | [0.21, 1.00] | 1 |" in (out / "cells.md").read_text()
+    # kept on resume; --retry-errors runs it again
+    monkeypatch.setattr(runner, "run_scenario", real)
+    rc, err = run_cli(capsys, family, "--jobs", "1", "--out", out, "--quiet")
+    assert rc == 1 and "0 to run" in err
+    rc, err = run_cli(capsys, family, "--jobs", "1", "--out", out, "--quiet", "--retry-errors")
+    assert rc == 0 and "1 to run" in err
+    cells = {c["label"]: c for c in json.loads((out / "cells.json").read_text())["cells"]}
+    assert (cells["gait.kp=400.0"]["n"], cells["gait.kp=400.0"]["errors"]) == (2, 0)
+
+
+def _seed(cfg, key: str):
+    obj = cfg
+    for part in key.split("."):
+        obj = getattr(obj, part)
+    return obj
+
+
+#: fcp-campaign in a subprocess (the pool's and the cluster's multiprocessing resource
+#: tracker ends with it), with the seed key of this test; ``--local-cluster`` starts a
+#: Dask LocalCluster of two worker processes, runs the campaign on it and runs it again
+#: (a resume: nothing left to run).
+_SUBPROCESS = r"""
+import sys
+if __name__ == "__main__":
+    import fcp_gait_ros.campaign.plan as plan
+    plan.SEED_KEY = sys.argv[1]
+    from fcp_gait_ros.campaign.cli import main
+    args = sys.argv[2:]
+    if args[0] == "--local-cluster":
+        from distributed import LocalCluster
+        with LocalCluster(n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None,
+                          host="127.0.0.1") as cluster:
+            rc = main([*args[1:], "--scheduler", cluster.scheduler_address])
+            rc = rc or main([*args[1:], "--scheduler", cluster.scheduler_address])
+    else:
+        rc = main(args)
+    sys.exit(rc)
+"""
+
+
+def run_subprocess(seed_key: str, *args) -> tuple[int, str]:
+    proc = subprocess.run([sys.executable, "-c", _SUBPROCESS, seed_key, *map(str, args)],
+                          capture_output=True, text=True, timeout=110, cwd=ROOT)
+    return proc.returncode, proc.stderr
+
+
+def _shas(out: Path) -> dict:
+    return {r["run_id"]: r["summary"]["trajectory_sha256"] for r in lines(out / "runs.jsonl")}
+
+
+@pytest.fixture(scope="module")
+def serial_runs(tmp_path_factory):
+    """The reference: the family of the pool and cluster tests run in this process."""
+    tmp = tmp_path_factory.mktemp("serial")
+    mp = pytest.MonkeyPatch()
+    try:
+        if not _has_key(plan_mod.SEED_KEY):
+            mp.setattr(plan_mod, "SEED_KEY", STAND_IN_KEY)
+        family = write_family(tmp, {**TINY, "repeats": 2})
+        assert cli.main([str(family), "--jobs", "1", "--out", str(tmp / "out"), "--quiet"]) == 0
+        return family, plan_mod.SEED_KEY, _shas(tmp / "out")
+    finally:
+        mp.undo()
+
+
+def test_the_process_pool_gives_the_runs_of_this_process(tmp_path, serial_runs):
+    family, key, shas = serial_runs
+    rc, err = run_subprocess(key, family, "--jobs", "2", "--out", tmp_path / "pool")
+    assert rc == 0 and "on 2 local worker processes" in err, err
+    assert "tiny: 100%" in err                                       # the progress bar
+    assert len(shas) == 4 and _shas(tmp_path / "pool") == shas
+    assert len({r["pid"] for r in lines(tmp_path / "pool" / "runs.jsonl")}) == 2
+
+
+def test_a_dask_cluster_of_two_workers_gives_the_runs_of_this_process(tmp_path, serial_runs):
+    family, key, shas = serial_runs
+    rc, err = run_subprocess(key, "--local-cluster", family, "--out", tmp_path / "dask")
+    assert rc == 0, err
+    assert err.count("on the Dask cluster at tcp://127.0.0.1:") == 2, err
+    assert "tiny: 100%" in err and "4 to run" in err and "0 to run" in err   # progress; resumed
+    assert _shas(tmp_path / "dask") == shas
+    assert all(r["pid"] is not None and r["host"] for r in lines(tmp_path / "dask" / "runs.jsonl"))
+
+
+# ------------------------------------------------------------------ outputs
+
+def _agg(cells: list[tuple[dict, int, int]], varied: list[str]) -> dict:
+    out = []
+    for values, k, n in cells:
+        lo, hi = wilson_interval(k, n)
+        out.append({"cell": values, "label": ", ".join(f"{a}={b}" for a, b in values.items()), "n": n,
+                    "successes": k, "success_rate": k / n, "wilson95": [lo, hi]})
+    return {"family": "synthetic", "varied": varied, "cells": out}
+
+
+def test_the_figure_shows_one_line_per_value_of_the_second_key_with_wilson_bars(tmp_path):
+    agg = _agg([({"rise": 0.1, "kp": 300}, 5, 5), ({"rise": 0.2, "kp": 300}, 2, 5),
+                ({"rise": 0.1, "kp": 400}, 4, 5), ({"rise": 0.2, "kp": 400}, 0, 5)], ["rise", "kp"])
+    data = figure_series(agg)
+    assert data["x_key"] == "rise" and list(data["series"]) == ["kp=300", "kp=400"]
+    fig = success_figure(agg)
+    ax = fig.axes[0]
+    assert ax.get_xlabel() == "rise"
+    bars = ax.containers
+    assert len(bars) == 2
+    for container, rates, (k_lo, k_hi) in zip(bars, ([1.0, 0.4], [0.8, 0.0]), ((5, 2), (4, 0))):
+        line, _, (segments,) = container.lines
+        assert list(line.get_ydata()) == pytest.approx(rates)
+        ends = [(seg[0][1], seg[1][1]) for seg in segments.get_segments()]
+        assert ends[0] == pytest.approx(wilson_interval(k_lo, 5)) and ends[1] == pytest.approx(wilson_interval(k_hi, 5))
+        assert list(line.get_xdata()) == pytest.approx([0.1, 0.2], abs=0.01)   # nudged apart
+    fig.savefig(tmp_path / "f.png")
+    assert matplotlib.image.imread(tmp_path / "f.png").shape == (420, 640, 4)
+
+
+def test_outputs_of_a_campaign(tmp_path, capsys, seed_key):
+    family = write_family(tmp_path, {**TINY, "repeats": 2, "grid": {"gait.kp": [300.0, 400.0], "robot.segments": [3, 4]},
+                                     "params": {}, "success": {"forward_m_min": 0.13}})
+    out = tmp_path / "out"
+    rc, err = run_cli(capsys, family, "--out", out, "--jobs", "1", "--quiet")
+    assert rc == 0, err
+    agg = json.loads((out / "cells.json").read_text())
+    runs = lines(out / "runs.jsonl")
+    assert agg["runs"] == {"planned": 8, "done": 8, "errors": 0, "missing": 0}
+    for cell in agg["cells"]:
+        mine = [r for r in runs if r["cell"] == cell["cell"]]
+        forward = sorted(r["summary"]["forward_m"] for r in mine)
+        assert cell["n"] == 2 and cell["successes"] == sum(f >= 0.13 for f in forward)
+        assert cell["metrics"]["forward_m"]["median"] == pytest.approx(sum(forward) / 2)
+        assert cell["wilson95"] == pytest.approx(list(wilson_interval(cell["successes"], 2)))
+        assert all(r["success"] == (r["summary"]["forward_m"] >= 0.13) for r in mine)
+        assert all(r["failed"] == ([] if r["success"] else ["forward_m_min"]) for r in mine)
+    md = (out / "cells.md").read_text()
+    rows = [line for line in md.splitlines() if line.startswith("| 300 |") or line.startswith("| 400 |")]
+    assert len(rows) == 4
+    first = agg["cells"][0]
+    assert rows[0].startswith(f"| 300 | 3 | 2 | {first['successes']} | {first['successes'] / 2:.0%} |")
+    data = figure_series(agg)
+    assert data["x_key"] == "gait.kp" and sorted(data["series"]) == ["robot.segments=3", "robot.segments=4"]
+    assert data["series"]["robot.segments=4"]["rate"] == [c["success_rate"] for c in agg["cells"]
+                                                         if c["cell"]["robot.segments"] == 4]
+    assert matplotlib.image.imread(out / "success.png").shape == (420, 640, 4)
+    assert agg["machine"]["cores"] >= 1 and agg["cost"]["sim_s"] == pytest.approx(8 * 0.4)
