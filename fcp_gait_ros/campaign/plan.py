@@ -149,6 +149,8 @@ def _base_mapping(family: Family) -> tuple[dict, str]:
 
 def _message(exc: ConfigError | ScenarioError) -> str:
     """The message of a ConfigError / ScenarioError without its "source: key: " prefix."""
+    if isinstance(getattr(exc, "message", None), str):
+        return exc.message
     text, prefix = str(exc), f"{exc.source}: {exc.key}: "
     return text[len(prefix):] if text.startswith(prefix) else text
 
