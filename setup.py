@@ -36,13 +36,13 @@ CONSOLE_SCRIPTS = [
 INSTALL_REQUIRES = [
     "numpy",
     "pyyaml",
+    "pydantic",
     "pybullet",
     "mcap",
     "mcap-ros2-support",
     "rosbags",
     "matplotlib",
     "psutil",
-    "pydantic",
     "tqdm",
 ]
 

@@ -29,13 +29,13 @@ ROOT = Path(__file__).resolve().parent.parent
 PIP_TO_ROSDEP = {
     "numpy": "python3-numpy",
     "pyyaml": "python3-yaml",
+    "pydantic": "python3-pydantic",
     "pybullet": "python3-pybullet-pip",
     "mcap": "mcap-ros2-support",
     "mcap-ros2-support": "mcap-ros2-support",
     "rosbags": "python3-rosbags-pip",
     "matplotlib": "python3-matplotlib",
     "psutil": "python3-psutil",
-    "pydantic": "python3-pydantic",
     "tqdm": "python3-tqdm",
 }
 # ROS packages package.xml depends on, and the module that proves each is installed.
