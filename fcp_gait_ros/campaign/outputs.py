@@ -51,7 +51,7 @@ def campaign_aggregate(plan: Plan, records: dict, *, command: Optional[Sequence[
         "varied": fam.varied, "ensemble": {k: v for k, v in fam.ensemble.items()},
         "repeats": len({r.seed for r in plan.runs}), "seeds": sorted({r.seed for r in plan.runs}),
         "seed_key": plan.seed_key,
-        "success": fam.success.model_dump(exclude_defaults=False),
+        "success": fam.success.model_dump(exclude_none=True),
         "metrics": list(fam.metrics),
         "runs": {"planned": len(plan.runs), "done": sum(1 for r in done if r.get("status") == "ok"),
                  "errors": sum(1 for r in done if r.get("status") != "ok"),

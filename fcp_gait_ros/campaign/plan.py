@@ -217,7 +217,6 @@ def plan_family(family: Family, *, repeats: Optional[int] = None, duration_s: Op
             conf_over = {k: v for k, v in varied.items() if not is_scenario_key(k)}
             mapping, run_duration = _cell_scenario(family, base, base_source, base_duration, scen_over,
                                                    duration_s, scenarios, cell.label)
-            cfg = None
             for seed in seeds:
                 overrides = {**conf_over, seed_key: seed}
                 cfg = _cell_config(family, overrides, configs, cell.label, seed_key)
