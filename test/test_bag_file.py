@@ -161,13 +161,17 @@ def test_reader_order_filters_and_times(bag, messages):
 
 
 # -- interrupted files and recovery ------------------------------------------------------
-def _chunk_bounds(path: Path) -> list[tuple[int, int]]:
-    """(start, end) byte offsets of every chunk record, from the summary."""
+def _chunk_indexes(path: Path):
+    """The chunk index of a complete file, read by mcap."""
     from mcap.reader import make_reader
     with open(path, "rb") as f:
-        s = make_reader(f).get_summary()
-        return [(ci.chunk_start_offset, ci.chunk_start_offset + ci.chunk_length)
-                for ci in s.chunk_indexes]
+        return make_reader(f).get_summary().chunk_indexes
+
+
+def _chunk_bounds(path: Path) -> list[tuple[int, int]]:
+    """(start, end) byte offsets of every chunk record, from the summary."""
+    return [(ci.chunk_start_offset, ci.chunk_start_offset + ci.chunk_length)
+            for ci in _chunk_indexes(path)]
 
 
 @pytest.mark.parametrize("cut", ["mid_chunk", "after_chunk", "in_summary", "before_footer"])
@@ -175,8 +179,7 @@ def test_interrupted_file_reads_up_to_last_complete_chunk_and_recovers(tmp_path,
                                                                         cut):
     data = bag.read_bytes()
     chunks = _chunk_bounds(bag)
-    with BagReader(bag) as full:
-        per_chunk_end = full._chunks
+    per_chunk_end = [ci.message_end_time for ci in _chunk_indexes(bag)]
     k = len(chunks) // 2
     if cut == "mid_chunk":
         size = (chunks[k][0] + chunks[k][1]) // 2
@@ -192,7 +195,7 @@ def test_interrupted_file_reads_up_to_last_complete_chunk_and_recovers(tmp_path,
         keep_chunks = len(chunks)
     part = tmp_path / "killed.mcap"
     part.write_bytes(data[:size])
-    end_time = per_chunk_end[keep_chunks - 1].end
+    end_time = per_chunk_end[keep_chunks - 1]
     expected = [m for m in messages if m[3] <= end_time]
     with BagReader(part) as r:
         assert not r.complete

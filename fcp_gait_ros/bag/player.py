@@ -93,8 +93,7 @@ class Player:
             self._warn(w)
 
         infos = self.reader.topics()
-        selected = set(self.reader.channels[c].topic
-                       for c in self.reader._select_channels(topics))
+        selected = set(self.reader.topic_names(topics))
         self.has_recorded_clock = clock and clock_topic in infos and \
             infos[clock_topic].type == _CLOCK_TYPE
         if self.has_recorded_clock:

@@ -1,14 +1,18 @@
-"""BagReader: read ros2 MCAP bags (ours, rosbag2's, anyone's), with a recovery path.
+"""BagReader: read ros2 MCAP bags (ours, rosbag2's, anyone's) through the ``mcap`` library.
 
-* A complete file (footer + summary) is read through its summary: channels, schemas,
-  statistics and the chunk index; messages are read chunk by chunk in log-time order.
-  The summary CRC and the position of every chunk are checked at open, each chunk's CRC
-  when it is read.
-* A file without a footer or summary — a recorder killed with ``kill -9``, a full disk —
-  is read by walking its records from the start: every chunk that is complete (and whose
-  CRC matches) is used, the partial record at the end is ignored, and
-  :attr:`BagReader.warnings` says what was lost.  :func:`recover` rewrites such a file as a
-  complete, indexed one.
+* A complete file is read by ``mcap``'s :class:`~mcap.reader.SeekingReader` (what
+  ``mcap.reader.make_reader`` returns for a file): its summary gives channels, schemas,
+  statistics and the chunk index; messages come chunk by chunk in log-time order, each
+  chunk's CRC checked as it is read.  ``mcap`` does not check the summary CRC; the reader
+  does, at open.
+* A file without a footer or summary -- a recorder killed with ``kill -9``, a full disk --
+  is walked from the start by ``mcap``'s :class:`~mcap.stream_reader.StreamReader`
+  (:meth:`BagReader._scan`).  That walk is the part written here: ``mcap`` cannot open such
+  a file (``SeekingReader`` needs the footer, ``StreamReader`` raises at the partial record
+  the interrupted write left, without saying what came before).  The scan keeps every
+  complete chunk whose CRC matches, stops at the partial record, says in
+  :attr:`BagReader.warnings` what was lost, and builds the chunk index the same
+  ``SeekingReader`` then reads.  :func:`recover` rewrites such a file complete.
 * Problems raise the named exceptions of :mod:`fcp_gait_ros.bag.errors`, each with a
   one-line message: :class:`BagNotFoundError`, :class:`NotMcapError`,
   :class:`TruncatedBagError` (nothing readable: the file ends inside its header),
@@ -19,6 +23,7 @@
 """
 from __future__ import annotations
 
+import heapq
 import io
 import logging
 import os
@@ -26,31 +31,30 @@ import re
 import struct
 import zlib
 from dataclasses import dataclass, field
-from heapq import heappop, heappush
 from pathlib import Path
 from typing import Any, Callable, Iterable, Iterator, NamedTuple, Pattern
 
 from mcap.data_stream import ReadDataStream
-from mcap.records import (Attachment, Channel, ChunkIndex, Footer, Header, Metadata,
-                          Schema, Statistics)
+from mcap.opcode import Opcode
+from mcap.reader import SeekingReader
+from mcap.records import (Attachment, Channel, Chunk, ChunkIndex, DataEnd, Footer, Header, Message,
+                          Metadata, Schema, Statistics)
+from mcap.stream_reader import StreamReader, breakup_chunk
+from mcap.summary import Summary
 
 from fcp_gait_ros.bag.errors import (BagError, BagNotFoundError, CorruptBagError,
                                      MissingTypesError, NotMcapError, TruncatedBagError,
                                      UnknownTypeError, UnsupportedBagError)
+from fcp_gait_ros.bag.schema import get_message_class
 
-__all__ = ["BagReader", "BagMessage", "TopicInfo", "BagInfo", "RecoverReport", "recover",
-           "open_bag"]
+__all__ = ["BagReader", "BagMessage", "TopicInfo", "BagInfo", "RecoverReport", "recover"]
 
 _log = logging.getLogger("fcp_gait_ros.bag.reader")
 
 MAGIC = b"\x89MCAP0\r\n"
-_OP_HEADER, _OP_FOOTER, _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE, _OP_CHUNK = 1, 2, 3, 4, 5, 6
-_OP_MESSAGE_INDEX, _OP_CHUNK_INDEX, _OP_ATTACHMENT, _OP_ATTACHMENT_INDEX = 7, 8, 9, 10
-_OP_STATISTICS, _OP_METADATA, _OP_METADATA_INDEX, _OP_SUMMARY_OFFSET, _OP_DATA_END = \
-    11, 12, 13, 14, 15
-_FOOTER_LEN = 1 + 8 + 20  # opcode, length, body
-_REC = struct.Struct("<BQ")
-_MSG = struct.Struct("<HIQQ")
+_RECORD = struct.Struct("<BQ")                # opcode, length: the head of every record
+_FOOTER_BODY = struct.Struct("<QQI")          # summary start, summary offset start, summary CRC
+_FOOTER_LEN = _RECORD.size + _FOOTER_BODY.size
 
 
 class BagMessage(NamedTuple):
@@ -76,7 +80,6 @@ class TopicInfo:
 
     @property
     def installed(self) -> bool:
-        from fcp_gait_ros.bag.schema import get_message_class
         try:
             get_message_class(self.type)
             return True
@@ -107,16 +110,6 @@ class BagInfo:
 
 
 @dataclass
-class _ChunkRef:
-    offset: int          # of the chunk record (its opcode byte)
-    length: int          # whole record incl. opcode + length
-    start: int
-    end: int
-    counts: dict[int, int]
-    compression: str
-
-
-@dataclass
 class RecoverReport:
     source: Path
     destination: Path
@@ -126,24 +119,21 @@ class RecoverReport:
     warnings: list[str]
 
 
-def _one_line(text: str) -> str:
-    return " ".join(str(text).split())
+def _why(err: Exception) -> str:
+    return " ".join(str(err).split()) or type(err).__name__
 
 
-class _Scan:
-    """Result of walking a file's records from the start."""
+class _Indexed(SeekingReader):
+    """``mcap``'s SeekingReader over a summary given to it: the file's own (checked at open)
+    or the one the recovery scan built."""
 
-    def __init__(self):
-        self.header: Header | None = None
-        self.schemas: dict[int, Schema] = {}
-        self.channels: dict[int, Channel] = {}
-        self.chunks: list[_ChunkRef] = []
-        self.loose: list[tuple[int, int, int, int, bytes]] = []  # (log, pub, cid, seq, data)
-        self.metadata: list[Metadata] = []
-        self.attachments: list[tuple[int, str, str, int]] = []  # offset, name, media, size
-        self.data_end = False
-        self.end_offset = 0     # where the readable part ends
-        self.warnings: list[str] = []
+    def __init__(self, stream, summary: Summary):
+        stream.seek(0)
+        super().__init__(stream, validate_crcs=True)
+        self._given = summary
+
+    def get_summary(self) -> Summary:
+        return self._given
 
 
 class BagReader:
@@ -151,14 +141,14 @@ class BagReader:
 
     ``BagReader(path)`` raises at once if the file cannot be used; a file without a summary
     is read through the recovery scan (``allow_incomplete=False`` makes that an error).
-    Use as a context manager or call :meth:`close`.
+    ``skip_damaged_chunks=True`` (``recover``) checks every chunk at open and leaves out the
+    damaged ones with a warning.  Use as a context manager or call :meth:`close`.
     """
 
     def __init__(self, path: str | os.PathLike, *, allow_incomplete: bool = True,
                  skip_damaged_chunks: bool = False):
         self.path = Path(path)
         self.warnings: list[str] = []
-        self._skip_damaged = skip_damaged_chunks
         if not self.path.exists():
             raise BagNotFoundError(f"no such file: {self.path}")
         if self.path.is_dir():
@@ -169,7 +159,7 @@ class BagReader:
         except OSError as err:
             raise BagError(f"cannot open {self.path}: {err.strerror}") from None
         try:
-            self._open(allow_incomplete)
+            self._open(allow_incomplete, skip_damaged_chunks)
         except BaseException:
             self._f.close()
             raise
@@ -179,343 +169,208 @@ class BagReader:
         self._f.seek(offset)
         return self._f.read(n)
 
-    def _open(self, allow_incomplete: bool) -> None:
+    def _open(self, allow_incomplete: bool, skip_damaged: bool) -> None:
         self.size = os.fstat(self._f.fileno()).st_size
-        head = self._read_at(0, 8)
-        if len(head) < 8:
-            if head and MAGIC.startswith(head):
+        head = self._read_at(0, len(MAGIC))
+        if not head:
+            raise NotMcapError(f"{self.path} is empty, not an MCAP file")
+        if head != MAGIC:
+            if len(head) < len(MAGIC) and MAGIC.startswith(head):
                 raise TruncatedBagError(f"{self.path} is truncated: it ends inside the MCAP "
                                         f"magic ({self.size} bytes)")
-            if not head:
-                raise NotMcapError(f"{self.path} is empty, not an MCAP file")
             raise NotMcapError(f"{self.path} is not an MCAP file (bad magic)")
-        if head != MAGIC:
-            raise NotMcapError(f"{self.path} is not an MCAP file (bad magic)")
-        rec = self._read_at(8, 9)
-        if len(rec) < 9:
+        op, length = _RECORD.unpack(self._read_at(len(MAGIC), _RECORD.size).ljust(_RECORD.size, b"\0"))
+        data_start = len(MAGIC) + _RECORD.size + length
+        if self.size < len(MAGIC) + _RECORD.size or data_start > self.size:
             raise TruncatedBagError(f"{self.path} is truncated: it ends inside its header "
                                     f"record ({self.size} bytes)")
-        op, length = _REC.unpack(rec)
-        if op != _OP_HEADER:
+        if op != Opcode.HEADER:
             raise CorruptBagError(f"{self.path} is corrupted: the first record is not a "
                                   f"header (opcode {op:#x})")
-        if 17 + length > self.size:
-            raise TruncatedBagError(f"{self.path} is truncated: it ends inside its header "
-                                    f"record ({self.size} bytes)")
         try:
-            self.header = Header.read(ReadDataStream(io.BytesIO(self._read_at(17, length))))
+            self.header = Header.read(ReadDataStream(io.BytesIO(self._f.read(length))))
         except Exception:
             raise CorruptBagError(f"{self.path} is corrupted: unreadable header record") \
                 from None
         if self.header.profile != "ros2":
             raise UnsupportedBagError(
                 f"{self.path}: MCAP profile is {self.header.profile!r}, not 'ros2'")
-        self._data_start = 17 + length
 
-        self.complete = False
+        self.complete, self._loose, self._scanned = False, [], None
+        footer, summary = None, None
         try:
-            footer = self._read_footer()
-            if footer is not None and footer.summary_start != 0:
-                self._load_summary(footer)
-                self.complete = True
-                return
+            footer = self._footer(data_start)
+            if footer is not None and footer.summary_start:
+                summary = self._summary(footer)
         except CorruptBagError as err:
-            if not self._skip_damaged:
+            if not skip_damaged:
                 raise
             self.warnings.append(f"{err}; reading the data section record by record")
             footer = None
-        # no summary: walk the records
-        scan = self._scan(strict=not self._skip_damaged and footer is not None)
-        if footer is None:
-            if not allow_incomplete:
-                raise TruncatedBagError(f"{self.path} has no footer: the recording was "
-                                        "interrupted (fcp-bag recover rewrites it complete)")
-            lost = self.size - scan.end_offset
-            self.warnings.append(
-                f"{self.path} has no summary (recording interrupted?): read "
-                f"{sum(sum(c.counts.values()) for c in scan.chunks) + len(scan.loose)} "
-                f"messages in {len(scan.chunks)} complete chunk(s); {lost} bytes after the "
-                "last complete record were ignored; 'fcp-bag recover' rewrites it complete")
-        self.warnings.extend(scan.warnings)
-        if not scan.channels and not scan.chunks and not scan.loose and not scan.data_end:
-            raise TruncatedBagError(f"{self.path} is truncated at byte {scan.end_offset}: "
-                                    "no complete chunk, no channel")
-        self._from_scan(scan)
+        if summary is not None:
+            self.complete = True
+            stats = summary.statistics
+            if stats is None or (stats.message_count and not summary.chunk_indexes):
+                # a writer without statistics or chunks: count (and index) by walking
+                summary, self._loose = self._scan(strict=True)
+        elif footer is None and not allow_incomplete:
+            raise TruncatedBagError(f"{self.path} has no footer: the recording was "
+                                    "interrupted (fcp-bag recover rewrites it complete)")
+        else:
+            summary, self._loose = self._scan(strict=footer is not None and not skip_damaged,
+                                              interrupted=footer is None)
+        if skip_damaged and self.complete:
+            summary.chunk_indexes = [ci for ci in summary.chunk_indexes if self._undamaged(ci)]
+        self.summary = summary
+        self.schemas: dict[int, Schema] = summary.schemas
+        self.channels: dict[int, Channel] = summary.channels
+        self.statistics: Statistics = summary.statistics
+        self._mcap = _Indexed(self._f, summary)
 
-    def _read_footer(self) -> Footer | None:
-        if self.size < self._data_start + _FOOTER_LEN + 8:
+    def _footer(self, data_start: int) -> Footer | None:
+        """The footer, or None if the file does not end with one (an interrupted write)."""
+        start = self.size - _FOOTER_LEN - len(MAGIC)
+        if start < data_start:
             return None
-        tail = self._read_at(self.size - _FOOTER_LEN - 8, _FOOTER_LEN + 8)
-        if tail[-8:] != MAGIC:
+        tail = self._read_at(start, _FOOTER_LEN + len(MAGIC))
+        if tail[-len(MAGIC):] != MAGIC:
             return None
-        op, length = _REC.unpack_from(tail, 0)
-        if op != _OP_FOOTER or length != 20:
+        if _RECORD.unpack_from(tail) != (Opcode.FOOTER, _FOOTER_BODY.size):
             raise CorruptBagError(f"{self.path} is corrupted: bad footer record")
-        summary_start, summary_offset_start, crc = struct.unpack_from("<QQI", tail, 9)
-        footer = Footer(summary_start=summary_start, summary_offset_start=summary_offset_start,
-                        summary_crc=crc)
-        footer_start = self.size - _FOOTER_LEN - 8
-        if summary_start and not self._data_start <= summary_start <= footer_start:
+        start_, offsets, crc = _FOOTER_BODY.unpack_from(tail, _RECORD.size)
+        footer = Footer(summary_start=start_, summary_offset_start=offsets, summary_crc=crc)
+        if footer.summary_start and not data_start <= footer.summary_start <= start:
             raise CorruptBagError(f"{self.path} is corrupted: footer points outside the file")
-        self._footer_start = footer_start
+        self._footer_start = start
         return footer
 
-    def _load_summary(self, footer: Footer) -> None:
-        start, end = footer.summary_start, self._footer_start
-        data = self._read_at(start, end - start)
+    def _summary(self, footer: Footer) -> Summary:
+        """The summary section as ``mcap`` reads it, after checking its CRC."""
         if footer.summary_crc:
-            crc = zlib.crc32(data)
-            crc = zlib.crc32(struct.pack("<BQQQ", _OP_FOOTER, 20, footer.summary_start,
-                                         footer.summary_offset_start), crc)
+            data = self._read_at(footer.summary_start, self._footer_start - footer.summary_start)
+            # the CRC covers the summary and the footer up to its CRC field (MCAP spec)
+            crc = zlib.crc32(_RECORD.pack(Opcode.FOOTER, _FOOTER_BODY.size) + struct.pack(
+                "<QQ", footer.summary_start, footer.summary_offset_start), zlib.crc32(data))
             if crc != footer.summary_crc:
                 raise CorruptBagError(f"{self.path} is corrupted: summary CRC mismatch "
                                       "(fcp-bag recover may salvage its messages)")
-        self.schemas: dict[int, Schema] = {}
-        self.channels: dict[int, Channel] = {}
-        chunk_indexes: list[ChunkIndex] = []
-        self._metadata_offsets: list[tuple[str, int, int]] = []
-        self._attachment_index: list[tuple[int, str, str, int]] = []
-        statistics: Statistics | None = None
-        pos = 0
         try:
-            while pos < len(data):
-                op, length = _REC.unpack_from(data, pos)
-                body = data[pos + 9: pos + 9 + length]
-                if len(body) != length:
-                    raise ValueError("record runs past the summary")
-                stream = ReadDataStream(io.BytesIO(body))
-                if op == _OP_SCHEMA:
-                    s = Schema.read(stream)
-                    self.schemas[s.id] = s
-                elif op == _OP_CHANNEL:
-                    c = Channel.read(stream)
-                    self.channels[c.id] = c
-                elif op == _OP_STATISTICS:
-                    statistics = Statistics.read(stream)
-                elif op == _OP_CHUNK_INDEX:
-                    chunk_indexes.append(ChunkIndex.read(stream))
-                elif op == _OP_METADATA_INDEX:
-                    offset, mlen = struct.unpack_from("<QQ", body, 0)
-                    (nlen,) = struct.unpack_from("<I", body, 16)
-                    self._metadata_offsets.append(
-                        (body[20:20 + nlen].decode("utf-8"), offset, mlen))
-                elif op == _OP_ATTACHMENT_INDEX:
-                    offset, alen, _lt, _ct, dsize = struct.unpack_from("<QQQQQ", body, 0)
-                    (nlen,) = struct.unpack_from("<I", body, 40)
-                    name = body[44:44 + nlen].decode("utf-8")
-                    (mlen,) = struct.unpack_from("<I", body, 44 + nlen)
-                    media = body[48 + nlen:48 + nlen + mlen].decode("utf-8")
-                    self._attachment_index.append((offset, name, media, dsize))
-                pos += 9 + length
+            self._f.seek(0)
+            summary = SeekingReader(self._f).get_summary()
         except Exception as err:
-            raise CorruptBagError(f"{self.path} is corrupted: unreadable summary "
-                                  f"({_one_line(err) or type(err).__name__})") from None
-        self._chunks: list[_ChunkRef] = []
-        for ci in chunk_indexes:
-            if not (self._data_start <= ci.chunk_start_offset
-                    and ci.chunk_start_offset + ci.chunk_length <= footer.summary_start):
-                raise CorruptBagError(f"{self.path} is corrupted: chunk index points outside "
-                                      "the data section")
-            rec = self._read_at(ci.chunk_start_offset, 9)
-            if len(rec) < 9 or _REC.unpack(rec) != (_OP_CHUNK, ci.chunk_length - 9):
-                raise CorruptBagError(f"{self.path} is corrupted: no chunk at byte "
-                                      f"{ci.chunk_start_offset} where the index says one is")
-            self._chunks.append(_ChunkRef(ci.chunk_start_offset, ci.chunk_length,
-                                          ci.message_start_time, ci.message_end_time,
-                                          dict.fromkeys(ci.message_index_offsets, 0),
-                                          ci.compression))
-        for ch in self.channels.values():
-            if ch.schema_id and ch.schema_id not in self.schemas:
+            raise CorruptBagError(f"{self.path} is corrupted: unreadable summary ({_why(err)})") \
+                from None
+        for ch in summary.channels.values():
+            if ch.schema_id and ch.schema_id not in summary.schemas:
                 raise CorruptBagError(f"{self.path} is corrupted: channel {ch.topic} refers "
                                       f"to missing schema {ch.schema_id}")
-        self._loose: list[tuple[int, int, int, int, bytes]] = []
-        if statistics is None:
-            # a writer without statistics: count by scanning (no chunk data kept)
-            scan = self._scan(strict=True)
-            counts: dict[int, int] = {}
-            for c in scan.chunks:
-                for cid, n in c.counts.items():
-                    counts[cid] = counts.get(cid, 0) + n
-            for m in scan.loose:
-                counts[m[2]] = counts.get(m[2], 0) + 1
-            self._loose = scan.loose
-            times = [c.start for c in scan.chunks] + [c.end for c in scan.chunks] + \
-                    [m[0] for m in scan.loose]
-            statistics = Statistics(
-                message_count=sum(counts.values()), schema_count=len(self.schemas),
-                channel_count=len(self.channels), attachment_count=0, metadata_count=0,
-                chunk_count=len(scan.chunks), message_start_time=min(times, default=0),
-                message_end_time=max(times, default=0), channel_message_counts=counts)
-        elif not chunk_indexes and statistics.message_count:
-            scan = self._scan(strict=True)
-            self._chunks = scan.chunks
-            self._loose = scan.loose
-        self.statistics = statistics
-        self._scan_metadata: list[Metadata] | None = None
+        for ci in summary.chunk_indexes:
+            if ci.chunk_start_offset + ci.chunk_length > footer.summary_start:
+                raise CorruptBagError(f"{self.path} is corrupted: chunk index points outside "
+                                      "the data section")
+        return summary
 
-    def _scan(self, strict: bool) -> _Scan:
-        """Walk the data section record by record (recovery path)."""
-        out = _Scan()
+    def _breakup(self, offset: int, chunk: Chunk | None = None) -> list:
+        """The records of the chunk at ``offset`` (read unless given), CRC checked."""
+        try:
+            if chunk is None:
+                self._f.seek(offset + _RECORD.size)
+                chunk = Chunk.read(ReadDataStream(self._f))
+            return breakup_chunk(chunk, validate_crc=True)
+        except Exception as err:
+            raise CorruptBagError(f"{self.path} is corrupted: the chunk at byte {offset} is "
+                                  f"damaged ({_why(err)})") from None
+
+    def _undamaged(self, ci: ChunkIndex) -> bool:
+        try:
+            self._breakup(ci.chunk_start_offset)
+            return True
+        except CorruptBagError as err:
+            self.warnings.append(f"{err}; chunk skipped")
+            return False
+
+    def _scan(self, strict: bool, interrupted: bool = False) -> tuple[Summary, list]:
+        """Walk the data section record by record with ``mcap``'s StreamReader (recovery
+        path): (a summary of what is readable, messages outside chunks)."""
+        summary, loose = Summary(), []
+        meta, attachments = [], []
+        counts: dict[int, int] = {}
         f = self._f
-        pos = self._data_start
-        f.seek(pos)
-        size = self.size
+        f.seek(0)
+        records = StreamReader(f, emit_chunks=True).records
+        pos = end = 0
         while True:
-            rec = f.read(9)
-            if len(rec) < 9:
-                out.end_offset = pos
+            try:
+                rec = next(records)
+            except StopIteration:
                 break
-            op, length = _REC.unpack(rec)
-            if pos + 9 + length > size:
-                out.end_offset = pos  # partial last record: the interrupted write
-                break
-            if op == 0 or (0x10 <= op < 0x80):
-                msg = (f"{self.path} is corrupted at byte {pos}: invalid record "
-                       f"(opcode {op:#x})")
+            except Exception as err:            # the partial record of an interrupted write
+                op, length = _RECORD.unpack(self._read_at(pos, _RECORD.size).ljust(_RECORD.size, b"\0"))
+                if pos + _RECORD.size + length > self.size:
+                    break
+                text = f"{self.path} is corrupted at byte {pos}: unreadable record ({_why(err)})"
                 if strict:
-                    raise CorruptBagError(msg)
-                out.warnings.append(msg + "; the rest of the file was ignored")
-                out.end_offset = pos
+                    raise CorruptBagError(text) from None
+                self.warnings.append(text + "; the rest of the file was ignored")
                 break
-            if op == _OP_CHUNK:
-                body = f.read(length)
+            start, pos = pos, f.tell()
+            if isinstance(rec, (DataEnd, Footer)):
+                end = pos if isinstance(rec, DataEnd) else start
+                break
+            end = pos
+            if isinstance(rec, Chunk):
                 try:
-                    ref, records = self._parse_chunk(pos, body)
+                    inner = self._breakup(start, rec)
                 except CorruptBagError as err:
                     if strict:
                         raise
-                    out.warnings.append(f"{err}; chunk skipped")
-                else:
-                    out.chunks.append(ref)
-                    for r in records:
-                        if isinstance(r, Schema):
-                            out.schemas.setdefault(r.id, r)
-                        elif isinstance(r, Channel):
-                            out.channels.setdefault(r.id, r)
-            elif op in (_OP_SCHEMA, _OP_CHANNEL, _OP_METADATA, _OP_MESSAGE, _OP_ATTACHMENT):
-                body = f.read(length)
-                try:
-                    stream = ReadDataStream(io.BytesIO(body))
-                    if op == _OP_SCHEMA:
-                        s = Schema.read(stream)
-                        out.schemas.setdefault(s.id, s)
-                    elif op == _OP_CHANNEL:
-                        c = Channel.read(stream)
-                        out.channels.setdefault(c.id, c)
-                    elif op == _OP_METADATA:
-                        out.metadata.append(Metadata.read(stream))
-                    elif op == _OP_MESSAGE:
-                        cid, seq, lt, pt = _MSG.unpack_from(body, 0)
-                        out.loose.append((lt, pt, cid, seq, bytes(body[22:])))
+                    self.warnings.append(f"{err}; chunk skipped")
+                    continue
+                ids = {}
+                for r in inner:
+                    if isinstance(r, Message):
+                        ids[r.channel_id] = 0
+                        counts[r.channel_id] = counts.get(r.channel_id, 0) + 1
                     else:
-                        a = Attachment.read(stream)
-                        out.attachments.append((pos, a.name, a.media_type, len(a.data)))
-                except Exception:
-                    msg = f"{self.path} is corrupted at byte {pos}: unreadable record"
-                    if strict:
-                        raise CorruptBagError(msg) from None
-                    out.warnings.append(msg + "; skipped")
-            elif op == _OP_DATA_END:
-                out.data_end = True
-                out.end_offset = pos + 9 + length
-                break
-            elif op == _OP_FOOTER:
-                out.end_offset = pos
-                break
-            else:
-                f.seek(length, io.SEEK_CUR)
-            pos += 9 + length
-            out.end_offset = pos
-        out.loose.sort(key=lambda m: m[0])
-        return out
-
-    def _parse_chunk(self, offset: int, body: bytes):
-        """-> (_ChunkRef, [Schema/Channel records]); CorruptBagError if damaged."""
-        try:
-            start, end, usize, ucrc, clen = struct.unpack_from("<QQQII", body, 0)
-            compression = body[32:32 + clen].decode("utf-8")
-            (dlen,) = struct.unpack_from("<Q", body, 32 + clen)
-            data = body[40 + clen:40 + clen + dlen]
-            if len(data) != dlen:
-                raise ValueError
-        except Exception:
-            raise CorruptBagError(f"{self.path} is corrupted: unreadable chunk at byte "
-                                  f"{offset}") from None
-        records_data = self._decompress(offset, compression, data, usize, ucrc)
-        counts: dict[int, int] = {}
-        records = []
-        pos, n = 0, len(records_data)
-        try:
-            while pos < n:
-                op, length = _REC.unpack_from(records_data, pos)
-                if pos + 9 + length > n:
-                    raise ValueError
-                if op == _OP_MESSAGE:
-                    (cid,) = struct.unpack_from("<H", records_data, pos + 9)
-                    counts[cid] = counts.get(cid, 0) + 1
-                elif op in (_OP_SCHEMA, _OP_CHANNEL):
-                    stream = ReadDataStream(io.BytesIO(records_data[pos + 9:pos + 9 + length]))
-                    records.append(Schema.read(stream) if op == _OP_SCHEMA
-                                   else Channel.read(stream))
-                pos += 9 + length
-        except Exception:
-            raise CorruptBagError(f"{self.path} is corrupted: bad record inside the chunk at "
-                                  f"byte {offset}") from None
-        return _ChunkRef(offset, 9 + len(body), start, end, counts, compression), records
-
-    def _decompress(self, offset: int, compression: str, data: bytes, usize: int,
-                    ucrc: int) -> bytes:
-        try:
-            if compression == "zstd":
-                import zstandard
-                out = zstandard.ZstdDecompressor().decompress(data, max_output_size=usize)
-            elif compression == "lz4":
-                import lz4.frame
-                out = lz4.frame.decompress(data)
-            elif compression == "":
-                out = data
-            else:
-                raise UnsupportedBagError(f"{self.path}: unsupported chunk compression "
-                                          f"{compression!r}")
-        except BagError:
-            raise
-        except Exception:
-            raise CorruptBagError(f"{self.path} is corrupted: chunk at byte {offset} does not "
-                                  f"decompress ({compression})") from None
-        if len(out) != usize:
-            raise CorruptBagError(f"{self.path} is corrupted: chunk at byte {offset} has "
-                                  f"{len(out)} bytes, its record says {usize}")
-        if ucrc and zlib.crc32(out) != ucrc:
-            raise CorruptBagError(f"{self.path} is corrupted: CRC mismatch in the chunk at "
-                                  f"byte {offset}")
-        return out
-
-    def _from_scan(self, scan: _Scan) -> None:
-        self.schemas = scan.schemas
-        self.channels = scan.channels
-        self._chunks = scan.chunks
-        self._loose = scan.loose
-        self._scan_metadata = scan.metadata
-        self._metadata_offsets = []
-        self._attachment_index = scan.attachments
-        counts: dict[int, int] = {}
-        for c in scan.chunks:
-            for cid, n in c.counts.items():
-                counts[cid] = counts.get(cid, 0) + n
-        for m in scan.loose:
-            counts[m[2]] = counts.get(m[2], 0) + 1
-        times = [c.start for c in scan.chunks if c.counts] + \
-                [c.end for c in scan.chunks if c.counts] + [m[0] for m in scan.loose]
-        self.statistics = Statistics(
-            message_count=sum(counts.values()), schema_count=len(scan.schemas),
-            channel_count=len(scan.channels), attachment_count=len(scan.attachments),
-            metadata_count=len(scan.metadata), chunk_count=len(scan.chunks),
-            message_start_time=min(times, default=0), message_end_time=max(times, default=0),
-            channel_message_counts=counts)
-        missing = {c.schema_id for c in self.channels.values()
-                   if c.schema_id and c.schema_id not in self.schemas}
+                        (summary.schemas if isinstance(r, Schema) else summary.channels).setdefault(r.id, r)
+                summary.chunk_indexes.append(ChunkIndex(
+                    message_start_time=rec.message_start_time, message_end_time=rec.message_end_time,
+                    chunk_start_offset=start, chunk_length=pos - start, message_index_offsets=ids,
+                    message_index_length=0, compression=rec.compression,
+                    compressed_size=len(rec.data), uncompressed_size=rec.uncompressed_size))
+            elif isinstance(rec, (Schema, Channel)):
+                (summary.schemas if isinstance(rec, Schema) else summary.channels).setdefault(rec.id, rec)
+            elif isinstance(rec, Message):
+                loose.append(rec)
+                counts[rec.channel_id] = counts.get(rec.channel_id, 0) + 1
+            elif isinstance(rec, Metadata):
+                meta.append(rec)
+            elif isinstance(rec, Attachment):
+                attachments.append(rec)
+        if not (summary.channels or summary.chunk_indexes or loose or isinstance(rec, DataEnd)):
+            raise TruncatedBagError(f"{self.path} is truncated at byte {end}: "
+                                    "no complete chunk, no channel")
+        loose.sort(key=lambda m: m.log_time)
+        if interrupted:
+            self.warnings.insert(0, (
+                f"{self.path} has no summary (recording interrupted?): read {sum(counts.values())} "
+                f"messages in {len(summary.chunk_indexes)} complete chunk(s); {self.size - end} "
+                "bytes after the last complete record were ignored; 'fcp-bag recover' rewrites it "
+                "complete"))
+        missing = {c.schema_id for c in summary.channels.values()
+                   if c.schema_id and c.schema_id not in summary.schemas}
         if missing:
             self.warnings.append(f"{self.path}: schemas {sorted(missing)} are missing")
+        times = [t for c in summary.chunk_indexes if c.message_index_offsets
+                 for t in (c.message_start_time, c.message_end_time)] + [m.log_time for m in loose]
+        summary.statistics = Statistics(
+            message_count=sum(counts.values()), schema_count=len(summary.schemas),
+            channel_count=len(summary.channels), attachment_count=len(attachments),
+            metadata_count=len(meta), chunk_count=len(summary.chunk_indexes),
+            message_start_time=min(times, default=0), message_end_time=max(times, default=0),
+            channel_message_counts=counts)
+        self._scanned = (meta, attachments)
+        return summary, loose
 
     # -- queries ------------------------------------------------------------------------
     @property
@@ -544,63 +399,59 @@ class BagReader:
                 type_hash=ch.metadata.get("topic_type_hash", ""))
         return out
 
+    def _records(self, what: str, read: Callable[[], Iterator]) -> list:
+        if self._scanned is not None:           # the scan kept them (no summary indexes)
+            return self._scanned[0 if what == "metadata" else 1]
+        try:
+            return list(read())
+        except Exception as err:
+            raise CorruptBagError(f"{self.path} is corrupted: unreadable {what} record "
+                                  f"({_why(err)})") from None
+
     def metadata(self) -> dict[str, dict[str, str]]:
         """name -> key/value map of every metadata record (a repeated name: the last)."""
-        if self._scan_metadata is not None:
-            return {m.name: dict(m.metadata) for m in self._scan_metadata}
-        out = {}
-        for name, offset, length in self._metadata_offsets:
-            body = self._read_at(offset, length)
-            try:
-                op, rlen = _REC.unpack_from(body, 0)
-                if op != _OP_METADATA:
-                    raise ValueError
-                m = Metadata.read(ReadDataStream(io.BytesIO(body[9:9 + rlen])))
-            except Exception:
-                raise CorruptBagError(f"{self.path} is corrupted: unreadable metadata record "
-                                      f"{name!r}") from None
-            out[m.name] = dict(m.metadata)
-        return out
+        return {m.name: dict(m.metadata) for m in self._records("metadata", self._mcap.iter_metadata)}
 
     def attachments(self) -> list[tuple[str, str, int]]:
         """(name, media type, size) of every attachment."""
-        return [(name, media, size) for _, name, media, size in self._attachment_index]
+        if self.summary.attachment_indexes:
+            return [(a.name, a.media_type, a.data_size) for a in self.summary.attachment_indexes]
+        return [(a.name, a.media_type, len(a.data))
+                for a in self._records("attachment", self._mcap.iter_attachments)]
 
     def attachment(self, name: str) -> bytes:
-        for offset, n, _media, _size in self._attachment_index:
-            if n == name:
-                op, length = _REC.unpack(self._read_at(offset, 9))
-                a = Attachment.read(ReadDataStream(io.BytesIO(self._read_at(offset + 9, length))))
+        for a in self._records("attachment", self._mcap.iter_attachments):
+            if a.name == name:
                 return a.data
         raise KeyError(name)
 
     def info(self) -> BagInfo:
-        topics = list(self.topics().values())
+        chunks = self.summary.chunk_indexes
         return BagInfo(
             path=self.path, size=self.size, profile=self.header.profile,
             library=self.header.library, complete=self.complete,
             message_count=self.message_count, start_time=self.start_time,
-            end_time=self.end_time, chunk_count=len(self._chunks),
-            compression=sorted({c.compression or "none" for c in self._chunks}),
-            topics=topics, metadata=self.metadata(), attachments=self.attachments(),
-            warnings=list(self.warnings))
+            end_time=self.end_time, chunk_count=len(chunks),
+            compression=sorted({c.compression or "none" for c in chunks}),
+            topics=list(self.topics().values()), metadata=self.metadata(),
+            attachments=self.attachments(), warnings=list(self.warnings))
 
     def verify(self) -> None:
         """Decompress every chunk and check its CRC (CorruptBagError on the first bad one)."""
-        for ref in self._chunks:
-            body = self._read_at(ref.offset + 9, ref.length - 9)
-            self._parse_chunk(ref.offset, body)
+        for ci in self.summary.chunk_indexes:
+            self._breakup(ci.chunk_start_offset)
 
     # -- messages -----------------------------------------------------------------------
-    def _select_channels(self, topics) -> set[int]:
+    def topic_names(self, topics: Iterable[str] | str | Pattern | None = None) -> list[str]:
+        """The bag's topics that ``topics`` selects: names, one name, a compiled regex
+        (``re.search``), or None for all."""
+        names = sorted({ch.topic for ch in self.channels.values()})
         if topics is None:
-            return set(self.channels)
-        if isinstance(topics, str):
-            topics = [topics]
+            return names
         if isinstance(topics, re.Pattern):
-            return {cid for cid, ch in self.channels.items() if topics.search(ch.topic)}
-        wanted = set(topics)
-        return {cid for cid, ch in self.channels.items() if ch.topic in wanted}
+            return [t for t in names if topics.search(t)]
+        wanted = {topics} if isinstance(topics, str) else set(topics)
+        return [t for t in names if t in wanted]
 
     def time_range(self, start: float | None = None, duration: float | None = None,
                    ) -> tuple[int | None, int | None]:
@@ -614,8 +465,8 @@ class BagReader:
     def messages(self, topics: Iterable[str] | str | Pattern | None = None, *,
                  start: float | None = None, duration: float | None = None,
                  start_time: int | None = None, end_time: int | None = None,
-                 ) -> Iterator[BagMessage]:
-        """Messages in log-time order (ties: file order).
+                 log_time_order: bool = True) -> Iterator[BagMessage]:
+        """Messages in log-time order (ties: file order), or in file order.
 
         ``topics``: names, one name, a compiled regex (``re.search``), or None for all.
         ``start``/``duration``: seconds relative to the bag's first message; or absolute
@@ -623,94 +474,48 @@ class BagReader:
         Raises CorruptBagError when a damaged chunk is reached."""
         if start is not None or duration is not None:
             start_time, end_time = self.time_range(start, duration)
-        wanted = self._select_channels(topics)
-        if not wanted:
+        names = self.topic_names(topics)
+        if not names:
             return
-        info = {}
-        for cid in wanted:
-            ch = self.channels[cid]
-            schema = self.schemas.get(ch.schema_id)
-            info[cid] = (ch.topic, schema.name if schema else "")
-        chunks = [c for c in self._chunks
-                  if (start_time is None or c.end >= start_time)
-                  and (end_time is None or c.start < end_time)
-                  and (not c.counts or any(cid in wanted for cid in c.counts))]
-        chunks.sort(key=lambda c: (c.start, c.offset))
-        heap: list = []
-        seq = 0
-        for lt, pt, cid, _s, data in self._loose:
-            if cid in wanted and (start_time is None or lt >= start_time) \
-                    and (end_time is None or lt < end_time):
-                heappush(heap, (lt, seq, pt, cid, data))
-                seq += 1
-        i = 0
-        while heap or i < len(chunks):
-            while i < len(chunks) and (not heap or chunks[i].start <= heap[0][0]):
-                for lt, pt, cid, data in self._chunk_messages_checked(chunks[i]):
-                    if cid in wanted and (start_time is None or lt >= start_time) \
-                            and (end_time is None or lt < end_time):
-                        heappush(heap, (lt, seq, pt, cid, data))
-                        seq += 1
-                i += 1
-            if heap:
-                lt, _, pt, cid, data = heappop(heap)
-                topic, type_name = info[cid]
-                yield BagMessage(topic, type_name, lt, pt, data, cid)
-
-    def _chunk_messages_checked(self, ref: _ChunkRef):
-        if not self._skip_damaged:
-            return self._chunk_messages(ref)
+        chunked: Iterable = ()
+        if self.summary.chunk_indexes:          # else mcap would read the whole file linearly
+            chunked = self._mcap.iter_messages(names, log_time_order=log_time_order,
+                                               starting_at=start_time, ending_before=end_time)
+        if self._loose:
+            wanted = {cid for cid, ch in self.channels.items() if ch.topic in names}
+            loose = [(self.schemas.get(self.channels[m.channel_id].schema_id),
+                      self.channels[m.channel_id], m) for m in self._loose
+                     if m.channel_id in wanted and (start_time is None or m.log_time >= start_time)
+                     and (end_time is None or m.log_time < end_time)]
+            chunked = heapq.merge(chunked, loose, key=lambda t: t[2].log_time)
         try:
-            return self._chunk_messages(ref)
-        except (CorruptBagError, TruncatedBagError) as err:
-            self.warnings.append(f"{err}; chunk skipped")
-            return []
-
-    def _chunk_messages(self, ref: _ChunkRef):
-        body = self._read_at(ref.offset + 9, ref.length - 9)
-        if len(body) != ref.length - 9:
-            raise TruncatedBagError(f"{self.path} is truncated: chunk at byte {ref.offset} "
-                                    "is incomplete")
-        start, end, usize, ucrc, clen = struct.unpack_from("<QQQII", body, 0)
-        compression = body[32:32 + clen].decode("utf-8", "replace")
-        (dlen,) = struct.unpack_from("<Q", body, 32 + clen)
-        data = self._decompress(ref.offset, compression, body[40 + clen:40 + clen + dlen],
-                                usize, ucrc)
-        out = []
-        pos, n = 0, len(data)
-        unpack_rec, unpack_msg = _REC.unpack_from, _MSG.unpack_from
-        while pos < n:
-            op, length = unpack_rec(data, pos)
-            if op == _OP_MESSAGE:
-                cid, _seq, lt, pt = unpack_msg(data, pos + 9)
-                out.append((lt, pt, cid, data[pos + 31:pos + 9 + length]))
-            pos += 9 + length
-        if pos != n:
-            raise CorruptBagError(f"{self.path} is corrupted: bad record inside the chunk at "
-                                  f"byte {ref.offset}")
-        return out
+            for schema, ch, m in chunked:
+                yield BagMessage(ch.topic, schema.name if schema else "", m.log_time,
+                                 m.publish_time, m.data, ch.id)
+        except BagError:
+            raise
+        except Exception as err:
+            raise CorruptBagError(f"{self.path} is corrupted: a chunk is damaged ({_why(err)})") \
+                from None
 
     def decoded(self, topics=None, *, warn: Callable[[str], None] | None = None, **kw,
                 ) -> Iterator[tuple[BagMessage, Any]]:
         """(BagMessage, deserialised message) pairs; topics whose type is not installed are
         skipped with one warning each; MissingTypesError if no selected topic is decodable."""
-        from rclpy.serialization import deserialize_message
-
-        from fcp_gait_ros.bag.schema import get_message_class
+        from rclpy.serialization import deserialize_message  # rclpy only for this method
         warn = warn or _log.warning
-        classes, selected = {}, self._select_channels(topics)
-        for cid in selected:
-            t = self.schemas.get(self.channels[cid].schema_id)
+        infos, classes = self.topics(), {}
+        selected = self.topic_names(topics)
+        for topic in selected:
             try:
-                classes[cid] = get_message_class(t.name if t else "")
+                classes[topic] = get_message_class(infos[topic].type)
             except UnknownTypeError as err:
-                warn(f"skipping {self.channels[cid].topic}: {err}")
+                warn(f"skipping {topic}: {err}")
         if selected and not classes:
             raise MissingTypesError(f"{self.path}: none of the selected topics has an installed "
                                     "message type")
-        names = [self.channels[cid].topic for cid in classes]
-        for m in self.messages(names, **kw):
-            yield m, deserialize_message(m.data, classes[m.channel_id])
+        for m in self.messages(list(classes), **kw):
+            yield m, deserialize_message(m.data, classes[m.topic])
 
     def close(self) -> None:
         self._f.close()
@@ -722,10 +527,6 @@ class BagReader:
         self.close()
 
 
-def open_bag(path: str | os.PathLike, **kw) -> BagReader:
-    return BagReader(path, **kw)
-
-
 def recover(src: str | os.PathLike, dst: str | os.PathLike, *, overwrite: bool = False,
             chunk_size: int | None = None) -> RecoverReport:
     """Rewrite a bag (typically one without summary: a killed recorder) as a complete,
@@ -733,13 +534,12 @@ def recover(src: str | os.PathLike, dst: str | os.PathLike, *, overwrite: bool =
     the original schemas, channels (QoS and type-hash metadata), metadata records and
     attachments.  Damaged chunks are skipped with a warning.  ``dst`` must differ from
     ``src``."""
-    from fcp_gait_ros.bag.writer import DEFAULT_CHUNK_SIZE, BagWriter
+    from fcp_gait_ros.bag.writer import DEFAULT_CHUNK_SIZE, BagWriter  # writer imports nothing of the reader
     from fcp_gait_ros.bag.writer import Attachment as _Att
     src, dst = Path(src), Path(dst)
     if dst.exists() and src.exists() and os.path.samefile(src, dst):
         raise BagError(f"recover: the output must be another file than {src}")
-    reader = BagReader(src, allow_incomplete=True, skip_damaged_chunks=True)
-    with reader:
+    with BagReader(src, allow_incomplete=True, skip_damaged_chunks=True) as reader:
         writer = BagWriter(dst, None, (), chunk_size=chunk_size or DEFAULT_CHUNK_SIZE,
                            flush_interval=None, overwrite=overwrite, metadata_name=None)
         try:

@@ -22,6 +22,16 @@ What is written (docs/bags.md explains each choice with the rosbag2 source it fo
 * on close: summary (schemas, channels, statistics, chunk/metadata/attachment indexes,
   summary offsets) and footer, with CRCs.
 
+Why its own chunking instead of ``mcap.writer.Writer`` (whose record classes it uses for
+every record but the messages): the recorder writes about 100 messages per control tick of a
+20-leg run, and ``mcap``'s ``Writer.add_message`` builds each Message record field by
+field and its MessageIndex entry object by object.  One ``struct.pack`` per message and
+the index kept as a flat list cost 4.7 us per message against 19 us with ``mcap``'s writer,
+measured beside a running graph; 1.3-3.6 us against 3.4-8.1 us in a bare loop (100 000
+messages of 260 bytes, zstd, 1 MiB chunks, a shared two-core machine).  And ``mcap``'s
+writer closes a chunk only when it is full; this one also closes it when it is
+``flush_interval`` old, which is what bounds the loss of a ``kill -9`` below.
+
 Every byte goes to the file through ``os.write`` (no user-space buffer): what the writer
 has handed over is in the kernel, and an I/O error (ENOSPC, EFBIG, EIO) is raised at once
 as :class:`~fcp_gait_ros.bag.errors.BagWriteError`.  After such an error the writer is
@@ -33,25 +43,30 @@ from __future__ import annotations
 
 import errno
 import json
+import re
 import mimetypes
 import os
+import struct
 import subprocess
 import threading
 import time
+import zlib
+from contextlib import contextmanager
+from importlib import metadata as distributions
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
-import struct
-import zlib
-
+import lz4.frame
+import mcap
+import zstandard
 from mcap.data_stream import RecordBuilder
-from mcap.records import (Attachment as _AttachmentRecord, AttachmentIndex, Channel,
-                          ChunkIndex, DataEnd, Footer, Header, Metadata, MetadataIndex,
-                          Schema, Statistics, SummaryOffset)
 from mcap.opcode import Opcode
+from mcap.records import Attachment as _AttachmentRecord
+from mcap.records import (AttachmentIndex, Channel, ChunkIndex, DataEnd, Footer, Header, Metadata,
+                          MetadataIndex, Schema, Statistics, SummaryOffset)
 
-from fcp_gait_ros.bag.errors import BagOpenError, BagWriteError
 from fcp_gait_ros.bag import schema as _schema
+from fcp_gait_ros.bag.errors import BagOpenError, BagWriteError
 from fcp_gait_ros.bag.qos import qos_profiles_to_yaml
 
 __all__ = ["BagWriter", "DEFAULT_CHUNK_SIZE", "DEFAULT_FLUSH_INTERVAL", "METADATA_NAME",
@@ -69,14 +84,12 @@ _PROJECT_ROOT = Path(__file__).resolve().parents[2]
 
 def project_version() -> str:
     """The installed distribution's version, else package.xml's <version>, else 0+unknown."""
-    from importlib import metadata
     for name in ("fcp_gait_ros", "fcp-gait-ros"):
         try:
-            return metadata.version(name)
-        except metadata.PackageNotFoundError:
+            return distributions.version(name)
+        except distributions.PackageNotFoundError:
             pass
     try:
-        import re
         text = (_PROJECT_ROOT / "package.xml").read_text(encoding="utf-8")
         m = re.search(r"<version>\s*([^<\s]+)\s*</version>", text)
         if m:
@@ -179,7 +192,12 @@ class _FileStream:
 
 
 MAGIC = b"\x89MCAP0\r\n"
-_MSG_HEAD = struct.Struct("<BQHIQQ")    # opcode, record length, channel, sequence, log, publish
+_RECORD = struct.Struct("<BQ")              # every record: opcode, length of the body
+_MSG_HEAD = struct.Struct("<BQHIQQ")        # + Message body: channel, sequence, log, publish time
+_MSG_FIELDS = _MSG_HEAD.size - _RECORD.size  # Message body bytes before the data
+_CHUNK_FIELDS = struct.Struct("<QQQII")     # Chunk: start, end, uncompressed size and CRC, len(compression)
+_MESSAGE_INDEX_HEAD = struct.Struct("<BQHI")  # opcode, length, channel, length of the (time, offset) array
+_FOOTER_FIELDS = struct.Struct("<QQI")      # Footer: summary start, summary offset start, summary CRC
 
 
 class _McapCore:
@@ -199,10 +217,8 @@ class _McapCore:
         self.chunk_size = chunk_size
         self.compression = compression
         if compression == "zstd":
-            import zstandard
             self._compress = zstandard.ZstdCompressor(level=3).compress
         elif compression == "lz4":
-            import lz4.frame
             self._compress = lz4.frame.compress
         elif compression == "":
             self._compress = None
@@ -278,9 +294,10 @@ class _McapCore:
         if cid not in self.channel_counts:
             raise KeyError(cid)
         offset = self._size
-        self._parts.append(_MSG_HEAD.pack(5, 22 + len(data), cid, 0, log_time, publish_time))
+        self._parts.append(_MSG_HEAD.pack(Opcode.MESSAGE, _MSG_FIELDS + len(data), cid, 0,
+                                          log_time, publish_time))
         self._parts.append(data)
-        self._size = offset + 31 + len(data)
+        self._size = offset + _MSG_HEAD.size + len(data)
         idx = self._index.get(cid)
         if idx is None:
             self._index[cid] = [log_time, offset]
@@ -317,20 +334,21 @@ class _McapCore:
         records = b"".join(self._parts)
         compressed = self._compress(records) if self._compress else records
         comp = self.compression.encode()
-        body = struct.pack("<QQQII", self._cstart, self._cend, len(records),
-                           zlib.crc32(records), len(comp)) + comp + \
+        body = _CHUNK_FIELDS.pack(self._cstart, self._cend, len(records),
+                                  zlib.crc32(records), len(comp)) + comp + \
             struct.pack("<Q", len(compressed))
-        chunk_head = struct.pack("<BQ", Opcode.CHUNK, len(body) + len(compressed))
+        chunk_head = _RECORD.pack(Opcode.CHUNK, len(body) + len(compressed))
         chunk_start = self.stream.tell()
-        chunk_length = 9 + len(body) + len(compressed)
+        chunk_length = _RECORD.size + len(body) + len(compressed)
         index_offsets: dict[int, int] = {}
         index_parts: list[bytes] = []
         pos = chunk_start + chunk_length
         for cid in sorted(self._index):
             entries = self._index[cid]
             n = len(entries) // 2
-            rec = struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 6 + 16 * n, cid, 16 * n) + \
-                struct.pack(f"<{2 * n}Q", *entries)
+            rec = _MESSAGE_INDEX_HEAD.pack(Opcode.MESSAGE_INDEX,
+                                           _MESSAGE_INDEX_HEAD.size - _RECORD.size + 16 * n, cid,
+                                           16 * n) + struct.pack(f"<{2 * n}Q", *entries)
             index_offsets[cid] = pos
             pos += len(rec)
             index_parts.append(rec)
@@ -376,8 +394,9 @@ class _McapCore:
         for o in offsets:
             summary += self._record(o)
         crc = zlib.crc32(summary)
-        crc = zlib.crc32(struct.pack("<BQQQ", Opcode.FOOTER, 20, summary_start,
-                                     summary_offset_start), crc)
+        # the summary CRC covers the footer up to its CRC field
+        crc = zlib.crc32(_RECORD.pack(Opcode.FOOTER, _FOOTER_FIELDS.size) +
+                         struct.pack("<QQ", summary_start, summary_offset_start), crc)
         footer = self._record(Footer(summary_start=summary_start,
                                      summary_offset_start=summary_offset_start,
                                      summary_crc=crc))
@@ -451,7 +470,6 @@ class BagWriter:
         try:
             self._writer = _McapCore(self._stream, self._chunk_size,
                                      "" if compression == "none" else compression)
-            import mcap
             version = project_version()
             self.metadata = {
                 "project": "fcp_gait_ros",
@@ -507,9 +525,16 @@ class BagWriter:
         if self._closed:
             raise BagWriteError(f"bag {self.path} is closed")
 
-    def _fail(self, err: BagWriteError) -> BagWriteError:
-        self._error = err
-        return err
+    @contextmanager
+    def _guard(self):
+        """Hold the lock; a closed or failed writer raises, a write error fails the writer."""
+        with self._lock:
+            self._check()
+            try:
+                yield
+            except BagWriteError as err:
+                self._error = err
+                raise
 
     def add_topic(self, topic: str, type_name: str, *, qos_profiles: Any = None,
                   type_hash: str | None = None, schema_text: str | None = None,
@@ -521,30 +546,26 @@ class BagWriter:
         looked up from the installed type description.  ``schema_text``: None -> generated
         from the installed .msg files (raises UnknownTypeError if the type is unknown).
         Registering a topic again returns its existing channel id."""
-        with self._lock:
-            self._check()
+        with self._guard():
             if topic in self._channels:
                 return self._channels[topic]
             type_name = _schema.canonical_type_name(type_name)
             schema_id = self._schemas.get(type_name)
-            try:
-                if schema_id is None:
-                    if schema_text is None:
-                        schema_encoding, schema_text = _schema.full_text(type_name)
-                    schema_id = self._writer.add_schema(type_name, schema_encoding,
-                                                        schema_text.encode("utf-8"))
-                    self._schemas[type_name] = schema_id
-                if isinstance(qos_profiles, str):
-                    qos_yaml = qos_profiles
-                else:
-                    qos_yaml = qos_profiles_to_yaml(qos_profiles or [])
-                if type_hash is None:
-                    type_hash = _schema.topic_type_hash(type_name)
-                cid = self._writer.add_channel(
-                    topic, message_encoding, schema_id,
-                    {"offered_qos_profiles": qos_yaml, "topic_type_hash": type_hash})
-            except BagWriteError as err:
-                raise self._fail(err)
+            if schema_id is None:
+                if schema_text is None:
+                    schema_encoding, schema_text = _schema.full_text(type_name)
+                schema_id = self._writer.add_schema(type_name, schema_encoding,
+                                                    schema_text.encode("utf-8"))
+                self._schemas[type_name] = schema_id
+            if isinstance(qos_profiles, str):
+                qos_yaml = qos_profiles
+            else:
+                qos_yaml = qos_profiles_to_yaml(qos_profiles or [])
+            if type_hash is None:
+                type_hash = _schema.topic_type_hash(type_name)
+            cid = self._writer.add_channel(
+                topic, message_encoding, schema_id,
+                {"offered_qos_profiles": qos_yaml, "topic_type_hash": type_hash})
             self._channels[topic] = cid
             self._channel_types[topic] = type_name
             return cid
@@ -575,7 +596,8 @@ class BagWriter:
                         self._chunk_started = None
                 self._message_count += 1
             except BagWriteError as err:
-                raise self._fail(err)
+                self._error = err
+                raise
             except KeyError:
                 raise KeyError(f"channel {cid} was not added to {self.path}") from None
 
@@ -592,15 +614,11 @@ class BagWriter:
 
     def flush(self, fsync: bool = False) -> None:
         """Close the chunk in progress (if it has messages) and hand it to the kernel."""
-        with self._lock:
-            self._check()
-            try:
-                self._writer.close_chunk()
-                self._chunk_started = None
-                if fsync:
-                    self._stream.fsync()
-            except BagWriteError as err:
-                raise self._fail(err)
+        with self._guard():
+            self._writer.close_chunk()
+            self._chunk_started = None
+            if fsync:
+                self._stream.fsync()
 
     def flush_if_due(self) -> bool:
         """flush() if the chunk in progress is older than flush_interval; True if flushed."""
@@ -614,31 +632,19 @@ class BagWriter:
     def add_metadata(self, name: str, data: Mapping[str, Any]) -> None:
         if name == "rosbag2":
             raise ValueError("a metadata record named 'rosbag2' must be a rosbag2 BagMetadata")
-        with self._lock:
-            self._check()
-            try:
-                self._writer.add_metadata(name, _metadata_strings(data))
-            except BagWriteError as err:
-                raise self._fail(err)
+        with self._guard():
+            self._writer.add_metadata(name, _metadata_strings(data))
 
     def _add_metadata_raw(self, name: str, data: Mapping[str, str]) -> None:
         # recover(): copies records verbatim, a rosbag2 BagMetadata included
-        with self._lock:
-            self._check()
-            try:
-                self._writer.add_metadata(name, dict(data))
-            except BagWriteError as err:
-                raise self._fail(err)
+        with self._guard():
+            self._writer.add_metadata(name, dict(data))
 
     def add_attachment(self, attachment: Attachment, log_time: int | None = None) -> None:
-        with self._lock:
-            self._check()
-            try:
-                self._writer.add_attachment(
-                    attachment.name, attachment.media_type, attachment.data,
-                    time.time_ns() if log_time is None else log_time, attachment.create_time)
-            except BagWriteError as err:
-                raise self._fail(err)
+        with self._guard():
+            self._writer.add_attachment(
+                attachment.name, attachment.media_type, attachment.data,
+                time.time_ns() if log_time is None else log_time, attachment.create_time)
 
     def close(self) -> None:
         """Write the summary and footer and close the file.  Idempotent.  If the writer
