@@ -132,13 +132,11 @@ def test_info_shows_topics_rates_duration_and_the_run_summary(run, mprocs):
 
 
 def test_run_summary_from_messages_equals_the_simulators(run):
-    from fcp_gait_ros.bag import BagReader
+    from fcp_gait_ros.bag.recorded import RecordedRun
     from fcp_gait_ros.bag.summary import compute_summary
     bag, _, summary = run
-    from fcp_gait_ros.bag.runmeta import recorded_result
-    with BagReader(bag) as reader:
-        s = compute_summary(reader)
-        stored = recorded_result(reader)
+    recorded = RecordedRun.read(bag)
+    s, stored = compute_summary(recorded), recorded.result
     # the bag holds the run folder's final summary.json (schedule slips included)
     assert stored["source"] == "metadata 'fcp_gait_ros.result'" and stored["summary"] == summary
     assert s["ticks"] == TICKS and s["sim_time_s"] == summary["sim_time_s"]
@@ -232,13 +230,11 @@ def _copy(src: Path, dst: Path, edit_message=None, edit_meta=None) -> None:
 
 def test_resim_of_a_bag_with_edited_steering_is_different(run, mprocs, tmp_path):
     from fcp_gait_ros.core.allocation import steering_for
-    from fcp_gait_ros.bag import BagReader
-    from fcp_gait_ros.bag.runmeta import load_run_spec
+    from fcp_gait_ros.bag.recorded import RecordedRun
     from fcp_gait_ros.core.messages import Command
     from fcp_gait_ros.ros import cdr
     bag, _, _ = run
-    with BagReader(bag) as reader:      # the parameters the run had, not today's config file
-        gait = load_run_spec(reader).cfg.gait
+    gait = RecordedRun.read(bag).spec().cfg.gait    # the parameters the run had, not today's config
 
     def right_instead_of_left(m):
         if m.topic != "/fcp/steering":

@@ -1,6 +1,7 @@
 """The pieces of ``fcp-bag resim`` and of the run summary, on synthetic bags (no ROS graph).
 
-* the pure CDR decoders of String and PoseArray equal rclpy's deserialisation;
+* the trunk poses and teleop words of a bag, as RecordedRun decodes them (rosbags'
+  typestore), equal what rclpy serialised, float64 bit for bit;
 * the run metadata the launcher gives the recorder (full parameters, resolved scenario,
   ticks) reads back into the same configuration and scenario -- from the bag alone;
 * the schedule: from /fcp/steering (a change of ``sequence`` is a command; a jump by two
@@ -19,8 +20,9 @@ import numpy as np
 import pytest
 
 from fcp_gait_ros.bag import BagWriter
-from fcp_gait_ros.bag.runmeta import (RESULT_METADATA, load_run_spec, recorded_schedule,
-                                      run_metadata, scenario_attachment, scenario_to_dict)
+from fcp_gait_ros.bag.recorded import RecordedRun
+from fcp_gait_ros.bag.runmeta import (RESULT_METADATA, run_metadata, scenario_attachment,
+                                      scenario_to_dict)
 from fcp_gait_ros.core.config import load_config
 from fcp_gait_ros.core.messages import Command
 from fcp_gait_ros.ros import cdr
@@ -47,22 +49,33 @@ def _pose_array_cdr(stamp_ns: int, poses: np.ndarray, frame: str = "odom") -> by
     return serialize_message(msg)
 
 
-def test_cdr_decoders_equal_rclpy():
+def test_recorded_poses_and_words_equal_what_rclpy_serialised(tmp_path):
     pytest.importorskip("rclpy")
     from rclpy.serialization import serialize_message
     from std_msgs.msg import String
-
-    from fcp_gait_ros.bag.cdrmini import decode_pose_array, decode_string
-    for text in ("", "left@40", "vorwärts", "x" * 33):
-        assert decode_string(serialize_message(String(data=text))) == text
     special = [math.nan, -0.0, 5e-324, math.inf, -1.5, 1e300, 0.1]
-    for frame in ("", "o", "odom", "odom_12", "a_longer_frame_id"):
-        for n in (0, 1, 3, 10):
-            poses = np.array([[special[(i + j) % len(special)] for j in range(7)] for i in range(n)])
-            data = _pose_array_cdr(123_450_000_000 + 7, poses.reshape(n, 7), frame)
-            stamp, got_frame, got = decode_pose_array(data)
-            assert (stamp, got_frame, got.shape) == (123_450_000_007, frame, (n, 7))
-            assert got.tobytes() == poses.reshape(n, 7).astype("<f8").tobytes()
+    words = ["", "left@40", "vorwärts", "x" * 33]
+    frames = ["", "o", "odom", "odom_12", "a_longer_frame_id"]
+    expected = {}
+    path = tmp_path / "poses.mcap"
+    with BagWriter(path, {"control_dt_s": "0.01"}, overwrite=True) as w:
+        w.add_topic("/fcp/trunk_poses", "geometry_msgs/msg/PoseArray")
+        w.add_topic("/fcp/teleop", "std_msgs/msg/String")
+        for k, (frame, n) in enumerate((f, n) for f in frames for n in (0, 1, 3, 10)):
+            poses = np.array([[special[(i + j + k) % len(special)] for j in range(7)]
+                              for i in range(n)]).reshape(n, 7)
+            expected[k] = poses
+            w.write("/fcp/trunk_poses", _pose_array_cdr(k * DT_NS, poses, frame), k * DT_NS)
+        for k, text in enumerate(words):
+            w.write("/fcp/teleop", serialize_message(String(data=text)), k * DT_NS)
+    run = RecordedRun.read(path)
+    assert sorted(run.trunk_poses) == sorted(expected)
+    for k, poses in expected.items():
+        got = run.trunk_poses[k]
+        assert got.shape == poses.shape and got.dtype == np.float64
+        assert got.tobytes() == poses.astype("<f8").tobytes()
+    assert [(t, topic, text) for t, topic, text in run.inputs] == \
+        [(k * DT_NS, "/fcp/teleop", text) for k, text in enumerate(words)]
 
 
 def _write_spec_bag(path, cfg, scenario, ticks, *, seed=None, drop=(), attach=True, steering=None,
@@ -89,16 +102,13 @@ def test_run_metadata_reads_back_into_the_same_configuration_and_scenario(tmp_pa
     scenario = resolve_scenario("rough", seed=7)
     path = tmp_path / "spec.mcap"
     _write_spec_bag(path, cfg, scenario, 321, seed=7)
-    from fcp_gait_ros.bag import BagReader
-    with BagReader(path) as r:
-        spec = load_run_spec(r)
+    spec = RecordedRun.read(path).spec()
     assert spec.cfg == cfg and spec.ticks == 321 and spec.ticks_source == "metadata"
     assert scenario_to_dict(spec.scenario) == scenario_to_dict(scenario)
     assert spec.scenario.terrain.seed == 7 and spec.scenario_source == "metadata"
     # without the resolved scenario: the attached file, with the recorded seed applied
     _write_spec_bag(path, cfg, scenario, 321, seed=7, drop=("scenario_resolved",))
-    with BagReader(path) as r:
-        spec = load_run_spec(r)
+    spec = RecordedRun.read(path).spec()
     assert scenario_to_dict(spec.scenario) == scenario_to_dict(scenario)
     assert spec.scenario_source == "attachment rough.yaml"
 
@@ -116,7 +126,6 @@ def _steering(gait, plan, ticks):
 
 
 def test_schedule_from_steering_reproduces_every_ticks_steering(tmp_path):
-    from fcp_gait_ros.bag import BagReader
     from fcp_gait_ros.core.options import resolve_scenario
     from fcp_gait_ros.core.operator_logic import Operator
     cfg = load_config()
@@ -125,8 +134,7 @@ def test_schedule_from_steering_reproduces_every_ticks_steering(tmp_path):
                                     (50, Command.RIGHT, 3), (70, Command.STOP, 4)], 100)
     path = tmp_path / "steer.mcap"
     _write_spec_bag(path, cfg, resolve_scenario("flat"), 100, steering=recorded)
-    with BagReader(path) as r:
-        sched = recorded_schedule(r, cfg)
+    sched = RecordedRun.read(path).schedule(cfg)
     assert sched.source == "/fcp/steering"
     ticks = [t for t, _ in sched.schedule]
     assert ticks == [0, 20, 50, 50, 70]
@@ -142,14 +150,12 @@ def test_schedule_from_steering_reproduces_every_ticks_steering(tmp_path):
 
 
 def test_schedule_falls_back_to_teleop_words(tmp_path):
-    from fcp_gait_ros.bag import BagReader
     from fcp_gait_ros.core.options import resolve_scenario
     cfg = load_config()
     path = tmp_path / "teleop.mcap"
     _write_spec_bag(path, cfg, resolve_scenario("flat"), 100,
                     teleop=[(0, "stop"), (15, "left@25"), (60, "right"), (70, "jump")])
-    with BagReader(path) as r:
-        sched = recorded_schedule(r, cfg)
+    sched = RecordedRun.read(path).schedule(cfg)
     assert sched.source == "/fcp/teleop"
     assert sched.schedule == [(0, Command.STOP), (25, Command.LEFT), (61, Command.RIGHT)]
     assert any("'jump'" in n for n in sched.notes)

@@ -24,8 +24,7 @@ import pytest
 
 from fcp_gait_ros.report import figures as F
 from fcp_gait_ros.report.cli import main as report_main
-from fcp_gait_ros.report.data import (_leg_command_fields, landings_from_modes, load_bag,
-                                      load_input, load_run_dir)
+from fcp_gait_ros.report.data import landings_from_modes, load_bag, load_input, load_run_dir
 from fcp_gait_ros.report.errors import ReportError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -257,18 +256,6 @@ def test_bag_missing_state_warns(tmp_path):
     bag = load_bag(_write_bag(tmp_path / "b.mcap", drop_state_tick=k), warn=warnings.append)
     assert len(bag.contact_points()["L"]) == 0 and len(bag.contact_points()["R"]) == 1
     assert any("landing states missing" in w for w in warnings)
-
-
-def test_fast_leg_command_parse_matches_rclpy():
-    from fcp_gait_msgs.msg import LegCommand
-    from rclpy.serialization import serialize_message
-    for frame in ("", "a", "leg_L1", "leg_R10", "x" * 13):
-        m = LegCommand()
-        m.header.frame_id = frame
-        m.tick, m.segment, m.side, m.mode = 123456789, 7, 1, 3
-        m.desired_joint_angles = np.array([1.0, 2.0, 3.0])
-        assert _leg_command_fields(serialize_message(m)) == (123456789, 7, 1, 3)
-    assert _leg_command_fields(b"\x00\x00") is None
 
 
 def test_load_input_errors(tmp_path):

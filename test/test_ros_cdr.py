@@ -1,7 +1,10 @@
-"""fcp_gait_ros.ros.cdr (the nodes' serialized fast path) agrees with rclpy both ways:
-rclpy deserializes our bytes to the same values, we decode rclpy's bytes to the same
+"""fcp_gait_ros.ros.cdr (the one decoder of the project's messages) agrees with rclpy both
+ways: rclpy deserializes our bytes to the same values, we decode rclpy's bytes to the same
 values, lengths equal -- for every message type, frame ids of every length, values
-including NaN, -0.0, subnormals, infinities; and the tick / clock helpers."""
+including NaN, -0.0, subnormals, infinities; and the tick / clock / stamp helpers.
+
+The rclpy side is built here field by field from the generated fcp_gait_msgs classes
+(:func:`_to_msg`, :func:`_from_msg`), independently of the struct layouts of cdr.py."""
 from __future__ import annotations
 
 import math
@@ -19,9 +22,80 @@ pytest.importorskip("rclpy")
 from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
 
 from fcp_gait_ros.ros import cdr  # noqa: E402
-from fcp_gait_ros.ros import convert as cv  # noqa: E402
 
-from test_ros_convert import _same, samples  # noqa: E402
+NASTY = [math.nan, -0.0, 5e-324, 1.7976931348623157e308, -math.inf, 0.1, -1.2345678901234567, 1e-300]
+_ENUMS = {"command": Command, "allocation": AllocationMode}
+
+
+def _same(a, b) -> None:
+    assert type(a) is type(b)
+    for name in a.__slots__:
+        va, vb = getattr(a, name), getattr(b, name)
+        if isinstance(va, np.ndarray) or isinstance(vb, np.ndarray):
+            va, vb = np.asarray(va, dtype=np.float64), np.asarray(vb, dtype=np.float64)
+            assert va.shape == vb.shape, name
+            assert va.tobytes() == vb.tobytes(), (name, va, vb)
+        elif isinstance(va, float) or isinstance(vb, float):
+            assert struct.pack("<d", va) == struct.pack("<d", vb), (name, va, vb)
+        else:
+            assert va == vb and type(va) is type(vb), (name, va, vb)
+
+
+def samples():
+    a = lambda *v: np.array(v, dtype=np.float64)  # noqa: E731
+    return [
+        LegState(tick=123456, segment=3, side=Side.RIGHT, joint_angles=a(NASTY[0], NASTY[1], NASTY[2]),
+                 joint_velocities=a(NASTY[3], NASTY[4], NASTY[5]), tip_position=a(-0.3, 0.375, 0.4),
+                 contact=True, normal_force=NASTY[7], intersegment_yaw=-0.25, intersegment_pitch=math.pi / 7,
+                 trunk_position=a(1.5, -2.25, 1e-17), trunk_orientation=a(0.01, -0.02, math.sin(0.15), math.cos(0.15)),
+                 probe_depths=a(math.nan, 0.42, math.inf)),
+        LegCommand(tick=0, segment=10, side=Side.LEFT, desired_joint_angles=a(-1.45, 2.8, -0.0),
+                   desired_tip_position=a(0.05, 0.4, NASTY[6]), mode=4, ik_clamped=True),
+        ForeLegPosition(tick=7, segment=1, side=Side.LEFT, mode=3, tip_position=a(0.3, 0.375, 0.2),
+                        contact_point=a(math.nan, math.nan, math.nan), propulsion_distance=0.04),
+        Contact(tick=2**33, segment=4, side=Side.RIGHT, contact_count=2**32 - 1),
+        InMode4(tick=302, segment=2, side=Side.RIGHT, in_mode_4=True, ready_to_leave=False),
+        SteeringCommand(tick=99, command=Command.LEFT, allocation=AllocationMode.LEFT,
+                        propulsion_distance_left=0.01, propulsion_distance_right=0.04, sequence=2**32 - 1),
+    ]
+
+
+def _to_msg(obj, stamp_ns: int, frame: str):
+    """The fcp_gait_msgs message of a core dataclass, set field by field (setters checked)."""
+    from fcp_gait_msgs import msg as m
+    out = getattr(m, type(obj).__name__)()
+    out.header.stamp.sec, out.header.stamp.nanosec = divmod(stamp_ns, 10**9)
+    out.header.frame_id = frame
+    for name in obj.__slots__:
+        v = getattr(obj, name)
+        if name == "trunk_position":
+            p = out.trunk_pose.position
+            p.x, p.y, p.z = (float(x) for x in v)
+        elif name == "trunk_orientation":
+            q = out.trunk_pose.orientation
+            q.x, q.y, q.z, q.w = (float(x) for x in v)
+        elif name == "side":
+            out.side = v.index
+        else:
+            setattr(out, name, int(v) if name in _ENUMS else v)
+    return out
+
+
+def _from_msg(msg, cls):
+    values = {}
+    for name in cls.__slots__:
+        if name == "trunk_position":
+            p = msg.trunk_pose.position
+            values[name] = np.array((p.x, p.y, p.z))
+        elif name == "trunk_orientation":
+            q = msg.trunk_pose.orientation
+            values[name] = np.array((q.x, q.y, q.z, q.w))
+        elif name == "side":
+            values[name] = (Side.LEFT, Side.RIGHT)[msg.side]
+        else:
+            v = getattr(msg, name)
+            values[name] = _ENUMS[name](v) if name in _ENUMS else v
+    return cls(**values)
 
 SPECIAL = [math.nan, -0.0, 0.0, 5e-324, -5e-324, 2.2250738585072014e-308, 1.7976931348623157e308,
            -math.inf, math.inf, 1e-300, -1.2345678901234567]
@@ -52,19 +126,18 @@ def _random(cls, rng):
 
 
 def _both_ways(obj, frame: str):
-    stamps = cv.StampMaker(0.01)
-    stamp_ns = obj.tick * stamps.dt_ns
+    stamp_ns = obj.tick * cdr.StampMaker(0.01).dt_ns
     ours = cdr.ENCODERS[type(obj)](obj, stamp_ns, frame.encode())
-    msg = cv.to_msg(obj, stamps)
-    msg.header.frame_id = frame
+    msg = _to_msg(obj, stamp_ns, frame)
     theirs = serialize_message(msg)
     assert len(ours) == len(theirs)
     decoded = deserialize_message(ours, type(msg))
     assert decoded.header.frame_id == frame
     assert decoded.header.stamp.sec * 10**9 + decoded.header.stamp.nanosec == stamp_ns
-    _same(cv.from_msg(decoded), obj)                       # rclpy reads our bytes
+    _same(_from_msg(decoded, type(obj)), obj)              # rclpy reads our bytes
     _same(cdr.DECODERS[type(obj)](theirs), obj)            # we read rclpy's bytes
     assert cdr.tick_of(ours) == cdr.tick_of(theirs) == obj.tick
+    assert cdr.stamp_ns(ours) == cdr.stamp_ns(theirs) == stamp_ns
 
 
 @pytest.mark.parametrize("obj", samples(), ids=lambda o: type(o).__name__)
@@ -95,3 +168,18 @@ def test_rejects_big_endian_data():
     data[1] = 0
     with pytest.raises(ValueError, match="little-endian"):
         cdr.LEG_COMMAND.header(bytes(data))
+
+
+def test_stamps_are_integer_nanoseconds():
+    st = cdr.StampMaker(0.01)
+    assert st.sec_nanosec(0) == (0, 0)
+    assert st.sec_nanosec(100) == (1, 0)
+    assert st.sec_nanosec(12345) == (123, 450_000_000)
+    # 0.001 s * 3 is not 0.003 in floating point; the stamps never drift
+    st = cdr.StampMaker(0.001)
+    assert st.sec_nanosec(3) == (0, 3_000_000)
+    assert st.sec_nanosec(10**9) == (10**6, 0)
+    from builtin_interfaces.msg import Time
+    t = Time()
+    st.set(t, 12_345_678)
+    assert (t.sec, t.nanosec) == (12_345, 678_000_000) and st.tick_of(t) == 12_345_678

@@ -2,7 +2,8 @@
 
     fcp-bag resim BAG.mcap [--layout direct] [--quiet] [--json FILE]
 
-Everything comes from the bag (bag/runmeta.py), nothing from the files on disk:
+Everything comes from the bag (:class:`~fcp_gait_ros.bag.recorded.RecordedRun`), nothing
+from the files on disk:
 
 * the parameters (the full set the nodes ran with) and the scenario (terrain, as run) from
   the ``fcp_gait_ros`` metadata record (or the attached scenario file), the tick count
@@ -11,8 +12,7 @@ Everything comes from the bag (bag/runmeta.py), nothing from the files on disk:
   gives (k, command) -- falling back to the ``/fcp/teleop`` words (``word@TICK``) and
   ``/cmd_vel``;
 
-then runs it in the direct layout (``lockstep.DirectLoop`` + ``runner.SimulationRun``, no
-ROS) and compares:
+then runs it in the direct layout (``sim.run.run_scenario``, no ROS) and compares:
 
 * the trunk poses of every recorded ``/fcp/trunk_poses`` message (every
   ``sim.pose_publish_period_ticks`` ticks) with the re-simulated ones at the same tick:
@@ -28,14 +28,18 @@ missing is named).
 """
 from __future__ import annotations
 
+import ctypes
 import json
+import os
 import sys
 from pathlib import Path
 
 import numpy as np
 
 from fcp_gait_ros.bag.errors import BagError
-from fcp_gait_ros.bag.runmeta import ResimError
+from fcp_gait_ros.bag.recorded import TRUNK_POSES, RecordedRun, ResimError
+from fcp_gait_ros.bag.writer import git_revision
+from fcp_gait_ros.sim.progress import Progress
 
 __all__ = ["add_arguments", "run", "resimulate"]
 
@@ -61,8 +65,6 @@ def _import_pybullet_quietly() -> None:
     library on stdout) sent to stderr: stdout carries only the verdict."""
     if "pybullet" in sys.modules:
         return
-    import ctypes
-    import os
     try:
         sys.stdout.flush()
         saved = os.dup(1)
@@ -84,23 +86,18 @@ def _import_pybullet_quietly() -> None:
 def resimulate(path, *, progress_stream=None, log=None) -> dict:
     """Re-simulate the bag at ``path``; returns the comparison (``equal`` and details).
     With ``progress_stream``, the run's progress line goes there."""
-    from fcp_gait_ros.bag.reader import BagReader
-    from fcp_gait_ros.bag.runmeta import load_run_spec, recorded_result, recorded_schedule
-    from fcp_gait_ros.bag.summary import _trunk_poses
     log = log or (lambda text: None)
-    with BagReader(path) as reader:
-        for w in reader.warnings:
-            log(f"warning: {w}")
-        spec = load_run_spec(reader)
-        cfg, scenario = spec.cfg, spec.scenario
-        sched = recorded_schedule(reader, cfg)
-        if sched.source == "none":
-            raise ResimError(f"{path}: the bag holds no operator commands (no /fcp/steering, "
-                             "/fcp/teleop or /cmd_vel messages); cannot re-simulate it")
-        dt = cfg.sim.control_dt_s
-        recorded_poses = (_trunk_poses(reader, dt) if "/fcp/trunk_poses" in reader.topics()
-                          else {})
-        result = recorded_result(reader)
+    run = RecordedRun.read(path)
+    for w in run.warnings:
+        log(f"warning: {w}")
+    spec = run.spec()
+    cfg, scenario = spec.cfg, spec.scenario
+    sched = run.schedule(cfg)
+    if sched.source == "none":
+        raise ResimError(f"{path}: the bag holds no operator commands (no /fcp/steering, "
+                         "/fcp/teleop or /cmd_vel messages); cannot re-simulate it")
+    dt = cfg.sim.control_dt_s
+    recorded_poses, result = run.trunk_poses, run.result
     ticks = spec.ticks
     if result.get("ticks") and result["ticks"] != ticks:
         log(f"the recorded run stopped after {result['ticks']} of {ticks} ticks: re-simulating "
@@ -108,7 +105,7 @@ def resimulate(path, *, progress_stream=None, log=None) -> dict:
         ticks = int(result["ticks"])
     recorded_hash = result.get("trajectory_sha256")
     if not recorded_poses and not recorded_hash:
-        raise ResimError(f"{path}: nothing to compare with: the bag has no /fcp/trunk_poses and "
+        raise ResimError(f"{path}: nothing to compare with: the bag has no {TRUNK_POSES} and "
                          "no recorded trajectory_sha256")
     summary = (result.get("summary") or {})
     misses = summary.get("deadline_misses", (result.get("status") or {}).get("deadline_misses"))
@@ -123,7 +120,6 @@ def resimulate(path, *, progress_stream=None, log=None) -> dict:
             ticks = last
     recorded_rev = spec.metadata.get("git_revision")
     if recorded_rev:
-        from fcp_gait_ros.bag.writer import git_revision
         current = git_revision()
         if recorded_rev != current or current.endswith("+dirty"):
             notes.append(f"recorded at git revision {recorded_rev}, re-simulated at {current}: a "
@@ -138,7 +134,7 @@ def resimulate(path, *, progress_stream=None, log=None) -> dict:
         f"bag, commands from {sched.source}: {sched.words()}")
 
     _import_pybullet_quietly()
-    from fcp_gait_ros.sim.run import run_scenario
+    from fcp_gait_ros.sim.run import run_scenario  # imports pybullet: only when re-simulating
     wanted = {k for k in recorded_poses if 0 <= k < ticks}
     got: dict[int, np.ndarray] = {}
     steering: dict = {}
@@ -155,7 +151,6 @@ def resimulate(path, *, progress_stream=None, log=None) -> dict:
             steering[tick] = s
             return s
         loop.operator.steering = steering_spy
-    from fcp_gait_ros.sim.progress import Progress
     progress = None if progress_stream is None else Progress(ticks * dt, label="resim", stream=progress_stream)
     resim = run_scenario(cfg, scenario, ticks=ticks, schedule=sched.schedule, keep_history=False,
                          hooks=[spy], progress=progress)

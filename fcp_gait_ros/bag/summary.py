@@ -1,6 +1,6 @@
 """The run summary of a recorded run, computed from the messages in the bag (``fcp-bag info``).
 
-:func:`compute_summary` reads
+:func:`compute_summary` computes, from the bag's :class:`~fcp_gait_ros.bag.recorded.RecordedRun`:
 
 * the head trunk's pose of every tick from ``/fcp/leg_L1/state`` (``trunk_position`` and
   ``trunk_orientation``: the same values the simulator's metrics use), else from
@@ -13,7 +13,7 @@
   bag's scenario and parameters) -- an estimate, the simulator itself checks contacts;
 * steps per leg: landings (mode 3 -> 4) in each leg's ``/fcp/leg_XX/command`` modes, as
   ``metrics.RunMetrics`` counts them;
-* duration: the ``/clock`` ticks; the commands from ``/fcp/steering`` (runmeta);
+* duration: the ``/clock`` ticks; the commands from ``/fcp/steering`` (the run's schedule);
 * wall time and RTF when the bag knows them (``fcp_gait_ros.result``: the simulator's
   summary, or the recorder's wall time between the first and the last ``/clock``);
 
@@ -24,76 +24,29 @@ No rclpy, no pybullet.
 from __future__ import annotations
 
 import math
-import re
-from typing import Optional
 
 import numpy as np
 
-from fcp_gait_ros.bag.writer import METADATA_NAME
+from fcp_gait_ros.bag.recorded import TRUNK_POSES, RecordedRun
 from fcp_gait_ros.core.pose import wrap_angle, yaw_of
+from fcp_gait_ros.sim.terrain import height_at, heightfield_grid
 
 __all__ = ["compute_summary", "run_summary", "GROUND_TOUCH_M"]
 
 #: a trunk corner closer than this to the terrain counts as touching it [m]
 GROUND_TOUCH_M = 0.002
 
-_COMMAND_TOPIC = re.compile(r"^/fcp/leg_([LR])(\d+)/command$")
 
-
-def _load_cfg(reader):
-    from fcp_gait_ros.bag.runmeta import ResimError, _parameters
-    meta = reader.metadata().get(METADATA_NAME, {})
-    try:
-        return _parameters(meta, reader.path)
-    except ResimError:
-        return None
-
-
-def _load_scenario(reader):
-    from fcp_gait_ros.bag.runmeta import ResimError, _scenario
-    meta = reader.metadata().get(METADATA_NAME, {})
-    try:
-        return _scenario(reader, meta, reader.path)[0]
-    except ResimError:
-        return None
-
-
-def _head_path(reader, topics) -> tuple[Optional[np.ndarray], str]:
+def _head_path(run: RecordedRun) -> tuple[np.ndarray | None, str]:
     """(ticks x 8 array: tick, x y z qx qy qz qw of the head trunk) and its source."""
-    if "/fcp/leg_L1/state" in topics and topics["/fcp/leg_L1/state"].message_count:
-        from fcp_gait_ros.ros.cdr import LEG_STATE
-        rows = {}
-        for m in reader.messages(["/fcp/leg_L1/state"]):
-            v = LEG_STATE.unpack(m.data)
-            rows[v[0]] = (v[0], *v[16:23])
-        return np.array([rows[k] for k in sorted(rows)], dtype=np.float64), "/fcp/leg_L1/state"
-    if "/fcp/trunk_poses" in topics and topics["/fcp/trunk_poses"].message_count:
-        poses, dt = _trunk_poses(reader), _dt(reader)
-        if poses:
-            rows = [(k, *p[0]) for k, p in sorted(poses.items())]
-            return np.array(rows, dtype=np.float64), "/fcp/trunk_poses"
+    states = run.states.get("L1")
+    if states:
+        rows = [(k, *states[k].trunk_position, *states[k].trunk_orientation) for k in sorted(states)]
+        return np.array(rows, dtype=np.float64), "/fcp/leg_L1/state"
+    if run.trunk_poses:
+        rows = [(k, *p[0]) for k, p in sorted(run.trunk_poses.items())]
+        return np.array(rows, dtype=np.float64), TRUNK_POSES
     return None, "none"
-
-
-def _dt(reader, cfg=None) -> float:
-    if cfg is not None:
-        return cfg.sim.control_dt_s
-    meta = reader.metadata().get(METADATA_NAME, {})
-    try:
-        return float(meta["control_dt_s"])
-    except (KeyError, ValueError):
-        return 0.01
-
-
-def _trunk_poses(reader, dt: float | None = None) -> dict[int, np.ndarray]:
-    """tick -> N x 7 trunk poses of /fcp/trunk_poses (tick from the header stamp)."""
-    from fcp_gait_ros.bag.cdrmini import decode_pose_array
-    dt_ns = int(round((dt or _dt(reader)) * 1e9))
-    out = {}
-    for m in reader.messages(["/fcp/trunk_poses"]):
-        stamp, _frame, poses = decode_pose_array(m.data)
-        out[int(round(stamp / dt_ns))] = poses
-    return out
 
 
 def _falls(poses: dict[int, np.ndarray], cfg, scenario, dt: float) -> dict:
@@ -132,7 +85,6 @@ def _falls(poses: dict[int, np.ndarray], cfg, scenario, dt: float) -> dict:
         ground = np.zeros(world.shape[:3])
         terrain = getattr(scenario, "terrain", None)
         if terrain is not None and terrain.type != "flat":
-            from fcp_gait_ros.sim.terrain import heightfield_grid, height_at
             grid = heightfield_grid(terrain) if terrain.type == "heightfield" else None
             flat_xy = world[..., :2].reshape(-1, 2)
             ground = np.array([height_at(terrain, float(a), float(b), grid) for a, b in flat_xy]
@@ -156,50 +108,26 @@ def _falls(poses: dict[int, np.ndarray], cfg, scenario, dt: float) -> dict:
     return out
 
 
-def _steps(reader, topics) -> Optional[dict]:
-    from fcp_gait_ros.ros.cdr import LEG_COMMAND
-    legs = {}
-    for topic in topics:
-        m = _COMMAND_TOPIC.match(topic)
-        if m:
-            legs[topic] = f"{m.group(1)}{m.group(2)}"
-    if not legs:
-        return None
-    modes: dict[str, dict[int, int]] = {t: {} for t in legs}
-    for m in reader.messages(list(legs)):
-        v = LEG_COMMAND.unpack(m.data)
-        modes[m.topic][v[0]] = v[9]
-    steps = {}
-    for topic, by_tick in modes.items():
-        seq = [by_tick[k] for k in sorted(by_tick)]
-        steps[legs[topic]] = sum(1 for a, b in zip(seq, seq[1:]) if a == 3 and b == 4)
-    return steps
+def _landings(modes: list) -> int:
+    return sum(1 for a, b in zip(modes, modes[1:]) if a == 3 and b == 4)
 
 
-def compute_summary(reader) -> dict:
-    """The run summary from the recorded messages (keys below; None where not derivable)."""
-    from fcp_gait_ros.bag.runmeta import recorded_result, recorded_schedule
-    topics = reader.topics()
-    cfg = _load_cfg(reader)
-    scenario = _load_scenario(reader)
-    dt = _dt(reader, cfg)
-    out: dict = {"scenario": getattr(scenario, "name", None)
-                 or reader.metadata().get(METADATA_NAME, {}).get("scenario"),
+def compute_summary(bag) -> dict:
+    """The run summary from the recorded messages of a bag (a path, a BagReader or a
+    RecordedRun); keys below, None where not derivable."""
+    run = bag if isinstance(bag, RecordedRun) else RecordedRun.read(bag)
+    cfg, scenario, dt = run.cfg, run.scenario, run.control_dt_s
+    out: dict = {"scenario": getattr(scenario, "name", None) or run.metadata.get("scenario"),
                  "terrain": getattr(getattr(scenario, "terrain", None), "type", None),
-                 "control_dt_s": dt}
-    clock = topics.get("/clock")
-    out["ticks"] = clock.message_count if clock is not None else None
-    out["sim_time_s"] = round(out["ticks"] * dt, 6) if out["ticks"] else reader.info().duration / 1e9
-    # commands
+                 "control_dt_s": dt, "ticks": run.clock_ticks}
+    out["sim_time_s"] = round(out["ticks"] * dt, 6) if out["ticks"] else run.duration_s
+    out["commands"], out["commands_source"] = None, None
     if cfg is not None:
-        sched = recorded_schedule(reader, cfg)
+        sched = run.schedule()
         out["commands"] = sched.words() if sched.schedule else None
         out["commands_source"] = sched.source
-    else:
-        out["commands"], out["commands_source"] = None, None
     # head trunk path
-    path, source = _head_path(reader, topics)
-    out["pose_source"] = source
+    path, out["pose_source"] = _head_path(run)
     if path is not None and len(path):
         p0, p1 = path[0], path[-1]
         h0 = yaw_of(p0[4:8])
@@ -215,16 +143,12 @@ def compute_summary(reader) -> dict:
         out["pose_ticks"] = (int(p0[0]), int(p1[0]))
     else:
         out.update(forward_m=None, lateral_m=None, heading_change_deg=None, pose_ticks=None)
-    # falls
-    if "/fcp/trunk_poses" in topics and topics["/fcp/trunk_poses"].message_count:
-        out["falls"] = _falls(_trunk_poses(reader, dt), cfg, scenario, dt)
-    else:
-        out["falls"] = None
-    # steps
-    steps = _steps(reader, topics)
-    out["steps_per_leg"] = steps
+    out["falls"] = _falls(run.trunk_poses, cfg, scenario, dt) if run.trunk_poses else None
+    # steps: landings (mode 3 -> 4) in the recorded modes of each leg
+    out["steps_per_leg"] = {leg: _landings([by_tick[k] for k in sorted(by_tick)])
+                            for leg, by_tick in run.modes.items()} or None
     # wall time
-    result = recorded_result(reader)
+    result = run.result
     summary = result.get("summary")
     out["recorded_summary"] = summary
     out["trajectory_sha256"] = result.get("trajectory_sha256")
@@ -246,9 +170,9 @@ def _agree(ours, theirs, tol) -> str:
     return "agrees" if abs(ours - theirs) <= tol else f"simulator summary: {theirs}"
 
 
-def run_summary(reader) -> list[str]:
+def run_summary(bag) -> list[str]:
     """Lines of the "Run summary" section of ``fcp-bag info``."""
-    s = compute_summary(reader)
+    s = compute_summary(bag)
     lines = []
     scen = s["scenario"] or "unknown"
     lines.append(f"scenario:        {scen}" + (f" ({s['terrain']} terrain)" if s["terrain"] else ""))

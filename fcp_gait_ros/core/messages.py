@@ -1,7 +1,7 @@
 """Plain-Python twins of the interfaces in msg_defs/msg (same field names, same units).
 
 The pure core and the ``direct`` layout exchange these objects; the ROS shells convert
-them to and from ``fcp_gait_msgs`` (fcp_gait_ros/ros/convert.py) field by field, with
+them to and from ``fcp_gait_msgs`` (fcp_gait_ros/ros/cdr.py) field by field, with
 float64 values unchanged, so every layout computes with the same numbers.
 Frames: C_i^s for leg positions, ``odom`` for trunk poses (docs/frames.md).
 """

@@ -189,7 +189,7 @@ class Supervisor:
         from std_msgs.msg import Empty, String
         from fcp_gait_ros.core.operator_logic import Operator
         from fcp_gait_ros.core.allocation import parse_command
-        from fcp_gait_ros.ros import convert as cv
+        from fcp_gait_ros.ros import cdr
         from fcp_gait_ros.ros.topics import (CLOCK, NAMESPACE, OPERATOR_STATUS, READY, SIM_START, SIM_STATUS,
                                              TELEOP, TRUNK_POSES, qos, ready_qos)
         self.node = node = Node("launcher", namespace=NAMESPACE, context=context,
@@ -199,7 +199,7 @@ class Supervisor:
         self.cfg, self.drive, self.quiet = cfg, drive, quiet
         self.expected = set(expected_nodes)
         self.total_ticks = total_ticks
-        self.stamps = cv.StampMaker(cfg.sim.control_dt_s)
+        self.stamps = cdr.StampMaker(cfg.sim.control_dt_s)
         self.dt = cfg.sim.control_dt_s
         q = qos()
         self.pub_teleop = node.create_publisher(String, TELEOP, q)

@@ -16,7 +16,8 @@ Sources:
 
 * :func:`load_run_dir` / :func:`load_history`: ``summary.json`` and ``history.npz`` as
   :class:`fcp_gait_ros.sim.run.SimulationRun` writes them (``fcp-launch --run-dir DIR``);
-* :func:`load_bag`: a bag of the graph -- modes from ``/fcp/leg_*/command``, trunk paths
+* :func:`load_bag`: a bag of the graph, as its
+  :class:`~fcp_gait_ros.bag.recorded.RecordedRun` decodes it -- modes from ``/fcp/leg_*/command``, trunk paths
   from ``/fcp/trunk_poses`` (else from the legs' ``trunk_pose``), first legs' contact
   points from ``/fcp/leg_L1/state`` and ``/fcp/leg_R1/state``: the tip position (leg frame
   C_1^s) at the tick the leg's mode goes 3 -> 4, moved to the world with that state's
@@ -25,22 +26,25 @@ Sources:
   the sim clock), else from the scenario stored in the bag.
 
 Every problem is a :class:`~fcp_gait_ros.report.errors.ReportError` with one line.
-Imports neither pybullet nor (except to decode a bag) rclpy.
+Imports neither pybullet nor rclpy.
 """
 from __future__ import annotations
 
 import json
-import re
-import struct
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Optional
 
 import numpy as np
 
+from fcp_gait_ros.bag.errors import BagError
+from fcp_gait_ros.bag.reader import MAGIC
+from fcp_gait_ros.bag.recorded import TELEOP, TRUNK_POSES, RecordedRun
+from fcp_gait_ros.core.allocation import COMMAND_WORDS
+from fcp_gait_ros.core.config import load_config
 from fcp_gait_ros.core.frames import Side, leg_axes, leg_origin
 from fcp_gait_ros.core.pose import quat_to_matrix
+from fcp_gait_ros.core.scenario import ScenarioError, load_scenario
 from fcp_gait_ros.report.errors import ReportError
 
 __all__ = ["RunData", "load_input", "load_run_dir", "load_history", "load_bag",
@@ -51,10 +55,6 @@ HISTORY_FILE = "history.npz"
 SUMMARY_FILE = "summary.json"
 _HISTORY_KEYS = ("control_dt_s", "modes", "trunk_xyz", "landings", "phases")
 
-_COMMAND_TOPIC = re.compile(r"^/fcp/leg_([LR])(\d+)/command$")
-_STATE_TOPIC = re.compile(r"^/fcp/leg_([LR])(\d+)/state$")
-TRUNK_POSES = "/fcp/trunk_poses"
-TELEOP = "/fcp/teleop"
 
 
 @dataclass
@@ -143,7 +143,7 @@ def load_input(path, warn: Optional[Callable[[str], None]] = None) -> RunData:
         return load_run_dir(p.parent)
     with open(p, "rb") as f:
         head = f.read(8)
-    if head == b"\x89MCAP0\r\n":
+    if head == MAGIC:
         return load_bag(p, warn=warn)
     raise ReportError(f"{p}: unknown input: expected a run folder (summary.json + history.npz), "
                       "a history.npz or an MCAP bag (.mcap)")
@@ -223,68 +223,9 @@ def landings_from_modes(modes_column: np.ndarray) -> np.ndarray:
     return (np.nonzero((m[:-1] == 3) & (m[1:] == 4))[0] + 1).astype(np.int64)
 
 
-def _leg_command_fields(data: bytes):
-    """(tick, segment, side, mode) straight from the CDR bytes of a fcp_gait_msgs/LegCommand
-    (little-endian CDR): header.stamp (8), frame_id (4 + n), align 8, tick (8), segment,
-    side, align 8, 2 x float64[3], mode.  None if the bytes do not fit that layout."""
-    if len(data) < 4 or data[1] != 1:
-        return None
-    n = struct.unpack_from("<I", data, 4 + 8)[0]
-    pos = (12 + n + 7) & ~7
-    end = pos + 16 + 48 + 2
-    if len(data) - 4 < end:
-        return None
-    tick = struct.unpack_from("<Q", data, 4 + pos)[0]
-    return tick, data[4 + pos + 8], data[4 + pos + 9], data[4 + pos + 64]
-
-
-def _bag_config(meta: dict, warn):
-    """The configuration the bag was recorded with (metadata 'parameters'), else the default."""
-    from fcp_gait_ros.core.config import load_config
-    text = meta.get("parameters")
-    if text:
-        try:
-            with tempfile.NamedTemporaryFile("w", suffix=".yaml", delete=False) as f:
-                f.write(text)
-            try:
-                return load_config(f.name)
-            finally:
-                Path(f.name).unlink(missing_ok=True)
-        except Exception as err:   # noqa: BLE001 - any bad parameter text: fall back
-            warn(f"the bag's parameters are not usable ({' '.join(str(err).split())}); "
-                 "using the default configuration")
-    return load_config()
-
-
-def _bag_scenario_phases(reader, meta: dict, warn) -> tuple[Optional[str], list]:
-    """(scenario name, phases without t1) from the scenario attached to or named in the bag."""
-    from fcp_gait_ros.core.scenario import ScenarioError, load_scenario, parse_scenario
-    import yaml
-    name = meta.get("scenario") or None
-    scen = None
-    att = meta.get("scenario_file")
-    names = [a[0] for a in reader.attachments()]
-    candidates = ([att] if att in names else []) + [n for n in names if n.endswith((".yaml", ".yml"))]
-    for n in candidates:
-        try:
-            scen = parse_scenario(yaml.safe_load(reader.attachment(n).decode("utf-8")), n)
-            break
-        except (ScenarioError, yaml.YAMLError, UnicodeDecodeError, KeyError):
-            continue
-    if scen is None and name:
-        try:
-            scen = load_scenario(name)
-        except ScenarioError:
-            scen = None
-    if scen is None:
-        return name, []
-    return (name or scen.name), [{"command": c.command, "t0_s": c.t, "t1_s": None} for c in scen.commands]
-
-
 def load_bag(path, cfg=None, warn: Optional[Callable[[str], None]] = None) -> RunData:
-    """Reconstruct modes, trunk paths, first legs' contact points and phases from a bag."""
-    from fcp_gait_ros.bag.errors import BagError
-    from fcp_gait_ros.bag.reader import BagReader
+    """Modes, trunk paths, first legs' contact points and phases of a bag, from its
+    :class:`~fcp_gait_ros.bag.recorded.RecordedRun`."""
     warnings: list[str] = []
 
     def _warn(text: str) -> None:
@@ -294,155 +235,89 @@ def load_bag(path, cfg=None, warn: Optional[Callable[[str], None]] = None) -> Ru
 
     p = Path(path)
     try:
-        reader = BagReader(p)
+        run = RecordedRun.read(p)
     except BagError as err:
         raise ReportError(str(err)) from None
     except OSError as err:
         raise ReportError(f"{p}: cannot read ({err.strerror})") from None
-    try:
-        return _load_bag(reader, p, cfg, _warn, warnings)
-    except BagError as err:
-        raise ReportError(str(err)) from None
-    finally:
-        reader.close()
-
-
-def _load_bag(reader, p: Path, cfg, warn, warnings) -> RunData:
-    from rclpy.serialization import deserialize_message
-    from fcp_gait_ros.bag.schema import get_message_class
-    for w in reader.warnings:
-        warn(w)
-    topics = reader.topics()
-    commands = {}
-    for t in topics:
-        m = _COMMAND_TOPIC.match(t)
-        if m:
-            commands[t] = (int(m.group(2)), Side(m.group(1)))
-    if not commands:
+    for w in run.warnings:
+        _warn(w)
+    if not run.modes:
         raise ReportError(f"{p}: no /fcp/leg_*/command topics: not a bag of the FCP graph "
                           "(record it with fcp-bag record or fcp-launch --record)")
-    meta = reader.metadata().get("fcp_gait_ros", {})
-    if cfg is None:
-        cfg = _bag_config(meta, warn)
-    n = max(seg for seg, _ in commands.values())
+    if cfg is None and run.cfg is None and "parameters" in run.metadata:
+        _warn(f"the bag's parameters are not usable ({run.problems['parameters']}); "
+              "using the default configuration")
+    cfg = cfg or run.cfg or load_config()
+    n = max(int(leg[1:]) for leg in run.modes)
     if n != cfg.robot.segments:
-        warn(f"the bag has legs of {n} segments, the configuration {cfg.robot.segments}; "
-             f"using {n}")
-    dt = cfg.sim.control_dt_s
-
-    # modes: the fast CDR path, checked against rclpy's deserialiser on each topic's first message
-    cls = get_message_class("fcp_gait_msgs/msg/LegCommand")
-    checked: set = set()
-    fast_ok = True
-    rows: list[tuple[int, int, int]] = []
-    dt_from_stamps = None
-    for msg in reader.messages(list(commands)):
-        fields = _leg_command_fields(msg.data) if fast_ok else None
-        if msg.topic not in checked or fields is None:
-            full = deserialize_message(msg.data, cls)
-            ref = (full.tick, full.segment, full.side, full.mode)
-            if fields != ref:
-                fast_ok = False
-            checked.add(msg.topic)
-            fields = ref
-        tick, seg, side, mode = fields
-        if dt_from_stamps is None and tick > 0 and msg.data[1] == 1:
-            sec, nsec = struct.unpack_from("<iI", msg.data, 4)
-            dt_from_stamps = (sec * 1_000_000_000 + nsec) / tick / 1e9
-        if 1 <= seg <= n and side in (0, 1):
-            rows.append((int(tick), 2 * (seg - 1) + side, int(mode)))
-    if not rows:
+        _warn(f"the bag has legs of {n} segments, the configuration {cfg.robot.segments}; "
+              f"using {n}")
+    ticks_seen = [k for by_tick in run.modes.values() for k in by_tick]
+    if not ticks_seen:
         raise ReportError(f"{p}: the /fcp/leg_*/command topics hold no messages")
-    if dt_from_stamps is not None and abs(dt_from_stamps - dt) > 1e-9:
-        warn(f"control period from the stamps ({dt_from_stamps:g} s) differs from the "
-             f"configuration's ({dt:g} s); using the stamps")
-        dt = dt_from_stamps
-    arr = np.array(rows, dtype=np.int64)
-    t0 = int(arr[:, 0].min())
-    ticks = int(arr[:, 0].max()) + 1
-    modes = np.zeros((ticks, 2 * n), dtype=np.int8)
-    modes[arr[:, 0], arr[:, 1]] = arr[:, 2]
-    dt_ns = int(round(dt * 1e9))
+    dt = cfg.sim.control_dt_s
+    if run.command_dt_s is not None and abs(run.command_dt_s - dt) > 1e-9:
+        _warn(f"control period from the stamps ({run.command_dt_s:g} s) differs from the "
+              f"configuration's ({dt:g} s); using the stamps")
+        dt = run.command_dt_s
+    modes = np.zeros((max(ticks_seen) + 1, 2 * n), dtype=np.int8)
+    for leg, by_tick in run.modes.items():
+        modes[list(by_tick), 2 * (int(leg[1:]) - 1) + Side(leg[0]).index] = list(by_tick.values())
 
     # first legs' states: contact points
-    w = cfg.robot.half_width_m
     landings = []
-    state_cls = get_message_class("fcp_gait_msgs/msg/LegState")
     for side in (Side.LEFT, Side.RIGHT):
-        topic = f"/fcp/leg_{side.value}1/state"
-        j = side.index
-        want = set(landings_from_modes(modes[:, j]).tolist())
-        if topic not in topics:
+        leg, topic = f"{side.value}1", f"/fcp/leg_{side.value}1/state"
+        want = landings_from_modes(modes[:, side.index]).tolist()
+        if leg not in run.states:
             if want:
-                warn(f"{topic} not in the bag: no contact points of leg {side.value}1")
+                _warn(f"{topic} not in the bag: no contact points of leg {leg}")
             continue
-        found = set()
-        for msg in reader.messages(topic):
-            s = deserialize_message(msg.data, state_cls)
-            if s.tick in want and s.tick not in found:
-                found.add(s.tick)
-                q, o = s.trunk_pose.position, s.trunk_pose.orientation
-                pt = leg_tip_to_world(np.asarray(s.tip_position), (q.x, q.y, q.z),
-                                      (o.x, o.y, o.z, o.w), side, w)
-                landings.append({"tick": int(s.tick), "segment": 1, "side": side.value,
-                                 "point": [float(v) for v in pt]})
+        states = run.states[leg]
+        found = [k for k in want if k in states]
+        for k in found:
+            s = states[k]
+            pt = leg_tip_to_world(s.tip_position, s.trunk_position, s.trunk_orientation, side,
+                                  cfg.robot.half_width_m)
+            landings.append({"tick": int(k), "segment": 1, "side": side.value,
+                             "point": [float(v) for v in pt]})
         if len(found) < len(want):
-            warn(f"{topic}: {len(want) - len(found)} of {len(want)} landing states missing")
+            _warn(f"{topic}: {len(want) - len(found)} of {len(want)} landing states missing")
     landings.sort(key=lambda d: (d["tick"], d["side"]))
 
-    # trunk paths
-    trunk_ticks, trunk = [], []
-    if TRUNK_POSES in topics:
-        pa_cls = get_message_class("geometry_msgs/msg/PoseArray")
-        for msg in reader.messages(TRUNK_POSES):
-            m = deserialize_message(msg.data, pa_cls)
-            if len(m.poses) != n:
-                continue
-            ns = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
-            trunk_ticks.append(int(round(ns / dt_ns)))
-            trunk.append([(q.position.x, q.position.y, q.position.z) for q in m.poses])
+    # trunk paths: /fcp/trunk_poses, else the trunk pose in one leg's state of every segment
+    if TRUNK_POSES in run.topics:
+        rows = [(k, p[:, :3]) for k, p in sorted(run.trunk_poses.items()) if len(p) == n]
     else:
-        per_seg = {}
-        for seg in range(1, n + 1):
-            for side in (Side.LEFT, Side.RIGHT):
-                t = f"/fcp/leg_{side.value}{seg}/state"
-                if t in topics:
-                    per_seg[seg] = t
-                    break
-        if len(per_seg) == n:
-            series: dict[int, dict[int, tuple]] = {}
-            for msg in reader.messages([per_seg[s] for s in range(1, n + 1)]):
-                s = deserialize_message(msg.data, state_cls)
-                q = s.trunk_pose.position
-                series.setdefault(int(s.tick), {})[int(s.segment)] = (q.x, q.y, q.z)
-            for k in sorted(series):
-                if len(series[k]) == n:
-                    trunk_ticks.append(k)
-                    trunk.append([series[k][s] for s in range(1, n + 1)])
+        legs = [next((f"{s}{seg}" for s in "LR" if f"{s}{seg}" in run.states), None)
+                for seg in range(1, n + 1)]
+        rows = []
+        if all(legs):
+            common = set.intersection(*(set(run.states[leg]) for leg in legs))
+            rows = [(k, [run.states[leg][k].trunk_position for leg in legs]) for k in sorted(common)]
         else:
-            warn(f"{TRUNK_POSES} not in the bag (nor every segment's state): no trunk paths")
-    trunk_xyz = np.array(trunk, dtype=np.float64).reshape(-1, n, 3)
-    order = np.argsort(np.array(trunk_ticks, dtype=np.int64), kind="stable")
-    trunk_xyz = trunk_xyz[order]
-    trunk_ticks_a = np.array(trunk_ticks, dtype=np.int64)[order]
+            _warn(f"{TRUNK_POSES} not in the bag (nor every segment's state): no trunk paths")
+    trunk_xyz = np.array([xyz for _, xyz in rows], dtype=np.float64).reshape(-1, n, 3)
 
     # phases: /fcp/teleop on the sim clock, else the bag's scenario
-    name, phases = _bag_scenario_phases(reader, meta, warn)
-    if TELEOP in topics and meta.get("clock", "sim") == "sim":
-        from fcp_gait_ros.core.allocation import COMMAND_WORDS
-        tele = []
+    name, scen = run.metadata.get("scenario") or None, run.scenario
+    if scen is None and name:
         try:
-            for msg, m in reader.decoded(TELEOP, warn=warn):
-                word = str(m.data).strip().lower()
-                if word in COMMAND_WORDS:
-                    tele.append({"command": word, "t0_s": round(msg.log_time / 1e9, 6), "t1_s": None})
-        except Exception as err:   # noqa: BLE001 - teleop is optional: keep the scenario's
-            warn(f"{TELEOP}: not decodable ({' '.join(str(err).split())})")
-            tele = []
-        if tele:
-            phases = tele
-    if t0 > 0:
-        warn(f"the bag starts at tick {t0}: modes before it are unknown")
-    return RunData(control_dt_s=dt, modes=modes, trunk_xyz=trunk_xyz, trunk_ticks=trunk_ticks_a,
+            scen = load_scenario(name)
+        except ScenarioError:
+            scen = None
+    phases = [] if scen is None else [{"command": c.command, "t0_s": c.t, "t1_s": None}
+                                      for c in scen.commands]
+    name = name or (scen.name if scen is not None else None)
+    if run.metadata.get("clock", "sim") == "sim":
+        tele = [{"command": text.strip().lower(), "t0_s": round(t / 1e9, 6), "t1_s": None}
+                for t, topic, text in run.inputs
+                if topic == TELEOP and text.strip().lower() in COMMAND_WORDS]
+        phases = tele or phases
+    if min(ticks_seen) > 0:
+        _warn(f"the bag starts at tick {min(ticks_seen)}: modes before it are unknown")
+    return RunData(control_dt_s=dt, modes=modes, trunk_xyz=trunk_xyz,
+                   trunk_ticks=np.array([k for k, _ in rows], dtype=np.int64),
                    landings=landings, phases=phases, summary=None, source=str(p),
                    scenario=name, warnings=warnings)

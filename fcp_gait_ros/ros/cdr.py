@@ -12,9 +12,10 @@ The encoding is the one rmw_fastrtps writes (plain CDR, little endian: the 4-byt
 encapsulation header ``00 01 00 00``, every primitive aligned to its size counted from
 the end of that header, strings as uint32 length incl. the NUL, no trailing padding);
 test/test_ros_cdr.py checks every type both ways against ``rclpy.serialization``, on
-values that include NaN, -0.0, subnormals and infinities.  Float64 values are copied
-bit for bit, as in :mod:`fcp_gait_ros.ros.convert` (the object-based twin of this
-module, used where speed does not matter).
+values that include NaN, -0.0, subnormals and infinities; float64 values are copied
+bit for bit.  The one decoder of the project's own messages: the nodes, the bag tools
+and the report all read them here.  Stamps are tick * control period in integer
+nanoseconds (:class:`StampMaker`).
 """
 from __future__ import annotations
 
@@ -27,12 +28,32 @@ from fcp_gait_ros.core.frames import Side
 from fcp_gait_ros.core.messages import (AllocationMode, Command, Contact, ForeLegPosition, InMode4, LegCommand,
                                    LegState, SteeringCommand)
 
-__all__ = ["ENCAPSULATION", "Codec", "LEG_STATE", "LEG_COMMAND", "FORE_POSITION", "CONTACT", "IN_MODE_4",
-           "STEERING", "encode_clock", "decode_clock_ns", "tick_of", "ENCODERS", "DECODERS"]
+__all__ = ["ENCAPSULATION", "StampMaker", "Codec", "LEG_STATE", "LEG_COMMAND", "FORE_POSITION", "CONTACT", "IN_MODE_4",
+           "STEERING", "encode_clock", "decode_clock_ns", "stamp_ns", "tick_of", "ENCODERS", "DECODERS"]
 
 ENCAPSULATION = b"\x00\x01\x00\x00"     # CDR, little endian
 _SIDES = (Side.LEFT, Side.RIGHT)
 _SIZE = {"i": 4, "I": 4, "Q": 8, "B": 1, "?": 1, "d": 8}
+
+
+class StampMaker:
+    """tick -> (sec, nanosec) of tick * control_dt_s, exactly, in integer nanoseconds."""
+
+    def __init__(self, control_dt_s: float):
+        self.dt_ns = int(round(control_dt_s * 1e9))
+        if self.dt_ns <= 0:
+            raise ValueError(f"control period {control_dt_s} s is not a positive number of ns")
+
+    def sec_nanosec(self, tick: int) -> tuple[int, int]:
+        return divmod(int(tick) * self.dt_ns, 1_000_000_000)
+
+    def set(self, stamp, tick: int) -> None:
+        """Write the stamp of ``tick`` into a builtin_interfaces/Time."""
+        stamp.sec, stamp.nanosec = divmod(int(tick) * self.dt_ns, 1_000_000_000)
+
+    def tick_of(self, stamp) -> int:
+        """The tick a stamp stands for (inverse of :meth:`set`)."""
+        return (stamp.sec * 1_000_000_000 + stamp.nanosec) // self.dt_ns
 
 
 def _layout(fields: str, frame_len: int) -> tuple[struct.Struct, int]:
@@ -110,6 +131,13 @@ def encode_clock(stamp_ns: int) -> bytes:
 
 def decode_clock_ns(data: bytes) -> int:
     _, sec, nsec = _CLOCK.unpack(data)
+    return sec * 1_000_000_000 + nsec
+
+
+def stamp_ns(data: bytes) -> int:
+    """The stamp of any serialized message whose first field is a std_msgs/Header (the
+    int32 sec and uint32 nanosec right after the encapsulation header)."""
+    _, sec, nsec = _CLOCK.unpack_from(data)
     return sec * 1_000_000_000 + nsec
 
 

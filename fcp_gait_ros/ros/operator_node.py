@@ -33,7 +33,6 @@ from fcp_gait_ros.core.config import ConfigError
 from fcp_gait_ros.core.messages import Command
 from fcp_gait_ros.core.operator_logic import Operator, Rejected
 from fcp_gait_ros.ros import cdr
-from fcp_gait_ros.ros import convert as cv
 from fcp_gait_ros.ros.common import (ReadyReporter, StopFlag, die_with_parent, fail, init_context,
                                      make_executor, shutdown, spin_until, split_ros_args)
 from fcp_gait_ros.ros.params import ParameterError, declare_config
@@ -66,7 +65,7 @@ class OperatorNode:
             raise
         self.log = node.get_logger()
         self.operator = Operator(self.cfg)
-        self.stamps = cv.StampMaker(self.cfg.sim.control_dt_s)
+        self.stamps = cdr.StampMaker(self.cfg.sim.control_dt_s)
         q = qos()
         self.pub_steering = node.create_publisher(SteeringCommand, STEERING, q)   # bytes: ros/cdr.py
         self.pub_status = node.create_publisher(String, OPERATOR_STATUS, q)

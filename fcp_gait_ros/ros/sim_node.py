@@ -37,7 +37,6 @@ from typing import Optional
 from fcp_gait_ros.core.config import ConfigError
 from fcp_gait_ros.core.lockstep import leg_ids
 from fcp_gait_ros.ros import cdr
-from fcp_gait_ros.ros import convert as cv
 from fcp_gait_ros.ros.common import (ReadyReporter, StopFlag, die_with_parent, fail, init_context,
                                      make_executor, shutdown, spin_until, split_ros_args)
 from fcp_gait_ros.ros.params import ParameterError, declare_config
@@ -82,7 +81,7 @@ class SimNode:
         self.run_dir, self.summary_path = run_dir, summary_path
         self.dt = cfg.sim.control_dt_s
         self.total_ticks = ticks_for(duration_s if duration_s is not None else scenario.duration_s, self.dt)
-        self.stamps = cv.StampMaker(self.dt)
+        self.stamps = cdr.StampMaker(self.dt)
         self.run = SimulationRun(cfg, scenario, gui=gui, snapshot_times_s=snapshot_times,
                                  run_ticks=self.total_ticks)
         self.legs = leg_ids(cfg.robot.segments)
