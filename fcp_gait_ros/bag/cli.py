@@ -9,23 +9,13 @@
     fcp-bag resim BAG.mcap [--layout direct]
 
 Errors are one line on stderr (``fcp-bag: error: ...``), exit code 1 (2 for command-line
-usage errors); no traceback (``FCP_BAG_DEBUG=1`` shows it).  Arguments after
-``--ros-args`` go to rclpy.
-
-Extension points (filled by other modules, no code change here):
-
-* :data:`EXTENSION_COMMANDS` -- sub-commands implemented elsewhere (``resim``): a module
-  listed there, if it is installed, provides ``add_arguments(parser)`` and
-  ``run(args) -> int`` and appears in ``fcp-bag --help``;
-* :data:`INFO_SECTIONS` -- sections appended to ``fcp-bag info`` (the run summary): a
-  function ``(reader: BagReader) -> list[str] | None`` per entry, looked up in its module
-  when that module is installed; its lines are printed under the section title.
+usage errors, 2 for a bag ``resim`` cannot use); no traceback (``FCP_BAG_DEBUG=1`` shows
+it).  Arguments after ``--ros-args`` go to rclpy.  ``resim`` is :mod:`~fcp_gait_ros.bag.resim`;
+the "Run summary" section of ``info`` is :func:`fcp_gait_ros.bag.summary.run_summary`.
 """
 from __future__ import annotations
 
 import argparse
-import importlib
-import importlib.util
 import json
 import os
 import signal
@@ -34,18 +24,13 @@ import time
 from pathlib import Path
 from typing import Callable, Sequence
 
+from fcp_gait_ros.bag import resim
 from fcp_gait_ros.bag.errors import BagError
+from fcp_gait_ros.bag.reader import BagReader, recover
+from fcp_gait_ros.bag.summary import run_summary
+from fcp_gait_ros.bag.writer import DEFAULT_CHUNK_SIZE, Attachment
 
-__all__ = ["main", "EXTENSION_COMMANDS", "INFO_SECTIONS", "format_info"]
-
-#: sub-command name -> module providing add_arguments(parser) and run(args) -> int
-EXTENSION_COMMANDS: dict[str, str] = {
-    "resim": "fcp_gait_ros.bag.resim",
-}
-#: (section title, module, function name); function(reader) -> list of lines or None
-INFO_SECTIONS: list[tuple[str, str, str]] = [
-    ("Run summary", "fcp_gait_ros.bag.summary", "run_summary"),
-]
+__all__ = ["main", "format_info"]
 
 _PROG = "fcp-bag"
 
@@ -56,13 +41,6 @@ def _err(text: str) -> None:
 
 def _warn(text: str) -> None:
     print(f"{_PROG}: warning: {' '.join(str(text).split())}", file=sys.stderr)
-
-
-def _module_available(name: str) -> bool:
-    try:
-        return importlib.util.find_spec(name) is not None
-    except (ImportError, ValueError):
-        return False
 
 
 # -- info -------------------------------------------------------------------------------
@@ -81,67 +59,69 @@ def _time(ns: int, sim: bool) -> str:
         f".{ns % 10**9:09d} ({ns / 1e9:.6f})"
 
 
-def format_info(reader) -> list[str]:
-    """The lines ``fcp-bag info`` prints (before the extension sections)."""
-    info = reader.info()
-    meta = info.metadata.get("fcp_gait_ros", {})
+def format_info(reader: BagReader) -> list[str]:
+    """The lines ``fcp-bag info`` prints (before the run summary)."""
+    metadata, topics, chunks = reader.metadata(), list(reader.topics().values()), \
+        reader.summary.chunk_indexes
+    meta = metadata.get("fcp_gait_ros", {})
     sim = meta.get("clock") == "sim"
-    dur = info.duration / 1e9
+    dur = reader.duration / 1e9
+    n = reader.message_count
     lines = [
-        f"Files:             {info.path}",
-        f"Bag size:          {_size(info.size)}",
-        f"Storage id:        mcap (profile {info.profile}; written by {info.library})",
-        "State:             " + ("complete, indexed" if info.complete else
+        f"Files:             {reader.path}",
+        f"Bag size:          {_size(reader.size)}",
+        f"Storage id:        mcap (profile {reader.header.profile}; written by {reader.header.library})",
+        "State:             " + ("complete, indexed" if reader.complete else
                                  "INCOMPLETE: no summary (read by the recovery scan; "
                                  "'fcp-bag recover' rewrites it complete)"),
         f"Duration:          {dur:.6f} s",
-        f"Start:             {_time(info.start_time, sim) if info.message_count else '-'}",
-        f"End:               {_time(info.end_time, sim) if info.message_count else '-'}",
+        f"Start:             {_time(reader.start_time, sim) if n else '-'}",
+        f"End:               {_time(reader.end_time, sim) if n else '-'}",
         f"Clock:             {meta.get('clock', 'unknown')}",
-        f"Messages:          {info.message_count}",
-        f"Chunks:            {info.chunk_count} ({', '.join(info.compression) or '-'})",
-        f"Topic information: {len(info.topics)} topics",
+        f"Messages:          {n}",
+        f"Chunks:            {len(chunks)} "
+        f"({', '.join(sorted({c.compression or 'none' for c in chunks})) or '-'})",
+        f"Topic information: {len(topics)} topics",
     ]
-    width = max((len(t.topic) for t in info.topics), default=0)
-    twidth = max((len(t.type) for t in info.topics), default=0)
-    for t in info.topics:
+    width = max((len(t.topic) for t in topics), default=0)
+    twidth = max((len(t.type) for t in topics), default=0)
+    for t in topics:
         rate = f"{t.message_count / dur:9.2f} Hz" if dur > 0 else "        - Hz"
         mark = "" if t.installed else "  (type not installed)"
         lines.append(f"  {t.topic:<{width}}  {t.type:<{twidth}}  {t.message_count:>9}  {rate}"
                      f"  {t.message_encoding}{mark}")
-    for name, data in info.metadata.items():
+    for name, data in metadata.items():
         lines.append(f"Metadata '{name}':")
         for key in sorted(data):
             value = " ".join(data[key].split())
             if len(value) > 100:
                 value = value[:97] + "..."
             lines.append(f"  {key}: {value}")
-    if info.attachments:
+    if reader.attachments():
         lines.append("Attachments:")
-        for name, media, size in info.attachments:
+        for name, media, size in reader.attachments():
             lines.append(f"  {name} ({media}, {_size(size)})")
     return lines
 
 
 def _cmd_info(args) -> int:
-    from fcp_gait_ros.bag.reader import BagReader
     with BagReader(args.bag) as reader:
         for w in reader.warnings:
             _warn(w)
         if args.verify:
             reader.verify()
         if args.json:
-            info = reader.info()
             print(json.dumps({
-                "path": str(info.path), "size": info.size, "complete": info.complete,
-                "message_count": info.message_count, "start_time": info.start_time,
-                "end_time": info.end_time, "duration": info.duration,
-                "chunk_count": info.chunk_count, "library": info.library,
+                "path": str(reader.path), "size": reader.size, "complete": reader.complete,
+                "message_count": reader.message_count, "start_time": reader.start_time,
+                "end_time": reader.end_time, "duration": reader.duration,
+                "chunk_count": len(reader.summary.chunk_indexes),
+                "library": reader.header.library,
                 "topics": [{"topic": t.topic, "type": t.type, "count": t.message_count,
                             "type_hash": t.type_hash, "installed": t.installed}
-                           for t in info.topics],
-                "metadata": info.metadata,
-                "attachments": [list(a) for a in info.attachments]}, indent=2))
+                           for t in reader.topics().values()],
+                "metadata": reader.metadata(),
+                "attachments": [list(a) for a in reader.attachments()]}, indent=2))
             return 0
         for line in format_info(reader):
             print(line)
@@ -149,15 +129,11 @@ def _cmd_info(args) -> int:
         if missing:
             _warn(f"types not installed for {', '.join(missing)}: they cannot be played "
                   "or decoded here")
-        for title, module, function in INFO_SECTIONS:
-            if not _module_available(module):
-                continue
-            func: Callable = getattr(importlib.import_module(module), function)
-            section = func(reader)
-            if section:
-                print(f"{title}:")
-                for line in section:
-                    print(f"  {line}")
+        section = run_summary(reader)
+        if section:
+            print("Run summary:")
+            for line in section:
+                print(f"  {line}")
         if args.verify:
             print("Verified:          every chunk decompresses and matches its CRC")
     return 0
@@ -165,7 +141,6 @@ def _cmd_info(args) -> int:
 
 # -- recover ----------------------------------------------------------------------------
 def _cmd_recover(args) -> int:
-    from fcp_gait_ros.bag.reader import recover
     src = Path(args.bag)
     dst = Path(args.output) if args.output else src.with_name(src.stem + ".recovered.mcap")
     report = recover(src, dst, overwrite=args.overwrite)
@@ -179,19 +154,10 @@ def _cmd_recover(args) -> int:
 
 # -- ROS commands -----------------------------------------------------------------------
 def _init_ros(ros_args: list[str]):
-    import rclpy
+    import rclpy  # rclpy (slow to import) only for record and play
     from rclpy.signals import SignalHandlerOptions
     rclpy.init(args=["fcp-bag"] + ros_args, signal_handler_options=SignalHandlerOptions.NO)
     return rclpy
-
-
-def _make_executor(context=None):
-    try:
-        from rclpy.experimental import EventsExecutor
-        return EventsExecutor()
-    except ImportError:  # pragma: no cover - older rclpy
-        from rclpy.executors import SingleThreadedExecutor
-        return SingleThreadedExecutor()
 
 
 class _StopFlag:
@@ -221,7 +187,6 @@ def _parse_meta(items: Sequence[str]) -> dict[str, str]:
 
 
 def _cmd_record(args, ros_args) -> int:
-    from fcp_gait_ros.bag.writer import Attachment
     metadata = _parse_meta(args.meta)
     attachments = [Attachment.from_file(p) for p in args.attach or ()]
     if args.scenario:
@@ -246,7 +211,7 @@ def _cmd_record(args, ros_args) -> int:
     flag = _StopFlag()
     _install_stop(flag)
     rclpy = _init_ros(ros_args)
-    from fcp_gait_ros.bag.recorder import Recorder
+    from fcp_gait_ros.bag.recorder import Recorder  # an rclpy node (see _init_ros)
     recorder = None
     try:
         recorder = Recorder(args.node_name, args.output, topics, args.clock,
@@ -256,7 +221,8 @@ def _cmd_record(args, ros_args) -> int:
                             summary_file=args.summary_file)
         print(f"{_PROG}: recording to {args.output} (clock: {args.clock}); Ctrl-C stops",
               file=sys.stderr, flush=True)
-        executor = _make_executor()
+        from rclpy.experimental import EventsExecutor  # (rclpy: see _init_ros)
+        executor = EventsExecutor()
         executor.add_node(recorder)
         deadline = None if args.duration is None else time.monotonic() + args.duration
         while not flag.stopped and rclpy.ok():
@@ -281,12 +247,11 @@ def _cmd_record(args, ros_args) -> int:
 
 
 def _cmd_play(args, ros_args) -> int:
-    from fcp_gait_ros.bag.reader import BagReader
     reader = BagReader(args.bag)
     flag = _StopFlag()
     _install_stop(flag)
     rclpy = _init_ros(ros_args)
-    from fcp_gait_ros.bag.player import Player
+    from fcp_gait_ros.bag.player import Player  # rclpy (see _init_ros)
     node = rclpy.create_node(args.node_name)
     tty = sys.stderr.isatty()
 
@@ -340,7 +305,7 @@ def _float_nonneg(text: str) -> float:
     return v
 
 
-def build_parser() -> tuple[argparse.ArgumentParser, dict[str, object]]:
+def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog=_PROG, description="Record, replay, inspect and recover ros2 MCAP bags "
                                 "(readable by rosbag2, Foxglove and rosbags).")
@@ -395,15 +360,8 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict[str, object]]:
     p.add_argument("-o", "--output", help="output file (default: <bag>.recovered.mcap)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing output")
 
-    extensions: dict[str, object] = {}
-    for name, module in EXTENSION_COMMANDS.items():
-        if not _module_available(module):
-            continue
-        mod = importlib.import_module(module)
-        p = sub.add_parser(name, help=(mod.__doc__ or name).strip().splitlines()[0])
-        mod.add_arguments(p)
-        extensions[name] = mod
-    return parser, extensions
+    resim.add_arguments(sub.add_parser("resim", help=resim.__doc__.strip().splitlines()[0]))
+    return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -413,12 +371,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         i = argv.index("--ros-args")
         argv, ros_args = argv[:i], argv[i:]
     try:
-        parser, extensions = build_parser()
-        args = parser.parse_args(argv)
+        args = build_parser().parse_args(argv)
         if args.command == "record":
-            if args.chunk_size is None:
-                from fcp_gait_ros.bag.writer import DEFAULT_CHUNK_SIZE
-                args.chunk_size = DEFAULT_CHUNK_SIZE
+            args.chunk_size = args.chunk_size or DEFAULT_CHUNK_SIZE
             return _cmd_record(args, ros_args)
         if args.command == "play":
             return _cmd_play(args, ros_args)
@@ -426,7 +381,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_info(args)
         if args.command == "recover":
             return _cmd_recover(args)
-        return int(extensions[args.command].run(args) or 0)
+        return resim.run(args)
     except BagError as err:
         _err(err)
         return err.exit_code

@@ -1,25 +1,17 @@
 """BagReader: read ros2 MCAP bags (ours, rosbag2's, anyone's) through the ``mcap`` library.
 
-* A complete file is read by ``mcap``'s :class:`~mcap.reader.SeekingReader` (what
-  ``mcap.reader.make_reader`` returns for a file): its summary gives channels, schemas,
-  statistics and the chunk index; messages come chunk by chunk in log-time order, each
-  chunk's CRC checked as it is read.  ``mcap`` does not check the summary CRC; the reader
-  does, at open.
-* A file without a footer or summary -- a recorder killed with ``kill -9``, a full disk --
-  is walked from the start by ``mcap``'s :class:`~mcap.stream_reader.StreamReader`
-  (:meth:`BagReader._scan`).  That walk is the part written here: ``mcap`` cannot open such
-  a file (``SeekingReader`` needs the footer, ``StreamReader`` raises at the partial record
-  the interrupted write left, without saying what came before).  The scan keeps every
-  complete chunk whose CRC matches, stops at the partial record, says in
-  :attr:`BagReader.warnings` what was lost, and builds the chunk index the same
-  ``SeekingReader`` then reads.  :func:`recover` rewrites such a file complete.
-* Problems raise the named exceptions of :mod:`fcp_gait_ros.bag.errors`, each with a
-  one-line message: :class:`BagNotFoundError`, :class:`NotMcapError`,
-  :class:`TruncatedBagError` (nothing readable: the file ends inside its header),
-  :class:`CorruptBagError` (a damaged record or summary), :class:`UnsupportedBagError`.
-* :meth:`BagReader.decoded` deserialises with the installed Python types; topics whose type
-  is not installed are skipped with one warning each (:class:`MissingTypesError` if none
-  of the selected topics can be decoded).
+* A complete file is read by ``mcap``'s ``SeekingReader`` (what ``mcap.reader.make_reader``
+  returns for a file): summary, chunk index, messages in log-time order, each chunk's CRC
+  checked as it is read.  ``mcap`` does not check the summary CRC; :class:`BagReader` does.
+* A file without a footer -- a recorder killed with ``kill -9``, a full disk -- cannot be
+  opened by ``mcap`` (``SeekingReader`` needs the footer; ``StreamReader`` raises at the
+  partial record the interrupted write left, without saying what came before).  The
+  recovery scan (:meth:`BagReader._scan`, the one part written here) walks the records with
+  ``StreamReader``, stops at that partial record, keeps every complete chunk whose CRC
+  matches, says in :attr:`BagReader.warnings` what was lost, and builds the chunk index
+  that the same ``SeekingReader`` then reads.  :func:`recover` rewrites such a file complete.
+* Problems raise the named exceptions of :mod:`fcp_gait_ros.bag.errors` with one-line
+  messages (missing file, not MCAP, truncated, corrupt, unsupported profile).
 """
 from __future__ import annotations
 
@@ -30,7 +22,7 @@ import os
 import re
 import struct
 import zlib
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterable, Iterator, NamedTuple, Pattern
 
@@ -46,15 +38,15 @@ from fcp_gait_ros.bag.errors import (BagError, BagNotFoundError, CorruptBagError
                                      MissingTypesError, NotMcapError, TruncatedBagError,
                                      UnknownTypeError, UnsupportedBagError)
 from fcp_gait_ros.bag.schema import get_message_class
+from fcp_gait_ros.bag.writer import DEFAULT_CHUNK_SIZE, Attachment as _Att, BagWriter
 
-__all__ = ["BagReader", "BagMessage", "TopicInfo", "BagInfo", "RecoverReport", "recover"]
+__all__ = ["BagReader", "BagMessage", "TopicInfo", "RecoverReport", "recover", "MAGIC"]
 
 _log = logging.getLogger("fcp_gait_ros.bag.reader")
 
 MAGIC = b"\x89MCAP0\r\n"
 _RECORD = struct.Struct("<BQ")                # opcode, length: the head of every record
-_FOOTER_BODY = struct.Struct("<QQI")          # summary start, summary offset start, summary CRC
-_FOOTER_LEN = _RECORD.size + _FOOTER_BODY.size
+_FOOTER = struct.Struct("<BQQQI")             # opcode, length, summary start, offsets, CRC
 
 
 class BagMessage(NamedTuple):
@@ -88,28 +80,6 @@ class TopicInfo:
 
 
 @dataclass
-class BagInfo:
-    path: Path
-    size: int
-    profile: str
-    library: str
-    complete: bool
-    message_count: int
-    start_time: int
-    end_time: int
-    chunk_count: int
-    compression: list[str]
-    topics: list[TopicInfo]
-    metadata: dict[str, dict[str, str]]
-    attachments: list[tuple[str, str, int]]
-    warnings: list[str] = field(default_factory=list)
-
-    @property
-    def duration(self) -> int:
-        return self.end_time - self.start_time if self.message_count else 0
-
-
-@dataclass
 class RecoverReport:
     source: Path
     destination: Path
@@ -124,8 +94,8 @@ def _why(err: Exception) -> str:
 
 
 class _Indexed(SeekingReader):
-    """``mcap``'s SeekingReader over a summary given to it: the file's own (checked at open)
-    or the one the recovery scan built."""
+    """``mcap``'s SeekingReader over a given summary: the file's own (checked) or the one
+    the recovery scan built."""
 
     def __init__(self, stream, summary: Summary):
         stream.seek(0)
@@ -137,12 +107,11 @@ class _Indexed(SeekingReader):
 
 
 class BagReader:
-    """Open a bag for reading.
+    """Open a bag for reading; raises at once if the file cannot be used.
 
-    ``BagReader(path)`` raises at once if the file cannot be used; a file without a summary
-    is read through the recovery scan (``allow_incomplete=False`` makes that an error).
-    ``skip_damaged_chunks=True`` (``recover``) checks every chunk at open and leaves out the
-    damaged ones with a warning.  Use as a context manager or call :meth:`close`.
+    A file without a summary is read through the recovery scan (``allow_incomplete=False``
+    makes that an error).  ``skip_damaged_chunks=True`` (``recover``) checks every chunk at
+    open and leaves out the damaged ones with a warning.  A context manager.
     """
 
     def __init__(self, path: str | os.PathLike, *, allow_incomplete: bool = True,
@@ -164,14 +133,14 @@ class BagReader:
             self._f.close()
             raise
 
-    # -- opening ------------------------------------------------------------------------
-    def _read_at(self, offset: int, n: int) -> bytes:
+    def _head(self, offset: int) -> tuple[int, int]:
+        """(opcode, length) of the record at ``offset`` (zeros past the end of the file)."""
         self._f.seek(offset)
-        return self._f.read(n)
+        return _RECORD.unpack(self._f.read(_RECORD.size).ljust(_RECORD.size, b"\0"))
 
     def _open(self, allow_incomplete: bool, skip_damaged: bool) -> None:
         self.size = os.fstat(self._f.fileno()).st_size
-        head = self._read_at(0, len(MAGIC))
+        head = self._f.read(len(MAGIC))
         if not head:
             raise NotMcapError(f"{self.path} is empty, not an MCAP file")
         if head != MAGIC:
@@ -179,7 +148,7 @@ class BagReader:
                 raise TruncatedBagError(f"{self.path} is truncated: it ends inside the MCAP "
                                         f"magic ({self.size} bytes)")
             raise NotMcapError(f"{self.path} is not an MCAP file (bad magic)")
-        op, length = _RECORD.unpack(self._read_at(len(MAGIC), _RECORD.size).ljust(_RECORD.size, b"\0"))
+        op, length = self._head(len(MAGIC))
         data_start = len(MAGIC) + _RECORD.size + length
         if self.size < len(MAGIC) + _RECORD.size or data_start > self.size:
             raise TruncatedBagError(f"{self.path} is truncated: it ends inside its header "
@@ -195,9 +164,8 @@ class BagReader:
         if self.header.profile != "ros2":
             raise UnsupportedBagError(
                 f"{self.path}: MCAP profile is {self.header.profile!r}, not 'ros2'")
-
         self.complete, self._loose, self._scanned = False, [], None
-        footer, summary = None, None
+        footer = summary = None
         try:
             footer = self._footer(data_start)
             if footer is not None and footer.summary_start:
@@ -209,18 +177,17 @@ class BagReader:
             footer = None
         if summary is not None:
             self.complete = True
-            stats = summary.statistics
-            if stats is None or (stats.message_count and not summary.chunk_indexes):
-                # a writer without statistics or chunks: count (and index) by walking
-                summary, self._loose = self._scan(strict=True)
+            if summary.statistics is None or (summary.statistics.message_count
+                                              and not summary.chunk_indexes):
+                summary = self._scan(strict=True)   # no statistics, no chunks: walk to count
+            elif skip_damaged:
+                summary.chunk_indexes = [ci for ci in summary.chunk_indexes if self._undamaged(ci)]
         elif footer is None and not allow_incomplete:
             raise TruncatedBagError(f"{self.path} has no footer: the recording was "
                                     "interrupted (fcp-bag recover rewrites it complete)")
         else:
-            summary, self._loose = self._scan(strict=footer is not None and not skip_damaged,
-                                              interrupted=footer is None)
-        if skip_damaged and self.complete:
-            summary.chunk_indexes = [ci for ci in summary.chunk_indexes if self._undamaged(ci)]
+            summary = self._scan(strict=footer is not None and not skip_damaged,
+                                 interrupted=footer is None)
         self.summary = summary
         self.schemas: dict[int, Schema] = summary.schemas
         self.channels: dict[int, Channel] = summary.channels
@@ -229,31 +196,28 @@ class BagReader:
 
     def _footer(self, data_start: int) -> Footer | None:
         """The footer, or None if the file does not end with one (an interrupted write)."""
-        start = self.size - _FOOTER_LEN - len(MAGIC)
+        self._footer_start = start = self.size - _FOOTER.size - len(MAGIC)
         if start < data_start:
             return None
-        tail = self._read_at(start, _FOOTER_LEN + len(MAGIC))
-        if tail[-len(MAGIC):] != MAGIC:
+        self._f.seek(start)
+        tail = self._f.read()
+        if tail[_FOOTER.size:] != MAGIC:
             return None
-        if _RECORD.unpack_from(tail) != (Opcode.FOOTER, _FOOTER_BODY.size):
+        op, length, summary_start, offsets, crc = _FOOTER.unpack_from(tail)
+        if (op, length) != (Opcode.FOOTER, _FOOTER.size - _RECORD.size):
             raise CorruptBagError(f"{self.path} is corrupted: bad footer record")
-        start_, offsets, crc = _FOOTER_BODY.unpack_from(tail, _RECORD.size)
-        footer = Footer(summary_start=start_, summary_offset_start=offsets, summary_crc=crc)
-        if footer.summary_start and not data_start <= footer.summary_start <= start:
+        if summary_start and not data_start <= summary_start <= start:
             raise CorruptBagError(f"{self.path} is corrupted: footer points outside the file")
-        self._footer_start = start
-        return footer
+        return Footer(summary_start=summary_start, summary_offset_start=offsets, summary_crc=crc)
 
     def _summary(self, footer: Footer) -> Summary:
-        """The summary section as ``mcap`` reads it, after checking its CRC."""
-        if footer.summary_crc:
-            data = self._read_at(footer.summary_start, self._footer_start - footer.summary_start)
-            # the CRC covers the summary and the footer up to its CRC field (MCAP spec)
-            crc = zlib.crc32(_RECORD.pack(Opcode.FOOTER, _FOOTER_BODY.size) + struct.pack(
-                "<QQ", footer.summary_start, footer.summary_offset_start), zlib.crc32(data))
-            if crc != footer.summary_crc:
-                raise CorruptBagError(f"{self.path} is corrupted: summary CRC mismatch "
-                                      "(fcp-bag recover may salvage its messages)")
+        """The summary section as ``mcap`` reads it, after checking its CRC (which covers
+        the summary and the footer up to the CRC field)."""
+        self._f.seek(footer.summary_start)
+        covered = self._f.read(self._footer_start + _FOOTER.size - 4 - footer.summary_start)
+        if footer.summary_crc and zlib.crc32(covered) != footer.summary_crc:
+            raise CorruptBagError(f"{self.path} is corrupted: summary CRC mismatch "
+                                  "(fcp-bag recover may salvage its messages)")
         try:
             self._f.seek(0)
             summary = SeekingReader(self._f).get_summary()
@@ -264,10 +228,10 @@ class BagReader:
             if ch.schema_id and ch.schema_id not in summary.schemas:
                 raise CorruptBagError(f"{self.path} is corrupted: channel {ch.topic} refers "
                                       f"to missing schema {ch.schema_id}")
-        for ci in summary.chunk_indexes:
-            if ci.chunk_start_offset + ci.chunk_length > footer.summary_start:
-                raise CorruptBagError(f"{self.path} is corrupted: chunk index points outside "
-                                      "the data section")
+        if any(ci.chunk_start_offset + ci.chunk_length > footer.summary_start
+               for ci in summary.chunk_indexes):
+            raise CorruptBagError(f"{self.path} is corrupted: chunk index points outside "
+                                  "the data section")
         return summary
 
     def _breakup(self, offset: int, chunk: Chunk | None = None) -> list:
@@ -289,23 +253,21 @@ class BagReader:
             self.warnings.append(f"{err}; chunk skipped")
             return False
 
-    def _scan(self, strict: bool, interrupted: bool = False) -> tuple[Summary, list]:
-        """Walk the data section record by record with ``mcap``'s StreamReader (recovery
-        path): (a summary of what is readable, messages outside chunks)."""
-        summary, loose = Summary(), []
-        meta, attachments = [], []
-        counts: dict[int, int] = {}
-        f = self._f
-        f.seek(0)
-        records = StreamReader(f, emit_chunks=True).records
+    def _scan(self, strict: bool, interrupted: bool = False) -> Summary:
+        """The recovery scan: walk the records with ``mcap``'s StreamReader up to the first
+        incomplete one; a summary of what is readable (chunk index included)."""
+        summary, meta, attachments, counts = Summary(), [], [], {}
+        records = StreamReader(self._f, emit_chunks=True).records
+        self._f.seek(0)
         pos = end = 0
+        rec = None
         while True:
             try:
                 rec = next(records)
             except StopIteration:
                 break
             except Exception as err:            # the partial record of an interrupted write
-                op, length = _RECORD.unpack(self._read_at(pos, _RECORD.size).ljust(_RECORD.size, b"\0"))
+                op, length = self._head(pos)
                 if pos + _RECORD.size + length > self.size:
                     break
                 text = f"{self.path} is corrupted at byte {pos}: unreadable record ({_why(err)})"
@@ -313,11 +275,12 @@ class BagReader:
                     raise CorruptBagError(text) from None
                 self.warnings.append(text + "; the rest of the file was ignored")
                 break
-            start, pos = pos, f.tell()
+            start, pos = pos, self._f.tell()
             if isinstance(rec, (DataEnd, Footer)):
                 end = pos if isinstance(rec, DataEnd) else start
                 break
             end = pos
+            inner = [rec]
             if isinstance(rec, Chunk):
                 try:
                     inner = self._breakup(start, rec)
@@ -326,51 +289,41 @@ class BagReader:
                         raise
                     self.warnings.append(f"{err}; chunk skipped")
                     continue
-                ids = {}
-                for r in inner:
-                    if isinstance(r, Message):
-                        ids[r.channel_id] = 0
-                        counts[r.channel_id] = counts.get(r.channel_id, 0) + 1
-                    else:
-                        (summary.schemas if isinstance(r, Schema) else summary.channels).setdefault(r.id, r)
+                ids = {m.channel_id: 0 for m in inner if isinstance(m, Message)}
                 summary.chunk_indexes.append(ChunkIndex(
                     message_start_time=rec.message_start_time, message_end_time=rec.message_end_time,
                     chunk_start_offset=start, chunk_length=pos - start, message_index_offsets=ids,
                     message_index_length=0, compression=rec.compression,
                     compressed_size=len(rec.data), uncompressed_size=rec.uncompressed_size))
-            elif isinstance(rec, (Schema, Channel)):
-                (summary.schemas if isinstance(rec, Schema) else summary.channels).setdefault(rec.id, rec)
             elif isinstance(rec, Message):
-                loose.append(rec)
-                counts[rec.channel_id] = counts.get(rec.channel_id, 0) + 1
-            elif isinstance(rec, Metadata):
-                meta.append(rec)
-            elif isinstance(rec, Attachment):
-                attachments.append(rec)
-        if not (summary.channels or summary.chunk_indexes or loose or isinstance(rec, DataEnd)):
+                self._loose.append(rec)
+            for r in inner:
+                if isinstance(r, Message):
+                    counts[r.channel_id] = counts.get(r.channel_id, 0) + 1
+                elif isinstance(r, (Schema, Channel)):
+                    (summary.schemas if isinstance(r, Schema) else summary.channels).setdefault(r.id, r)
+                elif isinstance(r, (Metadata, Attachment)):
+                    (meta if isinstance(r, Metadata) else attachments).append(r)
+        if not (summary.channels or summary.chunk_indexes or self._loose or isinstance(rec, DataEnd)):
             raise TruncatedBagError(f"{self.path} is truncated at byte {end}: "
                                     "no complete chunk, no channel")
-        loose.sort(key=lambda m: m.log_time)
         if interrupted:
             self.warnings.insert(0, (
                 f"{self.path} has no summary (recording interrupted?): read {sum(counts.values())} "
                 f"messages in {len(summary.chunk_indexes)} complete chunk(s); {self.size - end} "
                 "bytes after the last complete record were ignored; 'fcp-bag recover' rewrites it "
                 "complete"))
-        missing = {c.schema_id for c in summary.channels.values()
-                   if c.schema_id and c.schema_id not in summary.schemas}
-        if missing:
-            self.warnings.append(f"{self.path}: schemas {sorted(missing)} are missing")
+        self._loose.sort(key=lambda m: m.log_time)
         times = [t for c in summary.chunk_indexes if c.message_index_offsets
-                 for t in (c.message_start_time, c.message_end_time)] + [m.log_time for m in loose]
+                 for t in (c.message_start_time, c.message_end_time)] + [m.log_time for m in self._loose]
         summary.statistics = Statistics(
             message_count=sum(counts.values()), schema_count=len(summary.schemas),
             channel_count=len(summary.channels), attachment_count=len(attachments),
             metadata_count=len(meta), chunk_count=len(summary.chunk_indexes),
             message_start_time=min(times, default=0), message_end_time=max(times, default=0),
             channel_message_counts=counts)
-        self._scanned = (meta, attachments)
-        return summary, loose
+        self._scanned = {"metadata": meta, "attachment": attachments}
+        return summary
 
     # -- queries ------------------------------------------------------------------------
     @property
@@ -380,6 +333,10 @@ class BagReader:
     @property
     def end_time(self) -> int:
         return self.statistics.message_end_time
+
+    @property
+    def duration(self) -> int:
+        return self.end_time - self.start_time if self.message_count else 0
 
     @property
     def message_count(self) -> int:
@@ -400,8 +357,8 @@ class BagReader:
         return out
 
     def _records(self, what: str, read: Callable[[], Iterator]) -> list:
-        if self._scanned is not None:           # the scan kept them (no summary indexes)
-            return self._scanned[0 if what == "metadata" else 1]
+        if self._scanned is not None:          # the scan kept them (there are no indexes)
+            return self._scanned[what]
         try:
             return list(read())
         except Exception as err:
@@ -424,17 +381,6 @@ class BagReader:
             if a.name == name:
                 return a.data
         raise KeyError(name)
-
-    def info(self) -> BagInfo:
-        chunks = self.summary.chunk_indexes
-        return BagInfo(
-            path=self.path, size=self.size, profile=self.header.profile,
-            library=self.header.library, complete=self.complete,
-            message_count=self.message_count, start_time=self.start_time,
-            end_time=self.end_time, chunk_count=len(chunks),
-            compression=sorted({c.compression or "none" for c in chunks}),
-            topics=list(self.topics().values()), metadata=self.metadata(),
-            attachments=self.attachments(), warnings=list(self.warnings))
 
     def verify(self) -> None:
         """Decompress every chunk and check its CRC (CorruptBagError on the first bad one)."""
@@ -468,28 +414,27 @@ class BagReader:
                  log_time_order: bool = True) -> Iterator[BagMessage]:
         """Messages in log-time order (ties: file order), or in file order.
 
-        ``topics``: names, one name, a compiled regex (``re.search``), or None for all.
-        ``start``/``duration``: seconds relative to the bag's first message; or absolute
-        ``start_time`` (inclusive) / ``end_time`` (exclusive) in ns.
-        Raises CorruptBagError when a damaged chunk is reached."""
+        ``topics`` as :meth:`topic_names`; ``start``/``duration``: seconds relative to the
+        bag's first message, or absolute ``start_time`` (inclusive) / ``end_time``
+        (exclusive) in ns.  Raises CorruptBagError when a damaged chunk is reached."""
         if start is not None or duration is not None:
             start_time, end_time = self.time_range(start, duration)
         names = self.topic_names(topics)
         if not names:
             return
-        chunked: Iterable = ()
-        if self.summary.chunk_indexes:          # else mcap would read the whole file linearly
-            chunked = self._mcap.iter_messages(names, log_time_order=log_time_order,
-                                               starting_at=start_time, ending_before=end_time)
-        if self._loose:
-            wanted = {cid for cid, ch in self.channels.items() if ch.topic in names}
-            loose = [(self.schemas.get(self.channels[m.channel_id].schema_id),
-                      self.channels[m.channel_id], m) for m in self._loose
-                     if m.channel_id in wanted and (start_time is None or m.log_time >= start_time)
-                     and (end_time is None or m.log_time < end_time)]
-            chunked = heapq.merge(chunked, loose, key=lambda t: t[2].log_time)
+        found: Iterable = ()
+        if self.summary.chunk_indexes:          # (else mcap would read the whole file linearly)
+            found = self._mcap.iter_messages(names, log_time_order=log_time_order,
+                                             starting_at=start_time, ending_before=end_time)
+        loose = [(self.schemas.get(self.channels[m.channel_id].schema_id),
+                  self.channels[m.channel_id], m) for m in self._loose
+                 if self.channels[m.channel_id].topic in names
+                 and (start_time is None or m.log_time >= start_time)
+                 and (end_time is None or m.log_time < end_time)]
+        if loose:
+            found = heapq.merge(found, loose, key=lambda t: t[2].log_time)
         try:
-            for schema, ch, m in chunked:
+            for schema, ch, m in found:
                 yield BagMessage(ch.topic, schema.name if schema else "", m.log_time,
                                  m.publish_time, m.data, ch.id)
         except BagError:
@@ -503,14 +448,13 @@ class BagReader:
         """(BagMessage, deserialised message) pairs; topics whose type is not installed are
         skipped with one warning each; MissingTypesError if no selected topic is decodable."""
         from rclpy.serialization import deserialize_message  # rclpy only for this method
-        warn = warn or _log.warning
         infos, classes = self.topics(), {}
         selected = self.topic_names(topics)
         for topic in selected:
             try:
                 classes[topic] = get_message_class(infos[topic].type)
             except UnknownTypeError as err:
-                warn(f"skipping {topic}: {err}")
+                (warn or _log.warning)(f"skipping {topic}: {err}")
         if selected and not classes:
             raise MissingTypesError(f"{self.path}: none of the selected topics has an installed "
                                     "message type")
@@ -534,8 +478,6 @@ def recover(src: str | os.PathLike, dst: str | os.PathLike, *, overwrite: bool =
     the original schemas, channels (QoS and type-hash metadata), metadata records and
     attachments.  Damaged chunks are skipped with a warning.  ``dst`` must differ from
     ``src``."""
-    from fcp_gait_ros.bag.writer import DEFAULT_CHUNK_SIZE, BagWriter  # writer imports nothing of the reader
-    from fcp_gait_ros.bag.writer import Attachment as _Att
     src, dst = Path(src), Path(dst)
     if dst.exists() and src.exists() and os.path.samefile(src, dst):
         raise BagError(f"recover: the output must be another file than {src}")
