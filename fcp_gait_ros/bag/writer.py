@@ -198,210 +198,16 @@ _MSG_FIELDS = _MSG_HEAD.size - _RECORD.size  # Message body bytes before the dat
 _CHUNK_FIELDS = struct.Struct("<QQQII")     # Chunk: start, end, uncompressed size and CRC, len(compression)
 _MESSAGE_INDEX_HEAD = struct.Struct("<BQHI")  # opcode, length, channel, length of the (time, offset) array
 _FOOTER_FIELDS = struct.Struct("<QQI")      # Footer: summary start, summary offset start, summary CRC
+#: chunk compression -> a function compressing the records of a chunk (None: stored as they are)
+_COMPRESSORS = {"zstd": lambda: zstandard.ZstdCompressor(level=3).compress,
+                "lz4": lambda: lz4.frame.compress, "": lambda: None}
 
 
-class _McapCore:
-    """The MCAP records of a chunked, indexed file (MCAP spec v0), written to a stream.
-
-    Schema, Channel, Metadata and Attachment records go straight into the data section
-    (so they survive an interrupted recording); Message records are collected into the
-    current chunk with one ``struct.pack`` each; a full chunk is compressed and written,
-    followed by its MessageIndex records, in a single ``write``.  ``finish`` writes
-    DataEnd, the summary (schemas, channels, statistics, chunk/attachment/metadata
-    indexes, summary offsets) and the footer with the summary CRC.  The non-message
-    records are encoded by the ``mcap`` library's record classes.
-    """
-
-    def __init__(self, stream, chunk_size: int, compression: str):
-        self.stream = stream
-        self.chunk_size = chunk_size
-        self.compression = compression
-        if compression == "zstd":
-            self._compress = zstandard.ZstdCompressor(level=3).compress
-        elif compression == "lz4":
-            self._compress = lz4.frame.compress
-        elif compression == "":
-            self._compress = None
-        else:
-            raise ValueError(f"unknown compression {compression!r}")
-        self.schemas: dict[int, Schema] = {}
-        self.channels: dict[int, Channel] = {}
-        self.chunk_indexes: list[ChunkIndex] = []
-        self.attachment_indexes: list[AttachmentIndex] = []
-        self.metadata_indexes: list[MetadataIndex] = []
-        self.channel_counts: dict[int, int] = {}
-        self.message_count = 0
-        self.start_time = 0
-        self.end_time = 0
-        self.chunk_count = 0
-        self.metadata_count = 0
-        self.attachment_count = 0
-        self._reset_chunk()
-
-    def _reset_chunk(self) -> None:
-        self._parts: list[bytes] = []
-        self._size = 0
-        self._index: dict[int, list[int]] = {}
-        self._cstart = 0
-        self._cend = 0
-        self._cn = 0
-
-    def _record(self, record) -> bytes:
-        b = RecordBuilder()
-        record.write(b)
-        return b.end()
-
-    def start(self, profile: str, library: str) -> None:
-        self.stream.write(MAGIC + self._record(Header(profile=profile, library=library)))
-
-    def add_schema(self, name: str, encoding: str, data: bytes) -> int:
-        sid = len(self.schemas) + 1
-        schema = Schema(id=sid, name=name, encoding=encoding, data=data)
-        self.stream.write(self._record(schema))
-        self.schemas[sid] = schema
-        return sid
-
-    def add_channel(self, topic: str, message_encoding: str, schema_id: int,
-                    metadata: dict[str, str]) -> int:
-        cid = len(self.channels) + 1
-        channel = Channel(id=cid, topic=topic, message_encoding=message_encoding,
-                          schema_id=schema_id, metadata=metadata)
-        self.stream.write(self._record(channel))
-        self.channels[cid] = channel
-        self.channel_counts[cid] = 0
-        return cid
-
-    def add_metadata(self, name: str, data: dict[str, str]) -> None:
-        offset = self.stream.tell()
-        rec = self._record(Metadata(name=name, metadata=data))
-        self.stream.write(rec)
-        self.metadata_indexes.append(MetadataIndex(offset=offset, length=len(rec), name=name))
-        self.metadata_count += 1
-
-    def add_attachment(self, name: str, media_type: str, data: bytes, log_time: int,
-                       create_time: int) -> None:
-        offset = self.stream.tell()
-        rec = self._record(_AttachmentRecord(create_time=create_time, log_time=log_time,
-                                             name=name, media_type=media_type, data=data))
-        self.stream.write(rec)
-        self.attachment_indexes.append(AttachmentIndex(
-            offset=offset, length=len(rec), create_time=create_time, log_time=log_time,
-            data_size=len(data), name=name, media_type=media_type))
-        self.attachment_count += 1
-
-    def add_message(self, cid: int, log_time: int, publish_time: int, data: bytes) -> bool:
-        """Append a message to the current chunk; True if that closed (wrote) the chunk."""
-        if cid not in self.channel_counts:
-            raise KeyError(cid)
-        offset = self._size
-        self._parts.append(_MSG_HEAD.pack(Opcode.MESSAGE, _MSG_FIELDS + len(data), cid, 0,
-                                          log_time, publish_time))
-        self._parts.append(data)
-        self._size = offset + _MSG_HEAD.size + len(data)
-        idx = self._index.get(cid)
-        if idx is None:
-            self._index[cid] = [log_time, offset]
-        else:
-            idx.append(log_time)
-            idx.append(offset)
-        if self._cn == 0:
-            self._cstart = self._cend = log_time
-        elif log_time < self._cstart:
-            self._cstart = log_time
-        elif log_time > self._cend:
-            self._cend = log_time
-        self._cn += 1
-        self.channel_counts[cid] += 1
-        if self.message_count == 0:
-            self.start_time = self.end_time = log_time
-        elif log_time < self.start_time:
-            self.start_time = log_time
-        elif log_time > self.end_time:
-            self.end_time = log_time
-        self.message_count += 1
-        if self._size >= self.chunk_size:
-            self.close_chunk()
-            return True
-        return False
-
-    @property
-    def chunk_pending(self) -> bool:
-        return self._cn > 0
-
-    def close_chunk(self) -> None:
-        if self._cn == 0:
-            return
-        records = b"".join(self._parts)
-        compressed = self._compress(records) if self._compress else records
-        comp = self.compression.encode()
-        body = _CHUNK_FIELDS.pack(self._cstart, self._cend, len(records),
-                                  zlib.crc32(records), len(comp)) + comp + \
-            struct.pack("<Q", len(compressed))
-        chunk_head = _RECORD.pack(Opcode.CHUNK, len(body) + len(compressed))
-        chunk_start = self.stream.tell()
-        chunk_length = _RECORD.size + len(body) + len(compressed)
-        index_offsets: dict[int, int] = {}
-        index_parts: list[bytes] = []
-        pos = chunk_start + chunk_length
-        for cid in sorted(self._index):
-            entries = self._index[cid]
-            n = len(entries) // 2
-            rec = _MESSAGE_INDEX_HEAD.pack(Opcode.MESSAGE_INDEX,
-                                           _MESSAGE_INDEX_HEAD.size - _RECORD.size + 16 * n, cid,
-                                           16 * n) + struct.pack(f"<{2 * n}Q", *entries)
-            index_offsets[cid] = pos
-            pos += len(rec)
-            index_parts.append(rec)
-        index_bytes = b"".join(index_parts)
-        chunk_index = ChunkIndex(
-            message_start_time=self._cstart, message_end_time=self._cend,
-            chunk_start_offset=chunk_start, chunk_length=chunk_length,
-            message_index_offsets=index_offsets, message_index_length=len(index_bytes),
-            compression=self.compression, compressed_size=len(compressed),
-            uncompressed_size=len(records))
-        self._reset_chunk()
-        self.stream.write(b"".join((chunk_head, body, compressed, index_bytes)))
-        self.chunk_indexes.append(chunk_index)
-        self.chunk_count += 1
-
-    def finish(self) -> None:
-        self.close_chunk()
-        self.stream.write(self._record(DataEnd(data_section_crc=0)))
-        summary_start = self.stream.tell()
-        groups: list[tuple[int, bytes]] = [
-            (Opcode.SCHEMA, b"".join(self._record(x) for x in self.schemas.values())),
-            (Opcode.CHANNEL, b"".join(self._record(x) for x in self.channels.values())),
-            (Opcode.STATISTICS, self._record(Statistics(
-                message_count=self.message_count, schema_count=len(self.schemas),
-                channel_count=len(self.channels), attachment_count=self.attachment_count,
-                metadata_count=self.metadata_count, chunk_count=self.chunk_count,
-                message_start_time=self.start_time, message_end_time=self.end_time,
-                channel_message_counts=dict(self.channel_counts)))),
-            (Opcode.CHUNK_INDEX, b"".join(self._record(x) for x in self.chunk_indexes)),
-            (Opcode.ATTACHMENT_INDEX,
-             b"".join(self._record(x) for x in self.attachment_indexes)),
-            (Opcode.METADATA_INDEX, b"".join(self._record(x) for x in self.metadata_indexes)),
-        ]
-        summary = bytearray()
-        offsets = []
-        for opcode, data in groups:
-            if data:
-                offsets.append(SummaryOffset(group_opcode=opcode,
-                                             group_start=summary_start + len(summary),
-                                             group_length=len(data)))
-                summary += data
-        summary_offset_start = summary_start + len(summary)
-        for o in offsets:
-            summary += self._record(o)
-        crc = zlib.crc32(summary)
-        # the summary CRC covers the footer up to its CRC field
-        crc = zlib.crc32(_RECORD.pack(Opcode.FOOTER, _FOOTER_FIELDS.size) +
-                         struct.pack("<QQ", summary_start, summary_offset_start), crc)
-        footer = self._record(Footer(summary_start=summary_start,
-                                     summary_offset_start=summary_offset_start,
-                                     summary_crc=crc))
-        self.stream.write(bytes(summary) + footer + MAGIC)
-
+def _encoded(record) -> bytes:
+    """One record, encoded by mcap's record classes."""
+    b = RecordBuilder()
+    record.write(b)
+    return b.end()
 
 
 def _metadata_strings(meta: Mapping[str, Any]) -> dict[str, str]:
@@ -429,6 +235,14 @@ class BagWriter:
     unless given.  Raises :class:`BagOpenError` when the file cannot be created and
     :class:`BagWriteError` when a write fails.  Not thread-safe by itself beyond an
     internal lock around each call (one writer thread is the intended use).
+
+    The records (MCAP spec v0): Schema, Channel, Metadata and Attachment records go
+    straight into the data section (so they survive an interrupted recording); Message
+    records are collected into the current chunk with one ``struct.pack`` each; a full (or
+    old) chunk is compressed and written, followed by its MessageIndex records, in a single
+    ``write``.  ``close`` writes DataEnd, the summary (schemas, channels, statistics,
+    chunk/attachment/metadata indexes, summary offsets) and the footer with the summary
+    CRC.  Every record but the messages is encoded by the ``mcap`` library's record classes.
     """
 
     def __init__(self, path: str | os.PathLike, metadata: Mapping[str, Any] | None = None,
@@ -439,6 +253,10 @@ class BagWriter:
                  metadata_name: str | None = METADATA_NAME):
         if metadata_name == "rosbag2":
             raise ValueError("a metadata record named 'rosbag2' must be a rosbag2 BagMetadata")
+        self.compression = "" if compression == "none" else compression
+        if self.compression not in _COMPRESSORS:
+            raise ValueError(f"unknown compression {compression!r}")
+        self._compress = _COMPRESSORS[self.compression]()
         self.path = Path(path)
         self._lock = threading.Lock()
         self._error: BagWriteError | None = None
@@ -446,10 +264,13 @@ class BagWriter:
         self._channels: dict[str, int] = {}
         self._channel_types: dict[str, str] = {}
         self._schemas: dict[str, int] = {}
-        self._message_count = 0
+        self._records: dict[type, list] = {Schema: [], Channel: [], ChunkIndex: [],
+                                           AttachmentIndex: [], MetadataIndex: []}
+        self._counts: dict[int, int] = {}        # channel id -> messages written
         self._flush_interval = flush_interval
         self._chunk_started: float | None = None
         self._chunk_size = int(chunk_size)
+        self._new_chunk()
         atts = [a if isinstance(a, Attachment) else Attachment.from_file(a) for a in attachments]
 
         flags = os.O_WRONLY | os.O_CREAT | getattr(os, "O_CLOEXEC", 0)
@@ -468,8 +289,6 @@ class BagWriter:
             raise BagOpenError(f"cannot create bag {self.path}: {err.strerror}") from None
         self._stream = _FileStream(fd, self.path)
         try:
-            self._writer = _McapCore(self._stream, self._chunk_size,
-                                     "" if compression == "none" else compression)
             version = project_version()
             self.metadata = {
                 "project": "fcp_gait_ros",
@@ -480,14 +299,14 @@ class BagWriter:
                 "writer": "fcp_gait_ros.bag.writer.BagWriter",
             }
             self.metadata.update(_metadata_strings(metadata or {}))
-            self._writer.start(profile="ros2",
-                               library=f"fcp_gait_ros {version} "
-                                       f"(mcap-python {getattr(mcap, '__version__', '?')})")
+            self._stream.write(MAGIC)
+            self._write_record(Header(profile="ros2", library=f"fcp_gait_ros {version} "
+                                      f"(mcap-python {getattr(mcap, '__version__', '?')})"))
             if metadata_name is not None:
-                self._writer.add_metadata(metadata_name, self.metadata)
+                self._write_metadata(metadata_name, self.metadata)
             now = time.time_ns()
             for a in atts:
-                self._writer.add_attachment(a.name, a.media_type, a.data, now, a.create_time)
+                self._write_attachment(a, now)
         except BagWriteError as err:
             self._stream.close()
             raise BagOpenError(f"cannot write bag {self.path}: {err}") from None
@@ -504,7 +323,7 @@ class BagWriter:
 
     @property
     def message_count(self) -> int:
-        return self._message_count
+        return sum(self._counts.values())
 
     @property
     def topics(self) -> dict[str, str]:
@@ -513,10 +332,110 @@ class BagWriter:
 
     @property
     def chunk_count(self) -> int:
-        return self._writer.chunk_count
+        return len(self._records[ChunkIndex])
 
     def channel_id(self, topic: str) -> int | None:
         return self._channels.get(topic)
+
+    # -- records ------------------------------------------------------------------------
+    def _write_record(self, record) -> tuple[int, int]:
+        """Write one record (encoded by mcap); its (offset, length)."""
+        b = RecordBuilder()
+        record.write(b)
+        data, offset = b.end(), self._stream.tell()
+        self._stream.write(data)
+        return offset, len(data)
+
+    def _write_metadata(self, name: str, data: dict[str, str]) -> None:
+        offset, length = self._write_record(Metadata(name=name, metadata=data))
+        self._records[MetadataIndex].append(MetadataIndex(offset=offset, length=length, name=name))
+
+    def _write_attachment(self, a: Attachment, log_time: int) -> None:
+        offset, length = self._write_record(_AttachmentRecord(
+            create_time=a.create_time, log_time=log_time, name=a.name, media_type=a.media_type,
+            data=a.data))
+        self._records[AttachmentIndex].append(AttachmentIndex(
+            offset=offset, length=length, create_time=a.create_time, log_time=log_time,
+            data_size=len(a.data), name=a.name, media_type=a.media_type))
+
+    def _new_chunk(self) -> None:
+        self._parts: list[bytes] = []
+        self._size = 0
+        self._index: dict[int, list[int]] = {}   # channel id -> [log time, offset, ...]
+        self._cstart = self._cend = 0
+        self._chunk_started = None
+
+    def _close_chunk(self) -> None:
+        """Compress and write the chunk in progress and its message indexes, if any."""
+        if not self._index:
+            return
+        records = b"".join(self._parts)
+        compressed = self._compress(records) if self._compress else records
+        comp = self.compression.encode()
+        body = _CHUNK_FIELDS.pack(self._cstart, self._cend, len(records),
+                                  zlib.crc32(records), len(comp)) + comp + \
+            struct.pack("<Q", len(compressed))
+        chunk_head = _RECORD.pack(Opcode.CHUNK, len(body) + len(compressed))
+        chunk_start = self._stream.tell()
+        chunk_length = _RECORD.size + len(body) + len(compressed)
+        index_offsets: dict[int, int] = {}
+        index_parts: list[bytes] = []
+        pos = chunk_start + chunk_length
+        for cid in sorted(self._index):
+            entries = self._index[cid]
+            n = len(entries) // 2
+            rec = _MESSAGE_INDEX_HEAD.pack(Opcode.MESSAGE_INDEX,
+                                           _MESSAGE_INDEX_HEAD.size - _RECORD.size + 16 * n, cid,
+                                           16 * n) + struct.pack(f"<{2 * n}Q", *entries)
+            index_offsets[cid] = pos
+            pos += len(rec)
+            index_parts.append(rec)
+        index_bytes = b"".join(index_parts)
+        chunk_index = ChunkIndex(
+            message_start_time=self._cstart, message_end_time=self._cend,
+            chunk_start_offset=chunk_start, chunk_length=chunk_length,
+            message_index_offsets=index_offsets, message_index_length=len(index_bytes),
+            compression=self.compression, compressed_size=len(compressed),
+            uncompressed_size=len(records))
+        self._new_chunk()
+        self._stream.write(b"".join((chunk_head, body, compressed, index_bytes)))
+        self._records[ChunkIndex].append(chunk_index)
+
+    def _finish(self) -> None:
+        self._close_chunk()
+        self._write_record(DataEnd(data_section_crc=0))
+        summary_start = self._stream.tell()
+        chunks = self._records[ChunkIndex]
+        statistics = Statistics(
+            message_count=self.message_count, schema_count=len(self._records[Schema]),
+            channel_count=len(self._records[Channel]),
+            attachment_count=len(self._records[AttachmentIndex]),
+            metadata_count=len(self._records[MetadataIndex]), chunk_count=len(chunks),
+            message_start_time=min((c.message_start_time for c in chunks), default=0),
+            message_end_time=max((c.message_end_time for c in chunks), default=0),
+            channel_message_counts=dict(self._counts))
+        summary = bytearray()
+        offsets = []
+        for opcode, group in ((Opcode.SCHEMA, self._records[Schema]),
+                              (Opcode.CHANNEL, self._records[Channel]),
+                              (Opcode.STATISTICS, [statistics]), (Opcode.CHUNK_INDEX, chunks),
+                              (Opcode.ATTACHMENT_INDEX, self._records[AttachmentIndex]),
+                              (Opcode.METADATA_INDEX, self._records[MetadataIndex])):
+            data = b"".join(_encoded(x) for x in group)
+            if data:
+                offsets.append(SummaryOffset(group_opcode=opcode,
+                                             group_start=summary_start + len(summary),
+                                             group_length=len(data)))
+                summary += data
+        summary_offset_start = summary_start + len(summary)
+        for o in offsets:
+            summary += _encoded(o)
+        # the summary CRC covers the footer up to its CRC field
+        crc = zlib.crc32(_RECORD.pack(Opcode.FOOTER, _FOOTER_FIELDS.size) +
+                         struct.pack("<QQ", summary_start, summary_offset_start), zlib.crc32(summary))
+        footer = _encoded(Footer(summary_start=summary_start,
+                                 summary_offset_start=summary_offset_start, summary_crc=crc))
+        self._stream.write(bytes(summary) + footer + MAGIC)
 
     # -- writing ------------------------------------------------------------------------
     def _check(self) -> None:
@@ -554,8 +473,11 @@ class BagWriter:
             if schema_id is None:
                 if schema_text is None:
                     schema_encoding, schema_text = _schema.full_text(type_name)
-                schema_id = self._writer.add_schema(type_name, schema_encoding,
-                                                    schema_text.encode("utf-8"))
+                schema_id = len(self._records[Schema]) + 1
+                schema = Schema(id=schema_id, name=type_name, encoding=schema_encoding,
+                                data=schema_text.encode("utf-8"))
+                self._write_record(schema)
+                self._records[Schema].append(schema)
                 self._schemas[type_name] = schema_id
             if isinstance(qos_profiles, str):
                 qos_yaml = qos_profiles
@@ -563,9 +485,13 @@ class BagWriter:
                 qos_yaml = qos_profiles_to_yaml(qos_profiles or [])
             if type_hash is None:
                 type_hash = _schema.topic_type_hash(type_name)
-            cid = self._writer.add_channel(
-                topic, message_encoding, schema_id,
-                {"offered_qos_profiles": qos_yaml, "topic_type_hash": type_hash})
+            cid = len(self._records[Channel]) + 1
+            channel = Channel(id=cid, topic=topic, message_encoding=message_encoding,
+                              schema_id=schema_id, metadata={"offered_qos_profiles": qos_yaml,
+                                                             "topic_type_hash": type_hash})
+            self._write_record(channel)
+            self._records[Channel].append(channel)
+            self._counts[cid] = 0
             self._channels[topic] = cid
             self._channel_types[topic] = type_name
             return cid
@@ -573,39 +499,50 @@ class BagWriter:
     def write(self, channel: int | str, data: bytes, log_time: int,
               publish_time: int | None = None) -> None:
         """Append one message (CDR bytes).  ``channel``: id from add_topic, or topic name."""
-        if type(channel) is str:
-            cid = self._channels.get(channel)
-            if cid is None:
-                raise KeyError(f"topic {channel} was not added to {self.path}")
-        else:
-            cid = channel
+        cid = self._channels.get(channel) if type(channel) is str else channel
         with self._lock:
             if self._error is not None or self._closed:
                 self._check()
-            if publish_time is None:
-                publish_time = log_time
+            if cid not in self._counts:
+                raise KeyError(f"topic {channel} was not added to {self.path}" if cid is None
+                               else f"channel {cid} was not added to {self.path}")
+            offset = self._size
+            self._parts.append(_MSG_HEAD.pack(Opcode.MESSAGE, _MSG_FIELDS + len(data), cid, 0,
+                                              log_time, log_time if publish_time is None
+                                              else publish_time))
+            self._parts.append(data)
+            self._size = offset + _MSG_HEAD.size + len(data)
+            idx = self._index.get(cid)
+            if idx is None:
+                if not self._index:
+                    self._cstart = self._cend = log_time
+                self._index[cid] = [log_time, offset]
+            else:
+                idx.append(log_time)
+                idx.append(offset)
+            if log_time < self._cstart:
+                self._cstart = log_time
+            elif log_time > self._cend:
+                self._cend = log_time
+            self._counts[cid] += 1
             try:
-                if self._writer.add_message(cid, log_time, publish_time, data):
-                    self._chunk_started = None
+                if self._size >= self._chunk_size:
+                    self._close_chunk()
                 elif self._flush_interval is not None:
                     now = time.monotonic()
                     if self._chunk_started is None:
                         self._chunk_started = now
                     elif now - self._chunk_started > self._flush_interval:
-                        self._writer.close_chunk()
-                        self._chunk_started = None
-                self._message_count += 1
+                        self._close_chunk()
             except BagWriteError as err:
                 self._error = err
                 raise
-            except KeyError:
-                raise KeyError(f"channel {cid} was not added to {self.path}") from None
 
     def write_message(self, topic: str, msg: Any, log_time: int,
                       publish_time: int | None = None) -> None:
         """Serialize an rclpy message (``rclpy.serialization.serialize_message``) and write
         it; the topic is added (without QoS information) on first use."""
-        from rclpy.serialization import serialize_message
+        from rclpy.serialization import serialize_message  # rclpy only for this method
         if topic not in self._channels:
             t = type(msg)
             pkg = t.__module__.split(".")[0]
@@ -615,7 +552,7 @@ class BagWriter:
     def flush(self, fsync: bool = False) -> None:
         """Close the chunk in progress (if it has messages) and hand it to the kernel."""
         with self._guard():
-            self._writer.close_chunk()
+            self._close_chunk()
             self._chunk_started = None
             if fsync:
                 self._stream.fsync()
@@ -633,18 +570,16 @@ class BagWriter:
         if name == "rosbag2":
             raise ValueError("a metadata record named 'rosbag2' must be a rosbag2 BagMetadata")
         with self._guard():
-            self._writer.add_metadata(name, _metadata_strings(data))
+            self._write_metadata(name, _metadata_strings(data))
 
     def _add_metadata_raw(self, name: str, data: Mapping[str, str]) -> None:
         # recover(): copies records verbatim, a rosbag2 BagMetadata included
         with self._guard():
-            self._writer.add_metadata(name, dict(data))
+            self._write_metadata(name, dict(data))
 
     def add_attachment(self, attachment: Attachment, log_time: int | None = None) -> None:
         with self._guard():
-            self._writer.add_attachment(
-                attachment.name, attachment.media_type, attachment.data,
-                time.time_ns() if log_time is None else log_time, attachment.create_time)
+            self._write_attachment(attachment, time.time_ns() if log_time is None else log_time)
 
     def close(self) -> None:
         """Write the summary and footer and close the file.  Idempotent.  If the writer
@@ -653,22 +588,18 @@ class BagWriter:
             if self._closed:
                 return
             self._closed = True
-            if self._error is not None:
-                try:
-                    self._stream.close()
-                except BagWriteError:
-                    pass
-                return
             try:
-                self._writer.finish()
-                self._stream.close()
+                if self._error is None:
+                    self._finish()
+                    self._stream.close()
             except BagWriteError as err:
                 self._error = err
+                raise
+            finally:
                 try:
-                    self._stream.close()
+                    self._stream.close()        # (again: a no-op after a close)
                 except BagWriteError:
                     pass
-                raise
 
     def __enter__(self) -> "BagWriter":
         return self
@@ -682,4 +613,3 @@ class BagWriter:
                 self._stream.close()
         except Exception:
             pass
-
