@@ -19,7 +19,6 @@
 from __future__ import annotations
 
 import logging
-import struct
 import threading
 import time
 from dataclasses import dataclass
@@ -29,12 +28,12 @@ from fcp_gait_ros.bag.errors import MissingTypesError, UnknownTypeError
 from fcp_gait_ros.bag.qos import adapt_offer_to_recorded_offers, qos_profiles_from_yaml
 from fcp_gait_ros.bag.reader import BagReader
 from fcp_gait_ros.bag.schema import get_message_class
+from fcp_gait_ros.ros.cdr import encode_clock
 
 __all__ = ["Player", "PlayProgress", "PlayResult"]
 
 _log = logging.getLogger("fcp_gait_ros.bag.player")
 _CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
-_CDR_LE = b"\x00\x01\x00\x00"
 
 
 @dataclass
@@ -52,11 +51,6 @@ class PlayResult:
     wall_time: float
     skipped_topics: list[str]
     stopped: bool
-
-
-def clock_cdr(t_ns: int) -> bytes:
-    """CDR bytes of a rosgraph_msgs/Clock at ``t_ns``."""
-    return _CDR_LE + struct.pack("<iI", t_ns // 1_000_000_000, t_ns % 1_000_000_000)
 
 
 class Player:
@@ -169,7 +163,7 @@ class Player:
                     break
                 if self._clock_pub is not None and (
                         last_clock is None or m.log_time - last_clock >= self.clock_period_ns):
-                    self._clock_pub.publish(clock_cdr(m.log_time))
+                    self._clock_pub.publish(encode_clock(m.log_time))
                     last_clock = m.log_time
                 pubs[m.topic].publish(m.data)
                 count += 1
