@@ -24,6 +24,10 @@ import time
 from dataclasses import dataclass
 from typing import Callable, Iterable, Pattern
 
+from rclpy.duration import Duration
+from rclpy.qos import QoSProfile
+from rosgraph_msgs.msg import Clock
+
 from fcp_gait_ros.bag.errors import MissingTypesError, UnknownTypeError
 from fcp_gait_ros.bag.qos import adapt_offer_to_recorded_offers, qos_profiles_from_yaml
 from fcp_gait_ros.bag.reader import BagReader
@@ -118,8 +122,6 @@ class Player:
                                     "installed message type")
         self._clock_pub = None
         if clock and not self.has_recorded_clock:
-            from rosgraph_msgs.msg import Clock
-            from rclpy.qos import QoSProfile
             self._clock_pub = node.create_publisher(Clock, clock_topic, QoSProfile(depth=10))
         self.topics = [t for t in self.publishers]
 
@@ -187,7 +189,6 @@ class Player:
         """Wait until every reliable subscriber has acknowledged what was published (like
         rosbag2's player before it exits), so the last messages are not lost with the
         process; True if all were acknowledged within ``timeout_s``."""
-        from rclpy.duration import Duration
         ok = True
         deadline = time.monotonic() + timeout_s
         for p in list(self.publishers.values()) + ([self._clock_pub] if self._clock_pub else []):

@@ -154,7 +154,7 @@ def qos_profiles_from_yaml(text: str) -> list[dict]:
 
 
 def _to_rclpy(d: dict):
-    from rclpy.duration import Duration
+    from rclpy.duration import Duration  # rclpy only here: the writer uses this module without it
     from rclpy.qos import QoSProfile
     kwargs = dict(
         history=d["history"], depth=d["depth"], reliability=d["reliability"],

@@ -34,6 +34,8 @@ It works like ``ros2 bag record`` (rosbag2 Jazzy ``rosbag2_transport/recorder.cp
 from __future__ import annotations
 
 import collections
+import json
+import os
 import re
 import struct
 import threading
@@ -97,7 +99,7 @@ class Recorder(Node):
                  attachments: Iterable[Attachment | str] = (),
                  discovery_period: float = 0.5, chunk_size: int = DEFAULT_CHUNK_SIZE,
                  flush_interval: float = DEFAULT_FLUSH_INTERVAL, overwrite: bool = False,
-                 writer_thread: bool = True, clock_topic: str = "/clock",
+                 clock_topic: str = "/clock",
                  summary_file: str | None = None, **node_kwargs):
         if clock not in ("sim", "wall"):
             raise ValueError(f"clock must be 'sim' or 'wall', not {clock!r}")
@@ -128,12 +130,10 @@ class Recorder(Node):
         self._clock_first: tuple[int, float] | None = None   # (sim ns, wall s) of the first /clock
         self._clock_last: tuple[int, float] | None = None
         self._clock_warned = False
-        self._thread: threading.Thread | None = None
         self._wake = threading.Event()
-        if writer_thread:
-            self._thread = threading.Thread(target=self._writer_loop, name=f"{node_name}-writer",
-                                            daemon=True)
-            self._thread.start()
+        self._thread = threading.Thread(target=self._writer_loop, name=f"{node_name}-writer",
+                                        daemon=True)
+        self._thread.start()
         self._timer = self.create_timer(discovery_period, self._discover)
         self._discover()
 
@@ -149,24 +149,6 @@ class Recorder(Node):
     @property
     def message_count(self) -> int:
         return self.writer.message_count
-
-    @property
-    def received_count(self) -> int:
-        return sum(self._counts.values())
-
-    def wait_for_topics(self, topics: Iterable[str], timeout: float, executor=None) -> bool:
-        """Spin (with ``executor`` if given) until every topic is subscribed or timeout."""
-        import rclpy
-        deadline = time.monotonic() + timeout
-        wanted = set(topics)
-        while time.monotonic() < deadline:
-            if wanted <= set(self._rec_subs):
-                return True
-            if executor is not None:
-                executor.spin_once(timeout_sec=0.05)
-            else:
-                rclpy.spin_once(self, timeout_sec=0.05)
-        return wanted <= set(self._rec_subs)
 
     # -- discovery ------------------------------------------------------------------------
     def _warn_once(self, key: str, text: str) -> None:
@@ -238,12 +220,6 @@ class Recorder(Node):
             self.get_logger().info(f"recording {topic} [{type_name}]")
 
     # -- callbacks (hot path) -------------------------------------------------------------
-    def _enqueue(self, item) -> None:
-        if self._thread is not None:
-            self._queue.append(item)
-        else:
-            self._write(item)
-
     def _make_callback(self, topic: str, cid: int, header: bool):
         counts = self._counts
         unpack = _STAMP.unpack_from
@@ -262,7 +238,7 @@ class Recorder(Node):
             if lt is None:
                 self._hold((cid, pt, data))
                 return
-            self._enqueue((cid, lt, pt if pt is not None else lt, data))
+            self._queue.append((cid, lt, pt if pt is not None else lt, data))
         return callback
 
     def _make_clock_callback(self, cid: int | None):
@@ -285,7 +261,7 @@ class Recorder(Node):
                 self._release_pending(now)
             if cid is not None:
                 self._counts[topic] += 1
-                self._enqueue((cid, now, now, data))
+                self._queue.append((cid, now, now, data))
         return callback
 
     def _hold(self, item) -> None:
@@ -300,15 +276,9 @@ class Recorder(Node):
         with self._lock:
             pending, self._pending = self._pending, []
         for cid, pt, data in pending:
-            self._enqueue((cid, now, pt if pt is not None else now, data))
+            self._queue.append((cid, now, pt if pt is not None else now, data))
 
     # -- writing --------------------------------------------------------------------------
-    def _write(self, item) -> None:
-        try:
-            self.writer.write(item[0], item[3], item[1], item[2])
-        except BagWriteError as err:
-            self._on_write_error(err)
-
     def _on_write_error(self, err: BagWriteError) -> None:
         if self.error is None:
             self.error = err
@@ -354,9 +324,8 @@ class Recorder(Node):
             self._timer.cancel()
         except Exception:
             pass
-        if self._thread is not None:
-            self._wake.set()
-            self._thread.join(timeout=30)
+        self._wake.set()
+        self._thread.join(timeout=30)
         if self.error is None:
             if self._pending:
                 self.get_logger().warning(
@@ -375,8 +344,6 @@ class Recorder(Node):
             (s0, w0), (s1, w1) = self._clock_first, self._clock_last
             out.update(first_clock_ns=s0, last_clock_ns=s1, clock_wall_time_s=round(w1 - w0, 6))
         if self.summary_file:
-            import json
-            import os
             try:
                 if os.stat(self.summary_file).st_mtime >= self._started_wall - 1.0:
                     with open(self.summary_file, encoding="utf-8") as f:
