@@ -3,8 +3,8 @@ ways: rclpy deserializes our bytes to the same values, we decode rclpy's bytes t
 values, lengths equal -- for every message type, frame ids of every length, values
 including NaN, -0.0, subnormals, infinities; and the tick / clock / stamp helpers.
 
-The rclpy side is built here field by field from the generated fcp_gait_msgs classes
-(:func:`_to_msg`, :func:`_from_msg`), independently of the struct layouts of cdr.py."""
+The rclpy side is built field by field from the generated fcp_gait_msgs classes
+(test/rclpy_messages.py), independently of the struct layouts of cdr.py."""
 from __future__ import annotations
 
 import math
@@ -23,8 +23,9 @@ from rclpy.serialization import deserialize_message, serialize_message  # noqa: 
 
 from fcp_gait_ros.ros import cdr  # noqa: E402
 
+import rclpy_messages as cv  # noqa: E402
+
 NASTY = [math.nan, -0.0, 5e-324, 1.7976931348623157e308, -math.inf, 0.1, -1.2345678901234567, 1e-300]
-_ENUMS = {"command": Command, "allocation": AllocationMode}
 
 
 def _same(a, b) -> None:
@@ -60,43 +61,6 @@ def samples():
     ]
 
 
-def _to_msg(obj, stamp_ns: int, frame: str):
-    """The fcp_gait_msgs message of a core dataclass, set field by field (setters checked)."""
-    from fcp_gait_msgs import msg as m
-    out = getattr(m, type(obj).__name__)()
-    out.header.stamp.sec, out.header.stamp.nanosec = divmod(stamp_ns, 10**9)
-    out.header.frame_id = frame
-    for name in obj.__slots__:
-        v = getattr(obj, name)
-        if name == "trunk_position":
-            p = out.trunk_pose.position
-            p.x, p.y, p.z = (float(x) for x in v)
-        elif name == "trunk_orientation":
-            q = out.trunk_pose.orientation
-            q.x, q.y, q.z, q.w = (float(x) for x in v)
-        elif name == "side":
-            out.side = v.index
-        else:
-            setattr(out, name, int(v) if name in _ENUMS else v)
-    return out
-
-
-def _from_msg(msg, cls):
-    values = {}
-    for name in cls.__slots__:
-        if name == "trunk_position":
-            p = msg.trunk_pose.position
-            values[name] = np.array((p.x, p.y, p.z))
-        elif name == "trunk_orientation":
-            q = msg.trunk_pose.orientation
-            values[name] = np.array((q.x, q.y, q.z, q.w))
-        elif name == "side":
-            values[name] = (Side.LEFT, Side.RIGHT)[msg.side]
-        else:
-            v = getattr(msg, name)
-            values[name] = _ENUMS[name](v) if name in _ENUMS else v
-    return cls(**values)
-
 SPECIAL = [math.nan, -0.0, 0.0, 5e-324, -5e-324, 2.2250738585072014e-308, 1.7976931348623157e308,
            -math.inf, math.inf, 1e-300, -1.2345678901234567]
 
@@ -126,15 +90,16 @@ def _random(cls, rng):
 
 
 def _both_ways(obj, frame: str):
-    stamp_ns = obj.tick * cdr.StampMaker(0.01).dt_ns
+    stamps = cdr.StampMaker(0.01)
+    stamp_ns = obj.tick * stamps.dt_ns
     ours = cdr.ENCODERS[type(obj)](obj, stamp_ns, frame.encode())
-    msg = _to_msg(obj, stamp_ns, frame)
+    msg = cv.to_msg(obj, stamps, frame)
     theirs = serialize_message(msg)
     assert len(ours) == len(theirs)
     decoded = deserialize_message(ours, type(msg))
     assert decoded.header.frame_id == frame
     assert decoded.header.stamp.sec * 10**9 + decoded.header.stamp.nanosec == stamp_ns
-    _same(_from_msg(decoded, type(obj)), obj)              # rclpy reads our bytes
+    _same(cv.from_msg(decoded), obj)                       # rclpy reads our bytes
     _same(cdr.DECODERS[type(obj)](theirs), obj)            # we read rclpy's bytes
     assert cdr.tick_of(ours) == cdr.tick_of(theirs) == obj.tick
     assert cdr.stamp_ns(ours) == cdr.stamp_ns(theirs) == stamp_ns

@@ -55,7 +55,7 @@ class _Capture:
 
     def publish(self, data):
         from rclpy.serialization import deserialize_message
-        from fcp_gait_ros.ros import convert as cv
+        import rclpy_messages as cv  # the rclpy reference (not our codec)
         assert isinstance(data, bytes)
         self.got.append(cv.from_msg(deserialize_message(data, self.type)))
         self.order.append(self.name)
@@ -82,7 +82,7 @@ def _make(cfg, leg, rclpy_context, extra_args=()):
 def _feed_msgs(cfg, rec, segment, side, k):
     """The messages leg (segment, side) receives for tick k: (kind, serialized bytes), as
     rclpy serializes them (the subscriptions are raw)."""
-    from fcp_gait_ros.ros import convert as cv
+    import rclpy_messages as cv  # the rclpy reference (not our codec)
     st = cv.StampMaker(cfg.sim.control_dt_s)
     n = cfg.robot.segments
     out = [("state", cv.to_msg(rec["states"][k][leg_index(segment, side)], st))]
