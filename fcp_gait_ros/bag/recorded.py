@@ -123,7 +123,6 @@ class RecordedRun:
     problems: dict
     control_dt_s: float
     topics: dict
-    complete: bool
     duration_s: float
     warnings: list
     modes: dict = field(default_factory=dict)
@@ -159,7 +158,7 @@ class RecordedRun:
         dt = cfg.sim.control_dt_s if cfg is not None else _float(meta.get("control_dt_s"), None)
         run = cls(path=path, metadata=dict(meta), result={}, cfg=cfg, scenario=scenario,
                   scenario_source=scenario_source, problems=problems, control_dt_s=dt,
-                  topics=bag.topics(), complete=bag.complete, warnings=list(bag.warnings),
+                  topics=bag.topics(), warnings=list(bag.warnings),
                   duration_s=(bag.end_time - bag.start_time) / 1e9 if bag.message_count else 0.0)
         statuses, stamped = run._decode(bag)
         if run.control_dt_s is None:                # no parameters: the period of the stamps
@@ -216,9 +215,6 @@ class RecordedRun:
     def clock_ticks(self) -> Optional[int]:
         """The number of ``/clock`` messages (one per tick), None without ``/clock``."""
         return self.topics[CLOCK].message_count if CLOCK in self.topics else None
-
-    def count(self, topic: str) -> int:
-        return self.topics[topic].message_count if topic in self.topics else 0
 
     def spec(self) -> RunSpec:
         """(cfg, scenario, ticks) of the recorded run; ResimError names what is missing."""
