@@ -19,22 +19,25 @@
 from __future__ import annotations
 
 import logging
-import struct
 import threading
 import time
 from dataclasses import dataclass
 from typing import Callable, Iterable, Pattern
 
+from rclpy.duration import Duration
+from rclpy.qos import QoSProfile
+from rosgraph_msgs.msg import Clock
+
 from fcp_gait_ros.bag.errors import MissingTypesError, UnknownTypeError
 from fcp_gait_ros.bag.qos import adapt_offer_to_recorded_offers, qos_profiles_from_yaml
 from fcp_gait_ros.bag.reader import BagReader
 from fcp_gait_ros.bag.schema import get_message_class
+from fcp_gait_ros.ros.cdr import encode_clock
 
 __all__ = ["Player", "PlayProgress", "PlayResult"]
 
 _log = logging.getLogger("fcp_gait_ros.bag.player")
 _CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
-_CDR_LE = b"\x00\x01\x00\x00"
 
 
 @dataclass
@@ -52,11 +55,6 @@ class PlayResult:
     wall_time: float
     skipped_topics: list[str]
     stopped: bool
-
-
-def clock_cdr(t_ns: int) -> bytes:
-    """CDR bytes of a rosgraph_msgs/Clock at ``t_ns``."""
-    return _CDR_LE + struct.pack("<iI", t_ns // 1_000_000_000, t_ns % 1_000_000_000)
 
 
 class Player:
@@ -93,8 +91,7 @@ class Player:
             self._warn(w)
 
         infos = self.reader.topics()
-        selected = set(self.reader.channels[c].topic
-                       for c in self.reader._select_channels(topics))
+        selected = set(self.reader.topic_names(topics))
         self.has_recorded_clock = clock and clock_topic in infos and \
             infos[clock_topic].type == _CLOCK_TYPE
         if self.has_recorded_clock:
@@ -125,8 +122,6 @@ class Player:
                                     "installed message type")
         self._clock_pub = None
         if clock and not self.has_recorded_clock:
-            from rosgraph_msgs.msg import Clock
-            from rclpy.qos import QoSProfile
             self._clock_pub = node.create_publisher(Clock, clock_topic, QoSProfile(depth=10))
         self.topics = [t for t in self.publishers]
 
@@ -170,7 +165,7 @@ class Player:
                     break
                 if self._clock_pub is not None and (
                         last_clock is None or m.log_time - last_clock >= self.clock_period_ns):
-                    self._clock_pub.publish(clock_cdr(m.log_time))
+                    self._clock_pub.publish(encode_clock(m.log_time))
                     last_clock = m.log_time
                 pubs[m.topic].publish(m.data)
                 count += 1
@@ -194,7 +189,6 @@ class Player:
         """Wait until every reliable subscriber has acknowledged what was published (like
         rosbag2's player before it exits), so the last messages are not lost with the
         process; True if all were acknowledged within ``timeout_s``."""
-        from rclpy.duration import Duration
         ok = True
         deadline = time.monotonic() + timeout_s
         for p in list(self.publishers.values()) + ([self._clock_pub] if self._clock_pub else []):
