@@ -116,6 +116,9 @@
       neighbour_deadline_s: 1.0    # wall-clock wait of a leg node for its neighbours' messages
       pose_publish_period_ticks: 5     # trunk poses at 20 Hz
       marker_publish_period_ticks: 10  # markers at 10 Hz
+      tf_publish_period_ticks: 10      # /tf (odom -> trunk_1, every moving joint) at 10 Hz
+      joint_state_publish_period_ticks: 10  # /joint_states at 10 Hz
+      imu_publish_period_ticks: 5      # the head trunk's IMU (/fcp/head/imu) at 20 Hz
       perturbation:                # the initial state of a run, perturbed reproducibly (fcp-launch --perturb-seed)
         seed: 0                    # 0: the nominal start of section VI.A; S > 0: the perturbation drawn from seed S
         position_m: 0.003          # the robot's start position moves by up to this in x and y

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Set up this checkout: .venv with ROS 2 Jazzy (pip wheels), pybullet and the test tools,
-# the interface package msg_defs/ (fcp_gait_msgs) generated and compiled into .venv, and
-# this project installed in editable mode.  Nothing to source afterwards: use .venv/bin/python.
+# the interface packages of msg_defs/ (fcp_gait_msgs; tf2_msgs, which has no wheel) generated
+# and compiled into .venv, and this project installed in editable mode.  Nothing to source
+# afterwards: use .venv/bin/python.
 #
 #   scripts/setup.sh           set up, or bring up to date (a no-op run takes about a second)
 #   scripts/setup.sh --clean   remove .venv and build/ first, then set up from scratch
@@ -42,7 +43,7 @@ fi
 
 if [ "${CLEAN:-0}" = 1 ]; then
   say "--clean: removing .venv and build/"
-  rm -rf "$VENV" "$BUILD/msg_defs" "$LOGS"
+  rm -rf "$VENV" "$BUILD/msg_defs" "$BUILD/tf2_msgs" "$LOGS"
 fi
 mkdir -p "$LOGS"
 
@@ -74,8 +75,8 @@ if [ "$NEED_VENV" = 0 ]; then
   MSGS_KEY="$MSGS_HASH $DEPS_KEY"
   PROJ_KEY="$PROJ_HASH $DEPS_KEY"
   if stamp_ok deps "$DEPS_KEY" && stamp_ok msgs "$MSGS_KEY" && stamp_ok project "$PROJ_KEY" \
-     && [ -f "$VENV/share/fcp_gait_msgs/package.xml" ] \
-     && "$VENV/bin/python" -c 'import rclpy, fcp_gait_msgs.msg, fcp_gait_ros' >/dev/null 2>&1; then
+     && [ -f "$VENV/share/fcp_gait_msgs/package.xml" ] && [ -f "$VENV/share/tf2_msgs/package.xml" ] \
+     && "$VENV/bin/python" -c 'import rclpy, fcp_gait_msgs.msg, tf2_msgs.msg, fcp_gait_ros' >/dev/null 2>&1; then
     say "up to date ($VENV, Python $PYVER, $(( $(date +%s) - T0 )) s)"
     exit 0
   fi
@@ -155,7 +156,7 @@ run_logged() {
 # ------------------------------------------------------------------ 1. the venv
 if [ "$NEED_VENV" = 1 ]; then
   say "creating .venv with Python $BASE_VER ($BASE_PY)"
-  rm -rf "$VENV" "$BUILD/msg_defs"
+  rm -rf "$VENV" "$BUILD/msg_defs" "$BUILD/tf2_msgs"
   "$BASE_PY" -m venv "$VENV"
   write_stamp venv "$BASE_PY $BASE_VER"
 fi
@@ -180,21 +181,29 @@ if ! stamp_ok deps "$DEPS_KEY"; then
 fi
 
 # ------------------------------------------------------------------ 3. interfaces (msg_defs/)
-if ! stamp_ok msgs "$MSGS_KEY" || [ ! -f "$VENV/share/fcp_gait_msgs/package.xml" ]; then
-  say "building msg_defs/ (fcp_gait_msgs) with cmake into .venv (about 20 s; log: build/logs/msg_defs.log)"
-  mkdir -p "$BUILD/msg_defs"
-  JOBS=$(nproc 2>/dev/null || echo 2)
+# build_interfaces NAME SOURCE: generate and compile one rosidl package into .venv
+build_interfaces() {
+  local name=$1 src=$2 jobs
+  jobs=$(nproc 2>/dev/null || echo 2)
+  mkdir -p "$BUILD/$name"
   (
-    cd "$BUILD/msg_defs"
+    cd "$BUILD/$name"
     export AMENT_PREFIX_PATH="$VENV" CMAKE_PREFIX_PATH="$VENV"
-    cmake "$ROOT/msg_defs" \
+    cmake "$src" \
       -DCMAKE_BUILD_TYPE=Release \
       -DCMAKE_PREFIX_PATH="$VENV" \
       -DCMAKE_INSTALL_PREFIX="$VENV" \
       -DPython3_EXECUTABLE="$PY" \
       -DBUILD_TESTING=OFF
-    make -j"$JOBS" install
-  ) >"$LOGS/msg_defs.log" 2>&1 || { tail -n 40 "$LOGS/msg_defs.log" >&2; die "building msg_defs/ failed (full log: build/logs/msg_defs.log)"; }
+    make -j"$jobs" install
+  ) >"$LOGS/$name.log" 2>&1 || { tail -n 40 "$LOGS/$name.log" >&2; die "building $name failed (full log: build/logs/$name.log)"; }
+}
+if ! stamp_ok msgs "$MSGS_KEY" || [ ! -f "$VENV/share/fcp_gait_msgs/package.xml" ] \
+   || [ ! -f "$VENV/share/tf2_msgs/package.xml" ]; then
+  # tf2_msgs (msg_defs/tf2_msgs, the vendored upstream TFMessage: no wheel has it) first
+  say "building msg_defs/ (tf2_msgs, fcp_gait_msgs) with cmake into .venv (about 30 s; logs: build/logs/tf2_msgs.log, msg_defs.log)"
+  build_interfaces tf2_msgs "$ROOT/msg_defs/tf2_msgs"
+  build_interfaces msg_defs "$ROOT/msg_defs"
   write_stamp msgs "$MSGS_KEY"
 fi
 
@@ -214,7 +223,7 @@ if ! stamp_ok project "$PROJ_KEY"; then
 fi
 
 # ------------------------------------------------------------------ check
-if ! "$PY" -c 'import rclpy, fcp_gait_msgs.msg, fcp_gait_ros' >"$LOGS/check.log" 2>&1; then
+if ! "$PY" -c 'import rclpy, fcp_gait_msgs.msg, tf2_msgs.msg, fcp_gait_ros' >"$LOGS/check.log" 2>&1; then
   cat "$LOGS/check.log" >&2
   rm -rf "$STAMPS"
   die "the installed environment does not import (stamps removed; run scripts/setup.sh again, or with --clean)"

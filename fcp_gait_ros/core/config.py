@@ -226,6 +226,9 @@ class SimConfig:
     neighbour_deadline_s: float = _positive()
     pose_publish_period_ticks: int = field(metadata={"min": 1})
     marker_publish_period_ticks: int = field(metadata={"min": 1})
+    tf_publish_period_ticks: int = field(metadata={"min": 1})
+    joint_state_publish_period_ticks: int = field(metadata={"min": 1})
+    imu_publish_period_ticks: int = field(metadata={"min": 1})
     perturbation: Perturbation
 
     @property

@@ -12,7 +12,9 @@ world and publishes tick k+1 (no polling timer).  A one-shot wall-clock timer ca
 the deadline; with ``--realtime`` another one holds a tick back until its wall time
 (never faster than real time).  Trunk poses (``/fcp/trunk_poses``, frame odom) and
 markers (``/fcp/markers``) go out every ``sim.pose_publish_period_ticks`` /
-``sim.marker_publish_period_ticks`` ticks.
+``sim.marker_publish_period_ticks`` ticks; the robot as ROS tools know it -- the URDF on
+``/robot_description`` and ``/tf_static`` (latched), ``/tf``, ``/joint_states`` and the head's
+IMU ``/fcp/head/imu`` every few ticks -- by :class:`fcp_gait_ros.ros.robot_state.RobotStatePublisher`.
 
 The first tick waits for a message on ``/fcp/simulator/start`` (the launcher sends it
 once every node is up and the scenario's t=0 command is in force) or, with
@@ -23,7 +25,8 @@ and exits 0.  Stopped early (SIGINT), it writes the partial summary with
 ``"interrupted": true``.
 
     fcp-sim --scenario flat [--duration S] [--run-dir DIR] [--realtime] [--progress]
-            [--layout NAME] [--seed N] [--gui] [--autostart] [--ros-args ...]
+            [--layout NAME] [--seed N] [--gui] [--autostart] [--snapshot-times T,T,...]
+            [--animation FPS] [--ros-args ...]
 """
 from __future__ import annotations
 
@@ -41,6 +44,7 @@ from fcp_gait_ros.ros import convert as cv
 from fcp_gait_ros.ros.common import (ReadyReporter, StopFlag, die_with_parent, fail, init_context,
                                      make_executor, shutdown, spin_until, split_ros_args)
 from fcp_gait_ros.ros.params import ParameterError, declare_config
+from fcp_gait_ros.ros.robot_state import RobotStatePublisher
 from fcp_gait_ros.ros.topics import (CLOCK, MARKERS, NAMESPACE, ODOM_FRAME, SIM_NODE, SIM_START, SIM_STATUS,
                                      TRUNK_POSES, leg_topic, qos)
 from fcp_gait_ros.core.frames import leg_name
@@ -57,7 +61,8 @@ class SimNode:
                  summary_path: Optional[Path] = None, layout: str = "processes",
                  realtime: bool = False, progress: bool = False, autostart: bool = False,
                  gui: bool = False, context=None, cli_args: Optional[list[str]] = None,
-                 tick_times: Optional[Path] = None, snapshot_times: Optional[list] = None):
+                 tick_times: Optional[Path] = None, snapshot_times: Optional[list] = None,
+                 animation_fps: Optional[float] = None):
         from rclpy.node import Node
         from geometry_msgs.msg import PoseArray
         from rosgraph_msgs.msg import Clock
@@ -84,7 +89,7 @@ class SimNode:
         self.total_ticks = ticks_for(duration_s if duration_s is not None else scenario.duration_s, self.dt)
         self.stamps = cv.StampMaker(self.dt)
         self.run = SimulationRun(cfg, scenario, gui=gui, snapshot_times_s=snapshot_times,
-                                 run_ticks=self.total_ticks)
+                                 run_ticks=self.total_ticks, animation_fps=animation_fps)
         self.legs = leg_ids(cfg.robot.segments)
         self.n_legs = len(self.legs)
         self.progress = Progress(self.total_ticks * self.dt) if progress else None
@@ -111,6 +116,9 @@ class SimNode:
         self.pub_poses = node.create_publisher(PoseArray, TRUNK_POSES, q)
         self.pub_markers = node.create_publisher(MarkerArray, MARKERS, q)
         self.pub_status = node.create_publisher(String, SIM_STATUS, q)
+        # /robot_description and /tf_static go out now (latched), /tf, /joint_states and
+        # the head's IMU every few ticks (ros/robot_state.py)
+        self.robot_state = RobotStatePublisher(node, self.run.sim, cfg, self.stamps.dt_ns)
         self._m_status = String()
         self.sub_commands = [
             node.create_subscription(LegCommand, leg_topic(seg, side, "command"), self._command_cb(j), q,
@@ -195,6 +203,7 @@ class SimNode:
             self._publish_poses(k)
         if k % sim.marker_publish_period_ticks == 0:
             self._publish_markers(k)
+        self.robot_state.on_tick(k)
         now = time.perf_counter()
         if self._t_end is not None:
             self._sim_time_s += now - self._t_end
@@ -404,6 +413,9 @@ def add_sim_arguments(parser) -> None:
                         help="write when each state went out and its command came back (fcp-bench)")
     parser.add_argument("--snapshot-times", type=parse_times, default=None, metavar="T,T,...",
                         help="render the world at these sim times [s] into RUN_DIR/snapshots.npz")
+    parser.add_argument("--animation", type=float, default=None, metavar="FPS",
+                        help="render frames of a moving picture at FPS per sim second into "
+                             "RUN_DIR/animation.npz (fcp-report RUN_DIR --animation encodes it)")
 
 
 def main(argv: Optional[list[str]] = None) -> int:
@@ -428,7 +440,8 @@ def main(argv: Optional[list[str]] = None) -> int:
             sim = SimNode(scenario, duration_s=args.duration, run_dir=args.run_dir, summary_path=args.summary,
                           layout=args.layout, realtime=args.realtime, progress=args.progress,
                           autostart=args.autostart, gui=args.gui, context=context,
-                          tick_times=args.tick_times, snapshot_times=args.snapshot_times)
+                          tick_times=args.tick_times, snapshot_times=args.snapshot_times,
+                          animation_fps=args.animation)
         except (ParameterError, ConfigError, OptionError, ValueError) as exc:
             return fail(PROG, str(exc))
         executor = make_executor(context)

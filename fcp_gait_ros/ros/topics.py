@@ -14,7 +14,8 @@ from fcp_gait_ros.core.lockstep import leg_ids
 __all__ = ["NAMESPACE", "SIM_NODE", "OPERATOR_NODE", "STEERING", "TELEOP", "CMD_VEL",
            "OPERATOR_STATUS", "CLOCK", "TRUNK_POSES", "MARKERS", "SIM_START", "SIM_STATUS",
            "READY", "QOS_DEPTH", "leg_topic", "leg_node_name", "leg_fqn", "parse_leg_name",
-           "NodeSpec", "graph_spec", "qos", "ready_qos", "ODOM_FRAME"]
+           "NodeSpec", "graph_spec", "qos", "ready_qos", "latched_qos", "ODOM_FRAME", "TF", "TF_STATIC",
+           "ROBOT_DESCRIPTION", "JOINT_STATES", "HEAD_IMU", "ROBOT_STATE_TOPICS"]
 
 NAMESPACE = "/fcp"
 SIM_NODE = "simulator"
@@ -31,6 +32,13 @@ MARKERS = "/fcp/markers"                # visualization_msgs/MarkerArray
 SIM_START = "/fcp/simulator/start"      # std_msgs/Empty, launcher -> simulator: first tick
 SIM_STATUS = "/fcp/simulator/status"    # std_msgs/String (JSON): waiting / running / finished
 READY = "/fcp/ready"                    # std_msgs/String, transient local: "a node's edges are matched"
+# the robot as ROS tools know it (docs/visualisation.md): simulator -> viewers, recorder
+TF = "/tf"                              # tf2_msgs/TFMessage: odom -> trunk_1, every moving joint
+TF_STATIC = "/tf_static"                # tf2_msgs/TFMessage, transient local: the fixed joints (tips)
+ROBOT_DESCRIPTION = "/robot_description"  # std_msgs/String, transient local: the URDF
+JOINT_STATES = "/joint_states"          # sensor_msgs/JointState: every moving joint
+HEAD_IMU = "/fcp/head/imu"              # sensor_msgs/Imu: the head trunk (frame trunk_1)
+ROBOT_STATE_TOPICS = (TF, TF_STATIC, ROBOT_DESCRIPTION, JOINT_STATES, HEAD_IMU)
 
 #: Keep-last depth of every topic.  In lockstep no publisher runs more than about two
 #: ticks ahead of a subscriber, so 10 never drops a message of the protocol.
@@ -108,6 +116,7 @@ def graph_spec(segments: int) -> dict[str, NodeSpec]:
             subs[STEERING] = 1
         spec[leg_fqn(i, s)] = NodeSpec(leg_fqn(i, s), "leg", subs, pubs)
     sim_pubs = {CLOCK: 1, TRUNK_POSES: 0, MARKERS: 0, SIM_STATUS: 0}
+    sim_pubs.update({topic: 0 for topic in ROBOT_STATE_TOPICS})
     sim_pubs.update({leg_topic(i, s, "state"): 1 for i, s in legs})
     sim_subs = {leg_topic(i, s, "command"): 1 for i, s in legs}
     sim_subs[SIM_START] = 0
@@ -134,5 +143,15 @@ def ready_qos(depth: int = 1):
     would keep only the last one)."""
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def latched_qos():
+    """/tf_static and /robot_description: reliable, keep last 1, transient local (a
+    viewer or recorder that joins later still receives the one message), as
+    robot_state_publisher offers them."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
