@@ -2,9 +2,10 @@
 ``tf2_msgs/TFMessage`` (``/tf``, ``/tf_static``), ``sensor_msgs/JointState``
 (``/joint_states``) and ``sensor_msgs/Imu`` (``/fcp/head/imu``).
 
-Why not message objects (measured here, rclpy 7.1.6, N = 10): building and publishing the
-TFMessage of the 79 moving frames as ``TransformStamped`` objects takes about 1 ms of
-Python, on the simulator's side of the lockstep; these encoders take about 0.03 ms.  Every
+Why not message objects (measured here, rclpy 7.1.6, N = 10): building the TFMessage of the
+79 moving frames as ``TransformStamped`` objects and serializing it took 11.6 ms of Python,
+on the simulator's side of the lockstep; reading the transforms and encoding them here takes
+0.043 ms.  Every
 message of one topic has the same frame names and array lengths, so its bytes have one
 fixed layout: the constant parts (string lengths and names, covariances, padding) are laid
 out once in a template, and each message writes only the stamps and the float64 values
