@@ -4,12 +4,19 @@
                [--duration S] [--realtime] [--summary FILE.json] [--run-dir DIR]
                [--gui] [--seed N] [--params FILE ...] [--param key:=value ...]
                [--domain-id ID] [--network] [--only ROLE[,ROLE]] [--record FILE.mcap]
+               [--foxglove [PORT]] [--animation [FPS]] [--snapshot-times T,T,...]
                [--quiet] [--ros-args -p key:=value ...]
 
 Layouts (docs/graph.md): ``processes`` (default) one OS process per node: the
 simulator, the operator and the 2N leg nodes; ``single-process`` the same nodes in
 this process under one EventsExecutor; ``direct`` no ROS at all (DirectLoop).  The three
 give the same ``trajectory_sha256`` for the same scenario and parameters.
+
+``--foxglove [PORT]`` serves the running graph's viewer topics (TF, the URDF, markers, ...)
+over the Foxglove WebSocket protocol on ws://localhost:PORT (default 8765; all interfaces
+with ``--network``); ``--animation [FPS]`` has the simulator render frames of a moving
+picture (default 5 per sim second) into RUN_DIR/animation.npz, which ``fcp-report RUN_DIR
+--animation`` encodes (docs/visualisation.md).
 
 Everything is validated before anything starts (exit 2 with one line naming the
 problem).  The run folder (default ``runs/<scenario>-<timestamp>/``) receives each
@@ -33,6 +40,9 @@ PROG = "fcp-launch"
 LAYOUTS = ("processes", "single-process", "direct")
 ROLES = ("sim", "operator", "legs")
 EXIT_OK, EXIT_FAIL, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+#: defaults of --foxglove and --animation (launch/foxglove.py DEFAULT_PORT, sim/animation.py
+#: DEFAULT_FPS; not imported here: the parser must not load foxglove or pybullet)
+FOXGLOVE_PORT, ANIMATION_FPS = 8765, 5.0
 
 
 class _UsageError(Exception):
@@ -103,6 +113,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--snapshot-times", type=parse_times, default=None, metavar="T,T,...",
                    help="the simulator renders the world at these sim times [s] into "
                         "RUN_DIR/snapshots.npz (fcp-report RUN_DIR makes snapshots.png of them)")
+    p.add_argument("--foxglove", nargs="?", type=int, const=FOXGLOVE_PORT, default=None, metavar="PORT",
+                   help=f"serve the graph's topics live to Foxglove over WebSocket on PORT (default "
+                        f"{FOXGLOVE_PORT}; 0: a free port), on localhost unless --network (ROS layouts)")
+    p.add_argument("--animation", nargs="?", type=float, const=ANIMATION_FPS, default=None, metavar="FPS",
+                   help=f"the simulator renders a moving picture of the run, FPS frames per sim second "
+                        f"(default {ANIMATION_FPS:g}), into RUN_DIR/animation.npz (fcp-report RUN_DIR "
+                        "--animation makes animation.gif of it)")
     p.add_argument("--tick-times", type=Path, default=None, metavar="FILE.npz",
                    help="benchmark instrumentation (fcp-bench): when the simulator published each leg's "
                         "state and received its command, per tick")
@@ -206,6 +223,15 @@ def main(argv: Optional[list[str]] = None) -> int:
             raise OptionError("--only needs --layout processes")
         if args.record is not None and args.layout == "direct":
             raise OptionError("--record needs a ROS layout (processes or single-process)")
+        if args.foxglove is not None:
+            if args.layout == "direct":
+                raise OptionError("--foxglove needs a ROS layout (processes or single-process): "
+                                  "the direct layout has no topics")
+            if not 0 <= args.foxglove <= 65535:
+                raise OptionError(f"--foxglove: port must be in 0..65535, got {args.foxglove}")
+        if args.animation is not None and not 0 < args.animation <= 1.0 / cfg.sim.control_dt_s:
+            raise OptionError(f"--animation: frames per second must be in (0, {1.0 / cfg.sim.control_dt_s:g}] "
+                              f"(one per control tick at most), got {args.animation:g}")
         if args.domain_id is not None and not 0 <= args.domain_id <= 232:
             raise OptionError(f"--domain-id must be in 0..232, got {args.domain_id}")
         if args.startup_timeout <= 0:
@@ -231,7 +257,8 @@ def main(argv: Optional[list[str]] = None) -> int:
         from fcp_gait_ros.launch.direct import run_direct
         summary = run_direct(cfg, scenario, ticks, run_dir=run_dir, summary_path=args.summary,
                              progress=not args.quiet, realtime=args.realtime, gui=args.gui, stop=stop,
-                             stream=out, tick_times=args.tick_times, snapshot_times=args.snapshot_times)
+                             stream=out, tick_times=args.tick_times, snapshot_times=args.snapshot_times,
+                             animation_fps=args.animation)
         _final_line(summary, run_dir, err)
         return EXIT_INTERRUPTED if summary.get("interrupted") else EXIT_OK
 
@@ -280,6 +307,7 @@ class _Run:
         self.sup = None
         self.sim_node = None
         self.executor = None
+        self.foxglove = None
 
     def say(self, text: str) -> None:
         if not self.args.quiet:
@@ -310,6 +338,8 @@ class _Run:
             out += ["--tick-times", str(a.tick_times)]
         if a.snapshot_times:
             out += ["--snapshot-times", ",".join(repr(t) for t in a.snapshot_times)]
+        if a.animation is not None:
+            out += ["--animation", repr(a.animation)]
         return out
 
     def _record_meta(self, layout: str, cli: bool):
@@ -359,6 +389,17 @@ class _Run:
                                     out=self.out)
         self.executor = ex = make_executor(self.context)
         ex.add_node(sup.node)
+        if a.foxglove is not None:
+            from fcp_gait_ros.launch.foxglove import bridge_or_error
+            self.foxglove, problem = bridge_or_error(self.context, a.foxglove, a.network)
+            if problem:
+                self.error(problem)
+                self._stop_children()
+                return EXIT_FAIL
+            ex.add_node(self.foxglove.node)
+            # always said (also with --quiet): the one thing a user needs to connect
+            print(f"{PROG}: Foxglove: open connection {self.foxglove.url} "
+                  f"(layout docs/foxglove/fcp_gait.json)", file=self.err, flush=True)
         for n in self.nodes:
             ex.add_node(n)
         last_poll = 0.0
@@ -419,7 +460,7 @@ class _Run:
         self.sim_node = SimNode(self.scenario, duration_s=self.ticks * self.cfg.sim.control_dt_s,
                                 run_dir=self.run_dir, layout="single-process", realtime=a.realtime,
                                 gui=a.gui, context=self.context, cli_args=ros_args, tick_times=a.tick_times,
-                                snapshot_times=a.snapshot_times)
+                                snapshot_times=a.snapshot_times, animation_fps=a.animation)
         self._owned = [self.sim_node, OperatorNode(context=self.context, cli_args=ros_args)]
         for seg, side in leg_ids(self.cfg.robot.segments):
             self._owned.append(LegNode(f"{side.value}{seg}", context=self.context, cli_args=ros_args))
@@ -492,6 +533,8 @@ class _Run:
                 rec.destroy_node()
             if self.sup is not None:
                 self.sup.destroy()
+            if self.foxglove is not None:
+                self.foxglove.close()
         finally:
             if self.context is not None and self.context.ok():
                 self.context.try_shutdown()

@@ -20,13 +20,13 @@ __all__ = ["run_direct"]
 def run_direct(cfg, scenario, ticks: int, *, run_dir: Optional[Path], summary_path: Optional[Path] = None,
                progress: bool = True, realtime: bool = False, gui: bool = False,
                stop=None, stream=None, tick_times: Optional[Path] = None,
-               snapshot_times: Optional[list] = None) -> dict:
+               snapshot_times: Optional[list] = None, animation_fps: Optional[float] = None) -> dict:
     """Run ``ticks`` control ticks; write summary.json/history.npz; return the summary."""
     bar = Progress(ticks * cfg.sim.control_dt_s, stream=stream) if progress else None
     hooks = [] if tick_times is None else [_instrument(ticks, tick_times)]
     result = run_scenario(cfg, scenario, ticks=ticks, hooks=hooks, progress=bar, stop=stop,
                           realtime=realtime, gui=gui, snapshot_times=snapshot_times,
-                          run_dir=run_dir, summary_path=summary_path)
+                          run_dir=run_dir, summary_path=summary_path, animation_fps=animation_fps)
     return result.summary
 
 

@@ -4,6 +4,7 @@
 
     fcp-report RUN_DIR|HISTORY.npz|BAG.mcap [--out DIR] [--gait-window T0:T1] [--title TEXT]
                [--snapshots] [--scenario NAME|FILE] [--times T,T,...] [--dpi N]
+               [--animation] [--animation-speed X] [--animation-window T0:T1] [--animation-format gif|mp4]
     fcp-report --results [--duration S] [--layout direct|processes] [--jobs J]
                [--scenarios flat,turn,...] [--rough-seeds 1,2,3,4,5] [--runs-dir DIR]
                [--docs DIR] [--no-snapshots] [--config FILE]
@@ -14,7 +15,9 @@ run folder, or the folder of the bag / history file) and prints their paths; and
 ``snapshots.png`` when the run folder holds ``snapshots.npz`` (frames the simulator
 rendered during the run, ``fcp-launch --snapshot-times``) or with ``--snapshots``,
 rendered from a direct re-run of the run's scenario (``--scenario`` overrides it;
-``--times`` chooses the frames).  The second runs
+``--times`` chooses the frames); and ``animation.gif`` when the run folder holds
+``animation.npz`` (``fcp-launch --animation``) or with ``--animation``, then rendered by a
+direct re-run (fcp_gait_ros.report.animation).  The second runs
 every shipped scenario and writes ``docs/results.md`` (fcp_gait_ros.report.results).
 
 Errors are one line on stderr (``fcp-report: error: ...``), exit code 1 (2 for a usage
@@ -33,6 +36,7 @@ from pathlib import Path
 from typing import Optional, Sequence
 
 
+from fcp_gait_ros.report.animation import make_animation
 from fcp_gait_ros.report.errors import ReportError
 from fcp_gait_ros.report.run_figures import GAIT_WINDOW_S, PROG, REPO, make_figures
 
@@ -92,6 +96,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--times", type=parse_times, metavar="T,T,...",
                    help="sim times of the snapshots [s] (default: 6 from 0 to the end)")
     p.add_argument("--dpi", type=int, help="resolution of the PNG files (default 90)")
+    a = p.add_argument_group("moving picture (animation.gif)")
+    a.add_argument("--animation", action="store_true",
+                   help="also animation.gif: from RUN_DIR/animation.npz (fcp-launch --animation), else "
+                        "rendered by a direct re-run of the run's scenario")
+    a.add_argument("--animation-speed", type=_positive, default=1.0, metavar="X",
+                   help="play X times faster than real time (default 1)")
+    a.add_argument("--animation-window", type=_parse_window, metavar="T0:T1",
+                   help="only the frames between these sim times [s]")
+    a.add_argument("--animation-format", choices=("gif", "mp4"), default="gif",
+                   help="gif (Pillow; default) or mp4 (needs ffmpeg on PATH)")
     p.add_argument("--config", metavar="FILE", help="parameter file for runs (default: the shipped one)")
     p.add_argument("--params", action="append", default=[], metavar="FILE",
                    help="parameter overlay laid over --config, as fcp-launch --params "
@@ -158,6 +172,11 @@ def _results(args, argv: Sequence[str]) -> int:
     return 0
 
 
+def _has_animation(source: str) -> bool:
+    src = Path(source)
+    return ((src if src.is_dir() else src.parent) / "animation.npz").is_file()
+
+
 def cfg_source(path: Optional[str]) -> str:
     from fcp_gait_ros.core.config import default_config_path
     p = Path(path) if path else default_config_path()
@@ -186,6 +205,15 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                                overlays=args.params)
         for f in written:
             print(f)
+        if args.animation or _has_animation(args.input):
+            anim = make_animation(args.input, args.out, speed=args.animation_speed,
+                                  window=args.animation_window, fmt=args.animation_format,
+                                  scenario=args.scenario, config_path=args.config, overlays=args.params,
+                                  title=args.title, progress=True,
+                                  warn=lambda text: sys.stderr.write(f"{PROG}: warning: {text}\n"))
+            sys.stderr.write(f"{PROG}: {anim.path}: {anim.frames} frames of {anim.size[0]} x {anim.size[1]}, "
+                             f"{anim.frame_ms} ms each, {anim.path.stat().st_size / 1e6:.2f} MB\n")
+            print(anim.path)
         return 0
     except ReportError as err:
         sys.stderr.write(f"{PROG}: error: {err}\n")

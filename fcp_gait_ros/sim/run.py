@@ -20,6 +20,7 @@ from fcp_gait_ros.core.messages import Command, LegCommand, LegState
 from fcp_gait_ros.core.metrics import RunMetrics
 from fcp_gait_ros.core.options import ticks_for
 from fcp_gait_ros.core.scenario import Scenario, StairsTerrain
+from fcp_gait_ros.sim.animation import AnimationObserver, write_frames
 from fcp_gait_ros.sim.camera import SnapshotObserver, snapshot_ticks
 from fcp_gait_ros.sim.physics import Simulation
 from fcp_gait_ros.sim.progress import Progress
@@ -45,7 +46,8 @@ class SimulationRun:
     """
 
     def __init__(self, cfg, scenario: Scenario, gui: bool = False, keep_history: bool = True,
-                 snapshot_times_s: Optional[Sequence[float]] = None, run_ticks: Optional[int] = None):
+                 snapshot_times_s: Optional[Sequence[float]] = None, run_ticks: Optional[int] = None,
+                 animation_fps: Optional[float] = None):
         self.cfg, self.scenario = cfg, scenario
         self.sim = Simulation(cfg, scenario, gui=gui)
         dt = cfg.sim.control_dt_s
@@ -54,6 +56,8 @@ class SimulationRun:
             last = run_ticks if run_ticks is not None else ticks_for(scenario.duration_s, dt)
             self.snapshots = SnapshotObserver(self.sim, snapshot_ticks(snapshot_times_s, dt, last), dt,
                                               terrain=scenario.terrain)
+        # frames of a moving picture, every 1/animation_fps s of sim time (sim/animation.py)
+        self.animation = AnimationObserver(self.sim, animation_fps, dt) if animation_fps else None
         self.metrics = RunMetrics(cfg.robot.segments, dt, cfg.gait.relay_offset_radius_m,
                                   deadlock_ticks=int(DEADLOCK_S / dt),
                                   phases=[(c.t, c.command) for c in scenario.commands])
@@ -85,6 +89,8 @@ class SimulationRun:
             self.trunk_xy.append(poses[:, :3].copy())
         if self.snapshots is not None:
             self.snapshots(sim.tick, None, commands)
+        if self.animation is not None:
+            self.animation(sim.tick, None, commands)
         if sim.tick % FALL_CHECK_PERIOD_TICKS == 0:
             self._track_on_top(poses)
             if self.fallen_reason is None:
@@ -196,6 +202,11 @@ class SimulationRun:
                             images=np.stack([img for _, img in frames]))
         return True
 
+    def write_animation(self, path: Path) -> bool:
+        """The frames of the moving picture (``animation_fps``), if any, as an .npz that
+        ``fcp-report RUN_DIR --animation`` encodes (sim/animation.py); False when there are none."""
+        return self.animation is not None and write_frames(path, self.animation)
+
     def close(self) -> None:
         self.sim.close()
 
@@ -230,14 +241,14 @@ class RunResult:
 @contextmanager
 def scenario_loop(cfg, scenario: Scenario, *, schedule: Optional[Sequence[tuple[int, Command]]] = None,
                   observers: Sequence[TickObserver] = (), gui: bool = False, keep_history: bool = True,
-                  snapshot_times: Optional[Sequence[float]] = None,
-                  run_ticks: Optional[int] = None) -> Iterator[tuple[SimulationRun, DirectLoop]]:
+                  snapshot_times: Optional[Sequence[float]] = None, run_ticks: Optional[int] = None,
+                  animation_fps: Optional[float] = None) -> Iterator[tuple[SimulationRun, DirectLoop]]:
     """The (run, loop) pair :func:`run_scenario` steps, for a caller that must step it
     tick by tick itself (the benchmark's profile); closed on exit."""
     dt = cfg.sim.control_dt_s
     schedule = scenario_schedule(scenario, dt) if schedule is None else list(schedule)
     run = SimulationRun(cfg, scenario, gui=gui, keep_history=keep_history,
-                        snapshot_times_s=snapshot_times, run_ticks=run_ticks)
+                        snapshot_times_s=snapshot_times, run_ticks=run_ticks, animation_fps=animation_fps)
     try:
         yield run, DirectLoop(cfg, run, schedule, observers=list(observers))
     finally:
@@ -250,7 +261,8 @@ def run_scenario(cfg, scenario: Scenario, *, ticks: Optional[int] = None,
                  progress: Optional[Progress] = None, stop: Optional[StopFlag] = None,
                  realtime: bool = False, gui: bool = False, keep_history: bool = True,
                  snapshot_times: Optional[Sequence[float]] = None, layout: str = "direct",
-                 run_dir: Optional[Path] = None, summary_path: Optional[Path] = None) -> RunResult:
+                 run_dir: Optional[Path] = None, summary_path: Optional[Path] = None,
+                 animation_fps: Optional[float] = None) -> RunResult:
     """Run ``scenario`` in one process: the 2N controllers and the operator called directly
     (:class:`~fcp_gait_ros.core.lockstep.DirectLoop`, the tick semantics of every layout)
     on a :class:`SimulationRun`.  The one way to run a scenario without ROS: the launcher's
@@ -262,13 +274,15 @@ def run_scenario(cfg, scenario: Scenario, *, ticks: Optional[int] = None,
     ``observer(tick, states, commands)`` every tick; ``hooks``: called once as
     ``hook(run, loop)`` before the first tick (see RunHook); ``progress``: updated every 10 ticks;
     ``stop``: an object whose ``stopped`` ends the run early (``interrupted``);
-    ``realtime``: never faster than the wall clock.  With ``run_dir`` / ``summary_path``
-    the summary (and history, snapshots) are written there.
+    ``realtime``: never faster than the wall clock; ``animation_fps``: render frames of a
+    moving picture at this rate of sim time (``run.animation``).  With ``run_dir`` /
+    ``summary_path`` the summary (and history, snapshots, animation) are written there.
     """
     dt = cfg.sim.control_dt_s
     ticks = ticks_for(scenario.duration_s, dt) if ticks is None else int(ticks)
     with scenario_loop(cfg, scenario, schedule=schedule, observers=observers, gui=gui,
-                       keep_history=keep_history, snapshot_times=snapshot_times, run_ticks=ticks) as (run, loop):
+                       keep_history=keep_history, snapshot_times=snapshot_times, run_ticks=ticks,
+                       animation_fps=animation_fps) as (run, loop):
         finishers = [f for f in (hook(run, loop) for hook in hooks) if f is not None]
         x0 = float(run.sim.trunk_poses()[0, 0])
         if progress is not None:
@@ -303,7 +317,8 @@ def run_scenario(cfg, scenario: Scenario, *, ticks: Optional[int] = None,
 
 
 def write_run_outputs(run, summary: dict, run_dir: Optional[Path], summary_path: Optional[Path] = None) -> None:
-    """summary.json and history.npz into the run folder (and the summary to ``summary_path``)."""
+    """summary.json and history.npz (and the rendered snapshots and animation frames, if
+    any) into the run folder; the summary also to ``summary_path``."""
     text = json.dumps(summary, indent=2) + "\n"
     if run_dir is not None:
         run_dir = Path(run_dir)
@@ -311,6 +326,7 @@ def write_run_outputs(run, summary: dict, run_dir: Optional[Path], summary_path:
         (run_dir / "summary.json").write_text(text)
         run.write_history(run_dir / "history.npz")
         run.write_snapshots(run_dir / "snapshots.npz")
+        run.write_animation(run_dir / "animation.npz")
     if summary_path is not None:
         summary_path = Path(summary_path)
         summary_path.parent.mkdir(parents=True, exist_ok=True)
