@@ -189,7 +189,7 @@ def _rerun(source, window, fps, scenario, config_path, overlays, progress):
     cfg = load_config(config_path, overlays=overlays)
     dt = cfg.sim.control_dt_s
     end = window[1] if window is not None else (data.duration_s or scen.duration_s)
-    ticks = max(1, int(round(end / dt)) + 1)
+    ticks = max(1, int(round(end / dt)))
     sys.stderr.write(f"{PROG}: no animation.npz: re-running {scen.name} (direct layout) to {end:g} s "
                      "for the animation\n")
     result = run_scenario(cfg, scen, ticks=ticks, keep_history=False, animation_fps=fps,

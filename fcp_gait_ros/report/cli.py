@@ -211,8 +211,12 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                                   scenario=args.scenario, config_path=args.config, overlays=args.params,
                                   title=args.title, progress=True,
                                   warn=lambda text: sys.stderr.write(f"{PROG}: warning: {text}\n"))
+            how = ""
+            if anim.rerun:
+                how = {True: " (re-run: the same trajectory as the recorded run)",
+                       False: " (re-run: NOT the recorded run's trajectory)"}.get(anim.matches_recorded, " (re-run)")
             sys.stderr.write(f"{PROG}: {anim.path}: {anim.frames} frames of {anim.size[0]} x {anim.size[1]}, "
-                             f"{anim.frame_ms} ms each, {anim.path.stat().st_size / 1e6:.2f} MB\n")
+                             f"{anim.frame_ms} ms each, {anim.path.stat().st_size / 1e6:.2f} MB{how}\n")
             print(anim.path)
         return 0
     except ReportError as err:
