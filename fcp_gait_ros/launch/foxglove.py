@@ -27,7 +27,7 @@ from foxglove.websocket import Capability
 from fcp_gait_ros.bag.schema import message_definition
 from fcp_gait_ros.ros.topics import (CLOCK, HEAD_IMU, JOINT_STATES, MARKERS, NAMESPACE, OPERATOR_STATUS,
                                      ROBOT_DESCRIPTION, SIM_STATUS, STEERING, TELEOP, TF, TF_STATIC,
-                                     TRUNK_POSES, latched_qos, qos)
+                                     TRUNK_POSES, ODOM_FRAME, latched_qos, qos)
 
 __all__ = ["FoxgloveBridge", "BRIDGED_TOPICS", "LATCHED_TOPICS", "DEFAULT_PORT"]
 
@@ -146,3 +146,50 @@ def bridge_or_error(context, port: int, network: bool) -> tuple[Optional[Foxglov
         return FoxgloveBridge(context, port, "0.0.0.0" if network else "127.0.0.1"), None
     except Exception as exc:   # noqa: BLE001 - e.g. the port is taken: one line, not a traceback
         return None, f"--foxglove {port}: the Foxglove server did not start: {' '.join(str(exc).split())}"
+
+
+# --------------------------------------------------------------------------- the layout
+
+def layout():
+    """The shipped Foxglove layout (docs/foxglove/fcp_gait.json): the 3D panel on ``odom``
+    following the head trunk, with the robot model (the URDF of ``/robot_description``,
+    moved by ``/tf``) and the markers (contact points in green); a plot of the head's
+    heading (yaw of the head IMU's orientation, degrees); the steering command of the first
+    legs over time and the operator's status (the command in force)."""
+    import foxglove.layouts as fl
+    three_d = fl.ThreeDeePanel(
+        title="robot (odom)",
+        config=fl.ThreeDeeConfig(
+            fixed_frame=ODOM_FRAME, follow_tf="trunk_1", follow_mode="follow-position",
+            camera_state=fl.ThreeDeeCameraState(distance=6.0, perspective=True, phi=55.0, theta_offset=-35.0,
+                                                target_offset=(0.0, 0.0, 0.0), fovy=45.0, near=0.01, far=500.0),
+            topics={ROBOT_DESCRIPTION: fl.BaseRendererUrdfTopicSettings(visible=True, control_mode="transforms"),
+                    MARKERS: fl.BaseRendererRosMarkerTopicSettings(visible=True),
+                    TRUNK_POSES: fl.BaseRendererPosesTopicSettings(visible=False)}))
+    heading = fl.PlotPanel(
+        title="head heading [deg]",
+        config=fl.PlotConfig(paths=[fl.PlotSeries(value=f"{HEAD_IMU}.orientation.@rpy.yaw.@degrees",
+                                                  label="head heading (IMU yaw)", enabled=True)],
+                             show_legend=True, x_axis_val="timestamp"))
+    steering = fl.StateTransitionsPanel(
+        title="commands",
+        config=fl.StateTransitionsConfig(paths=[
+            fl.StateTransitionsSeries(value=f"{STEERING}.command", label="steering command (first legs)"),
+            fl.StateTransitionsSeries(value=f"{STEERING}.allocation", label="allocation mode")]))
+    status = fl.RawMessagesPanel(title="operator status", config=fl.RawMessagesConfig(topic_path=f"{OPERATOR_STATUS}.data"))
+    right = fl.SplitContainer(direction="column", items=[
+        fl.SplitItem(proportion=1, content=heading), fl.SplitItem(proportion=1, content=steering),
+        fl.SplitItem(proportion=1, content=status)])
+    return fl.Layout(content=fl.SplitContainer(direction="row", items=[
+        fl.SplitItem(proportion=2, content=three_d), fl.SplitItem(proportion=1, content=right)]))
+
+
+def layout_json() -> str:
+    """The layout as the JSON text of docs/foxglove/fcp_gait.json (indented, newline-terminated)."""
+    import json
+    return json.dumps(json.loads(layout().to_json()), indent=2, sort_keys=True) + "\n"
+
+
+if __name__ == "__main__":   # python -m fcp_gait_ros.launch.foxglove > docs/foxglove/fcp_gait.json
+    import sys
+    sys.stdout.write(layout_json())
