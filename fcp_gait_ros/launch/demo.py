@@ -5,7 +5,8 @@
 runs the ``turn`` and ``stairs`` scenarios with the whole node graph (default layout:
 one process per node), records each run as an MCAP bag, writes the figures of each run
 (first legs' contact points, gait diagram, trunk paths; snapshots of the stairs climb)
-and prints one summary table.  Everything lands in runs/demo-<time>/.  ``--quick``
+and a moving picture of each run (animation.gif, its frames rendered by the simulator
+during the run), and prints one summary table.  Everything lands in runs/demo-<time>/.  ``--quick``
 shortens both runs (for a first look, or a slow machine).  Both use the shipped
 configuration, config/fcp_gait.yaml (measured: docs/results.md).
 """
@@ -24,6 +25,8 @@ __all__ = ["main"]
 
 #: (scenario, sim seconds of the full demo, of --quick)
 RUNS = (("turn", 60.0, 20.0), ("stairs", 120.0, 30.0))
+#: frames per sim second of the runs' moving pictures, and how much faster they play
+ANIMATION_FPS, ANIMATION_SPEED = 2.5, 4.0
 
 #: Columns of the summary table: (header, summary key or phase extractor, format)
 COLUMNS = (("scenario", "scenario", "{}"), ("layout", "layout", "{}"),
@@ -86,11 +89,13 @@ def main(argv: list[str] | None = None) -> int:
             cmd.append("--gui")
         if scenario == "stairs":                        # Fig. 12: rendered by the simulator itself
             cmd += ["--snapshot-times", ",".join(f"{t:g}" for t in climb_times(duration))]
+        cmd += ["--animation", f"{ANIMATION_FPS:g}"]   # the frames of animation.gif, also by the simulator
         if _run(cmd) != 0:
             failed.append(scenario)
             continue
         summaries.append(json.loads((run_dir / "summary.json").read_text()))
-        _run([_python(), "-m", "fcp_gait_ros.report", str(run_dir)])   # snapshots.png from snapshots.npz
+        # snapshots.png from snapshots.npz, animation.gif from animation.npz
+        _run([_python(), "-m", "fcp_gait_ros.report", str(run_dir), "--animation-speed", f"{ANIMATION_SPEED:g}"])
     print(f"\nFCP demo ({time.perf_counter() - start:.0f} s wall), runs and figures in {out}/\n")
     print(summary_table(summaries))
     if failed:
