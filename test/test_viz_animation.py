@@ -87,3 +87,14 @@ def test_bad_animation_rate_is_a_usage_error(tmp_path, capsys):
     assert launch_cli.main(["--layout", "direct", "--duration", "0.1", "--run-dir", str(tmp_path / "r"),
                             "--foxglove"]) == 2
     assert "--foxglove needs a ROS layout" in capsys.readouterr().err
+
+
+def test_mp4_without_ffmpeg_is_a_clear_error(monkeypatch, tmp_path):
+    from fcp_gait_ros.report import animation
+    from fcp_gait_ros.report.errors import ReportError
+    monkeypatch.setattr(animation.shutil, "which", lambda name: None)
+    frame = np.zeros((FRAME_HEIGHT, FRAME_WIDTH, 3), dtype=np.uint8)
+    with pytest.raises(ReportError, match="ffmpeg"):
+        animation.encode_mp4([0.0], [frame], tmp_path / "a.mp4", fps=5.0)
+    with pytest.raises(ReportError, match="speed"):
+        frame_plan(3, 5.0, 0.0)
