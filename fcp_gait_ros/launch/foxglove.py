@@ -17,14 +17,17 @@ server listens on 127.0.0.1 unless ``--network`` (then 0.0.0.0).
 """
 from __future__ import annotations
 
+import json
 import struct
 import threading
 from typing import Optional
 
 import foxglove
+import foxglove.layouts as fl
 from foxglove.websocket import Capability
+from rclpy.node import Node
 
-from fcp_gait_ros.bag.schema import message_definition
+from fcp_gait_ros.bag.schema import get_message_class, message_definition
 from fcp_gait_ros.ros.topics import (CLOCK, HEAD_IMU, JOINT_STATES, MARKERS, NAMESPACE, OPERATOR_STATUS,
                                      ROBOT_DESCRIPTION, SIM_STATUS, STEERING, TELEOP, TF, TF_STATIC,
                                      TRUNK_POSES, ODOM_FRAME, latched_qos, qos)
@@ -79,8 +82,6 @@ class FoxgloveBridge:
     """The bridge node and its WebSocket server; :meth:`close` stops both."""
 
     def __init__(self, context, port: int = DEFAULT_PORT, host: str = "127.0.0.1"):
-        from rclpy.node import Node
-        from fcp_gait_ros.bag.schema import get_message_class
         self.node = node = Node("foxglove_bridge", namespace=NAMESPACE, context=context,
                                 start_parameter_services=False)
         self.fox = foxglove.Context()
@@ -156,7 +157,6 @@ def layout():
     moved by ``/tf``) and the markers (contact points in green); a plot of the head's
     heading (yaw of the head IMU's orientation, degrees); the steering command of the first
     legs over time and the operator's status (the command in force)."""
-    import foxglove.layouts as fl
     three_d = fl.ThreeDeePanel(
         title="robot (odom)",
         config=fl.ThreeDeeConfig(
@@ -186,7 +186,6 @@ def layout():
 
 def layout_json() -> str:
     """The layout as the JSON text of docs/foxglove/fcp_gait.json (indented, newline-terminated)."""
-    import json
     return json.dumps(json.loads(layout().to_json()), indent=2, sort_keys=True) + "\n"
 
 

@@ -18,6 +18,10 @@ message and no leg node reads them.
 """
 from __future__ import annotations
 
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import String
+from tf2_msgs.msg import TFMessage
+
 from fcp_gait_ros.ros.robot_msgs import ImuEncoder, JointStateEncoder, TfEncoder
 from fcp_gait_ros.ros.topics import (HEAD_IMU, JOINT_STATES, ROBOT_DESCRIPTION, TF, TF_STATIC, latched_qos,
                                      qos)
@@ -32,9 +36,6 @@ class RobotStatePublisher:
     """Publishers of the robot-state topics of one simulator node; see the module docstring."""
 
     def __init__(self, node, sim, cfg, stamp_dt_ns: int):
-        from sensor_msgs.msg import Imu, JointState
-        from std_msgs.msg import String
-        from tf2_msgs.msg import TFMessage
         self.sim, self.dt_ns = sim, stamp_dt_ns
         s = cfg.sim
         self.periods = (s.tf_publish_period_ticks, s.joint_state_publish_period_ticks, s.imu_publish_period_ticks)

@@ -19,6 +19,7 @@ changes it: a run with an animation gives the same trajectory as one without
 from __future__ import annotations
 
 import zlib
+from dataclasses import replace
 from pathlib import Path
 from typing import Optional
 
@@ -75,9 +76,7 @@ class AnimationObserver:
         poses = self.sim.trunk_poses()[:, :3]
         cam = self.camera
         if cam.follow:                          # follow the body's height too (stairs)
-            cam = Camera(target=(0.0, 0.0, float(poses[:, 2].mean())), distance=cam.distance,
-                         yaw_deg=cam.yaw_deg, pitch_deg=cam.pitch_deg, fov_deg=cam.fov_deg,
-                         width=cam.width, height=cam.height, follow=True)
+            cam = replace(cam, target=(0.0, 0.0, float(poses[:, 2].mean())))
         image = render(self.sim.client, cam, poses)
         self.frames.append((round(tick * self.dt, 3), zlib.compress(image.tobytes(), 1)))
 
