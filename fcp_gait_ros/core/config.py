@@ -245,6 +245,9 @@ class SimConfig:
     neighbour_deadline_s: Annotated[Positive, doc("wall-clock wait of a leg node for its neighbours' messages [s]")]
     pose_publish_period_ticks: Annotated[Integer, Field(ge=1), doc("trunk poses are published every this many ticks")]
     marker_publish_period_ticks: Annotated[Integer, Field(ge=1), doc("markers are published every this many ticks")]
+    tf_publish_period_ticks: Annotated[Integer, Field(ge=1), doc("/tf is published every this many ticks")]
+    joint_state_publish_period_ticks: Annotated[Integer, Field(ge=1), doc("/joint_states is published every this many ticks")]
+    imu_publish_period_ticks: Annotated[Integer, Field(ge=1), doc("the head's Imu is published every this many ticks")]
     perturbation: Perturbation
 
     @property
