@@ -57,7 +57,7 @@ def run_one(name: str, seed: int) -> dict:
     return summary
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def ensemble(name: str, count: int) -> tuple[dict, ...]:
     """Runs of ``name`` from seeds 1..count (+ FCP_TEST_SEED_OFFSET), in parallel; computed
     once per test session."""

@@ -48,9 +48,10 @@ def cpu_info() -> dict:
 
 def environment() -> dict:
     """What a trajectory depends on besides the code: interpreter, wheels, CPU."""
+    from importlib import metadata
+
     import numpy
     import pybullet
-    from importlib import metadata
     cpu = cpu_info()
     return {"python": platform.python_version(), "numpy": numpy.__version__,
             "pybullet": metadata.version("pybullet") if hasattr(metadata, "version") else pybullet.__version__,

@@ -23,9 +23,9 @@ import sys
 import tempfile
 import threading
 import time
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import IO, Iterable, Mapping, Sequence
-
+from typing import IO
 
 #: fcp-launch arguments for runs whose tests need every tick in lockstep (deadline_misses
 #: 0: bit-identical layouts, bags that resim EQUAL).  The 1 s wall-clock deadlines of
@@ -95,7 +95,7 @@ def isolate_environment(environ: dict[str, str] | None = None) -> dict[str, str]
 # --------------------------------------------------------------------------- processes
 
 #: Every process any ProcessManager of this interpreter started, in start order.
-STARTED: list["RosProcess"] = []
+STARTED: list[RosProcess] = []
 
 
 class RosProcess:

@@ -10,7 +10,6 @@
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 import textwrap
@@ -18,9 +17,17 @@ from pathlib import Path
 
 import pytest
 
-from fcp_gait_ros.bag import (Attachment, BagOpenError, BagReader, BagWriteError, BagWriter,
-                              CorruptBagError, MissingTypesError, NotMcapError,
-                              TruncatedBagError, recover)
+from fcp_gait_ros.bag import (
+    Attachment,
+    BagOpenError,
+    BagReader,
+    BagWriter,
+    CorruptBagError,
+    MissingTypesError,
+    NotMcapError,
+    TruncatedBagError,
+    recover,
+)
 from fcp_gait_ros.bag.errors import BagNotFoundError
 from fcp_gait_ros.bag.writer import METADATA_NAME
 
@@ -130,7 +137,7 @@ def test_rosbags_anyreader_decodes_every_message(bag, messages):
         assert counts == expected
         decoded: dict[str, int] = {}
         last_x = -1.0
-        for conn, timestamp, raw in reader.messages():
+        for conn, _timestamp, raw in reader.messages():
             msg = reader.deserialize(raw, conn.msgtype)
             decoded[conn.topic] = decoded.get(conn.topic, 0) + 1
             if conn.topic == "/pose":

@@ -218,7 +218,7 @@ def _copy(src: Path, dst: Path, edit_message=None, edit_meta=None) -> None:
         with BagWriter(dst, own, atts) as w:
             for name, data in meta.items():
                 w.add_metadata(name, data)
-            for cid, ch in sorted(r.channels.items()):
+            for _cid, ch in sorted(r.channels.items()):
                 schema = r.schemas[ch.schema_id]
                 w.add_topic(ch.topic, schema.name, qos_profiles=ch.metadata["offered_qos_profiles"],
                             type_hash=ch.metadata["topic_type_hash"],
@@ -229,8 +229,8 @@ def _copy(src: Path, dst: Path, edit_message=None, edit_meta=None) -> None:
 
 
 def test_resim_of_a_bag_with_edited_steering_is_different(run, mprocs, tmp_path):
-    from fcp_gait_ros.core.allocation import steering_for
     from fcp_gait_ros.bag.recorded import RecordedRun
+    from fcp_gait_ros.core.allocation import steering_for
     from fcp_gait_ros.core.messages import Command
     from fcp_gait_ros.ros import cdr
     bag, _, _ = run

@@ -21,8 +21,7 @@ import pytest
 
 from fcp_gait_ros.bag import BagWriter
 from fcp_gait_ros.bag.recorded import RecordedRun
-from fcp_gait_ros.bag.runmeta import (RESULT_METADATA, run_metadata, scenario_attachment,
-                                      scenario_to_dict)
+from fcp_gait_ros.bag.runmeta import RESULT_METADATA, run_metadata, scenario_attachment, scenario_to_dict
 from fcp_gait_ros.core.config import load_config
 from fcp_gait_ros.core.messages import Command
 from fcp_gait_ros.ros import cdr
@@ -126,8 +125,8 @@ def _steering(gait, plan, ticks):
 
 
 def test_schedule_from_steering_reproduces_every_ticks_steering(tmp_path):
-    from fcp_gait_ros.core.options import resolve_scenario
     from fcp_gait_ros.core.operator_logic import Operator
+    from fcp_gait_ros.core.options import resolve_scenario
     cfg = load_config()
     assert cfg.operator.initial_command == "forward"
     recorded = _steering(cfg.gait, [(0, Command.FORWARD, 0), (20, Command.LEFT, 1),
@@ -167,8 +166,8 @@ def direct_bag(tmp_path_factory):
     """A bag written from a short direct run (steering and trunk poses of every 5th tick,
     the summary at the end), like the simulator and the recorder write them."""
     pytest.importorskip("rclpy")
-    from fcp_gait_ros.core.options import resolve_scenario
     from fcp_gait_ros.core.lockstep import DirectLoop
+    from fcp_gait_ros.core.options import resolve_scenario
     from fcp_gait_ros.sim.run import SimulationRun
     cfg = load_config()
     scenario = resolve_scenario("flat")

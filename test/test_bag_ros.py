@@ -95,7 +95,6 @@ def recorded(tmp_path_factory):
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from rclpy.serialization import serialize_message
 
     from fcp_gait_ros.bag.recorder import Recorder
 

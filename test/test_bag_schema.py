@@ -17,8 +17,7 @@ import pytest
 
 from fcp_gait_ros.bag import schema
 from fcp_gait_ros.bag.errors import UnknownTypeError
-from fcp_gait_ros.bag.qos import (adapt_offer_to_recorded_offers, qos_profiles_from_yaml,
-                                  qos_profiles_to_yaml)
+from fcp_gait_ros.bag.qos import adapt_offer_to_recorded_offers, qos_profiles_from_yaml, qos_profiles_to_yaml
 
 _PRIMITIVE = re.compile(r"^(boolean|byte|char|octet|float|double|u?int(8|16|32|64)|w?string)"
                         r"(<=\d+)?$")

@@ -14,6 +14,7 @@ from fcp_gait_ros.core.config import load_config
 from fcp_gait_ros.core.frames import Side
 from fcp_gait_ros.sim.physics import Simulation
 
+
 def swing(sim: Simulation, ticks: int) -> None:
     """Half the legs between the stance pose and P_up every 0.2 s (contacts come and go)."""
     geom = kinematics.LegGeometry.from_robot(sim.cfg.robot)

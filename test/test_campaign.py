@@ -23,7 +23,8 @@ import matplotlib.image
 import pytest
 import yaml
 
-from fcp_gait_ros.campaign import cli, plan as plan_mod, runner
+from fcp_gait_ros.campaign import cli, runner
+from fcp_gait_ros.campaign import plan as plan_mod
 from fcp_gait_ros.campaign.family import FamilyError, list_families, load_family, parse_family
 from fcp_gait_ros.campaign.outputs import figure_series, success_figure
 from fcp_gait_ros.campaign.plan import plan_family, set_path

@@ -22,8 +22,17 @@ from pathlib import Path
 import pytest
 import yaml
 
-from fcp_gait_ros.core.config import (ConfigError, FcpConfig, default_config_path, describe, flatten,
-                                      from_flat, load_config, paper_overlay_path, replace_flat)
+from fcp_gait_ros.core.config import (
+    ConfigError,
+    FcpConfig,
+    default_config_path,
+    describe,
+    flatten,
+    from_flat,
+    load_config,
+    paper_overlay_path,
+    replace_flat,
+)
 from fcp_gait_ros.core.errors import FcpInputError, nearest
 from fcp_gait_ros.core.schema import leaf_fields
 

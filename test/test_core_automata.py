@@ -4,7 +4,8 @@ Every test builds LegState / NeighbourInputs by hand and steps one automaton (or
 of one segment, exchanging their In-Mode-4 messages with one tick of delay, as the
 lockstep loop does).  The configuration is the tests' own (``CFG`` below): the paper's
 values with the mechanisms under test switched on here, so retuning the shipped file
-changes no test; a test about another setting says so with ``replace_flat``.  Pinned here, with the readings automaton.py documents:
+changes no test; a test about another setting says so with ``replace_flat``.  Pinned here, with the readings
+automaton.py documents:
 
 * 4 -> 1 only on a rear ``Contact`` (the landing counter grew), after a one-tick announce
   (``ready_to_leave``), with the coupled leg in stance; ties go to the leg that left
@@ -27,15 +28,33 @@ import numpy as np
 import pytest
 
 from fcp_gait_ros.core import allocation, modes
-from fcp_gait_ros.core.automaton import (EndLegAutomaton, Event, FirstLegAutomaton, LegAutomaton,
-                                         MiddleLegAutomaton, Mode, NeighbourInputs, Role, Transition,
-                                         has_priority, make_automaton, role_of)
+from fcp_gait_ros.core.automaton import (
+    EndLegAutomaton,
+    Event,
+    FirstLegAutomaton,
+    LegAutomaton,
+    MiddleLegAutomaton,
+    Mode,
+    NeighbourInputs,
+    Role,
+    Transition,
+    has_priority,
+    make_automaton,
+    role_of,
+)
 from fcp_gait_ros.core.config import flatten, load_config, paper_overlay_path, replace_flat
-from fcp_gait_ros.core.mechanisms import (SWITCHES, BraceAtTarget, HoldSupport, LoadSharing, Mechanism,
-                                          SingleStanceHold, mechanisms_of, stance_law)
 from fcp_gait_ros.core.frames import Side, backward_sign
-from fcp_gait_ros.core.messages import (NAN3, AllocationMode, Command, Contact, ForeLegPosition,
-                                   InMode4, LegState)
+from fcp_gait_ros.core.mechanisms import (
+    SWITCHES,
+    BraceAtTarget,
+    HoldSupport,
+    LoadSharing,
+    Mechanism,
+    SingleStanceHold,
+    mechanisms_of,
+    stance_law,
+)
+from fcp_gait_ros.core.messages import NAN3, AllocationMode, Command, Contact, ForeLegPosition, InMode4, LegState
 
 #: The paper (config/paper.yaml over the schema's file: Table II's values, every mechanism
 #: off) ...
@@ -539,7 +558,7 @@ def test_load_sharing_extends_an_unloaded_leg_and_retracts_an_overloaded_one(sid
     depths = {}
     for force in (0.0, stance.load_target_n, 10.0 * stance.load_target_n):
         a = MiddleLegAutomaton(cfg, seg, side)
-        for k in range(2000):           # 20 time constants of load_height_rate
+        for _k in range(2000):           # 20 time constants of load_height_rate
             r = a.step(_load_leg_state(seg, side, tip, force), middle_inputs(seg, side))
         depths[force] = float(r.desired_tip[2])
     unloaded, shared, overloaded = (depths[f] for f in sorted(depths))
@@ -550,7 +569,7 @@ def test_load_sharing_extends_an_unloaded_leg_and_retracts_an_overloaded_one(sid
     assert math.isclose(DEPTH - overloaded, min(reach, stance.load_retract_m), rel_tol=1e-6)
     # off: the unloaded leg holds L_z/2 exactly as before
     a = MiddleLegAutomaton(CFG, seg, side)
-    for k in range(50):
+    for _k in range(50):
         r = a.step(_load_leg_state(seg, side, tip, 0.0), middle_inputs(seg, side))
     assert math.isclose(float(r.desired_tip[2]), DEPTH, abs_tol=1e-12)
 
@@ -567,7 +586,7 @@ def test_a_leg_in_single_stance_aims_at_the_segment_share(side):
     depth = {}
     for partner_in in (True, False):
         a = MiddleLegAutomaton(cfg, seg, side)
-        for k in range(200):
+        for _k in range(200):
             r = a.step(_load_leg_state(seg, side, tip, force),
                        middle_inputs(seg, side, partner_in=partner_in))
         depth[partner_in] = float(r.desired_tip[2])
@@ -575,7 +594,7 @@ def test_a_leg_in_single_stance_aims_at_the_segment_share(side):
     # factor 1: the partner's mode does not change the share
     cfg1 = replace_flat(CFG, {"gait.stance.load_gain_m": 0.0005, "gait.stance.load_single_stance_factor": 1.0})
     a, b = MiddleLegAutomaton(cfg1, seg, side), MiddleLegAutomaton(cfg1, seg, side)
-    for k in range(50):
+    for _k in range(50):
         ra = a.step(_load_leg_state(seg, side, tip, force), middle_inputs(seg, side, partner_in=True))
         rb = b.step(_load_leg_state(seg, side, tip, force), middle_inputs(seg, side, partner_in=False))
     assert math.isclose(float(ra.desired_tip[2]), float(rb.desired_tip[2]))
@@ -775,7 +794,8 @@ def test_heading_hold_shifts_forward_delta_toward_the_latched_heading(gain):
     error = 0.1                                                       # rad, head yawed right
     left = _touchdown_delta(cfg, Side.LEFT, Command.FORWARD, -error)
     right = _touchdown_delta(cfg, Side.RIGHT, Command.FORWARD, -error)
-    expect = lambda sign: min(prop.turn_fast_m, max(prop.turn_slow_m, prop.straight_m + sign * gain * error))
+    def expect(sign):
+        return min(prop.turn_fast_m, max(prop.turn_slow_m, prop.straight_m + sign * gain * error))
     assert math.isclose(left, expect(-1.0)) and math.isclose(right, expect(+1.0))
     if gain > 0.0:
         assert left < prop.straight_m < right

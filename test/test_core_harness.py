@@ -30,12 +30,18 @@ from hypothesis import strategies as st
 from fcp_gait_ros.core import frames, kinematics, modes
 from fcp_gait_ros.core.config import load_config, replace_flat
 from fcp_gait_ros.core.frames import Side
-from fcp_gait_ros.harness.kinematic_plant import (KinematicPlant, batch_forward, batch_inverse,
-                                          default_yaw_spring, friction_force_cap, leg_stiffness)
-from fcp_gait_ros.sim.model import total_mass
 from fcp_gait_ros.core.lockstep import DirectLoop, leg_index
 from fcp_gait_ros.core.messages import Command, LegCommand
+from fcp_gait_ros.harness.kinematic_plant import (
+    KinematicPlant,
+    batch_forward,
+    batch_inverse,
+    default_yaw_spring,
+    friction_force_cap,
+    leg_stiffness,
+)
 from fcp_gait_ros.harness.verify import RelayAudit, is_clean, main, run_verification
+from fcp_gait_ros.sim.model import total_mass
 
 CFG = load_config()
 GEOM = kinematics.LegGeometry.from_robot(CFG.robot)

@@ -250,7 +250,7 @@ def test_the_join_is_the_plain_lookup_of_the_tick_before_for_random_interleaving
     """Many legs' worth of random interleavings (a neighbour up to one tick ahead): every
     tick is answered once, from exactly the k-1 messages (and steering of k)."""
     rng = random.Random(2024)
-    for leg, trial in itertools.product((FIRST, MIDDLE, END), range(10)):
+    for leg, _trial in itertools.product((FIRST, MIDDLE, END), range(10)):
         join = join_of(leg)
         ahead: list[Msg] = []            # neighbour messages delivered a tick early
         answered = []

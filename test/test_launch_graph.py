@@ -2,7 +2,8 @@
 
 One scenario on flat ground with teleop commands at t = 0 and three more during the run
 (so the launcher's schedule is exercised: one within the first ticks, sent before the
-start, two sent during the run), 8 s of sim time (paced to the wall clock in the ROS layouts), run once per layout (module-scoped):
+start, two sent during the run), 8 s of sim time (paced to the wall clock in the ROS layouts), run once per
+layout (module-scoped):
 
 * both ROS layouts: every node comes up, fcp-graph-check passes while it runs, the run
   folder holds a log per node, the summary and the history;

@@ -102,10 +102,10 @@ def _write_run_dir(d: Path) -> Path:
 
 
 def _write_bag(path: Path, pose_every: int = 5, drop_state_tick: int | None = None) -> Path:
-    from fcp_gait_msgs.msg import LegCommand, LegState
     from geometry_msgs.msg import Pose, PoseArray
     from std_msgs.msg import String
 
+    from fcp_gait_msgs.msg import LegCommand, LegState
     from fcp_gait_ros.bag.writer import BagWriter
     modes = _modes()
     dt_ns = int(round(DT * 1e9))
@@ -486,8 +486,8 @@ def test_run_with_snapshot_times_gives_snapshots_png_without_a_re_run(tmp_path, 
     from fcp_gait_ros.report.run_figures import make_figures, quiet_pybullet_import
     quiet_pybullet_import()
     from fcp_gait_ros.core.config import load_config
-    from fcp_gait_ros.launch.direct import run_direct
     from fcp_gait_ros.core.scenario import load_scenario
+    from fcp_gait_ros.launch.direct import run_direct
     cfg = load_config()
     run_dir = tmp_path / "run"
     run_direct(cfg, load_scenario("stairs"), 20, run_dir=run_dir, progress=False, snapshot_times=[0.0, 0.1])
@@ -507,8 +507,8 @@ def test_run_with_snapshot_times_gives_snapshots_png_without_a_re_run(tmp_path, 
 # --------------------------------------------------------------------------- results page
 
 def test_scenario_copy_seed_and_duration(tmp_path):
-    from fcp_gait_ros.report.results import plan_jobs
     from fcp_gait_ros.core.scenario import load_scenario
+    from fcp_gait_ros.report.results import plan_jobs
     jobs = plan_jobs(tmp_path, ["turn", "rough", "stairs"], [7, 8], duration_s=12.0)
     assert [j.key for j in jobs] == ["turn", "rough-seed7", "rough-seed8", "stairs"]
     rough = load_scenario(jobs[1].scenario_file)
@@ -615,8 +615,8 @@ def test_results_processes_layout_without_launcher_is_one_line(tmp_path, monkeyp
 
 
 def test_terrain_regions_and_figures_with_them():
-    from fcp_gait_ros.report.run_figures import terrain_regions
     from fcp_gait_ros.core.scenario import load_scenario
+    from fcp_gait_ros.report.run_figures import terrain_regions
     stairs = terrain_regions(load_scenario("stairs").terrain)
     assert [(r[0], r[2]) for r in stairs] == [(1.5, 2.5), (2.5, 3.5), (3.5, 63.5)]
     (box,) = terrain_regions(load_scenario("box").terrain)

@@ -15,15 +15,22 @@ import numpy as np
 import pytest
 
 from fcp_gait_ros.core.frames import Side
-from fcp_gait_ros.core.messages import (AllocationMode, Command, Contact, ForeLegPosition, InMode4, LegCommand,
-                                   LegState, SteeringCommand)
+from fcp_gait_ros.core.messages import (
+    AllocationMode,
+    Command,
+    Contact,
+    ForeLegPosition,
+    InMode4,
+    LegCommand,
+    LegState,
+    SteeringCommand,
+)
 
 pytest.importorskip("rclpy")
+import rclpy_messages as cv  # noqa: E402
 from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
 
 from fcp_gait_ros.ros import cdr  # noqa: E402
-
-import rclpy_messages as cv  # noqa: E402
 
 NASTY = [math.nan, -0.0, 5e-324, 1.7976931348623157e308, -math.inf, 0.1, -1.2345678901234567, 1e-300]
 

@@ -21,9 +21,9 @@ pytestmark = pytest.mark.ros
 
 from fcp_gait_ros.core.config import load_config  # noqa: E402
 from fcp_gait_ros.core.frames import Side  # noqa: E402
-from fcp_gait_ros.harness.kinematic_plant import KinematicPlant  # noqa: E402
 from fcp_gait_ros.core.lockstep import DirectLoop, leg_index  # noqa: E402
 from fcp_gait_ros.core.messages import Command  # noqa: E402
+from fcp_gait_ros.harness.kinematic_plant import KinematicPlant  # noqa: E402
 
 TICKS = 60
 
@@ -54,8 +54,8 @@ class _Capture:
         self.name, self.order, self.got, self.type = name, order, [], msg_type
 
     def publish(self, data):
-        from rclpy.serialization import deserialize_message
         import rclpy_messages as cv  # the rclpy reference (not our codec)
+        from rclpy.serialization import deserialize_message
         assert isinstance(data, bytes)
         self.got.append(cv.from_msg(deserialize_message(data, self.type)))
         self.order.append(self.name)

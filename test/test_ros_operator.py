@@ -24,6 +24,7 @@ class Harness:
         from geometry_msgs.msg import Twist
         from rosgraph_msgs.msg import Clock
         from std_msgs.msg import String
+
         from fcp_gait_msgs.msg import SteeringCommand
         from fcp_gait_ros.ros.common import make_executor
         from fcp_gait_ros.ros.operator_node import OperatorNode
@@ -187,6 +188,7 @@ def test_fcp_teleop_unknown_word_lists_the_words(procs):
 def test_fcp_teleop_interactive_without_a_tty_reads_lines(procs, rclpy_context):
     """stdin not a terminal: one word per line; q quits."""
     import subprocess
+
     from fcp_gait_ros.ros.common import make_executor
     from fcp_gait_ros.ros.operator_node import OperatorNode
     op = OperatorNode(context=rclpy_context)

@@ -3,8 +3,6 @@ parameter files and -p overrides; a misspelled or undeclared override is a clear
 (in the node and, before anything starts, in fcp-launch)."""
 from __future__ import annotations
 
-import sys
-
 import pytest
 
 from fcp_gait_ros.core.config import default_config_path, describe, flatten, load_config, paper_overlay_path

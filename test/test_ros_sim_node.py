@@ -16,15 +16,16 @@ TICKS = 5
 
 def test_withheld_leg_counts_deadline_misses_and_carries_on(rclpy_context, tmp_path, capfd):
     from rosgraph_msgs.msg import Clock
+
     from fcp_gait_msgs.msg import LegState
-    from fcp_gait_ros.core.options import resolve_scenario
+    from fcp_gait_ros.core.frames import Side
     from fcp_gait_ros.core.lockstep import leg_ids
+    from fcp_gait_ros.core.options import resolve_scenario
     from fcp_gait_ros.ros.common import make_executor
     from fcp_gait_ros.ros.leg_node import LegNode
     from fcp_gait_ros.ros.operator_node import OperatorNode
     from fcp_gait_ros.ros.sim_node import SimNode
     from fcp_gait_ros.ros.topics import CLOCK, leg_topic, qos
-    from fcp_gait_ros.core.frames import Side
 
     args = ["--ros-args", "-p", "sim.command_deadline_s:=0.3", "-p", "sim.neighbour_deadline_s:=0.05"]
     sim = SimNode(resolve_scenario("flat"), duration_s=TICKS * 0.01, run_dir=tmp_path, layout="test",

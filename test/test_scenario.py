@@ -11,9 +11,18 @@ import yaml
 
 from fcp_gait_ros.core.errors import FcpInputError
 from fcp_gait_ros.core.options import resolve_scenario
-from fcp_gait_ros.core.scenario import (TERRAIN_TYPES, BoxTerrain, FlatTerrain, HeightfieldTerrain,
-                                        ScenarioError, StairsTerrain, list_scenarios, load_scenario,
-                                        parse_scenario, scenario_dir)
+from fcp_gait_ros.core.scenario import (
+    TERRAIN_TYPES,
+    BoxTerrain,
+    FlatTerrain,
+    HeightfieldTerrain,
+    ScenarioError,
+    StairsTerrain,
+    list_scenarios,
+    load_scenario,
+    parse_scenario,
+    scenario_dir,
+)
 
 SHIPPED = {"flat", "turn", "stairs", "rough", "box"}
 

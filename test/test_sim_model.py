@@ -4,15 +4,14 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pytest
-
 import pybullet as pb  # a hard dependency: a broken install fails here instead of skipping
+import pytest
 
 from fcp_gait_ros.core import kinematics  # noqa: E402
 from fcp_gait_ros.core.config import ConfigError, load_config  # noqa: E402
 from fcp_gait_ros.core.frames import Side, fore_to_leg, intersegment_rotation_trunk  # noqa: E402
-from fcp_gait_ros.sim import model  # noqa: E402
 from fcp_gait_ros.core.pose import quat_to_matrix  # noqa: E402
+from fcp_gait_ros.sim import model  # noqa: E402
 from fcp_gait_ros.sim.physics import Simulation  # noqa: E402
 
 

@@ -2,15 +2,16 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
-
 import pybullet as pb  # a hard dependency: a broken install fails here instead of skipping
+import pytest
 
 from fcp_gait_ros.core import kinematics, modes  # noqa: E402
 from fcp_gait_ros.core.allocation import candidate_points, probe_points  # noqa: E402
-from fcp_gait_ros.core.frames import backward_sign  # noqa: E402
 from fcp_gait_ros.core.config import load_config  # noqa: E402
-from fcp_gait_ros.core.frames import Side  # noqa: E402
+from fcp_gait_ros.core.frames import (
+    Side,  # noqa: E402
+    backward_sign,  # noqa: E402
+)
 from fcp_gait_ros.core.messages import LegCommand  # noqa: E402
 from fcp_gait_ros.core.scenario import parse_scenario  # noqa: E402
 from fcp_gait_ros.sim.physics import Simulation  # noqa: E402

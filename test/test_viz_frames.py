@@ -27,7 +27,7 @@ def walked():
     sim = Simulation(cfg, load_scenario("flat"))
     rng = np.random.default_rng(3)
     commands = sim.standing_commands()
-    for k in range(30):
+    for _k in range(30):
         for c in commands:
             c.desired_joint_angles = np.array(sim.initial_angles[c.side]) + rng.uniform(-0.3, 0.3, 3)
         sim.apply_commands(commands)
@@ -181,6 +181,7 @@ def test_tf_encoder_matches_rclpy(walked):
     from geometry_msgs.msg import TransformStamped
     from rclpy.serialization import deserialize_message, serialize_message
     from tf2_msgs.msg import TFMessage
+
     from fcp_gait_ros.ros.robot_msgs import TfEncoder
     frames = RobotFrames(walked)
     rows = frames.transforms()
@@ -211,6 +212,7 @@ def test_tf_encoder_matches_rclpy(walked):
 def test_joint_state_encoder_matches_rclpy(walked):
     from rclpy.serialization import deserialize_message, serialize_message
     from sensor_msgs.msg import JointState
+
     from fcp_gait_ros.ros.robot_msgs import JointStateEncoder
     frames = RobotFrames(walked)
     q, v, e = frames.joint_states()
@@ -229,9 +231,14 @@ def test_joint_state_encoder_matches_rclpy(walked):
 def test_imu_encoder_matches_rclpy(walked):
     from rclpy.serialization import deserialize_message, serialize_message
     from sensor_msgs.msg import Imu
+
     from fcp_gait_ros.ros.robot_msgs import ImuEncoder
-    from fcp_gait_ros.sim.imu import (ANGULAR_VELOCITY_VARIANCE, LINEAR_ACCELERATION_VARIANCE,
-                                      ORIENTATION_VARIANCE, covariance)
+    from fcp_gait_ros.sim.imu import (
+        ANGULAR_VELOCITY_VARIANCE,
+        LINEAR_ACCELERATION_VARIANCE,
+        ORIENTATION_VARIANCE,
+        covariance,
+    )
     r = HeadImu(walked).read()
     enc = ImuEncoder(IMU_FRAME, covariance(ORIENTATION_VARIANCE), covariance(ANGULAR_VELOCITY_VARIANCE),
                      covariance(LINEAR_ACCELERATION_VARIANCE))
@@ -253,8 +260,9 @@ def test_imu_encoder_matches_rclpy(walked):
 def test_tf2_msgs_is_the_upstream_type():
     """The vendored tf2_msgs/msg/TFMessage has Jazzy's type hash: every ROS 2 tool (and a
     Jazzy node on the network) takes it for its own."""
-    from fcp_gait_ros.bag.schema import topic_type_hash
     from tf2_msgs.msg import TFMessage
+
+    from fcp_gait_ros.bag.schema import topic_type_hash
     assert TFMessage.__module__.startswith("tf2_msgs.msg")
     assert topic_type_hash("tf2_msgs/msg/TFMessage") == \
         "RIHS01_e369d0f05a23ae52508854b66f6aa0437f3449d652e8cbf22d5abe85d020f087"

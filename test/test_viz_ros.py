@@ -5,8 +5,9 @@
   outside reader): every link has a transform at every published tick, with the URDF's
   parent, and the joint names are the URDF's moving joints;
 * ``fcp-launch --foxglove PORT``: a client speaking the Foxglove WebSocket protocol
-  (``foxglove.sdk.v1``, the protocol once named ``foxglove.websocket.v1``; websocket-client) connects, sees the channels advertised
-  with their ROS 2 schemas, subscribes to ``/tf``, ``/fcp/markers`` and
+  (``foxglove.sdk.v1``, the protocol once named ``foxglove.websocket.v1``; websocket-client)
+  connects, sees the channels advertised with their ROS 2 schemas, subscribes to ``/tf``,
+  ``/fcp/markers`` and
   ``/robot_description`` and receives messages that decode (rclpy's deserializer).
 """
 from __future__ import annotations
@@ -64,7 +65,7 @@ def test_bag_holds_the_robot(bag):
     assert static_children == {n for n in links if n.endswith("_tip")}
     tf = msgs["/tf"]
     assert len(tf) == TICKS // 10                    # sim.tf_publish_period_ticks = 10
-    for t_ns, msg, kind in tf:
+    for _t_ns, msg, kind in tf:
         assert kind == "tf2_msgs/msg/TFMessage"
         stamps = {(t.header.stamp.sec, t.header.stamp.nanosec) for t in msg.transforms}
         assert len(stamps) == 1                      # one tick per message
@@ -118,10 +119,10 @@ def _connect(port: int, deadline: float):
 def test_foxglove_live_view(procs, tmp_path):
     import websocket
     from rclpy.serialization import deserialize_message
+    from rosproc import LOCKSTEP_ARGS
     from std_msgs.msg import String
     from tf2_msgs.msg import TFMessage
     from visualization_msgs.msg import MarkerArray
-    from rosproc import LOCKSTEP_ARGS
     port = _free_port()
     launcher = procs.start_module("fcp_gait_ros.launch.cli", "--layout", "single-process", "--realtime",
                                   "--duration", 20, "--run-dir", tmp_path / "run", "--foxglove", port, "--quiet",

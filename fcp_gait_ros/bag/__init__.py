@@ -12,9 +12,18 @@
 
 The rclpy-dependent modules (recorder, player) are not imported here.
 """
-from fcp_gait_ros.bag.errors import (BagError, BagNotFoundError, BagOpenError, BagWriteError,
-                                     CorruptBagError, MissingTypesError, NotMcapError,
-                                     TruncatedBagError, UnknownTypeError, UnsupportedBagError)
+from fcp_gait_ros.bag.errors import (
+                                     BagError,
+                                     BagNotFoundError,
+                                     BagOpenError,
+                                     BagWriteError,
+                                     CorruptBagError,
+                                     MissingTypesError,
+                                     NotMcapError,
+                                     TruncatedBagError,
+                                     UnknownTypeError,
+                                     UnsupportedBagError,
+)
 from fcp_gait_ros.bag.reader import BagMessage, BagReader, recover
 from fcp_gait_ros.bag.writer import Attachment, BagWriter
 

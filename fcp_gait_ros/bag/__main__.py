@@ -1,3 +1,5 @@
 import sys
+
 from fcp_gait_ros.bag.cli import main
+
 sys.exit(main())

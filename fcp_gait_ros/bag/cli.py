@@ -21,8 +21,8 @@ import os
 import signal
 import sys
 import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Callable, Sequence
 
 from fcp_gait_ros.bag import resim
 from fcp_gait_ros.bag.errors import BagError

@@ -21,8 +21,9 @@ from __future__ import annotations
 import logging
 import threading
 import time
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
-from typing import Callable, Iterable, Pattern
+from re import Pattern
 
 from rclpy.duration import Duration
 from rclpy.qos import QoSProfile

@@ -19,7 +19,8 @@ Port of rosbag2 ``jazzy`` ``rosbag2_storage/src/rosbag2_storage/qos.cpp``:
 from __future__ import annotations
 
 import logging
-from typing import Any, Iterable, Sequence
+from collections.abc import Iterable, Sequence
+from typing import Any
 
 import yaml
 

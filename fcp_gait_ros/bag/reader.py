@@ -22,23 +22,44 @@ import os
 import re
 import struct
 import zlib
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Iterable, Iterator, NamedTuple, Pattern
+from re import Pattern
+from typing import Any, NamedTuple
 
 from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
 from mcap.reader import SeekingReader
-from mcap.records import (Attachment, Channel, Chunk, ChunkIndex, DataEnd, Footer, Header, Message,
-                          Metadata, Schema, Statistics)
+from mcap.records import (
+    Attachment,
+    Channel,
+    Chunk,
+    ChunkIndex,
+    DataEnd,
+    Footer,
+    Header,
+    Message,
+    Metadata,
+    Schema,
+    Statistics,
+)
 from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.summary import Summary
 
-from fcp_gait_ros.bag.errors import (BagError, BagNotFoundError, CorruptBagError,
-                                     MissingTypesError, NotMcapError, TruncatedBagError,
-                                     UnknownTypeError, UnsupportedBagError)
+from fcp_gait_ros.bag.errors import (
+    BagError,
+    BagNotFoundError,
+    CorruptBagError,
+    MissingTypesError,
+    NotMcapError,
+    TruncatedBagError,
+    UnknownTypeError,
+    UnsupportedBagError,
+)
 from fcp_gait_ros.bag.schema import get_message_class
-from fcp_gait_ros.bag.writer import DEFAULT_CHUNK_SIZE, Attachment as _Att, BagWriter
+from fcp_gait_ros.bag.writer import DEFAULT_CHUNK_SIZE, BagWriter
+from fcp_gait_ros.bag.writer import Attachment as _Att
 
 __all__ = ["BagReader", "BagMessage", "TopicInfo", "RecoverReport", "recover", "MAGIC"]
 
@@ -464,7 +485,7 @@ class BagReader:
     def close(self) -> None:
         self._f.close()
 
-    def __enter__(self) -> "BagReader":
+    def __enter__(self) -> BagReader:
         return self
 
     def __exit__(self, *exc) -> None:

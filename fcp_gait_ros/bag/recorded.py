@@ -33,7 +33,7 @@ import json
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Optional
+from typing import Any
 
 import numpy as np
 import yaml
@@ -126,14 +126,14 @@ class RecordedRun:
     duration_s: float
     warnings: list
     modes: dict = field(default_factory=dict)
-    command_dt_s: Optional[float] = None
+    command_dt_s: float | None = None
     states: dict = field(default_factory=dict)
     trunk_poses: dict = field(default_factory=dict)
     steering: dict = field(default_factory=dict)
     inputs: list = field(default_factory=list)
 
     @classmethod
-    def read(cls, bag) -> "RecordedRun":
+    def read(cls, bag) -> RecordedRun:
         """Decode the run of a bag (a path or an open :class:`BagReader`)."""
         if not isinstance(bag, BagReader):
             with BagReader(bag) as reader:
@@ -212,7 +212,7 @@ class RecordedRun:
         return sorted(statuses, key=lambda item: item[0]), sorted(stamped, key=lambda item: item[0])
 
     @property
-    def clock_ticks(self) -> Optional[int]:
+    def clock_ticks(self) -> int | None:
         """The number of ``/clock`` messages (one per tick), None without ``/clock``."""
         return self.topics[CLOCK].message_count if CLOCK in self.topics else None
 
@@ -282,7 +282,7 @@ class RecordedRun:
                                 notes)
 
 
-def _float(text, default: Optional[float]) -> Optional[float]:
+def _float(text, default: float | None) -> float | None:
     try:
         return float(text)
     except (TypeError, ValueError):
@@ -339,7 +339,7 @@ def _scenario(reader: BagReader, meta: dict, path):
         raise ResimError(f"cannot re-simulate: the recorded scenario is invalid: {err}") from None
 
 
-def _result(record: Optional[dict], statuses: list) -> dict:
+def _result(record: dict | None, statuses: list) -> dict:
     """The run's result: the result record, else the last simulator status with a hash.
     Keys (when known): ``trajectory_sha256``, ``ticks``, ``summary`` (dict),
     ``clock_wall_time_s``, ``clock_messages``, ``source``, ``status``."""

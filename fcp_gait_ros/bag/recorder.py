@@ -40,18 +40,20 @@ import re
 import struct
 import threading
 import time
-from typing import Any, Iterable, Mapping, Pattern
+from collections.abc import Iterable, Mapping
+from re import Pattern
+from typing import Any
 
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy
 
 from fcp_gait_ros.bag.errors import BagError, BagWriteError, UnknownTypeError
 from fcp_gait_ros.bag.qos import adapt_request_to_offers
+
 # name of the metadata record written at close (wall time of the recording, run summary)
 from fcp_gait_ros.bag.runmeta import RESULT_METADATA
 from fcp_gait_ros.bag.schema import get_message_class, has_header
-from fcp_gait_ros.bag.writer import (DEFAULT_CHUNK_SIZE, DEFAULT_FLUSH_INTERVAL, Attachment,
-                                     BagWriter)
+from fcp_gait_ros.bag.writer import DEFAULT_CHUNK_SIZE, DEFAULT_FLUSH_INTERVAL, Attachment, BagWriter
 
 __all__ = ["Recorder", "topic_selector", "RESULT_METADATA"]
 

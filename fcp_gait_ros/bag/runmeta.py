@@ -23,7 +23,7 @@ import dataclasses
 import json
 import os
 from pathlib import Path
-from typing import Any, Optional
+from typing import Any
 
 from fcp_gait_ros.bag.writer import Attachment
 from fcp_gait_ros.core.config import flatten
@@ -47,8 +47,8 @@ def scenario_to_dict(scenario) -> dict:
             "commands": [{"t": c.t, "command": c.command} for c in scenario.commands]}
 
 
-def run_metadata(cfg, scenario, ticks: int, *, seed: Optional[int] = None,
-                 layout: Optional[str] = None) -> dict[str, str]:
+def run_metadata(cfg, scenario, ticks: int, *, seed: int | None = None,
+                 layout: str | None = None) -> dict[str, str]:
     """The ``fcp_gait_ros`` metadata entries of a launcher run (strings)."""
     dt = cfg.sim.control_dt_s
     out = {
@@ -86,8 +86,8 @@ def recorder_nice() -> int:
         return RECORDER_NICE
 
 
-def recorder_cli_args(cfg, scenario, ticks: int, *, seed: Optional[int], layout: str,
-                      summary_file: Optional[Path]) -> list[str]:
+def recorder_cli_args(cfg, scenario, ticks: int, *, seed: int | None, layout: str,
+                      summary_file: Path | None) -> list[str]:
     """Arguments for ``fcp-bag record`` (after the output path) carrying the run metadata
     (the launcher passes ``--scenario FILE`` itself, which attaches the scenario file),
     the summary file to store at the end and the recorder's CPU priority (``--nice``)."""
@@ -98,8 +98,8 @@ def recorder_cli_args(cfg, scenario, ticks: int, *, seed: Optional[int], layout:
     return args
 
 
-def recorder_kwargs(cfg, scenario, ticks: int, *, seed: Optional[int], layout: str,
-                    summary_file: Optional[Path]) -> dict[str, Any]:
+def recorder_kwargs(cfg, scenario, ticks: int, *, seed: int | None, layout: str,
+                    summary_file: Path | None) -> dict[str, Any]:
     """Keyword arguments for an in-process :class:`~fcp_gait_ros.bag.recorder.Recorder`."""
     return {"metadata": run_metadata(cfg, scenario, ticks, seed=seed, layout=layout),
             "attachments": scenario_attachment(scenario),

@@ -105,7 +105,7 @@ def _candidate_prefixes(package: str) -> list[Path]:
     return out
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def share_directories(package: str) -> tuple[Path, ...]:
     """The ``share/<package>`` directories that may hold the package's interfaces, in the
     order they are searched: prefixes whose ament index registers the package first (what
@@ -129,7 +129,7 @@ def find_interface_file(package: str, subfolder: str, name: str, extension: str)
     return None
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _load_spec(topic_type: str, fmt: str) -> tuple[str, tuple[str, ...]]:
     """(text, sorted dependencies) of one definition, as rosbag2's load_message_spec."""
     match = _PACKAGE_TYPENAME_RE.match(topic_type)
@@ -173,7 +173,7 @@ def _root_name(type_name: str) -> str:
     return canonical_type_name(type_name) if type_name.count("/") == 1 else type_name
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def full_text(type_name: str) -> tuple[str, str]:
     """(encoding, text) of a type, exactly ``LocalMessageDefinitionSource::get_full_text``:
     encoding ``ros2msg`` (or ``ros2idl`` when some .msg file is missing but .idl files exist).
@@ -218,7 +218,7 @@ def message_definition(type_name: str) -> str:
     return text
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def topic_type_hash(type_name: str) -> str:
     """RIHS01 hash string of an installed type (``RIHS01_<64 hex>``), '' if unavailable."""
     try:
@@ -239,7 +239,7 @@ def topic_type_hash(type_name: str) -> str:
     return ""
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def get_message_class(type_name: str):
     """The generated Python class of a type; :class:`UnknownTypeError` if not installed."""
     pkg, kind, name = split_type_name(type_name)
@@ -252,7 +252,7 @@ def get_message_class(type_name: str):
     return cls
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def has_header(type_name: str) -> bool:
     """True if the type's first field is a ``std_msgs/Header``: its CDR bytes then start,
     after the 4-byte encapsulation header, with the stamp (int32 sec, uint32 nanosec)."""

@@ -43,18 +43,19 @@ from __future__ import annotations
 
 import errno
 import json
-import re
 import mimetypes
 import os
+import re
 import struct
 import subprocess
 import threading
 import time
 import zlib
+from collections.abc import Iterable, Mapping
 from contextlib import contextmanager
 from importlib import metadata as distributions
 from pathlib import Path
-from typing import Any, Iterable, Mapping
+from typing import Any
 
 import lz4.frame
 import mcap
@@ -62,8 +63,19 @@ import zstandard
 from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
 from mcap.records import Attachment as _AttachmentRecord
-from mcap.records import (AttachmentIndex, Channel, ChunkIndex, DataEnd, Footer, Header, Metadata,
-                          MetadataIndex, Schema, Statistics, SummaryOffset)
+from mcap.records import (
+    AttachmentIndex,
+    Channel,
+    ChunkIndex,
+    DataEnd,
+    Footer,
+    Header,
+    Metadata,
+    MetadataIndex,
+    Schema,
+    Statistics,
+    SummaryOffset,
+)
 
 from fcp_gait_ros.bag import schema as _schema
 from fcp_gait_ros.bag.errors import BagOpenError, BagWriteError
@@ -132,7 +144,7 @@ class Attachment:
         self.create_time = int(create_time)
 
     @classmethod
-    def from_file(cls, path: str | os.PathLike) -> "Attachment":
+    def from_file(cls, path: str | os.PathLike) -> Attachment:
         p = Path(path)
         try:
             data = p.read_bytes()
@@ -601,7 +613,7 @@ class BagWriter:
                 except BagWriteError:
                     pass
 
-    def __enter__(self) -> "BagWriter":
+    def __enter__(self) -> BagWriter:
         return self
 
     def __exit__(self, *exc) -> None:

@@ -50,7 +50,6 @@ import sys
 import tempfile
 import time
 from pathlib import Path
-from typing import Optional
 
 # the largest N PyBullet can simulate: one body of 10N - 2 links, fewer than 128 allowed
 from fcp_gait_ros.sim.model import MAX_SEGMENTS
@@ -145,8 +144,8 @@ def run_physics(segments: int, seconds: float, scenario: str) -> dict:
 
 
 def run_layout(layout: str, segments: int, seconds: float, scenario: str, run_dir: Path, *,
-               domain_id: Optional[int] = None, sample_period_s: float = 0.1,
-               startup_timeout_s: float = 180.0, record: Optional[Path] = None) -> dict:
+               domain_id: int | None = None, sample_period_s: float = 0.1,
+               startup_timeout_s: float = 180.0, record: Path | None = None) -> dict:
     """One fcp-launch run with every measurement of the benchmark (see the module doc)."""
     from fcp_gait_ros.bench.monitor import TreeMonitor
     from fcp_gait_ros.sim.ticktimes import load_latency
@@ -178,7 +177,8 @@ def run_layout(layout: str, segments: int, seconds: float, scenario: str, run_di
     cpu = _children_cpu() - c0
     # the exact total at the exit closes the CPU time series
     mon.samples = [x for x in mon.samples if x[0] < t1_ns] + [(t1_ns, max(cpu, mon.samples[-1][1]))]
-    result = {"layout": layout + ("+record" if record is not None else ""), "segments": segments, "exit_code": rc, "load_before": load, "load_after": _load(),
+    result = {"layout": layout + ("+record" if record is not None else ""), "segments": segments, "exit_code": rc,
+              "load_before": load, "load_after": _load(),
               "wall_total_s": round(wall_total, 3), "cpu_s": round(cpu, 3),
               "peak_rss_mb": round(mon.peak_rss / 2**20, 1), "peak_pss_mb": round(mon.peak_pss / 2**20, 1),
               "processes": mon.peak_processes, "run_dir": str(run_dir)}
@@ -292,7 +292,7 @@ def targets(results: dict) -> list[dict]:
     return out
 
 
-def main(argv: Optional[list[str]] = None) -> int:
+def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     err = sys.stderr
     try:

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import threading
 import time
-from typing import Optional
 
 import psutil
 
@@ -34,9 +33,9 @@ class TreeMonitor:
         self.peak_pss = 0
         self.peak_processes = 0
         self._stop = threading.Event()
-        self._thread: Optional[threading.Thread] = None
+        self._thread: threading.Thread | None = None
 
-    def start(self) -> "TreeMonitor":
+    def start(self) -> TreeMonitor:
         self._thread = threading.Thread(target=self._loop, name="fcp-bench-monitor", daemon=True)
         self._thread.start()
         return self
@@ -81,7 +80,7 @@ class TreeMonitor:
             self.samples.append((time.perf_counter_ns(), sum(self.cpu_last.values())))
             self._stop.wait(self.period_s)
 
-    def cpu_between(self, t0_ns: int, t1_ns: int) -> Optional[float]:
+    def cpu_between(self, t0_ns: int, t1_ns: int) -> float | None:
         """CPU seconds used by the tree between two perf_counter_ns instants (linear
         interpolation between samples); None without samples around both."""
         s = self.samples

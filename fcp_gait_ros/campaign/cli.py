@@ -17,7 +17,6 @@ import argparse
 import os
 import sys
 from pathlib import Path
-from typing import Optional
 
 import yaml
 
@@ -25,8 +24,7 @@ from fcp_gait_ros.campaign.family import FamilyError, load_family
 from fcp_gait_ros.campaign.outputs import campaign_aggregate, write_outputs
 from fcp_gait_ros.campaign.plan import plan_family
 from fcp_gait_ros.campaign.results import ResultsError, ResultsFile
-from fcp_gait_ros.campaign.runner import (DaskExecutor, PoolExecutor, SerialExecutor, pending_runs,
-                                          run_campaign)
+from fcp_gait_ros.campaign.runner import DaskExecutor, PoolExecutor, SerialExecutor, pending_runs, run_campaign
 
 __all__ = ["main", "build_parser"]
 
@@ -72,7 +70,7 @@ def _parse_cells(items: list[str]) -> dict:
     return out
 
 
-def main(argv: Optional[list[str]] = None) -> int:
+def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(argv)
     err = sys.stderr

@@ -35,11 +35,11 @@ lives in :mod:`fcp_gait_ros.campaign.plan`).
 from __future__ import annotations
 
 import difflib
-import sys
 import math
 import re
+import sys
 from pathlib import Path
-from typing import Any, Optional, Union
+from typing import Any
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
@@ -70,7 +70,7 @@ PHASE_METRIC = re.compile(r"^phases\[(\d+)\]\.(forward_m|heading_change_deg)$")
 DEFAULT_METRICS = ("forward_m", "lateral_m", "heading_change_deg")
 
 
-def check_metric(name: str) -> Optional[str]:
+def check_metric(name: str) -> str | None:
     """None if ``name`` is a metric; else the message (with the nearest metric)."""
     if name in METRICS or PHASE_METRIC.match(name):
         return None
@@ -93,19 +93,19 @@ class _Strict(BaseModel):
 class PhaseCriterion(_Strict):
     """Bounds on one command phase of the run (``summary.phases[index]``)."""
     index: int = Field(ge=0)
-    forward_m_min: Optional[float] = None
-    forward_m_max: Optional[float] = None
-    heading_change_deg_min: Optional[float] = None
-    heading_change_deg_max: Optional[float] = None
+    forward_m_min: float | None = None
+    forward_m_max: float | None = None
+    heading_change_deg_min: float | None = None
+    heading_change_deg_max: float | None = None
 
 
 class Success(_Strict):
     """The success criteria of a run; every criterion given must hold."""
     not_fallen: bool = True
     all_on_top: bool = False
-    forward_m_min: Optional[float] = None
-    abs_heading_change_deg_max: Optional[float] = Field(default=None, ge=0)
-    abs_lateral_m_max: Optional[float] = Field(default=None, ge=0)
+    forward_m_min: float | None = None
+    abs_heading_change_deg_max: float | None = Field(default=None, ge=0)
+    abs_lateral_m_max: float | None = Field(default=None, ge=0)
     phases: list[PhaseCriterion] = []
 
 
@@ -113,8 +113,8 @@ class Family(_Strict):
     """A validated family file (the grid's values already expanded to lists)."""
     name: str = Field(min_length=1)
     description: str = ""
-    base: Union[str, dict[str, Any]]
-    duration_s: Optional[float] = Field(default=None, gt=0)
+    base: str | dict[str, Any]
+    duration_s: float | None = Field(default=None, gt=0)
     params: dict[str, Any] = {}
     grid: dict[str, Any] = {}
     ensemble: dict[str, Any] = {}

@@ -10,8 +10,9 @@ import math
 import os
 import platform
 import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Optional, Sequence
+from typing import Any
 
 import matplotlib
 
@@ -38,8 +39,8 @@ def machine() -> dict:
             "numpy": np.__version__, "platform": platform.platform()}
 
 
-def campaign_aggregate(plan: Plan, records: dict, *, command: Optional[Sequence[str]] = None,
-                       wall_time_s: Optional[float] = None, executor: Optional[str] = None) -> dict:
+def campaign_aggregate(plan: Plan, records: dict, *, command: Sequence[str] | None = None,
+                       wall_time_s: float | None = None, executor: str | None = None) -> dict:
     """The content of cells.json."""
     cells = aggregate(plan, records)
     done = [records[r.run_id] for r in plan.runs if r.run_id in records]

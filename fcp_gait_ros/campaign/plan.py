@@ -16,9 +16,10 @@ import hashlib
 import itertools
 import json
 import re
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Optional
+from typing import Any
 
 import yaml
 
@@ -72,7 +73,7 @@ class Plan:
     def runs(self) -> list[RunSpec]:
         return [r for c in self.cells for r in c.runs]
 
-    def sim_seconds(self, runs: Optional[Iterable[RunSpec]] = None) -> float:
+    def sim_seconds(self, runs: Iterable[RunSpec] | None = None) -> float:
         """Simulated seconds of ``runs`` (default: every run of the plan)."""
         return round(sum(r.ticks for r in (self.runs if runs is None else runs)) * self.control_dt_s, 6)
 
@@ -168,8 +169,8 @@ def _section(key: str, family: Family) -> str:
     return "params"
 
 
-def plan_family(family: Family, *, repeats: Optional[int] = None, duration_s: Optional[float] = None,
-                only: Optional[Mapping[str, Any]] = None, seed_key: Optional[str] = None) -> Plan:
+def plan_family(family: Family, *, repeats: int | None = None, duration_s: float | None = None,
+                only: Mapping[str, Any] | None = None, seed_key: str | None = None) -> Plan:
     """Every run of ``family`` (``repeats`` / ``duration_s`` replace the file's; ``only``
     keeps the cells and ensemble members whose values equal it; ``seed_key``: the perturbation's config key,
     default :data:`SEED_KEY`), each cell's scenario and configuration validated.
@@ -189,8 +190,9 @@ def plan_family(family: Family, *, repeats: Optional[int] = None, duration_s: Op
     for k, v in only.items():
         values = family.grid.get(k, family.ensemble.get(k))
         if values is None:
+            grid, ensemble = ", ".join(family.grid) or "none", ", ".join(family.ensemble) or "none"
             raise FamilyError(source, f"grid.{k}", f"--cell {k}: neither a grid nor an ensemble key "
-                              f"(grid: {', '.join(family.grid) or 'none'}; ensemble: {', '.join(family.ensemble) or 'none'})")
+                              f"(grid: {grid}; ensemble: {ensemble})")
         if not any(v == value for value in values):
             raise FamilyError(source, f"{_section(k, family)}.{k}", f"--cell {k}={v!r}: not one of its values {values!r}")
     base, base_source = _base_mapping(family)
@@ -235,7 +237,7 @@ def plan_family(family: Family, *, repeats: Optional[int] = None, duration_s: Op
 
 
 def _cell_scenario(family: Family, base: dict, base_source: str, base_duration: float,
-                   overrides: Mapping[str, Any], duration_s: Optional[float],
+                   overrides: Mapping[str, Any], duration_s: float | None,
                    cache: dict, label: str) -> tuple[dict, float]:
     """The scenario mapping of a cell and its run duration [s] (validated, cached)."""
     key = json.dumps(overrides, sort_keys=True, default=str)

@@ -13,7 +13,6 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
-from typing import Optional
 
 __all__ = ["ResultsError", "ResultsFile"]
 
@@ -26,7 +25,7 @@ class ResultsFile:
     def __init__(self, path: Path):
         self.path = Path(path)
         self.records: dict[str, dict] = {}
-        self.torn: Optional[str] = None     # the torn last line found by load(), if any
+        self.torn: str | None = None     # the torn last line found by load(), if any
         self._stream = None
 
     def load(self) -> dict[str, dict]:

@@ -19,10 +19,11 @@ import sys
 import time
 import traceback
 import uuid
+from collections.abc import Iterable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
-from typing import Any, Iterable, Iterator, Optional
+from typing import Any
 
 from tqdm import tqdm
 
@@ -204,9 +205,9 @@ class CampaignOutcome:
     errors: int = 0
     successes: int = 0
     interrupted: bool = False
-    worker_died: Optional[str] = None
+    worker_died: str | None = None
     wall_time_s: float = 0.0
-    torn_line: Optional[str] = None
+    torn_line: str | None = None
     records: dict = field(default_factory=dict)
 
 
@@ -221,7 +222,7 @@ def pending_runs(plan: Plan, records: dict, retry_errors: bool = False) -> list[
 
 
 def run_campaign(plan: Plan, results: ResultsFile, executor, *, retry_errors: bool = False,
-                 progress: bool = True, stream=None, todo: Optional[Iterable[RunSpec]] = None) -> CampaignOutcome:
+                 progress: bool = True, stream=None, todo: Iterable[RunSpec] | None = None) -> CampaignOutcome:
     """Run the pending runs of ``plan`` on ``executor``, appending each to ``results``
     (already loaded).  Returns what happened; never raises for a run's failure."""
     stream = sys.stderr if stream is None else stream

@@ -12,7 +12,8 @@ from __future__ import annotations
 import math
 import re
 from collections import Counter
-from typing import Any, Iterable, Mapping, Optional
+from collections.abc import Iterable, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -25,7 +26,7 @@ __all__ = ["Z95", "wilson_interval", "failed_criteria", "metric_value", "quantil
 Z95 = 1.959963984540054
 
 
-def wilson_interval(successes: int, n: int, z: float = Z95) -> Optional[tuple[float, float]]:
+def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, float] | None:
     """The Wilson score interval (lower, upper) of ``successes`` in ``n``; None for n = 0."""
     if n <= 0:
         return None
@@ -73,7 +74,7 @@ def failed_criteria(summary: Mapping[str, Any], success: Success) -> list[str]:
 _PHASE = re.compile(r"^phases\[(\d+)\]\.(\w+)$")
 
 
-def metric_value(summary: Mapping[str, Any], name: str) -> Optional[float]:
+def metric_value(summary: Mapping[str, Any], name: str) -> float | None:
     """A metric of a summary (``forward_m``, ``relay_error_m.median``,
     ``phases[1].heading_change_deg``); None where the run has none (a stairs time never
     reached, a phase never started)."""

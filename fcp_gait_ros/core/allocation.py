@@ -26,7 +26,6 @@ legs inherit it.  No rclpy or pybullet here.
 from __future__ import annotations
 
 import math
-from typing import Optional
 
 import numpy as np
 
@@ -68,7 +67,7 @@ def turn_angle(cfg) -> float:
     return max(0.0, math.acos(ratio) - phase)
 
 
-def _candidate(cfg, side: Side, mode: AllocationMode, rotation: Optional[float] = None) -> tuple[float, float]:
+def _candidate(cfg, side: Side, mode: AllocationMode, rotation: float | None = None) -> tuple[float, float]:
     """(x, y) in C_1^s of P_new_1: the forward point turned about the trunk centre by
     ``rotation`` [rad, + = left] (default: 0 forward, +-turn_angle turning)."""
     gait, w = cfg.gait, cfg.robot.half_width_m
@@ -104,7 +103,7 @@ def probe_points(cfg, side: Side) -> list[tuple[float, float]]:
 
 
 def new_first_contact_point(cfg, side: Side, mode: AllocationMode, probe_depths,
-                            rotation: Optional[float] = None) -> np.ndarray:
+                            rotation: float | None = None) -> np.ndarray:
     """P_new_1 in C_1^s for an allocation mode (Fig. 9) on the sensed terrain (Fig. 10),
     turned by ``rotation`` (see _candidate; fcp_gait_ros.core.automaton passes the heading error).
 

@@ -48,9 +48,9 @@ says so.  Each is marked "Ours" below; config/paper.yaml switches them off.
 """
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum, IntEnum
-from typing import Callable, Optional
 
 import numpy as np
 
@@ -60,8 +60,16 @@ from fcp_gait_ros.core.control_area import clamp_to_area, control_area, fore_tip
 from fcp_gait_ros.core.frames import Side, leg_axes, leg_origin
 from fcp_gait_ros.core.linalg import matvec, matvec_t, norm
 from fcp_gait_ros.core.mechanisms import ApproachLaw, Mechanism, mechanisms_of, stance_law
-from fcp_gait_ros.core.messages import (NAN3, AllocationMode, Command, Contact, ForeLegPosition, InMode4,
-                                   LegState, SteeringCommand)
+from fcp_gait_ros.core.messages import (
+    NAN3,
+    AllocationMode,
+    Command,
+    Contact,
+    ForeLegPosition,
+    InMode4,
+    LegState,
+    SteeringCommand,
+)
 from fcp_gait_ros.core.pose import trunk_to_world, world_to_trunk, wrap_angle, yaw_of
 
 __all__ = ["Mode", "Role", "Event", "role_of", "Transition", "NeighbourInputs", "TickResult",
@@ -112,10 +120,10 @@ def has_priority(segment: int, side: Side) -> bool:
 class NeighbourInputs:
     """The neighbour messages of tick k-1 (and the steering for tick k) a leg uses at
     tick k; None where it has none."""
-    fore: Optional[ForeLegPosition] = None
-    rear: Optional[Contact] = None
-    partner: Optional[InMode4] = None
-    steering: Optional[SteeringCommand] = None
+    fore: ForeLegPosition | None = None
+    rear: Contact | None = None
+    partner: InMode4 | None = None
+    steering: SteeringCommand | None = None
 
 
 @dataclass(slots=True)
@@ -123,7 +131,7 @@ class TickResult:
     """What one tick of an automaton produced."""
     mode: Mode
     desired_tip: np.ndarray                 # [m] in C_i^s
-    fired: Optional["Transition"]           # the transition taken this tick, if any
+    fired: Transition | None           # the transition taken this tick, if any
     out_events: tuple[Event, ...]           # output events of that transition and the mode
     fore_position: ForeLegPosition          # -> rear leg
     contact: Contact                        # -> fore leg
@@ -135,8 +143,8 @@ class Transition:
     """inEvent[guard]/outEvent; ... of eq. (6)."""
     source: Mode
     target: Mode
-    in_event: Optional[Event]               # Event.CONTACT, Event.TOUCHDOWN or None
-    guard: Callable[["LegAutomaton", "_Tick"], bool]
+    in_event: Event | None               # Event.CONTACT, Event.TOUCHDOWN or None
+    guard: Callable[[LegAutomaton, _Tick], bool]
     out_events: tuple[Event, ...]
     label: str
 
@@ -147,7 +155,7 @@ class Transition:
         if unknown:
             raise ValueError(f"transition {self.label!r}: no output action for {unknown}")
 
-    def enabled(self, automaton: "LegAutomaton", tick: "_Tick") -> bool:
+    def enabled(self, automaton: LegAutomaton, tick: _Tick) -> bool:
         if self.in_event is not None and self.in_event not in tick.events:
             return False
         return self.guard(automaton, tick)
@@ -162,12 +170,12 @@ class _Tick:
 
 # ----------------------------------------------------------------------------- guards
 
-def _reached_midair(a: "LegAutomaton", t: _Tick) -> bool:
+def _reached_midair(a: LegAutomaton, t: _Tick) -> bool:
     d = t.state.tip_position - a.midair
     return norm(d) < a.gait.midair_tolerance_m
 
 
-def _fore_tip_in_area1(a: "LegAutomaton", t: _Tick) -> bool:
+def _fore_tip_in_area1(a: LegAutomaton, t: _Tick) -> bool:
     fore = t.inputs.fore
     if fore is None or fore.mode != Mode.STANCE:
         return False
@@ -175,7 +183,7 @@ def _fore_tip_in_area1(a: "LegAutomaton", t: _Tick) -> bool:
                              t.state.intersegment_pitch, a.side)
 
 
-def _new_point_in_area(a: "LegAutomaton", t: _Tick) -> bool:
+def _new_point_in_area(a: LegAutomaton, t: _Tick) -> bool:
     """P_new_1 has entered A_1 "when the robot moves forward" (V.A): its footprint (x, y)
     lies in A_1's; its depth is the terrain's, which a climbing or pitched head may see
     outside A_1's depth range (the landing search then finds the ground).
@@ -190,11 +198,11 @@ def _new_point_in_area(a: "LegAutomaton", t: _Tick) -> bool:
     return a.reach_timeout and a.ticks_in_mode * a.cfg.sim.control_dt_s >= a.gait.allocation.reach_timeout_s
 
 
-def _always(a: "LegAutomaton", t: _Tick) -> bool:
+def _always(a: LegAutomaton, t: _Tick) -> bool:
     return True
 
 
-def _may_leave(a: "LegAutomaton", t: _Tick) -> bool:
+def _may_leave(a: LegAutomaton, t: _Tick) -> bool:
     """The In-Mode-4 guard of the 4 -> 1 transition (see module docstring)."""
     partner = t.inputs.partner
     partner_in_stance = partner is None or partner.in_mode_4
@@ -209,7 +217,7 @@ def _may_leave(a: "LegAutomaton", t: _Tick) -> bool:
     return a.priority
 
 
-def _end_line_and_may_leave(a: "LegAutomaton", t: _Tick) -> bool:
+def _end_line_and_may_leave(a: LegAutomaton, t: _Tick) -> bool:
     return a._exit_condition(t) and _may_leave(a, t)
 
 
@@ -235,8 +243,8 @@ class LegAutomaton:
         self.mode = Mode.STANCE                      # VI.A: every leg starts in mode 4
         self.propulsion_distance = self.gait.propulsion.straight_m   # Delta_i
         self.p_new: np.ndarray = modes.initial_tip(self.gait)       # P_new_i in C_i^s
-        self.p_new_odom: Optional[np.ndarray] = None                # first legs: P_new_1 in odom
-        self.fore_seen: Optional[np.ndarray] = None                 # Get(P_{i-1})
+        self.p_new_odom: np.ndarray | None = None                # first legs: P_new_1 in odom
+        self.fore_seen: np.ndarray | None = None                 # Get(P_{i-1})
         self.contact_count = 0                                      # landings so far
         self.rear_count_seen = 0                                    # rear landings consumed
         self.announced = False                                      # ready_to_leave sent at k-1
@@ -276,7 +284,7 @@ class LegAutomaton:
             return True
         return _fore_tip_in_area1(self, t)
 
-    def _count_partner_departures(self, partner: Optional[InMode4]) -> None:
+    def _count_partner_departures(self, partner: InMode4 | None) -> None:
         if partner is None:
             return
         if self.partner_was_in_stance and not partner.in_mode_4:
@@ -308,7 +316,7 @@ class LegAutomaton:
             in_mode_4=InMode4(tick=state.tick, segment=self.segment, side=self.side,
                               in_mode_4=self.mode is Mode.STANCE, ready_to_leave=ready))
 
-    def _fire(self, tick: _Tick) -> Optional[Transition]:
+    def _fire(self, tick: _Tick) -> Transition | None:
         candidates = [tr for tr in self.TRANSITIONS if tr.source is self.mode]
         # Transitions with an input event have priority over guard-only ones (IV).
         for tr in sorted(candidates, key=lambda tr: tr.in_event is None):
@@ -436,8 +444,8 @@ class EndLegAutomaton(LegAutomaton):
 class FirstLegAutomaton(LegAutomaton):
     """Fig. 7, first leg (i = 1): makes its own new contact point P_new_1 (section V)."""
     role = Role.FIRST
-    heading_reference: Optional[float] = None     # desired moving direction in odom [rad]
-    steering_sequence: Optional[int] = None
+    heading_reference: float | None = None     # desired moving direction in odom [rad]
+    steering_sequence: int | None = None
     TRANSITIONS = (
         _MIDDLE[0],
         _T(Mode.MIDAIR, Mode.APPROACHING, None, _new_point_in_area, (Event.REACH,),
@@ -483,7 +491,7 @@ class FirstLegAutomaton(LegAutomaton):
         self._track_reference_heading(state, inputs.steering)
         return super().step(state, inputs)
 
-    def _track_reference_heading(self, state: LegState, steering: Optional[SteeringCommand]) -> None:
+    def _track_reference_heading(self, state: LegState, steering: SteeringCommand | None) -> None:
         """The desired moving direction (V.A) in odom: latched at every new operator command,
         then kept (forward) or turned at gait.allocation.turn_rate_rad_per_s (left, right)."""
         if steering is None:

@@ -19,8 +19,9 @@ neither rclpy nor pybullet.
 import dataclasses
 import sys
 import typing
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Annotated, Any, Literal, Mapping
+from typing import Annotated, Any, Literal
 
 import yaml
 from pydantic import Field, model_validator
@@ -28,8 +29,18 @@ from pydantic.dataclasses import dataclass
 
 from fcp_gait_ros.core.control_area import unreachable_corners
 from fcp_gait_ros.core.errors import ConfigError, unknown_key_message
-from fcp_gait_ros.core.schema import (SCHEMA, Flag, Integer, KeyedError, NonNegative, Positive, doc,
-                                      leaf_fields, validate, vector)
+from fcp_gait_ros.core.schema import (
+    SCHEMA,
+    Flag,
+    Integer,
+    KeyedError,
+    NonNegative,
+    Positive,
+    doc,
+    leaf_fields,
+    validate,
+    vector,
+)
 
 __all__ = [
     "ConfigError", "Box", "Trunk", "Tip", "Intersegment", "Materials", "RobotConfig",
@@ -68,8 +79,10 @@ class Tip:
 @dataclass(frozen=True, config=SCHEMA)
 class Intersegment:
     """Passive pitch and yaw spring-dampers between trunks (k_p, d_p, k_y, d_y of Table II)."""
-    pitch_stiffness_nm_per_rad: Annotated[Positive, doc("k_p of Table II: pitch stiffness of the intersegment joint [N m/rad]")]
-    pitch_damping_nms_per_rad: Annotated[Positive, doc("d_p of Table II: pitch damping of the intersegment joint [N m s/rad]")]
+    pitch_stiffness_nm_per_rad: Annotated[Positive, doc("k_p of Table II: pitch stiffness of the intersegment joint "
+                                                        "[N m/rad]")]
+    pitch_damping_nms_per_rad: Annotated[Positive, doc("d_p of Table II: pitch damping of the intersegment joint [N m "
+                                                       "s/rad]")]
     yaw_stiffness_nm_per_rad: Annotated[Positive, doc("k_y of Table II: yaw stiffness of the intersegment joint [N m/rad]")]
     yaw_damping_nms_per_rad: Annotated[Positive, doc("d_y of Table II: yaw damping of the intersegment joint [N m s/rad]")]
     pitch_limit_rad: Annotated[Positive, doc("|pitch| limit of the intersegment joint [rad]")]
@@ -85,8 +98,10 @@ class Materials:
     tip_restitution: Annotated[NonNegative, doc("restitution of the tips")]
     link_restitution: Annotated[NonNegative, doc("restitution of the links and trunks")]
     ground_restitution: Annotated[NonNegative, doc("restitution of the ground and obstacles")]
-    tip_contact_stiffness_n_per_m: Annotated[NonNegative, doc("contact stiffness of a compliant tip; 0: PyBullet's rigid contact [N/m]")]
-    tip_contact_damping_ns_per_m: Annotated[NonNegative, doc("contact damping of a compliant tip; 0 with a rigid contact [N s/m]")]
+    tip_contact_stiffness_n_per_m: Annotated[NonNegative, doc("contact stiffness of a compliant tip; 0: PyBullet's "
+                                                              "rigid contact [N/m]")]
+    tip_contact_damping_ns_per_m: Annotated[NonNegative, doc("contact damping of a compliant tip; 0 with a rigid "
+                                                             "contact [N s/m]")]
 
 
 @dataclass(frozen=True, config=SCHEMA)
@@ -147,9 +162,12 @@ class Allocation:
     front_x_m: Annotated[Positive, doc("X_fr of Table II: the new contact point lies this far ahead of the leg origin [m]")]
     inner_y_m: Annotated[Positive, doc("Y_in of Table II: lateral coordinate of the inner leg's point in a turn [m]")]
     outer_y_m: Annotated[Positive, doc("Y_out of Table II: lateral coordinate of the outer leg's point in a turn [m]")]
-    obstacle_clearance_m: Annotated[Positive, doc("H of Table II: the tip passes this high above a new point on an obstacle [m]")]
-    probe_spacing_m: Annotated[Positive, doc("the height probe looks this far apart beyond the forward point; not in the paper [m]")]
-    reach_timeout_s: Annotated[NonNegative, doc("after this long in mode 2, P_new_1 is pulled into A_1's footprint (0: wait for ever); not in the paper [s]")]
+    obstacle_clearance_m: Annotated[Positive, doc("H of Table II: the tip passes this high above a new point on an "
+                                                  "obstacle [m]")]
+    probe_spacing_m: Annotated[Positive, doc("the height probe looks this far apart beyond the forward point; not in "
+                                             "the paper [m]")]
+    reach_timeout_s: Annotated[NonNegative, doc("after this long in mode 2, P_new_1 is pulled into A_1's footprint "
+                                                "(0: wait for ever); not in the paper [s]")]
     hold_heading: Annotated[Flag, doc("turn the new points toward a reference heading; not in the paper")]
     turn_rate_rad_per_s: Annotated[Positive, doc("turn rate of the reference heading during left / right [rad/s]")]
 
@@ -160,7 +178,8 @@ class Propulsion:
     straight_m: Annotated[NonNegative, doc("Delta_1 of both sides when walking straight (section VI.B) [m]")]
     turn_fast_m: Annotated[NonNegative, doc("Delta_1 of the outer side when turning (section VI.B) [m]")]
     turn_slow_m: Annotated[NonNegative, doc("Delta_1 of the inner side when turning (section VI.B) [m]")]
-    heading_gain_m_per_rad: Annotated[NonNegative, doc("forward: Delta_1 -/+ this x heading error on the left / right (0: the paper's open loop) [m/rad]")]
+    heading_gain_m_per_rad: Annotated[NonNegative, doc("forward: Delta_1 -/+ this x heading error on the left / right "
+                                                       "(0: the paper's open loop) [m/rad]")]
 
 
 @dataclass(frozen=True, config=SCHEMA)
@@ -171,13 +190,17 @@ class Stance:
     brace_at_target: Annotated[Flag, doc("a tip at or behind P_target is pulled back toward P_target")]
     brace_max_lead_m: Annotated[Positive, doc("... by a set point at most this far ahead of it [m]")]
     propel_in_single_stance: Annotated[Flag, doc("false: a leg whose coupled leg swings only holds (not in the paper)")]
-    load_gain_m: Annotated[NonNegative, doc("load sharing: per tick, the held depth moves by this x the relative load error (0: off) [m]")]
+    load_gain_m: Annotated[NonNegative, doc("load sharing: per tick, the held depth moves by this x the relative load "
+                                            "error (0: off) [m]")]
     load_target_n: Annotated[NonNegative, doc("load sharing: the normal force a leg aims to carry [N]")]
-    load_height_rate: Annotated[NonNegative, doc("load sharing: per tick, the held depth returns toward L_z/2 by this fraction")]
-    load_filter: Annotated[Positive, Field(le=1), doc("weight of a tick's normal force reading in the filtered load, in (0, 1]")]
+    load_height_rate: Annotated[NonNegative, doc("load sharing: per tick, the held depth returns toward L_z/2 by this "
+                                                 "fraction")]
+    load_filter: Annotated[Positive, Field(le=1), doc("weight of a tick's normal force reading in the filtered load, "
+                                                      "in (0, 1]")]
     load_extend_m: Annotated[NonNegative, doc("the held depth stays within L_z/2 + this [m]")]
     load_retract_m: Annotated[NonNegative, doc("... and L_z/2 - this [m]")]
-    load_single_stance_factor: Annotated[Positive, doc("a leg whose coupled leg is not in mode 4 aims at this x load_target_n")]
+    load_single_stance_factor: Annotated[Positive, doc("a leg whose coupled leg is not in mode 4 aims at this x "
+                                                       "load_target_n")]
 
     @model_validator(mode="after")
     def _check(self) -> "Stance":
@@ -191,7 +214,8 @@ class Landing:
     """Mode 3 after P_new_i is reached without touchdown (docs/paper-notes.md)."""
     search_speed_mps: Annotated[Positive, doc("the target then goes down along gravity at this speed [m/s]")]
     max_search_m: Annotated[Positive, doc("at most this far below P_new_i [m]")]
-    approach_height_m: Annotated[NonNegative, doc("legs 2..N approach P_new_i from this high above it (0: straight at it; not in the paper) [m]")]
+    approach_height_m: Annotated[NonNegative, doc("legs 2..N approach P_new_i from this high above it (0: straight at "
+                                                  "it; not in the paper) [m]")]
 
 
 @dataclass(frozen=True, config=SCHEMA)
@@ -205,15 +229,18 @@ class GaitConfig:
     midair_z_m: Annotated[NonNegative, doc("Z_up of Table II [m]")]
     target_y_m: Annotated[Positive, doc("Y_tgt of Table II: P_target = (+-L_x/2, Y_tgt, L_z/2) [m]")]
     end_line_x_m: Annotated[NonNegative, doc("X_end of Table II: the End line of the end legs at x = +-X_end [m]")]
-    relay_offset_radius_m: Annotated[NonNegative, doc("R of eq. (4) and Table II: a new contact point lies 2R behind the fore leg's [m]")]
+    relay_offset_radius_m: Annotated[NonNegative, doc("R of eq. (4) and Table II: a new contact point lies 2R behind "
+                                                      "the fore leg's [m]")]
     allocation: Allocation
     propulsion: Propulsion
     stance: Stance
     landing: Landing
     midair_tolerance_m: Annotated[Positive, doc("mode 1 -> 2 when |tip - P_up| is below this; not in the paper [m]")]
     lift_when_fore_ready: Annotated[Flag, doc("leave mode 4 only when the fore contact point is in reach; not in the paper")]
-    fore_ready_timeout_s: Annotated[NonNegative, doc("... or after waiting this long for it with the exit otherwise due (0: wait for ever) [s]")]
-    in_mode_4_guard: Annotated[Literal["partner_in_stance", "literal"], doc("partner_in_stance | literal (docs/paper-notes.md)")]
+    fore_ready_timeout_s: Annotated[NonNegative, doc("... or after waiting this long for it with the exit otherwise "
+                                                     "due (0: wait for ever) [s]")]
+    in_mode_4_guard: Annotated[Literal["partner_in_stance", "literal"], doc("partner_in_stance | literal "
+                                                                            "(docs/paper-notes.md)")]
 
 
 @dataclass(frozen=True, config=SCHEMA)
@@ -227,7 +254,8 @@ class OperatorConfig:
 @dataclass(frozen=True, config=SCHEMA)
 class Perturbation:
     """A seeded perturbation of a run's initial state (seed 0: none, the nominal start)."""
-    seed: Annotated[Integer, Field(ge=0), doc("0: the nominal start of section VI.A; S > 0: the perturbation drawn from seed S")]
+    seed: Annotated[Integer, Field(ge=0), doc("0: the nominal start of section VI.A; S > 0: the perturbation drawn "
+                                              "from seed S")]
     position_m: Annotated[NonNegative, doc("the robot's start position moves by up to this in x and y [m]")]
     yaw_rad: Annotated[NonNegative, doc("its start heading by up to this [rad]")]
     joint_rad: Annotated[NonNegative, doc("every motor's initial angle by up to this [rad]")]
@@ -237,7 +265,8 @@ class Perturbation:
 class SimConfig:
     """Time steps and the lockstep protocol of the simulator."""
     physics_dt_s: Annotated[Positive, doc("dynamics step (section VI: 1 ms) [s]")]
-    control_dt_s: Annotated[Positive, doc("controller sampling time, a whole multiple of physics_dt_s (section VI: 10 ms) [s]")]
+    control_dt_s: Annotated[Positive, doc("controller sampling time, a whole multiple of physics_dt_s (section VI: 10 "
+                                          "ms) [s]")]
     gravity_mps2: Annotated[Positive, doc("gravitational acceleration (section VI: 9.81) [m/s^2]")]
     solver_iterations: Annotated[Integer, Field(ge=1), doc("PyBullet's constraint solver iterations per step")]
     contact_force_threshold_n: Annotated[Positive, doc("a tip is in contact above this normal force [N]")]
@@ -246,7 +275,8 @@ class SimConfig:
     pose_publish_period_ticks: Annotated[Integer, Field(ge=1), doc("trunk poses are published every this many ticks")]
     marker_publish_period_ticks: Annotated[Integer, Field(ge=1), doc("markers are published every this many ticks")]
     tf_publish_period_ticks: Annotated[Integer, Field(ge=1), doc("/tf is published every this many ticks")]
-    joint_state_publish_period_ticks: Annotated[Integer, Field(ge=1), doc("/joint_states is published every this many ticks")]
+    joint_state_publish_period_ticks: Annotated[Integer, Field(ge=1), doc("/joint_states is published every this many "
+                                                                          "ticks")]
     imu_publish_period_ticks: Annotated[Integer, Field(ge=1), doc("the head's Imu is published every this many ticks")]
     perturbation: Perturbation
 

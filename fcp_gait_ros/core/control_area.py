@@ -19,8 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fcp_gait_ros.core.frames import Side, backward_sign, fore_to_leg
 from fcp_gait_ros.core import kinematics
+from fcp_gait_ros.core.frames import Side, backward_sign, fore_to_leg
 
 __all__ = ["Cuboid", "control_area", "fore_tip_in_area1", "clamp_to_area", "unreachable_corners"]
 

@@ -9,7 +9,7 @@ of input it was, so a caller can catch one kind or all of them.  Pure module.
 from __future__ import annotations
 
 import difflib
-from typing import Iterable
+from collections.abc import Iterable
 
 __all__ = ["FcpInputError", "ConfigError", "ScenarioError", "OptionError", "nearest",
            "unknown_key_message"]

@@ -40,7 +40,7 @@ class Side(str, Enum):
     RIGHT = "R"
 
     @property
-    def other(self) -> "Side":
+    def other(self) -> Side:
         return Side.RIGHT if self is Side.LEFT else Side.LEFT
 
     @property
@@ -49,7 +49,7 @@ class Side(str, Enum):
         return 0 if self is Side.LEFT else 1
 
     @classmethod
-    def from_index(cls, index: int) -> "Side":
+    def from_index(cls, index: int) -> Side:
         if index not in (0, 1):
             raise ValueError(f"side index must be 0 (left) or 1 (right), got {index!r}")
         return cls.LEFT if index == 0 else cls.RIGHT

@@ -39,7 +39,7 @@ class LegGeometry:
     upper: tuple[float, float, float]
 
     @classmethod
-    def from_robot(cls, robot) -> "LegGeometry":
+    def from_robot(cls, robot) -> LegGeometry:
         l1, l2, l3 = robot.link_lengths
         return cls(l1, l2, l3, tuple(robot.joint_lower_rad), tuple(robot.joint_upper_rad))
 

@@ -15,8 +15,9 @@ per leg.  No rclpy or pybullet here.
 """
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
-from typing import Callable, Iterable, Optional, Protocol, Sequence
+from typing import Protocol
 
 from fcp_gait_ros.core.controller import LegController, LegOutputs, initial_outputs
 from fcp_gait_ros.core.frames import Side
@@ -123,7 +124,7 @@ class DirectLoop:
         self.tick = k + 1
         return commands
 
-    def run(self, ticks: int, progress: Optional[Callable[[int], None]] = None) -> None:
+    def run(self, ticks: int, progress: Callable[[int], None] | None = None) -> None:
         for _ in range(ticks):
             self.step()
             if progress is not None:

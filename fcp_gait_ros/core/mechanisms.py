@@ -34,9 +34,9 @@ No rclpy or pybullet here.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from enum import Enum
-from typing import Callable, Optional, Sequence
 
 import numpy as np
 
@@ -68,7 +68,7 @@ class Mechanism(Enum):
 @dataclass(frozen=True)
 class Switch:
     """The configuration key of a mechanism and when it is on (``gait`` -> bool)."""
-    key: Optional[str]                    # None: always on (no switch)
+    key: str | None                    # None: always on (no switch)
     on: Callable[[object], bool]
     notes: str                            # the section of docs/paper-notes.md
 
@@ -106,7 +106,7 @@ def mechanisms_of(gait) -> frozenset[Mechanism]:
 
 # ----------------------------------------------------------------------------- mode 4
 
-def _partner_swinging(partner: Optional[InMode4]) -> bool:
+def _partner_swinging(partner: InMode4 | None) -> bool:
     return partner is not None and not partner.in_mode_4
 
 
@@ -117,7 +117,7 @@ class StanceMechanism:
     def reset(self) -> None:
         """A new stance phase begins (touchdown)."""
 
-    def apply(self, state: LegState, partner: Optional[InMode4], desired: np.ndarray) -> np.ndarray:
+    def apply(self, state: LegState, partner: InMode4 | None, desired: np.ndarray) -> np.ndarray:
         raise NotImplementedError
 
 
@@ -155,7 +155,7 @@ class HoldSupport(StanceMechanism):
     def __init__(self, stance, target: np.ndarray, side: Side):
         self.stance, self.side = stance, side
         self.goal = float(target[2])
-        self.depth: Optional[float] = None
+        self.depth: float | None = None
 
     def reset(self) -> None:
         self.depth = None
@@ -171,7 +171,7 @@ class HoldSupport(StanceMechanism):
     def _start(self, state: LegState) -> None:
         pass
 
-    def _next_depth(self, state: LegState, partner: Optional[InMode4]) -> float:
+    def _next_depth(self, state: LegState, partner: InMode4 | None) -> float:
         step = self.stance.support_rate_m
         return self.depth + min(step, max(-step, self.goal - self.depth))
 
@@ -212,7 +212,7 @@ class StanceLaw:
         for m in self.mechanisms:
             m.reset()
 
-    def point(self, state: LegState, delta: float, partner: Optional[InMode4]) -> np.ndarray:
+    def point(self, state: LegState, delta: float, partner: InMode4 | None) -> np.ndarray:
         """The desired tip of this stance tick, from the leg's own state, its Delta_i and
         its partner's In-Mode-4 message of the tick before."""
         desired = modes.stance_desired_point(state.tip_position, self.target, delta)   # eq. (5)
@@ -221,7 +221,7 @@ class StanceLaw:
         return desired
 
 
-def stance_law(gait, side: Side, on: Optional[frozenset[Mechanism]] = None) -> StanceLaw:
+def stance_law(gait, side: Side, on: frozenset[Mechanism] | None = None) -> StanceLaw:
     """The stance law a gait configuration selects: eq. (5) and each stance mechanism on."""
     on = mechanisms_of(gait) if on is None else on
     target = modes.target_point(gait, side)

@@ -19,8 +19,8 @@ from __future__ import annotations
 
 import hashlib
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Optional, Sequence
 
 import numpy as np
 
@@ -38,8 +38,8 @@ class Phase:
     """One teleop command of the schedule and what the robot did while it held."""
     command: str
     t0_s: float
-    t1_s: Optional[float] = None
-    start_pose: Optional[np.ndarray] = None
+    t1_s: float | None = None
+    start_pose: np.ndarray | None = None
     start_heading: float = 0.0
     heading_change_rad: float = 0.0
     forward_m: float = 0.0
@@ -68,7 +68,7 @@ class RunMetrics:
         self.deadlock_ticks = deadlock_ticks
         self.hash = hashlib.sha256()
         self.ticks = 0
-        self.prev_modes: Optional[np.ndarray] = None
+        self.prev_modes: np.ndarray | None = None
         self.steps = np.zeros(2 * segments, dtype=int)
         self.ticks_in_mode = np.zeros(2 * segments, dtype=int)
         self.longest_in_mode = np.zeros(2 * segments, dtype=int)
@@ -77,10 +77,10 @@ class RunMetrics:
         self.coupled_swing_violations = 0
         self.pair_swing_ticks = 0
         self.adjacent_swing_ticks = 0
-        self.initial_pose: Optional[np.ndarray] = None
-        self.last_pose: Optional[np.ndarray] = None
+        self.initial_pose: np.ndarray | None = None
+        self.last_pose: np.ndarray | None = None
         self.heading_unwrapped = 0.0
-        self._last_heading: Optional[float] = None
+        self._last_heading: float | None = None
         self.phase_plan = sorted(phases)
         self.phases: list[Phase] = []
         self.mode_history: list[np.ndarray] = []

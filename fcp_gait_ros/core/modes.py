@@ -9,7 +9,6 @@ No rclpy or pybullet here.
 """
 from __future__ import annotations
 
-
 import numpy as np
 
 from fcp_gait_ros.core.frames import Side, backward_sign, intersegment_rotation_leg, leg_axes

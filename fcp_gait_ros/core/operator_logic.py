@@ -6,6 +6,7 @@ The operator node (fcp_gait_ros/ros/operator_node.py) and the ``direct`` layout 
 from __future__ import annotations
 
 import math
+
 from fcp_gait_ros.core.allocation import parse_command, steering_for
 from fcp_gait_ros.core.messages import Command, SteeringCommand
 

@@ -15,7 +15,8 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
-from typing import Any, Iterable, Optional
+from collections.abc import Iterable
+from typing import Any
 
 import yaml
 
@@ -25,7 +26,7 @@ from fcp_gait_ros.core.scenario import HeightfieldTerrain, Scenario, load_scenar
 __all__ = ["resolve_scenario", "parse_param_overrides", "ticks_for", "parse_times", "OptionError"]
 
 
-def resolve_scenario(spec: str, seed: Optional[int] = None) -> Scenario:
+def resolve_scenario(spec: str, seed: int | None = None) -> Scenario:
     """Load a scenario (``flat``, ``config/scenarios/rough.yaml``...); ``seed`` replaces a
     heightfield's seed (ScenarioError if the terrain has none)."""
     scenario = load_scenario(spec)

@@ -35,8 +35,9 @@ no rclpy, no pybullet.
 """
 # No "from __future__ import annotations": pydantic reads these annotations at class creation.
 import sys
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Annotated, Any, Literal, Mapping, Optional, Union
+from typing import Annotated, Any, Literal
 
 import yaml
 from pydantic import AfterValidator, Field, model_validator
@@ -45,8 +46,7 @@ from pydantic.dataclasses import dataclass
 from fcp_gait_ros.core.allocation import COMMAND_WORDS
 from fcp_gait_ros.core.errors import ScenarioError
 from fcp_gait_ros.core.messages import Command
-from fcp_gait_ros.core.schema import (SCHEMA, Integer, KeyedError, NonNegative, Number, Positive, Text,
-                                      validate, vector)
+from fcp_gait_ros.core.schema import SCHEMA, Integer, KeyedError, NonNegative, Positive, Text, validate, vector
 
 __all__ = ["ScenarioError", "FlatTerrain", "StairsTerrain", "HeightfieldTerrain", "BoxTerrain",
            "Terrain", "TimedCommand", "Scenario", "TERRAIN_TYPES", "load_scenario",
@@ -65,7 +65,7 @@ class StairsTerrain:
     rise_m: Positive
     run_m: Positive
     width_m: Positive = 4.0
-    top_run_m: Optional[Positive] = None       # None: run_m
+    top_run_m: Positive | None = None       # None: run_m
     type: Literal["stairs"] = "stairs"
 
     @property
@@ -105,7 +105,7 @@ class BoxTerrain:
 
 # One model per value of ``type``; a new terrain is a model above and one entry here.
 _TERRAINS = (FlatTerrain, StairsTerrain, HeightfieldTerrain, BoxTerrain)
-Terrain = Annotated[Union[_TERRAINS], Field(discriminator="type")]
+Terrain = Annotated[FlatTerrain | StairsTerrain | HeightfieldTerrain | BoxTerrain, Field(discriminator="type")]
 TERRAIN_TYPES = tuple(cls.type for cls in _TERRAINS)
 
 

@@ -35,7 +35,8 @@ import dataclasses
 import functools
 import types
 import typing
-from typing import Annotated, Any, Literal, Mapping, Union
+from collections.abc import Mapping
+from typing import Annotated, Any, Literal, Union
 
 from pydantic import BeforeValidator, ConfigDict, Field, Strict, TypeAdapter, ValidationError
 from pydantic.fields import FieldInfo
@@ -86,7 +87,7 @@ class KeyedError(ValueError):
 
 # --------------------------------------------------------------------------- validation
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _adapter(cls: type) -> TypeAdapter:
     return TypeAdapter(cls)
 

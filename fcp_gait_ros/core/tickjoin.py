@@ -26,7 +26,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from enum import IntEnum
-from typing import Any, Optional
+from typing import Any
 
 from fcp_gait_ros.core.automaton import NeighbourInputs
 from fcp_gait_ros.core.controller import initial_outputs
@@ -66,7 +66,7 @@ class ReadyTick:
 class TickJoin:
     """The lockstep inputs of one leg (segment, side); see the module docstring."""
 
-    def __init__(self, cfg, segment: int, side: Side, deadline_s: Optional[float] = None):
+    def __init__(self, cfg, segment: int, side: Side, deadline_s: float | None = None):
         n = cfg.robot.segments
         if not 1 <= segment <= n:
             raise ValueError(f"segment must be in 1..{n}, got {segment}")
@@ -88,7 +88,7 @@ class TickJoin:
         self.next_tick = 0                       # the oldest tick not answered yet
         self.ticks_done = 0
         self.late: dict[str, int] = {}           # Source.label -> ticks answered with a stand-in
-        self.waiting_since: Optional[float] = None
+        self.waiting_since: float | None = None
 
     # ------------------------------------------------------------------ queries
     @property
@@ -112,7 +112,7 @@ class TickJoin:
         return [s for s in self.needs if self.wanted_tick(s, k) not in self._buffers[s]]
 
     # ------------------------------------------------------------------ input
-    def offer(self, source: Source, tick: int, message: Any, now: float = 0.0) -> Optional[ReadyTick]:
+    def offer(self, source: Source, tick: int, message: Any, now: float = 0.0) -> ReadyTick | None:
         """Take one message; returns the tick it completes, if any (at most one)."""
         if source is Source.STATE:
             if tick < self.next_tick:
@@ -129,7 +129,7 @@ class TickJoin:
                 return None                      # no state to answer yet
         return self._join(now, force=False)
 
-    def expire(self, now: float) -> Optional[ReadyTick]:
+    def expire(self, now: float) -> ReadyTick | None:
         """The caller's deadline call: once the waiting state has waited ``deadline_s``,
         answer it with the latest message of each missing neighbour."""
         if self.waiting_since is None or now - self.waiting_since < self.deadline_s * DEADLINE_TOLERANCE:
@@ -142,7 +142,7 @@ class TickJoin:
         """The stamp of the ``source`` message tick k is computed from."""
         return k if source is Source.STEERING else k - 1
 
-    def _join(self, now: float, force: bool) -> Optional[ReadyTick]:
+    def _join(self, now: float, force: bool) -> ReadyTick | None:
         states = self._states
         if not states:
             return None

@@ -46,7 +46,7 @@ static = kinetic friction.  No rclpy or pybullet here.
 from __future__ import annotations
 
 import math
-from typing import Optional, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -120,7 +120,7 @@ def batch_forward(geom: kinematics.LegGeometry, angles: np.ndarray, sigma: np.nd
 
 
 def batch_inverse(geom: kinematics.LegGeometry, targets: np.ndarray, sigma: np.ndarray,
-                  previous_yaw: Optional[np.ndarray] = None) -> tuple[np.ndarray, np.ndarray]:
+                  previous_yaw: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """kinematics.inverse for many legs at once: (angles (m, 3), clamped (m,)).
 
     The same arithmetic, element by element (test/test_core_harness.py checks it against
@@ -166,7 +166,7 @@ class KinematicPlant:
     """Planar chain of N trunks with 2N ideal legs (see module docstring)."""
 
     def __init__(self, cfg, tracking: float = DEFAULT_TRACKING,
-                 swing_speed: float = DEFAULT_SWING_SPEED, yaw_spring: Optional[float] = None,
+                 swing_speed: float = DEFAULT_SWING_SPEED, yaw_spring: float | None = None,
                  friction: bool = True):
         if not 0.0 < tracking <= 1.0:
             raise ValueError(f"tracking must lie in (0, 1], got {tracking}")

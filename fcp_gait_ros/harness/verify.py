@@ -22,12 +22,11 @@ import yaml
 
 from fcp_gait_ros.core.allocation import parse_command
 from fcp_gait_ros.core.config import ConfigError, load_config, replace_flat
-from fcp_gait_ros.harness.kinematic_plant import (DEFAULT_SWING_SPEED, DEFAULT_TRACKING, KinematicPlant,
-                                          friction_force_cap)
-from fcp_gait_ros.core.lockstep import DirectLoop
 from fcp_gait_ros.core.control_area import control_area
+from fcp_gait_ros.core.lockstep import DirectLoop
 from fcp_gait_ros.core.metrics import RunMetrics, percentiles
 from fcp_gait_ros.core.pose import quat_to_matrix
+from fcp_gait_ros.harness.kinematic_plant import DEFAULT_SWING_SPEED, DEFAULT_TRACKING, KinematicPlant, friction_force_cap
 
 __all__ = ["run_verification", "main"]
 

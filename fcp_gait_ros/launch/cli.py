@@ -32,7 +32,6 @@ import os
 import sys
 import time
 from pathlib import Path
-from typing import Optional
 
 __all__ = ["main", "build_parser"]
 
@@ -155,7 +154,7 @@ def _split_ros_args(argv: list[str]) -> tuple[list[str], list[str], list[str]]:
     return own, overrides, files
 
 
-def _parse_only(text: Optional[str], segments: int):
+def _parse_only(text: str | None, segments: int):
     """--only -> (sim?, operator?, set of (segment, side)) or None for everything."""
     from fcp_gait_ros.core.lockstep import leg_ids
     from fcp_gait_ros.ros.topics import parse_leg_name
@@ -189,7 +188,7 @@ def _ros_param_args(config_file: Path, overlays: list[str], overrides: list[str]
     return args
 
 
-def main(argv: Optional[list[str]] = None) -> int:
+def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     err = sys.stderr
     try:
@@ -283,7 +282,7 @@ def main(argv: Optional[list[str]] = None) -> int:
         run.cleanup()
 
 
-def _final_line(summary: Optional[dict], run_dir: Path, err) -> None:
+def _final_line(summary: dict | None, run_dir: Path, err) -> None:
     if not summary:
         return
     print(f"{PROG}: {'interrupted' if summary.get('interrupted') else 'finished'}: {summary['scenario']} "
@@ -351,9 +350,9 @@ class _Run:
                     summary_file=self.run_dir / "summary.json")
 
     def execute(self) -> int:
+        from fcp_gait_ros.launch.supervisor import Children, Supervisor
         from fcp_gait_ros.ros.common import init_context, make_executor
         from fcp_gait_ros.ros.topics import graph_spec
-        from fcp_gait_ros.launch.supervisor import Children, Supervisor
         a = self.args
         sim_local, op_local, legs_local = self._local_roles()
         expected = list(graph_spec(self.cfg.robot.segments))
@@ -439,7 +438,7 @@ class _Run:
                 sup.finish_progress()
                 return self._finished(t0)
 
-    def _build_single_process(self, recorder: Optional[Path]) -> None:
+    def _build_single_process(self, recorder: Path | None) -> None:
         from fcp_gait_ros.core.lockstep import leg_ids
         from fcp_gait_ros.ros.leg_node import LegNode
         from fcp_gait_ros.ros.operator_node import OperatorNode

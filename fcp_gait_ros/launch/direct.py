@@ -8,7 +8,6 @@ layouts'.  No rclpy is imported.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
 
 from fcp_gait_ros.sim.progress import Progress
 from fcp_gait_ros.sim.run import run_scenario
@@ -17,10 +16,10 @@ from fcp_gait_ros.sim.ticktimes import TickTimes
 __all__ = ["run_direct"]
 
 
-def run_direct(cfg, scenario, ticks: int, *, run_dir: Optional[Path], summary_path: Optional[Path] = None,
+def run_direct(cfg, scenario, ticks: int, *, run_dir: Path | None, summary_path: Path | None = None,
                progress: bool = True, realtime: bool = False, gui: bool = False,
-               stop=None, stream=None, tick_times: Optional[Path] = None,
-               snapshot_times: Optional[list] = None, animation_fps: Optional[float] = None) -> dict:
+               stop=None, stream=None, tick_times: Path | None = None,
+               snapshot_times: list | None = None, animation_fps: float | None = None) -> dict:
     """Run ``ticks`` control ticks; write summary.json/history.npz; return the summary."""
     bar = Progress(ticks * cfg.sim.control_dt_s, stream=stream) if progress else None
     hooks = [] if tick_times is None else [_instrument(ticks, tick_times)]

@@ -20,7 +20,6 @@ from __future__ import annotations
 import json
 import struct
 import threading
-from typing import Optional
 
 import foxglove
 import foxglove.layouts as fl
@@ -28,9 +27,24 @@ from foxglove.websocket import Capability
 from rclpy.node import Node
 
 from fcp_gait_ros.bag.schema import get_message_class, message_definition
-from fcp_gait_ros.ros.topics import (CLOCK, HEAD_IMU, JOINT_STATES, MARKERS, NAMESPACE, OPERATOR_STATUS,
-                                     ROBOT_DESCRIPTION, SIM_STATUS, STEERING, TELEOP, TF, TF_STATIC,
-                                     TRUNK_POSES, ODOM_FRAME, latched_qos, qos)
+from fcp_gait_ros.ros.topics import (
+    CLOCK,
+    HEAD_IMU,
+    JOINT_STATES,
+    MARKERS,
+    NAMESPACE,
+    ODOM_FRAME,
+    OPERATOR_STATUS,
+    ROBOT_DESCRIPTION,
+    SIM_STATUS,
+    STEERING,
+    TELEOP,
+    TF,
+    TF_STATIC,
+    TRUNK_POSES,
+    latched_qos,
+    qos,
+)
 
 __all__ = ["FoxgloveBridge", "BRIDGED_TOPICS", "LATCHED_TOPICS", "DEFAULT_PORT"]
 
@@ -141,7 +155,7 @@ class FoxgloveBridge:
             self.node.destroy_node()
 
 
-def bridge_or_error(context, port: int, network: bool) -> tuple[Optional[FoxgloveBridge], Optional[str]]:
+def bridge_or_error(context, port: int, network: bool) -> tuple[FoxgloveBridge | None, str | None]:
     """(bridge, None) or (None, one line saying why the server could not start)."""
     try:
         return FoxgloveBridge(context, port, "0.0.0.0" if network else "127.0.0.1"), None

@@ -29,8 +29,8 @@ import subprocess
 import sys
 import time
 from collections import deque
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Optional, Sequence
 
 from fcp_gait_ros.sim.progress import Progress
 
@@ -52,7 +52,7 @@ def tail(path: Path, lines: int = 12) -> str:
     return "\n".join("    " + ln for ln in out) if out else "    <empty log>"
 
 
-def describe_exit(code: Optional[int]) -> str:
+def describe_exit(code: int | None) -> str:
     if code is None:
         return "running"
     if code < 0:
@@ -73,7 +73,7 @@ class Child:
     def pid(self) -> int:
         return self.popen.pid
 
-    def poll(self) -> Optional[int]:
+    def poll(self) -> int | None:
         return self.popen.poll()
 
     def close_log(self) -> None:
@@ -130,7 +130,7 @@ class Children:
         """Children that exited and were not expected to."""
         return [c for c in self.children if not c.expected_exit and c.poll() is not None]
 
-    def by_name(self, name: str) -> Optional[Child]:
+    def by_name(self, name: str) -> Child | None:
         for c in self.children:
             if c.name == name:
                 return c
@@ -181,17 +181,28 @@ class Supervisor:
 
     def __init__(self, context, cfg, *, expected_nodes: Sequence[str], schedule: Sequence[tuple[int, str]],
                  total_ticks: int, drive: bool = True, quiet: bool = False,
-                 recorder_node: Optional[str] = None, startup_timeout_s: float = 120.0,
+                 recorder_node: str | None = None, startup_timeout_s: float = 120.0,
                  out=None):
-        from rclpy.node import Node
         from geometry_msgs.msg import PoseArray
+        from rclpy.node import Node
         from rosgraph_msgs.msg import Clock
         from std_msgs.msg import Empty, String
-        from fcp_gait_ros.core.operator_logic import Operator
+
         from fcp_gait_ros.core.allocation import parse_command
+        from fcp_gait_ros.core.operator_logic import Operator
         from fcp_gait_ros.ros import cdr
-        from fcp_gait_ros.ros.topics import (CLOCK, NAMESPACE, OPERATOR_STATUS, READY, SIM_START, SIM_STATUS,
-                                             TELEOP, TRUNK_POSES, qos, ready_qos)
+        from fcp_gait_ros.ros.topics import (
+            CLOCK,
+            NAMESPACE,
+            OPERATOR_STATUS,
+            READY,
+            SIM_START,
+            SIM_STATUS,
+            TELEOP,
+            TRUNK_POSES,
+            qos,
+            ready_qos,
+        )
         self.node = node = Node("launcher", namespace=NAMESPACE, context=context,
                                 start_parameter_services=False)
         self.log = node.get_logger()
@@ -214,15 +225,15 @@ class Supervisor:
         self._Empty = Empty
         self.ready_nodes: dict[str, int] = {}
         self.sim_status: dict = {}
-        self.op_status: Optional[dict] = None
+        self.op_status: dict | None = None
         self.phase = "waiting"
-        self.error: Optional[str] = None
+        self.error: str | None = None
         self.t_begin = time.monotonic()
-        self.t_ready: Optional[float] = None
+        self.t_ready: float | None = None
         self.startup_timeout_s = startup_timeout_s
         self.recorder_node = recorder_node
-        self.tick: Optional[int] = None
-        self.head_x0: Optional[float] = None
+        self.tick: int | None = None
+        self.head_x0: float | None = None
         self.head_dx = 0.0
         self.progress = None
         self._tty = hasattr(self.out, "isatty") and self.out.isatty()
@@ -238,11 +249,11 @@ class Supervisor:
                 self._expected_seq[twin.sequence] = (max(t, 0), w)
         self.slips: list[str] = []
         self.live_input = False
-        self.sent: list[tuple[int, str, Optional[int]]] = []    # (scheduled tick, word, clock tick when sent)
+        self.sent: list[tuple[int, str, int | None]] = []    # (scheduled tick, word, clock tick when sent)
         self._initial_baseline = 0
-        self._initial_sent_at: Optional[float] = None
-        self._start_sent_at: Optional[float] = None
-        self._recorder_since: Optional[float] = None
+        self._initial_sent_at: float | None = None
+        self._start_sent_at: float | None = None
+        self._recorder_since: float | None = None
         self._last_wait_note = time.monotonic()
 
     # ------------------------------------------------------------------ callbacks

@@ -21,9 +21,9 @@ import math
 import shutil
 import subprocess
 import sys
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Optional, Sequence
 
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
@@ -47,7 +47,7 @@ class AnimationFile:
     frame_ms: int
     size: tuple[int, int]               # (width, height)
     rerun: bool                         # True: rendered by a re-run (no animation.npz)
-    matches_recorded: Optional[bool] = None
+    matches_recorded: bool | None = None
 
 
 def frame_plan(count: int, fps: float, speed: float) -> tuple[list[int], int]:
@@ -126,7 +126,7 @@ def encode_mp4(times: Sequence[float], images: Sequence[np.ndarray], path: Path,
     return AnimationFile(Path(path), len(images), int(round(1000 / rate)), (w, h), rerun=False)
 
 
-def _window(times, images, window: Optional[tuple[float, float]]):
+def _window(times, images, window: tuple[float, float] | None):
     if window is None:
         return list(times), list(images)
     t0, t1 = window
@@ -136,10 +136,10 @@ def _window(times, images, window: Optional[tuple[float, float]]):
     return [t for t, _ in kept], [im for _, im in kept]
 
 
-def make_animation(source, out_dir=None, *, speed: float = 1.0, window: Optional[tuple[float, float]] = None,
-                   fmt: str = "gif", fps: Optional[float] = None, scenario: Optional[str] = None,
-                   config_path: Optional[str] = None, overlays: Sequence[str] = (), title: Optional[str] = None,
-                   progress: bool = False, warn: Optional[Callable[[str], None]] = None) -> AnimationFile:
+def make_animation(source, out_dir=None, *, speed: float = 1.0, window: tuple[float, float] | None = None,
+                   fmt: str = "gif", fps: float | None = None, scenario: str | None = None,
+                   config_path: str | None = None, overlays: Sequence[str] = (), title: str | None = None,
+                   progress: bool = False, warn: Callable[[str], None] | None = None) -> AnimationFile:
     """animation.gif (or .mp4) of a run folder: its animation.npz, else a direct re-run."""
     quiet_pybullet_import()
     # imported after quiet_pybullet_import: sim/ loads pybullet, whose banner it suppresses

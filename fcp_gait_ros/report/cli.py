@@ -32,9 +32,8 @@ import shlex
 import sys
 import time
 import traceback
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Optional, Sequence
-
 
 from fcp_gait_ros.report.animation import make_animation
 from fcp_gait_ros.report.errors import ReportError
@@ -177,7 +176,7 @@ def _has_animation(source: str) -> bool:
     return ((src if src.is_dir() else src.parent) / "animation.npz").is_file()
 
 
-def cfg_source(path: Optional[str]) -> str:
+def cfg_source(path: str | None) -> str:
     from fcp_gait_ros.core.config import default_config_path
     p = Path(path) if path else default_config_path()
     try:
@@ -186,7 +185,7 @@ def cfg_source(path: Optional[str]) -> str:
         return str(p)
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
     args = parser.parse_args(argv)

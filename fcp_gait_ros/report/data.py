@@ -31,9 +31,9 @@ Imports neither pybullet nor rclpy.
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Optional
 
 import numpy as np
 
@@ -66,9 +66,9 @@ class RunData:
     trunk_ticks: np.ndarray
     landings: list = field(default_factory=list)
     phases: list = field(default_factory=list)
-    summary: Optional[dict] = None
+    summary: dict | None = None
     source: str = ""
-    scenario: Optional[str] = None
+    scenario: str | None = None
     warnings: list = field(default_factory=list)
 
     @property
@@ -128,7 +128,7 @@ def close_phases(phases, end_s: float) -> list:
 
 # --------------------------------------------------------------------------- run folders
 
-def load_input(path, warn: Optional[Callable[[str], None]] = None) -> RunData:
+def load_input(path, warn: Callable[[str], None] | None = None) -> RunData:
     """A run folder, a ``history.npz``, a ``summary.json`` (its folder) or a ``.mcap`` bag."""
     p = Path(path)
     if not p.exists():
@@ -223,7 +223,7 @@ def landings_from_modes(modes_column: np.ndarray) -> np.ndarray:
     return (np.nonzero((m[:-1] == 3) & (m[1:] == 4))[0] + 1).astype(np.int64)
 
 
-def load_bag(path, cfg=None, warn: Optional[Callable[[str], None]] = None) -> RunData:
+def load_bag(path, cfg=None, warn: Callable[[str], None] | None = None) -> RunData:
     """Modes, trunk paths, first legs' contact points and phases of a bag, from its
     :class:`~fcp_gait_ros.bag.recorded.RecordedRun`."""
     warnings: list[str] = []

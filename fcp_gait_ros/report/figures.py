@@ -25,8 +25,8 @@ registry, and saving renders with Agg.  Figures are small (dpi 90 by default);
 from __future__ import annotations
 
 import io
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Optional, Sequence
 
 import matplotlib
 import numpy as np
@@ -58,7 +58,7 @@ def hex_to_rgb(colour: str) -> tuple[int, int, int]:
     return int(c[0:2], 16), int(c[2:4], 16), int(c[4:6], 16)
 
 
-def save_png(fig: Figure, out, dpi: int = DEFAULT_DPI, max_bytes: Optional[int] = MAX_BYTES) -> Path:
+def save_png(fig: Figure, out, dpi: int = DEFAULT_DPI, max_bytes: int | None = MAX_BYTES) -> Path:
     """Save ``fig`` as PNG to ``out`` (folders created), return the path."""
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -107,7 +107,7 @@ def gait_rgb(modes: np.ndarray) -> np.ndarray:
 
 
 def gait_plot(modes: np.ndarray, control_dt_s: float, *,
-              t_range: Optional[tuple[float, float]] = None, title: Optional[str] = None,
+              t_range: tuple[float, float] | None = None, title: str | None = None,
               width_in: float = 10.0) -> Figure:
     """Swing/stance of all 2N legs over time: two panels (left legs, right legs), legs head
     (top) to tail (bottom), one column per tick (``t_range``: the ticks of that window of
@@ -142,7 +142,7 @@ def gait_plot(modes: np.ndarray, control_dt_s: float, *,
 
 
 def gait_figure(modes: np.ndarray, control_dt_s: float, out, *,
-                t_range: Optional[tuple[float, float]] = None, title: Optional[str] = None,
+                t_range: tuple[float, float] | None = None, title: str | None = None,
                 dpi: int = DEFAULT_DPI, width_in: float = 10.0) -> Path:
     """:func:`gait_plot` as a PNG file ``out``."""
     return save_png(gait_plot(modes, control_dt_s, t_range=t_range, title=title, width_in=width_in),
@@ -163,8 +163,8 @@ def _phase_slices(t: np.ndarray, phases: Sequence[dict]) -> list[tuple[dict, np.
 
 
 def contacts_plot(head_xy: np.ndarray, left: np.ndarray, right: np.ndarray, *,
-                  head_t: Optional[np.ndarray] = None, phases: Sequence[dict] = (),
-                  title: Optional[str] = None, regions: Sequence[tuple] = ()) -> Figure:
+                  head_t: np.ndarray | None = None, phases: Sequence[dict] = (),
+                  title: str | None = None, regions: Sequence[tuple] = ()) -> Figure:
     """The first legs' contact points (``left``, ``right``: K x 2 or K x 3 world points) on
     the ground plane, with the head path (S x 2) coloured by the command in force;
     ``regions``: terrain footprints (x0, y0, x1, y1, label) drawn underneath."""
@@ -215,8 +215,8 @@ def contacts_plot(head_xy: np.ndarray, left: np.ndarray, right: np.ndarray, *,
 
 
 def contacts_figure(head_xy: np.ndarray, left: np.ndarray, right: np.ndarray, out, *,
-                    head_t: Optional[np.ndarray] = None, phases: Sequence[dict] = (),
-                    title: Optional[str] = None, regions: Sequence[tuple] = (),
+                    head_t: np.ndarray | None = None, phases: Sequence[dict] = (),
+                    title: str | None = None, regions: Sequence[tuple] = (),
                     dpi: int = DEFAULT_DPI) -> Path:
     """:func:`contacts_plot` as a PNG file ``out``."""
     return save_png(contacts_plot(head_xy, left, right, head_t=head_t, phases=phases, title=title,
@@ -225,7 +225,7 @@ def contacts_figure(head_xy: np.ndarray, left: np.ndarray, right: np.ndarray, ou
 
 # --------------------------------------------------------------------------- trunk paths
 
-def paths_plot(trunk_xyz: np.ndarray, t: np.ndarray, *, title: Optional[str] = None,
+def paths_plot(trunk_xyz: np.ndarray, t: np.ndarray, *, title: str | None = None,
                regions: Sequence[tuple] = ()) -> Figure:
     """Trunk paths of all N segments in the xy plane (segment 1 = head, darkest), the body
     at the start (grey) and at the end (black), and the trunk heights over time;
@@ -261,7 +261,7 @@ def paths_plot(trunk_xyz: np.ndarray, t: np.ndarray, *, title: Optional[str] = N
     return fig
 
 
-def paths_figure(trunk_xyz: np.ndarray, t: np.ndarray, out, *, title: Optional[str] = None,
+def paths_figure(trunk_xyz: np.ndarray, t: np.ndarray, out, *, title: str | None = None,
                  regions: Sequence[tuple] = (), dpi: int = DEFAULT_DPI) -> Path:
     """:func:`paths_plot` as a PNG file ``out``."""
     return save_png(paths_plot(trunk_xyz, t, title=title, regions=regions), out, dpi)
@@ -269,8 +269,8 @@ def paths_figure(trunk_xyz: np.ndarray, t: np.ndarray, out, *, title: Optional[s
 
 # --------------------------------------------------------------------------- snapshots
 
-def snapshots_plot(frames: Sequence[tuple[float, np.ndarray]], *, ncols: Optional[int] = None,
-                   title: Optional[str] = None, frame_width_px: Optional[int] = None,
+def snapshots_plot(frames: Sequence[tuple[float, np.ndarray]], *, ncols: int | None = None,
+                   title: str | None = None, frame_width_px: int | None = None,
                    dpi: int = DEFAULT_DPI) -> Figure:
     """Compose rendered frames ((sim time, H x W x 3 uint8) pairs) into one image, in rows
     of ``ncols`` (default: 1 for panoramic frames wider than 2:1, else 2), each labelled
@@ -303,8 +303,8 @@ def snapshots_plot(frames: Sequence[tuple[float, np.ndarray]], *, ncols: Optiona
 
 
 def snapshots_figure(frames: Sequence[tuple[float, np.ndarray]], out, *,
-                     ncols: Optional[int] = None, title: Optional[str] = None,
-                     frame_width_px: Optional[int] = None, dpi: int = DEFAULT_DPI) -> Path:
+                     ncols: int | None = None, title: str | None = None,
+                     frame_width_px: int | None = None, dpi: int = DEFAULT_DPI) -> Path:
     """:func:`snapshots_plot` as a PNG file ``out``."""
     return save_png(snapshots_plot(frames, ncols=ncols, title=title, frame_width_px=frame_width_px,
                                    dpi=dpi), out, dpi)

@@ -26,14 +26,14 @@ import shutil
 import subprocess
 import sys
 import traceback
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Optional, Sequence
 
 import yaml
 
-from fcp_gait_ros.report.run_figures import REPO, make_figures, quiet_pybullet_import
 from fcp_gait_ros.report.errors import ReportError
+from fcp_gait_ros.report.run_figures import REPO, make_figures, quiet_pybullet_import
 
 __all__ = ["Job", "plan_jobs", "format_table", "write_scenario_copy", "run_job", "run_all", "write_results_md",
            "machine_info", "DEFAULT_SCENARIOS", "DEFAULT_ROUGH_SEEDS", "LAYOUTS", "DOC_FIGURES",
@@ -69,14 +69,14 @@ class Job:
     run_dir: str
     layout: str = "direct"
     snapshot_times: list = field(default_factory=list)
-    seed: Optional[int] = None
-    scenario_duration_s: Optional[float] = None
-    params_file: Optional[str] = None        # processes layout: --params for fcp-launch
+    seed: int | None = None
+    scenario_duration_s: float | None = None
+    params_file: str | None = None        # processes layout: --params for fcp-launch
     overlay_files: tuple = ()                # ... and the overlays laid over it, in order
 
 
-def write_scenario_copy(src: Path, dst: Path, seed: Optional[int] = None,
-                        duration_s: Optional[float] = None) -> Path:
+def write_scenario_copy(src: Path, dst: Path, seed: int | None = None,
+                        duration_s: float | None = None) -> Path:
     """The scenario file ``src`` with the heightfield seed and/or the duration replaced
     (commands after a shortened duration are dropped), written to ``dst``."""
     data = yaml.safe_load(Path(src).read_text())
@@ -97,9 +97,9 @@ def write_scenario_copy(src: Path, dst: Path, seed: Optional[int] = None,
 
 
 def plan_jobs(runs_dir: Path, scenarios: Sequence[str] = DEFAULT_SCENARIOS,
-              rough_seeds: Sequence[int] = DEFAULT_ROUGH_SEEDS, duration_s: Optional[float] = None,
+              rough_seeds: Sequence[int] = DEFAULT_ROUGH_SEEDS, duration_s: float | None = None,
               layout: str = "direct", snapshots: bool = True,
-              params_file: Optional[str] = None, overlay_files: Sequence[str] = ()) -> list[Job]:
+              params_file: str | None = None, overlay_files: Sequence[str] = ()) -> list[Job]:
     from fcp_gait_ros.core.scenario import ScenarioError, load_scenario, scenario_path
     jobs = []
     for name in scenarios:
@@ -172,8 +172,8 @@ def _run_processes(job: Job, cfg) -> tuple[dict, list]:
     summary = json.loads(summary_path.read_text())
     frames = []
     if job.snapshot_times:
-        from fcp_gait_ros.report.snapshots import render_snapshots
         from fcp_gait_ros.core.scenario import load_scenario
+        from fcp_gait_ros.report.snapshots import render_snapshots
         sys.stderr.write(f"[{job.label}] snapshots: direct re-run of the scenario\n")
         from fcp_gait_ros.sim.progress import Progress
         res = render_snapshots(cfg, load_scenario(job.scenario_file), job.snapshot_times,
@@ -225,8 +225,8 @@ def run_job(job: Job, cfg=None) -> dict:
 
 def _extra_metrics(job: Job) -> dict:
     """Metrics the summary lacks: the box run's 'whole body past the box'."""
-    from fcp_gait_ros.report.data import load_run_dir
     from fcp_gait_ros.core.scenario import BoxTerrain, load_scenario
+    from fcp_gait_ros.report.data import load_run_dir
     scen = load_scenario(job.scenario_file)
     extra = {}
     if isinstance(scen.terrain, BoxTerrain):
@@ -329,7 +329,7 @@ def _phase(summary: dict, command: str) -> list[dict]:
     return [p for p in summary.get("phases") or [] if p["command"] == command]
 
 
-def floor_checks(results: Sequence[dict]) -> list[tuple[str, str, str, Optional[bool]]]:
+def floor_checks(results: Sequence[dict]) -> list[tuple[str, str, str, bool | None]]:
     """(floor, run, measured, passed) for the floors of the results page; passed None: not measurable
     (a run shorter than the floor's duration, or a failed run)."""
     rows = []
@@ -411,7 +411,7 @@ def floor_checks(results: Sequence[dict]) -> list[tuple[str, str, str, Optional[
     return rows
 
 
-def format_table(rows: Sequence[tuple[str, Optional[dict]]]) -> str:
+def format_table(rows: Sequence[tuple[str, dict | None]]) -> str:
     """A plain-text table of (label, run summary) pairs, for a terminal (the demo)."""
     head = ("run", "sim s", "fwd m", "lat m", "heading deg", "fallen", "top", "relay p95",
             "viol", "steps", "RTF")
@@ -433,8 +433,8 @@ def format_table(rows: Sequence[tuple[str, Optional[dict]]]) -> str:
 
 
 def write_results_md(results: Sequence[dict], path: Path, figures_dir: Path, *, command: str,
-                     layout: str, total_wall_s: float, machine: Optional[dict] = None,
-                     git: Optional[dict] = None, config: Optional[str] = None) -> list[Path]:
+                     layout: str, total_wall_s: float, machine: dict | None = None,
+                     git: dict | None = None, config: str | None = None) -> list[Path]:
     """Write the page and copy its figures into ``figures_dir``; returns the figures written."""
     path, figures_dir = Path(path), Path(figures_dir)
     machine = machine or machine_info()

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import os
 import sys
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Callable, Optional, Sequence
 
 import numpy as np
 
@@ -42,7 +42,7 @@ def quiet_pybullet_import() -> None:
         os.close(saved)
 
 
-def default_gait_window(duration_s: float) -> Optional[tuple[float, float]]:
+def default_gait_window(duration_s: float) -> tuple[float, float] | None:
     """The whole run up to 20 s; else 15 s from t = 5 s (past the start-up)."""
     if duration_s <= 20.0:
         return None
@@ -50,7 +50,7 @@ def default_gait_window(duration_s: float) -> Optional[tuple[float, float]]:
     return (t0, min(duration_s, t0 + GAIT_WINDOW_S))
 
 
-def snapshot_scenario(data, override: Optional[str] = None):
+def snapshot_scenario(data, override: str | None = None):
     """The scenario to re-run for snapshots: ``override``, else the run folder's
     scenario.yaml, else the shipped scenario the run names."""
     from fcp_gait_ros.core.scenario import ScenarioError, load_scenario
@@ -98,11 +98,11 @@ def _regions_of(data) -> list[tuple]:
         return []
 
 
-def make_figures(source, out_dir=None, *, frames=None, title: Optional[str] = None,
-                 gait_window: Optional[tuple[float, float]] = None, snapshots: bool = False,
-                 scenario: Optional[str] = None, times: Optional[Sequence[float]] = None,
-                 dpi: Optional[int] = None, warn: Optional[Callable[[str], None]] = None,
-                 progress: bool = False, config_path: Optional[str] = None,
+def make_figures(source, out_dir=None, *, frames=None, title: str | None = None,
+                 gait_window: tuple[float, float] | None = None, snapshots: bool = False,
+                 scenario: str | None = None, times: Sequence[float] | None = None,
+                 dpi: int | None = None, warn: Callable[[str], None] | None = None,
+                 progress: bool = False, config_path: str | None = None,
                  overlays: Sequence[str] = ()) -> list[Path]:
     """Write the figures of ``source`` (run folder, history or bag) into ``out_dir``.
 

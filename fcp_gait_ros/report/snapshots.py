@@ -14,8 +14,8 @@ trajectory as one without (test/test_report.py checks it).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Optional, Sequence
 
 from fcp_gait_ros.sim.camera import Camera
 from fcp_gait_ros.sim.progress import Progress
@@ -45,12 +45,12 @@ def climb_times(duration_s: float, count: int = 6) -> list[float]:
 class SnapshotRun:
     frames: list
     summary: dict
-    matches_recorded: Optional[bool]    # None: nothing to compare with
+    matches_recorded: bool | None    # None: nothing to compare with
 
 
-def render_snapshots(cfg, scenario, times_s: Sequence[float], *, camera: Optional[Camera] = None,
-                     recorded_summary: Optional[dict] = None,
-                     progress: Optional[Progress] = None) -> SnapshotRun:
+def render_snapshots(cfg, scenario, times_s: Sequence[float], *, camera: Camera | None = None,
+                     recorded_summary: dict | None = None,
+                     progress: Progress | None = None) -> SnapshotRun:
     """Run ``scenario`` in the direct layout up to the last of ``times_s`` and render the
     frames; compare the trajectory with ``recorded_summary`` when it has as many ticks."""
     if not times_s:

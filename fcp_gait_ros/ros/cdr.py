@@ -25,8 +25,16 @@ from functools import lru_cache
 import numpy as np
 
 from fcp_gait_ros.core.frames import Side
-from fcp_gait_ros.core.messages import (AllocationMode, Command, Contact, ForeLegPosition, InMode4, LegCommand,
-                                   LegState, SteeringCommand)
+from fcp_gait_ros.core.messages import (
+    AllocationMode,
+    Command,
+    Contact,
+    ForeLegPosition,
+    InMode4,
+    LegCommand,
+    LegState,
+    SteeringCommand,
+)
 
 __all__ = ["ENCAPSULATION", "StampMaker", "Codec", "LEG_STATE", "LEG_COMMAND", "FORE_POSITION", "CONTACT", "IN_MODE_4",
            "STEERING", "encode_clock", "decode_clock_ns", "stamp_ns", "tick_of", "ENCODERS", "DECODERS"]
@@ -91,7 +99,7 @@ class Codec:
     def __init__(self, fields: str):
         self.fields = fields
 
-    @lru_cache(maxsize=64)
+    @lru_cache(maxsize=64)  # noqa: B019 -- the codecs are module-level constants, alive for the process anyway
     def struct_for(self, frame_len: int) -> struct.Struct:
         return _layout(self.fields, frame_len)[0]
 

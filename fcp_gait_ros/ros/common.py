@@ -18,7 +18,7 @@ import signal
 import sys
 import threading
 import time
-from typing import Callable, Iterable, Optional
+from collections.abc import Callable, Iterable
 
 __all__ = ["StopFlag", "init_context", "make_executor", "spin_until", "die_with_parent",
            "ReadyReporter", "split_ros_args", "fail", "EXIT_USAGE", "shutdown"]
@@ -46,7 +46,7 @@ class StopFlag:
     def on_stop(self, callback: Callable[[], None]) -> None:
         self._callbacks.append(callback)
 
-    def install(self) -> "StopFlag":
+    def install(self) -> StopFlag:
         """SIGINT and SIGTERM set the flag (main thread only)."""
         if threading.current_thread() is threading.main_thread():
             for sig in (signal.SIGINT, signal.SIGTERM):
@@ -69,7 +69,7 @@ def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
     return list(argv[:i]), rest
 
 
-def init_context(args: Optional[list[str]] = None):
+def init_context(args: list[str] | None = None):
     """A fresh initialised rclpy context (rclpy's own signal handlers off: StopFlag does it)."""
     import rclpy
     from rclpy.signals import SignalHandlerOptions
@@ -103,7 +103,7 @@ def shutdown(executor, closers: Iterable[Callable[[], None]], context, grace_s: 
     def watchdog():
         time.sleep(grace_s)
         try:
-            sys.stderr.write("shutdown took longer than %.1f s; exiting\n" % grace_s)
+            sys.stderr.write(f"shutdown took longer than {grace_s:.1f} s; exiting\n")
             sys.stderr.flush()
         finally:
             os._exit(exit_code)
@@ -161,8 +161,9 @@ class ReadyReporter:
 
     def __init__(self, node, publishers: Iterable[tuple[object, int]],
                  subscriptions: Iterable[tuple[object, int]], period_s: float = 0.05,
-                 on_ready: Optional[Callable[[], None]] = None):
+                 on_ready: Callable[[], None] | None = None):
         from std_msgs.msg import String
+
         from fcp_gait_ros.ros.topics import READY, ready_qos
         self.node = node
         self.publishers = [(p, n) for p, n in publishers if n > 0]

@@ -23,7 +23,6 @@ from __future__ import annotations
 import json
 import sys
 import time
-from typing import Optional
 
 from fcp_gait_ros.ros.common import StopFlag, fail, init_context, split_ros_args
 from fcp_gait_ros.ros.topics import NAMESPACE, READY, graph_spec
@@ -92,7 +91,7 @@ def _format(graph, spec_names) -> list[str]:
     return lines
 
 
-def main(argv: Optional[list[str]] = None) -> int:
+def main(argv: list[str] | None = None) -> int:
     import argparse
     argv = list(sys.argv[1:] if argv is None else argv)
     own, ros_args = split_ros_args(argv)

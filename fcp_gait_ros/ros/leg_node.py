@@ -30,15 +30,23 @@ from __future__ import annotations
 
 import sys
 import time
-from typing import Optional
 
 from fcp_gait_ros.core.config import ConfigError
 from fcp_gait_ros.core.controller import LegController
 from fcp_gait_ros.core.frames import Side, leg_name
 from fcp_gait_ros.core.tickjoin import ReadyTick, Source, TickJoin
 from fcp_gait_ros.ros import cdr
-from fcp_gait_ros.ros.common import (ReadyReporter, StopFlag, die_with_parent, fail, init_context,
-                                     make_executor, shutdown, spin_until, split_ros_args)
+from fcp_gait_ros.ros.common import (
+    ReadyReporter,
+    StopFlag,
+    die_with_parent,
+    fail,
+    init_context,
+    make_executor,
+    shutdown,
+    spin_until,
+    split_ros_args,
+)
 from fcp_gait_ros.ros.params import ParameterError, declare_config
 from fcp_gait_ros.ros.topics import NAMESPACE, STEERING, leg_topic, parse_leg_name, qos
 
@@ -55,10 +63,10 @@ PROG = "fcp-leg"
 class LegNode:
     """The leg node (composition around an rclpy Node: ``self.node``)."""
 
-    def __init__(self, leg: Optional[str] = None, context=None, cli_args: Optional[list[str]] = None):
+    def __init__(self, leg: str | None = None, context=None, cli_args: list[str] | None = None):
         from rclpy.node import Node
-        from fcp_gait_msgs.msg import (Contact, ForeLegPosition, InMode4, LegCommand, LegState,
-                                       SteeringCommand)
+
+        from fcp_gait_msgs.msg import Contact, ForeLegPosition, InMode4, LegCommand, LegState, SteeringCommand
         segment0, side0 = parse_leg_name(leg) if leg else (1, Side.LEFT)
         name = leg_name(segment0, side0) if leg else "leg"
         self.node = node = Node(name, namespace=NAMESPACE, context=context, cli_args=cli_args,
@@ -208,7 +216,7 @@ class LegNode:
         self.node.destroy_node()
 
 
-def main(argv: Optional[list[str]] = None) -> int:
+def main(argv: list[str] | None = None) -> int:
     import argparse
     argv = list(sys.argv[1:] if argv is None else argv)
     own, ros_args = split_ros_args(argv)

@@ -26,18 +26,25 @@ import json
 import math
 import sys
 import time
-from typing import Optional
 
 from fcp_gait_ros.core.allocation import parse_command
 from fcp_gait_ros.core.config import ConfigError
 from fcp_gait_ros.core.messages import Command
 from fcp_gait_ros.core.operator_logic import Operator, Rejected
 from fcp_gait_ros.ros import cdr
-from fcp_gait_ros.ros.common import (ReadyReporter, StopFlag, die_with_parent, fail, init_context,
-                                     make_executor, shutdown, spin_until, split_ros_args)
+from fcp_gait_ros.ros.common import (
+    ReadyReporter,
+    StopFlag,
+    die_with_parent,
+    fail,
+    init_context,
+    make_executor,
+    shutdown,
+    spin_until,
+    split_ros_args,
+)
 from fcp_gait_ros.ros.params import ParameterError, declare_config
-from fcp_gait_ros.ros.topics import (CLOCK, CMD_VEL, NAMESPACE, OPERATOR_NODE, OPERATOR_STATUS, STEERING,
-                                     TELEOP, qos)
+from fcp_gait_ros.ros.topics import CLOCK, CMD_VEL, NAMESPACE, OPERATOR_NODE, OPERATOR_STATUS, STEERING, TELEOP, qos
 
 __all__ = ["OperatorNode", "main", "command_word"]
 
@@ -50,11 +57,12 @@ def command_word(command: Command) -> str:
 
 
 class OperatorNode:
-    def __init__(self, context=None, cli_args: Optional[list[str]] = None, status_period_s: float = 1.0):
-        from rclpy.node import Node
+    def __init__(self, context=None, cli_args: list[str] | None = None, status_period_s: float = 1.0):
         from geometry_msgs.msg import Twist
+        from rclpy.node import Node
         from rosgraph_msgs.msg import Clock
         from std_msgs.msg import String
+
         from fcp_gait_msgs.msg import SteeringCommand
         self.node = node = Node(OPERATOR_NODE, namespace=NAMESPACE, context=context, cli_args=cli_args,
                                 start_parameter_services=False)
@@ -74,7 +82,7 @@ class OperatorNode:
         self.sub_twist = node.create_subscription(Twist, CMD_VEL, self._on_twist, q)
         self.sub_clock = node.create_subscription(Clock, CLOCK, self._on_clock, q)
         self.ready = ReadyReporter(node, [(self.pub_steering, 2)], [(self.sub_clock, 1)])
-        self.tick: Optional[int] = None          # last /clock tick seen
+        self.tick: int | None = None          # last /clock tick seen
         self.since_tick = 0
         self.accepted = self.rejected = 0
         self.pending: list[tuple[int, int, Command]] = []   # (tick, arrival, command) of word@TICK inputs
@@ -180,7 +188,7 @@ class OperatorNode:
         self.node.destroy_node()
 
 
-def main(argv: Optional[list[str]] = None) -> int:
+def main(argv: list[str] | None = None) -> int:
     import argparse
     argv = list(sys.argv[1:] if argv is None else argv)
     own, ros_args = split_ros_args(argv)

@@ -12,7 +12,8 @@ are then validated by :func:`fcp_gait_ros.core.config.from_flat` (ConfigError na
 """
 from __future__ import annotations
 
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException

@@ -20,7 +20,7 @@ No rclpy at import time.
 from __future__ import annotations
 
 import struct
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 

@@ -23,10 +23,15 @@ from std_msgs.msg import String
 from tf2_msgs.msg import TFMessage
 
 from fcp_gait_ros.ros.robot_msgs import ImuEncoder, JointStateEncoder, TfEncoder
-from fcp_gait_ros.ros.topics import (HEAD_IMU, JOINT_STATES, ROBOT_DESCRIPTION, TF, TF_STATIC, latched_qos,
-                                     qos)
-from fcp_gait_ros.sim.imu import (ANGULAR_VELOCITY_VARIANCE, IMU_FRAME, LINEAR_ACCELERATION_VARIANCE,
-                                  ORIENTATION_VARIANCE, HeadImu, covariance)
+from fcp_gait_ros.ros.topics import HEAD_IMU, JOINT_STATES, ROBOT_DESCRIPTION, TF, TF_STATIC, latched_qos, qos
+from fcp_gait_ros.sim.imu import (
+    ANGULAR_VELOCITY_VARIANCE,
+    IMU_FRAME,
+    LINEAR_ACCELERATION_VARIANCE,
+    ORIENTATION_VARIANCE,
+    HeadImu,
+    covariance,
+)
 from fcp_gait_ros.sim.robot_frames import RobotFrames
 
 __all__ = ["RobotStatePublisher"]

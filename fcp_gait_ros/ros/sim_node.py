@@ -34,20 +34,37 @@ import json
 import sys
 import time
 from pathlib import Path
-from typing import Optional
-
 
 from fcp_gait_ros.core.config import ConfigError
+from fcp_gait_ros.core.frames import leg_name
 from fcp_gait_ros.core.lockstep import leg_ids
+from fcp_gait_ros.core.options import parse_times
 from fcp_gait_ros.ros import cdr
-from fcp_gait_ros.ros.common import (ReadyReporter, StopFlag, die_with_parent, fail, init_context,
-                                     make_executor, shutdown, spin_until, split_ros_args)
+from fcp_gait_ros.ros.common import (
+    ReadyReporter,
+    StopFlag,
+    die_with_parent,
+    fail,
+    init_context,
+    make_executor,
+    shutdown,
+    spin_until,
+    split_ros_args,
+)
 from fcp_gait_ros.ros.params import ParameterError, declare_config
 from fcp_gait_ros.ros.robot_state import RobotStatePublisher
-from fcp_gait_ros.ros.topics import (CLOCK, MARKERS, NAMESPACE, ODOM_FRAME, SIM_NODE, SIM_START, SIM_STATUS,
-                                     TRUNK_POSES, leg_topic, qos)
-from fcp_gait_ros.core.frames import leg_name
-from fcp_gait_ros.core.options import parse_times
+from fcp_gait_ros.ros.topics import (
+    CLOCK,
+    MARKERS,
+    NAMESPACE,
+    ODOM_FRAME,
+    SIM_NODE,
+    SIM_START,
+    SIM_STATUS,
+    TRUNK_POSES,
+    leg_topic,
+    qos,
+)
 from fcp_gait_ros.sim.run import write_run_outputs
 
 __all__ = ["SimNode", "main", "add_sim_arguments"]
@@ -56,17 +73,18 @@ PROG = "fcp-sim"
 
 
 class SimNode:
-    def __init__(self, scenario, *, duration_s: Optional[float] = None, run_dir: Optional[Path] = None,
-                 summary_path: Optional[Path] = None, layout: str = "processes",
+    def __init__(self, scenario, *, duration_s: float | None = None, run_dir: Path | None = None,
+                 summary_path: Path | None = None, layout: str = "processes",
                  realtime: bool = False, progress: bool = False, autostart: bool = False,
-                 gui: bool = False, context=None, cli_args: Optional[list[str]] = None,
-                 tick_times: Optional[Path] = None, snapshot_times: Optional[list] = None,
-                 animation_fps: Optional[float] = None):
-        from rclpy.node import Node
+                 gui: bool = False, context=None, cli_args: list[str] | None = None,
+                 tick_times: Path | None = None, snapshot_times: list | None = None,
+                 animation_fps: float | None = None):
         from geometry_msgs.msg import PoseArray
+        from rclpy.node import Node
         from rosgraph_msgs.msg import Clock
         from std_msgs.msg import Empty, String
         from visualization_msgs.msg import MarkerArray
+
         from fcp_gait_msgs.msg import LegCommand, LegState
         from fcp_gait_ros.core.options import ticks_for
         from fcp_gait_ros.sim.progress import Progress
@@ -131,9 +149,9 @@ class SimNode:
         self.deadline_misses = 0
         self.misses_per_leg = [0] * self.n_legs
         self.stale_commands = 0
-        self.wall_start: Optional[float] = None
+        self.wall_start: float | None = None
         self.wall_time_s = 0.0
-        self.summary: Optional[dict] = None
+        self.summary: dict | None = None
         self._deadline_timer = node.create_timer(cfg.sim.command_deadline_s, self._on_deadline)
         self._deadline_timer.cancel()
         self._pace_timer = None
@@ -417,8 +435,9 @@ def add_sim_arguments(parser) -> None:
                              "RUN_DIR/animation.npz (fcp-report RUN_DIR --animation encodes it)")
 
 
-def main(argv: Optional[list[str]] = None) -> int:
+def main(argv: list[str] | None = None) -> int:
     import argparse
+
     from fcp_gait_ros.core.options import OptionError, resolve_scenario
     from fcp_gait_ros.core.scenario import ScenarioError
     argv = list(sys.argv[1:] if argv is None else argv)

@@ -17,10 +17,9 @@ import os
 import select
 import sys
 import time
-from typing import Optional
 
 from fcp_gait_ros.core.allocation import COMMAND_WORDS
-from fcp_gait_ros.ros.common import (StopFlag, fail, init_context, make_executor, split_ros_args)
+from fcp_gait_ros.ros.common import StopFlag, fail, init_context, make_executor, split_ros_args
 from fcp_gait_ros.ros.topics import OPERATOR_STATUS, TELEOP, qos
 
 __all__ = ["main", "KEYS", "key_to_word"]
@@ -35,7 +34,7 @@ QUIT = {"q", "Q", "\x03", "\x04"}
 HELP = ("keys: w / up = forward, a / left = left, d / right = right, s / down / space = stop, q = quit")
 
 
-def key_to_word(key: str) -> Optional[str]:
+def key_to_word(key: str) -> str | None:
     return KEYS.get(key)
 
 
@@ -47,7 +46,7 @@ class _Teleop:
                                                      start_parameter_services=False)
         self.pub = context_node.create_publisher(String, TELEOP, qos())
         self.sub = context_node.create_subscription(String, OPERATOR_STATUS, self._on_status, qos())
-        self.status: Optional[dict] = None
+        self.status: dict | None = None
         self._String = String
 
     def _on_status(self, msg) -> None:
@@ -112,7 +111,7 @@ def _one_word(word: str, timeout: float, ros_args) -> int:
             context.try_shutdown()
 
 
-def _read_key(fd: int, timeout: float) -> Optional[str]:
+def _read_key(fd: int, timeout: float) -> str | None:
     r, _, _ = select.select([fd], [], [], timeout)
     if not r:
         return None
@@ -149,7 +148,8 @@ def _interactive(timeout: float, ros_args) -> int:
             ex.spin_once(timeout_sec=0.02)
             if tele.status is not None and tele.status is not last_status:
                 last_status = tele.status
-                line = f"operator: {last_status.get('command')} (sequence {last_status.get('sequence')}, tick {last_status.get('tick')})"
+                line = (f"operator: {last_status.get('command')} (sequence {last_status.get('sequence')}, "
+                        f"tick {last_status.get('tick')})")
                 print(("\r" + line + "\x1b[K") if tty else line, end="" if tty else "\n", flush=True)
             if tty:
                 key = _read_key(sys.stdin.fileno(), 0.05)
@@ -202,7 +202,7 @@ def _interactive(timeout: float, ros_args) -> int:
             context.try_shutdown()
 
 
-def main(argv: Optional[list[str]] = None) -> int:
+def main(argv: list[str] | None = None) -> int:
     import argparse
     argv = list(sys.argv[1:] if argv is None else argv)
     own, ros_args = split_ros_args(argv)

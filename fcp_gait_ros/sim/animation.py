@@ -21,7 +21,6 @@ from __future__ import annotations
 import zlib
 from dataclasses import replace
 from pathlib import Path
-from typing import Optional
 
 import numpy as np
 
@@ -54,7 +53,7 @@ class AnimationObserver:
 
     ``frames`` (sim time [s], compressed bytes) in tick order; ``shape`` (H, W, 3)."""
 
-    def __init__(self, sim, fps: float, control_dt_s: float, camera: Optional[Camera] = None):
+    def __init__(self, sim, fps: float, control_dt_s: float, camera: Camera | None = None):
         self.sim, self.dt = sim, control_dt_s
         self.period = period_ticks(fps, control_dt_s)
         self.camera = camera if camera is not None else animation_camera()

@@ -10,8 +10,8 @@ trajectory as one without (test/test_report.py checks it).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
-from typing import Optional, Sequence
 
 import numpy as np
 import pybullet as p
@@ -39,7 +39,7 @@ class Camera:
 
 
 def framed_camera(x0: float, x1: float, z_extent: float, z_target: float, *, width: int = 1200,
-                  distance: Optional[float] = None, follow: bool = False, y: float = 0.0) -> Camera:
+                  distance: float | None = None, follow: bool = False, y: float = 0.0) -> Camera:
     """A long-lens side camera (from -y, pitched down 15 deg) whose view spans x0..x1 and
     about ``z_extent`` metres vertically at the target; the image height follows."""
     span = max(x1 - x0, 0.5)
@@ -69,7 +69,7 @@ def auto_camera(terrain, trunk_xyz: np.ndarray, width: int = 1200) -> Camera:
     return replace(cam, target=(float(xyz[:, 0].mean()), float(xyz[:, 1].mean()), cam.target[2]))
 
 
-def render(client: int, camera: Camera, trunk_xyz: Optional[np.ndarray] = None) -> np.ndarray:
+def render(client: int, camera: Camera, trunk_xyz: np.ndarray | None = None) -> np.ndarray:
     """One H x W x 3 uint8 frame of the PyBullet world ``client`` (TinyRenderer, headless)."""
     target = list(camera.target)
     if camera.follow and trunk_xyz is not None:
@@ -100,7 +100,7 @@ class SnapshotObserver:
     """
 
     def __init__(self, sim, ticks: Sequence[int], control_dt_s: float,
-                 camera: Optional[Camera] = None, terrain=None):
+                 camera: Camera | None = None, terrain=None):
         self.sim, self.dt = sim, control_dt_s
         self.ticks = list(ticks)
         self._wanted = set(self.ticks)

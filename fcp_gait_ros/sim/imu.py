@@ -24,7 +24,6 @@ steering of the first legs may use the head's attitude from here later (no rclpy
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional
 
 import numpy as np
 import pybullet as p
@@ -62,7 +61,7 @@ class HeadImu:
     def __init__(self, sim):
         self.sim = sim
         self.gravity = np.array([0.0, 0.0, -sim.cfg.sim.gravity_mps2])
-        self._last: Optional[tuple[float, np.ndarray]] = None    # (time, world velocity)
+        self._last: tuple[float, np.ndarray] | None = None    # (time, world velocity)
 
     def read(self) -> ImuReading:
         sim = self.sim

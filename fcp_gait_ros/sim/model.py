@@ -24,7 +24,6 @@ No rclpy here; pybullet only in :func:`load_robot`.
 """
 from __future__ import annotations
 
-import math
 import os
 import tempfile
 from dataclasses import dataclass, field
@@ -79,7 +78,8 @@ def _inertial(mass: float, inertia: tuple[float, float, float], xyz=(0.0, 0.0, 0
 
 def _box_geom(size, xyz, rgba: str | None) -> str:
     geom = f'<origin xyz="{_vec(*xyz)}" rpy="0 0 0"/><geometry><box size="{_vec(*size)}"/></geometry>'
-    visual = f'    <visual>{geom}<material name="m{rgba.replace(" ", "_")}"><color rgba="{rgba}"/></material></visual>\n' if rgba else ""
+    material = f'<material name="m{rgba.replace(" ", "_")}"><color rgba="{rgba}"/></material>'
+    visual = f"    <visual>{geom}{material}</visual>\n" if rgba else ""
     return visual + f'    <collision>{geom}</collision>\n'
 
 
@@ -104,13 +104,14 @@ def build_urdf(cfg, name: str = "fcp_centipede") -> str:
     """URDF text of the N-segment robot of ``cfg.robot`` (see the module docstring)."""
     r = cfg.robot
     n = r.segments
-    big_l, w = r.joint_offset_m, r.half_width_m
+    big_l, _w = r.joint_offset_m, r.half_width_m
     tr = r.trunk
     parts = [f'<?xml version="1.0"?>\n<robot name="{name}">\n']
     for i in range(1, n + 1):
         trunk = f"trunk_{i}"
         cx = 0.0 if i == 1 else -big_l          # trunk centre in its link frame
-        parts.append(_link(trunk, _inertial(tr.mass_kg, box_inertia(tr.mass_kg, tr.depth_m, tr.width_m, tr.height_m), (cx, 0, 0))
+        trunk_inertia = box_inertia(tr.mass_kg, tr.depth_m, tr.width_m, tr.height_m)
+        parts.append(_link(trunk, _inertial(tr.mass_kg, trunk_inertia, (cx, 0, 0))
                            + _box_geom((tr.depth_m, tr.width_m, tr.height_m), (cx, 0, 0), "0.75 0.75 0.8 1")))
         if i >= 2:
             fore = f"trunk_{i - 1}"

@@ -34,7 +34,8 @@ from fcp_gait_ros.core.scenario import FlatTerrain, Scenario
 from fcp_gait_ros.sim.model import RobotIndex, leg_order, load_robot, total_mass
 from fcp_gait_ros.sim.terrain import build_terrain
 
-__all__ = ["Simulation", "InitialStart", "initial_start", "explicit_damping_margin", "ROBOT_GROUP", "TERRAIN_GROUP", "PROBE_RANGE_M"]
+__all__ = ["Simulation", "InitialStart", "initial_start", "explicit_damping_margin", "ROBOT_GROUP", "TERRAIN_GROUP",
+           "PROBE_RANGE_M"]
 
 #: Collision filter groups: robot links collide with the terrain only (no self-collision,
 #: and the probe rays see only the terrain).
@@ -88,7 +89,7 @@ class Simulation:
         self.terrain = scenario.terrain if scenario is not None else FlatTerrain()
         want_gui = bool(gui)
         if want_gui and not os.environ.get("DISPLAY"):
-            warnings.warn("no display (DISPLAY unset): running PyBullet headless")
+            warnings.warn("no display (DISPLAY unset): running PyBullet headless", stacklevel=2)
             want_gui = False
         self.gui = want_gui
         self.client = p.connect(p.GUI if want_gui else p.DIRECT)
@@ -98,7 +99,7 @@ class Simulation:
         margin = explicit_damping_margin(cfg)
         if margin < 1.05:
             warnings.warn(f"explicit PD at physics_dt_s={cfg.sim.physics_dt_s}: tibia inertia margin {margin:.2f} "
-                          "(< 1.05); motor 3 may chatter (docs/simulation.md, 'Stability')")
+                          "(< 1.05); motor 3 may chatter (docs/simulation.md, 'Stability')", stacklevel=2)
         self._order = leg_order(cfg.robot.segments)
         self._leg_slot = {key: k for k, key in enumerate(self._order)}
         w = cfg.robot.half_width_m
@@ -186,7 +187,7 @@ class Simulation:
                 pass
             self.client = -1
 
-    def __enter__(self) -> "Simulation":
+    def __enter__(self) -> Simulation:
         return self
 
     def __exit__(self, *exc) -> None:

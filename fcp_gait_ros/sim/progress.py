@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 import sys
 import time
-from typing import Optional, TextIO
+from typing import TextIO
 
 __all__ = ["Progress", "TTY_PERIOD_S", "LOG_PERIOD_S"]
 
@@ -22,8 +22,8 @@ TTY_PERIOD_S, LOG_PERIOD_S = 1.0, 10.0
 class Progress:
     """``[label]  sim t / T s   RTF r   distance d m`` on ``stream`` (default stderr)."""
 
-    def __init__(self, total_s: float, *, label: Optional[str] = None, stream: Optional[TextIO] = None,
-                 period_s: Optional[float] = None):
+    def __init__(self, total_s: float, *, label: str | None = None, stream: TextIO | None = None,
+                 period_s: float | None = None):
         self.total_s = total_s
         self.stream = stream if stream is not None else sys.stderr
         self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
@@ -31,13 +31,13 @@ class Progress:
         self.prefix = f"[{label}] " if label else ""
         self.start = time.perf_counter()
         self.last = -math.inf
-        self._last_sim: Optional[float] = None
+        self._last_sim: float | None = None
 
     def restart(self) -> None:
         """Count wall time (for the RTF) from now, e.g. once the first tick runs."""
         self.start = time.perf_counter()
 
-    def update(self, sim_time_s: float, distance_m: Optional[float] = None, force: bool = False) -> None:
+    def update(self, sim_time_s: float, distance_m: float | None = None, force: bool = False) -> None:
         """Print the line if ``period_s`` has passed since the last one (or ``force``:
         the final line, always ended by a newline, printed once per sim time)."""
         now = time.perf_counter()

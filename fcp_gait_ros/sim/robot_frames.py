@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
-from typing import Optional
 
 import numpy as np
 import pybullet as p
@@ -41,10 +40,10 @@ class UrdfJoint:
     child: str
     xyz: tuple[float, float, float]
     rpy: tuple[float, float, float]
-    axis: Optional[tuple[float, float, float]]
+    axis: tuple[float, float, float] | None
 
 
-def _floats(text: Optional[str], default: str = "0 0 0") -> tuple[float, float, float]:
+def _floats(text: str | None, default: str = "0 0 0") -> tuple[float, float, float]:
     a, b, c = (float(v) for v in (text or default).split())
     return a, b, c
 
@@ -88,7 +87,7 @@ class RobotFrames:
     which is the order of :meth:`joint_states`.
     """
 
-    def __init__(self, sim, urdf: Optional[str] = None):
+    def __init__(self, sim, urdf: str | None = None):
         self.sim = sim
         self.urdf = urdf if urdf is not None else build_urdf(sim.cfg)
         joints = urdf_joints(self.urdf)
@@ -117,7 +116,7 @@ class RobotFrames:
         pos, orn = p.getBasePositionAndOrientation(self.sim.robot.body, physicsClientId=self.sim.client)
         return np.array(list(pos) + list(orn), dtype=float)
 
-    def transforms(self, q: Optional[np.ndarray] = None) -> np.ndarray:
+    def transforms(self, q: np.ndarray | None = None) -> np.ndarray:
         """(1 + movable joints, 7): odom -> root, then each movable joint's parent -> child
         at the joint angles ``q`` (default: the simulation's current ones)."""
         if q is None:

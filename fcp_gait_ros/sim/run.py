@@ -8,10 +8,11 @@ from __future__ import annotations
 
 import json
 import time
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Iterator, Optional, Protocol, Sequence
+from typing import Protocol
 
 import numpy as np
 
@@ -26,7 +27,8 @@ from fcp_gait_ros.sim.physics import Simulation
 from fcp_gait_ros.sim.progress import Progress
 from fcp_gait_ros.sim.terrain import height_at
 
-__all__ = ["SimulationRun", "RunResult", "run_scenario", "scenario_loop", "scenario_schedule", "write_run_outputs", "FALL_CHECK_PERIOD_TICKS", "DEADLOCK_S"]
+__all__ = ["SimulationRun", "RunResult", "run_scenario", "scenario_loop", "scenario_schedule", "write_run_outputs",
+           "FALL_CHECK_PERIOD_TICKS", "DEADLOCK_S"]
 
 #: How often the run checks for a fall (trunk on the ground or upside down) [ticks].
 FALL_CHECK_PERIOD_TICKS = 10
@@ -46,8 +48,8 @@ class SimulationRun:
     """
 
     def __init__(self, cfg, scenario: Scenario, gui: bool = False, keep_history: bool = True,
-                 snapshot_times_s: Optional[Sequence[float]] = None, run_ticks: Optional[int] = None,
-                 animation_fps: Optional[float] = None):
+                 snapshot_times_s: Sequence[float] | None = None, run_ticks: int | None = None,
+                 animation_fps: float | None = None):
         self.cfg, self.scenario = cfg, scenario
         self.sim = Simulation(cfg, scenario, gui=gui)
         dt = cfg.sim.control_dt_s
@@ -63,18 +65,18 @@ class SimulationRun:
                                   phases=[(c.t, c.command) for c in scenario.commands])
         self.keep_history = keep_history
         self.trunk_xy: list[np.ndarray] = []
-        self.fallen_reason: Optional[str] = None
+        self.fallen_reason: str | None = None
         self.ik_clamped_commands = 0
         self.trunk_contact_ticks = 0                 # ticks with any trunk on the terrain
         self._contact_run: dict[str, int] = {}       # trunk -> consecutive checks in contact
         self.most_on_top = 0                         # stairs: most trunks on the top tread at once
-        self.all_on_top_at_s: Optional[float] = None # stairs: sim time all N first were
+        self.all_on_top_at_s: float | None = None # stairs: sim time all N first were
 
     @property
     def tick(self) -> int:
         return self.sim.tick
 
-    def leg_states(self, tick: Optional[int] = None) -> list[LegState]:
+    def leg_states(self, tick: int | None = None) -> list[LegState]:
         if tick is not None and tick != self.sim.tick:
             raise ValueError(f"leg states asked for tick {tick}, simulation is at tick {self.sim.tick}")
         return self.sim.leg_states()
@@ -127,7 +129,7 @@ class SimulationRun:
                                       f"(t={sim.time_s:.2f} s)")
                 return
 
-    def segments_on_top(self, poses=None) -> Optional[int]:
+    def segments_on_top(self, poses=None) -> int | None:
         """Stairs: trunks whose centre is over the top tread and above it (now, or in the
         (N, >= 3) trunk ``poses`` given); else None."""
         terrain = self.scenario.terrain
@@ -223,7 +225,7 @@ class StopFlag(Protocol):
 #: Called once with the run and its loop before the first tick: where a caller adds
 #: tick observers, wraps a controller for timing or spies on the operator.  It may
 #: return a callable, which is called once the last tick has run.
-RunHook = Callable[[SimulationRun, DirectLoop], Optional[Callable[[], None]]]
+RunHook = Callable[[SimulationRun, DirectLoop], Callable[[], None] | None]
 
 
 @dataclass
@@ -239,10 +241,10 @@ class RunResult:
 
 
 @contextmanager
-def scenario_loop(cfg, scenario: Scenario, *, schedule: Optional[Sequence[tuple[int, Command]]] = None,
+def scenario_loop(cfg, scenario: Scenario, *, schedule: Sequence[tuple[int, Command]] | None = None,
                   observers: Sequence[TickObserver] = (), gui: bool = False, keep_history: bool = True,
-                  snapshot_times: Optional[Sequence[float]] = None, run_ticks: Optional[int] = None,
-                  animation_fps: Optional[float] = None) -> Iterator[tuple[SimulationRun, DirectLoop]]:
+                  snapshot_times: Sequence[float] | None = None, run_ticks: int | None = None,
+                  animation_fps: float | None = None) -> Iterator[tuple[SimulationRun, DirectLoop]]:
     """The (run, loop) pair :func:`run_scenario` steps, for a caller that must step it
     tick by tick itself (the benchmark's profile); closed on exit."""
     dt = cfg.sim.control_dt_s
@@ -255,14 +257,14 @@ def scenario_loop(cfg, scenario: Scenario, *, schedule: Optional[Sequence[tuple[
         run.close()
 
 
-def run_scenario(cfg, scenario: Scenario, *, ticks: Optional[int] = None,
-                 schedule: Optional[Sequence[tuple[int, Command]]] = None,
+def run_scenario(cfg, scenario: Scenario, *, ticks: int | None = None,
+                 schedule: Sequence[tuple[int, Command]] | None = None,
                  observers: Sequence[TickObserver] = (), hooks: Sequence[RunHook] = (),
-                 progress: Optional[Progress] = None, stop: Optional[StopFlag] = None,
+                 progress: Progress | None = None, stop: StopFlag | None = None,
                  realtime: bool = False, gui: bool = False, keep_history: bool = True,
-                 snapshot_times: Optional[Sequence[float]] = None, layout: str = "direct",
-                 run_dir: Optional[Path] = None, summary_path: Optional[Path] = None,
-                 animation_fps: Optional[float] = None) -> RunResult:
+                 snapshot_times: Sequence[float] | None = None, layout: str = "direct",
+                 run_dir: Path | None = None, summary_path: Path | None = None,
+                 animation_fps: float | None = None) -> RunResult:
     """Run ``scenario`` in one process: the 2N controllers and the operator called directly
     (:class:`~fcp_gait_ros.core.lockstep.DirectLoop`, the tick semantics of every layout)
     on a :class:`SimulationRun`.  The one way to run a scenario without ROS: the launcher's
@@ -316,7 +318,7 @@ def run_scenario(cfg, scenario: Scenario, *, ticks: Optional[int] = None,
     return RunResult(summary, run, loop, wall, interrupted, frames)
 
 
-def write_run_outputs(run, summary: dict, run_dir: Optional[Path], summary_path: Optional[Path] = None) -> None:
+def write_run_outputs(run, summary: dict, run_dir: Path | None, summary_path: Path | None = None) -> None:
     """summary.json and history.npz (and the rendered snapshots and animation frames, if
     any) into the run folder; the summary also to ``summary_path``."""
     text = json.dumps(summary, indent=2) + "\n"

@@ -25,8 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fcp_gait_ros.core.scenario import (BoxTerrain, FlatTerrain, HeightfieldTerrain, StairsTerrain,
-                                   Terrain)
+from fcp_gait_ros.core.scenario import BoxTerrain, FlatTerrain, HeightfieldTerrain, StairsTerrain, Terrain
 
 __all__ = ["HeightGrid", "heightfield_grid", "height_at", "build_terrain",
            "HEIGHTFIELD_MARGIN_BEHIND_M", "HEIGHTFIELD_MARGIN_M"]

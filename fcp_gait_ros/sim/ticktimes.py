@@ -12,7 +12,6 @@ from __future__ import annotations
 
 from pathlib import Path
 from time import perf_counter_ns
-from typing import Optional
 
 import numpy as np
 
@@ -45,7 +44,7 @@ def latency_stats(published: np.ndarray, received: np.ndarray) -> dict:
             "max": round(float(d.max()), 4), "mean": round(float(d.mean()), 4), "count": int(d.size)}
 
 
-def load_latency(path: Path) -> Optional[dict]:
+def load_latency(path: Path) -> dict | None:
     """{"latency_ms": ..., "loop_start_ns", "loop_end_ns"} of a tick-times file, or None."""
     path = Path(path)
     if not path.is_file():
