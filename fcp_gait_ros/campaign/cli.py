@@ -20,11 +20,11 @@ from pathlib import Path
 
 import yaml
 
+from fcp_gait_ros.campaign.api import default_out_dir, finish, make_executor
 from fcp_gait_ros.campaign.family import FamilyError, load_family
-from fcp_gait_ros.campaign.outputs import campaign_aggregate, write_outputs
 from fcp_gait_ros.campaign.plan import plan_family
 from fcp_gait_ros.campaign.results import ResultsError, ResultsFile
-from fcp_gait_ros.campaign.runner import DaskExecutor, PoolExecutor, SerialExecutor, pending_runs, run_campaign
+from fcp_gait_ros.campaign.runner import pending_runs, run_campaign
 
 __all__ = ["main", "build_parser"]
 
@@ -85,7 +85,7 @@ def main(argv: list[str] | None = None) -> int:
             raise FamilyError("--repeats", str(args.repeats), "must be >= 1")
         family = load_family(args.family)
         plan = plan_family(family, repeats=args.repeats, duration_s=args.duration, only=_parse_cells(args.cell))
-        out_dir = args.out if args.out is not None else Path("runs") / "campaigns" / family.name
+        out_dir = args.out if args.out is not None else default_out_dir(family.name)
         results = ResultsFile(out_dir / "runs.jsonl")
         results.load()
     except (FamilyError, ResultsError) as exc:
@@ -105,28 +105,21 @@ def main(argv: list[str] | None = None) -> int:
     if args.dry_run:
         _print_plan(plan, results.records, todo, jobs if args.scheduler is None else None, err)
         return EXIT_OK
-    if args.scheduler is not None:
-        try:
-            executor = DaskExecutor(args.scheduler)
-        except ImportError:
-            print(f"{PROG}: error: --scheduler needs Dask distributed: pip install 'fcp_gait_ros[cluster]'", file=err)
-            return EXIT_USAGE
-        except (OSError, TimeoutError) as exc:
-            print(f"{PROG}: error: --scheduler {args.scheduler}: cannot connect ({exc})", file=err)
-            return EXIT_FAIL
-    elif jobs == 1 or len(todo) <= 1:
-        executor = SerialExecutor()
-    else:
-        executor = PoolExecutor(min(jobs, len(todo)))
+    try:
+        executor = make_executor(args.jobs, args.scheduler, todo)
+    except ImportError:
+        print(f"{PROG}: error: --scheduler needs Dask distributed: pip install 'fcp_gait_ros[cluster]'", file=err)
+        return EXIT_USAGE
+    except (OSError, TimeoutError) as exc:
+        print(f"{PROG}: error: --scheduler {args.scheduler}: cannot connect ({exc})", file=err)
+        return EXIT_FAIL
     try:
         outcome = run_campaign(plan, results, executor, retry_errors=args.retry_errors,
                                progress=not args.quiet, stream=err, todo=todo)
     finally:
         executor.close()
         results.close()
-    agg = campaign_aggregate(plan, results.records, command=[PROG, *argv], wall_time_s=outcome.wall_time_s,
-                             executor=executor.name)
-    paths = write_outputs(agg, out_dir)
+    agg, paths = finish(plan, results, outcome, executor, out_dir, [PROG, *argv])
     r = agg["runs"]
     total_k = sum(c["successes"] for c in agg["cells"])
     total_n = sum(c["n"] for c in agg["cells"])

@@ -50,20 +50,13 @@ def _parse_window(text: str) -> tuple[float, float]:
     return a, b
 
 
-def _parse_ints(text: str) -> list[int]:
-    try:
-        return [int(v) for v in text.split(",") if v.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected comma-separated integers, got {text!r}") from None
-
-
-def _parse_names(text: str) -> list[str]:
-    from fcp_gait_ros.core.scenario import list_scenarios
+def _parse_families(text: str) -> list[str]:
+    from fcp_gait_ros.campaign.family import list_families
     names = [v.strip() for v in text.split(",") if v.strip()]
-    known = list_scenarios()
+    known = list_families()
     for n in names:
         if n not in known:
-            raise argparse.ArgumentTypeError(f"unknown scenario {n!r}; shipped: {', '.join(known)}")
+            raise argparse.ArgumentTypeError(f"unknown family {n!r}; shipped: {', '.join(known)}")
     return names
 
 
@@ -111,62 +104,71 @@ def build_parser() -> argparse.ArgumentParser:
                         "(repeatable, later wins; e.g. config/paper.yaml)")
     r = p.add_argument_group("results page (--results)")
     r.add_argument("--results", action="store_true",
-                   help="run every shipped scenario and write docs/results.md")
+                   help="run the shipped families (config/families) and write docs/results.md")
+    r.add_argument("--families", type=_parse_families, metavar="A,B,...",
+                   help="families to run (default: every shipped family)")
+    r.add_argument("--repeats", type=int, default=None, metavar="N",
+                   help="perturbed repeats per cell (default: each family's)")
     r.add_argument("--duration", type=_positive, metavar="S",
-                   help="sim seconds per run (default: each scenario's duration)")
+                   help="sim seconds per run (default: each family's and scenario's; a quick look only)")
     r.add_argument("--layout", choices=("direct", "processes"), default="direct",
-                   help="layout of the runs (default direct; processes uses fcp-launch)")
+                   help="layout of the illustration runs (default direct; processes uses fcp-launch)")
     r.add_argument("--jobs", type=int, default=None, metavar="J",
-                   help="runs at a time (default: the number of cores, at most 2)")
-    r.add_argument("--scenarios", type=_parse_names, metavar="A,B,...",
-                   help="shipped scenarios to run (default: flat,turn,stairs,rough,box)")
-    r.add_argument("--rough-seeds", type=_parse_ints, metavar="S,S,...",
-                   help="heightfield seeds of the rough runs (default 1,2,3,4,5)")
-    r.add_argument("--runs-dir", metavar="DIR", help="run folders (default runs/results)")
+                   help="runs at a time (default: the number of cores)")
+    r.add_argument("--runs-dir", metavar="DIR", help="campaigns and runs (default runs/results); re-using it resumes")
     r.add_argument("--docs", metavar="DIR", help="folder of results.md and figures/ (default docs)")
-    r.add_argument("--no-snapshots", action="store_true", help="no rendering in the stairs run")
+    r.add_argument("--no-illustrations", action="store_true", help="no single runs (only the campaigns)")
+    r.add_argument("--no-snapshots", action="store_true", help="no rendering in the stairs illustration")
     return p
 
 
 def _results(args, argv: Sequence[str]) -> int:
+    from fcp_gait_ros.campaign.family import FamilyError, list_families
+    from fcp_gait_ros.campaign.results import ResultsError
+    from fcp_gait_ros.core.config import load_config
     from fcp_gait_ros.report import results as R
-    docs = Path(args.docs) if args.docs else R.REPO / "docs"
-    runs = Path(args.runs_dir) if args.runs_dir else R.REPO / "runs" / "results"
-    scenarios = args.scenarios or list(R.DEFAULT_SCENARIOS)
-    seeds = args.rough_seeds or list(R.DEFAULT_ROUGH_SEEDS)
-    jobs_at_once = args.jobs if args.jobs is not None else max(1, min(2, os.cpu_count() or 1))
-    if jobs_at_once < 1:
-        raise ReportError(f"--jobs must be >= 1, got {args.jobs}")
+    if args.config or args.params:
+        raise ReportError("--results measures the shipped configuration; to measure another, write a family "
+                          "with params: (docs/campaigns.md) and run fcp-campaign")
+    docs = Path(args.docs) if args.docs else REPO / "docs"
+    runs = Path(args.runs_dir) if args.runs_dir else REPO / "runs" / "results"
+    families = args.families or list_families()
+    for name, value in (("--jobs", args.jobs), ("--repeats", args.repeats)):
+        if value is not None and value < 1:
+            raise ReportError(f"{name} must be >= 1, got {value}")
     if args.layout == "processes":
         R._launcher_command()          # fail early, with one line, if there is no launcher
-    from fcp_gait_ros.core.config import ConfigError, load_config
-    try:
-        cfg = load_config(args.config, overlays=args.params)   # once: every run of the page uses it
-    except (ConfigError, OSError) as err:
-        raise ReportError(" ".join(str(err).split())) from None
-    jobs = R.plan_jobs(runs, scenarios, seeds, args.duration, args.layout, not args.no_snapshots,
-                       params_file=str(Path(args.config).resolve()) if args.config else None,
-                       overlay_files=[str(Path(f).resolve()) for f in args.params])
-    total = sum(j.duration_s for j in jobs)
-    sys.stderr.write(f"{PROG}: {len(jobs)} runs ({', '.join(j.label for j in jobs)}), {total:g} s "
-                     f"of sim time in the {args.layout} layout, {jobs_at_once} at a time\n")
     start = time.perf_counter()
-    results = R.run_all(jobs, jobs_at_once, cfg)
+    sys.stderr.write(f"{PROG}: campaigns {', '.join(families)} into {runs / 'campaigns'}\n")
+    try:
+        done = R.run_families(families, runs / "campaigns", jobs=args.jobs, repeats=args.repeats,
+                              duration_s=args.duration)
+    except (FamilyError, ResultsError) as err:
+        raise ReportError(" ".join(str(err).split())) from None
+    illustrations = []
+    if not args.no_illustrations:
+        cfg = load_config(overrides={"sim.perturbation.seed": R.ILLUSTRATION_SEED})
+        jobs = R.plan_jobs(runs / "single", duration_s=args.duration, layout=args.layout,
+                           snapshots=not args.no_snapshots)
+        jobs_at_once = args.jobs if args.jobs is not None else max(1, min(2, os.cpu_count() or 1))
+        illustrations = R.run_all(jobs, jobs_at_once, cfg)
     wall = time.perf_counter() - start
     command = "fcp-report " + " ".join(shlex.quote(a) for a in argv)
-    written = R.write_results_md(results, docs / "results.md", docs / "figures", command=command,
-                                 layout=args.layout, total_wall_s=wall,
-                                 config=f"`{cfg_source(args.config)}`"
-                                        + "".join(f" + `{cfg_source(f)}`" for f in args.params)
-                                        + ", parameters sha256 "
-                                        f"`{R.config_digest(cfg)}`")
+    written = R.write_results_md(done, illustrations, docs / "results.md", docs / "figures", command=command,
+                                 total_wall_s=wall)
     for f in [docs / "results.md", *written]:
         print(f)
-    sys.stderr.write(R.format_table([(r["job"]["label"], r["summary"]) for r in results]) + "\n")
-    failed = [r["job"]["label"] for r in results if r["error"]]
+    for run in done:
+        k = sum(c["successes"] for c in run.aggregate["cells"])
+        n = sum(c["n"] for c in run.aggregate["cells"])
+        sys.stderr.write(f"  {run.aggregate['family']}: {k}/{n} successes over {len(run.aggregate['cells'])} "
+                         f"cell(s), {run.aggregate['runs']['errors']} error(s)\n")
     sys.stderr.write(f"{PROG}: wrote {docs / 'results.md'} in {wall / 60:.1f} min\n")
-    if failed:
-        sys.stderr.write(f"{PROG}: error: {len(failed)} run(s) failed: {', '.join(failed)}\n")
+    failed = [r["job"]["label"] for r in illustrations if r["error"]]
+    errors = sum(run.aggregate["runs"]["errors"] for run in done)
+    if failed or errors:
+        sys.stderr.write(f"{PROG}: error: {errors} campaign run(s) raised; failed illustrations: "
+                         f"{', '.join(failed) or 'none'}\n")
         return 1
     return 0
 
@@ -174,15 +176,6 @@ def _results(args, argv: Sequence[str]) -> int:
 def _has_animation(source: str) -> bool:
     src = Path(source)
     return ((src if src.is_dir() else src.parent) / "animation.npz").is_file()
-
-
-def cfg_source(path: str | None) -> str:
-    from fcp_gait_ros.core.config import default_config_path
-    p = Path(path) if path else default_config_path()
-    try:
-        return str(p.resolve().relative_to(REPO))
-    except ValueError:
-        return str(p)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -1,17 +1,13 @@
-"""``fcp-report --results``: run every shipped scenario and write ``docs/results.md``.
+"""``fcp-report --results``: the results page ``docs/results.md``, from campaigns.
 
-Runs (layout ``direct`` by default: the ROS-free lockstep loop, as fast as the machine
-allows, ``--jobs`` runs at a time) flat, turn, stairs, rough with five heightfield seeds
-and box, each for its scenario's duration (or ``--duration S``).  Every run gets a run
-folder (``runs/results/<run>/``: the exact scenario file it ran, ``summary.json``,
-``history.npz`` and its figures); the stairs run also renders snapshots while it runs.
-Then ``docs/results.md`` gets the table of measured metrics, the floors (the minimum
-each scenario must reach) checked against them, the figures (copied to
-``docs/figures/``), the machine, and the command that regenerates the page.
-
-``--layout processes`` runs each scenario with ``fcp-launch --layout processes
---scenario FILE --run-dir DIR`` (the launcher writes the same run folder); snapshots then
-come from a direct re-run of the same scenario (the layouts are bit-identical).
+A walking body is chaotic, so the page reports success rates over perturbed ensembles,
+never one trajectory: it runs every shipped family of ``config/families/`` with
+``fcp-campaign``'s machinery (resumable, in ``runs/results/campaigns/<family>/``) and
+shows each family's criteria, its cells (n, successes, rate with its Wilson 95 %
+interval, medians) and its success-rate figure.  A few single runs -- one perturbation
+seed each, labelled so -- only illustrate what a run looks like (contact points, gait
+diagram, paths, the stairs snapshots); they measure nothing.  The page states once the
+machine, the git revision and the command that regenerates it.
 """
 from __future__ import annotations
 
@@ -36,11 +32,12 @@ from fcp_gait_ros.report.errors import ReportError
 from fcp_gait_ros.report.run_figures import REPO, make_figures, quiet_pybullet_import
 
 __all__ = ["Job", "plan_jobs", "format_table", "write_scenario_copy", "run_job", "run_all", "write_results_md",
-           "machine_info", "DEFAULT_SCENARIOS", "DEFAULT_ROUGH_SEEDS", "LAYOUTS", "DOC_FIGURES",
-           "floor_checks", "REPO"]
+           "run_families", "machine_info", "ILLUSTRATION_SCENARIOS", "ILLUSTRATION_SEED", "LAYOUTS",
+           "DOC_FIGURES", "REPO"]
 
-DEFAULT_SCENARIOS = ("flat", "turn", "stairs", "rough", "box")
-DEFAULT_ROUGH_SEEDS = (1, 2, 3, 4, 5)
+#: The single runs that illustrate the page (one perturbation seed each; figures only).
+ILLUSTRATION_SCENARIOS = ("flat", "turn", "stairs", "box")
+ILLUSTRATION_SEED = 1
 LAYOUTS = ("direct", "processes")
 SNAPSHOT_SCENARIOS = ("stairs",)
 SNAPSHOT_COUNT = 6
@@ -71,8 +68,6 @@ class Job:
     snapshot_times: list = field(default_factory=list)
     seed: int | None = None
     scenario_duration_s: float | None = None
-    params_file: str | None = None        # processes layout: --params for fcp-launch
-    overlay_files: tuple = ()                # ... and the overlays laid over it, in order
 
 
 def write_scenario_copy(src: Path, dst: Path, seed: int | None = None,
@@ -96,10 +91,9 @@ def write_scenario_copy(src: Path, dst: Path, seed: int | None = None,
     return dst
 
 
-def plan_jobs(runs_dir: Path, scenarios: Sequence[str] = DEFAULT_SCENARIOS,
-              rough_seeds: Sequence[int] = DEFAULT_ROUGH_SEEDS, duration_s: float | None = None,
-              layout: str = "direct", snapshots: bool = True,
-              params_file: str | None = None, overlay_files: Sequence[str] = ()) -> list[Job]:
+def plan_jobs(runs_dir: Path, scenarios: Sequence[str] = ILLUSTRATION_SCENARIOS,
+              rough_seeds: Sequence[int] = (ILLUSTRATION_SEED,), duration_s: float | None = None,
+              layout: str = "direct", snapshots: bool = True) -> list[Job]:
     from fcp_gait_ros.core.scenario import ScenarioError, load_scenario, scenario_path
     jobs = []
     for name in scenarios:
@@ -121,7 +115,7 @@ def plan_jobs(runs_dir: Path, scenarios: Sequence[str] = DEFAULT_SCENARIOS,
                 from fcp_gait_ros.report.snapshots import climb_times
                 times = climb_times(duration, SNAPSHOT_COUNT)
             jobs.append(Job(key, label, name, str(copy), duration, str(run_dir), layout, times, seed,
-                            scen.duration_s, params_file, tuple(overlay_files)))
+                            scen.duration_s))
     return jobs
 
 
@@ -160,10 +154,8 @@ def _launcher_command() -> list[str]:
 def _run_processes(job: Job, cfg) -> tuple[dict, list]:
     cmd = _launcher_command() + ["--layout", "processes", "--scenario", job.scenario_file,
                                  "--run-dir", job.run_dir]
-    if job.params_file:
-        cmd += ["--params", job.params_file]
-    for overlay in job.overlay_files:
-        cmd += ["--params", overlay]
+    if cfg is not None:
+        cmd += ["--perturb-seed", str(cfg.sim.perturbation.seed)]
     sys.stderr.write(f"[{job.label}] {' '.join(shlex.quote(c) for c in cmd)}\n")
     proc = subprocess.run(cmd, stdout=subprocess.DEVNULL)
     summary_path = Path(job.run_dir) / "summary.json"
@@ -318,99 +310,6 @@ def _fmt(v, digits: int = 2, signed: bool = False) -> str:
     return str(v)
 
 
-def _phases_text(summary: dict) -> str:
-    parts = []
-    for ph in summary.get("phases") or []:
-        parts.append(f"{ph['command']} {_fmt(ph.get('heading_change_deg'), 1, True)}°")
-    return "<br>".join(parts) if parts else "–"
-
-
-def _phase(summary: dict, command: str) -> list[dict]:
-    return [p for p in summary.get("phases") or [] if p["command"] == command]
-
-
-def floor_checks(results: Sequence[dict]) -> list[tuple[str, str, str, bool | None]]:
-    """(floor, run, measured, passed) for the floors of the results page; passed None: not measurable
-    (a run shorter than the floor's duration, or a failed run)."""
-    rows = []
-    by = {}
-    for r in results:
-        by.setdefault(r["job"]["scenario"], []).append(r)
-
-    def ok(r, need_s):
-        s = r["summary"]
-        return s is not None and s["sim_time_s"] + 1e-6 >= need_s
-
-    for r in by.get("flat", []):
-        s, label = r["summary"], r["job"]["label"]
-        if not ok(r, 30.0):
-            rows.append(("flat, 30 s: forward ≥ 3.0 m, \\|lateral\\| ≤ 0.5 m, not fallen, every leg "
-                         "stepping, 0 coupled-swing violations, relay p95 ≤ 0.05 m", label,
-                         "run shorter than 30 s" if s else r["error"] or "no result", None))
-            continue
-        p95 = s["relay_error_m"]["p95"]
-        checks = [("forward ≥ 3.0 m", s["forward_m"] >= 3.0, f"{_fmt(s['forward_m'])} m"),
-                  ("\\|lateral\\| ≤ 0.5 m", abs(s["lateral_m"]) <= 0.5, f"{_fmt(s['lateral_m'], 2, True)} m"),
-                  ("not fallen", not s["fallen"], "fallen" if s["fallen"] else "standing"),
-                  ("every leg stepping", s["steps_per_leg"]["min"] >= 1,
-                   f"fewest steps of a leg: {s['steps_per_leg']['min']}"),
-                  ("0 coupled-swing violations", s["coupled_swing_violations"] == 0,
-                   str(s["coupled_swing_violations"])),
-                  ("relay p95 ≤ 0.05 m", p95 is not None and p95 <= 0.05,
-                   "–" if p95 is None else f"{p95:.3f} m")]
-        for name, passed, measured in checks:
-            rows.append((f"flat, 30 s: {name}", label, measured, bool(passed)))
-    for r in by.get("turn", []):
-        s, label = r["summary"], r["job"]["label"]
-        if s is None:
-            rows.append(("turn: heading change", label, r["error"] or "no result", None))
-            continue
-        for cmd, sign in (("left", 1), ("right", -1)):
-            phases = _phase(s, cmd)
-            name = f"turn: heading change {'≥ +30°' if sign > 0 else '≤ −30°'} during '{cmd}'"
-            if not phases:
-                rows.append((name, label, f"no '{cmd}' phase in the run", None))
-                continue
-            h = phases[0]["heading_change_deg"]
-            full = ok(r, 60.0)
-            rows.append((name, label, f"{_fmt(h, 1, True)}°" + ("" if full else " (shortened run)"),
-                         (h >= 30.0 if sign > 0 else h <= -30.0) if full else None))
-    for r in by.get("stairs", []):
-        s, label = r["summary"], r["job"]["label"]
-        name = "stairs: all N trunks above the top tread within 120 s, not fallen"
-        if s is None:
-            rows.append((name, label, r["error"] or "no result", None))
-            continue
-        n, top = s["segments"], s.get("segments_on_top")
-        when = s.get("all_on_top_at_s")
-        measured = (f"{top}/{n} on top at most" + (f" (all at t = {when:.1f} s)" if when is not None else "")
-                    + f", {'fallen' if s['fallen'] else 'standing'}")
-        passed = (top == n and not s["fallen"]) if (ok(r, 120.0) or top == n) else None
-        rows.append((name, label, measured, passed))
-    for r in by.get("rough", []):
-        s, label = r["summary"], r["job"]["label"]
-        name = "rough: forward ≥ 2.0 m in 30 s, not fallen"
-        if not ok(r, 30.0):
-            rows.append((name, label, "run shorter than 30 s" if s else r["error"] or "no result", None))
-            continue
-        rows.append((name, label, f"{s['forward_m']:.2f} m, {'fallen' if s['fallen'] else 'standing'}",
-                     s["forward_m"] >= 2.0 and not s["fallen"]))
-    for r in by.get("box", []):
-        s, label = r["summary"], r["job"]["label"]
-        name = "box: the whole body gets over the 0.15 m box"
-        if s is None:
-            rows.append((name, label, r["error"] or "no result", None))
-            continue
-        past = (r.get("extra") or {}).get("segments_past_box")
-        done = past is not None and past == s["segments"] and not s["fallen"]
-        full = ok(r, float(r["job"].get("scenario_duration_s") or r["job"]["duration_s"]))
-        rows.append((name, label, f"{past}/{s['segments']} trunks past the box, "
-                                  f"{'fallen' if s['fallen'] else 'standing'}"
-                                  + ("" if full else " (shortened run)"),
-                     None if past is None or (not done and not full) else done))
-    return rows
-
-
 def format_table(rows: Sequence[tuple[str, dict | None]]) -> str:
     """A plain-text table of (label, run summary) pairs, for a terminal (the demo)."""
     head = ("run", "sim s", "fwd m", "lat m", "heading deg", "fallen", "top", "relay p95",
@@ -432,103 +331,130 @@ def format_table(rows: Sequence[tuple[str, dict | None]]) -> str:
     return "\n".join("  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip() for r in lines)
 
 
-def write_results_md(results: Sequence[dict], path: Path, figures_dir: Path, *, command: str,
-                     layout: str, total_wall_s: float, machine: dict | None = None,
-                     git: dict | None = None, config: str | None = None) -> list[Path]:
-    """Write the page and copy its figures into ``figures_dir``; returns the figures written."""
+def run_families(families: Sequence[str], runs_dir: Path, *, jobs: int | None = None,
+                 repeats: int | None = None, duration_s: float | None = None, progress: bool = True) -> list:
+    """Run (or resume) each family's campaign into ``runs_dir/<family>``; the FamilyRun of each."""
+    from fcp_gait_ros.campaign.api import run_family
+    out = []
+    for name in families:
+        out.append(run_family(name, Path(runs_dir) / Path(name).stem, jobs=jobs, repeats=repeats, duration_s=duration_s,
+                              progress=progress, command=["fcp-report", "--results"]))
+    return out
+
+
+def _rate(successes: int, n: int, wilson) -> str:
+    if n == 0:
+        return "–"
+    ci = "" if wilson is None else f" [{wilson[0]:.2f}, {wilson[1]:.2f}]"
+    return f"{successes}/{n} = {successes / n:.0%}{ci}"
+
+
+def _criteria_text(success: dict) -> str:
+    words = {"not_fallen": "not fallen", "all_on_top": "every trunk on the top tread",
+             "forward_m_min": "forward ≥ {} m", "abs_heading_change_deg_max": "|heading change| ≤ {}°",
+             "abs_lateral_m_max": "|lateral| ≤ {} m"}
+    parts = []
+    for key, value in success.items():
+        if key == "phases":
+            for ph in value:
+                bounds = ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in ph.items() if k != "index")
+                parts.append(f"phase {ph['index']}: {bounds}")
+        elif value is True and key in words:
+            parts.append(words[key])
+        elif value not in (None, False) and key in words:
+            parts.append(words[key].format(value))
+        elif value not in (None, False):
+            parts.append(f"{key} {value}")
+    return "; ".join(parts) or "–"
+
+
+def _family_section(agg: dict, figure: str | None) -> list[str]:
+    """One family: what it runs, its criteria, its cells, its figure."""
+    from fcp_gait_ros.campaign.outputs import cells_markdown
+    table = cells_markdown(agg).splitlines()
+    start = next(i for i, line in enumerate(table) if line.startswith("| "))
+    end = next((i for i in range(start, len(table)) if not table[i].startswith("|")), len(table))
+    lines = [f"### {agg['family']}", "", agg["description"] or "", "",
+             f"Success: {_criteria_text(agg['success'])}. {agg['repeats']} perturbed repeats per cell"
+             + (", pooled over " + ", ".join(f"{k} ∈ {v}" for k, v in agg["ensemble"].items())
+                if agg["ensemble"] else "") + f" (`config/families/{agg['family']}.yaml`).", ""]
+    lines += table[start:end] + [""]
+    if figure:
+        lines += [f"![{agg['family']}: success rate per cell]({figure})", ""]
+    return lines
+
+
+def write_results_md(families: Sequence, illustrations: Sequence[dict], path: Path, figures_dir: Path, *,
+                     command: str, total_wall_s: float, machine: dict | None = None,
+                     git: dict | None = None) -> list[Path]:
+    """Write the page and copy its figures into ``figures_dir``; returns the figures written.
+    ``families``: the FamilyRun (or its aggregate dict) of each family; ``illustrations``:
+    the results of :func:`run_job` for the single runs."""
     path, figures_dir = Path(path), Path(figures_dir)
+    figures_dir.mkdir(parents=True, exist_ok=True)
     machine = machine or machine_info()
     git = git or git_state()
-    by_key = {r["job"]["key"]: r for r in results}
-    copied: list[tuple[Path, str]] = []
-    for key, fig, name, caption in DOC_FIGURES:
-        r = by_key.get(key)
-        src = (r or {}).get("figures", {}).get(fig)
-        if src and Path(src).is_file():
-            dst = figures_dir / name
-            dst.parent.mkdir(parents=True, exist_ok=True)
-            shutil.copyfile(src, dst)
-            copied.append((dst, caption))
+    rel = os.path.relpath(figures_dir, path.parent)
+    aggs = [f if isinstance(f, dict) else f.aggregate for f in families]
+    pngs = [None if isinstance(f, dict) else f.paths.get("png") for f in families]
+    written: list[Path] = []
     now = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     lines = [
-        "# Results",
-        "",
+        "# Results", "",
         "<!-- Generated by fcp-report --results; do not edit by hand: the command below "
-        "regenerates this page. -->",
-        "",
-        "Measured by running every shipped scenario (`config/scenarios/*.yaml`; rough with "
-        "several heightfield seeds) headless, in the "
-        f"`{layout}` layout, each for its scenario's duration unless stated. **Every number and "
-        "figure on this page is regenerated by the command below**; nothing is typed in by hand.",
-        "",
-        "```bash",
-        command,
-        "```",
-        "",
+        "regenerates this page. -->", "",
+        "The walking body is chaotic: a difference in the last bit of one number grows into a "
+        "different run within seconds, so one trajectory is an anecdote. Every result here is a "
+        "**success rate over perturbed runs** (`sim.perturbation.seed`: the start pose by "
+        "millimetres, the heading and every motor angle by milliradians) of the shipped families in "
+        "`config/families/`, with Wilson 95 % intervals; docs/campaigns.md explains the campaigns. "
+        "**Every number and figure on this page is regenerated by the command below.**", "",
+        "```bash", command, "```", "",
         f"Generated {now} at git revision `{git['revision']}`"
         + (f" with uncommitted changes in {', '.join('`' + m + '`' for m in git['modified'])}"
            if git["modified"] else "") + ".",
         f"Machine: {machine['cpu']}, {machine['cores']} cores"
         + (f", {machine['memory_gib']} GiB RAM" if machine.get("memory_gib") else "")
-        + f"; {machine['os']}; Python {machine['python']}, PyBullet {machine['pybullet']}"
-        + (f"; load average at the end {machine['load_average']}" if machine.get("load_average") else "")
-        + f". Wall time of the whole page: {total_wall_s / 60:.1f} min.",
-        *([f"Configuration: {config}."] if config else []),
-        "",
-        "## Measured metrics",
-        "",
-        "| run | sim [s] | forward [m] | lateral [m] | heading change per phase | fallen | "
-        "segments on top | relay error p95 [m] | coupled-swing violations | steps per leg (min–max) "
-        "| deadlock | RTF |",
-        "| --- | ---: | ---: | ---: | --- | --- | ---: | ---: | ---: | ---: | --- | ---: |",
+        + f"; {machine['os']}; Python {machine['python']}, PyBullet {machine['pybullet']}."
+        + f" Wall time of the whole page: {total_wall_s / 60:.1f} min.", "",
+        "## Success rates", "",
+        "| family | cells | runs | successes (all cells) | sim time | cost per run |",
+        "| --- | ---: | ---: | --- | ---: | ---: |",
     ]
-    for r in results:
-        s, label = r["summary"], r["job"]["label"]
-        if s is None:
-            lines.append(f"| {label} | – | – | – | – | error: {r['error']} | – | – | – | – | – | – |")
-            continue
-        fallen = "no" if not s["fallen"] else f"yes ({s.get('fallen_reason') or 'fallen'})"
-        steps = s["steps_per_leg"]
-        lines.append(
-            f"| {label} | {_fmt(s['sim_time_s'], 1)} | {_fmt(s['forward_m'], 2, True)} | "
-            f"{_fmt(s['lateral_m'], 2, True)} | {_phases_text(s)} | {fallen} | "
-            f"{_fmt(s.get('segments_on_top'), 0)} | {_fmt(s['relay_error_m']['p95'], 3)} | "
-            f"{s['coupled_swing_violations']} | {steps['min']}–{steps['max']} | "
-            f"{_fmt(s.get('deadlock'))} | {_fmt(s.get('rtf'), 2)} |")
-    lines += [
-        "",
-        "Columns: forward / lateral displacement of the head trunk in its initial heading "
-        "frame; heading change of the head per teleop phase (positive = left); *segments on "
-        "top*: stairs only, the most trunks at once whose centre is over the top tread and "
-        "above it during the run; relay "
-        "error: distance between a landing tip and its fore leg's contact point moved 2R "
-        "backward, over all landings of legs 2..N; coupled-swing violations: ticks in which "
-        "both legs of a segment swing; RTF: sim time / wall time of the run (several runs "
-        "shared the machine when `--jobs` > 1).",
-        "",
-        "## Floors: the minimum each scenario must reach",
-        "",
-        "| floor | run | measured | holds |",
-        "| --- | --- | --- | --- |",
-    ]
-    for name, label, measured, passed in floor_checks(results):
-        mark = "–" if passed is None else ("yes" if passed else "**no**")
-        lines.append(f"| {name} | {label} | {measured} | {mark} |")
-    lines += ["", "The floors are set for the default `processes` layout; the layout of this "
-              f"page is `{layout}` (the layouts give bit-identical trajectories).", ""]
-    if copied:
-        lines += ["## Figures", ""]
-        rel = os.path.relpath(figures_dir, path.parent)
-        for dst, caption in copied:
-            lines += [f"### {caption}", "", f"![{caption}]({rel}/{dst.name})", ""]
-        lines += ["Figures of any single run: `fcp-report RUN_DIR` (a run folder) or "
+    for agg in aggs:
+        k = sum(c["successes"] for c in agg["cells"])
+        n = sum(c["n"] for c in agg["cells"])
+        cost = agg["cost"]
+        per_run = cost.get("run_wall_s_median")
+        lines.append(f"| [{agg['family']}](#{agg['family']}) | {len(agg['cells'])} | {agg['runs']['done']} "
+                     f"| {_rate(k, n, None)} | {cost['sim_s']:g} s | "
+                     + ("–" if per_run is None else f"{per_run:g} s") + " |")
+    lines += ["", "Cost per run: the median wall time of one run on one core of this machine "
+              "(the campaigns run two at a time).", ""]
+    for agg, png in zip(aggs, pngs):
+        figure = None
+        if png and Path(png).is_file():
+            dst = figures_dir / f"{agg['family']}_success.png"
+            shutil.copyfile(png, dst)
+            written.append(dst)
+            figure = f"{rel}/{dst.name}"
+        lines += _family_section(agg, figure)
+    if illustrations:
+        lines += ["## Single runs, for illustration", "",
+                  f"One run of each scenario from perturbation seed {ILLUSTRATION_SEED}: what a run "
+                  "looks like, not a result (another seed gives another trajectory; the rates above "
+                  "are the results).", ""]
+        by_key = {r["job"]["key"]: r for r in illustrations}
+        for key, fig, name, caption in DOC_FIGURES:
+            src = (by_key.get(key) or {}).get("figures", {}).get(fig)
+            if src and Path(src).is_file():
+                dst = figures_dir / name
+                shutil.copyfile(src, dst)
+                written.append(dst)
+                lines += [f"### {caption} (one run)", "", f"![{caption}]({rel}/{dst.name})", ""]
+        lines += ["```text", format_table([(r["job"]["label"], r["summary"]) for r in illustrations]), "```", "",
+                  "Figures of any single run: `fcp-report RUN_DIR` (a run folder) or "
                   "`fcp-report BAG.mcap` (a recorded bag).", ""]
-    lines += ["## Run summaries", ""]
-    for r in results:
-        if r["summary"] is None:
-            continue
-        lines += [f"<details><summary>{r['job']['label']}</summary>", "", "```json",
-                  json.dumps(r["summary"], indent=1), "```", "", "</details>", ""]
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text("\n".join(lines))
-    return [d for d, _ in copied]
+    return written
