@@ -13,9 +13,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import platform
 import sys
 from pathlib import Path
+
+from fcp_gait_ros.sim.machine import trajectory_environment
 
 REFERENCE = Path(__file__).with_name("reference_shas.json")
 DURATION_S = 5.0
@@ -27,38 +28,6 @@ RUNS = {
                            {"t": 3.0, "command": "right"}]}, 0),
     "stairs": ("stairs", 3),
 }
-#: CPU flags (from /proc/cpuinfo) that select the code paths the reference was made with.
-REQUIRED_FLAGS = ("avx2", "fma")
-
-
-def cpu_info() -> dict:
-    """The CPU model and its flags (Linux), or what platform knows."""
-    model, flags = platform.processor() or platform.machine(), set()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            key, _, value = line.partition(":")
-            if key.strip() == "model name":
-                model = value.strip()
-            elif key.strip() == "flags":
-                flags = set(value.split())
-    except OSError:
-        pass
-    return {"model": model, "flags": sorted(flags)}
-
-
-def environment() -> dict:
-    """What a trajectory depends on besides the code: interpreter, wheels, CPU."""
-    from importlib import metadata
-
-    import numpy
-    import pybullet
-    cpu = cpu_info()
-    return {"python": platform.python_version(), "numpy": numpy.__version__,
-            "pybullet": metadata.version("pybullet") if hasattr(metadata, "version") else pybullet.__version__,
-            "machine": platform.machine(), "cpu": cpu["model"],
-            "cpu_flags": [f for f in REQUIRED_FLAGS if f in cpu["flags"]]}
-
-
 def run_sha(name: str) -> str:
     from fcp_gait_ros.core.config import load_config
     from fcp_gait_ros.core.scenario import load_scenario, parse_scenario
@@ -75,7 +44,7 @@ def main(argv=None) -> int:
     ap.add_argument("--write", action="store_true", help=f"write {REFERENCE.name}")
     args = ap.parse_args(argv)
     shas = {name: run_sha(name) for name in RUNS}
-    out = {"duration_s": DURATION_S, "made_with": environment(), "trajectory_sha256": shas}
+    out = {"duration_s": DURATION_S, "made_with": trajectory_environment(), "trajectory_sha256": shas}
     text = json.dumps(out, indent=2) + "\n"
     if args.write:
         REFERENCE.write_text(text)

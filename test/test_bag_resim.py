@@ -166,25 +166,21 @@ def direct_bag(tmp_path_factory):
     """A bag written from a short direct run (steering and trunk poses of every 5th tick,
     the summary at the end), like the simulator and the recorder write them."""
     pytest.importorskip("rclpy")
-    from fcp_gait_ros.core.lockstep import DirectLoop
     from fcp_gait_ros.core.options import resolve_scenario
-    from fcp_gait_ros.sim.run import SimulationRun
+    from fcp_gait_ros.sim.run import run_scenario
     cfg = load_config()
     scenario = resolve_scenario("flat")
     ticks = 30
     schedule = [(0, Command.FORWARD), (12, Command.RIGHT)]
-    run = SimulationRun(cfg, scenario, keep_history=False)
     poses, steering = {}, []
-    try:
-        loop = DirectLoop(cfg, run, list(schedule), observers=[
-            lambda k, states, commands: poses.__setitem__(k, run.sim.trunk_poses().copy())
-            if k % cfg.sim.pose_publish_period_ticks == 0 else None])
+
+    def record(run, loop):
+        loop.observers.append(lambda k, states, commands: poses.__setitem__(k, run.sim.trunk_poses().copy())
+                              if k % cfg.sim.pose_publish_period_ticks == 0 else None)
         inner = loop.operator.steering
         loop.operator.steering = lambda k: steering.append(inner(k)) or steering[-1]
-        loop.run(ticks)
-        summary = run.summary("direct", 1.0)
-    finally:
-        run.close()
+    summary = run_scenario(cfg, scenario, ticks=ticks, schedule=schedule, keep_history=False,
+                           hooks=[record]).summary
 
     def extra(w):
         w.add_topic("/fcp/trunk_poses", "geometry_msgs/msg/PoseArray")
@@ -231,6 +227,45 @@ def test_resim_reports_first_differing_tick_and_deviation(direct_bag, tmp_path, 
     assert report["first_differing_tick"] == 15
     assert 0 < report["max_position_deviation_m"] < 1e-15
     assert report["trajectory_sha256_equal"] is True     # the recording was edited, not the run
+
+
+def _edited_copy(path, poses, out, metadata=None):
+    """``path`` with one ulp added to a trunk pose from tick 15 on (and its run metadata
+    replaced by ``metadata``)."""
+    from fcp_gait_ros.bag import BagReader
+    with BagReader(path) as r, BagWriter(out, metadata or r.metadata()["fcp_gait_ros"], overwrite=True) as w:
+        w.add_metadata(RESULT_METADATA, r.metadata()[RESULT_METADATA])
+        for m in r.messages():
+            if m.topic not in w.topics:
+                w.add_topic(m.topic, m.type)
+            data = m.data
+            if m.topic == "/fcp/trunk_poses" and m.log_time >= 15 * DT_NS:
+                p = poses[m.log_time // DT_NS].copy()
+                p[3, 1] = np.nextafter(p[3, 1], np.inf)
+                data = _pose_array_cdr(m.log_time, p)
+            w.write(m.topic, data, m.log_time, m.publish_time)
+    return out
+
+
+def test_resim_names_a_recording_from_another_machine(direct_bag, tmp_path, capsys):
+    """A bag recorded on another CPU (its trajectory environment in the metadata) that
+    differs is reported as DIFFERENT (machine), with what differs."""
+    from fcp_gait_ros.bag import BagReader
+    from fcp_gait_ros.bag.cli import main
+    from fcp_gait_ros.sim.machine import trajectory_environment
+    path, poses, summary = direct_bag
+    with BagReader(path) as r:
+        meta = dict(r.metadata()["fcp_gait_ros"])
+    assert json.loads(meta["trajectory_environment"]) == trajectory_environment()
+    meta["trajectory_environment"] = json.dumps({**trajectory_environment(), "cpu": "Another CPU 9000",
+                                                 "cpu_flags": []})
+    edited = _edited_copy(path, poses, tmp_path / "other.mcap", meta)
+    assert main(["resim", str(edited), "--quiet", "--json", "-"]) == 1
+    out = capsys.readouterr().out
+    assert "DIFFERENT (machine): trunk poses first differ at tick 15" in out
+    assert "cpu 'Another CPU 9000' there" in out and "cpu_flags [] there" in out
+    report = json.loads(out[out.index("{"):])
+    assert report["machine_differences"]["cpu"][0] == "Another CPU 9000"
 
 
 @pytest.mark.parametrize("case, message", [

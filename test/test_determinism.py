@@ -29,6 +29,7 @@ import reference_runs  # noqa: E402  (test/ is on sys.path under pytest)
 
 from fcp_gait_ros.core.config import load_config  # noqa: E402
 from fcp_gait_ros.core.scenario import load_scenario  # noqa: E402
+from fcp_gait_ros.sim.machine import cpu_model_and_flags, environment_differences  # noqa: E402
 from fcp_gait_ros.sim.physics import initial_start  # noqa: E402
 from fcp_gait_ros.sim.run import run_scenario  # noqa: E402
 
@@ -67,7 +68,7 @@ def test_the_perturbation_is_small_and_seed_zero_is_none():
 
 def _core_types() -> list[str]:
     """OpenBLAS core types this CPU can execute (Prescott: SSE3, any x86-64)."""
-    flags = set(reference_runs.cpu_info()["flags"])
+    flags = cpu_model_and_flags()[1]
     types = ["Prescott"]
     if {"avx2", "fma"} <= flags:
         types += ["Haswell", "Zen"]
@@ -100,8 +101,7 @@ def test_reference_runs_give_the_committed_hashes():
     shas = {name: reference_runs.run_sha(name) for name in reference_runs.RUNS}
     if shas == reference["trajectory_sha256"]:
         return
-    made, here = reference["made_with"], reference_runs.environment()
-    different = {k: (made.get(k), here.get(k)) for k in made if made.get(k) != here.get(k)}
+    different = environment_differences(reference["made_with"])
     if different:
         pytest.skip("trajectories differ from test/reference_shas.json on this machine, whose "
                     "environment differs from the reference's: "

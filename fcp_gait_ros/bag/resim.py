@@ -39,6 +39,7 @@ import numpy as np
 from fcp_gait_ros.bag.errors import BagError
 from fcp_gait_ros.bag.recorded import TRUNK_POSES, RecordedRun, ResimError
 from fcp_gait_ros.bag.writer import git_revision
+from fcp_gait_ros.sim.machine import environment_differences
 from fcp_gait_ros.sim.progress import Progress
 
 __all__ = ["add_arguments", "run", "resimulate"]
@@ -178,6 +179,12 @@ def resimulate(path, *, progress_stream=None, log=None) -> dict:
                                     _steering_tuple(steering[k]) != _steering_tuple(sched.steering[k]))]
     hash_equal = None if not recorded_hash else recorded_hash == resim_summary["trajectory_sha256"]
     equal = poses_equal and hash_equal is not False
+    machine = {}
+    if not equal and spec.metadata.get("trajectory_environment"):
+        try:
+            machine = environment_differences(json.loads(spec.metadata["trajectory_environment"]))
+        except (ValueError, AttributeError):
+            notes.append("the bag's trajectory_environment metadata is not readable JSON")
     out = {
         "bag": str(path), "equal": equal, "scenario": scenario.name,
         "terrain": scenario.terrain.type, "ticks": ticks, "layout": "direct",
@@ -195,6 +202,7 @@ def resimulate(path, *, progress_stream=None, log=None) -> dict:
         "steering_ticks_differing": len(steer_diff),
         "first_steering_difference": steer_diff[0] if steer_diff else None,
         "wall_time_s": round(wall, 3), "notes": notes,
+        "machine_differences": {k: list(v) for k, v in machine.items()},
         "resim_summary": {k: resim_summary[k] for k in ("forward_m", "lateral_m",
                                                          "heading_change_deg", "fallen")},
     }
@@ -242,7 +250,12 @@ def _format(r: dict) -> list[str]:
         if r["trajectory_sha256_equal"] is False:
             parts.append(f"trajectory_sha256 {r['trajectory_sha256'][:16]}... != recorded "
                          f"{h[:16]}...")
-        lines.append("DIFFERENT: " + "; ".join(parts))
+        machine = r.get("machine_differences") or {}
+        if machine:
+            parts.append("recorded on another machine or environment: "
+                         + ", ".join(f"{k} {a!r} there, {b!r} here" for k, (a, b) in machine.items())
+                         + " (docs/determinism.md)")
+        lines.append(("DIFFERENT (machine): " if machine else "DIFFERENT: ") + "; ".join(parts))
     return lines
 
 

@@ -27,6 +27,7 @@ from typing import Any
 
 from fcp_gait_ros.bag.writer import Attachment
 from fcp_gait_ros.core.config import flatten
+from fcp_gait_ros.sim.machine import trajectory_environment
 
 __all__ = ["RESULT_METADATA", "RECORDER_NICE", "run_metadata", "scenario_to_dict",
            "scenario_attachment", "recorder_cli_args", "recorder_nice", "recorder_kwargs"]
@@ -61,6 +62,8 @@ def run_metadata(cfg, scenario, ticks: int, *, seed: int | None = None,
         "duration_s": repr(ticks * dt),
         "control_dt_s": repr(dt),
         "segments": str(cfg.robot.segments),
+        # what the trajectory depends on besides the code: resim names a difference
+        "trajectory_environment": json.dumps(trajectory_environment(), sort_keys=True),
     }
     if seed is not None:
         out["seed"] = str(int(seed))

@@ -7,8 +7,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import platform
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -22,21 +20,10 @@ import numpy as np  # noqa: E402
 
 from fcp_gait_ros.campaign.plan import Plan, cell_label  # noqa: E402
 from fcp_gait_ros.campaign.stats import aggregate  # noqa: E402
+from fcp_gait_ros.sim.machine import machine_info  # noqa: E402
 
-__all__ = ["machine", "campaign_aggregate", "write_outputs", "cells_markdown", "success_figure",
+__all__ = ["campaign_aggregate", "write_outputs", "cells_markdown", "success_figure",
            "figure_series"]
-
-
-def machine() -> dict:
-    """The machine and libraries that produced a campaign (trajectories depend on them)."""
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as f:
-            cpu = next((line.split(":", 1)[1].strip() for line in f if line.startswith("model name")), cpu)
-    except OSError:
-        pass
-    return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(),
-            "numpy": np.__version__, "platform": platform.platform()}
 
 
 def campaign_aggregate(plan: Plan, records: dict, *, command: Sequence[str] | None = None,
@@ -62,7 +49,7 @@ def campaign_aggregate(plan: Plan, records: dict, *, command: Sequence[str] | No
                  "rtf_per_run": round(sum(sims) / sum(walls), 3) if walls and sum(walls) > 0 else None,
                  "campaign_wall_s": None if wall_time_s is None else round(wall_time_s, 3),
                  "executor": executor},
-        "machine": machine(),
+        "machine": machine_info(),
         "command": " ".join(command) if command is not None else " ".join(["fcp-campaign", *sys.argv[1:]]),
         "cells": cells,
     }

@@ -16,7 +16,6 @@ import datetime as _dt
 import json
 import math
 import os
-import platform
 import shlex
 import shutil
 import subprocess
@@ -30,6 +29,7 @@ import yaml
 
 from fcp_gait_ros.report.errors import ReportError
 from fcp_gait_ros.report.run_figures import REPO, make_figures, quiet_pybullet_import
+from fcp_gait_ros.sim.machine import machine_info
 
 __all__ = ["Job", "plan_jobs", "format_table", "write_scenario_copy", "run_job", "run_all", "write_results_md",
            "run_families", "machine_info", "ILLUSTRATION_SCENARIOS", "ILLUSTRATION_SEED", "LAYOUTS",
@@ -257,32 +257,6 @@ def run_all(jobs: Sequence[Job], jobs_at_once: int = 1, cfg=None) -> list[dict]:
 
 
 # --------------------------------------------------------------------------- the page
-
-def machine_info() -> dict:
-    cpu = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    mem = None
-    try:
-        for line in Path("/proc/meminfo").read_text().splitlines():
-            if line.startswith("MemTotal"):
-                mem = round(int(line.split()[1]) / 1024 / 1024, 1)
-    except (OSError, ValueError):
-        pass
-    try:
-        from importlib.metadata import version
-        pyb = version("pybullet")
-    except Exception:   # noqa: BLE001
-        pyb = "?"
-    return {"cpu": cpu, "cores": os.cpu_count(), "memory_gib": mem,
-            "os": platform.platform(), "python": platform.python_version(), "pybullet": pyb,
-            "load_average": [round(v, 2) for v in os.getloadavg()] if hasattr(os, "getloadavg") else None}
-
 
 def _git(*args: str) -> str:
     try:
