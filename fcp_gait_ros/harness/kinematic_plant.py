@@ -51,6 +51,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from fcp_gait_ros.core import kinematics, modes
+from fcp_gait_ros.core.body_mass import total_mass
 from fcp_gait_ros.core.frames import Side, backward_sign, leg_axes, leg_origin
 from fcp_gait_ros.core.lockstep import leg_ids
 from fcp_gait_ros.core.messages import LegCommand, LegState
@@ -93,7 +94,6 @@ def friction_force_cap(cfg, stance_legs: int) -> float:
     mu is the tip's times the ground's friction coefficient (PyBullet multiplies them),
     m the simulated robot's mass (body_mass.total_mass), shared equally by the stance legs.
     """
-    from fcp_gait_ros.core.body_mass import total_mass
     m = cfg.robot.materials
     mu = m.tip_friction * m.ground_friction
     return mu * total_mass(cfg) * cfg.sim.gravity_mps2 / max(1, stance_legs)

@@ -32,6 +32,7 @@ from fcp_gait_ros.core.config import load_config
 from fcp_gait_ros.report.data import load_input
 from fcp_gait_ros.report.errors import ReportError
 from fcp_gait_ros.report.run_figures import PROG, quiet_pybullet_import, snapshot_scenario
+from fcp_gait_ros.sim.progress import Progress
 
 __all__ = ["AnimationFile", "encode_gif", "encode_mp4", "make_animation", "frame_plan", "GIF_COLOURS",
            "MIN_FRAME_MS"]
@@ -143,7 +144,7 @@ def make_animation(source, out_dir=None, *, speed: float = 1.0, window: tuple[fl
     """animation.gif (or .mp4) of a run folder: its animation.npz, else a direct re-run."""
     quiet_pybullet_import()
     # imported after quiet_pybullet_import: sim/ loads pybullet, whose banner it suppresses
-    from fcp_gait_ros.sim.animation import DEFAULT_FPS, read_frames
+    from fcp_gait_ros.sim.animation import DEFAULT_FPS, read_frames  # imports pybullet
     src = Path(source)
     folder = src if src.is_dir() else src.parent
     out = Path(out_dir) if out_dir is not None else folder
@@ -182,8 +183,7 @@ def _rerun(source, window, fps, scenario, config_path, overlays, progress):
     window (or of the run)."""
     quiet_pybullet_import()
     # imported after quiet_pybullet_import: they load pybullet, whose banner it suppresses
-    from fcp_gait_ros.sim.progress import Progress
-    from fcp_gait_ros.sim.run import run_scenario
+    from fcp_gait_ros.sim.run import run_scenario  # imports pybullet
     data = load_input(source)
     scen = snapshot_scenario(data, scenario)
     cfg = load_config(config_path, overlays=overlays)

@@ -35,6 +35,11 @@ import traceback
 from collections.abc import Sequence
 from pathlib import Path
 
+from fcp_gait_ros.campaign.family import FamilyError, list_families
+from fcp_gait_ros.campaign.results import ResultsError
+from fcp_gait_ros.core.config import load_config
+from fcp_gait_ros.core.options import parse_times
+from fcp_gait_ros.report import results as R
 from fcp_gait_ros.report.animation import make_animation
 from fcp_gait_ros.report.errors import ReportError
 from fcp_gait_ros.report.run_figures import GAIT_WINDOW_S, PROG, REPO, make_figures
@@ -51,7 +56,6 @@ def _parse_window(text: str) -> tuple[float, float]:
 
 
 def _parse_families(text: str) -> list[str]:
-    from fcp_gait_ros.campaign.family import list_families
     names = [v.strip() for v in text.split(",") if v.strip()]
     known = list_families()
     for n in names:
@@ -71,7 +75,6 @@ def _positive(text: str) -> float:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from fcp_gait_ros.core.options import parse_times
     p = argparse.ArgumentParser(
         prog=PROG, description="Figures of a run (a run folder, a history.npz or an MCAP bag), "
                                "or, with --results, the results page docs/results.md.")
@@ -123,10 +126,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _results(args, argv: Sequence[str]) -> int:
-    from fcp_gait_ros.campaign.family import FamilyError, list_families
-    from fcp_gait_ros.campaign.results import ResultsError
-    from fcp_gait_ros.core.config import load_config
-    from fcp_gait_ros.report import results as R
     if args.config or args.params:
         raise ReportError("--results measures the shipped configuration; to measure another, write a family "
                           "with params: (docs/campaigns.md) and run fcp-campaign")

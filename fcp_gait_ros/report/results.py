@@ -11,10 +11,14 @@ machine, the git revision and the command that regenerates it.
 """
 from __future__ import annotations
 
+import concurrent.futures as cf
 import dataclasses
 import datetime as _dt
+import hashlib
+import importlib.util
 import json
 import math
+import multiprocessing as mp
 import os
 import shlex
 import shutil
@@ -27,9 +31,12 @@ from pathlib import Path
 
 import yaml
 
+from fcp_gait_ros.core.config import flatten, load_config
+from fcp_gait_ros.core.scenario import BoxTerrain, ScenarioError, load_scenario, scenario_path
 from fcp_gait_ros.report.errors import ReportError
 from fcp_gait_ros.report.run_figures import REPO, make_figures, quiet_pybullet_import
 from fcp_gait_ros.sim.machine import machine_info
+from fcp_gait_ros.sim.progress import Progress
 
 __all__ = ["Job", "plan_jobs", "format_table", "write_scenario_copy", "run_job", "run_all", "write_results_md",
            "run_families", "machine_info", "ILLUSTRATION_SCENARIOS", "ILLUSTRATION_SEED", "LAYOUTS",
@@ -94,7 +101,6 @@ def write_scenario_copy(src: Path, dst: Path, seed: int | None = None,
 def plan_jobs(runs_dir: Path, scenarios: Sequence[str] = ILLUSTRATION_SCENARIOS,
               rough_seeds: Sequence[int] = (ILLUSTRATION_SEED,), duration_s: float | None = None,
               layout: str = "direct", snapshots: bool = True) -> list[Job]:
-    from fcp_gait_ros.core.scenario import ScenarioError, load_scenario, scenario_path
     jobs = []
     for name in scenarios:
         src = scenario_path(name)
@@ -112,7 +118,7 @@ def plan_jobs(runs_dir: Path, scenarios: Sequence[str] = ILLUSTRATION_SCENARIOS,
                                        None if duration_s is None else duration)
             times = []
             if snapshots and name in SNAPSHOT_SCENARIOS:
-                from fcp_gait_ros.report.snapshots import climb_times
+                from fcp_gait_ros.report.snapshots import climb_times  # imports pybullet
                 times = climb_times(duration, SNAPSHOT_COUNT)
             jobs.append(Job(key, label, name, str(copy), duration, str(run_dir), layout, times, seed,
                             scen.duration_s))
@@ -122,9 +128,7 @@ def plan_jobs(runs_dir: Path, scenarios: Sequence[str] = ILLUSTRATION_SCENARIOS,
 # --------------------------------------------------------------------------- running
 
 def _run_direct(job: Job, cfg) -> tuple[dict, list]:
-    from fcp_gait_ros.core.scenario import load_scenario
-    from fcp_gait_ros.sim.progress import Progress
-    from fcp_gait_ros.sim.run import run_scenario
+    from fcp_gait_ros.sim.run import run_scenario  # imports pybullet
     scen = load_scenario(job.scenario_file)
     ticks = int(round(job.duration_s / cfg.sim.control_dt_s))
     result = run_scenario(cfg, scen, ticks=ticks, snapshot_times=job.snapshot_times or None,
@@ -140,7 +144,6 @@ def _launcher_command() -> list[str]:
     found = shutil.which("fcp-launch")
     if found:
         return [found]
-    import importlib.util
     try:
         if importlib.util.find_spec("fcp_gait_ros.launch.cli") is not None:
             return [sys.executable, "-c",
@@ -164,10 +167,8 @@ def _run_processes(job: Job, cfg) -> tuple[dict, list]:
     summary = json.loads(summary_path.read_text())
     frames = []
     if job.snapshot_times:
-        from fcp_gait_ros.core.scenario import load_scenario
-        from fcp_gait_ros.report.snapshots import render_snapshots
+        from fcp_gait_ros.report.snapshots import render_snapshots  # imports pybullet
         sys.stderr.write(f"[{job.label}] snapshots: direct re-run of the scenario\n")
-        from fcp_gait_ros.sim.progress import Progress
         res = render_snapshots(cfg, load_scenario(job.scenario_file), job.snapshot_times,
                                recorded_summary=summary,
                                progress=Progress(max(job.snapshot_times), label=job.label + " snapshots",
@@ -181,9 +182,7 @@ def _run_processes(job: Job, cfg) -> tuple[dict, list]:
 
 def config_digest(cfg) -> str:
     """First 12 hex digits of the sha256 of the configuration (all parameters, sorted)."""
-    import hashlib
 
-    from fcp_gait_ros.core.config import flatten
     text = json.dumps(flatten(cfg), sort_keys=True, default=str)
     return hashlib.sha256(text.encode("utf-8")).hexdigest()[:12]
 
@@ -196,7 +195,6 @@ def run_job(job: Job, cfg=None) -> dict:
     out = {"job": dataclasses.asdict(job), "summary": None, "error": None, "figures": {}}
     try:
         if cfg is None:
-            from fcp_gait_ros.core.config import load_config
             cfg = load_config()
         out["config_sha256"] = config_digest(cfg)
         runner = _run_processes if job.layout == "processes" else _run_direct
@@ -217,8 +215,7 @@ def run_job(job: Job, cfg=None) -> dict:
 
 def _extra_metrics(job: Job) -> dict:
     """Metrics the summary lacks: the box run's 'whole body past the box'."""
-    from fcp_gait_ros.core.scenario import BoxTerrain, load_scenario
-    from fcp_gait_ros.report.data import load_run_dir
+    from fcp_gait_ros.report.data import load_run_dir  # imports rosbags
     scen = load_scenario(job.scenario_file)
     extra = {}
     if isinstance(scen.terrain, BoxTerrain):
@@ -242,8 +239,6 @@ def run_all(jobs: Sequence[Job], jobs_at_once: int = 1, cfg=None) -> list[dict]:
         for i in range(len(jobs)):
             results[i] = run_job(jobs[i], cfg)
     else:
-        import concurrent.futures as cf
-        import multiprocessing as mp
         with cf.ProcessPoolExecutor(max_workers=jobs_at_once, mp_context=mp.get_context("spawn")) as pool:
             futures = {pool.submit(_worker, (jobs[i], cfg)): i for i in order}
             try:
@@ -308,7 +303,7 @@ def format_table(rows: Sequence[tuple[str, dict | None]]) -> str:
 def run_families(families: Sequence[str], runs_dir: Path, *, jobs: int | None = None,
                  repeats: int | None = None, duration_s: float | None = None, progress: bool = True) -> list:
     """Run (or resume) each family's campaign into ``runs_dir/<family>``; the FamilyRun of each."""
-    from fcp_gait_ros.campaign.api import run_family
+    from fcp_gait_ros.campaign.api import run_family  # imports pybullet and matplotlib
     out = []
     for name in families:
         out.append(run_family(name, Path(runs_dir) / Path(name).stem, jobs=jobs, repeats=repeats, duration_s=duration_s,
@@ -344,7 +339,7 @@ def _criteria_text(success: dict) -> str:
 
 def _family_section(agg: dict, figure: str | None) -> list[str]:
     """One family: what it runs, its criteria, its cells, its figure."""
-    from fcp_gait_ros.campaign.outputs import cells_markdown
+    from fcp_gait_ros.campaign.outputs import cells_markdown  # imports matplotlib
     table = cells_markdown(agg).splitlines()
     start = next(i for i, line in enumerate(table) if line.startswith("| "))
     end = next((i for i in range(start, len(table)) if not table[i].startswith("|")), len(table))

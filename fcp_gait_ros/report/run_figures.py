@@ -9,7 +9,10 @@ from pathlib import Path
 
 import numpy as np
 
+from fcp_gait_ros.core.config import load_config
+from fcp_gait_ros.core.scenario import BoxTerrain, HeightfieldTerrain, ScenarioError, StairsTerrain, load_scenario
 from fcp_gait_ros.report.errors import ReportError
+from fcp_gait_ros.sim.progress import Progress
 
 __all__ = ["REPO", "PROG", "make_figures", "quiet_pybullet_import", "default_gait_window",
            "snapshot_scenario", "terrain_regions"]
@@ -53,7 +56,6 @@ def default_gait_window(duration_s: float) -> tuple[float, float] | None:
 def snapshot_scenario(data, override: str | None = None):
     """The scenario to re-run for snapshots: ``override``, else the run folder's
     scenario.yaml, else the shipped scenario the run names."""
-    from fcp_gait_ros.core.scenario import ScenarioError, load_scenario
     src = Path(data.source)
     candidates = [override] if override else []
     if not override:
@@ -72,7 +74,6 @@ def snapshot_scenario(data, override: str | None = None):
 
 def terrain_regions(terrain) -> list[tuple]:
     """Footprints (x0, y0, x1, y1, label) of a scenario's terrain for the xy figures."""
-    from fcp_gait_ros.core.scenario import BoxTerrain, HeightfieldTerrain, StairsTerrain
     if isinstance(terrain, StairsTerrain):
         out, half = [], terrain.width_m / 2.0
         for k in range(terrain.steps):
@@ -108,8 +109,8 @@ def make_figures(source, out_dir=None, *, frames=None, title: str | None = None,
 
     ``frames``: already rendered snapshots ((t, image) pairs) to compose into
     snapshots.png; ``snapshots=True`` renders them by re-running the scenario."""
-    from fcp_gait_ros.report import figures as F
-    from fcp_gait_ros.report.data import load_input
+    from fcp_gait_ros.report import figures as F  # imports matplotlib
+    from fcp_gait_ros.report.data import load_input  # imports rosbags
     warn = warn or (lambda text: sys.stderr.write(f"{PROG}: warning: {text}\n"))
     data = load_input(source, warn=warn)
     src = Path(source)
@@ -140,9 +141,7 @@ def make_figures(source, out_dir=None, *, frames=None, title: str | None = None,
         frames = _recorded_frames(recorded, warn)
     if frames is None and snapshots:
         quiet_pybullet_import()
-        from fcp_gait_ros.core.config import load_config
-        from fcp_gait_ros.report.snapshots import default_times, render_snapshots
-        from fcp_gait_ros.sim.progress import Progress
+        from fcp_gait_ros.report.snapshots import default_times, render_snapshots  # imports pybullet
         scen = snapshot_scenario(data, scenario)
         cfg = load_config(config_path, overlays=overlays)
         times = list(times) if times else default_times(data.duration_s or scen.duration_s)

@@ -130,7 +130,7 @@ def height_at(terrain: Terrain, x: float, y: float, grid: HeightGrid | None = No
 
 def build_terrain(client: int, terrain: Terrain, materials) -> list[int]:
     """Create the static bodies of ``terrain`` in ``client``; returns their body ids."""
-    import pybullet as p
+    import pybullet as p  # a heavy optional import
     bodies: list[int] = []
 
     def static(shape: int, position, visual: int = -1) -> int:
