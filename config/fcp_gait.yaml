@@ -81,6 +81,23 @@
         turn_fast_m: 0.016         # outer side when turning (right side for a left turn)
         turn_slow_m: 0.004         # inner side when turning
         heading_gain_m_per_rad: 0.015  # forward: Delta_1 -/+ this x heading error on the left / right (0 = the paper's open loop; docs/paper-notes.md "Heading")
+      steering:                    # closed-loop steering (not in the paper; docs/paper-notes.md "Heading tracking")
+        heading_tracking: true     # the first legs track the desired heading psi* with Delta_1 every tick (false = VI.B's open loop)
+        delta_relay: symmetric     # touchdown (V.B) | every_tick | symmetric: every tick, only the speed part of Delta_1 goes tail-wards
+        rest_when_stopped: true    # a leg whose Delta_i is 0 does not leave stance: stop stops
+        turn_allocation: true      # while r* != 0, P_new_1 as Fig. 9's turned pair
+        turn_rate_rad_per_s: 0.1   # r* of the words left / right
+        max_turn_rate_rad_per_s: 0.25  # a Twist's angular.z is clamped to +-this
+        kp_m_per_rad: 0.02         # u = kp e + kd (r* - r) + kff r*;  Delta_1 = Delta -/+ u (left / right)
+        kd_m_s_per_rad: 0.02
+        kff_m_s_per_rad: 0.04
+        max_asymmetry_m: 0.007     # |u| <= this
+        max_error_rad: 0.5         # e in the P term clipped to +-this
+        min_propulsion_m: 0.001    # a walking first leg's Delta_1 within [min, max]
+        max_propulsion_m: 0.016
+        rate_filter_s: 0.3         # low-pass of the sensed yaw rate (own attitude, differenced)
+        speed_table_mps: [0.075, 0.15, 0.225, 0.3]     # measured: flat, 20 s, 2 seeds each (docs/paper-notes.md)
+        speed_table_delta_m: [0.002, 0.004, 0.006, 0.008]
       stance:                      # mode 4 on a dynamic body (docs/paper-notes.md, "Stance")
         hold_support: true         # hold the leg origin L_z/2 above the contact along gravity
         support_rate_m: 0.002      # per tick, the held height moves toward L_z/2 by at most this
@@ -106,6 +123,9 @@
     operator:                      # operator node (sections V.A, V.B)
       initial_command: forward     # forward | left | right | stop, in force before any teleop input
       twist_deadband: 0.05         # |angular.z| [rad/s] and linear.x [m/s] below this count as zero (/cmd_vel)
+      default_speed_mps: 0.3       # forward / left / right walk at this speed (with gait.steering.heading_tracking)
+      twist_reject_linear_mps: 5.0         # |linear.x| above this is refused as absurd (below it, clamped to the speed table)
+      twist_reject_angular_rad_per_s: 5.0  # |angular.z| above this is refused (below it, clamped to max_turn_rate)
     sim:
       physics_dt_s: 0.001          # section VI: dynamics step 1 ms
       control_dt_s: 0.01           # section VI: controller sampling 10 ms

@@ -22,6 +22,10 @@
         turn_fast_m: 0.04
         turn_slow_m: 0.01
         heading_gain_m_per_rad: 0.0   # the paper's open loop (shipped 0.015, "Heading")
+      steering:                    # the paper's open loop (shipped: tracked, "Heading tracking")
+        heading_tracking: false
+        delta_relay: touchdown     # V.B: Delta_i := Delta_(i-1) at touchdown
+        rest_when_stopped: false
       lift_when_fore_ready: false  # Fig. 7: leave on the rear Contact, wait at P_up
       fore_ready_timeout_s: 0.0    # not in the paper (shipped 2.0)
       landing:

@@ -44,7 +44,8 @@ def scenario_to_dict(scenario) -> dict:
                for k, v in dataclasses.asdict(scenario.terrain).items() if v is not None}
     return {"name": scenario.name, "description": scenario.description,
             "duration_s": scenario.duration_s, "terrain": terrain,
-            "commands": [{"t": c.t, "command": c.command} for c in scenario.commands]}
+            "commands": [{"t": c.t, "command": c.command} if c.twist is None else
+                         {"t": c.t, "twist": dataclasses.asdict(c.twist)} for c in scenario.commands]}
 
 
 def run_metadata(cfg, scenario, ticks: int, *, seed: int | None = None,

@@ -48,6 +48,7 @@ says so.  Each is marked "Ours" below; config/paper.yaml switches them off.
 """
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum, IntEnum
@@ -71,6 +72,7 @@ from fcp_gait_ros.core.messages import (
     SteeringCommand,
 )
 from fcp_gait_ros.core.pose import trunk_to_world, world_to_trunk, wrap_angle, yaw_of
+from fcp_gait_ros.core.steering import HeadingTracker, TrackerGains
 
 __all__ = ["Mode", "Role", "Event", "role_of", "Transition", "NeighbourInputs", "TickResult",
            "LegAutomaton", "FirstLegAutomaton", "MiddleLegAutomaton", "EndLegAutomaton",
@@ -238,10 +240,13 @@ class LegAutomaton:
         self.lift_when_fore_ready = Mechanism.LIFT_WHEN_FORE_READY in on and self.role is not Role.FIRST
         self.fore_ready_timeout = Mechanism.FORE_READY_TIMEOUT in on
         self.reach_timeout = Mechanism.REACH_TIMEOUT in on
+        self.relay_every_tick = Mechanism.DELTA_RELAY_EVERY_TICK in on     # ours
+        self.rest_when_stopped = Mechanism.REST_WHEN_STOPPED in on         # ours
         self.stance = stance_law(self.gait, side, on)               # mode 4: eq. (5) + ours
         self.approach = ApproachLaw(self.gait, side, self._approach_height(), cfg.sim.control_dt_s)
         self.mode = Mode.STANCE                      # VI.A: every leg starts in mode 4
         self.propulsion_distance = self.gait.propulsion.straight_m   # Delta_i
+        self.relay_distance: float | None = None                 # Delta told to the rear leg (None: Delta_i)
         self.p_new: np.ndarray = modes.initial_tip(self.gait)       # P_new_i in C_i^s
         self.p_new_odom: np.ndarray | None = None                # first legs: P_new_1 in odom
         self.fore_seen: np.ndarray | None = None                 # Get(P_{i-1})
@@ -262,7 +267,11 @@ class LegAutomaton:
         return (Event.TOUCHDOWN,) if state.contact else ()
 
     def _exit_condition(self, t: _Tick) -> bool:
-        """What lets this leg leave mode 4: its exit trigger, and the fore point in reach."""
+        """What lets this leg leave mode 4: its exit trigger, and the fore point in reach.
+        Ours (rest_when_stopped): never while Delta_i is 0 -- a stopped body takes no new
+        step (docs/paper-notes.md, "Stop")."""
+        if self.rest_when_stopped and self.propulsion_distance <= 0.0:
+            return False
         return self._exit_trigger(t) and self._fore_ready(t)
 
     def _exit_trigger(self, t: _Tick) -> bool:
@@ -296,6 +305,8 @@ class LegAutomaton:
         """One control sample: at most one transition, then the mode's actions."""
         tick = _Tick(state, inputs, self._events(state, inputs))
         self._count_partner_departures(inputs.partner)
+        if self.relay_every_tick:           # ours: Delta_i := Delta_(i-1) every tick, not at touchdown only
+            self.propulsion_distance = self._inherited_delta(tick)
         fired = self._fire(tick)
         out_events = list(fired.out_events) if fired else []
         desired = self._mode_action(tick, out_events)
@@ -310,7 +321,9 @@ class LegAutomaton:
                 tick=state.tick, segment=self.segment, side=self.side, mode=int(self.mode),
                 tip_position=np.array(state.tip_position, dtype=float),
                 contact_point=np.array(state.tip_position if self.mode is Mode.STANCE else NAN3, dtype=float),
-                propulsion_distance=self.propulsion_distance),
+                propulsion_distance=(self.propulsion_distance if self.relay_distance is None
+                                     else self.relay_distance),
+                heading_reference=self._heading_reference()),
             contact=Contact(tick=state.tick, segment=self.segment, side=self.side,
                             contact_count=self.contact_count),
             in_mode_4=InMode4(tick=state.tick, segment=self.segment, side=self.side,
@@ -334,6 +347,10 @@ class LegAutomaton:
     def _inherited_delta(self, tick: _Tick) -> float:
         fore = tick.inputs.fore
         return fore.propulsion_distance if fore is not None else self.propulsion_distance
+
+    def _heading_reference(self) -> float:
+        """psi* for the ForeLegPosition message: NaN but for tracking first legs."""
+        return math.nan
 
     def _mode_action(self, tick: _Tick, out_events: list) -> np.ndarray:
         state = tick.state
@@ -460,13 +477,20 @@ class FirstLegAutomaton(LegAutomaton):
         super().__init__(cfg, segment, side)
         self.heading_hold = Mechanism.HEADING_HOLD in self.mechanisms
         self.point_heading_hold = Mechanism.POINT_HEADING_HOLD in self.mechanisms
+        self.symmetric_relay = Mechanism.SYMMETRIC_RELAY in self.mechanisms
+        self.tracker = (HeadingTracker(TrackerGains.of(self.gait), cfg.sim.control_dt_s)
+                        if Mechanism.HEADING_TRACKING in self.mechanisms else None)
+        self.tracked_delta: float | None = None      # this tick's Delta_1 of the tracker
 
     def _inherited_delta(self, tick: _Tick) -> float:
-        """Delta_1 of this side from the operator (V.B).  Ours (heading_hold): walking
-        forward, shifted by the heading error (see _heading_delta)."""
+        """Delta_1 of this side from the operator (V.B).  Ours (heading_tracking): the
+        tracker's Delta_1 of this tick.  Ours (heading_hold): walking forward, shifted by
+        the heading error (see _heading_delta)."""
         steering = tick.inputs.steering
         if steering is None:
             return self.propulsion_distance
+        if self.tracked_delta is not None:
+            return self.tracked_delta
         delta = steering.propulsion_distance(self.side)
         if steering.command is Command.FORWARD and self.heading_hold:
             delta = self._heading_delta(delta, tick.state)
@@ -489,7 +513,21 @@ class FirstLegAutomaton(LegAutomaton):
 
     def step(self, state: LegState, inputs: NeighbourInputs) -> TickResult:
         self._track_reference_heading(state, inputs.steering)
+        steering = inputs.steering
+        if steering is not None:
+            if self.tracker is not None:    # ours: psi* and Delta_1 every tick (core/steering.py)
+                left, right = self.tracker.step(steering.sequence, yaw_of(state.trunk_orientation),
+                                                steering.speed_propulsion_distance, steering.turn_rate)
+                self.tracked_delta = left if self.side is Side.LEFT else right
+                self.propulsion_distance = self.tracked_delta
+            if self.symmetric_relay:        # ours: the rear legs get the speed part only
+                self.relay_distance = steering.speed_propulsion_distance
         return super().step(state, inputs)
+
+    def _heading_reference(self) -> float:
+        if self.tracker is None or self.tracker.reference is None:
+            return math.nan
+        return self.tracker.reference
 
     def _track_reference_heading(self, state: LegState, steering: SteeringCommand | None) -> None:
         """The desired moving direction (V.A) in odom: latched at every new operator command,

@@ -35,6 +35,7 @@ from fcp_gait_ros.core.schema import (
     Integer,
     KeyedError,
     NonNegative,
+    Number,
     Positive,
     doc,
     leaf_fields,
@@ -44,7 +45,7 @@ from fcp_gait_ros.core.schema import (
 
 __all__ = [
     "ConfigError", "Box", "Trunk", "Tip", "Intersegment", "Materials", "RobotConfig",
-    "ControlArea", "Allocation", "Propulsion", "Stance", "Landing", "GaitConfig", "OperatorConfig",
+    "ControlArea", "Allocation", "Propulsion", "Steering", "Stance", "Landing", "GaitConfig", "OperatorConfig",
     "Perturbation", "SimConfig", "FcpConfig",
     "config_dir", "default_config_path", "paper_overlay_path", "load_config", "load_yaml_params",
     "from_flat", "flatten", "replace_flat", "describe",
@@ -183,6 +184,48 @@ class Propulsion:
 
 
 @dataclass(frozen=True, config=SCHEMA)
+class Steering:
+    """Closed-loop steering (ours, docs/paper-notes.md "Heading tracking"): the first legs track
+    a desired heading psi* with Delta_1, the Delta relay and rest at Delta = 0."""
+    heading_tracking: Annotated[Flag, doc("the first legs track psi* with Delta_1 every tick (false: the paper's "
+                                          "open loop of VI.B)")]
+    delta_relay: Annotated[Literal["touchdown", "every_tick", "symmetric"],
+                           doc("touchdown: Delta_i := Delta_(i-1) at touchdown (V.B); every_tick: copied every "
+                               "tick; symmetric: every tick, the first legs relay only the speed part")]
+    rest_when_stopped: Annotated[Flag, doc("a leg whose Delta_i is 0 does not leave stance (stop stops)")]
+    turn_allocation: Annotated[Flag, doc("tracking: allocate P_new_1 as Fig. 9's turn pair while r* != 0")]
+    turn_rate_rad_per_s: Annotated[Positive, doc("r* of the words left / right [rad/s]")]
+    max_turn_rate_rad_per_s: Annotated[Positive, doc("a Twist's angular.z is clamped to +-this [rad/s]")]
+    kp_m_per_rad: Annotated[NonNegative, doc("Delta_1 asymmetry per rad of heading error [m/rad]")]
+    kd_m_s_per_rad: Annotated[NonNegative, doc("... per rad/s of yaw-rate error (rate damping) [m s/rad]")]
+    kff_m_s_per_rad: Annotated[NonNegative, doc("... per rad/s of commanded turn rate (feed-forward) [m s/rad]")]
+    max_asymmetry_m: Annotated[NonNegative, doc("|Delta_1,right - Delta_1,left| / 2 stays within this [m]")]
+    max_error_rad: Annotated[Positive, doc("the heading error of the P term is clipped to +-this [rad]")]
+    min_propulsion_m: Annotated[NonNegative, doc("a walking first leg's Delta_1 stays >= this [m]")]
+    max_propulsion_m: Annotated[Positive, doc("... and <= this [m]")]
+    rate_filter_s: Annotated[NonNegative, doc("time constant of the sensed yaw rate's low-pass (0: none) [s]")]
+    speed_table_mps: Annotated[tuple[Number, ...], doc("walking speeds of the measured speed table [m/s], increasing")]
+    speed_table_delta_m: Annotated[tuple[Number, ...], doc("... and the symmetric Delta_1 that walks each [m]")]
+
+    @model_validator(mode="after")
+    def _check(self) -> "Steering":
+        speeds, deltas = self.speed_table_mps, self.speed_table_delta_m
+        if len(speeds) != len(deltas) or len(speeds) < 2:
+            raise KeyedError("speed_table_delta_m", "needs >= 2 values, as many as speed_table_mps")
+        if any(b <= a for a, b in zip(speeds, speeds[1:])) or speeds[0] <= 0.0:
+            raise KeyedError("speed_table_mps", "must be positive and increase strictly")
+        if any(b <= a for a, b in zip(deltas, deltas[1:])) or deltas[0] <= 0.0:
+            raise KeyedError("speed_table_delta_m", "must be positive and increase strictly")
+        if self.min_propulsion_m > self.max_propulsion_m:
+            raise KeyedError("min_propulsion_m", "must be <= max_propulsion_m")
+        return self
+
+    @property
+    def speed_range_mps(self) -> tuple[float, float]:
+        return self.speed_table_mps[0], self.speed_table_mps[-1]
+
+
+@dataclass(frozen=True, config=SCHEMA)
 class Stance:
     """Readings of the stance phase (eq. (5)) a dynamic body needs (docs/paper-notes.md)."""
     hold_support: Annotated[Flag, doc("hold the leg origin L_z/2 above the contact along gravity")]
@@ -233,6 +276,7 @@ class GaitConfig:
                                                       "the fore leg's [m]")]
     allocation: Allocation
     propulsion: Propulsion
+    steering: Steering
     stance: Stance
     landing: Landing
     midair_tolerance_m: Annotated[Positive, doc("mode 1 -> 2 when |tip - P_up| is below this; not in the paper [m]")]
@@ -249,6 +293,10 @@ class OperatorConfig:
     initial_command: Annotated[Literal["forward", "left", "right", "stop"],
                                doc("forward | left | right | stop, in force before any teleop input")]
     twist_deadband: Annotated[NonNegative, doc("|angular.z| [rad/s] and linear.x [m/s] below this count as zero (/cmd_vel)")]
+    default_speed_mps: Annotated[Positive, doc("the walking speed of the words forward / left / right with "
+                                               "gait.steering.heading_tracking [m/s]")]
+    twist_reject_linear_mps: Annotated[Positive, doc("a Twist with |linear.x| above this is refused (absurd) [m/s]")]
+    twist_reject_angular_rad_per_s: Annotated[Positive, doc("a Twist with |angular.z| above this is refused [rad/s]")]
 
 
 @dataclass(frozen=True, config=SCHEMA)

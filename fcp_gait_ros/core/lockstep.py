@@ -22,7 +22,7 @@ from typing import Protocol
 from fcp_gait_ros.core.controller import LegController, LegOutputs, initial_outputs
 from fcp_gait_ros.core.frames import Side
 from fcp_gait_ros.core.messages import Command, LegCommand, LegState
-from fcp_gait_ros.core.operator_logic import Operator
+from fcp_gait_ros.core.operator_logic import Operator, Rejected
 from fcp_gait_ros.core.tickjoin import Source, TickJoin
 
 __all__ = ["leg_ids", "leg_index", "Plant", "TickObserver", "schedule_ticks", "DirectLoop"]
@@ -95,7 +95,10 @@ class DirectLoop:
 
     def _apply_schedule(self, tick: int) -> None:
         while self._pending and self._pending[0][0] <= tick:
-            self.operator.set_command(self._pending.pop(0)[1])
+            try:
+                self.operator.apply(self._pending.pop(0)[1])    # a Command or a TwistInput
+            except Rejected:
+                pass                    # refused, as the operator node refuses it: the last command stays
 
     def step(self) -> list[LegCommand]:
         """Run tick k; returns the commands of tick k."""

@@ -25,8 +25,10 @@ tells which are on for a configuration.
   ``landing_search`` lets a tip that reached P_new_i without touching ground go on down
   along gravity (it has no switch: without it such a leg hovers for ever).
 * The guards' additions (``lift_when_fore_ready``, ``fore_ready_timeout``,
-  ``reach_timeout``) and the first legs' heading holds (``heading_hold``,
-  ``point_heading_hold``) live in the automaton (core/automaton.py), which asks
+  ``reach_timeout``), the first legs' heading holds (``heading_hold``,
+  ``point_heading_hold``), the heading tracking (``heading_tracking``, core/steering.py),
+  the Delta relay (``delta_relay_every_tick``, ``symmetric_relay``) and
+  ``rest_when_stopped`` live in the automaton (core/automaton.py), which asks
   :func:`mechanisms_of` whether they are on.
 
 No rclpy or pybullet here.
@@ -63,6 +65,10 @@ class Mechanism(Enum):
     REACH_TIMEOUT = "reach_timeout"
     HEADING_HOLD = "heading_hold"
     POINT_HEADING_HOLD = "point_heading_hold"
+    HEADING_TRACKING = "heading_tracking"
+    DELTA_RELAY_EVERY_TICK = "delta_relay_every_tick"
+    SYMMETRIC_RELAY = "symmetric_relay"
+    REST_WHEN_STOPPED = "rest_when_stopped"
 
 
 @dataclass(frozen=True)
@@ -92,10 +98,21 @@ SWITCHES: dict[Mechanism, Switch] = {
                                          "Lift only when the fore point is in reach"),
     Mechanism.REACH_TIMEOUT: Switch("gait.allocation.reach_timeout_s",
                                     lambda g: g.allocation.reach_timeout_s > 0.0, "P_new_1 in A_1"),
+    # the older holds act only without heading tracking, which supersedes them
     Mechanism.HEADING_HOLD: Switch("gait.propulsion.heading_gain_m_per_rad",
-                                   lambda g: g.propulsion.heading_gain_m_per_rad > 0.0, "Heading"),
+                                   lambda g: g.propulsion.heading_gain_m_per_rad > 0.0
+                                   and not g.steering.heading_tracking, "Heading"),
     Mechanism.POINT_HEADING_HOLD: Switch("gait.allocation.hold_heading",
-                                         lambda g: g.allocation.hold_heading, "Heading"),
+                                         lambda g: g.allocation.hold_heading and not g.steering.heading_tracking,
+                                         "Heading"),
+    Mechanism.HEADING_TRACKING: Switch("gait.steering.heading_tracking", lambda g: g.steering.heading_tracking,
+                                       "Heading tracking"),
+    Mechanism.DELTA_RELAY_EVERY_TICK: Switch("gait.steering.delta_relay",
+                                             lambda g: g.steering.delta_relay != "touchdown", "Delta relay"),
+    Mechanism.SYMMETRIC_RELAY: Switch("gait.steering.delta_relay",
+                                      lambda g: g.steering.delta_relay == "symmetric", "Delta relay"),
+    Mechanism.REST_WHEN_STOPPED: Switch("gait.steering.rest_when_stopped", lambda g: g.steering.rest_when_stopped,
+                                        "Stop"),
 }
 
 

@@ -75,6 +75,7 @@ class ForeLegPosition:
     tip_position: np.ndarray          # [m] in the sender's C_i^s
     contact_point: np.ndarray         # [m] in the sender's C_i^s, NaN outside stance
     propulsion_distance: float        # Delta_i [m]
+    heading_reference: float = float("nan")   # psi* [rad] in odom (first legs' tracker; NaN otherwise)
 
 
 @dataclass(slots=True)
@@ -105,6 +106,12 @@ class SteeringCommand:
     propulsion_distance_left: float   # Delta_1 [m]
     propulsion_distance_right: float  # Delta_1 [m]
     sequence: int
+    turn_rate: float = 0.0            # r* [rad/s] of the desired heading psi* (> 0: left)
 
     def propulsion_distance(self, side: Side) -> float:
         return self.propulsion_distance_left if side is Side.LEFT else self.propulsion_distance_right
+
+    @property
+    def speed_propulsion_distance(self) -> float:
+        """The symmetric part of Delta_1: the commanded walking speed as a Delta [m]."""
+        return 0.5 * (self.propulsion_distance_left + self.propulsion_distance_right)

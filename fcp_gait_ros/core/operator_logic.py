@@ -2,19 +2,58 @@
 
 The operator node (fcp_gait_ros/ros/operator_node.py) and the ``direct`` layout both use
 :class:`Operator`; it never reads a clock: the tick is passed in.  No rclpy or pybullet.
+
+Paper (``gait.steering.heading_tracking: false``): four commands, each a fixed
+allocation and Delta_1 per side (VI.B); a Twist is read as one of the four words.
+
+Ours (heading tracking, docs/paper-notes.md "Heading tracking"): the operator holds a
+desired speed [m/s] and turn rate r* [rad/s].  The words are shortcuts: forward =
+(operator.default_speed_mps, 0), left / right = (default speed, +-gait.steering.
+turn_rate_rad_per_s), stop = (0, 0).  A Twist sets them proportionally
+(:func:`fcp_gait_ros.core.steering.twist_targets`: linear.x clamped to the measured
+speed table's range, angular.z to +-max_turn_rate_rad_per_s).  The steering message
+carries the speed as the symmetric Delta_1 (both sides equal, the speed table
+interpolated) and r*; the first legs make the asymmetry (core/steering.py).
 """
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 from fcp_gait_ros.core.allocation import parse_command, steering_for
-from fcp_gait_ros.core.messages import Command, SteeringCommand
+from fcp_gait_ros.core.messages import AllocationMode, Command, SteeringCommand
+from fcp_gait_ros.core.steering import TwistRejected, speed_to_delta, twist_targets
 
-__all__ = ["Operator", "Rejected", "twist_to_command"]
+__all__ = ["Operator", "Rejected", "TwistInput", "twist_to_command", "parse_twist_text", "twist_text"]
 
 
 class Rejected(ValueError):
     """A teleop input that was refused; the last valid command stays in force."""
+
+
+@dataclass(frozen=True)
+class TwistInput:
+    """A Twist's two used fields (a scenario's timed Twist, a /cmd_vel message)."""
+    linear_x: float      # [m/s]
+    angular_z: float     # [rad/s], > 0 left
+
+
+def twist_text(twist: TwistInput) -> str:
+    """``twist:LINEAR_X,ANGULAR_Z`` with the floats' exact repr (``twist:...@TICK`` on
+    /fcp/teleop is how the launcher schedules a scenario's timed Twist)."""
+    return f"twist:{twist.linear_x!r},{twist.angular_z!r}"
+
+
+def parse_twist_text(text: str) -> TwistInput:
+    """The inverse of :func:`twist_text`; Rejected for anything else."""
+    head, _, body = text.strip().partition(":")
+    parts = body.split(",")
+    if head != "twist" or len(parts) != 2:
+        raise Rejected(f"bad twist text {text!r} (expected twist:LINEAR_X,ANGULAR_Z)")
+    try:
+        return TwistInput(float(parts[0]), float(parts[1]))
+    except ValueError:
+        raise Rejected(f"bad number in {text!r} (expected twist:LINEAR_X,ANGULAR_Z)") from None
 
 
 def twist_to_command(linear_x: float, angular_z: float, deadband: float) -> Command:
@@ -29,21 +68,44 @@ def twist_to_command(linear_x: float, angular_z: float, deadband: float) -> Comm
     return Command.FORWARD if linear_x > deadband else Command.STOP
 
 
+def _command_of(speed: float, rate: float) -> Command:
+    if speed <= 0.0:
+        return Command.STOP
+    return Command.LEFT if rate > 0.0 else Command.RIGHT if rate < 0.0 else Command.FORWARD
+
+
 class Operator:
-    """Current command and the SteeringCommand it means, tick by tick."""
+    """Current command (and, tracking, speed and turn rate) and the SteeringCommand it
+    means, tick by tick."""
 
     def __init__(self, cfg):
-        self.gait = cfg.gait
-        self.command = parse_command(cfg.operator.initial_command)
+        self.gait, op = cfg.gait, cfg.operator
+        self.tracking = cfg.gait.steering.heading_tracking
+        self.twist_deadband = op.twist_deadband
+        self.default_speed = op.default_speed_mps
+        self.reject_linear, self.reject_angular = op.twist_reject_linear_mps, op.twist_reject_angular_rad_per_s
         self.sequence = 0
-        self.twist_deadband = cfg.operator.twist_deadband
+        self.command = Command.STOP
+        self.speed, self.rate = 0.0, 0.0
+        self._set(*self._word_targets(parse_command(op.initial_command)))
+        self.sequence = 0
+
+    def _word_targets(self, command: Command) -> tuple[Command, float, float]:
+        rate = self.gait.steering.turn_rate_rad_per_s
+        speed = 0.0 if command is Command.STOP else self.default_speed
+        turn = {Command.LEFT: rate, Command.RIGHT: -rate}.get(command, 0.0)
+        return command, speed, turn
+
+    def _set(self, command: Command, speed: float, rate: float) -> bool:
+        if (command, speed, rate) == (self.command, self.speed, self.rate):
+            return False
+        self.command, self.speed, self.rate = command, speed, rate
+        self.sequence += 1
+        return True
 
     def set_command(self, command: Command) -> bool:
-        """Make ``command`` current; True if it changed."""
-        if command == self.command:
-            return False
-        self.command, self.sequence = command, self.sequence + 1
-        return True
+        """Make ``command`` current (with its default speed and rate); True if it changed."""
+        return self._set(*self._word_targets(Command(command)))
 
     def handle_word(self, word: str) -> bool:
         try:
@@ -52,7 +114,35 @@ class Operator:
             raise Rejected(str(exc)) from None
 
     def handle_twist(self, linear_x: float, angular_z: float) -> bool:
-        return self.set_command(twist_to_command(linear_x, angular_z, self.twist_deadband))
+        """A /cmd_vel Twist; Rejected (the last command kept) if non-finite or absurd."""
+        s = self.gait.steering
+        try:
+            speed, rate = twist_targets(linear_x, angular_z, deadband=self.twist_deadband,
+                                        max_linear=s.speed_range_mps[1], max_angular=s.max_turn_rate_rad_per_s,
+                                        min_speed=s.speed_range_mps[0], turn_speed=self.default_speed,
+                                        reject_linear=self.reject_linear, reject_angular=self.reject_angular)
+        except TwistRejected as exc:
+            raise Rejected(str(exc)) from None
+        if not self.tracking:       # the paper: one of the four words
+            return self._set(*self._word_targets(twist_to_command(linear_x, angular_z, self.twist_deadband)))
+        return self._set(_command_of(speed, rate), speed, rate)
+
+    def apply(self, item) -> bool:
+        """A scheduled input: a Command or a :class:`TwistInput`."""
+        if isinstance(item, TwistInput):
+            return self.handle_twist(item.linear_x, item.angular_z)
+        return self.set_command(item)
 
     def steering(self, tick: int) -> SteeringCommand:
-        return steering_for(self.gait, self.command, tick, self.sequence)
+        if not self.tracking:
+            s = steering_for(self.gait, self.command, tick, self.sequence)
+            s.turn_rate = self.rate
+            return s
+        st = self.gait.steering
+        delta = speed_to_delta(self.speed, st.speed_table_mps, st.speed_table_delta_m)
+        alloc = AllocationMode.FORWARD
+        if st.turn_allocation and self.rate != 0.0:
+            alloc = AllocationMode.LEFT if self.rate > 0.0 else AllocationMode.RIGHT
+        return SteeringCommand(tick=tick, command=self.command, allocation=alloc,
+                               propulsion_distance_left=delta, propulsion_distance_right=delta,
+                               sequence=self.sequence, turn_rate=self.rate)

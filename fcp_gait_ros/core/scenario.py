@@ -10,6 +10,7 @@ Schema (docs/simulation.md, "Scenarios")::
       ...                     # the keys of that type, below
     commands:                 # required list (may be empty), strictly increasing t
       - {t: 0.0, command: forward}    # forward | left | right | stop
+      - {t: 5.0, twist: {linear_x: 0.2, angular_z: 0.1}}   # or a Twist [m/s, rad/s]
 
 Terrain keys (lengths in m; x is measured from the head trunk's initial centre along
 the initial heading, y to its left; "opt" keys have the default shown):
@@ -46,10 +47,21 @@ from pydantic.dataclasses import dataclass
 from fcp_gait_ros.core.allocation import COMMAND_WORDS
 from fcp_gait_ros.core.errors import ScenarioError
 from fcp_gait_ros.core.messages import Command
-from fcp_gait_ros.core.schema import SCHEMA, Integer, KeyedError, NonNegative, Positive, Text, validate, vector
+from fcp_gait_ros.core.operator_logic import TwistInput, twist_text
+from fcp_gait_ros.core.schema import (
+    SCHEMA,
+    Integer,
+    KeyedError,
+    NonNegative,
+    Number,
+    Positive,
+    Text,
+    validate,
+    vector,
+)
 
 __all__ = ["ScenarioError", "FlatTerrain", "StairsTerrain", "HeightfieldTerrain", "BoxTerrain",
-           "Terrain", "TimedCommand", "Scenario", "TERRAIN_TYPES", "load_scenario",
+           "Terrain", "TimedTwist", "TimedCommand", "Scenario", "TERRAIN_TYPES", "load_scenario",
            "parse_scenario", "scenario_dir", "scenario_path", "list_scenarios"]
 
 
@@ -123,13 +135,36 @@ def _non_empty(text: str) -> str:
 
 
 @dataclass(frozen=True, config=SCHEMA)
+class TimedTwist:
+    """A Twist of a scenario's schedule (teleop_twist_keyboard's convention)."""
+    linear_x: Number = 0.0                                  # [m/s] forward speed
+    angular_z: Number = 0.0                                 # [rad/s] turn rate, > 0 left
+
+
+@dataclass(frozen=True, config=SCHEMA)
 class TimedCommand:
     t: NonNegative                                          # sim time [s] from which the command holds
-    command: Annotated[Text, AfterValidator(_command_word)]   # forward | left | right | stop
+    command: Annotated[Text, AfterValidator(_command_word)] | None = None   # forward | left | right | stop
+    twist: TimedTwist | None = None                         # or a Twist (exactly one of the two)
+
+    @model_validator(mode="after")
+    def _one(self) -> "TimedCommand":
+        if (self.command is None) == (self.twist is None):
+            raise KeyedError("command", "give exactly one of command (a word) and twist")
+        return self
 
     @property
-    def value(self) -> Command:
+    def value(self) -> Command | TwistInput:
+        """What the operator is given: a Command, or a TwistInput."""
+        if self.twist is not None:
+            return TwistInput(self.twist.linear_x, self.twist.angular_z)
         return COMMAND_WORDS[self.command]
+
+    @property
+    def label(self) -> str:
+        """The word, or ``twist:LINEAR_X,ANGULAR_Z`` (what the launcher sends, and the
+        phase's name in a run summary)."""
+        return self.command if self.twist is None else twist_text(self.value)
 
 
 @dataclass(frozen=True, config=SCHEMA)
@@ -146,7 +181,7 @@ class Scenario:
         word = "stop"
         for c in self.commands:
             if c.t <= t + 1e-9:
-                word = c.command
+                word = c.label
             else:
                 break
         return word

@@ -274,7 +274,7 @@ def main(argv: list[str] | None = None) -> int:
     param_args = _ros_param_args(default_config_path(), overlays, overrides_text)
     from fcp_gait_ros.core.lockstep import schedule_ticks
     ticks_of = schedule_ticks([(c.t, c.value) for c in scenario.commands], cfg.sim.control_dt_s)
-    schedule = [(tick, c.command) for (tick, _), c in zip(ticks_of, scenario.commands)]
+    schedule = [(tick, c.label) for (tick, _), c in zip(ticks_of, scenario.commands)]
     run = _Run(args, cfg, scenario, ticks, run_dir, param_args, schedule, only, stop, out)
     try:
         return run.execute()

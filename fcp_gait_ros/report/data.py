@@ -307,7 +307,7 @@ def load_bag(path, cfg=None, warn: Callable[[str], None] | None = None) -> RunDa
             scen = load_scenario(name)
         except ScenarioError:
             scen = None
-    phases = [] if scen is None else [{"command": c.command, "t0_s": c.t, "t1_s": None}
+    phases = [] if scen is None else [{"command": c.label, "t0_s": c.t, "t1_s": None}
                                       for c in scen.commands]
     name = name or (scen.name if scen is not None else None)
     if run.metadata.get("clock", "sim") == "sim":

@@ -62,7 +62,7 @@ class SimulationRun:
         self.animation = AnimationObserver(self.sim, animation_fps, dt) if animation_fps else None
         self.metrics = RunMetrics(cfg.robot.segments, dt, cfg.gait.relay_offset_radius_m,
                                   deadlock_ticks=int(DEADLOCK_S / dt),
-                                  phases=[(c.t, c.command) for c in scenario.commands])
+                                  phases=[(c.t, c.label) for c in scenario.commands])
         self.keep_history = keep_history
         self.trunk_xy: list[np.ndarray] = []
         self.fallen_reason: str | None = None
