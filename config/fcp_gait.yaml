@@ -83,8 +83,10 @@
         heading_gain_m_per_rad: 0.015  # forward: Delta_1 -/+ this x heading error on the left / right (0 = the paper's open loop; docs/paper-notes.md "Heading")
       steering:                    # closed-loop steering (not in the paper; docs/paper-notes.md "Heading tracking")
         heading_tracking: true     # the first legs track the desired heading psi* with Delta_1 every tick (false = VI.B's open loop)
-        delta_relay: symmetric     # touchdown (V.B) | every_tick | symmetric: every tick, only the speed part of Delta_1 goes tail-wards
+        delta_relay: every_tick     # touchdown (V.B) | every_tick | symmetric: every tick, only the speed part of Delta_1 goes tail-wards
+        asymmetry_decay: 1.0       # every_tick: each segment passes on this fraction of its fore leg's Delta asymmetry
         rest_when_stopped: true    # a leg whose Delta_i is 0 does not leave stance: stop stops
+        rest_hold: tip             # tip: hold the tip where it came to rest; footprint: its (x, y) only
         turn_allocation: true      # while r* != 0, P_new_1 as Fig. 9's turned pair
         turn_rate_rad_per_s: 0.1   # r* of the words left / right
         max_turn_rate_rad_per_s: 0.25  # a Twist's angular.z is clamped to +-this
@@ -96,6 +98,7 @@
         min_propulsion_m: 0.001    # a walking first leg's Delta_1 within [min, max]
         max_propulsion_m: 0.016
         rate_filter_s: 0.3         # low-pass of the sensed yaw rate (own attitude, differenced)
+        asymmetry_slew_m_per_s: 0.014  # u changes at most this fast (0.007 m in 0.5 s)
         speed_table_mps: [0.075, 0.15, 0.225, 0.3]     # measured: flat, 20 s, 2 seeds each (docs/paper-notes.md)
         speed_table_delta_m: [0.002, 0.004, 0.006, 0.008]
       stance:                      # mode 4 on a dynamic body (docs/paper-notes.md, "Stance")

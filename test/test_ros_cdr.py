@@ -60,11 +60,13 @@ def samples():
         LegCommand(tick=0, segment=10, side=Side.LEFT, desired_joint_angles=a(-1.45, 2.8, -0.0),
                    desired_tip_position=a(0.05, 0.4, NASTY[6]), mode=4, ik_clamped=True),
         ForeLegPosition(tick=7, segment=1, side=Side.LEFT, mode=3, tip_position=a(0.3, 0.375, 0.2),
-                        contact_point=a(math.nan, math.nan, math.nan), propulsion_distance=0.04),
+                        contact_point=a(math.nan, math.nan, math.nan), propulsion_distance=0.04,
+                        heading_reference=-math.pi, speed_propulsion_distance=NASTY[7]),
         Contact(tick=2**33, segment=4, side=Side.RIGHT, contact_count=2**32 - 1),
         InMode4(tick=302, segment=2, side=Side.RIGHT, in_mode_4=True, ready_to_leave=False),
         SteeringCommand(tick=99, command=Command.LEFT, allocation=AllocationMode.LEFT,
-                        propulsion_distance_left=0.01, propulsion_distance_right=0.04, sequence=2**32 - 1),
+                        propulsion_distance_left=0.01, propulsion_distance_right=0.04, sequence=2**32 - 1,
+                        turn_rate=-0.1),
     ]
 
 
@@ -87,13 +89,14 @@ def _random(cls, rng):
     if cls is LegCommand:
         return LegCommand(tick, seg, side, a(3), a(3), rng.randint(0, 255), rng.random() < 0.5)
     if cls is ForeLegPosition:
-        return ForeLegPosition(tick, seg, side, rng.randint(0, 255), a(3), a(3), _rand_float(rng))
+        return ForeLegPosition(tick, seg, side, rng.randint(0, 255), a(3), a(3), _rand_float(rng), _rand_float(rng),
+                               _rand_float(rng))
     if cls is Contact:
         return Contact(tick, seg, side, rng.randint(0, 2**32 - 1))
     if cls is InMode4:
         return InMode4(tick, seg, side, rng.random() < 0.5, rng.random() < 0.5)
     return SteeringCommand(tick, rng.choice(list(Command)), rng.choice(list(AllocationMode)), _rand_float(rng),
-                           _rand_float(rng), rng.randint(0, 2**32 - 1))
+                           _rand_float(rng), rng.randint(0, 2**32 - 1), _rand_float(rng))
 
 
 def _both_ways(obj, frame: str):

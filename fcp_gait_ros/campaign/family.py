@@ -22,6 +22,10 @@ Schema (docs/campaigns.md)::
       abs_heading_change_deg_max: 30
       abs_lateral_m_max: 1.0
       phases: [{index: 1, heading_change_deg_min: 20}]
+      commands:                      # per phase of a kind, in every cell (steering)
+        - {command: forward, after: turn, abs_heading_change_deg_max: 15, heading_error_late_deg_max: 5}
+        - {command: left, min_duration_s: 20, turn_ratio_min: 0.75, turn_ratio_max: 1.25}
+        - {command: stop, stop_travel_m_max: 0.3, stop_turn_deg_max: 5, stop_rest_after_s_max: 3}
     metrics: [forward_m, heading_change_deg]   # summary values aggregated per cell
 
 Keys that start with ``terrain.`` or ``commands`` (``terrain.size_m[2]``,
@@ -39,14 +43,15 @@ import math
 import re
 import sys
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from fcp_gait_ros.core.scenario import list_scenarios
 
-__all__ = ["FamilyError", "Family", "Success", "PhaseCriterion", "load_family", "parse_family",
+__all__ = ["FamilyError", "Family", "Success", "PhaseCriterion", "CommandCriterion", "PHASE_VALUES",
+           "load_family", "parse_family",
            "family_dir", "family_path", "list_families", "expand_values", "is_scenario_key",
            "METRICS", "PHASE_METRIC", "check_metric", "DEFAULT_METRICS"]
 
@@ -66,7 +71,12 @@ METRICS = ("forward_m", "lateral_m", "heading_change_deg", "sim_time_s", "wall_t
            "relay_error_m.median", "relay_error_m.p95", "relay_error_m.max",
            "coupled_swing_violations", "pair_swing_ticks", "adjacent_swing_ticks",
            "steps_per_leg.min", "steps_per_leg.max", "ik_clamped_commands")
-PHASE_METRIC = re.compile(r"^phases\[(\d+)\]\.(forward_m|heading_change_deg)$")
+#: the values of a phase (core/metrics.py, Phase) a criterion or a metric may name
+PHASE_VALUES = ("forward_m", "heading_change_deg", "heading_ref_change_deg", "heading_error_rms_deg",
+                "heading_error_max_deg", "heading_error_late_max_deg", "heading_error_end_deg",
+                "turn_rate_deg_s", "turn_ratio", "speed_mps", "speed_command_mps", "speed_ratio",
+                "overshoot_deg", "settling_time_s", "stop_travel_m", "stop_turn_deg", "stop_rest_after_s")
+PHASE_METRIC = re.compile(r"^phases\[(\d+)\]\.(" + "|".join(PHASE_VALUES) + r")$")
 DEFAULT_METRICS = ("forward_m", "lateral_m", "heading_change_deg")
 
 
@@ -76,7 +86,7 @@ def check_metric(name: str) -> str | None:
         return None
     hint = difflib.get_close_matches(name, METRICS, n=1, cutoff=0.6)
     return (f"unknown metric {name!r}" + (f" (did you mean '{hint[0]}'?)" if hint else
-            f"; known: {', '.join(METRICS)}, phases[i].forward_m, phases[i].heading_change_deg"))
+            f"; known: {', '.join(METRICS)}, phases[i].<{'|'.join(PHASE_VALUES)}>"))
 
 
 def is_scenario_key(key: str) -> bool:
@@ -90,13 +100,37 @@ class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", strict=False)
 
 
-class PhaseCriterion(_Strict):
-    """Bounds on one command phase of the run (``summary.phases[index]``)."""
-    index: int = Field(ge=0)
+class _PhaseBounds(_Strict):
+    """Bounds on the values of one command phase (core/metrics.py): each given must hold."""
     forward_m_min: float | None = None
     forward_m_max: float | None = None
     heading_change_deg_min: float | None = None
     heading_change_deg_max: float | None = None
+    abs_heading_change_deg_max: float | None = Field(default=None, ge=0)
+    heading_error_late_deg_max: float | None = Field(default=None, ge=0)   # |heading - psi*| from 5 s on
+    heading_error_rms_deg_max: float | None = Field(default=None, ge=0)
+    turn_ratio_min: float | None = None           # heading change / psi*'s change
+    turn_ratio_max: float | None = None
+    speed_ratio_min: float | None = None          # the head's speed / the commanded speed
+    speed_ratio_max: float | None = None
+    stop_travel_m_max: float | None = Field(default=None, ge=0)        # any trunk, from the stop on
+    stop_turn_deg_max: float | None = Field(default=None, ge=0)
+    stop_rest_after_s_max: float | None = Field(default=None, ge=0)    # every trunk below 0.02 m/s
+
+
+class PhaseCriterion(_PhaseBounds):
+    """Bounds on one command phase of the run (``summary.phases[index]``)."""
+    index: int = Field(ge=0)
+
+
+class CommandCriterion(_PhaseBounds):
+    """Bounds on every phase of one kind that lasts at least ``min_duration_s``, in every
+    cell of the family.  ``command``: a word, ``twist`` (a timed Twist), ``twist_turn`` /
+    ``twist_straight`` (one with / without a turn rate) or ``turn`` (left, right or a
+    turning Twist); ``after``: the kind of the phase before it."""
+    command: Literal["forward", "left", "right", "stop", "twist", "turn", "twist_turn", "twist_straight"]
+    after: Literal["forward", "left", "right", "stop", "twist", "turn", "twist_turn", "twist_straight"] | None = None
+    min_duration_s: float = Field(default=0.0, ge=0)
 
 
 class Success(_Strict):
@@ -107,6 +141,7 @@ class Success(_Strict):
     abs_heading_change_deg_max: float | None = Field(default=None, ge=0)
     abs_lateral_m_max: float | None = Field(default=None, ge=0)
     phases: list[PhaseCriterion] = []
+    commands: list[CommandCriterion] = []
 
 
 class Family(_Strict):

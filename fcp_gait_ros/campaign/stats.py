@@ -20,7 +20,7 @@ import numpy as np
 from fcp_gait_ros.campaign.family import Success
 from fcp_gait_ros.campaign.plan import Plan
 
-__all__ = ["Z95", "wilson_interval", "failed_criteria", "metric_value", "quantiles", "aggregate"]
+__all__ = ["Z95", "wilson_interval", "failed_criteria", "phase_kind", "metric_value", "quantiles", "aggregate"]
 
 #: The two-sided 95 % quantile of the standard normal distribution.
 Z95 = 1.959963984540054
@@ -61,14 +61,73 @@ def failed_criteria(summary: Mapping[str, Any], success: Success) -> list[str]:
         if crit.index >= len(phases):
             failed.append(f"{name}.missing")
             continue
-        phase = phases[crit.index]
-        for quantity in ("forward_m", "heading_change_deg"):
-            lo, hi = getattr(crit, f"{quantity}_min"), getattr(crit, f"{quantity}_max")
-            if lo is not None and not phase[quantity] >= lo:
-                failed.append(f"{name}.{quantity}_min")
-            if hi is not None and not phase[quantity] <= hi:
-                failed.append(f"{name}.{quantity}_max")
-    return failed
+        failed.extend(f"{name}.{b}" for b in _missed_bounds(phases[crit.index], crit))
+    for j, crit in enumerate(success.commands):
+        for i, phase in enumerate(phases):
+            if _is_kind(phase, phases[i - 1] if i else None, crit):
+                failed.extend(f"commands[{j}].{b}" for b in _missed_bounds(phase, crit))
+    return list(dict.fromkeys(failed))
+
+
+def phase_kind(phase: Mapping[str, Any] | None) -> str | None:
+    """forward, left, right, stop, or twist (a timed Twist)."""
+    if phase is None:
+        return None
+    command = str(phase.get("command", ""))
+    return "twist" if command.startswith("twist:") else command
+
+
+def _matches(phase: Mapping[str, Any] | None, kind: str) -> bool:
+    """turn: left, right or a turning Twist; twist_turn / twist_straight: a Twist with /
+    without a turn rate."""
+    k = phase_kind(phase)
+    turning = k == "twist" and abs(phase.get("heading_ref_change_deg") or 0.0) > 0.0
+    if kind == "turn":
+        return k in ("left", "right") or turning
+    if kind in ("twist_turn", "twist_straight"):
+        return k == "twist" and turning == (kind == "twist_turn")
+    return k == kind
+
+
+def _is_kind(phase, before, crit) -> bool:
+    if not _matches(phase, crit.command):
+        return False
+    if crit.after is not None and not _matches(before, crit.after):
+        return False
+    t1 = phase.get("t1_s")
+    return t1 is None or t1 - phase["t0_s"] >= crit.min_duration_s - 1e-9
+
+
+#: bound name -> (phase value, transform, is a minimum)
+_BOUNDS = {
+    "forward_m_min": ("forward_m", None, True), "forward_m_max": ("forward_m", None, False),
+    "heading_change_deg_min": ("heading_change_deg", None, True),
+    "heading_change_deg_max": ("heading_change_deg", None, False),
+    "abs_heading_change_deg_max": ("heading_change_deg", abs, False),
+    "heading_error_late_deg_max": ("heading_error_late_max_deg", abs, False),
+    "heading_error_rms_deg_max": ("heading_error_rms_deg", None, False),
+    "turn_ratio_min": ("turn_ratio", None, True), "turn_ratio_max": ("turn_ratio", None, False),
+    "speed_ratio_min": ("speed_ratio", None, True), "speed_ratio_max": ("speed_ratio", None, False),
+    "stop_travel_m_max": ("stop_travel_m", None, False), "stop_turn_deg_max": ("stop_turn_deg", None, False),
+    "stop_rest_after_s_max": ("stop_rest_after_s", None, False),
+}
+
+
+def _missed_bounds(phase: Mapping[str, Any], crit) -> list[str]:
+    """The bounds of ``crit`` that ``phase`` misses (a value the phase lacks misses)."""
+    missed = []
+    for bound, (key, transform, is_min) in _BOUNDS.items():
+        limit = getattr(crit, bound, None)
+        if limit is None:
+            continue
+        value = phase.get(key)
+        if value is None:
+            missed.append(bound)
+            continue
+        value = transform(value) if transform else value
+        if not (value >= limit if is_min else value <= limit):
+            missed.append(bound)
+    return missed
 
 
 _PHASE = re.compile(r"^phases\[(\d+)\]\.(\w+)$")

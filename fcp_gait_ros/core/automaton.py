@@ -242,11 +242,15 @@ class LegAutomaton:
         self.reach_timeout = Mechanism.REACH_TIMEOUT in on
         self.relay_every_tick = Mechanism.DELTA_RELAY_EVERY_TICK in on     # ours
         self.rest_when_stopped = Mechanism.REST_WHEN_STOPPED in on         # ours
+        self.asymmetry_decay = (self.gait.steering.asymmetry_decay
+                                if Mechanism.DELTA_RELAY_EVERY_TICK in on else 1.0)
+        self.speed_distance = math.nan                           # the speed part of Delta, relayed
         self.stance = stance_law(self.gait, side, on)               # mode 4: eq. (5) + ours
         self.approach = ApproachLaw(self.gait, side, self._approach_height(), cfg.sim.control_dt_s)
         self.mode = Mode.STANCE                      # VI.A: every leg starts in mode 4
         self.propulsion_distance = self.gait.propulsion.straight_m   # Delta_i
         self.relay_distance: float | None = None                 # Delta told to the rear leg (None: Delta_i)
+        self.rest_point: np.ndarray | None = None                # stance at rest: the tip held (ours)
         self.p_new: np.ndarray = modes.initial_tip(self.gait)       # P_new_i in C_i^s
         self.p_new_odom: np.ndarray | None = None                # first legs: P_new_1 in odom
         self.fore_seen: np.ndarray | None = None                 # Get(P_{i-1})
@@ -323,7 +327,8 @@ class LegAutomaton:
                 contact_point=np.array(state.tip_position if self.mode is Mode.STANCE else NAN3, dtype=float),
                 propulsion_distance=(self.propulsion_distance if self.relay_distance is None
                                      else self.relay_distance),
-                heading_reference=self._heading_reference()),
+                heading_reference=self._heading_reference(),
+                speed_propulsion_distance=self.speed_distance),
             contact=Contact(tick=state.tick, segment=self.segment, side=self.side,
                             contact_count=self.contact_count),
             in_mode_4=InMode4(tick=state.tick, segment=self.segment, side=self.side,
@@ -345,8 +350,16 @@ class LegAutomaton:
         return None
 
     def _inherited_delta(self, tick: _Tick) -> float:
+        """Delta_i := Delta_(i-1) (V.B).  Ours (asymmetry_decay < 1, every-tick relay): the
+        fore leg's asymmetry about the speed part, times the decay."""
         fore = tick.inputs.fore
-        return fore.propulsion_distance if fore is not None else self.propulsion_distance
+        if fore is None:
+            return self.propulsion_distance
+        speed = fore.speed_propulsion_distance
+        self.speed_distance = speed
+        if self.asymmetry_decay == 1.0 or not math.isfinite(speed):
+            return fore.propulsion_distance
+        return speed + self.asymmetry_decay * (fore.propulsion_distance - speed)
 
     def _heading_reference(self) -> float:
         """psi* for the ForeLegPosition message: NaN but for tracking first legs."""
@@ -364,6 +377,24 @@ class LegAutomaton:
             out_events.append(Event.UPDATE)
             return self.approach.point(state, self.p_new)
         out_events.append(Event.IN_MODE_4)
+        if self.rest_when_stopped and self.propulsion_distance <= 0.0:
+            # ours (rest_when_stopped): at rest the tip is held where it came to rest --
+            # eq. (5) with Delta = 0 follows the measured tip and holds nothing
+            hold = self.gait.steering.rest_hold
+            if self.rest_point is None:
+                self.rest_point = np.array(state.tip_position, dtype=float)
+                if hold == "ground":    # kept in odom: the tip stays over the same ground spot
+                    self.rest_point = trunk_to_world(self._leg_to_trunk(self.rest_point), state.trunk_position,
+                                                     state.trunk_orientation)
+            if hold == "tip":
+                return self.rest_point.copy()
+            desired = np.array(self.stance.point(state, 0.0, tick.inputs.partner), dtype=float)
+            point = self.rest_point
+            if hold == "ground":
+                point = self._trunk_to_leg(world_to_trunk(point, state.trunk_position, state.trunk_orientation))
+            desired[:2] = point[:2]
+            return desired
+        self.rest_point = None
         return self.stance.point(state, self.propulsion_distance, tick.inputs.partner)
 
     def _update(self, tick: _Tick) -> None:
@@ -376,6 +407,12 @@ class LegAutomaton:
             fore.contact_point, tick.state.intersegment_yaw, tick.state.intersegment_pitch,
             self.side, robot.half_width_m, robot.joint_offset_m, self.gait.relay_offset_radius_m)
         self.p_new = clamp_to_area(self.cfg, p_new)   # contact is permitted in A_i only
+
+    def _leg_to_trunk(self, p: np.ndarray) -> np.ndarray:
+        return matvec(leg_axes(self.side), p) + leg_origin(self.side, self.cfg.robot.half_width_m)
+
+    def _trunk_to_leg(self, p: np.ndarray) -> np.ndarray:
+        return matvec_t(leg_axes(self.side), p - leg_origin(self.side, self.cfg.robot.half_width_m))
 
     def _approach_height(self) -> float:
         """How far above P_new_i mode 3 aims until the tip is over it.  Paper: 0 (straight
@@ -403,6 +440,7 @@ def _landed(a: LegAutomaton, t: _Tick) -> None:
     """Contact: count the landing (the fore leg sees it) and start a new stance phase."""
     a.contact_count += 1
     a.stance.reset()
+    a.rest_point = None
 
 
 def _inherit_delta(a: LegAutomaton, t: _Tick) -> None:
@@ -520,6 +558,7 @@ class FirstLegAutomaton(LegAutomaton):
                                                 steering.speed_propulsion_distance, steering.turn_rate)
                 self.tracked_delta = left if self.side is Side.LEFT else right
                 self.propulsion_distance = self.tracked_delta
+            self.speed_distance = steering.speed_propulsion_distance
             if self.symmetric_relay:        # ours: the rear legs get the speed part only
                 self.relay_distance = steering.speed_propulsion_distance
         return super().step(state, inputs)
@@ -599,12 +638,6 @@ class FirstLegAutomaton(LegAutomaton):
         """A_1's (x, y) range widened by the tip radius: where P_new_1 counts as in A_1."""
         margin = self.cfg.robot.tip.radius_m
         return (np.asarray(self.area.lower[:2]) - margin, np.asarray(self.area.upper[:2]) + margin)
-
-    def _leg_to_trunk(self, p: np.ndarray) -> np.ndarray:
-        return matvec(leg_axes(self.side), p) + leg_origin(self.side, self.cfg.robot.half_width_m)
-
-    def _trunk_to_leg(self, p: np.ndarray) -> np.ndarray:
-        return matvec_t(leg_axes(self.side), p - leg_origin(self.side, self.cfg.robot.half_width_m))
 
 
 def make_automaton(cfg, segment: int, side: Side) -> LegAutomaton:

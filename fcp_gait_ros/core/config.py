@@ -192,7 +192,12 @@ class Steering:
     delta_relay: Annotated[Literal["touchdown", "every_tick", "symmetric"],
                            doc("touchdown: Delta_i := Delta_(i-1) at touchdown (V.B); every_tick: copied every "
                                "tick; symmetric: every tick, the first legs relay only the speed part")]
+    asymmetry_decay: Annotated[NonNegative, Field(le=1), doc("every_tick: a rear leg takes its fore leg's Delta "
+                                                             "asymmetry about the speed part times this (1: all)")]
     rest_when_stopped: Annotated[Flag, doc("a leg whose Delta_i is 0 does not leave stance (stop stops)")]
+    rest_hold: Annotated[Literal["tip", "footprint", "ground"],
+                         doc("at rest: hold the tip where it came to rest (tip), or only its (x, y) with the stance "
+                             "law's depth, in the leg frame (footprint) or over the same ground spot (ground)")]
     turn_allocation: Annotated[Flag, doc("tracking: allocate P_new_1 as Fig. 9's turn pair while r* != 0")]
     turn_rate_rad_per_s: Annotated[Positive, doc("r* of the words left / right [rad/s]")]
     max_turn_rate_rad_per_s: Annotated[Positive, doc("a Twist's angular.z is clamped to +-this [rad/s]")]
@@ -204,6 +209,7 @@ class Steering:
     min_propulsion_m: Annotated[NonNegative, doc("a walking first leg's Delta_1 stays >= this [m]")]
     max_propulsion_m: Annotated[Positive, doc("... and <= this [m]")]
     rate_filter_s: Annotated[NonNegative, doc("time constant of the sensed yaw rate's low-pass (0: none) [s]")]
+    asymmetry_slew_m_per_s: Annotated[NonNegative, doc("the asymmetry u changes at most this fast (0: at once) [m/s]")]
     speed_table_mps: Annotated[tuple[Number, ...], doc("walking speeds of the measured speed table [m/s], increasing")]
     speed_table_delta_m: Annotated[tuple[Number, ...], doc("... and the symmetric Delta_1 that walks each [m]")]
 

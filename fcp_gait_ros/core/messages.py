@@ -76,6 +76,7 @@ class ForeLegPosition:
     contact_point: np.ndarray         # [m] in the sender's C_i^s, NaN outside stance
     propulsion_distance: float        # Delta_i [m]
     heading_reference: float = float("nan")   # psi* [rad] in odom (first legs' tracker; NaN otherwise)
+    speed_propulsion_distance: float = float("nan")   # the speed part of Delta_1, relayed unchanged [m]
 
 
 @dataclass(slots=True)

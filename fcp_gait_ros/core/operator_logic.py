@@ -24,7 +24,8 @@ from fcp_gait_ros.core.allocation import parse_command, steering_for
 from fcp_gait_ros.core.messages import AllocationMode, Command, SteeringCommand
 from fcp_gait_ros.core.steering import TwistRejected, speed_to_delta, twist_targets
 
-__all__ = ["Operator", "Rejected", "TwistInput", "twist_to_command", "parse_twist_text", "twist_text"]
+__all__ = ["Operator", "Rejected", "TwistInput", "twist_to_command", "parse_twist_text", "twist_text",
+           "parse_input"]
 
 
 class Rejected(ValueError):
@@ -54,6 +55,17 @@ def parse_twist_text(text: str) -> TwistInput:
         return TwistInput(float(parts[0]), float(parts[1]))
     except ValueError:
         raise Rejected(f"bad number in {text!r} (expected twist:LINEAR_X,ANGULAR_Z)") from None
+
+
+def parse_input(text: str) -> Command | TwistInput:
+    """A teleop text: a word (forward, left, right, stop) or ``twist:LINEAR_X,ANGULAR_Z``;
+    Rejected otherwise."""
+    if text.strip().startswith("twist:"):
+        return parse_twist_text(text)
+    try:
+        return parse_command(text)
+    except ValueError as exc:
+        raise Rejected(str(exc)) from None
 
 
 def twist_to_command(linear_x: float, angular_z: float, deadband: float) -> Command:

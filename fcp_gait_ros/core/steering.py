@@ -48,12 +48,14 @@ class TrackerGains:
     max_propulsion_m: float        # ... and <= this
     rate_filter_s: float           # time constant of the sensed yaw rate's low-pass
     max_error_rad: float           # the error that enters the P term is clipped to +-this
+    asymmetry_slew_m_per_s: float = 0.0   # u changes at most this fast (0: at once)
 
     @classmethod
     def of(cls, gait) -> TrackerGains:
         s = gait.steering
         return cls(s.kp_m_per_rad, s.kd_m_s_per_rad, s.kff_m_s_per_rad, s.max_asymmetry_m,
-                   s.min_propulsion_m, s.max_propulsion_m, s.rate_filter_s, s.max_error_rad)
+                   s.min_propulsion_m, s.max_propulsion_m, s.rate_filter_s, s.max_error_rad,
+                   s.asymmetry_slew_m_per_s)
 
 
 def side_deltas(base: float, u: float, gains: TrackerGains) -> tuple[float, float]:
@@ -61,7 +63,8 @@ def side_deltas(base: float, u: float, gains: TrackerGains) -> tuple[float, floa
     (u > 0: turn left).  At rest (base <= 0) both are 0: no turning on the spot."""
     if base <= 0.0:
         return 0.0, 0.0
-    u = min(gains.max_asymmetry_m, max(-gains.max_asymmetry_m, u))
+    limit = min(gains.max_asymmetry_m, base)      # neither side pushes backward
+    u = min(limit, max(-limit, u))
     lo, hi = gains.min_propulsion_m, gains.max_propulsion_m
     return min(hi, max(lo, base - u)), min(hi, max(lo, base + u))
 
@@ -74,6 +77,7 @@ class HeadingTracker:
         self.reference: float | None = None     # psi* [rad] in odom
         self.sequence: int | None = None        # the operator command psi* was latched for
         self.yaw_rate = 0.0                     # sensed, filtered [rad/s]
+        self.u = 0.0                            # the asymmetry in force (slewed) [m]
         self._yaw: float | None = None
         self._alpha = dt / (gains.rate_filter_s + dt) if gains.rate_filter_s > 0.0 else 1.0
 
@@ -107,7 +111,12 @@ class HeadingTracker:
         """One tick: sense, advance psi*, and (Delta_1,left, Delta_1,right)."""
         self.sense(yaw)
         self.command(sequence, yaw, turn_rate)
-        return side_deltas(base, self.asymmetry(yaw, turn_rate), self.gains)
+        u = self.asymmetry(yaw, turn_rate)
+        step = self.gains.asymmetry_slew_m_per_s * self.dt
+        if step > 0.0 and abs(u - self.u) > step:
+            u = self.u + math.copysign(step, u - self.u)
+        self.u = u
+        return side_deltas(base, u, self.gains)
 
 
 # ----------------------------------------------------------------------------- speed map

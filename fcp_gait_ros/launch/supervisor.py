@@ -188,8 +188,7 @@ class Supervisor:
         from rosgraph_msgs.msg import Clock
         from std_msgs.msg import Empty, String
 
-        from fcp_gait_ros.core.allocation import parse_command
-        from fcp_gait_ros.core.operator_logic import Operator
+        from fcp_gait_ros.core.operator_logic import Operator, parse_input
         from fcp_gait_ros.ros import cdr
         from fcp_gait_ros.ros.topics import (
             CLOCK,
@@ -245,8 +244,8 @@ class Supervisor:
         twin = Operator(cfg)
         self._expected_seq: dict[int, tuple[int, str]] = {}
         for t, w in sched:
-            if twin.set_command(parse_command(w)):
-                self._expected_seq[twin.sequence] = (max(t, 0), w)
+            if twin.apply(parse_input(w)):
+                self._expected_seq[twin.sequence] = (max(t, 0), twin.command.name.lower())   # the word it reports
         self.slips: list[str] = []
         self.live_input = False
         self.sent: list[tuple[int, str, int | None]] = []    # (scheduled tick, word, clock tick when sent)

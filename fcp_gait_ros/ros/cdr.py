@@ -123,10 +123,10 @@ class Codec:
 
 LEG_STATE = Codec("QBB3d3d3d?ddd3d4d3d")
 LEG_COMMAND = Codec("QBB3d3dB?")
-FORE_POSITION = Codec("QBBB3d3dd")
+FORE_POSITION = Codec("QBBB3d3dddd")
 CONTACT = Codec("QBBI")
 IN_MODE_4 = Codec("QBB??")
-STEERING = Codec("QBBddI")
+STEERING = Codec("QBBddId")
 
 _CLOCK = struct.Struct("<4siI")
 
@@ -197,13 +197,15 @@ _U32, _U64 = struct.Struct("<I"), struct.Struct("<Q")
 
 def encode_fore_position(f: ForeLegPosition, stamp_ns: int, frame: bytes) -> bytes:
     return FORE_POSITION.pack(stamp_ns, frame, int(f.tick), int(f.segment), f.side.index, int(f.mode),
-                              *f.tip_position, *f.contact_point, float(f.propulsion_distance))
+                              *f.tip_position, *f.contact_point, float(f.propulsion_distance),
+                              float(f.heading_reference), float(f.speed_propulsion_distance))
 
 
 def decode_fore_position(data: bytes) -> ForeLegPosition:
     v = FORE_POSITION.unpack(data)
     return ForeLegPosition(tick=v[0], segment=v[1], side=_SIDES[v[2]], mode=v[3], tip_position=_a(v[4:7]),
-                           contact_point=_a(v[7:10]), propulsion_distance=v[10])
+                           contact_point=_a(v[7:10]), propulsion_distance=v[10], heading_reference=v[11],
+                           speed_propulsion_distance=v[12])
 
 
 def encode_contact(c: Contact, stamp_ns: int, frame: bytes) -> bytes:
@@ -227,13 +229,15 @@ def decode_in_mode_4(data: bytes) -> InMode4:
 
 def encode_steering(s: SteeringCommand, stamp_ns: int, frame: bytes = b"") -> bytes:
     return STEERING.pack(stamp_ns, frame, int(s.tick), int(s.command), int(s.allocation),
-                         float(s.propulsion_distance_left), float(s.propulsion_distance_right), int(s.sequence))
+                         float(s.propulsion_distance_left), float(s.propulsion_distance_right), int(s.sequence),
+                         float(s.turn_rate))
 
 
 def decode_steering(data: bytes) -> SteeringCommand:
     v = STEERING.unpack(data)
     return SteeringCommand(tick=v[0], command=Command(v[1]), allocation=AllocationMode(v[2]),
-                           propulsion_distance_left=v[3], propulsion_distance_right=v[4], sequence=v[5])
+                           propulsion_distance_left=v[3], propulsion_distance_right=v[4], sequence=v[5],
+                           turn_rate=v[6])
 
 
 ENCODERS = {LegState: encode_leg_state, LegCommand: encode_leg_command, ForeLegPosition: encode_fore_position,

@@ -1,11 +1,13 @@
 """The operator node ``/fcp/operator``: teleop words and Twists to the first legs' steering.
 
-Subscribes ``/fcp/teleop`` (std_msgs/String: forward, left, right, stop), ``/cmd_vel``
+Subscribes ``/fcp/teleop`` (std_msgs/String: forward, left, right, stop, or
+``twist:LINEAR_X,ANGULAR_Z``), ``/cmd_vel``
 (geometry_msgs/Twist, teleop_twist_keyboard's convention) and ``/clock``; on the /clock
 of tick k it publishes the SteeringCommand for tick k on ``/fcp/steering``
 (``Operator.steering(k)``, sections V.A/V.B).  A word takes effect from the next tick;
 ``word@TICK`` (how fcp-launch sends a scenario's schedule, a few ticks ahead) takes
-effect exactly from tick TICK, like the direct layout's schedule, whatever the arrival
+effect exactly from tick TICK (also ``twist:LINEAR_X,ANGULAR_Z@TICK``, a scenario's timed
+Twist), like the direct layout's schedule, whatever the arrival
 time of the message relative to /clock (a ``word@TICK`` that arrives after tick TICK's
 steering went out takes effect at the next tick and is counted as ``late``).  An input that is refused (unknown word,
 NaN in a Twist) is logged as a warning (at most one line per second, with a count of
@@ -27,10 +29,9 @@ import math
 import sys
 import time
 
-from fcp_gait_ros.core.allocation import parse_command
 from fcp_gait_ros.core.config import ConfigError
 from fcp_gait_ros.core.messages import Command
-from fcp_gait_ros.core.operator_logic import Operator, Rejected
+from fcp_gait_ros.core.operator_logic import Operator, Rejected, TwistInput, parse_input, twist_text
 from fcp_gait_ros.ros import cdr
 from fcp_gait_ros.ros.common import (
     ReadyReporter,
@@ -54,6 +55,10 @@ WORDS = {Command.FORWARD: "forward", Command.LEFT: "left", Command.RIGHT: "right
 
 def command_word(command: Command) -> str:
     return WORDS[Command(command)]
+
+
+def _input_text(item) -> str:
+    return twist_text(item) if isinstance(item, TwistInput) else command_word(item)
 
 
 class OperatorNode:
@@ -119,7 +124,7 @@ class OperatorNode:
             self._on_scheduled(text)
             return
         try:
-            changed = self.operator.handle_word(text)
+            changed = self.operator.apply(parse_input(text))
         except Rejected as exc:
             self._reject(str(exc))
             return
@@ -129,13 +134,16 @@ class OperatorNode:
         """``word@TICK``: the command from tick TICK on (the launcher's scenario schedule)."""
         word, _, tick_text = text.partition("@")
         try:
-            command = parse_command(word)
+            command = parse_input(word)
+        except Rejected as exc:
+            self._reject(str(exc))
+            return
+        try:
             tick = int(tick_text.strip())
             if tick < 0:
                 raise ValueError
-        except ValueError as exc:
-            what = str(exc) if "teleop command" in str(exc) else f"bad tick in {text!r} (expected word@TICK)"
-            self._reject(what)
+        except ValueError:
+            self._reject(f"bad tick in {text!r} (expected word@TICK)")
             return
         self.accepted += 1
         if self.tick is not None and tick <= self.tick:
@@ -151,10 +159,15 @@ class OperatorNode:
         changed = False
         while pending and pending[0][0] <= k:
             _, _, command = pending.pop(0)
-            if self.operator.set_command(command):
+            try:
+                applied = self.operator.apply(command)
+            except Rejected as exc:
+                self._reject(str(exc))
+                continue
+            if applied:
                 self.since_tick = k
                 changed = True
-                self.log.info(f"command {command_word(command)} (sequence {self.operator.sequence}) "
+                self.log.info(f"command {_input_text(command)} (sequence {self.operator.sequence}) "
                               f"from tick {k} (scheduled)")
         if changed:
             self.publish_status()
@@ -178,7 +191,8 @@ class OperatorNode:
         return {"command": command_word(self.operator.command), "sequence": self.operator.sequence,
                 "since_tick": self.since_tick, "tick": self.tick, "accepted": self.accepted,
                 "rejected": self.rejected, "last_error": self.last_error,
-                "pending": [[t, command_word(c)] for t, _, c in self.pending[:5]], "late": self.late}
+                "speed_mps": self.operator.speed, "turn_rate_rad_per_s": self.operator.rate,
+                "pending": [[t, _input_text(c)] for t, _, c in self.pending[:5]], "late": self.late}
 
     def publish_status(self) -> None:
         self._m_status.data = json.dumps(self.status())

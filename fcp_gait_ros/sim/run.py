@@ -19,6 +19,7 @@ import numpy as np
 from fcp_gait_ros.core.lockstep import DirectLoop, TickObserver, schedule_ticks
 from fcp_gait_ros.core.messages import Command, LegCommand, LegState
 from fcp_gait_ros.core.metrics import RunMetrics
+from fcp_gait_ros.core.operator_logic import Operator, Rejected
 from fcp_gait_ros.core.options import ticks_for
 from fcp_gait_ros.core.scenario import Scenario, StairsTerrain
 from fcp_gait_ros.sim.animation import AnimationObserver, write_frames
@@ -62,7 +63,8 @@ class SimulationRun:
         self.animation = AnimationObserver(self.sim, animation_fps, dt) if animation_fps else None
         self.metrics = RunMetrics(cfg.robot.segments, dt, cfg.gait.relay_offset_radius_m,
                                   deadlock_ticks=int(DEADLOCK_S / dt),
-                                  phases=[(c.t, c.label) for c in scenario.commands])
+                                  phases=[(c.t, c.label) for c in scenario.commands],
+                                  reference=reference_plan(cfg, scenario))
         self.keep_history = keep_history
         self.trunk_xy: list[np.ndarray] = []
         self.fallen_reason: str | None = None
@@ -191,7 +193,9 @@ class SimulationRun:
             modes=np.array(metrics.mode_history, dtype=np.int8),
             trunk_xyz=np.array(self.trunk_xy, dtype=np.float32),
             landings=json.dumps(metrics.landings),
-            phases=json.dumps([p.as_dict() for p in metrics.phases]))
+            phases=json.dumps([p.as_dict() for p in metrics.phases]),
+            heading_rad=np.array(metrics.heading_history, dtype=np.float64),
+            heading_ref_rad=np.array(metrics.reference_history, dtype=np.float64))
 
     def write_snapshots(self, path: Path) -> bool:
         """The frames rendered during the run (``snapshot_times_s``), if any, as an .npz
@@ -211,6 +215,20 @@ class SimulationRun:
 
     def close(self) -> None:
         self.sim.close()
+
+
+def reference_plan(cfg, scenario: Scenario) -> list[tuple[float, bool, float, float]]:
+    """(t, psi* latched, turn rate, speed) of each schedule entry, from a twin of the
+    operator (what RunMetrics needs to reproduce the first legs' psi*)."""
+    twin = Operator(cfg)
+    plan = []
+    for c in scenario.commands:
+        try:
+            changed = twin.apply(c.value)
+        except Rejected:
+            changed = False
+        plan.append((c.t, changed, twin.rate, twin.speed))
+    return plan
 
 
 def scenario_schedule(scenario: Scenario, control_dt_s: float) -> list[tuple[int, Command]]:

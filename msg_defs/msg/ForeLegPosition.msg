@@ -11,3 +11,5 @@ uint8 mode                       # sender's control mode 1..4 after tick k
 float64[3] tip_position          # [m] sender's tip in its C_i^s
 float64[3] contact_point         # [m] sender's current contact point P_i in its C_i^s (the tip, in mode 4); NaN when not in stance
 float64 propulsion_distance      # Delta_i [m] of eq. (5), inherited by the rear leg when it lands
+float64 heading_reference        # psi* [rad] in odom: the first legs' desired heading (heading tracking); NaN from legs i > 1 or without it
+float64 speed_propulsion_distance # the speed part of Delta_1 [m], relayed unchanged tail-wards (every-tick relay); NaN without it

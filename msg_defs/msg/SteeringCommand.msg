@@ -16,4 +16,5 @@ uint8 command                    # COMMAND_*: the operator's current command
 uint8 allocation                 # ALLOCATION_*: where the first legs place P_new_1
 float64 propulsion_distance_left # Delta_1 [m] of the left first leg
 float64 propulsion_distance_right # Delta_1 [m] of the right first leg
-uint32 sequence                  # increases by one with every change of command
+uint32 sequence                  # increases by one with every change of command (word, speed or turn rate)
+float64 turn_rate                # r* [rad/s] of the desired heading psi* (> 0: left); the first legs track psi* with Delta_1 (heading tracking)
