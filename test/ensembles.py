@@ -28,6 +28,14 @@ SHORT_RUNS = {
     "turn": ({"name": "turn_short", "duration_s": 27.0, "terrain": {"type": "flat"},
               "commands": [{"t": 0.0, "command": "forward"}, {"t": 2.0, "command": "left"},
                            {"t": 12.0, "command": "forward"}, {"t": 17.0, "command": "right"}]}, 27.0),
+    # forward 2 s, left 8 s, forward 8 s: does forward hold the heading after a turn
+    "forward_after_turn": ({"name": "forward_after_turn", "duration_s": 18.0, "terrain": {"type": "flat"},
+                            "commands": [{"t": 0.0, "command": "forward"}, {"t": 2.0, "command": "left"},
+                                         {"t": 10.0, "command": "forward"}]}, 18.0),
+    # forward 6 s, stop 4 s, forward 3 s: does stop stop, and forward walk again
+    "stop": ({"name": "stop_short", "duration_s": 13.0, "terrain": {"type": "flat"},
+              "commands": [{"t": 0.0, "command": "forward"}, {"t": 6.0, "command": "stop"},
+                           {"t": 10.0, "command": "forward"}]}, 13.0),
     "stairs": ("stairs", 20.0),
     "box": ("box", 12.0),
     "rough": ("rough", 12.0),
@@ -96,6 +104,9 @@ if __name__ == "__main__":
                 "coupled_swing_violations", "segments_on_top")
         print(json.dumps({"seed": seed, **{k: s[k] for k in keep},
                           "phases": [(p["command"], p["heading_change_deg"]) for p in s["phases"]],
+                          "steering": [{k: p.get(k) for k in ("heading_ref_change_deg", "heading_error_late_max_deg",
+                                                              "stop_travel_m", "stop_turn_deg", "stop_rest_after_s",
+                                                              "forward_m")} for p in s["phases"]],
                           "relay_p95": s["relay_error_m"]["p95"], "steps_min": s["steps_per_leg"]["min"],
                           "head_rise_m": float(path[:, 2].max() - path[0, 2]),
                           "head_end_xy": path[-1, :2].tolist()}))

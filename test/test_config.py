@@ -255,7 +255,8 @@ def test_misspelled_section_hints_the_whole_key(tmp_path):
 def test_unknown_key_without_hint_lists_the_keys_there(tmp_path):
     path = _write(tmp_path, _set(_shipped_tree(), "operator.colour", "red"))
     assert str(_error(path)) == (f"{path}: operator.colour: unknown key; "
-                                 "known keys here: initial_command, twist_deadband")
+                                 "known keys here: default_speed_mps, initial_command, twist_deadband, "
+                                 "twist_reject_angular_rad_per_s, twist_reject_linear_mps")
 
 
 def test_missing_key(tmp_path):

@@ -156,8 +156,8 @@ def _mutate(path, value, delete=False):
      "commands must be sorted by strictly increasing t: 0.0 after 0.0"),
     (("commands", 1, "t"), -2.0, False, "commands[1].t", "must be >= 0, got -2.0"),
     (("commands", 1, "t"), 11.0, False, "commands[1].t", "lies after duration_s (10.0), got 11.0"),
-    (("commands", 1, "when"), 1.0, False, "commands[1].when", "unknown key; known keys here: t, command"),
-    (("commands", 0, "command"), None, True, "commands[0].command", "missing key"),
+    (("commands", 1, "when"), 1.0, False, "commands[1].when", "unknown key; known keys here: t, command, twist"),
+    (("commands", 0, "command"), None, True, "commands[0].command", "give exactly one of command (a word) and twist"),
 ])
 def test_malformed_scenarios_name_the_key(tmp_path, path, value, delete, key, message):
     f = tmp_path / "bad.yaml"

@@ -177,10 +177,20 @@ def _reached_midair(a: LegAutomaton, t: _Tick) -> bool:
     return norm(d) < a.gait.midair_tolerance_m
 
 
+def _at_rest(a: LegAutomaton) -> bool:
+    """Ours (rest_when_stopped): Delta_i is 0 -- a leg in the air lands at once."""
+    return a.rest_when_stopped and a.propulsion_distance <= 0.0
+
+
 def _fore_tip_in_area1(a: LegAutomaton, t: _Tick) -> bool:
+    """The 2 -> 3 guard of legs 2..N.  Ours (rest_when_stopped): at rest also as soon as
+    the fore leg stands -- the body will not bring its point closer, and Update clamps
+    P_new_i into A_i."""
     fore = t.inputs.fore
     if fore is None or fore.mode != Mode.STANCE:
         return False
+    if _at_rest(a):
+        return True
     return fore_tip_in_area1(a.cfg, fore.contact_point, t.state.intersegment_yaw,
                              t.state.intersegment_pitch, a.side)
 
@@ -196,6 +206,8 @@ def _new_point_in_area(a: LegAutomaton, t: _Tick) -> bool:
     p = a._first_point_in_leg(t.state)
     lower, upper = a._footprint_bounds()
     if all(lo <= float(v) <= hi for v, lo, hi in zip(p[:2], lower, upper)):
+        return True
+    if _at_rest(a):         # ours (rest_when_stopped): land now, _reach pulls the point into A_1
         return True
     return a.reach_timeout and a.ticks_in_mode * a.cfg.sim.control_dt_s >= a.gait.allocation.reach_timeout_s
 

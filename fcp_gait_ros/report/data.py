@@ -70,6 +70,8 @@ class RunData:
     source: str = ""
     scenario: str | None = None
     warnings: list = field(default_factory=list)
+    heading_rad: np.ndarray | None = None          # the head's heading per tick (history only)
+    heading_ref_rad: np.ndarray | None = None      # psi* per tick (history only)
 
     @property
     def segments(self) -> int:
@@ -188,6 +190,8 @@ def load_history(path) -> RunData:
             trunk = np.asarray(z["trunk_xyz"], dtype=np.float64)
             landings = json.loads(str(z["landings"]))
             phases = json.loads(str(z["phases"]))
+            heading = np.asarray(z["heading_rad"], dtype=np.float64) if "heading_rad" in z.files else None
+            reference = np.asarray(z["heading_ref_rad"], dtype=np.float64) if "heading_ref_rad" in z.files else None
     except ReportError:
         raise
     except (OSError, ValueError, KeyError) as err:
@@ -202,7 +206,8 @@ def load_history(path) -> RunData:
         raise ReportError(f"{p}: trunk_xyz must be ticks x N x 3, got shape {trunk.shape}")
     return RunData(control_dt_s=dt, modes=modes, trunk_xyz=trunk,
                    trunk_ticks=np.arange(trunk.shape[0], dtype=np.int64),
-                   landings=landings, phases=phases, source=str(p))
+                   landings=landings, phases=phases, source=str(p),
+                   heading_rad=heading, heading_ref_rad=reference)
 
 
 # --------------------------------------------------------------------------- bags

@@ -13,6 +13,8 @@ and returns the path:
   gives the matrix);
 * :func:`paths_plot` / :func:`paths_figure` -- the trunk paths of all N segments in the
   xy plane (and their heights over time);
+* :func:`heading_plot` / :func:`heading_figure` -- the head's heading and the desired
+  heading psi* over time, the command phases shaded (closed-loop steering);
 * :func:`snapshots_plot` / :func:`snapshots_figure` -- rendered frames
   (fcp_gait_ros.report.snapshots) composed into one image with time labels (Fig. 12
   analogue).
@@ -38,7 +40,7 @@ from PIL import Image
 __all__ = ["MODE_COLOURS", "MODE_LABELS", "SIDE_COLOURS", "COMMAND_COLOURS", "DEFAULT_DPI",
            "MAX_BYTES", "save_png", "gait_rows", "gait_rgb", "gait_plot", "gait_figure",
            "contacts_plot", "contacts_figure", "paths_plot", "paths_figure", "snapshots_plot",
-           "snapshots_figure", "hex_to_rgb"]
+           "snapshots_figure", "heading_plot", "heading_figure", "hex_to_rgb"]
 
 DEFAULT_DPI = 90
 #: PNGs larger than this are re-encoded with a 256-colour palette (docs/figures stay small).
@@ -224,6 +226,47 @@ def contacts_figure(head_xy: np.ndarray, left: np.ndarray, right: np.ndarray, ou
 
 
 # --------------------------------------------------------------------------- trunk paths
+
+def _phase_colour(command: str) -> str:
+    return COMMAND_COLOURS.get(command, "#17becf" if command.startswith("twist:") else "#999999")
+
+
+def heading_plot(t: np.ndarray, heading_rad: np.ndarray, reference_rad: np.ndarray, *,
+                 phases: Sequence[dict] = (), title: str | None = None) -> Figure:
+    """Heading and psi* [deg] over time (upper panel), their difference (lower panel),
+    each command phase shaded in its command's colour and labelled."""
+    t = np.asarray(t, dtype=float)
+    h, r = np.degrees(np.asarray(heading_rad, dtype=float)), np.degrees(np.asarray(reference_rad, dtype=float))
+    fig = Figure(figsize=(9.0, 5.0))
+    ax, ax_e = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [3, 1.4]})
+    for ph in phases:
+        t0 = float(ph["t0_s"])
+        t1 = float(ph["t1_s"]) if ph.get("t1_s") is not None else (float(t[-1]) if len(t) else t0)
+        colour = _phase_colour(str(ph["command"]))
+        for a in (ax, ax_e):
+            a.axvspan(t0, t1, color=colour, alpha=0.12, lw=0)
+        ax.text(t0, 1.0, f" {ph['command']}", transform=ax.get_xaxis_transform(), va="bottom", ha="left",
+                fontsize=7, color=colour, clip_on=False)
+    ax.plot(t, r, color="#111111", lw=1.2, ls="--", label="desired heading ψ*")
+    ax.plot(t, h, color="#1f77b4", lw=1.0, label="head's heading")
+    ax.set_ylabel("heading [deg]")
+    ax.legend(loc="best", fontsize=8)
+    ax.grid(alpha=0.3)
+    ax_e.plot(t, h - r, color="#d62728", lw=0.9)
+    ax_e.axhline(0.0, color="#111111", lw=0.6)
+    ax_e.set_ylabel("heading − ψ* [deg]")
+    ax_e.set_xlabel("time [s]")
+    ax_e.grid(alpha=0.3)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def heading_figure(t: np.ndarray, heading_rad: np.ndarray, reference_rad: np.ndarray, out, *,
+                   phases: Sequence[dict] = (), title: str | None = None, dpi: int = DEFAULT_DPI) -> Path:
+    return save_png(heading_plot(t, heading_rad, reference_rad, phases=phases, title=title), out, dpi=dpi)
+
 
 def paths_plot(trunk_xyz: np.ndarray, t: np.ndarray, *, title: str | None = None,
                regions: Sequence[tuple] = ()) -> Figure:

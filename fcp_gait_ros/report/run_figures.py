@@ -135,6 +135,11 @@ def make_figures(source, out_dir=None, *, frames=None, title: str | None = None,
     else:
         written.append(F.paths_figure(data.trunk_xyz, data.trunk_t, out / "paths.png", regions=regions,
                                       title=f"{name}: trunk paths of the {data.segments} segments", **kw))
+    if data.heading_rad is not None and data.heading_ref_rad is not None and len(data.heading_rad):
+        t = np.arange(len(data.heading_rad)) * data.control_dt_s
+        written.append(F.heading_figure(t, data.heading_rad, data.heading_ref_rad, out / "heading.png",
+                                        phases=data.phase_list(),
+                                        title=f"{name}: heading and desired heading ψ*", **kw))
     recorded = (src if src.is_dir() else src.parent) / "snapshots.npz"
     if frames is None and not snapshots and recorded.is_file():
         frames = _recorded_frames(recorded, warn)
