@@ -80,6 +80,8 @@ def sample(name: str):
         x.tip_position = [0.3, 0.375, 0.2]
         x.contact_point = [math.nan, -math.inf, -0.0]
         x.propulsion_distance = 0.04
+        x.heading_reference = -math.pi / 3
+        x.speed_propulsion_distance = 0.008
     elif name == "Contact":
         x = m.Contact()
         _header(x, 60, 500_000_000, "leg_R4")
@@ -104,6 +106,7 @@ def sample(name: str):
         x.propulsion_distance_left = 0.01
         x.propulsion_distance_right = 0.04
         x.sequence = U32
+        x.turn_rate = -0.1
     else:
         raise KeyError(name)
     return x

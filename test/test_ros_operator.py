@@ -14,8 +14,9 @@ import pytest
 
 pytestmark = pytest.mark.ros
 
-from fcp_gait_ros.core.allocation import steering_for  # noqa: E402
 from fcp_gait_ros.core.messages import AllocationMode, Command  # noqa: E402
+from fcp_gait_ros.core.operator_logic import Operator, TwistInput  # noqa: E402
+from fcp_gait_ros.core.steering import speed_to_delta  # noqa: E402
 
 
 class Harness:
@@ -85,51 +86,70 @@ def harness(rclpy_context):
     h.close()
 
 
-def _check(h, msg, command, tick, sequence):
-    ref = steering_for(h.cfg.gait, command, tick, sequence)
+def _reference(cfg, item, tick, sequence):
+    """The steering a fresh operator gives for ``item`` (a Command or a TwistInput)."""
+    twin = Operator(cfg)
+    twin.apply(item)
+    ref = twin.steering(tick)
+    ref.sequence = sequence
+    return ref
+
+
+def _check(h, msg, command, tick, sequence, item=None):
+    ref = _reference(h.cfg, command if item is None else item, tick, sequence)
     assert msg.tick == tick
     assert msg.command == int(command) == int(ref.command)
     assert msg.allocation == int(ref.allocation)
     assert msg.propulsion_distance_left == ref.propulsion_distance_left
     assert msg.propulsion_distance_right == ref.propulsion_distance_right
+    assert msg.turn_rate == ref.turn_rate
     assert msg.sequence == sequence
     assert msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec == tick * 10_000_000
 
 
 def test_every_word_maps_to_its_steering(harness):
+    """Heading tracking (shipped): a word is its default speed (as the symmetric Delta_1)
+    and turn rate r*; the first legs make the asymmetry (the open loop of VI.B:
+    test_core_steering.py::test_paper_operator_keeps_the_open_loop_deltas)."""
     h = harness
-    p = h.cfg.gait.propulsion
+    st_cfg = h.cfg.gait.steering
+    walk = speed_to_delta(h.cfg.operator.default_speed_mps, st_cfg.speed_table_mps, st_cfg.speed_table_delta_m)
+    rate = st_cfg.turn_rate_rad_per_s
     assert h.cfg.operator.initial_command == "forward"
     _check(h, h.clock(0), Command.FORWARD, 0, 0)
-    expect = [("left", Command.LEFT, AllocationMode.LEFT, p.turn_slow_m, p.turn_fast_m),
-              ("right", Command.RIGHT, AllocationMode.RIGHT, p.turn_fast_m, p.turn_slow_m),
-              ("stop", Command.STOP, None, 0.0, 0.0),
-              ("forward", Command.FORWARD, AllocationMode.FORWARD, p.straight_m, p.straight_m),
-              ("  LEFT ", Command.LEFT, AllocationMode.LEFT, p.turn_slow_m, p.turn_fast_m)]
-    for seq, (word, command, alloc, left, right) in enumerate(expect, start=1):
+    expect = [("left", Command.LEFT, AllocationMode.LEFT, walk, rate),
+              ("right", Command.RIGHT, AllocationMode.RIGHT, walk, -rate),
+              ("stop", Command.STOP, AllocationMode.FORWARD, 0.0, 0.0),
+              ("forward", Command.FORWARD, AllocationMode.FORWARD, walk, 0.0),
+              ("  LEFT ", Command.LEFT, AllocationMode.LEFT, walk, rate)]
+    for seq, (word, command, alloc, delta, turn) in enumerate(expect, start=1):
         st = h.word(word)
         assert st["command"] == word.strip().lower() and st["sequence"] == seq
         assert st["since_tick"] == seq          # the tick after the last /clock seen
         msg = h.clock(seq)
         _check(h, msg, command, seq, seq)
-        if alloc is not None:
+        if st_cfg.turn_allocation:
             assert msg.allocation == int(alloc)
-        # section VI.B: Delta_1 per side
-        assert (msg.propulsion_distance_left, msg.propulsion_distance_right) == (left, right)
+        assert (msg.propulsion_distance_left, msg.propulsion_distance_right, msg.turn_rate) == (delta, delta, turn)
 
 
 def test_twists_follow_teleop_twist_keyboard(harness):
+    """Proportional: linear.x through the speed table, angular.z as r* (clamped)."""
     h = harness
     dead = h.cfg.operator.twist_deadband
+    st_cfg = h.cfg.gait.steering
     cases = [((0.0, 0.5), Command.LEFT), ((0.3, -0.5), Command.RIGHT), ((0.2, 0.0), Command.FORWARD),
-             ((0.0, 0.0), Command.STOP), ((0.2, dead / 2), Command.FORWARD), ((-0.2, 0.0), Command.STOP)]
+             ((0.0, 0.0), Command.STOP), ((0.2, dead / 2), Command.FORWARD), ((-0.2, 0.0), Command.STOP),
+             ((0.15, 0.1), Command.LEFT)]
     tick = 0
     for (lx, az), command in cases:
         h.twist(lx, az)
         tick += 1
         msg = h.clock(tick)
         assert msg.command == int(command), (lx, az)
-        _check(h, msg, command, tick, h.op.operator.sequence)
+        _check(h, msg, command, tick, h.op.operator.sequence, TwistInput(lx, az))
+    assert msg.turn_rate == 0.1
+    assert msg.propulsion_distance_left == speed_to_delta(0.15, st_cfg.speed_table_mps, st_cfg.speed_table_delta_m)
 
 
 def test_bad_input_is_refused_reported_and_the_last_command_kept(harness, capfd):
@@ -142,10 +162,12 @@ def test_bad_input_is_refused_reported_and_the_last_command_kept(harness, capfd)
     assert st["command"] == "left" and st["rejected"] == 2 and "non-finite" in st["last_error"]
     st = h.twist(0.1, math.inf)
     assert st["rejected"] == 3
+    st = h.twist(50.0, 0.0)                      # absurd
+    assert st["rejected"] == 4 and "beyond" in st["last_error"]
     for _ in range(20):                          # a flood: warnings are rate-limited
         h.word("fly")
     _check(h, h.clock(2), Command.LEFT, 2, 1)    # still the last valid command
-    assert h.status[-1]["rejected"] == 23
+    assert h.status[-1]["rejected"] == 24
     err = capfd.readouterr().err
     assert "refused" in err and "keeping 'left'" in err
     assert err.count("refused") <= 3, err        # one line per second at most
@@ -242,3 +264,8 @@ def test_scheduled_word_takes_effect_exactly_at_its_tick(harness):
         st = h.word(bad)
         assert st["command"] == "stop" and st["pending"] == []
     assert h.status[-1]["rejected"] == 4
+    # a scenario's timed Twist: exact floats, exactly at its tick
+    st = h.word("twist:0.15,0.1@8")
+    assert st["pending"] == [[8, "twist:0.15,0.1"]]
+    _check(h, h.clock(7), Command.STOP, 7, 3)
+    _check(h, h.clock(8), Command.LEFT, 8, 4, TwistInput(0.15, 0.1))
