@@ -97,8 +97,10 @@ def time_head_rises(summary: dict, height_m: float, control_dt_s: float = 0.01):
 
 if __name__ == "__main__":
     name, first, stop = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
-    for seed in range(first, stop):
-        s = run_one(name, seed)
+    seeds = list(range(first, stop))
+    with cf.ProcessPoolExecutor(max(1, min(2, os.cpu_count() or 1))) as pool:
+        summaries = list(pool.map(run_one, [name] * len(seeds), seeds))
+    for seed, s in zip(seeds, summaries):
         path = s.pop("head_path_m")
         keep = ("forward_m", "lateral_m", "heading_change_deg", "fallen", "fallen_reason",
                 "coupled_swing_violations", "segments_on_top")

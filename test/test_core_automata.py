@@ -469,10 +469,15 @@ SWITCH_ON = {
     Mechanism.REACH_TIMEOUT: {"gait.allocation.reach_timeout_s": 2.0},
     Mechanism.HEADING_HOLD: {"gait.propulsion.heading_gain_m_per_rad": 0.015},
     Mechanism.POINT_HEADING_HOLD: {"gait.allocation.hold_heading": True},
+    Mechanism.HEADING_TRACKING: {"gait.steering.heading_tracking": True},
+    Mechanism.DELTA_RELAY_EVERY_TICK: {"gait.steering.delta_relay": "every_tick"},
+    Mechanism.SYMMETRIC_RELAY: {"gait.steering.delta_relay": "symmetric"},
+    Mechanism.REST_WHEN_STOPPED: {"gait.steering.rest_when_stopped": True},
 }
 #: the mechanism another one needs (load sharing moves the held depth of hold support;
 #: the fore-ready timeout ends the wait of lift-when-fore-ready)
-NEEDS = {Mechanism.LOAD_SHARING: Mechanism.HOLD_SUPPORT, Mechanism.FORE_READY_TIMEOUT: Mechanism.LIFT_WHEN_FORE_READY}
+NEEDS = {Mechanism.LOAD_SHARING: Mechanism.HOLD_SUPPORT, Mechanism.FORE_READY_TIMEOUT: Mechanism.LIFT_WHEN_FORE_READY,
+         Mechanism.SYMMETRIC_RELAY: Mechanism.DELTA_RELAY_EVERY_TICK}
 
 
 def test_the_paper_overlay_switches_every_mechanism_off_and_each_key_switches_one_on():
@@ -893,4 +898,99 @@ def test_p_new_1_enters_a1_by_its_footprint_whatever_its_depth(side):
     on = GAIT.allocation.front_x_m - front + 0.005
     r = a.step(low(leg_state(1, side, modes.midair_point(GAIT, side), contact=False, trunk_x=on)), inputs(1))
     assert a.p_new[2] > a.area.upper[2] + 0.04                        # below A_1's bottom face
+    assert r.mode is Mode.APPROACHING
+
+
+# ----------------------------------------------------------------------------- steering (ours)
+
+def _yawed(state, yaw):
+    state.trunk_orientation = np.array([0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)])
+    return state
+
+
+def _tracked(**extra):
+    return replace_flat(CFG, {"gait.steering.heading_tracking": True, **extra})
+
+
+def _tracked_steering(cfg, command=Command.FORWARD, sequence=1, delta=0.008, rate=0.0):
+    from fcp_gait_ros.core.messages import SteeringCommand
+    alloc = AllocationMode.FORWARD
+    return SteeringCommand(tick=0, command=command, allocation=alloc, propulsion_distance_left=delta,
+                           propulsion_distance_right=delta, sequence=sequence, turn_rate=rate)
+
+
+@pytest.mark.parametrize("side", list(Side))
+def test_tracking_first_legs_steer_every_stance_tick_toward_psi_star(side):
+    """psi* is latched at the head's own yaw; a head yawed right of it (error > 0) gets a
+    larger Delta_1 on the right than on the left -- in the same stance phase, no
+    touchdown needed -- and psi* goes out in the first legs' ForeLegPosition."""
+    cfg = _tracked()
+    a = FirstLegAutomaton(cfg, 1, side)
+    inputs = NeighbourInputs(fore=None, rear=rear_msg(1, side, 0), partner=partner_msg(1, side),
+                             steering=_tracked_steering(cfg))
+    r0 = a.step(leg_state(1, side, stance_tip(side)), inputs)
+    assert r0.fore_position.heading_reference == 0.0 and a.propulsion_distance == pytest.approx(0.008)
+    r1 = a.step(_yawed(leg_state(1, side, stance_tip(side), tick=1), -0.1), inputs)
+    assert r1.mode is Mode.STANCE and r1.fired is None                  # still the same stance phase
+    assert (a.propulsion_distance > 0.008) == (side is Side.RIGHT)
+    assert r1.fore_position.heading_reference == 0.0                    # psi* held under forward
+    assert r1.fore_position.propulsion_distance == a.propulsion_distance   # every_tick relays it all
+
+
+def test_paper_first_legs_publish_no_psi_star():
+    a = FirstLegAutomaton(CFG, 1, Side.LEFT)
+    r = a.step(leg_state(1, Side.LEFT, stance_tip(Side.LEFT)),
+               NeighbourInputs(rear=rear_msg(1, Side.LEFT, 0), partner=partner_msg(1, Side.LEFT),
+                               steering=steering(Command.FORWARD)))
+    assert math.isnan(r.fore_position.heading_reference)
+
+
+@pytest.mark.parametrize("relay, decay, expected", [("touchdown", 1.0, None), ("every_tick", 1.0, 0.012),
+                                                    ("every_tick", 0.5, 0.010)])
+def test_delta_relay(relay, decay, expected):
+    """Paper: Delta_i changes only at touchdown.  every_tick: copied from the fore leg's
+    message every tick, its asymmetry about the speed part times the decay."""
+    cfg = replace_flat(CFG, {"gait.steering.delta_relay": relay, "gait.steering.asymmetry_decay": decay})
+    seg, side = 3, Side.LEFT
+    a = make_automaton(cfg, seg, side)
+    before = a.propulsion_distance
+    inputs = middle_inputs(seg, side, delta=0.012)
+    inputs.fore.speed_propulsion_distance = 0.008
+    r = a.step(leg_state(seg, side, stance_tip(side)), inputs)
+    assert r.mode is Mode.STANCE and r.fired is None
+    assert a.propulsion_distance == pytest.approx(before if expected is None else expected)
+
+
+def test_symmetric_relay_passes_only_the_speed_part_tail_wards():
+    cfg = _tracked(**{"gait.steering.delta_relay": "symmetric"})
+    side = Side.RIGHT
+    a = FirstLegAutomaton(cfg, 1, side)
+    inputs = NeighbourInputs(rear=rear_msg(1, side, 0), partner=partner_msg(1, side), steering=_tracked_steering(cfg))
+    a.step(leg_state(1, side, stance_tip(side)), inputs)
+    r = a.step(_yawed(leg_state(1, side, stance_tip(side), tick=1), -0.1), inputs)
+    assert a.propulsion_distance > 0.008
+    assert r.fore_position.propulsion_distance == r.fore_position.speed_propulsion_distance == 0.008
+
+
+def test_at_rest_a_leg_holds_its_tip_takes_no_step_and_a_leg_in_the_air_lands():
+    """rest_when_stopped: Delta_i = 0 -> no new step (a pending rear Contact waits), the
+    tip is held where it came to rest (eq. (5) with Delta = 0 would follow the measured
+    tip); a leg at P_up lands as soon as its fore leg stands."""
+    cfg = replace_flat(CFG, {"gait.steering.rest_when_stopped": True, "gait.steering.delta_relay": "every_tick"})
+    seg, side = 4, Side.LEFT
+    a = make_automaton(cfg, seg, side)
+    tip = stance_tip(side)
+    for k in range(3):                                 # rear landed: Contact pending
+        r = a.step(leg_state(seg, side, tip, tick=k), middle_inputs(seg, side, rear=1, delta=0.0))
+        assert r.mode is Mode.STANCE and not r.in_mode_4.ready_to_leave
+        assert np.allclose(r.desired_tip, tip)
+    moved = tip + np.array([0.02, 0.0, 0.0])           # the body slid: the set point stays
+    r = a.step(leg_state(seg, side, moved, tick=3), middle_inputs(seg, side, rear=1, delta=0.0))
+    assert np.allclose(r.desired_tip, tip)
+    r = a.step(leg_state(seg, side, tip, tick=4), middle_inputs(seg, side, rear=1, delta=0.011))
+    assert r.in_mode_4.ready_to_leave                  # walking again: the pending Contact counts
+    b = make_automaton(cfg, seg, side)
+    b.mode = Mode.MIDAIR
+    r = b.step(leg_state(seg, side, modes.midair_point(GAIT, side), contact=False),
+               middle_inputs(seg, side, fore_x=OUT_OF_REACH, delta=0.0))
     assert r.mode is Mode.APPROACHING

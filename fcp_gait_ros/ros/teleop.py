@@ -1,6 +1,7 @@
 """``fcp-teleop``: command the robot from a terminal.
 
     fcp-teleop left            send one word on /fcp/teleop, exit 0
+    fcp-teleop twist:0.2,0.1   a proportional command (linear.x m/s, angular.z rad/s), as a Twist would
     fcp-teleop                 interactive: arrow keys or w/a/d/s, q quits
 
 The words are forward, left, right and stop (``fcp_gait_ros.core.allocation.COMMAND_WORDS``);
@@ -19,6 +20,7 @@ import sys
 import time
 
 from fcp_gait_ros.core.allocation import COMMAND_WORDS
+from fcp_gait_ros.core.operator_logic import Rejected, parse_twist_text
 from fcp_gait_ros.ros.common import StopFlag, fail, init_context, make_executor, split_ros_args
 from fcp_gait_ros.ros.topics import OPERATOR_STATUS, TELEOP, qos
 
@@ -36,6 +38,17 @@ HELP = ("keys: w / up = forward, a / left = left, d / right = right, s / down / 
 
 def key_to_word(key: str) -> str | None:
     return KEYS.get(key)
+
+
+def _valid(word: str) -> bool:
+    """A word, or ``twist:LINEAR_X,ANGULAR_Z``."""
+    if word in COMMAND_WORDS:
+        return True
+    try:
+        parse_twist_text(word)
+    except Rejected:
+        return False
+    return True
 
 
 class _Teleop:
@@ -177,7 +190,7 @@ def _interactive(timeout: float, ros_args) -> int:
                     continue
                 if word in ("q", "quit", "exit"):
                     break
-                if word not in COMMAND_WORDS:
+                if not _valid(word):
                     print(f"{PROG}: unknown word {word!r}; expected one of: {', '.join(COMMAND_WORDS)}",
                           file=sys.stderr, flush=True)
                     continue
@@ -214,7 +227,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(own)
     if args.word is not None:
         word = args.word.strip().lower()
-        if word not in COMMAND_WORDS:
+        if not _valid(word):
             return fail(PROG, f"unknown command {args.word!r}; expected one of: {', '.join(COMMAND_WORDS)}")
         return _one_word(word, args.timeout, ros_args)
     return _interactive(args.timeout, ros_args)
