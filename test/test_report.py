@@ -331,6 +331,33 @@ def test_large_png_falls_back_to_a_palette(tmp_path):
         assert small.mode == "P" and small.size == full.size
 
 
+def test_heading_plot_shows_heading_reference_error_and_phases():
+    t = np.arange(300) * DT
+    ref = np.where(t < 1.0, 0.0, 0.1 * (t - 1.0))
+    heading = ref - 0.05
+    phases = [{"command": "forward", "t0_s": 0.0, "t1_s": 1.0}, {"command": "twist:0.2,0.1", "t0_s": 1.0, "t1_s": 3.0}]
+    fig = F.heading_plot(t, heading, ref, phases=phases, title="x")
+    ax, ax_e = fig.axes[:2]
+    lines = _lines_by_label(ax)
+    np.testing.assert_allclose(lines["desired heading \u03c8*"].get_ydata(), np.degrees(ref))
+    np.testing.assert_allclose(lines["head's heading"].get_ydata(), np.degrees(heading))
+    np.testing.assert_allclose(ax_e.lines[0].get_ydata(), np.degrees(heading - ref))
+    assert [tx.get_text().strip() for tx in ax.texts] == ["forward", "twist:0.2,0.1"]
+    assert len(ax.patches) == 2                        # the shaded phases
+
+
+def test_cli_draws_the_heading_figure_from_a_history_with_psi_star(tmp_path, capsys):
+    run = _write_run_dir(tmp_path / "run")
+    with np.load(run / "history.npz") as z:
+        data = dict(z)
+    ticks = data["modes"].shape[0]
+    np.savez(run / "history.npz", **data, heading_rad=np.linspace(0, 0.2, ticks),
+             heading_ref_rad=np.linspace(0, 0.25, ticks))
+    assert report_main([str(run), "--out", str(tmp_path / "figs")]) == 0
+    names = [Path(p).name for p in capsys.readouterr().out.split()]
+    assert "heading.png" in names and _is_png(tmp_path / "figs" / "heading.png")
+
+
 # --------------------------------------------------------------------------- inputs
 
 def test_run_dir_loads(tmp_path):

@@ -77,6 +77,7 @@ class Phase:
     recent: list | None = None               # stop phases: trunk (x, y) of the last REST_WINDOW_S
     ticks: int = 0
     speed_command: float = 0.0               # the operator's speed in the phase [m/s]
+    turn_rate: float = 0.0                   # ... and its turn rate r* [rad/s]
 
     def duration_s(self, dt: float) -> float:
         return self.ticks * dt
@@ -97,10 +98,15 @@ class Phase:
         out["turn_ratio"] = _r(self.heading_change_rad / ref, 4) if abs(ref) > 1e-9 else None
         out["speed_ratio"] = (_r(out["speed_mps"] / self.speed_command, 4)
                               if self.speed_command > 0 and out["speed_mps"] is not None else None)
-        # overshoot: the error's largest excursion opposite to its start (the body
-        # going on past psi*), and when |error| last left the settling band
-        sign = 1.0 if e.size < 2 or e[min(len(e) - 1, 10)] >= 0 else -1.0
-        out["overshoot_deg"] = _r(max(0.0, float(np.max(-sign * e))), 3)
+        # overshoot: how far the heading went past psi* in the direction it turns -- the
+        # commanded rate's, or (r* = 0: psi* latched at the heading) the way the error
+        # first grows -- and when |error| last left the settling band
+        if self.turn_rate != 0.0:
+            sign = math.copysign(1.0, self.turn_rate)
+        else:
+            first = np.nonzero(np.abs(e) > 1e-9)[0]
+            sign = 1.0 if first.size == 0 else math.copysign(1.0, float(e[first[0]]))
+        out["overshoot_deg"] = _r(max(0.0, float(np.max(sign * e))), 3)
         outside = np.nonzero(np.abs(e) > SETTLE_BAND_DEG)[0]
         out["settling_time_s"] = (0.0 if outside.size == 0 else
                                   None if outside[-1] == len(e) - 1 else _r((outside[-1] + 1) * dt, 3))
@@ -242,7 +248,7 @@ class RunMetrics:
             self._close_phase(t)
             phase = Phase(command, t0, start_pose=head.copy(), start_heading=self.heading_unwrapped,
                           reference_start=self.reference, errors=[], last_sample=head[:2].copy(),
-                          speed_command=self.speed_command)
+                          speed_command=self.speed_command, turn_rate=self.turn_rate)
             if command == "stop":
                 phase.start_trunks = self._trunk_xy_yaw(poses)
                 phase.recent = []
