@@ -33,7 +33,7 @@ pytestmark = pytest.mark.ros
 DURATION_S = 8.0
 SCENARIO = """\
 name: flat_steer
-description: flat ground, forward, a short left turn, forward again (test of the layouts)
+description: flat ground, forward, short turns, a Twist, stop, a Twist (test of the layouts)
 duration_s: 30.0
 terrain:
   type: flat
@@ -42,6 +42,9 @@ commands:
   - {t: 0.05, command: right}
   - {t: 0.8, command: left}
   - {t: 1.6, command: forward}
+  - {t: 2.4, twist: {linear_x: 0.2, angular_z: -0.1}}
+  - {t: 4.0, command: stop}
+  - {t: 5.0, twist: {linear_x: 0.3, angular_z: 0.0}}
 """
 LAYOUTS = ("processes", "single-process", "direct")
 SNAPSHOT_TIMES = "0,4"
