@@ -48,6 +48,7 @@ says so.  Each is marked "Ours" below; config/paper.yaml switches them off.
 """
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum, IntEnum
@@ -71,6 +72,7 @@ from fcp_gait_ros.core.messages import (
     SteeringCommand,
 )
 from fcp_gait_ros.core.pose import trunk_to_world, world_to_trunk, wrap_angle, yaw_of
+from fcp_gait_ros.core.steering import HeadingTracker, TrackerGains
 
 __all__ = ["Mode", "Role", "Event", "role_of", "Transition", "NeighbourInputs", "TickResult",
            "LegAutomaton", "FirstLegAutomaton", "MiddleLegAutomaton", "EndLegAutomaton",
@@ -175,10 +177,20 @@ def _reached_midair(a: LegAutomaton, t: _Tick) -> bool:
     return norm(d) < a.gait.midair_tolerance_m
 
 
+def _at_rest(a: LegAutomaton) -> bool:
+    """Ours (rest_when_stopped): Delta_i is 0 -- a leg in the air lands at once."""
+    return a.rest_when_stopped and a.propulsion_distance <= 0.0
+
+
 def _fore_tip_in_area1(a: LegAutomaton, t: _Tick) -> bool:
+    """The 2 -> 3 guard of legs 2..N.  Ours (rest_when_stopped): at rest also as soon as
+    the fore leg stands -- the body will not bring its point closer, and Update clamps
+    P_new_i into A_i."""
     fore = t.inputs.fore
     if fore is None or fore.mode != Mode.STANCE:
         return False
+    if _at_rest(a):
+        return True
     return fore_tip_in_area1(a.cfg, fore.contact_point, t.state.intersegment_yaw,
                              t.state.intersegment_pitch, a.side)
 
@@ -194,6 +206,8 @@ def _new_point_in_area(a: LegAutomaton, t: _Tick) -> bool:
     p = a._first_point_in_leg(t.state)
     lower, upper = a._footprint_bounds()
     if all(lo <= float(v) <= hi for v, lo, hi in zip(p[:2], lower, upper)):
+        return True
+    if _at_rest(a):         # ours (rest_when_stopped): land now, _reach pulls the point into A_1
         return True
     return a.reach_timeout and a.ticks_in_mode * a.cfg.sim.control_dt_s >= a.gait.allocation.reach_timeout_s
 
@@ -238,10 +252,17 @@ class LegAutomaton:
         self.lift_when_fore_ready = Mechanism.LIFT_WHEN_FORE_READY in on and self.role is not Role.FIRST
         self.fore_ready_timeout = Mechanism.FORE_READY_TIMEOUT in on
         self.reach_timeout = Mechanism.REACH_TIMEOUT in on
+        self.relay_every_tick = Mechanism.DELTA_RELAY_EVERY_TICK in on     # ours
+        self.rest_when_stopped = Mechanism.REST_WHEN_STOPPED in on         # ours
+        self.asymmetry_decay = (self.gait.steering.asymmetry_decay
+                                if Mechanism.DELTA_RELAY_EVERY_TICK in on else 1.0)
+        self.speed_distance = math.nan                           # the speed part of Delta, relayed
         self.stance = stance_law(self.gait, side, on)               # mode 4: eq. (5) + ours
         self.approach = ApproachLaw(self.gait, side, self._approach_height(), cfg.sim.control_dt_s)
         self.mode = Mode.STANCE                      # VI.A: every leg starts in mode 4
         self.propulsion_distance = self.gait.propulsion.straight_m   # Delta_i
+        self.relay_distance: float | None = None                 # Delta told to the rear leg (None: Delta_i)
+        self.rest_point: np.ndarray | None = None                # stance at rest: the tip held (ours)
         self.p_new: np.ndarray = modes.initial_tip(self.gait)       # P_new_i in C_i^s
         self.p_new_odom: np.ndarray | None = None                # first legs: P_new_1 in odom
         self.fore_seen: np.ndarray | None = None                 # Get(P_{i-1})
@@ -262,7 +283,11 @@ class LegAutomaton:
         return (Event.TOUCHDOWN,) if state.contact else ()
 
     def _exit_condition(self, t: _Tick) -> bool:
-        """What lets this leg leave mode 4: its exit trigger, and the fore point in reach."""
+        """What lets this leg leave mode 4: its exit trigger, and the fore point in reach.
+        Ours (rest_when_stopped): never while Delta_i is 0 -- a stopped body takes no new
+        step (docs/paper-notes.md, "Stop")."""
+        if self.rest_when_stopped and self.propulsion_distance <= 0.0:
+            return False
         return self._exit_trigger(t) and self._fore_ready(t)
 
     def _exit_trigger(self, t: _Tick) -> bool:
@@ -296,6 +321,8 @@ class LegAutomaton:
         """One control sample: at most one transition, then the mode's actions."""
         tick = _Tick(state, inputs, self._events(state, inputs))
         self._count_partner_departures(inputs.partner)
+        if self.relay_every_tick:           # ours: Delta_i := Delta_(i-1) every tick, not at touchdown only
+            self.propulsion_distance = self._inherited_delta(tick)
         fired = self._fire(tick)
         out_events = list(fired.out_events) if fired else []
         desired = self._mode_action(tick, out_events)
@@ -310,7 +337,10 @@ class LegAutomaton:
                 tick=state.tick, segment=self.segment, side=self.side, mode=int(self.mode),
                 tip_position=np.array(state.tip_position, dtype=float),
                 contact_point=np.array(state.tip_position if self.mode is Mode.STANCE else NAN3, dtype=float),
-                propulsion_distance=self.propulsion_distance),
+                propulsion_distance=(self.propulsion_distance if self.relay_distance is None
+                                     else self.relay_distance),
+                heading_reference=self._heading_reference(),
+                speed_propulsion_distance=self.speed_distance),
             contact=Contact(tick=state.tick, segment=self.segment, side=self.side,
                             contact_count=self.contact_count),
             in_mode_4=InMode4(tick=state.tick, segment=self.segment, side=self.side,
@@ -332,8 +362,20 @@ class LegAutomaton:
         return None
 
     def _inherited_delta(self, tick: _Tick) -> float:
+        """Delta_i := Delta_(i-1) (V.B).  Ours (asymmetry_decay < 1, every-tick relay): the
+        fore leg's asymmetry about the speed part, times the decay."""
         fore = tick.inputs.fore
-        return fore.propulsion_distance if fore is not None else self.propulsion_distance
+        if fore is None:
+            return self.propulsion_distance
+        speed = fore.speed_propulsion_distance
+        self.speed_distance = speed
+        if self.asymmetry_decay == 1.0 or not math.isfinite(speed):
+            return fore.propulsion_distance
+        return speed + self.asymmetry_decay * (fore.propulsion_distance - speed)
+
+    def _heading_reference(self) -> float:
+        """psi* for the ForeLegPosition message: NaN but for tracking first legs."""
+        return math.nan
 
     def _mode_action(self, tick: _Tick, out_events: list) -> np.ndarray:
         state = tick.state
@@ -347,6 +389,24 @@ class LegAutomaton:
             out_events.append(Event.UPDATE)
             return self.approach.point(state, self.p_new)
         out_events.append(Event.IN_MODE_4)
+        if self.rest_when_stopped and self.propulsion_distance <= 0.0:
+            # ours (rest_when_stopped): at rest the tip is held where it came to rest --
+            # eq. (5) with Delta = 0 follows the measured tip and holds nothing
+            hold = self.gait.steering.rest_hold
+            if self.rest_point is None:
+                self.rest_point = np.array(state.tip_position, dtype=float)
+                if hold == "ground":    # kept in odom: the tip stays over the same ground spot
+                    self.rest_point = trunk_to_world(self._leg_to_trunk(self.rest_point), state.trunk_position,
+                                                     state.trunk_orientation)
+            if hold == "tip":
+                return self.rest_point.copy()
+            desired = np.array(self.stance.point(state, 0.0, tick.inputs.partner), dtype=float)
+            point = self.rest_point
+            if hold == "ground":
+                point = self._trunk_to_leg(world_to_trunk(point, state.trunk_position, state.trunk_orientation))
+            desired[:2] = point[:2]
+            return desired
+        self.rest_point = None
         return self.stance.point(state, self.propulsion_distance, tick.inputs.partner)
 
     def _update(self, tick: _Tick) -> None:
@@ -359,6 +419,12 @@ class LegAutomaton:
             fore.contact_point, tick.state.intersegment_yaw, tick.state.intersegment_pitch,
             self.side, robot.half_width_m, robot.joint_offset_m, self.gait.relay_offset_radius_m)
         self.p_new = clamp_to_area(self.cfg, p_new)   # contact is permitted in A_i only
+
+    def _leg_to_trunk(self, p: np.ndarray) -> np.ndarray:
+        return matvec(leg_axes(self.side), p) + leg_origin(self.side, self.cfg.robot.half_width_m)
+
+    def _trunk_to_leg(self, p: np.ndarray) -> np.ndarray:
+        return matvec_t(leg_axes(self.side), p - leg_origin(self.side, self.cfg.robot.half_width_m))
 
     def _approach_height(self) -> float:
         """How far above P_new_i mode 3 aims until the tip is over it.  Paper: 0 (straight
@@ -386,6 +452,7 @@ def _landed(a: LegAutomaton, t: _Tick) -> None:
     """Contact: count the landing (the fore leg sees it) and start a new stance phase."""
     a.contact_count += 1
     a.stance.reset()
+    a.rest_point = None
 
 
 def _inherit_delta(a: LegAutomaton, t: _Tick) -> None:
@@ -460,13 +527,20 @@ class FirstLegAutomaton(LegAutomaton):
         super().__init__(cfg, segment, side)
         self.heading_hold = Mechanism.HEADING_HOLD in self.mechanisms
         self.point_heading_hold = Mechanism.POINT_HEADING_HOLD in self.mechanisms
+        self.symmetric_relay = Mechanism.SYMMETRIC_RELAY in self.mechanisms
+        self.tracker = (HeadingTracker(TrackerGains.of(self.gait), cfg.sim.control_dt_s)
+                        if Mechanism.HEADING_TRACKING in self.mechanisms else None)
+        self.tracked_delta: float | None = None      # this tick's Delta_1 of the tracker
 
     def _inherited_delta(self, tick: _Tick) -> float:
-        """Delta_1 of this side from the operator (V.B).  Ours (heading_hold): walking
-        forward, shifted by the heading error (see _heading_delta)."""
+        """Delta_1 of this side from the operator (V.B).  Ours (heading_tracking): the
+        tracker's Delta_1 of this tick.  Ours (heading_hold): walking forward, shifted by
+        the heading error (see _heading_delta)."""
         steering = tick.inputs.steering
         if steering is None:
             return self.propulsion_distance
+        if self.tracked_delta is not None:
+            return self.tracked_delta
         delta = steering.propulsion_distance(self.side)
         if steering.command is Command.FORWARD and self.heading_hold:
             delta = self._heading_delta(delta, tick.state)
@@ -489,7 +563,22 @@ class FirstLegAutomaton(LegAutomaton):
 
     def step(self, state: LegState, inputs: NeighbourInputs) -> TickResult:
         self._track_reference_heading(state, inputs.steering)
+        steering = inputs.steering
+        if steering is not None:
+            if self.tracker is not None:    # ours: psi* and Delta_1 every tick (core/steering.py)
+                left, right = self.tracker.step(steering.sequence, yaw_of(state.trunk_orientation),
+                                                steering.speed_propulsion_distance, steering.turn_rate)
+                self.tracked_delta = left if self.side is Side.LEFT else right
+                self.propulsion_distance = self.tracked_delta
+            self.speed_distance = steering.speed_propulsion_distance
+            if self.symmetric_relay:        # ours: the rear legs get the speed part only
+                self.relay_distance = steering.speed_propulsion_distance
         return super().step(state, inputs)
+
+    def _heading_reference(self) -> float:
+        if self.tracker is None or self.tracker.reference is None:
+            return math.nan
+        return self.tracker.reference
 
     def _track_reference_heading(self, state: LegState, steering: SteeringCommand | None) -> None:
         """The desired moving direction (V.A) in odom: latched at every new operator command,
@@ -561,12 +650,6 @@ class FirstLegAutomaton(LegAutomaton):
         """A_1's (x, y) range widened by the tip radius: where P_new_1 counts as in A_1."""
         margin = self.cfg.robot.tip.radius_m
         return (np.asarray(self.area.lower[:2]) - margin, np.asarray(self.area.upper[:2]) + margin)
-
-    def _leg_to_trunk(self, p: np.ndarray) -> np.ndarray:
-        return matvec(leg_axes(self.side), p) + leg_origin(self.side, self.cfg.robot.half_width_m)
-
-    def _trunk_to_leg(self, p: np.ndarray) -> np.ndarray:
-        return matvec_t(leg_axes(self.side), p - leg_origin(self.side, self.cfg.robot.half_width_m))
 
 
 def make_automaton(cfg, segment: int, side: Side) -> LegAutomaton:
