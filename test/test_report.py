@@ -600,7 +600,7 @@ def test_results_page_from_a_campaign_and_one_run(tmp_path):
     job = plan_jobs(tmp_path / "runs", ["flat"], [], duration_s=0.1)[0]
     res = run_job(job)
     assert res["error"] is None, res["error"]
-    assert sorted(res["figures"]) == ["contacts.png", "gait.png", "paths.png"]
+    assert sorted(res["figures"]) == ["contacts.png", "gait.png", "heading.png", "paths.png"]
     assert load_run_dir(job.run_dir).ticks == 10
     page = tmp_path / "docs" / "results.md"
     written = write_results_md([done], [res], page, tmp_path / "docs" / "figures",

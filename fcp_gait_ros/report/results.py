@@ -328,6 +328,11 @@ def _criteria_text(success: dict) -> str:
             for ph in value:
                 bounds = ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in ph.items() if k != "index")
                 parts.append(f"phase {ph['index']}: {bounds}")
+        elif key == "commands":
+            for cm in value:
+                bounds = ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in cm.items()
+                                   if k != "command" and v is not None)
+                parts.append(f"every {cm['command']} phase: {bounds}")
         elif value is True and key in words:
             parts.append(words[key])
         elif value not in (None, False) and key in words:
