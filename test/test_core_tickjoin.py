@@ -162,11 +162,12 @@ def test_duplicates_and_stale_messages_change_nothing():
         assert not join.wants(m.source, m.tick)
         assert join.offer(m.source, m.tick, m._replace(copy=1)) is None
     assert join.ticks_done == 3 and not join.waiting
-    # a duplicate of a buffered neighbour message (the same tick, sent twice) replaces it
-    # with an equal one: tick 3 is answered once, from the tick-2 messages
+    # a second message of one source and tick (a duplicate) is refused and counted: the
+    # first one stays; tick 3 is answered once, from the first tick-2 messages
     for m in messages(join, 3)[1:]:
         join.offer(m.source, m.tick, m)
-        join.offer(m.source, m.tick, m)
+        join.offer(m.source, m.tick, m._replace(copy=1))
+    assert join.duplicates == {s.label: 1 for s in join.needs}
     ready = join.offer(Source.STATE, 3, Msg(Source.STATE, 3))
     expect_inputs_of(join, ready, 3)
     assert join.offer(Source.STATE, 3, Msg(Source.STATE, 3, copy=1)) is None
@@ -207,14 +208,19 @@ def test_a_missing_neighbour_is_replaced_by_its_latest_message_after_the_deadlin
     # its late message of tick 2 arrives now: too late, dropped
     assert not join.wants(Source.PARTNER, 2)
     assert join.offer(Source.PARTNER, 2, Msg(Source.PARTNER, 2)) is None
-    # still silent at tick 4: the latest is still tick 1's; counted again
-    offer_all(join, [m for m in messages(join, 4) if m.source is not Source.PARTNER], now=20.0)
-    ready = join.expire(20.0 + DEADLINE)
-    assert ready.inputs.partner == Msg(Source.PARTNER, 1) and join.late == {"partner": 2}
-    # it speaks again: no stand-in any more
-    ready = offer_all(join, messages(join, 5))
+    # still silent at tick 4: it is not waited for again (a dead neighbour stalls a leg
+    # once, not every tick); the latest is still tick 1's; counted again
+    assert join.silent == {Source.PARTNER}
+    ready = offer_all(join, [m for m in messages(join, 4) if m.source is not Source.PARTNER], now=20.0)
+    assert [r.tick for r in ready] == [4] and ready[0].replaced == (Source.PARTNER,)
+    assert ready[0].inputs.partner == Msg(Source.PARTNER, 1) and join.late == {"partner": 2}
+    # it speaks again (its message before the state: a silent neighbour's message is used
+    # when it is there in time): no stand-in any more, and waited for again
+    ready = offer_all(join, messages(join, 5)[::-1])
     expect_inputs_of(join, ready[0], 5)
-    assert join.late == {"partner": 2}
+    assert join.late == {"partner": 2} and not join.silent
+    msgs = [m for m in messages(join, 6) if m.source is not Source.PARTNER]
+    assert offer_all(join, msgs, now=30.0) == [] and join.missing() == [Source.PARTNER]
 
 
 def test_the_stand_in_is_the_newest_message_received_even_one_ahead():

@@ -42,9 +42,12 @@ def scenario_to_dict(scenario) -> dict:
     (``parse_scenario`` of the result gives the same scenario back)."""
     terrain = {k: (list(v) if isinstance(v, tuple) else v)
                for k, v in dataclasses.asdict(scenario.terrain).items() if v is not None}
-    return {"name": scenario.name, "description": scenario.description,
-            "duration_s": scenario.duration_s, "terrain": terrain,
-            "commands": [{"t": c.t, "command": c.command} for c in scenario.commands]}
+    out = {"name": scenario.name, "description": scenario.description,
+           "duration_s": scenario.duration_s, "terrain": terrain,
+           "commands": [{"t": c.t, "command": c.command} for c in scenario.commands]}
+    if getattr(scenario, "faults", ()):
+        out["faults"] = [{k: v for k, v in dataclasses.asdict(f).items() if v is not None} for f in scenario.faults]
+    return out
 
 
 def run_metadata(cfg, scenario, ticks: int, *, seed: int | None = None,

@@ -39,6 +39,34 @@ Readings of the paper (docs/paper-notes.md):
 * Events are :class:`Event` members; a transition's output events run through one
   table keyed by them (``_OUTPUT_ACTIONS``).
 
+Faults (docs/graph.md, "Failure model"; none of this acts in a run without faults):
+
+* Rejoin.  :meth:`LegAutomaton.rebuild` makes a fresh automaton (a restarted leg node)
+  agree with what it observes at its first tick: in contact it is in stance (mode 4);
+  in the air a middle or end leg approaches (mode 3) the point eq. (2) gives from its
+  fore leg's contact point, or waits at P_up (mode 2) while the fore leg swings; a
+  first leg in the air allocates a new P_new_1 and waits for it (mode 2).  It takes
+  the rear leg's landing count as seen, Delta_i from its fore leg (first legs: the
+  operator), and restarts the departure counts of the In-Mode-4 tie-break.
+  :meth:`LegAutomaton.on_rejoin` is the same restart of those counts for a leg that
+  was stopped and resumes with its own state.
+* A neighbour absent (None in NeighbourInputs, or a message from another leg than the
+  usual one: core/tickjoin.py relays around an absent leg).  A fore position from
+  further ahead (or, behind an absent first leg, the other first leg's, mirrored) is
+  carried through eq. (2) once per segment between, with this leg's own phi_i / psi_i
+  for each (the joints between are not observed): the new contact point lies 2R
+  further back per segment, 4R behind the leg two ahead, and is kept in A_i; the 2 -> 3
+  guard (and lift_when_fore_ready) asks whether that leg's tip has entered Area 1 of the
+  absent leg -- this leg steps when the absent one would have.  A rear
+  Contact from another leg than before, or a landing count that went down (a restarted
+  rear leg), is taken as the new baseline, not as a landing.  Without a rear leg (a
+  middle or first leg whose rear leg is absent and has none behind it) the leg leaves
+  stance at the End line, as an end leg does.  Without a coupled leg the leg does not
+  wait for it; when it is back, both restart their departure counts.
+* The tie-break cannot deadlock: when both coupled legs have announced for
+  TIE_BREAK_TICKS ticks and neither left (departure counts that disagree after a
+  rejoin), the leg with priority goes.
+
 Paper and ours.  The set points of modes 3 and 4 are the paper's laws composed with our
 named mechanisms (core/mechanisms.py: :class:`~fcp_gait_ros.core.mechanisms.StanceLaw`,
 :class:`~fcp_gait_ros.core.mechanisms.ApproachLaw`); the additions to the guards
@@ -57,7 +85,7 @@ import numpy as np
 from fcp_gait_ros.core import modes
 from fcp_gait_ros.core.allocation import new_first_contact_point, turn_angle
 from fcp_gait_ros.core.control_area import clamp_to_area, control_area, fore_tip_in_area1
-from fcp_gait_ros.core.frames import Side, leg_axes, leg_origin
+from fcp_gait_ros.core.frames import Side, fore_to_leg, leg_axes, leg_origin
 from fcp_gait_ros.core.linalg import matvec, matvec_t, norm
 from fcp_gait_ros.core.mechanisms import ApproachLaw, Mechanism, mechanisms_of, stance_law
 from fcp_gait_ros.core.messages import (
@@ -74,7 +102,12 @@ from fcp_gait_ros.core.pose import trunk_to_world, world_to_trunk, wrap_angle, y
 
 __all__ = ["Mode", "Role", "Event", "role_of", "Transition", "NeighbourInputs", "TickResult",
            "LegAutomaton", "FirstLegAutomaton", "MiddleLegAutomaton", "EndLegAutomaton",
-           "make_automaton", "has_priority"]
+           "make_automaton", "has_priority", "TIE_BREAK_TICKS"]
+
+#: Ticks both coupled legs may announce without either leaving before the one with
+#: priority goes (a disagreement of departure counts after a rejoin; never in a run
+#: without faults, where the tie is decided in the tick both announced).
+TIE_BREAK_TICKS = 3
 
 
 class Mode(IntEnum):
@@ -179,7 +212,11 @@ def _fore_tip_in_area1(a: LegAutomaton, t: _Tick) -> bool:
     fore = t.inputs.fore
     if fore is None or fore.mode != Mode.STANCE:
         return False
-    return fore_tip_in_area1(a.cfg, fore.contact_point, t.state.intersegment_yaw,
+    point = fore.contact_point
+    if fore.segment != a.segment - 1 or fore.side is not a.side:
+        # as the absent leg in front would see it: in Area 1 of that leg
+        point = a._relayed(fore, t.state, steps=max(0, a.segment - fore.segment - 2), offset=False)
+    return fore_tip_in_area1(a.cfg, point, t.state.intersegment_yaw,
                              t.state.intersegment_pitch, a.side)
 
 
@@ -213,7 +250,9 @@ def _may_leave(a: LegAutomaton, t: _Tick) -> bool:
     if partner is None or not partner.ready_to_leave:
         return True
     if a.leave_count != a.partner_leave_count:    # fairness: fewer departures go first
-        return a.leave_count < a.partner_leave_count
+        if a.leave_count < a.partner_leave_count:
+            return True
+        return a.priority and a.both_ready_ticks >= TIE_BREAK_TICKS   # counts that disagree
     return a.priority
 
 
@@ -253,13 +292,89 @@ class LegAutomaton:
         self.partner_was_in_stance = True
         self.ticks_in_mode = 0
         self.fore_wait_ticks = 0                                    # stance: ticks waiting for the fore point
+        # faults (module docstring): whose Contact the counts are from, an absent partner,
+        # ticks both coupled legs announced
+        self.rear_from: tuple[int, Side] = (segment + 1, side)
+        self.partner_absent = False
+        self.both_ready_ticks = 0
 
     # -- events --------------------------------------------------------------------
     def _events(self, state: LegState, inputs: NeighbourInputs) -> tuple[Event, ...]:
-        contact = inputs.rear is not None and inputs.rear.contact_count > self.rear_count_seen
+        rear = inputs.rear
+        if rear is not None:
+            if rear.segment != self.rear_from[0] or rear.side is not self.rear_from[1] \
+                    or rear.contact_count < self.rear_count_seen:
+                self._resync_rear(rear)          # another rear leg, or a restarted one
+            contact = rear.contact_count > self.rear_count_seen
+        else:
+            # no rear leg in front of the End line: an absent rear leg with none behind it
+            contact = self.role is not Role.END and \
+                modes.crossed_end_line(state.tip_position, self.side, self.gait.end_line_x_m)
         if contact:
             return (Event.CONTACT, Event.TOUCHDOWN) if state.contact else (Event.CONTACT,)
         return (Event.TOUCHDOWN,) if state.contact else ()
+
+    def _resync_rear(self, rear: Contact) -> None:
+        """Take a rear Contact from another leg than before (a relay around an absent
+        leg), or a count that went down (a restarted rear leg), as the new baseline."""
+        self.rear_from = (rear.segment, rear.side)
+        self.rear_count_seen = rear.contact_count
+
+    # -- rejoin ----------------------------------------------------------------------
+    def rebuild(self, state: LegState, inputs: NeighbourInputs) -> None:
+        """A fresh automaton of a restarted leg made to agree with what it observes at
+        its first tick (module docstring, "Rejoin"); ``step`` then runs that tick."""
+        tick = _Tick(state, inputs, ())
+        rear = inputs.rear
+        if rear is not None:
+            self._resync_rear(rear)
+        partner = inputs.partner
+        self.partner_was_in_stance = partner is None or bool(partner.in_mode_4)
+        self.partner_absent = partner is None
+        self.on_rejoin()
+        self.propulsion_distance = self._inherited_delta(tick)
+        self.announced = False
+        self.ticks_in_mode = self.fore_wait_ticks = 0
+        if state.contact:
+            self.mode = Mode.STANCE
+            self.stance.reset()
+        else:
+            self._rebuild_in_the_air(tick)
+
+    def _rebuild_in_the_air(self, tick: _Tick) -> None:
+        """Middle and end legs: approach the fore leg's contact point, or wait at P_up
+        while the fore leg swings."""
+        fore = tick.inputs.fore
+        if fore is not None and fore.mode == Mode.STANCE and np.all(np.isfinite(fore.contact_point)):
+            self.mode = Mode.APPROACHING
+            self.approach.reset()
+            self._update(tick)
+        else:
+            self.mode = Mode.MIDAIR
+
+    def on_rejoin(self) -> None:
+        """Restart the departure counts of the In-Mode-4 tie-break (a rejoining leg and
+        its partner both do: neither knows the other's counts)."""
+        self.leave_count = self.partner_leave_count = 0
+        self.both_ready_ticks = 0
+
+    def _relayed(self, fore: ForeLegPosition, state: LegState, steps: int, offset: bool) -> np.ndarray:
+        """A fore point from another leg than leg i-1 (a relay around an absent leg) in
+        the frame of the leg just in front of this one: the other first leg's mirrored,
+        then carried ``steps`` segments back with this leg's own phi_i / psi_i -- through
+        eq. (2), 2R further back per segment, with ``offset``, else eq. (2) without it."""
+        p = np.array(fore.contact_point, dtype=float)
+        if fore.side is not self.side:
+            p[0] = -p[0]                          # C^R -> C^L (and back): x flips, y and z stay
+        robot = self.cfg.robot
+        yaw, pitch = state.intersegment_yaw, state.intersegment_pitch
+        for _ in range(steps):
+            if offset:
+                p = modes.new_contact_point(p, yaw, pitch, self.side, robot.half_width_m,
+                                            robot.joint_offset_m, self.gait.relay_offset_radius_m)
+            else:
+                p = fore_to_leg(p, yaw, pitch, self.side, robot.half_width_m, robot.joint_offset_m)
+        return p
 
     def _exit_condition(self, t: _Tick) -> bool:
         """What lets this leg leave mode 4: its exit trigger, and the fore point in reach."""
@@ -286,6 +401,12 @@ class LegAutomaton:
 
     def _count_partner_departures(self, partner: InMode4 | None) -> None:
         if partner is None:
+            self.partner_absent = True
+            return
+        if self.partner_absent:                   # back after an absence: restart the counts
+            self.partner_absent = False
+            self.on_rejoin()
+            self.partner_was_in_stance = bool(partner.in_mode_4)
             return
         if self.partner_was_in_stance and not partner.in_mode_4:
             self.partner_leave_count += 1
@@ -296,6 +417,9 @@ class LegAutomaton:
         """One control sample: at most one transition, then the mode's actions."""
         tick = _Tick(state, inputs, self._events(state, inputs))
         self._count_partner_departures(inputs.partner)
+        partner = inputs.partner
+        self.both_ready_ticks = self.both_ready_ticks + 1 if (
+            self.announced and partner is not None and partner.ready_to_leave) else 0
         fired = self._fire(tick)
         out_events = list(fired.out_events) if fired else []
         desired = self._mode_action(tick, out_events)
@@ -355,8 +479,11 @@ class LegAutomaton:
         if fore is None or fore.mode != Mode.STANCE:
             return                      # keep the last P_new_i
         robot = self.cfg.robot
+        point = fore.contact_point
+        if fore.segment != self.segment - 1 or fore.side is not self.side:
+            point = self._relayed(fore, tick.state, steps=self.segment - fore.segment - 1, offset=True)
         p_new = modes.new_contact_point(
-            fore.contact_point, tick.state.intersegment_yaw, tick.state.intersegment_pitch,
+            point, tick.state.intersegment_yaw, tick.state.intersegment_pitch,
             self.side, robot.half_width_m, robot.joint_offset_m, self.gait.relay_offset_radius_m)
         self.p_new = clamp_to_area(self.cfg, p_new)   # contact is permitted in A_i only
 
@@ -460,6 +587,11 @@ class FirstLegAutomaton(LegAutomaton):
         super().__init__(cfg, segment, side)
         self.heading_hold = Mechanism.HEADING_HOLD in self.mechanisms
         self.point_heading_hold = Mechanism.POINT_HEADING_HOLD in self.mechanisms
+
+    def _rebuild_in_the_air(self, tick: _Tick) -> None:
+        """A first leg in the air allocates a new P_new_1 and waits for it (mode 2)."""
+        self._allocate(tick)
+        self.mode = Mode.MIDAIR
 
     def _inherited_delta(self, tick: _Tick) -> float:
         """Delta_1 of this side from the operator (V.B).  Ours (heading_hold): walking

@@ -49,6 +49,16 @@ class LegController:
     def mode(self) -> Mode:
         return self.automaton.mode
 
+    def rebuild(self, state: LegState, inputs: NeighbourInputs) -> None:
+        """A restarted leg's first tick: a fresh automaton made to agree with what it
+        observes (LegAutomaton.rebuild); ``step`` then answers the tick."""
+        self.automaton = make_automaton(self.cfg, self.segment, self.side)
+        self.automaton.rebuild(state, inputs)
+
+    def on_rejoin(self) -> None:
+        """A stopped leg's first tick after it resumes (LegAutomaton.on_rejoin)."""
+        self.automaton.on_rejoin()
+
     def step(self, state: LegState, inputs: NeighbourInputs) -> tuple[LegCommand, LegOutputs]:
         if state.segment != self.segment or state.side is not self.side:
             raise ValueError(f"state of leg {state.side.value}{state.segment} given to "

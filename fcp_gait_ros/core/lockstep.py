@@ -11,7 +11,12 @@ holds from tick k.
 :class:`DirectLoop` runs that with plain objects in one process; the ROS layouts run it
 over topics (fcp_gait_ros/ros) and must give bit-identical trajectories.  Both decide what
 a leg computes a tick from with the same :class:`~fcp_gait_ros.core.tickjoin.TickJoin`
-per leg.  No rclpy or pybullet here.
+per leg.  With a :class:`~fcp_gait_ros.core.faults.FaultPlan` the loop injects its faults
+as the processes layout sees them: a killed leg is a fresh controller and join from the
+tick it dies (a restarted process), a stopped one keeps its own; while a leg is out it
+computes nothing, and the plant gets the command the simulator makes for it
+(:func:`~fcp_gait_ros.core.faults.held_command`); while the operator is out no steering
+goes out.  No rclpy or pybullet here.
 """
 from __future__ import annotations
 
@@ -20,7 +25,8 @@ from dataclasses import dataclass
 from typing import Protocol
 
 from fcp_gait_ros.core.controller import LegController, LegOutputs, initial_outputs
-from fcp_gait_ros.core.frames import Side
+from fcp_gait_ros.core.faults import FaultLog, FaultPlan, fore_relay, held_command, rear_relay
+from fcp_gait_ros.core.frames import Side, leg_name
 from fcp_gait_ros.core.messages import Command, LegCommand, LegState
 from fcp_gait_ros.core.operator_logic import Operator
 from fcp_gait_ros.core.tickjoin import Source, TickJoin
@@ -37,16 +43,24 @@ def leg_index(segment: int, side: Side) -> int:
     return 2 * (segment - 1) + side.index
 
 
-def _receivers(segment: int, side: Side, segments: int) -> list[tuple[int, str, Source]]:
+def _receivers(segment: int, side: Side, segments: int, joins=None) -> list[tuple[int, str, Source]]:
     """Where the messages of leg (segment, side) go: (receiving leg's index, field of
     LegOutputs, the source as the receiver sees it) -- the fore_position to the rear leg,
-    the contact to the fore leg, in_mode_4 to the coupled leg (docs/graph.md)."""
+    the contact to the fore leg, in_mode_4 to the coupled leg (docs/graph.md); with the
+    ``joins``, also to a leg that relays around an absent one (Source.FORE2, REAR2)."""
     out = []
     if segment < segments:
         out.append((leg_index(segment + 1, side), "fore_position", Source.FORE))
     if segment > 1:
         out.append((leg_index(segment - 1, side), "contact", Source.REAR))
     out.append((leg_index(segment, side.other), "in_mode_4", Source.PARTNER))
+    if joins is not None:
+        for r, (seg, sd) in enumerate(leg_ids(segments)):
+            needs = joins[r].needs
+            if Source.FORE2 in needs and fore_relay(seg, sd) == (segment, side):
+                out.append((r, "fore_position", Source.FORE2))
+            if Source.REAR2 in needs and rear_relay(seg, sd, segments) == (segment, side):
+                out.append((r, "contact", Source.REAR2))
     return out
 
 
@@ -79,19 +93,37 @@ class DirectLoop:
     plant: Plant
     schedule: list[tuple[int, Command]]
     observers: list[TickObserver]
+    plan: FaultPlan | None = None
 
     def __post_init__(self):
         n = self.cfg.robot.segments
+        plan = self.plan if self.plan else None
+        self.plan = plan
         self.controllers = [LegController(self.cfg, i, s) for i, s in leg_ids(n)]
-        self.joins = [TickJoin(self.cfg, i, s) for i, s in leg_ids(n)]
+        self.joins = [TickJoin(self.cfg, i, s, plan=plan) for i, s in leg_ids(n)]
         #: every leg's messages of the last tick computed ("tick -1" before the first)
         self.previous: list[LegOutputs] = [initial_outputs(self.cfg, i, s) for i, s in leg_ids(n)]
-        self._routes = [[(self.joins[j].offer, field, source) for j, field, source in _receivers(i, s, n)]
-                        for i, s in leg_ids(n)]
-        self._steered = [self.joins[leg_index(1, s)].offer for s in (Side.LEFT, Side.RIGHT)]
+        self._make_routes()
         self.operator = Operator(self.cfg)
         self._pending = list(self.schedule)
         self.tick = 0
+        self.faults = FaultLog(plan if plan is not None else FaultPlan(), self.cfg.sim.control_dt_s)
+        if plan is not None:
+            ids = leg_ids(n)
+            self._outages = [plan.outages_of(leg_name(i, s)) for i, s in ids]
+            self._kills = {o.start: [] for outs in self._outages for o in outs if o.kind == "kill"}
+            for j, outs in enumerate(self._outages):
+                for o in outs:
+                    if o.kind == "kill":
+                        self._kills[o.start].append(j)
+            self._last: list[LegCommand | None] = [None] * len(ids)
+
+    def _make_routes(self) -> None:
+        n = self.cfg.robot.segments
+        joins = self.joins if self.plan is not None else None
+        self._routes = [[(self.joins[j].offer, field, source) for j, field, source in _receivers(i, s, n, joins)]
+                        for i, s in leg_ids(n)]
+        self._steered = [self.joins[leg_index(1, s)].offer for s in (Side.LEFT, Side.RIGHT)]
 
     def _apply_schedule(self, tick: int) -> None:
         while self._pending and self._pending[0][0] <= tick:
@@ -99,6 +131,8 @@ class DirectLoop:
 
     def step(self) -> list[LegCommand]:
         """Run tick k; returns the commands of tick k."""
+        if self.plan is not None:
+            return self._step_planned()
         k = self.tick
         self._apply_schedule(k)
         steering = self.operator.steering(k)
@@ -116,6 +150,52 @@ class DirectLoop:
                 offer(source, k, getattr(out, field))
             commands.append(command)
             outputs.append(out)
+        for observe in self.observers:
+            observe(k, states, commands)
+        self.plant.apply_commands(commands)
+        self.plant.step_tick()
+        self.previous = outputs
+        self.tick = k + 1
+        return commands
+
+    def _step_planned(self) -> list[LegCommand]:
+        """Tick k with the plan's faults (module docstring)."""
+        k, plan, cfg = self.tick, self.plan, self.cfg
+        for j in self._kills.get(k, ()):              # the process dies: a fresh one rejoins later
+            seg, side = leg_ids(cfg.robot.segments)[j]
+            self.controllers[j] = LegController(cfg, seg, side)
+            self.joins[j] = TickJoin(cfg, seg, side, plan=plan)
+            self._make_routes()
+        self._apply_schedule(k)
+        if plan.outage("operator", k) is None:
+            steering = self.operator.steering(k)
+            for offer in self._steered:
+                offer(Source.STEERING, k, steering)
+        states = self.plant.leg_states(k)
+        commands, outputs = [], list(self.previous)
+        for j, (controller, join, routes, state) in enumerate(zip(self.controllers, self.joins, self._routes,
+                                                                   states)):
+            out_now = next((o for o in self._outages[j] if o.covers(k)), None)
+            if out_now is not None:
+                join.offer(Source.STATE, k, state)    # dropped by the plan (a restarted node sees them)
+                command = held_command(cfg, state.segment, state.side, k, self._last[j], out_now.for_good)
+                self.faults.held(leg_name(state.segment, state.side), out_now)
+                commands.append(command)
+                continue
+            ready = join.offer(Source.STATE, k, state)
+            if ready is None:
+                raise RuntimeError(f"tick {k}: leg {state.side.value}{state.segment} lacks "
+                                   f"{[s.label for s in join.missing()]}")
+            if ready.rejoin == "rebuild":
+                controller.rebuild(ready.state, ready.inputs)
+            elif ready.rejoin == "resume":
+                controller.on_rejoin()
+            command, out = controller.step(ready.state, ready.inputs)
+            for offer, field, source in routes:
+                offer(source, k, getattr(out, field))
+            self._last[j] = command
+            commands.append(command)
+            outputs[j] = out
         for observe in self.observers:
             observe(k, states, commands)
         self.plant.apply_commands(commands)

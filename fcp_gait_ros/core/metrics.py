@@ -108,7 +108,9 @@ class RunMetrics:
             landed = (self.prev_modes == 3) & (modes == 4)
             for j in np.nonzero(landed)[0]:
                 self._landing(int(j), tick, poses, tip_world)
-            changed = modes != self.prev_modes
+            # a leg held by the simulator (mode 0, core/faults.py HELD_MODE: out of the
+            # graph) is not stuck in a mode: it has none
+            changed = (modes != self.prev_modes) | (modes == 0)
             self.ticks_in_mode = np.where(changed, 0, self.ticks_in_mode + 1)
         self.longest_in_mode = np.maximum(self.longest_in_mode, self.ticks_in_mode)
         self.prev_modes = modes

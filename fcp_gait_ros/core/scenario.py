@@ -10,6 +10,12 @@ Schema (docs/simulation.md, "Scenarios")::
       ...                     # the keys of that type, below
     commands:                 # required list (may be empty), strictly increasing t
       - {t: 0.0, command: forward}    # forward | left | right | stop
+    faults:                   # optional list: what fails during the run (docs/graph.md)
+      - {t: 10.0, fault: kill, node: L5}                  # kill -9, respawned, rejoins
+      - {t: 10.0, fault: kill, node: L5, respawn: false}  # lost for good
+      - {t: 12.0, fault: stop, node: R3, duration_s: 3.0} # SIGSTOP, SIGCONT 3 s later
+      - {t: 5.0, fault: drop, topic: /fcp/leg_L4/position, duration_s: 0.5}
+      - {t: 5.0, fault: delay, topic: /fcp/leg_L4/position, duration_s: 0.5, delay_s: 0.05}
 
 Terrain keys (lengths in m; x is measured from the head trunk's initial centre along
 the initial heading, y to its left; "opt" keys have the default shown):
@@ -24,6 +30,13 @@ the initial heading, y to its left; "opt" keys have the default shown):
 * ``box``: ``size_m`` [x, y, z], ``position_m`` [x, y] (centre of its footprint).
 
 Before the first command (and with an empty list) the robot is commanded ``stop``.
+
+Fault entries (:class:`FaultEntry`; times in sim seconds, turned into ticks by
+:mod:`fcp_gait_ros.core.faults`): ``kill`` a node (a leg ``L5``, or ``operator``) --
+``respawn`` (default true) restarts it and it rejoins ``rejoin_after_s`` (default 0.5 s)
+later, ``respawn: false`` loses it for good; ``stop`` a node for ``duration_s`` (SIGSTOP,
+then SIGCONT); ``drop`` or ``delay`` (by ``delay_s``) the messages of one ``topic`` for
+``duration_s``.  Every layout injects the same faults at the same ticks.
 
 The models below are that schema (frozen pydantic dataclasses, :mod:`fcp_gait_ros.core.schema`):
 a new key is one annotated field, a new terrain one model in ``_TERRAINS``, and a file
@@ -46,11 +59,11 @@ from pydantic.dataclasses import dataclass
 from fcp_gait_ros.core.allocation import COMMAND_WORDS
 from fcp_gait_ros.core.errors import ScenarioError
 from fcp_gait_ros.core.messages import Command
-from fcp_gait_ros.core.schema import SCHEMA, Integer, KeyedError, NonNegative, Positive, Text, validate, vector
+from fcp_gait_ros.core.schema import SCHEMA, Flag, Integer, KeyedError, NonNegative, Positive, Text, validate, vector
 
 __all__ = ["ScenarioError", "FlatTerrain", "StairsTerrain", "HeightfieldTerrain", "BoxTerrain",
-           "Terrain", "TimedCommand", "Scenario", "TERRAIN_TYPES", "load_scenario",
-           "parse_scenario", "scenario_dir", "scenario_path", "list_scenarios"]
+           "Terrain", "TimedCommand", "FaultEntry", "FAULT_KINDS", "FAULT_NODES", "Scenario", "TERRAIN_TYPES",
+           "load_scenario", "parse_scenario", "scenario_dir", "scenario_path", "list_scenarios"]
 
 
 @dataclass(frozen=True, config=SCHEMA)
@@ -132,6 +145,73 @@ class TimedCommand:
         return COMMAND_WORDS[self.command]
 
 
+#: The kinds of fault entry: node faults (kill, stop) and topic faults (drop, delay).
+FAULT_KINDS = ("kill", "stop", "drop", "delay")
+#: Nodes a fault entry may name besides the legs (L1 .. R<N>).
+FAULT_NODES = ("operator", "recorder")
+#: Default of ``rejoin_after_s``: how long a killed, respawned node stays out [sim s].
+REJOIN_AFTER_S = 0.5
+
+
+def _fault_node(text: str) -> str:
+    text = text.strip()
+    if text in FAULT_NODES:
+        return text
+    name = text[4:] if text.startswith("leg_") else text
+    if len(name) < 2 or name[0] not in ("L", "R") or not name[1:].isdigit() or int(name[1:]) < 1:
+        raise ValueError(f"expected a leg (L1 .. R<N>) or one of {', '.join(FAULT_NODES)}; got {text!r}")
+    return name
+
+
+@dataclass(frozen=True, config=SCHEMA)
+class FaultEntry:
+    """One fault of a run (the module docstring lists the kinds).  The leg names are
+    checked against robot.segments when the run's plan is made (core/faults.py)."""
+    t: NonNegative                                            # sim time [s] it happens
+    fault: Literal["kill", "stop", "drop", "delay"]
+    node: Annotated[Text, AfterValidator(_fault_node)] | None = None   # kill, stop
+    topic: Text | None = None                                 # drop, delay
+    respawn: Flag | None = None                               # kill: restarted and rejoins (default true)
+    rejoin_after_s: Positive | None = None                    # kill + respawn (default 0.5)
+    duration_s: Positive | None = None                        # stop, drop, delay
+    delay_s: Positive | None = None                           # delay
+
+    @model_validator(mode="after")
+    def _check(self) -> "FaultEntry":
+        node_fault = self.fault in ("kill", "stop")
+        respawns = self.respawns
+        if node_fault and self.node is None:
+            raise KeyedError("node", f"missing key (a {self.fault} fault names its node)")
+        if not node_fault and self.topic is None:
+            raise KeyedError("topic", f"missing key (a {self.fault} fault names its topic)")
+        for key, allowed in (("node", node_fault), ("topic", not node_fault),
+                             ("respawn", self.fault == "kill"),
+                             ("rejoin_after_s", self.fault == "kill" and respawns),
+                             ("duration_s", self.fault != "kill"), ("delay_s", self.fault == "delay")):
+            if getattr(self, key) is not None and not allowed:
+                raise KeyedError(key, f"does not apply to this fault ({self.fault}"
+                                      f"{', respawn: false' if self.fault == 'kill' and not respawns else ''})")
+        if self.fault == "kill" and self.node == "recorder" and not respawns:
+            raise KeyedError("respawn", "the recorder is always respawned (into a new bag)")
+        if self.fault != "kill" and self.duration_s is None:
+            raise KeyedError("duration_s", f"missing key (how long the {self.fault} lasts)")
+        if self.fault == "delay" and self.delay_s is None:
+            raise KeyedError("delay_s", "missing key (by how much the messages are late)")
+        if self.fault == "stop" and self.node == "recorder":
+            raise KeyedError("node", "stop applies to a leg or the operator")
+        return self
+
+    @property
+    def respawns(self) -> bool:
+        """kill: whether the node is restarted (``respawn``, default true)."""
+        return self.respawn is not False
+
+    @property
+    def rejoin_after(self) -> float:
+        """kill + respawn: how long the node is out [sim s]."""
+        return REJOIN_AFTER_S if self.rejoin_after_s is None else self.rejoin_after_s
+
+
 @dataclass(frozen=True, config=SCHEMA)
 class Scenario:
     name: Annotated[Text, AfterValidator(_non_empty)]
@@ -139,6 +219,7 @@ class Scenario:
     terrain: Terrain
     commands: tuple[TimedCommand, ...]
     description: Text = ""
+    faults: tuple[FaultEntry, ...] = ()
     source: Annotated[Text, Field(exclude=True)] = "<scenario>"   # the file it was read from; not a key of the file
 
     def command_at(self, t: float) -> str:
@@ -159,6 +240,9 @@ class Scenario:
             if i and not c.t > self.commands[i - 1].t:
                 raise KeyedError(f"commands[{i}].t", "commands must be sorted by strictly increasing t: "
                                                      f"{c.t!r} after {self.commands[i - 1].t!r}")
+        for i, f in enumerate(self.faults):
+            if f.t > self.duration_s:
+                raise KeyedError(f"faults[{i}].t", f"lies after duration_s ({self.duration_s}), got {f.t!r}")
         return self
 
 

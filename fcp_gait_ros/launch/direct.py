@@ -19,13 +19,14 @@ __all__ = ["run_direct"]
 def run_direct(cfg, scenario, ticks: int, *, run_dir: Path | None, summary_path: Path | None = None,
                progress: bool = True, realtime: bool = False, gui: bool = False,
                stop=None, stream=None, tick_times: Path | None = None,
-               snapshot_times: list | None = None, animation_fps: float | None = None) -> dict:
-    """Run ``ticks`` control ticks; write summary.json/history.npz; return the summary."""
+               snapshot_times: list | None = None, animation_fps: float | None = None, plan=None) -> dict:
+    """Run ``ticks`` control ticks; write summary.json/history.npz; return the summary.
+    ``plan``: the faults to inject (default: the scenario's)."""
     bar = Progress(ticks * cfg.sim.control_dt_s, stream=stream) if progress else None
     hooks = [] if tick_times is None else [_instrument(ticks, tick_times)]
     result = run_scenario(cfg, scenario, ticks=ticks, hooks=hooks, progress=bar, stop=stop,
                           realtime=realtime, gui=gui, snapshot_times=snapshot_times,
-                          run_dir=run_dir, summary_path=summary_path, animation_fps=animation_fps)
+                          run_dir=run_dir, summary_path=summary_path, animation_fps=animation_fps, plan=plan)
     return result.summary
 
 

@@ -16,6 +16,7 @@ from typing import Protocol
 
 import numpy as np
 
+from fcp_gait_ros.core.faults import FaultPlan
 from fcp_gait_ros.core.lockstep import DirectLoop, TickObserver, schedule_ticks
 from fcp_gait_ros.core.messages import Command, LegCommand, LegState
 from fcp_gait_ros.core.metrics import RunMetrics
@@ -244,15 +245,18 @@ class RunResult:
 def scenario_loop(cfg, scenario: Scenario, *, schedule: Sequence[tuple[int, Command]] | None = None,
                   observers: Sequence[TickObserver] = (), gui: bool = False, keep_history: bool = True,
                   snapshot_times: Sequence[float] | None = None, run_ticks: int | None = None,
-                  animation_fps: float | None = None) -> Iterator[tuple[SimulationRun, DirectLoop]]:
+                  animation_fps: float | None = None,
+                  plan: FaultPlan | None = None) -> Iterator[tuple[SimulationRun, DirectLoop]]:
     """The (run, loop) pair :func:`run_scenario` steps, for a caller that must step it
-    tick by tick itself (the benchmark's profile); closed on exit."""
+    tick by tick itself (the benchmark's profile); closed on exit.  ``plan``: the faults
+    to inject (default: the scenario's fault entries)."""
     dt = cfg.sim.control_dt_s
     schedule = scenario_schedule(scenario, dt) if schedule is None else list(schedule)
+    plan = FaultPlan.from_scenario(cfg, scenario) if plan is None else plan
     run = SimulationRun(cfg, scenario, gui=gui, keep_history=keep_history,
                         snapshot_times_s=snapshot_times, run_ticks=run_ticks, animation_fps=animation_fps)
     try:
-        yield run, DirectLoop(cfg, run, schedule, observers=list(observers))
+        yield run, DirectLoop(cfg, run, schedule, observers=list(observers), plan=plan)
     finally:
         run.close()
 
@@ -264,7 +268,7 @@ def run_scenario(cfg, scenario: Scenario, *, ticks: int | None = None,
                  realtime: bool = False, gui: bool = False, keep_history: bool = True,
                  snapshot_times: Sequence[float] | None = None, layout: str = "direct",
                  run_dir: Path | None = None, summary_path: Path | None = None,
-                 animation_fps: float | None = None) -> RunResult:
+                 animation_fps: float | None = None, plan: FaultPlan | None = None) -> RunResult:
     """Run ``scenario`` in one process: the 2N controllers and the operator called directly
     (:class:`~fcp_gait_ros.core.lockstep.DirectLoop`, the tick semantics of every layout)
     on a :class:`SimulationRun`.  The one way to run a scenario without ROS: the launcher's
@@ -277,14 +281,16 @@ def run_scenario(cfg, scenario: Scenario, *, ticks: int | None = None,
     ``hook(run, loop)`` before the first tick (see RunHook); ``progress``: updated every 10 ticks;
     ``stop``: an object whose ``stopped`` ends the run early (``interrupted``);
     ``realtime``: never faster than the wall clock; ``animation_fps``: render frames of a
-    moving picture at this rate of sim time (``run.animation``).  With ``run_dir`` /
-    ``summary_path`` the summary (and history, snapshots, animation) are written there.
+    moving picture at this rate of sim time (``run.animation``); ``plan``: the faults to
+    inject (default: the scenario's fault entries; core/faults.py), reported in the
+    summary's ``faults``.  With ``run_dir`` / ``summary_path`` the summary (and history,
+    snapshots, animation) are written there.
     """
     dt = cfg.sim.control_dt_s
     ticks = ticks_for(scenario.duration_s, dt) if ticks is None else int(ticks)
     with scenario_loop(cfg, scenario, schedule=schedule, observers=observers, gui=gui,
                        keep_history=keep_history, snapshot_times=snapshot_times, run_ticks=ticks,
-                       animation_fps=animation_fps) as (run, loop):
+                       animation_fps=animation_fps, plan=plan) as (run, loop):
         finishers = [f for f in (hook(run, loop) for hook in hooks) if f is not None]
         x0 = float(run.sim.trunk_poses()[0, 0])
         if progress is not None:
@@ -308,6 +314,7 @@ def run_scenario(cfg, scenario: Scenario, *, ticks: int | None = None,
             finish()
         summary = run.summary(layout, wall, 0)
         summary["ticks"] = run.tick
+        summary["faults"] = loop.faults.summary(run.tick)
         if interrupted:
             summary["interrupted"] = True
         if progress is not None:
