@@ -10,7 +10,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from fcp_gait_ros.core import modes
+from fcp_gait_ros.core import kinematics, modes
 from fcp_gait_ros.core.automaton import TIE_BREAK_TICKS, Mode, NeighbourInputs, make_automaton
 from fcp_gait_ros.core.config import load_config, replace_flat
 from fcp_gait_ros.core.control_area import control_area
@@ -79,6 +79,8 @@ def test_fault_entries_become_outages_and_topic_faults_in_ticks():
      "faults[1]", "already out"),
     ([{"t": 1.0, "fault": "drop", "topic": "/fcp/leg_L4/state", "duration_s": 1.0}], "faults[0].topic",
      "not a topic a fault can be injected on"),
+    ([{"t": 1.0, "fault": "kill", "node": "R2", "rejoin_after_s": 0.05}], "faults[0].rejoin_after_s",
+     "at least 0.1 s"),
 ])
 def test_a_bad_plan_names_the_file_and_the_entry(faults, key, text):
     with pytest.raises(ScenarioError) as err:
@@ -101,8 +103,10 @@ def test_held_commands_hold_the_last_command_or_lift_a_lost_leg():
     assert held.tick == 100 and held.mode == HELD_MODE
     assert held.desired_joint_angles.tolist() == [0.1, 0.2, -0.3]
     lifted = held_command(CFG, 5, Side.LEFT, 100, last, for_good=True)
-    assert lifted.desired_tip_position.tolist() == modes.midair_point(GAIT, Side.LEFT).tolist()
-    assert lifted.desired_tip_position[2] < 0                     # above the leg origin: clear of the ground
+    assert 0 < lifted.desired_tip_position[2] < DEPTH             # clear of the ground under a level trunk
+    assert DEPTH - lifted.desired_tip_position[2] >= 0.05
+    geometry = kinematics.LegGeometry.from_robot(CFG.robot)
+    assert not kinematics.inverse(geometry, lifted.desired_tip_position, Side.LEFT).clamped   # reachable
 
 
 def test_fault_log_reports_each_fault():
@@ -143,7 +147,7 @@ def run_join(join, k, skip=()):
 
 
 def test_around_an_absent_fore_leg_the_join_reads_the_leg_in_front_of_it_and_never_waits():
-    plan = plan_of({"t": 0.1, "fault": "kill", "node": "L5", "rejoin_after_s": 0.05})   # out 10..14
+    plan = plan_of({"t": 0.1, "fault": "stop", "node": "L5", "duration_s": 0.05})   # out 10..14
     join = TickJoin(CFG, 6, Side.LEFT, plan=plan)
     assert join.needs == (Source.FORE, Source.REAR, Source.PARTNER, Source.FORE2)
     assert join.senders[Source.FORE2] == (4, Side.LEFT)
@@ -194,20 +198,20 @@ def test_dropped_and_delayed_topics_are_seen_by_plan():
 
 def test_a_leg_skips_its_own_outage_and_says_how_it_rejoins():
     plan = plan_of({"t": 0.05, "fault": "stop", "node": "L3", "duration_s": 0.05},
-                   {"t": 0.2, "fault": "kill", "node": "L3", "rejoin_after_s": 0.05})
+                   {"t": 0.2, "fault": "kill", "node": "L3", "rejoin_after_s": 0.1})
     join = TickJoin(CFG, 3, Side.LEFT, plan=plan)
     answered = {}
-    for k in range(30):
+    for k in range(40):
         ready = run_join(join, k)
         if ready is not None:
             answered[k] = ready.rejoin
-    assert sorted(answered) == [k for k in range(30) if not (5 <= k < 10 or 20 <= k < 25)]
-    assert answered[10] == "resume" and answered[25] == "resume"   # the same join: a stopped process
+    assert sorted(answered) == [k for k in range(40) if not (5 <= k < 10 or 20 <= k < 30)]
+    assert answered[10] == "resume" and answered[30] == "resume"   # the same join: a stopped process
     fresh = TickJoin(CFG, 3, Side.LEFT, plan=plan)                  # a restarted process
-    for k in range(21, 27):
+    for k in range(21, 33):
         ready = run_join(fresh, k)
-        assert (ready is None) == (k < 25)
-        if k == 25:
+        assert (ready is None) == (k < 30)
+        if k == 30:
             assert ready.rejoin == "rebuild"
 
 

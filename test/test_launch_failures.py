@@ -1,6 +1,7 @@
-"""fcp-launch when things go wrong: a leg node killed mid-run, Ctrl-C, the launcher
-itself killed.  Every time every child must be gone afterwards (no orphans); the
-launcher names a dead node with its exit code and its last log lines."""
+"""fcp-launch when things go wrong: a leg node killed mid-run with --no-respawn, Ctrl-C,
+the launcher itself killed.  Every time every child must be gone afterwards (no orphans);
+the launcher names a dead node with its exit code and its last log lines.  (Killed nodes
+that are restarted: test_faults_ros.py.)"""
 from __future__ import annotations
 
 import json
@@ -60,13 +61,14 @@ def _leg(kids, name: str) -> psutil.Process:
     raise AssertionError(f"no process of {name}")
 
 
-def test_killed_leg_node_stops_the_run(procs, tmp_path):
-    launcher, kids = _start_running(procs, tmp_path)
+def test_killed_leg_node_stops_the_run_without_respawn(procs, tmp_path):
+    launcher, kids = _start_running(procs, tmp_path, "--no-respawn")
     victim = _leg(kids, "L3")
     victim.send_signal(signal.SIGKILL)
     rc = launcher.wait(60)
     out = launcher.output()
     assert rc == 1, out
+    assert "not restarting /fcp/leg_L3: --no-respawn" in out
     assert "node /fcp/leg_L3 (leg_L3, pid" in out and "exit code -9 (killed by SIGKILL)" in out, out
     assert "up: segment 3, side L" in out          # its last log lines
     assert "stopping the run" in out

@@ -1,7 +1,7 @@
 """The lockstep simulator node: with one leg's commands withheld it waits
-sim.command_deadline_s per tick, reuses that leg's last command, counts every miss
-(warned once per leg) and carries on to the end of the run; /clock and the states go
-out once per tick with the tick's stamp."""
+sim.command_deadline_s once, then holds that leg's last command without waiting for it
+again (a silent leg, counted in the summary's faults; warned once) and carries on to the
+end of the run; /clock and the states go out once per tick with the tick's stamp."""
 from __future__ import annotations
 
 import json
@@ -57,11 +57,15 @@ def test_withheld_leg_counts_deadline_misses_and_carries_on(rclpy_context, tmp_p
             ex.spin_once(timeout_sec=0.05)
         wall = time.monotonic() - t0
         assert sim.state == "finished"
-        assert sim.deadline_misses == TICKS
-        assert wall >= TICKS * 0.3 * 0.95            # it did wait for the deadline each tick
+        assert sim.deadline_misses == 1
+        assert wall >= 0.3 * 0.95                    # it did wait for the deadline once
         summary = json.loads((tmp_path / "summary.json").read_text())
-        assert summary["deadline_misses"] == TICKS and summary["ticks"] == TICKS
-        assert summary["deadline_misses_per_leg"] == {"leg_L2": TICKS}
+        assert summary["deadline_misses"] == 1 and summary["ticks"] == TICKS
+        assert summary["deadline_misses_per_leg"] == {"leg_L2": 1}
+        assert summary["faults"] == [{"node": "leg_L2", "fault": "no command", "origin": "unplanned",
+                                      "planned": False, "tick_failed": 0, "t_failed_s": 0.0,
+                                      "tick_rejoined": None, "t_rejoined_s": None, "missed_ticks": TICKS,
+                                      "commands_held": TICKS}]
         assert summary["layout"] == "test"
         for _ in range(20):
             ex.spin_once(timeout_sec=0.01)

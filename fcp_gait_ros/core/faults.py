@@ -40,6 +40,8 @@ __all__ = ["Outage", "TopicFault", "FaultPlan", "fore_relay", "rear_relay", "leg
 
 #: The ``mode`` of a command the simulator makes for a leg that is out (no automaton).
 HELD_MODE = 0
+#: A killed node rejoins at least this many ticks after its fault's t.
+MIN_REJOIN_TICKS = 10
 
 #: What a topic fault may name: the neighbour messages, the commands and the steering.
 TOPIC_FAULT_TOPICS = ("position", "contact", "in_mode_4", "command")
@@ -156,7 +158,12 @@ class FaultPlan:
             a = tick(f.t)
             if f.fault == "kill":
                 node = check_leg(f.node, f"{key}.node")
-                end = a + max(1, tick(f.rejoin_after)) if f.respawns else None
+                end = a + tick(f.rejoin_after) if f.respawns else None
+                if end is not None and node != "recorder" and end - a < MIN_REJOIN_TICKS:
+                    raise ScenarioError(source, f"{key}.rejoin_after_s",
+                                        f"must be at least {MIN_REJOIN_TICKS * dt:g} s ({MIN_REJOIN_TICKS} ticks: "
+                                        f"the node is killed a tick after t and must be restarted), "
+                                        f"got {f.rejoin_after:g}")
                 if node == "recorder":
                     end = a                    # the recorder does not take part in the lockstep
                 outages.append(Outage(node, "kill" if f.respawns else "lost", a, end, key))
@@ -261,15 +268,33 @@ def held_command(cfg, segment: int, side: Side, tick: int, last: LegCommand | No
                  for_good: bool) -> LegCommand:
     """The command the simulator applies for a leg that is out at ``tick``: its joints
     held where its last command put them (stance hold; before any command, the initial
-    stance of VI.A), or, lost for good, lifted to P_up and held clear of the ground.
+    stance of VI.A), or, lost for good, lifted clear of the ground (:func:`lifted_tip`).
     Mode HELD_MODE.  Every layout makes the same one (sim node and direct loop)."""
     if for_good or last is None:
-        tip = modes.midair_point(cfg.gait, side) if for_good else modes.initial_tip(cfg.gait)
+        tip = lifted_tip(cfg, segment, side) if for_good else modes.initial_tip(cfg.gait)
         angles = np.array(kinematics.inverse(kinematics.LegGeometry.from_robot(cfg.robot), tip, side).angles)
     else:
         angles, tip = np.array(last.desired_joint_angles, dtype=float), np.array(last.desired_tip_position)
     return LegCommand(tick=tick, segment=segment, side=side, desired_joint_angles=angles,
                       desired_tip_position=np.array(tip, dtype=float), mode=HELD_MODE, ik_clamped=False)
+
+
+#: A leg lost for good is held this far above the ground of a level trunk [m] (lifted_tip).
+LOST_LEG_CLEARANCE_M = 0.06
+
+
+def lifted_tip(cfg, segment: int, side: Side) -> np.ndarray:
+    """Where a leg lost for good is held (ours; docs/paper-notes.md, "Lost legs"): under
+    its mounting point, at P_target's y, LOST_LEG_CLEARANCE_M above the ground of a level
+    trunk -- clear of the ground while the trunk is carried level, and an outrigger that
+    catches it when it rolls or sags toward the missing leg.  Held out at P_up instead, a
+    lost leg let its trunk roll toward it (the other side's legs then lost their reach: a
+    right leg hovering for seconds in mode 3 with L4 lost) and a lost first leg let the
+    head sag to the ground whenever the other first leg swung; forward speed after the
+    loss at 5 s, one 30 s run each: L4 0.41 / R1 0.48 of the unfaulted run's at P_up,
+    0.79 / 0.66 held low."""
+    gait = cfg.gait
+    return np.array([0.0, gait.target_y_m, gait.control_area.lz_m / 2.0 - LOST_LEG_CLEARANCE_M])
 
 
 class FaultLog:

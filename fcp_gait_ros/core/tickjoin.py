@@ -220,6 +220,15 @@ class TickJoin:
                 return None                      # no state to answer yet
         return self._join(now, force=False)
 
+    def silence(self, source: Source, now: float = 0.0) -> ReadyTick | None:
+        """``source``'s sender is known to be gone (the launcher saw it exit): do not wait
+        for it (its latest message stands in) until it speaks again; answers a state
+        that waited for it alone."""
+        if source not in self._buffers:
+            return None
+        self.silent.add(source)
+        return self._join(now, force=False) if self._states else None
+
     def expire(self, now: float) -> ReadyTick | None:
         """The caller's deadline call: once the waiting state has waited ``deadline_s``,
         answer it with the latest message of each missing neighbour."""

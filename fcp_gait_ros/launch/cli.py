@@ -5,6 +5,7 @@
                [--gui] [--seed N] [--params FILE ...] [--param key:=value ...]
                [--domain-id ID] [--network] [--only ROLE[,ROLE]] [--record FILE.mcap]
                [--foxglove [PORT]] [--animation [FPS]] [--snapshot-times T,T,...]
+               [--disable-leg L5[,R8]] [--no-respawn] [--max-restarts N]
                [--quiet] [--ros-args -p key:=value ...]
 
 Layouts (docs/graph.md): ``processes`` (default) one OS process per node: the
@@ -17,6 +18,15 @@ over the Foxglove WebSocket protocol on ws://localhost:PORT (default 8765; all i
 with ``--network``); ``--animation [FPS]`` has the simulator render frames of a moving
 picture (default 5 per sim second) into RUN_DIR/animation.npz, which ``fcp-report RUN_DIR
 --animation`` encodes (docs/visualisation.md).
+
+Faults (docs/graph.md, "Failure model"): a scenario's ``faults`` entries are injected at
+their ticks in every layout (processes: the launcher kills or stops the process; direct:
+the loop does the same to its controllers); ``--disable-leg L5`` loses a leg from the
+start (it is never started).  In the processes layout a leg node, the operator or the
+recorder that exits while the run goes on is restarted (``--no-respawn``: the run fails
+instead; ``--max-restarts``, default 3 per node); a dead simulator ends the run (exit 1).
+Without ``--network`` every DDS participant of the run uses the loopback interface only
+(launch/faults.py).
 
 Everything is validated before anything starts (exit 2 with one line naming the
 problem).  The run folder (default ``runs/<scenario>-<timestamp>/``) receives each
@@ -119,6 +129,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"the simulator renders a moving picture of the run, FPS frames per sim second "
                         f"(default {ANIMATION_FPS:g}), into RUN_DIR/animation.npz (fcp-report RUN_DIR "
                         "--animation makes animation.gif of it)")
+    p.add_argument("--disable-leg", action="append", default=[], metavar="LEG[,LEG]",
+                   help="lose these legs for good from the start (e.g. L5): lifted and held clear, their "
+                        "neighbours relay around them (repeatable)")
+    p.add_argument("--no-respawn", action="store_true",
+                   help="processes layout: a node that exits ends the run instead of being restarted")
+    p.add_argument("--max-restarts", type=int, default=3, metavar="N",
+                   help="processes layout: restart a node at most N times (default 3)")
     p.add_argument("--tick-times", type=Path, default=None, metavar="FILE.npz",
                    help="benchmark instrumentation (fcp-bench): when the simulator published each leg's "
                         "state and received its command, per tick")
@@ -235,6 +252,17 @@ def main(argv: list[str] | None = None) -> int:
             raise OptionError(f"--domain-id must be in 0..232, got {args.domain_id}")
         if args.startup_timeout <= 0:
             raise OptionError("--startup-timeout must be > 0")
+        if args.max_restarts < 0:
+            raise OptionError("--max-restarts must be >= 0")
+        disabled = [d.strip() for item in args.disable_leg for d in item.split(",") if d.strip()]
+        from fcp_gait_ros.core.faults import FaultPlan
+        plan = FaultPlan.from_scenario(cfg, scenario, disabled)
+        if args.layout == "single-process" and any(o.kind in ("kill", "stop") or (o.for_good and o.start > 0)
+                                                   for o in plan.outages):
+            raise OptionError(f"{scenario.source}: faults: kill and stop entries need --layout processes "
+                              "(or direct): the single-process layout cannot kill one of its nodes")
+        if only is not None and plan:
+            raise OptionError("--only: a run with faults (scenario faults, --disable-leg) runs on one host")
     except (ConfigError, ScenarioError, OptionError, _UsageError) as exc:
         print(f"{PROG}: error: {exc}", file=err)
         return EXIT_USAGE
@@ -244,6 +272,8 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as exc:
         print(f"{PROG}: error: cannot create the run folder {run_dir}: {exc.strerror}", file=err)
         return EXIT_USAGE
+    if disabled:
+        scenario = _with_disabled_legs(scenario, disabled, run_dir)
 
     from fcp_gait_ros.ros.common import StopFlag
     stop = StopFlag().install()
@@ -257,7 +287,7 @@ def main(argv: list[str] | None = None) -> int:
         summary = run_direct(cfg, scenario, ticks, run_dir=run_dir, summary_path=args.summary,
                              progress=not args.quiet, realtime=args.realtime, gui=args.gui, stop=stop,
                              stream=out, tick_times=args.tick_times, snapshot_times=args.snapshot_times,
-                             animation_fps=args.animation)
+                             animation_fps=args.animation, plan=plan)
         _final_line(summary, run_dir, err)
         return EXIT_INTERRUPTED if summary.get("interrupted") else EXIT_OK
 
@@ -271,15 +301,35 @@ def main(argv: list[str] | None = None) -> int:
         os.environ.pop("ROS_STATIC_PEERS", None)
     os.environ.pop("ROS_LOCALHOST_ONLY", None)
     os.environ.setdefault("ROS_LOG_DIR", str(run_dir / "logs" / "ros"))
+    from fcp_gait_ros.launch.faults import transport_env
+    os.environ.update(transport_env(run_dir, args.network))     # before any participant exists
     param_args = _ros_param_args(default_config_path(), overlays, overrides_text)
     from fcp_gait_ros.core.lockstep import schedule_ticks
     ticks_of = schedule_ticks([(c.t, c.value) for c in scenario.commands], cfg.sim.control_dt_s)
     schedule = [(tick, c.command) for (tick, _), c in zip(ticks_of, scenario.commands)]
-    run = _Run(args, cfg, scenario, ticks, run_dir, param_args, schedule, only, stop, out)
+    run = _Run(args, cfg, scenario, ticks, run_dir, param_args, schedule, only, stop, out, plan)
     try:
         return run.execute()
     finally:
         run.cleanup()
+
+
+def _with_disabled_legs(scenario, legs: list[str], run_dir: Path):
+    """The scenario with a ``{t: 0, fault: kill, node: LEG, respawn: false}`` entry per
+    disabled leg, written as the run's scenario file (``RUN_DIR/scenario.yaml``), which
+    every node reads: one source for the plan everywhere (the bag's metadata included)."""
+    import dataclasses
+
+    import yaml
+
+    from fcp_gait_ros.bag.runmeta import scenario_to_dict
+    from fcp_gait_ros.core.scenario import FaultEntry
+    faults = tuple(FaultEntry(t=0.0, fault="kill", node=leg, respawn=False) for leg in legs) + tuple(scenario.faults)
+    derived = dataclasses.replace(scenario, faults=faults, source=str(run_dir / "scenario.yaml"))
+    text = (f"# {scenario.source} with --disable-leg {','.join(legs)} (written by fcp-launch)\n"
+            + yaml.safe_dump(scenario_to_dict(derived), sort_keys=False))
+    Path(derived.source).write_text(text)
+    return derived
 
 
 def _final_line(summary: dict | None, run_dir: Path, err) -> None:
@@ -296,8 +346,14 @@ def _final_line(summary: dict | None, run_dir: Path, err) -> None:
 class _Run:
     """One ROS run (processes or single-process layout)."""
 
-    def __init__(self, args, cfg, scenario, ticks, run_dir: Path, param_args, schedule, only, stop, out):
+    def __init__(self, args, cfg, scenario, ticks, run_dir: Path, param_args, schedule, only, stop, out, plan):
+        from fcp_gait_ros.launch.faults import Respawner
         self.args, self.cfg, self.scenario, self.ticks = args, cfg, scenario, ticks
+        self.plan = plan
+        self.respawner = Respawner(not args.no_respawn, args.max_restarts)
+        self.injector = None
+        self.restarts: list[dict] = []
+        self.cut_bags: list[Path] = []
         self.run_dir, self.param_args, self.schedule, self.only = run_dir, param_args, schedule, only
         self.stop, self.out, self.err = stop, out, sys.stderr
         self.children = None
@@ -318,10 +374,18 @@ class _Run:
     # ---------------------------------------------------------------- what runs where
     def _local_roles(self):
         from fcp_gait_ros.core.lockstep import leg_ids
+        legs = [leg for leg in leg_ids(self.cfg.robot.segments) if not self._lost_from_start(*leg)]
         if self.only is None:
-            return True, True, list(leg_ids(self.cfg.robot.segments))
-        sim, op, legs = self.only
-        return sim, op, [leg for leg in leg_ids(self.cfg.robot.segments) if leg in legs]
+            return True, True, legs
+        sim, op, only_legs = self.only
+        return sim, op, [leg for leg in legs if leg in only_legs]
+
+    def _lost_from_start(self, segment, side) -> bool:
+        o = self.plan.leg_outage(segment, side, 0)
+        return o is not None and o.for_good
+
+    def _leg_args(self) -> list[str]:
+        return ["--scenario", str(self.scenario.source)] if self.plan else []
 
     def _sim_args(self, layout: str) -> list[str]:
         a = self.args
@@ -355,7 +419,10 @@ class _Run:
         from fcp_gait_ros.ros.topics import graph_spec
         a = self.args
         sim_local, op_local, legs_local = self._local_roles()
-        expected = list(graph_spec(self.cfg.robot.segments))
+        from fcp_gait_ros.ros.topics import leg_fqn
+        lost = {leg_fqn(seg, side) for seg, side in
+                [(o.leg[0], o.leg[1]) for o in self.plan.outages if o.leg and o.start == 0 and o.for_good]}
+        expected = [name for name in graph_spec(self.cfg.robot.segments) if name not in lost]
         py = sys.executable
         t0 = time.monotonic()
         self.context = init_context([PROG])
@@ -367,25 +434,33 @@ class _Run:
                 ch.start("recorder", "/" + recorder_name,
                          [py, "-u", "-m", "fcp_gait_ros.bag", "record", str(a.record), "--scenario",
                           self.scenario.source, "--node-name", recorder_name,
-                          *self._record_meta("processes", cli=True)])
+                          *self._record_meta("processes", cli=True)], role="recorder")
             if sim_local:
                 ch.start("sim", "/fcp/simulator", [py, "-u", "-m", "fcp_gait_ros.ros.sim_node",
-                                                    *self._sim_args("processes"), "--ros-args", *self.param_args])
+                                                    *self._sim_args("processes"), "--ros-args", *self.param_args],
+                         role="sim")
             if op_local:
                 ch.start("operator", "/fcp/operator", [py, "-u", "-m", "fcp_gait_ros.ros.operator_node",
-                                                        "--ros-args", *self.param_args])
+                                                        *self._leg_args(), "--ros-args", *self.param_args],
+                         role="operator")
             for seg, side in legs_local:
                 name = f"leg_{side.value}{seg}"
                 ch.start(name, f"/fcp/{name}", [py, "-u", "-m", "fcp_gait_ros.ros.leg_node", f"{side.value}{seg}",
-                                                "--ros-args", *self.param_args])
+                                                *self._leg_args(), "--ros-args", *self.param_args], role="leg")
             self.say(f"started {len(ch.children)} processes (logs in {self.run_dir / 'logs'})")
+            if self.plan:
+                from fcp_gait_ros.launch.faults import FaultInjector
+                self.injector = FaultInjector(self.plan, ch, self.say, self.cfg.sim.control_dt_s)
+                for line in self.plan.describe(self.cfg.sim.control_dt_s):
+                    self.say(f"planned fault: {line}")
         else:
             self._build_single_process(recorder=a.record)
             recorder_name = "fcp_bag_recorder" if a.record is not None else None
         self.sup = sup = Supervisor(self.context, self.cfg, expected_nodes=expected, schedule=self.schedule,
                                     total_ticks=self.ticks, drive=sim_local, quiet=a.quiet,
                                     recorder_node=recorder_name, startup_timeout_s=a.startup_timeout,
-                                    out=self.out)
+                                    out=self.out,
+                                    clock_hooks=[self.injector.on_clock] if self.injector is not None else [])
         self.executor = ex = make_executor(self.context)
         ex.add_node(sup.node)
         if a.foxglove is not None:
@@ -425,7 +500,9 @@ class _Run:
                         sup.phase = "finished"
                     dead = [c for c in dead if c is not sim_child]
                 if dead:
-                    return self._child_died(dead)
+                    code = self._handle_dead(dead)
+                    if code is not None:
+                        return code
             if self.sim_node is not None and self.sim_node.done:
                 sup.phase = "finished" if self.sim_node.state == "finished" else "interrupted"
             sup.poll()
@@ -460,15 +537,83 @@ class _Run:
                                 run_dir=self.run_dir, layout="single-process", realtime=a.realtime,
                                 gui=a.gui, context=self.context, cli_args=ros_args, tick_times=a.tick_times,
                                 snapshot_times=a.snapshot_times, animation_fps=a.animation)
-        self._owned = [self.sim_node, OperatorNode(context=self.context, cli_args=ros_args)]
+        self._owned = [self.sim_node, OperatorNode(context=self.context, cli_args=ros_args,
+                                                   scenario=self.scenario if self.plan else None)]
         for seg, side in leg_ids(self.cfg.robot.segments):
-            self._owned.append(LegNode(f"{side.value}{seg}", context=self.context, cli_args=ros_args))
+            if not self._lost_from_start(seg, side):
+                self._owned.append(LegNode(f"{side.value}{seg}", context=self.context, cli_args=ros_args,
+                                           scenario=self.scenario if self.plan else None))
         self.nodes = [o.node for o in self._owned]
         if recorder is not None:
             from fcp_gait_ros.bag.recorder import Recorder
             self._recorder = Recorder("fcp_bag_recorder", str(recorder), None, "sim", context=self.context,
                                       **self._record_meta("single-process", cli=False))
             self.nodes.append(self._recorder)
+
+    def _handle_dead(self, dead) -> int | None:
+        """Children that exited during the run: the simulator ends it; a leg, the operator
+        or the recorder is restarted (launch/faults.py Respawner) or ends it; a leg lost
+        by plan is let go.  None: the run goes on."""
+        from fcp_gait_ros.launch.supervisor import describe_exit
+        for c in dead:
+            if c.role == "sim":
+                return self._sim_died(c)
+        for c in dead:
+            restart, why = self.respawner.decide(c)
+            code = describe_exit(c.poll())
+            if c.planned is None and c.role in ("leg", "operator"):
+                self.sup.notice_exit(c.node)         # its neighbours and the simulator stop waiting
+            if restart:
+                self._restart(c, code, why)
+            elif c.planned is not None:
+                c.expected_exit = True
+                self.say(f"{c.node} (pid {c.pid}) is gone ({code}): {why}; its neighbours relay around it")
+            else:
+                self.error(f"not restarting {c.node}: {why}")
+                return self._child_died([c])
+        return None
+
+    def _restart(self, c, code: str, why: str) -> None:
+        argv = list(c.argv)
+        if c.role == "operator" and "--restore" not in argv:
+            argv.insert(argv.index("--ros-args") if "--ros-args" in argv else len(argv), "--restore")
+        if c.role == "recorder":
+            argv, cut = self._next_bag(argv)
+            self.cut_bags.append(cut)
+        tick = self.sup.tick if self.sup is not None else None
+        old = c.pid
+        self.respawner.count(c)
+        self.children.restart(c, argv, note=f"{code}; {why}")
+        self.restarts.append({"node": c.node, "old_pid": old, "new_pid": c.pid, "exit": code, "why": why,
+                              "tick": tick, "wall": time.monotonic()})
+        self.say(f"{c.node} (pid {old}) exited with {code}{'' if tick is None else f' at tick {tick}'}; "
+                 f"restarted as pid {c.pid} ({why})")
+
+    def _next_bag(self, argv: list[str]) -> tuple[list[str], Path]:
+        """A restarted recorder writes NAME.1.mcap, NAME.2.mcap, ...; the cut bag is returned."""
+        i = argv.index("record") + 1
+        cut = Path(argv[i])
+        base = Path(str(self.args.record))
+        n = 1
+        while True:
+            nxt = base.with_name(f"{base.stem}.{n}{base.suffix}")
+            if not nxt.exists() and str(nxt) != argv[i]:
+                break
+            n += 1
+        argv[i] = str(nxt)
+        return argv, cut
+
+    def _sim_died(self, c) -> int:
+        from fcp_gait_ros.launch.supervisor import describe_exit
+        self.sup.finish_progress()
+        t = self.sup.tick
+        when = f" at sim t={t * self.cfg.sim.control_dt_s:.2f} s" if t is not None else " during start-up"
+        c.expected_exit = True
+        self._stop_children()
+        bag = f"; the bag {self.args.record} is closed" if self.args.record is not None else ""
+        self.error(f"the simulator ({c.node}, pid {c.pid}) died with {describe_exit(c.poll())}{when}; the run "
+                   f"cannot go on: every node stopped{bag} (log: {c.log_path})")
+        return EXIT_FAIL
 
     def _child_died(self, dead) -> int:
         from fcp_gait_ros.launch.supervisor import describe_exit, tail
@@ -502,6 +647,7 @@ class _Run:
             self.error(f"the simulator reported the end of the run but wrote no summary ({summary_path})")
             return EXIT_FAIL
         summary["schedule_slips"] = len(self.sup.slips)
+        self._add_fault_reports(summary)
         if self.sup.slips:
             summary["schedule_slip_notes"] = self.sup.slips
             for s in self.sup.slips:
@@ -516,6 +662,54 @@ class _Run:
             self.args.summary.write_text(text)
         _final_line(summary, self.run_dir, self.err)
         return EXIT_INTERRUPTED if summary.get("interrupted") else EXIT_OK
+
+    def _add_fault_reports(self, summary: dict) -> None:
+        """The nodes' refused messages (from /fcp/rejections and the operator's status),
+        the restarts and the fault actions into the summary."""
+        end = time.monotonic() + 0.4                 # the last counts are at most 0.2 s old
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.05)
+        rejected = dict(summary.get("rejected_messages") or {})
+        for node, counts in self.sup.rejections.items():
+            rejected[node] = dict(counts)
+        for o in getattr(self, "_owned", []):        # single-process: the nodes themselves
+            counts = getattr(o, "rejected", None)
+            if counts:
+                rejected[o.node.get_fully_qualified_name()] = dict(counts)
+        op = self.sup.op_status or {}
+        if op.get("rejected_by"):
+            rejected["/fcp/operator"] = {f"teleop: {k}": v for k, v in op["rejected_by"].items()}
+        single_op = next((o for o in getattr(self, "_owned", []) if hasattr(o, "rejected_by")), None)
+        if single_op is not None and single_op.rejected_by:
+            rejected["/fcp/operator"] = {f"teleop: {k}": v for k, v in single_op.rejected_by.items()}
+        summary["rejected_messages"] = rejected
+        if self.restarts:
+            t0 = self.sup.t_ready or 0.0
+            summary["restarts"] = [dict(r, wall=round(r["wall"] - t0, 3)) for r in self.restarts]
+            for r in summary["restarts"]:
+                back = [t - t0 for n, pid, t in self.sup.announcements if n == r["node"] and pid == r["new_pid"]]
+                r["announced_after_s"] = round(back[0] - r["wall"], 3) if back else None
+        if self.injector is not None and self.injector.done:
+            summary["fault_actions"] = [{"tick": k, "action": a, "node": n, "pid": p}
+                                        for k, a, n, p in self.injector.done]
+        if self.cut_bags:
+            summary["recovered_bags"] = self._recover_cut_bags()
+
+    def _recover_cut_bags(self) -> list[dict]:
+        from fcp_gait_ros.bag.reader import recover
+        out = []
+        for cut in self.cut_bags:
+            dst = cut.with_name(cut.stem + ".recovered.mcap")
+            try:
+                report = recover(cut, dst, overwrite=True)
+                out.append({"bag": str(cut), "recovered": str(dst), "messages": report.message_count,
+                            "chunks": report.chunk_count})
+                self.say(f"the recorder's cut bag {cut} recovered into {dst} "
+                         f"({report.message_count} messages)")
+            except Exception as exc:                 # reported, the run's result stands
+                out.append({"bag": str(cut), "error": str(exc)})
+                self.error(f"could not recover the recorder's cut bag {cut}: {exc}")
+        return out
 
     def cleanup(self) -> None:
         try:

@@ -19,6 +19,13 @@ SIGTERM, then SIGKILL, by process group).
    layout.  It checks the tick the operator reports (``since_tick``) and counts any slip;
 5. shows progress (sim time, RTF, distance of the head) from /clock and the trunk poses;
 6. ends when the simulator reports ``finished``.
+
+It also keeps what the graph needs to survive its nodes (docs/graph.md, "Failure model"):
+the latched command of the operator (``/fcp/operator/command``, transient local), which it
+republishes as a transient-local writer of its own so that a restarted operator finds it;
+every node's latest counts of refused messages (``/fcp/rejections``) for the summary; the
+PIDs nodes announce on ``/fcp/ready`` (a restarted node announces again); and it calls
+``clock_hooks`` with every /clock tick (the launcher's fault injector).
 """
 from __future__ import annotations
 
@@ -64,10 +71,14 @@ def describe_exit(code: int | None) -> str:
 
 
 class Child:
-    def __init__(self, name: str, node: str, argv: list[str], popen: subprocess.Popen, log_path: Path, log_file):
+    def __init__(self, name: str, node: str, argv: list[str], popen: subprocess.Popen, log_path: Path, log_file,
+                 role: str = ""):
         self.name, self.node, self.argv, self.popen = name, node, argv, popen
         self.log_path, self._log_file = log_path, log_file
         self.expected_exit = False
+        self.role = role                  # sim | operator | leg | recorder
+        self.planned = None               # the plan's outage that killed it (launch/faults.py)
+        self.pids: list[int] = [popen.pid]
 
     @property
     def pid(self) -> int:
@@ -114,7 +125,7 @@ class Children:
         self.env.setdefault("PYTHONUNBUFFERED", "1")
         self.children: list[Child] = []
 
-    def start(self, name: str, node: str, argv: Sequence[str]) -> Child:
+    def start(self, name: str, node: str, argv: Sequence[str], role: str = "") -> Child:
         self.log_dir.mkdir(parents=True, exist_ok=True)
         log_path = self.log_dir / f"{name}.log"
         log_file = open(log_path, "wb")
@@ -122,8 +133,24 @@ class Children:
         log_file.flush()
         popen = subprocess.Popen(list(map(str, argv)), stdout=log_file, stderr=subprocess.STDOUT,
                                  stdin=subprocess.DEVNULL, env=self.env, start_new_session=True)
-        child = Child(name, node, list(map(str, argv)), popen, log_path, log_file)
+        child = Child(name, node, list(map(str, argv)), popen, log_path, log_file, role)
         self.children.append(child)
+        return child
+
+    def restart(self, child: Child, argv: Sequence[str] | None = None, note: str = "") -> Child:
+        """Start ``child`` again (same name and log, appended; ``argv``: new arguments)."""
+        if argv is not None:
+            child.argv = list(map(str, argv))
+        child.close_log()
+        log_file = open(child.log_path, "ab")
+        log_file.write(f"---- restarted{': ' + note if note else ''} ----\n{' '.join(child.argv)}\n".encode())
+        log_file.flush()
+        child.popen = subprocess.Popen(child.argv, stdout=log_file, stderr=subprocess.STDOUT,
+                                       stdin=subprocess.DEVNULL, env=self.env, start_new_session=True)
+        child._log_file = log_file
+        child.planned = None
+        child.expected_exit = False
+        child.pids.append(child.popen.pid)
         return child
 
     def dead(self) -> list[Child]:
@@ -182,7 +209,7 @@ class Supervisor:
     def __init__(self, context, cfg, *, expected_nodes: Sequence[str], schedule: Sequence[tuple[int, str]],
                  total_ticks: int, drive: bool = True, quiet: bool = False,
                  recorder_node: str | None = None, startup_timeout_s: float = 120.0,
-                 out=None):
+                 out=None, clock_hooks: Sequence = ()):
         from geometry_msgs.msg import PoseArray
         from rclpy.node import Node
         from rosgraph_msgs.msg import Clock
@@ -193,13 +220,17 @@ class Supervisor:
         from fcp_gait_ros.ros import cdr
         from fcp_gait_ros.ros.topics import (
             CLOCK,
+            FAULTS,
             NAMESPACE,
+            OPERATOR_COMMAND,
             OPERATOR_STATUS,
             READY,
+            REJECTIONS,
             SIM_START,
             SIM_STATUS,
             TELEOP,
             TRUNK_POSES,
+            latched_qos,
             qos,
             ready_qos,
         )
@@ -221,6 +252,17 @@ class Supervisor:
         self.sub_op = node.create_subscription(String, OPERATOR_STATUS, self._on_op_status, q)
         self.sub_clock = node.create_subscription(Clock, CLOCK, self._on_clock, q)
         self.sub_poses = node.create_subscription(PoseArray, TRUNK_POSES, self._on_poses, q)
+        # what the graph needs to survive its nodes (module docstring)
+        self.clock_hooks = list(clock_hooks)
+        self.rejections: dict[str, dict[str, int]] = {}
+        self.sub_rejections = node.create_subscription(String, REJECTIONS, self._on_rejections,
+                                                       ready_qos(depth=max(100, 4 * len(self.expected))))
+        self.operator_command: str | None = None
+        self.pub_command = node.create_publisher(String, OPERATOR_COMMAND, latched_qos())
+        self.sub_command = node.create_subscription(String, OPERATOR_COMMAND, self._on_operator_command,
+                                                    latched_qos())
+        self.announcements: list[tuple[str, int, float]] = []    # (node, pid, monotonic time)
+        self.pub_faults = node.create_publisher(String, FAULTS, q)
         self._String = String
         self._Empty = Empty
         self.ready_nodes: dict[str, int] = {}
@@ -262,7 +304,30 @@ class Supervisor:
             info = json.loads(msg.data)
         except ValueError:
             return
-        self.ready_nodes[info.get("node", "?")] = info.get("pid", 0)
+        name, pid = info.get("node", "?"), info.get("pid", 0)
+        self.ready_nodes[name] = pid
+        self.announcements.append((name, pid, time.monotonic()))
+
+    def _on_rejections(self, msg) -> None:
+        try:
+            info = json.loads(msg.data)
+            self.rejections[str(info["node"])] = {str(k): int(v) for k, v in info["rejected"].items()}
+        except (ValueError, KeyError, TypeError, AttributeError):
+            self.log.warning("a /fcp/rejections message that is not the JSON of a node's counts; ignored")
+
+    def _on_operator_command(self, msg) -> None:
+        """Keep the operator's latched command and republish it as ours (module docstring)."""
+        try:
+            info = json.loads(msg.data)
+        except ValueError:
+            return
+        if not isinstance(info, dict) or info.get("relayed_by"):
+            return                                   # our own copy
+        info["relayed_by"] = "launcher"
+        self.operator_command = json.dumps(info)
+        m = self._String()
+        m.data = self.operator_command
+        self.pub_command.publish(m)
 
     def _on_sim_status(self, msg) -> None:
         try:
@@ -297,6 +362,8 @@ class Supervisor:
     def _on_clock(self, msg) -> None:
         k = self.stamps.tick_of(msg.clock)
         self.tick = k
+        for hook in self.clock_hooks:
+            hook(k)
         if self.drive:
             pending = self.pending
             while pending and pending[0][0] <= k + SCHEDULE_LEAD_TICKS:
@@ -314,6 +381,12 @@ class Supervisor:
             if self.head_x0 is None:
                 self.head_x0 = x
             self.head_dx = x - self.head_x0
+
+    def notice_exit(self, node: str) -> None:
+        """Tell the graph that ``node`` exited (unplanned): nobody waits for it any more."""
+        m = self._String()
+        m.data = json.dumps({"node": node, "event": "exited"})
+        self.pub_faults.publish(m)
 
     def _send(self, word: str) -> None:
         m = self._String()

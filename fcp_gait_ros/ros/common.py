@@ -156,12 +156,13 @@ class ReadyReporter:
     Matching on the writer's side is what makes the first messages safe: a reliable
     writer that has matched a reader delivers every later sample to it.  Until then a
     volatile sample would be lost and the lockstep would wait for a deadline.  The check
-    runs on a 50 ms timer during start-up only.
+    runs on a 50 ms timer during start-up only; ``also`` is a further condition of the
+    node's own (a restarted operator: the command in force restored).
     """
 
     def __init__(self, node, publishers: Iterable[tuple[object, int]],
                  subscriptions: Iterable[tuple[object, int]], period_s: float = 0.05,
-                 on_ready: Callable[[], None] | None = None):
+                 on_ready: Callable[[], None] | None = None, also: Callable[[], bool] | None = None):
         from std_msgs.msg import String
 
         from fcp_gait_ros.ros.topics import READY, ready_qos
@@ -170,6 +171,7 @@ class ReadyReporter:
         self.subscriptions = [(s, n) for s, n in subscriptions if n > 0]
         self.ready = False
         self.on_ready = on_ready
+        self.also = also                 # a further condition of the node's (a restored operator)
         self._pub = node.create_publisher(String, READY, ready_qos())
         self._msg = String()
         self._timer = node.create_timer(period_s, self._check)
@@ -188,7 +190,7 @@ class ReadyReporter:
         return out
 
     def _check(self) -> None:
-        if self.ready or self.missing():
+        if self.ready or self.missing() or (self.also is not None and not self.also()):
             return
         self.ready = True
         self._timer.cancel()

@@ -20,7 +20,18 @@ The node's time is the tick of its LegState, never the wall clock; it does not
 subscribe to /clock (a /clock subscription per leg node would add 2N deliveries per
 tick for nothing: the state already carries the stamp).
 
-    fcp-leg L3 [--ros-args --params-file config/fcp_gait.yaml -p gait.kp:=500.0 ...]
+Faults (docs/graph.md, "Failure model").  Every message is checked before it is offered
+(core/validate.py: a state for another leg, a non-finite value, a sender that is not the
+expected neighbour, a stamp that does not match its tick or lies in the future); a
+refused message is counted, warned about once per reason and second, and never used; the
+counts go out on ``/fcp/rejections`` (JSON, at most every 0.2 s) for the run summary.
+With ``--scenario FILE`` the node reads the run's fault plan (core/faults.py): it
+subscribes to the legs it relays to around a planned absent neighbour, does not wait for
+that neighbour, and does not compute the ticks of its own outages.  A node that joins
+late (a restarted process: its first tick is not 0) rebuilds its automaton from what it
+observes at that tick (LegController.rebuild); one that was stopped resumes.
+
+    fcp-leg L3 [--scenario FILE] [--ros-args --params-file config/fcp_gait.yaml -p gait.kp:=500.0 ...]
 
 ``L3`` sets the node name ``leg_L3``, the namespace ``/fcp`` and the defaults of the
 parameters ``segment`` (3) and ``side`` (L); without it, give them as ROS arguments
@@ -28,12 +39,17 @@ parameters ``segment`` (3) and ``side`` (L); without it, give them as ROS argume
 """
 from __future__ import annotations
 
+import json
+import struct
 import sys
 import time
 
+from fcp_gait_ros.core import validate
 from fcp_gait_ros.core.config import ConfigError
 from fcp_gait_ros.core.controller import LegController
+from fcp_gait_ros.core.faults import FaultPlan
 from fcp_gait_ros.core.frames import Side, leg_name
+from fcp_gait_ros.core.scenario import ScenarioError
 from fcp_gait_ros.core.tickjoin import ReadyTick, Source, TickJoin
 from fcp_gait_ros.ros import cdr
 from fcp_gait_ros.ros.common import (
@@ -48,9 +64,13 @@ from fcp_gait_ros.ros.common import (
     split_ros_args,
 )
 from fcp_gait_ros.ros.params import ParameterError, declare_config
-from fcp_gait_ros.ros.topics import NAMESPACE, STEERING, leg_topic, parse_leg_name, qos
+from fcp_gait_ros.ros.topics import FAULTS, NAMESPACE, REJECTIONS, STEERING, leg_topic, parse_leg_name, qos
 
-__all__ = ["LegNode", "main"]
+__all__ = ["LegNode", "main", "RejectionReporter"]
+
+#: How often at most a node publishes its refusal counts on /fcp/rejections [s].
+REJECTION_REPORT_PERIOD_S = 0.2
+_DECODE_ERRORS = (ValueError, struct.error, IndexError, UnicodeDecodeError)
 
 
 def cdr_dt_ns(control_dt_s: float) -> int:
@@ -63,7 +83,8 @@ PROG = "fcp-leg"
 class LegNode:
     """The leg node (composition around an rclpy Node: ``self.node``)."""
 
-    def __init__(self, leg: str | None = None, context=None, cli_args: list[str] | None = None):
+    def __init__(self, leg: str | None = None, context=None, cli_args: list[str] | None = None,
+                 scenario=None):
         from rclpy.node import Node
 
         from fcp_gait_msgs.msg import Contact, ForeLegPosition, InMode4, LegCommand, LegState, SteeringCommand
@@ -87,6 +108,7 @@ class LegNode:
             if node.get_name() != leg_name(segment, side):
                 raise ParameterError(f"node {node.get_fully_qualified_name()}: its name does not match "
                                      f"segment={segment} side={side.value} (expected {leg_name(segment, side)})")
+            self.plan = FaultPlan.from_scenario(self.cfg, scenario) if scenario is not None else FaultPlan()
         except Exception:
             node.destroy_node()
             raise
@@ -99,7 +121,10 @@ class LegNode:
         q = qos()
 
         self.has_fore, self.has_rear, self.is_first = segment > 1, segment < n, segment == 1
-        self.join = TickJoin(cfg, segment, side, self.deadline_s)
+        self.join = join = TickJoin(cfg, segment, side, self.deadline_s, plan=self.plan)
+        self.rejections = validate.Rejections(self._warn_refused)
+        self._state_check = (segment, side)
+        self._lower, self._upper = cfg.robot.joint_lower_rad, cfg.robot.joint_upper_rad
 
         # publishers: the messages go out as serialized CDR bytes (fcp_gait_ros/ros/cdr.py)
         self._frame = frame.encode()
@@ -112,32 +137,71 @@ class LegNode:
         if self.has_fore:
             self.pub_contact = node.create_publisher(Contact, leg_topic(segment, side, "contact"), q)
 
-        # subscriptions: exactly the neighbours (topics.graph_spec)
+        # subscriptions: exactly the neighbours (topics.graph_spec), plus the legs it
+        # relays to around a planned absent neighbour (Source.FORE2 / REAR2)
         # (raw: the callbacks get the serialized bytes and decode only what they use)
-        subs = []
-        subs.append(node.create_subscription(LegState, leg_topic(segment, side, "state"), self._on_state, q,
-                                             raw=True))
-        subs.append(node.create_subscription(InMode4, leg_topic(segment, side.other, "in_mode_4"),
-                                             self._on_partner, q, raw=True))
-        if self.has_fore:
-            subs.append(node.create_subscription(ForeLegPosition, leg_topic(segment - 1, side, "position"),
-                                                 self._on_fore, q, raw=True))
-        if self.has_rear:
-            subs.append(node.create_subscription(Contact, leg_topic(segment + 1, side, "contact"),
-                                                 self._on_rear, q, raw=True))
-        if self.is_first:
-            subs.append(node.create_subscription(SteeringCommand, STEERING, self._on_steering, q, raw=True))
+        senders = join.senders
+        plan = self.plan
+        types = {Source.FORE: (ForeLegPosition, "position"), Source.FORE2: (ForeLegPosition, "position"),
+                 Source.REAR: (Contact, "contact"), Source.REAR2: (Contact, "contact"),
+                 Source.PARTNER: (InMode4, "in_mode_4")}
+        subs: list = [node.create_subscription(LegState, leg_topic(segment, side, "state"), self._on_state, q,
+                                               raw=True)]
+        needed = [1]
+        self.callbacks = {source: self._callback(source) for source in join.needs if source is not Source.STEERING}
+        # the neighbour callbacks by their old names (tests feed the node through them)
+        self._on_fore = self.callbacks.get(Source.FORE)
+        self._on_rear = self.callbacks.get(Source.REAR)
+        self._on_partner = self.callbacks.get(Source.PARTNER)
+        for source in join.needs:
+            if source is Source.STEERING:
+                subs.append(node.create_subscription(SteeringCommand, STEERING, self._on_steering, q, raw=True))
+                needed.append(0 if plan.outage("operator", 0) is not None else 1)
+                continue
+            msg_type, what = types[source]
+            seg, sd = senders[source]
+            subs.append(node.create_subscription(msg_type, leg_topic(seg, sd, what), self.callbacks[source],
+                                                 q, raw=True))
+            lost = plan.leg_outage(seg, sd, 0)          # a leg out from the start has no publisher
+            needed.append(0 if lost is not None and lost.for_good else 1)
         self.subscriptions = subs
-        pubs = [self.pub_command, self.pub_in_mode_4] + [p for p in (self.pub_position, self.pub_contact) if p]
-        self.ready = ReadyReporter(node, [(p, 1) for p in pubs], [(s, 1) for s in subs])
+        pubs = [(self.pub_command, 1), (self.pub_in_mode_4, self._readers_at_start("in_mode_4"))]
+        if self.pub_position is not None:
+            pubs.append((self.pub_position, self._readers_at_start("position")))
+        if self.pub_contact is not None:
+            pubs.append((self.pub_contact, self._readers_at_start("contact")))
+        self.ready = ReadyReporter(node, pubs, list(zip(subs, needed)))
+        self.reporter = RejectionReporter(node, self.rejections)
+        # the launcher's notice of a neighbour that exited: stop waiting for it at once
+        from std_msgs.msg import String
+        self.sub_faults = node.create_subscription(String, FAULTS, self._on_fault_notice, q)
 
         # one-shot deadline timer, armed only while the join waits for a neighbour
         self._deadline_timer = node.create_timer(self.deadline_s, self._on_deadline)
         self._deadline_timer.cancel()
         self._timer_armed = False
-        self._names = {Source.FORE: leg_name(segment - 1, side) if self.has_fore else "",
-                       Source.REAR: leg_name(segment + 1, side) if self.has_rear else "",
-                       Source.PARTNER: leg_name(segment, side.other), Source.STEERING: "operator"}
+        self._names = {src: leg_name(*who) if who is not None else "operator" for src, who in senders.items()
+                       if src in join.needs or src is Source.STEERING}
+
+    def _readers_at_start(self, what: str) -> int:
+        """1 if some leg reads this leg's ``what`` at tick 0 (its neighbour, or a leg that
+        relays around a neighbour lost from the start), else 0 (ReadyReporter)."""
+        from fcp_gait_ros.core.faults import fore_relay, rear_relay
+        from fcp_gait_ros.core.lockstep import leg_ids
+        plan, me, n = self.plan, (self.segment, self.side), self.segments
+
+        def lost(leg) -> bool:
+            o = plan.leg_outage(*leg, 0)
+            return o is not None and o.for_good
+        if what == "in_mode_4":
+            readers = [(self.segment, self.side.other)]
+        elif what == "position":
+            readers = [(self.segment + 1, self.side)] + [
+                r for r in leg_ids(n) if r[0] > 1 and plan.ever_absent(r[0] - 1, r[1]) and fore_relay(*r) == me]
+        else:
+            readers = [(self.segment - 1, self.side)] + [
+                r for r in leg_ids(n) if r[0] < n and plan.ever_absent(r[0] + 1, r[1]) and rear_relay(*r, n) == me]
+        return 1 if any(not lost(r) for r in readers) else 0
 
     @property
     def ticks_done(self) -> int:
@@ -148,36 +212,86 @@ class LegNode:
         """Ticks answered with a neighbour's latest message instead of its missing one."""
         return self.join.late
 
+    def _warn_refused(self, text: str) -> None:
+        self.log.warning(text)
+        self.reporter.poke()
+
+    @property
+    def rejected(self) -> dict[str, int]:
+        """Refused messages by "what: reason" (core/validate.py)."""
+        return dict(self.rejections.counts)
+
     # ------------------------------------------------------------------ callbacks
     # Every callback receives serialized bytes; what the join cannot use any more (older
-    # than what the next tick needs) is dropped before it is decoded.  The state is
-    # decoded only when its tick is answered.
+    # than what the next tick needs) is dropped before it is decoded; the rest is decoded
+    # and checked (core/validate.py) before the join sees it.
+    def _callback(self, source: Source):
+        decode, check = {
+            Source.FORE: (cdr.decode_fore_position, validate.check_fore_position),
+            Source.FORE2: (cdr.decode_fore_position, validate.check_fore_position),
+            Source.REAR: (cdr.decode_contact, validate.check_contact),
+            Source.REAR2: (cdr.decode_contact, validate.check_contact),
+            Source.PARTNER: (cdr.decode_in_mode_4, validate.check_in_mode_4)}[source]
+        sender = self.join.senders[source]
+        return lambda data: self._offer(source, data, decode, lambda m: check(m, sender))
+
     def _on_state(self, data: bytes) -> None:
-        self._offer(Source.STATE, data, None)
-
-    def _on_fore(self, data: bytes) -> None:
-        self._offer(Source.FORE, data, cdr.decode_fore_position)
-
-    def _on_rear(self, data: bytes) -> None:
-        self._offer(Source.REAR, data, cdr.decode_contact)
-
-    def _on_partner(self, data: bytes) -> None:
-        self._offer(Source.PARTNER, data, cdr.decode_in_mode_4)
+        self._offer(Source.STATE, data, cdr.decode_leg_state,
+                    lambda s: validate.check_leg_state(s, *self._state_check))
 
     def _on_steering(self, data: bytes) -> None:
-        self._offer(Source.STEERING, data, cdr.decode_steering)
+        self._offer(Source.STEERING, data, cdr.decode_steering, validate.check_steering)
 
-    def _offer(self, source: Source, data: bytes, decode) -> None:
-        tick = cdr.tick_of(data)
+    def _offer(self, source: Source, data: bytes, decode, check) -> None:
+        try:
+            tick = cdr.tick_of(data)
+        except _DECODE_ERRORS:
+            self.rejections.refuse(source.label, "undecodable", time.monotonic())
+            return
         join = self.join
         if not join.wants(source, tick):
             return
-        ready = join.offer(source, tick, data if decode is None else decode(data), now=time.monotonic())
+        what = source.label
+        try:
+            msg = decode(data)
+        except _DECODE_ERRORS as exc:
+            self.rejections.refuse(what, "undecodable", time.monotonic(), str(exc))
+            return
+        bad = check(msg) or validate.check_stamp(tick, cdr.stamp_ns(data), self._dt_ns)
+        if bad is None and source is not Source.STATE and tick > join.next_tick + validate.FUTURE_TICKS:
+            bad = "stamp from the future"
+        if bad is not None:
+            self.rejections.refuse(what, bad, time.monotonic(), f"tick {tick}")
+            return
+        before = join.duplicates.get(what, 0) if join.duplicates else 0
+        ready = join.offer(source, tick, msg, now=time.monotonic())
+        if join.duplicates and join.duplicates.get(what, 0) != before:
+            self.rejections.refuse(what, "duplicate", time.monotonic(), f"tick {tick}")
         if ready is not None:
             self._answer(ready)
         elif join.waiting and not self._timer_armed:
             self._deadline_timer.reset()
             self._timer_armed = True
+
+    def _on_fault_notice(self, msg) -> None:
+        """``{"node": "/fcp/leg_L4", "event": "exited"}``: that neighbour (or the operator)
+        is silent from now on -- no deadline to wait for (core/tickjoin.py TickJoin.silence)."""
+        try:
+            info = json.loads(msg.data)
+            node, event = str(info["node"]), str(info["event"])
+        except (ValueError, KeyError, TypeError):
+            self.rejections.refuse("fault notice", "not JSON with node and event", time.monotonic())
+            return
+        if event != "exited":
+            return
+        name = node.rsplit("/", 1)[-1]
+        for source, who in self._names.items():
+            if who == name and source in self.join.needs:
+                ready = self.join.silence(source, time.monotonic())
+                self.log.warning(f"{node} exited (the launcher says): not waiting for its {source.label} "
+                                 "messages until it speaks again")
+                if ready is not None:
+                    self._answer(ready)
 
     def _on_deadline(self) -> None:
         self._deadline_timer.cancel()
@@ -201,7 +315,14 @@ class LegNode:
                 self.log.warning(f"tick {k}: no {source.label} message of tick {wanted} from "
                                  f"{self._names[source]} within {self.deadline_s} s; using the "
                                  "latest one it sent (warned once per neighbour)")
-        state = cdr.decode_leg_state(ready.state)
+        state = ready.state
+        if ready.rejoin == "rebuild":
+            self.controller.rebuild(state, ready.inputs)
+            self.log.info(f"tick {k}: joined late: automaton rebuilt from what it observes "
+                          f"(mode {int(self.controller.mode)})")
+        elif ready.rejoin == "resume":
+            self.controller.on_rejoin()
+            self.log.info(f"tick {k}: back after its outage, resuming in mode {int(self.controller.mode)}")
         command, out = self.controller.step(state, ready.inputs)
         # the simulator's critical path first
         stamp, frame = k * self._dt_ns, self._frame
@@ -213,7 +334,46 @@ class LegNode:
             self.pub_contact.publish(cdr.encode_contact(out.contact, stamp, frame))
 
     def destroy(self) -> None:
+        self.reporter.flush()
         self.node.destroy_node()
+
+
+class RejectionReporter:
+    """Publishes a node's refusal counts on /fcp/rejections (std_msgs/String, JSON
+    ``{"node": ..., "rejected": {"what: reason": n}}``, transient local) when they change,
+    at most every REJECTION_REPORT_PERIOD_S; the launcher adds the latest of each node to
+    the summary.  The publisher is made at the first refusal (a run without bad input has
+    no such endpoint); transient local, so the launcher gets the counts once it matches."""
+
+    def __init__(self, node, rejections: validate.Rejections):
+        from std_msgs.msg import String
+        self.node, self.rejections = node, rejections
+        self._pub = None
+        self._String = String
+        self._msg = String()
+        self._sent = 0
+        self._timer = None
+
+    def poke(self) -> None:
+        """A refusal happened: report within REJECTION_REPORT_PERIOD_S (the timer is made
+        at the first one)."""
+        if self._timer is None:
+            self._timer = self.node.create_timer(REJECTION_REPORT_PERIOD_S, self.flush)
+
+    def flush(self) -> None:
+        total = self.rejections.total
+        if total == self._sent:
+            return
+        self._sent = total
+        if self._pub is None:
+            from fcp_gait_ros.ros.topics import latched_qos
+            self._pub = self.node.create_publisher(self._String, REJECTIONS, latched_qos())
+        self._msg.data = json.dumps({"node": self.node.get_fully_qualified_name(),
+                                     "rejected": self.rejections.counts})
+        try:
+            self._pub.publish(self._msg)
+        except Exception:       # shutting down
+            pass
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -222,7 +382,16 @@ def main(argv: list[str] | None = None) -> int:
     own, ros_args = split_ros_args(argv)
     parser = argparse.ArgumentParser(prog=PROG, description="One leg-controller node of the FCP graph.")
     parser.add_argument("leg", nargs="?", help="which leg, e.g. L3 or leg_R10 (sets name, segment, side)")
+    parser.add_argument("--scenario", default=None, metavar="FILE",
+                        help="the run's scenario: its fault entries (planned outages, relays) apply")
     args = parser.parse_args(own)
+    scenario = None
+    if args.scenario is not None:
+        from fcp_gait_ros.core.options import resolve_scenario
+        try:
+            scenario = resolve_scenario(args.scenario)
+        except ScenarioError as exc:
+            return fail(PROG, str(exc))
     die_with_parent()
     stop = StopFlag().install()
     try:
@@ -232,14 +401,15 @@ def main(argv: list[str] | None = None) -> int:
     leg = executor = None
     try:
         try:
-            leg = LegNode(args.leg, context=context)
-        except (ParameterError, ConfigError, ValueError) as exc:
+            leg = LegNode(args.leg, context=context, scenario=scenario)
+        except (ParameterError, ConfigError, ScenarioError, ValueError) as exc:
             return fail(PROG, str(exc))
         executor = make_executor(context)
         executor.add_node(leg.node)
         leg.log.info(f"up: segment {leg.segment}, side {leg.side.value}; waiting for states")
         spin_until(executor, lambda: stop.stopped, context=context)
-        leg.log.info(f"stopping ({stop.reason}) after {leg.ticks_done} ticks")
+        extra = f"; refused {leg.rejections.total} messages: {leg.rejected}" if leg.rejections.total else ""
+        leg.log.info(f"stopping ({stop.reason}) after {leg.ticks_done} ticks{extra}")
     finally:
         shutdown(executor, [leg.destroy] if leg is not None else [], context)
     return 0

@@ -18,6 +18,21 @@ refusal and about once per second::
 
 ``since_tick`` is the first tick whose steering carries the command (the tick after
 the last /clock seen when it arrived).
+
+Plain words on /fcp/teleop and Twists on /cmd_vel pass a token bucket of INPUT_BURST
+messages refilled at INPUT_RATE_HZ per topic; what a flood sends beyond it is refused as
+``flood`` (counted per reason in the status's ``rejected_by``; the warnings stay at one
+line per second and the status goes out at most STATUS_MIN_PERIOD_S apart for
+refusals), so a flood of 1000 messages/s costs the lockstep nothing but the callbacks.
+``word@TICK`` (the launcher's schedule) is not limited.  What passes the bucket is input
+like any other: a flood of valid words changes the command as often as it lets through.
+
+The command in force is latched: every change (and every scheduled command it holds)
+goes out on ``/fcp/operator/command`` (std_msgs/String JSON, reliable, transient local,
+depth 1), which the launcher keeps and republishes, so that a restarted operator
+(``fcp-operator --restore``) takes up the command, its sequence number and the pending
+schedule before it announces itself ready: its steering is what the dead one's would
+have been.
 """
 from __future__ import annotations
 
@@ -44,11 +59,30 @@ from fcp_gait_ros.ros.common import (
     split_ros_args,
 )
 from fcp_gait_ros.ros.params import ParameterError, declare_config
-from fcp_gait_ros.ros.topics import CLOCK, CMD_VEL, NAMESPACE, OPERATOR_NODE, OPERATOR_STATUS, STEERING, TELEOP, qos
+from fcp_gait_ros.ros.topics import (
+    CLOCK,
+    CMD_VEL,
+    NAMESPACE,
+    OPERATOR_COMMAND,
+    OPERATOR_NODE,
+    OPERATOR_STATUS,
+    STEERING,
+    TELEOP,
+    latched_qos,
+    qos,
+)
 
-__all__ = ["OperatorNode", "main", "command_word"]
+__all__ = ["OperatorNode", "main", "command_word", "INPUT_RATE_HZ", "INPUT_BURST", "RESTORE_TIMEOUT_S"]
 
 PROG = "fcp-operator"
+#: Teleop input (per topic) beyond a burst of INPUT_BURST messages refilled at
+#: INPUT_RATE_HZ is a flood and refused (a keyboard repeats at about 30 per second).
+INPUT_RATE_HZ = 50.0
+INPUT_BURST = 50.0
+#: Refusals publish the status at most this often [s].
+STATUS_MIN_PERIOD_S = 0.2
+#: How long a restarted operator waits for the latched command before it gives up [s].
+RESTORE_TIMEOUT_S = 10.0
 WORDS = {Command.FORWARD: "forward", Command.LEFT: "left", Command.RIGHT: "right", Command.STOP: "stop"}
 
 
@@ -57,7 +91,8 @@ def command_word(command: Command) -> str:
 
 
 class OperatorNode:
-    def __init__(self, context=None, cli_args: list[str] | None = None, status_period_s: float = 1.0):
+    def __init__(self, context=None, cli_args: list[str] | None = None, status_period_s: float = 1.0,
+                 restore: bool = False, scenario=None):
         from geometry_msgs.msg import Twist
         from rclpy.node import Node
         from rosgraph_msgs.msg import Clock
@@ -77,20 +112,39 @@ class OperatorNode:
         q = qos()
         self.pub_steering = node.create_publisher(SteeringCommand, STEERING, q)   # bytes: ros/cdr.py
         self.pub_status = node.create_publisher(String, OPERATOR_STATUS, q)
-        self._m_status = String()
+        self.pub_command = node.create_publisher(String, OPERATOR_COMMAND, latched_qos())
+        self._m_status, self._m_command = String(), String()
         self.sub_teleop = node.create_subscription(String, TELEOP, self._on_teleop, q)
         self.sub_twist = node.create_subscription(Twist, CMD_VEL, self._on_twist, q)
         self.sub_clock = node.create_subscription(Clock, CLOCK, self._on_clock, q)
-        self.ready = ReadyReporter(node, [(self.pub_steering, 2)], [(self.sub_clock, 1)])
+        self.restoring = restore
+        self.restored_from: dict | None = None
+        self.sub_restore = None
+        if restore:
+            self.sub_restore = node.create_subscription(String, OPERATOR_COMMAND, self._on_restore, latched_qos())
+        readers = 2
+        if scenario is not None:                  # a first leg lost from the start reads nothing
+            from fcp_gait_ros.core.faults import FaultPlan
+            from fcp_gait_ros.core.frames import Side
+            plan = FaultPlan.from_scenario(self.cfg, scenario)
+            readers = sum(1 for side in Side if not ((o := plan.leg_outage(1, side, 0)) and o.for_good))
+        self.ready = ReadyReporter(node, [(self.pub_steering, readers)], [(self.sub_clock, 1)],
+                                   also=lambda: not self.restoring)
         self.tick: int | None = None          # last /clock tick seen
         self.since_tick = 0
         self.accepted = self.rejected = 0
         self.pending: list[tuple[int, int, Command]] = []   # (tick, arrival, command) of word@TICK inputs
         self.late = 0
         self.last_error = ""
+        self.rejected_by: dict[str, int] = {}
         self._warn_last = -math.inf
         self._warn_suppressed = 0
+        self._status_last = -math.inf
+        self._bucket = {TELEOP: [INPUT_BURST, time.monotonic()], CMD_VEL: [INPUT_BURST, time.monotonic()]}
         self._status_timer = node.create_timer(status_period_s, self.publish_status)
+        self._restore_deadline = time.monotonic() + RESTORE_TIMEOUT_S
+        if not restore:
+            self.publish_command()
 
     # ------------------------------------------------------------------ inputs
     def _accept(self, changed: bool) -> None:
@@ -99,10 +153,12 @@ class OperatorNode:
             self.since_tick = 0 if self.tick is None else self.tick + 1
             self.log.info(f"command {command_word(self.operator.command)} (sequence "
                           f"{self.operator.sequence}) from tick {self.since_tick}")
+            self.publish_command()
         self.publish_status()
 
-    def _reject(self, what: str) -> None:
+    def _reject(self, what: str, reason: str = "invalid") -> None:
         self.rejected += 1
+        self.rejected_by[reason] = self.rejected_by.get(reason, 0) + 1
         self.last_error = what
         now = time.monotonic()
         if now - self._warn_last >= 1.0:
@@ -111,10 +167,25 @@ class OperatorNode:
             self._warn_last, self._warn_suppressed = now, 0
         else:
             self._warn_suppressed += 1
-        self.publish_status()
+        if reason != "flood" or now - self._status_last >= STATUS_MIN_PERIOD_S:
+            self.publish_status()
+
+    def _flooded(self, topic: str) -> bool:
+        """Take a token of ``topic``'s bucket; True (and refused) when there is none."""
+        bucket = self._bucket[topic]
+        now = time.monotonic()
+        bucket[0] = min(INPUT_BURST, bucket[0] + (now - bucket[1]) * INPUT_RATE_HZ)
+        bucket[1] = now
+        if bucket[0] < 1.0:
+            self._reject(f"flood on {topic} (more than {INPUT_RATE_HZ:g} messages/s)", "flood")
+            return True
+        bucket[0] -= 1.0
+        return False
 
     def _on_teleop(self, msg) -> None:
         text = msg.data
+        if "@" not in text and self._flooded(TELEOP):
+            return
         if "@" in text:
             self._on_scheduled(text)
             return
@@ -144,6 +215,7 @@ class OperatorNode:
             self.log.warning(f"'{text}' arrived after tick {self.tick}; it takes effect at tick {self.tick + 1}")
             tick = self.tick + 1
         bisect.insort(self.pending, (tick, self.accepted, command))
+        self.publish_command()
         self.publish_status()
 
     def _apply_pending(self, k: int) -> None:
@@ -157,9 +229,12 @@ class OperatorNode:
                 self.log.info(f"command {command_word(command)} (sequence {self.operator.sequence}) "
                               f"from tick {k} (scheduled)")
         if changed:
+            self.publish_command()
             self.publish_status()
 
     def _on_twist(self, msg) -> None:
+        if self._flooded(CMD_VEL):
+            return
         try:
             changed = self.operator.handle_twist(float(msg.linear.x), float(msg.angular.z))
         except Rejected as exc:
@@ -167,7 +242,39 @@ class OperatorNode:
             return
         self._accept(changed)
 
+    def _on_restore(self, msg) -> None:
+        """A restarted operator takes up the latched command in force (once)."""
+        if not self.restoring:
+            return
+        try:
+            st = json.loads(msg.data)
+            command = parse_command(st["command"])
+            sequence, since = int(st["sequence"]), int(st["since_tick"])
+            pending = [(int(t), int(a), parse_command(w)) for t, a, w in st.get("pending", [])]
+        except (ValueError, KeyError, TypeError) as exc:
+            self._reject(f"latched command not usable: {exc}")
+            return
+        self.operator.command, self.operator.sequence = command, sequence
+        self.since_tick = since
+        self.pending = sorted(pending)
+        self.accepted = max(self.accepted, int(st.get("accepted", 0)))
+        self.restoring = False
+        self.restored_from = st
+        self.log.info(f"restored the command in force: {command_word(command)} (sequence {sequence}, since "
+                      f"tick {since}), {len(pending)} scheduled")
+        self.publish_command()
+        self.publish_status()
+
+    def check_restore(self) -> None:
+        """Give up waiting for the latched command after RESTORE_TIMEOUT_S."""
+        if self.restoring and time.monotonic() > self._restore_deadline:
+            self.restoring = False
+            self.log.error(f"no latched command on {OPERATOR_COMMAND} within {RESTORE_TIMEOUT_S:.0f} s; "
+                           f"starting with '{command_word(self.operator.command)}'")
+
     def _on_clock(self, msg) -> None:
+        if self.restoring:
+            return                                 # not ready: no steering before the command is restored
         k = self.stamps.tick_of(msg.clock)
         if self.pending:
             self._apply_pending(k)
@@ -178,11 +285,22 @@ class OperatorNode:
         return {"command": command_word(self.operator.command), "sequence": self.operator.sequence,
                 "since_tick": self.since_tick, "tick": self.tick, "accepted": self.accepted,
                 "rejected": self.rejected, "last_error": self.last_error,
-                "pending": [[t, command_word(c)] for t, _, c in self.pending[:5]], "late": self.late}
+                "pending": [[t, command_word(c)] for t, _, c in self.pending[:5]], "late": self.late,
+                "rejected_by": dict(self.rejected_by), "restored": self.restored_from is not None}
 
     def publish_status(self) -> None:
+        self.check_restore()
+        self._status_last = time.monotonic()
         self._m_status.data = json.dumps(self.status())
         self.pub_status.publish(self._m_status)
+
+    def publish_command(self) -> None:
+        """The latched command in force (module docstring)."""
+        self._m_command.data = json.dumps({
+            "command": command_word(self.operator.command), "sequence": self.operator.sequence,
+            "since_tick": self.since_tick, "accepted": self.accepted,
+            "pending": [[t, a, command_word(c)] for t, a, c in self.pending]})
+        self.pub_command.publish(self._m_command)
 
     def destroy(self) -> None:
         self.node.destroy_node()
@@ -192,14 +310,27 @@ def main(argv: list[str] | None = None) -> int:
     import argparse
     argv = list(sys.argv[1:] if argv is None else argv)
     own, ros_args = split_ros_args(argv)
-    argparse.ArgumentParser(prog=PROG, description="The operator node of the FCP graph.").parse_args(own)
+    parser = argparse.ArgumentParser(prog=PROG, description="The operator node of the FCP graph.")
+    parser.add_argument("--restore", action="store_true",
+                        help=f"a restarted operator: take up the command in force latched on {OPERATOR_COMMAND}")
+    parser.add_argument("--scenario", default=None, metavar="FILE",
+                        help="the run's scenario: a first leg lost from the start is not waited for")
+    args = parser.parse_args(own)
+    scenario = None
+    if args.scenario is not None:
+        from fcp_gait_ros.core.options import resolve_scenario
+        from fcp_gait_ros.core.scenario import ScenarioError
+        try:
+            scenario = resolve_scenario(args.scenario)
+        except ScenarioError as exc:
+            return fail(PROG, str(exc))
     die_with_parent()
     stop = StopFlag().install()
     context = init_context(["fcp-operator"] + ros_args)
     op = executor = None
     try:
         try:
-            op = OperatorNode(context=context)
+            op = OperatorNode(context=context, restore=args.restore, scenario=scenario)
         except (ParameterError, ConfigError, ValueError) as exc:
             return fail(PROG, str(exc))
         executor = make_executor(context)

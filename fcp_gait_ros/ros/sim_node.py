@@ -4,8 +4,22 @@ Each control tick k it publishes ``/clock`` (k * control_dt) and then the 2N Leg
 of tick k, waits until every leg's LegCommand of tick k has arrived, and advances the
 :class:`fcp_gait_ros.sim.run.SimulationRun` by one tick (ten physics steps).  A command
 still missing ``sim.command_deadline_s`` of wall time after the states went out is
-replaced by that leg's last command; each such tick counts as a deadline miss (logged
-once per leg); the run goes on.
+replaced by that leg's last command, counted as a deadline miss (logged once per leg);
+the leg is then *silent*: later ticks do not wait for it and hold its last command
+(counted in the summary's ``faults``) until a command of it for the current tick comes
+in again.  The run goes on.
+
+Faults (docs/graph.md, "Failure model").  Every command is checked before it is used
+(core/validate.py: its leg id, finite targets within the joint limits, a stamp that
+matches the current tick; a second one of a tick is a duplicate); a refused one is
+counted in the summary's ``rejected_messages`` and never used.  The scenario's fault plan
+(core/faults.py) says which legs are out at which ticks: for those the simulator waits
+for nothing and applies :func:`~fcp_gait_ros.core.faults.held_command` (stance hold, or
+lifted clear of the ground when lost for good); commands that a dying leg still sends
+for them are ignored.  Before a planned rejoin of a restarted node (a leg or the
+operator) the lockstep waits, REJOIN_LEAD_TICKS ticks ahead, until that node has
+announced itself on /fcp/ready with a new PID (so the rejoin tick does not depend on
+how fast the process came back), for at most REJOIN_TIMEOUT_S.
 
 The loop runs in the subscription callbacks: the last command of tick k steps the
 world and publishes tick k+1 (no polling timer).  A one-shot wall-clock timer catches
@@ -35,7 +49,9 @@ import sys
 import time
 from pathlib import Path
 
+from fcp_gait_ros.core import validate
 from fcp_gait_ros.core.config import ConfigError
+from fcp_gait_ros.core.faults import FaultLog, FaultPlan, held_command
 from fcp_gait_ros.core.frames import leg_name
 from fcp_gait_ros.core.lockstep import leg_ids
 from fcp_gait_ros.core.options import parse_times
@@ -55,21 +71,30 @@ from fcp_gait_ros.ros.params import ParameterError, declare_config
 from fcp_gait_ros.ros.robot_state import RobotStatePublisher
 from fcp_gait_ros.ros.topics import (
     CLOCK,
+    FAULTS,
     MARKERS,
     NAMESPACE,
     ODOM_FRAME,
+    READY,
     SIM_NODE,
     SIM_START,
     SIM_STATUS,
     TRUNK_POSES,
     leg_topic,
     qos,
+    ready_qos,
 )
 from fcp_gait_ros.sim.run import write_run_outputs
 
-__all__ = ["SimNode", "main", "add_sim_arguments"]
+__all__ = ["SimNode", "main", "add_sim_arguments", "REJOIN_LEAD_TICKS", "REJOIN_TIMEOUT_S"]
 
 PROG = "fcp-sim"
+#: A restarted node must be up (announced on /fcp/ready) this many ticks before it rejoins:
+#: its neighbours' messages of the ticks before reach it.
+REJOIN_LEAD_TICKS = 5
+#: The longest the lockstep waits for a restarted node before it goes on without it [s].
+REJOIN_TIMEOUT_S = 30.0
+_DECODE_ERRORS = (ValueError, IndexError, UnicodeDecodeError, __import__("struct").error)
 
 
 class SimNode:
@@ -109,6 +134,26 @@ class SimNode:
                                  run_ticks=self.total_ticks, animation_fps=animation_fps)
         self.legs = leg_ids(cfg.robot.segments)
         self.n_legs = len(self.legs)
+        self.plan = FaultPlan.from_scenario(cfg, scenario)
+        self.faults = FaultLog(self.plan, self.dt)
+        self._outages = [self.plan.outages_of(leg_name(seg, side)) for seg, side in self.legs]
+        self._planned = any(self._outages)
+        self._out_now: list = [None] * self.n_legs       # the outage covering the current tick
+        self._silent = [False] * self.n_legs              # missed a deadline, not heard from since
+        self._n_silent = 0
+        self._pending_back: dict[int, tuple[str, str]] = {}   # leg back after an outage: its first command
+        self._computed: list = [None] * self.n_legs       # the last command each leg computed
+        self._expected = self.n_legs                      # commands awaited this tick
+        self.rejections = validate.Rejections(self.log.warning)
+        self.ignored_from_out = 0                         # commands of a leg that is out (a dying process)
+        self.ready_pids: dict[str, int] = {}              # node -> PID of its latest /fcp/ready
+        self._pid_at_outage: dict[tuple[str, str], int | None] = {}
+        self._rejoin_timer = None
+        self._rejoin_waiting_since: float | None = None
+        self._rejoin_gate_done: set[tuple[str, str]] = set()
+        self.rejoin_wait_s = 0.0
+        self._wall_out: dict[tuple[str, str], list] = {}  # (node, origin) -> [wall at start, wall back]
+        lost0 = [bool(o) and any(x.start == 0 and x.for_good for x in o) for o in self._outages]
         self.progress = Progress(self.total_ticks * self.dt) if progress else None
         self._x0 = float(self.run.sim.trunk_poses()[0, 0])
         q = qos()
@@ -142,8 +187,13 @@ class SimNode:
                                      raw=True)
             for j, (seg, side) in enumerate(self.legs)]
         self.sub_start = node.create_subscription(Empty, SIM_START, self._on_start, q)
-        self.ready = ReadyReporter(node, [(self.pub_clock, 1)] + [(p, 1) for p in self.pub_states],
-                                   [(s, 1) for s in self.sub_commands], on_ready=self._on_ready)
+        self.sub_faults = node.create_subscription(String, FAULTS, self._on_fault_notice, q)
+        self.sub_ready = node.create_subscription(String, READY, self._on_ready_msg,
+                                                  ready_qos(depth=max(100, 8 * self.n_legs)))
+        self.ready = ReadyReporter(node, [(self.pub_clock, 1)] + [(p, 0 if lost else 1)
+                                                                  for p, lost in zip(self.pub_states, lost0)],
+                                   [(s, 0 if lost else 1) for s, lost in zip(self.sub_commands, lost0)],
+                                   on_ready=self._on_ready)
 
         self._last_commands = list(self.run.sim.standing_commands(0))
         self.deadline_misses = 0
@@ -194,12 +244,129 @@ class SimNode:
         self.wall_start = time.perf_counter()
         if self.tick_times is not None:
             self.tick_times.loop_start_ns = time.perf_counter_ns()
+        self._gate_then_begin()
+
+    # ------------------------------------------------------------------ faults
+    def _on_ready_msg(self, msg) -> None:
+        try:
+            info = json.loads(msg.data)
+            self.ready_pids[str(info["node"])] = int(info.get("pid", 0))
+        except (ValueError, KeyError, TypeError):
+            self.rejections.refuse("ready announcement", "not JSON with node and pid", time.monotonic())
+
+    def _on_fault_notice(self, msg) -> None:
+        """The launcher's notice of a leg that exited (unplanned): it is silent from now on."""
+        try:
+            info = json.loads(msg.data)
+            name, event = str(info["node"]).rsplit("/", 1)[-1], str(info["event"])
+        except (ValueError, KeyError, TypeError):
+            self.rejections.refuse("fault notice", "not JSON with node and event", time.monotonic())
+            return
+        names = [leg_name(seg, side) for seg, side in self.legs]
+        if event != "exited" or name not in names:
+            return
+        j = names.index(name)
+        if self._silent[j] or self._out_now[j] is not None:
+            return
+        self._silent[j] = True
+        self._n_silent += 1
+        self.faults.unplanned_out(name, self.tick, "exited")
+        self.log.warning(f"tick {self.tick}: {name} exited (the launcher says); holding its last command and "
+                         "not waiting for it until it answers again")
+        if self.state == "running" and self._slots[j] is None:
+            self._expected -= 1
+            if self._expected <= self._received:
+                self._end_tick()
+
+    def _node_outages(self):
+        """(node, outage) of every planned outage of a restarted node (legs, operator)."""
+        for o in self.plan.outages:
+            if o.kind == "kill" and o.end is not None and o.node != "recorder":
+                yield o
+
+    def _rejoin_blockers(self, k: int) -> list[str]:
+        """Restarted nodes that must rejoin within REJOIN_LEAD_TICKS of tick k and have not
+        announced themselves yet."""
+        out = []
+        for o in self._node_outages():
+            key = (o.node, o.origin)
+            if key in self._rejoin_gate_done or key not in self._pid_at_outage \
+                    or not (max(o.end - REJOIN_LEAD_TICKS, o.start + 1) <= k < o.end):
+                continue
+            if self.ready_pids.get(f"{NAMESPACE}/{o.node}") != self._pid_at_outage[key]:
+                self._rejoin_gate_done.add(key)
+                continue
+            out.append(o.node)
+        return out
+
+    def _mark_outage_starts(self, k: int) -> None:
+        for o in self._node_outages():
+            if o.start == k:
+                self._pid_at_outage[(o.node, o.origin)] = self.ready_pids.get(f"{NAMESPACE}/{o.node}")
+
+    def _gate_then_begin(self) -> None:
+        """Publish the next tick, unless a restarted node that rejoins soon is not up yet:
+        then poll every 20 ms (REJOIN_TIMEOUT_S at most)."""
+        k = self.run.tick
+        if self._planned or self.plan.outages:
+            self._mark_outage_starts(k)
+            blockers = self._rejoin_blockers(k)
+            if blockers:
+                now = time.perf_counter()
+                if self._rejoin_waiting_since is None:
+                    self._rejoin_waiting_since = now
+                    self.log.info(f"tick {k}: waiting for {', '.join(blockers)} to come back (restarted; "
+                                  f"it rejoins at a planned tick)")
+                if now - self._rejoin_waiting_since > REJOIN_TIMEOUT_S:
+                    self.log.error(f"tick {k}: {', '.join(blockers)} did not come back within "
+                                   f"{REJOIN_TIMEOUT_S:.0f} s; going on without waiting for it")
+                    for o in self._node_outages():
+                        self._rejoin_gate_done.add((o.node, o.origin))
+                else:
+                    if self._rejoin_timer is None:
+                        self._rejoin_timer = self.node.create_timer(0.02, self._on_rejoin_poll)
+                    return
+            if self._rejoin_waiting_since is not None:
+                self.rejoin_wait_s += time.perf_counter() - self._rejoin_waiting_since
+                self._rejoin_waiting_since = None
+            if self._rejoin_timer is not None:
+                self._rejoin_timer.cancel()
+                self.node.destroy_timer(self._rejoin_timer)
+                self._rejoin_timer = None
         self._begin_tick()
+
+    def _on_rejoin_poll(self) -> None:
+        if self.state == "running":
+            self._gate_then_begin()
+
+    def _update_outages(self, k: int) -> None:
+        """Which legs are out at tick k (plan), and how many commands the tick waits for."""
+        now = time.perf_counter()
+        for j, outs in enumerate(self._outages):
+            cur = None
+            for o in outs:
+                if o.covers(k):
+                    cur = o
+                    break
+            prev = self._out_now[j]
+            if cur is not prev:
+                if prev is not None:
+                    self._wall_out.setdefault((prev.node, prev.origin), [now, None])
+                    self._pending_back[j] = (prev.node, prev.origin)
+                if cur is not None:
+                    self._wall_out[(cur.node, cur.origin)] = [now, None]
+            self._out_now[j] = cur
+        self._expected = sum(1 for o, quiet in zip(self._out_now, self._silent) if o is None and not quiet)
+        # a leg out and silent at once is not double-counted: out wins
 
     # ------------------------------------------------------------------ the tick
     def _begin_tick(self) -> None:
         k = self.run.tick
         self.tick = k
+        if self._planned:
+            self._update_outages(k)
+        else:
+            self._expected = self.n_legs - self._n_silent
         stamp_ns = k * self.stamps.dt_ns
         self.pub_clock.publish(cdr.encode_clock(stamp_ns))
         states = self.run.leg_states()
@@ -229,33 +396,72 @@ class SimNode:
     def _command_cb(self, j: int):
         slots = self._slots
         tt = self.tick_times
+        seg, side = self.legs[j]
+        lower, upper = self.cfg.robot.joint_lower_rad, self.cfg.robot.joint_upper_rad
+        dt_ns = self.stamps.dt_ns
+        refuse = self.rejections.refuse
 
         def cb(data: bytes):
-            if self.state != "running" or cdr.tick_of(data) != self.tick:
+            if self.state != "running":
                 self.stale_commands += 1
                 return
-            if slots[j] is None:
-                if tt is not None:
-                    tt.received[self.tick, j] = tt.now()
-                slots[j] = data
-                self._received += 1
-                if self._received == self.n_legs:
-                    self._end_tick()
+            try:
+                tick = cdr.tick_of(data)
+                c = cdr.decode_leg_command(data)
+            except _DECODE_ERRORS:
+                refuse("command", "undecodable", time.monotonic(), leg_name(seg, side))
+                return
+            if tick != self.tick:
+                self.stale_commands += 1
+                refuse("command", "stamp from the past" if tick < self.tick else "stamp from the future",
+                       time.monotonic(), f"{leg_name(seg, side)}, tick {tick} at tick {self.tick}")
+                return
+            if self._out_now[j] is not None:
+                self.ignored_from_out += 1       # a leg that is out (its dying process)
+                return
+            bad = validate.check_leg_command(c, seg, side, lower, upper) or \
+                validate.check_stamp(tick, cdr.stamp_ns(data), dt_ns)
+            if bad is not None:
+                refuse("command", bad, time.monotonic(), f"on {leg_name(seg, side)}'s topic, tick {tick}")
+                return
+            if slots[j] is not None:
+                refuse("command", "duplicate", time.monotonic(), f"{leg_name(seg, side)}, tick {tick}")
+                return
+            if tt is not None:
+                tt.received[self.tick, j] = tt.now()
+            slots[j] = c
+            self._received += 1
+            if self._silent[j]:                  # heard from again: waited for from now on
+                self._silent[j] = False
+                self._n_silent -= 1
+                self._expected += 1
+                self.faults.unplanned_back(leg_name(seg, side), tick)
+            pending = self._pending_back
+            if pending and j in pending:
+                key = pending.pop(j)
+                if key in self._wall_out:
+                    self._wall_out[key][1] = time.perf_counter()
+            if self._received == self._expected:
+                self._end_tick()
         return cb
 
     def _on_deadline(self) -> None:
         self._deadline_timer.cancel()
-        if self.state != "running" or self._received == self.n_legs:
-            return
+        if self.state != "running" or (self._expected and self._received >= self._expected):
+            return                               # the tick ended already (a late timer callback)
         for j, m in enumerate(self._slots):
-            if m is None:
+            if m is None and self._out_now[j] is None and not self._silent[j]:
                 self.deadline_misses += 1
                 self.misses_per_leg[j] += 1
+                seg, side = self.legs[j]
+                self._silent[j] = True
+                self._n_silent += 1
+                self.faults.unplanned_out(leg_name(seg, side), self.tick, "no command")
                 if self.misses_per_leg[j] == 1:
-                    seg, side = self.legs[j]
                     self.log.warning(f"tick {self.tick}: no command from {leg_name(seg, side)} within "
-                                     f"{self.cfg.sim.command_deadline_s} s; reusing its last command "
-                                     "(warned once per leg; counted as deadline misses)")
+                                     f"{self.cfg.sim.command_deadline_s} s; holding its last command and "
+                                     "not waiting for it until it answers again (warned once per leg; "
+                                     "counted as deadline misses and in the summary's faults)")
         self._end_tick()
 
     def _end_tick(self) -> None:
@@ -264,14 +470,21 @@ class SimNode:
         self._legs_time_s += now - self._t_published
         slots, last = self._slots, self._last_commands
         commands = []
+        k = self.tick
         for j in range(self.n_legs):
-            m = slots[j]
-            if m is not None:
-                c = cdr.decode_leg_command(m)
-                last[j] = c
+            c = slots[j]
+            if c is not None:
+                last[j] = self._computed[j] = c
                 slots[j] = None
+            elif self._out_now[j] is not None:
+                o = self._out_now[j]
+                seg, side = self.legs[j]
+                c = last[j] = held_command(self.cfg, seg, side, k, self._computed[j], o.for_good)
+                self.faults.held(o.node, o)
             else:
                 c = last[j]
+                if self._silent[j]:
+                    self.faults.unplanned_held(leg_name(*self.legs[j]))
             commands.append(c)
         self._received = 0
         self.run.advance(commands)
@@ -286,7 +499,7 @@ class SimNode:
             if delay > 0.0005:
                 self._pace_timer = self.node.create_timer(delay, self._on_pace)
                 return
-        self._begin_tick()
+        self._gate_then_begin()
 
     def _on_pace(self) -> None:
         if self._pace_timer is not None:
@@ -294,7 +507,7 @@ class SimNode:
             self.node.destroy_timer(self._pace_timer)
             self._pace_timer = None
         if self.state == "running":
-            self._begin_tick()
+            self._gate_then_begin()
 
     # ------------------------------------------------------------------ end
     def finish(self, interrupted: bool = False) -> None:
@@ -316,6 +529,16 @@ class SimNode:
         if self.deadline_misses:
             summary["deadline_misses_per_leg"] = {
                 leg_name(seg, side): n for (seg, side), n in zip(self.legs, self.misses_per_leg) if n}
+        summary["faults"] = self.faults.summary(self.run.tick)
+        for f in summary["faults"]:
+            marks = self._wall_out.get((f.get("node"), f.get("origin")))
+            if marks is not None and marks[1] is not None:
+                f["wall_out_s"] = round(marks[1] - marks[0], 3)   # state of the first tick out -> command back
+        if self.rejoin_wait_s:
+            summary["rejoin_wait_s"] = round(self.rejoin_wait_s, 3)
+        if self.ignored_from_out:
+            summary["commands_from_legs_out"] = self.ignored_from_out
+        summary["rejected_messages"] = {"/fcp/simulator": dict(self.rejections.counts)} if self.rejections.counts else {}
         self.summary = summary
         write_run_outputs(self.run, summary, self.run_dir, self.summary_path)
         if self.progress is not None:

@@ -13,7 +13,8 @@ from fcp_gait_ros.core.lockstep import leg_ids
 
 __all__ = ["NAMESPACE", "SIM_NODE", "OPERATOR_NODE", "STEERING", "TELEOP", "CMD_VEL",
            "OPERATOR_STATUS", "CLOCK", "TRUNK_POSES", "MARKERS", "SIM_START", "SIM_STATUS",
-           "READY", "QOS_DEPTH", "leg_topic", "leg_node_name", "leg_fqn", "parse_leg_name",
+           "READY", "REJECTIONS", "OPERATOR_COMMAND", "FAULTS", "QOS_DEPTH", "leg_topic", "leg_node_name",
+           "leg_fqn", "parse_leg_name",
            "NodeSpec", "graph_spec", "qos", "ready_qos", "latched_qos", "ODOM_FRAME", "TF", "TF_STATIC",
            "ROBOT_DESCRIPTION", "JOINT_STATES", "HEAD_IMU", "ROBOT_STATE_TOPICS"]
 
@@ -32,6 +33,9 @@ MARKERS = "/fcp/markers"                # visualization_msgs/MarkerArray
 SIM_START = "/fcp/simulator/start"      # std_msgs/Empty, launcher -> simulator: first tick
 SIM_STATUS = "/fcp/simulator/status"    # std_msgs/String (JSON): waiting / running / finished
 READY = "/fcp/ready"                    # std_msgs/String, transient local: "a node's edges are matched"
+REJECTIONS = "/fcp/rejections"          # std_msgs/String (JSON): a node's counts of refused messages
+OPERATOR_COMMAND = "/fcp/operator/command"  # std_msgs/String (JSON), transient local: the command in force
+FAULTS = "/fcp/faults"                  # std_msgs/String (JSON): the launcher's notice of a node that exited
 # the robot as ROS tools know it (docs/visualisation.md): simulator -> viewers, recorder
 TF = "/tf"                              # tf2_msgs/TFMessage: odom -> trunk_1, every moving joint
 TF_STATIC = "/tf_static"                # tf2_msgs/TFMessage, transient local: the fixed joints (tips)

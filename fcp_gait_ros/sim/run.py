@@ -315,6 +315,7 @@ def run_scenario(cfg, scenario: Scenario, *, ticks: int | None = None,
         summary = run.summary(layout, wall, 0)
         summary["ticks"] = run.tick
         summary["faults"] = loop.faults.summary(run.tick)
+        summary["rejected_messages"] = {}          # no messages in one process: nothing to refuse
         if interrupted:
             summary["interrupted"] = True
         if progress is not None:

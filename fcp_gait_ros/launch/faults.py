@@ -1,0 +1,150 @@
+"""The launcher's side of faults: the loopback-only transport, the scenario's planned
+node faults in the processes layout, and respawning nodes that exit (docs/graph.md,
+"Failure model").
+
+* :func:`transport_env`: without ``--network`` every participant of the run (the
+  launcher's own and every child's) gets a Fast DDS profile whose only transports are
+  UDPv4 on 127.0.0.1 and shared memory: no socket of the graph is bound to another
+  interface, so a participant on another host -- or in another network namespace of this
+  one -- can neither discover the graph nor send into it.  (ROS_AUTOMATIC_DISCOVERY_RANGE
+  =LOCALHOST alone only limits whom a participant looks for: its sockets were bound to
+  0.0.0.0.)  The profile is written into the run folder; Fast DDS 2.x reads
+  FASTRTPS_DEFAULT_PROFILES_FILE, 3.x FASTDDS_DEFAULT_PROFILES_FILE, so both are set.  A
+  profile the user set already is kept.
+* :class:`FaultInjector`: kill -9 (SIGKILL to the process group) or stop (SIGSTOP) a node
+  when ``/clock`` has reached one tick past the outage's start -- by then the node has sent
+  every message of the tick before, and whatever it sends later is ignored by plan --,
+  and SIGCONT a stopped one REJOIN_LEAD_TICKS before its outage ends.  The nodes' own
+  plans (the simulator's, the legs') make the rest of the run as in the direct layout.
+* :class:`Respawner`: restart a leg node, the operator or the recorder that exits while
+  the run goes on (``--no-respawn``: never; ``--max-restarts``: at most so many times
+  per node), a killed operator with ``--restore`` (it takes up the latched command), a
+  recorder into a new bag (``NAME.1.mcap``, ``NAME.2.mcap``...; the cut one is recovered
+  at the end of the run).
+"""
+from __future__ import annotations
+
+import os
+import signal
+from pathlib import Path
+
+from fcp_gait_ros.core.faults import FaultPlan, Outage
+
+__all__ = ["LOOPBACK_PROFILE", "transport_env", "FaultInjector", "Respawner", "PROFILE_VARIABLES"]
+
+#: The Fast DDS participant profile of a run without --network (see module docstring).
+LOOPBACK_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
+<!-- fcp-launch without --network: this host only (fcp_gait_ros/launch/faults.py) -->
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <transport_descriptors>
+    <transport_descriptor>
+      <transport_id>fcp_udp_loopback</transport_id>
+      <type>UDPv4</type>
+      <interfaceWhiteList>
+        <address>127.0.0.1</address>
+      </interfaceWhiteList>
+    </transport_descriptor>
+    <transport_descriptor>
+      <transport_id>fcp_shm</transport_id>
+      <type>SHM</type>
+    </transport_descriptor>
+  </transport_descriptors>
+  <participant profile_name="fcp_loopback" is_default_profile="true">
+    <rtps>
+      <userTransports>
+        <transport_id>fcp_udp_loopback</transport_id>
+        <transport_id>fcp_shm</transport_id>
+      </userTransports>
+      <useBuiltinTransports>false</useBuiltinTransports>
+    </rtps>
+  </participant>
+</profiles>
+"""
+PROFILE_VARIABLES = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
+#: A stopped node is resumed this many ticks before its outage ends (its backlog of
+#: states in the outage is skipped by plan; the neighbours' messages of the tick before
+#: its rejoin reach it).  Equal to the simulator's REJOIN_LEAD_TICKS.
+CONT_LEAD_TICKS = 5
+
+
+def transport_env(run_dir: Path, network: bool, environ: dict | None = None) -> dict[str, str]:
+    """The variables to set for a run (see module docstring); writes the profile."""
+    env = os.environ if environ is None else environ
+    if network or any(env.get(v) for v in PROFILE_VARIABLES):
+        return {}
+    path = Path(run_dir) / "logs" / "fastdds_loopback.xml"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(LOOPBACK_PROFILE)
+    return {v: str(path.resolve()) for v in PROFILE_VARIABLES}
+
+
+class FaultInjector:
+    """Signals the processes of the plan's node faults at their ticks (module docstring).
+    ``children``: the launcher's Children; ``say``: one line of output."""
+
+    def __init__(self, plan: FaultPlan, children, say, control_dt_s: float):
+        self.children, self.say, self.dt = children, say, control_dt_s
+        self.actions: list[tuple[int, str, Outage]] = []       # (tick, "kill"|"stop"|"cont", outage)
+        for o in plan.outages:
+            if o.start == 0 and o.for_good:
+                continue                                        # never started (--disable-leg)
+            sig = "stop" if o.kind == "stop" else "kill"
+            self.actions.append((o.start + 1, sig, o))
+            if o.kind == "stop":
+                self.actions.append((max(o.start + 2, o.end - CONT_LEAD_TICKS), "cont", o))
+        self.actions.sort(key=lambda a: a[0])
+        self.done: list[tuple[int, str, str, int]] = []          # (tick, action, node, pid)
+
+    @staticmethod
+    def child_name(node: str) -> str:
+        return node                                             # Children use the node's name
+
+    def on_clock(self, k: int) -> None:
+        while self.actions and self.actions[0][0] <= k:
+            _, action, o = self.actions.pop(0)
+            child = self.children.by_name(o.node)
+            if child is None or child.poll() is not None:
+                self.say(f"fault {o.origin}: {o.node} is not running; nothing to {action}")
+                continue
+            sig = {"kill": signal.SIGKILL, "stop": signal.SIGSTOP, "cont": signal.SIGCONT}[action]
+            if action == "kill":
+                child.planned = o                               # the Respawner knows it was the plan
+            try:
+                os.killpg(child.pid, sig)
+            except ProcessLookupError:
+                continue
+            self.done.append((k, action, o.node, child.pid))
+            what = {"kill": "killed (SIGKILL)", "stop": "stopped (SIGSTOP)", "cont": "continued (SIGCONT)"}
+            self.say(f"fault {o.origin}: {o.node} (pid {child.pid}) {what[action]} at tick {k} "
+                     f"(t={k * self.dt:.2f} s)")
+
+
+class Respawner:
+    """Which exited children come back, and how (module docstring)."""
+
+    RESPAWNED_ROLES = ("leg", "operator", "recorder")
+
+    def __init__(self, enabled: bool, max_restarts: int):
+        self.enabled, self.max_restarts = enabled, int(max_restarts)
+        self.restarts: dict[str, int] = {}
+
+    def decide(self, child) -> tuple[bool, str]:
+        """(restart?, why) for a child that exited before the end of the run."""
+        planned: Outage | None = getattr(child, "planned", None)
+        role = getattr(child, "role", "")
+        if planned is not None:
+            if planned.for_good:
+                return False, f"lost for good by plan ({planned.origin})"
+            return True, f"killed by plan ({planned.origin})"
+        if role not in self.RESPAWNED_ROLES:
+            return False, f"the {role or 'node'} is not respawned"
+        if not self.enabled:
+            return False, "--no-respawn"
+        n = self.restarts.get(child.name, 0)
+        if n >= self.max_restarts:
+            return False, f"restarted {n} times already (--max-restarts {self.max_restarts})"
+        return True, f"restart {n + 1} of at most {self.max_restarts}"
+
+    def count(self, child) -> None:
+        if getattr(child, "planned", None) is None:
+            self.restarts[child.name] = self.restarts.get(child.name, 0) + 1
