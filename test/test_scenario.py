@@ -124,7 +124,7 @@ def _mutate(path, value, delete=False):
 
 @pytest.mark.parametrize("path,value,delete,key,message", [
     (("colour",), "red", False, "colour",
-     "unknown key; known keys here: name, duration_s, terrain, commands, description"),
+     "unknown key; known keys here: name, duration_s, terrain, commands, description, faults"),
     (("duration",), 3.0, False, "duration", "unknown key (did you mean 'duration_s'?)"),
     (("source",), "x.yaml", False, "source", "unknown key (the file's path is the source)"),
     (("name",), None, True, "name", "missing key"),
