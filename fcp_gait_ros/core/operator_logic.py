@@ -139,6 +139,18 @@ class Operator:
             return self._set(*self._word_targets(twist_to_command(linear_x, angular_z, self.twist_deadband)))
         return self._set(_command_of(speed, rate), speed, rate)
 
+    def restore(self, command: Command, sequence: int, speed: float | None = None,
+                rate: float | None = None) -> None:
+        """Take up a latched command in force (a restarted operator): the command, its
+        sequence number and, tracking, its speed and turn rate (the word's defaults if
+        absent).  Rejected if the speed or rate is not a finite number."""
+        _, word_speed, word_rate = self._word_targets(Command(command))
+        speed = word_speed if speed is None else float(speed)
+        rate = word_rate if rate is None else float(rate)
+        if not (math.isfinite(speed) and math.isfinite(rate)):
+            raise Rejected(f"latched speed {speed} / turn rate {rate} not finite")
+        self.command, self.speed, self.rate, self.sequence = Command(command), speed, rate, int(sequence)
+
     def apply(self, item) -> bool:
         """A scheduled input: a Command or a :class:`TwistInput`."""
         if isinstance(item, TwistInput):
