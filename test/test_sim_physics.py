@@ -6,7 +6,7 @@ import pybullet as pb  # a hard dependency: a broken install fails here instead 
 import pytest
 
 from fcp_gait_ros.core import kinematics, modes  # noqa: E402
-from fcp_gait_ros.core.allocation import candidate_points, probe_points  # noqa: E402
+from fcp_gait_ros.core.allocation import probe_points  # noqa: E402
 from fcp_gait_ros.core.config import load_config  # noqa: E402
 from fcp_gait_ros.core.frames import (
     Side,  # noqa: E402
@@ -177,7 +177,7 @@ def test_probe_depths_see_a_box_and_not_the_robot():
             assert np.allclose(s.probe_depths, h - 0.1, atol=1e-6)
         # A first-leg tip held right under the probe does not hide the terrain.
         geom = kinematics.LegGeometry.from_robot(cfg.robot)
-        x, y = candidate_points(cfg, Side.LEFT)[0]
+        x, y = probe_points(cfg, Side.LEFT)[0]
         q = kinematics.inverse(geom, (x, y, 0.0), Side.LEFT).angles
         leg = sim.robot.legs[0]
         for j, a in zip(leg.motors, q):

@@ -28,8 +28,8 @@ Schema (docs/campaigns.md)::
         - {command: stop, stop_travel_m_max: 0.3, stop_turn_deg_max: 5, stop_rest_after_s_max: 3}
     metrics: [forward_m, heading_change_deg]   # summary values aggregated per cell
 
-Keys that start with ``terrain.`` or ``commands`` (``terrain.size_m[2]``,
-``commands[1].command``) and ``duration_s`` vary the scenario; every other key is a
+Keys that start with ``terrain.``, ``commands`` or ``faults`` (``terrain.size_m[2]``,
+``commands[1].command``, ``faults`` as a whole list) and ``duration_s`` vary the scenario; every other key is a
 config parameter (``fcp_gait_ros.core.config``).  :func:`load_family` validates the
 file and then every cell's scenario and configuration before anything runs; every error
 is a :class:`FamilyError` naming the file and the key (with the nearest valid key for a
@@ -93,7 +93,7 @@ def is_scenario_key(key: str) -> bool:
     """Keys that vary the scenario (the rest are config parameters)."""
     return (key == "duration_s" or key == "terrain" or key.startswith("terrain.")
             or key.startswith("terrain[") or key == "commands" or key.startswith("commands[")
-            or key.startswith("commands."))
+            or key.startswith("commands.") or key == "faults" or key.startswith("faults["))
 
 
 class _Strict(BaseModel):

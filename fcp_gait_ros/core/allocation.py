@@ -32,12 +32,9 @@ import numpy as np
 from fcp_gait_ros.core.frames import Side, backward_sign
 from fcp_gait_ros.core.messages import AllocationMode, Command, SteeringCommand
 
-__all__ = ["CANDIDATE_ORDER", "PROBE_SAMPLES", "candidate_points", "probe_points", "turn_angle",
+__all__ = ["PROBE_SAMPLES", "probe_points", "turn_angle",
            "new_first_contact_point",
            "steering_for", "COMMAND_WORDS", "parse_command"]
-
-#: Order of LegState.probe_depths: the candidate of each allocation mode.
-CANDIDATE_ORDER = (AllocationMode.FORWARD, AllocationMode.LEFT, AllocationMode.RIGHT)
 
 #: Samples of the first legs' height probe along the forward line (LegState.probe_depths).
 PROBE_SAMPLES = 3
@@ -84,11 +81,6 @@ def _candidate(cfg, side: Side, mode: AllocationMode, rotation: float | None = N
         y_leg = gait.allocation.inner_y_m if inner else gait.allocation.outer_y_m
     # trunk x -> leg x: left legs x = -x_trunk, right legs x = +x_trunk (frames.leg_axes).
     return (-sigma * x_trunk, y_leg)
-
-
-def candidate_points(cfg, side: Side) -> list[tuple[float, float]]:
-    """(x, y) in C_1^s of the nominal point of each mode, in CANDIDATE_ORDER."""
-    return [_candidate(cfg, side, mode) for mode in CANDIDATE_ORDER]
 
 
 def probe_points(cfg, side: Side) -> list[tuple[float, float]]:
