@@ -12,7 +12,8 @@ simulation's.  The latched topics (``/robot_description``, ``/tf_static``) are s
 whenever a client subscribes to them, as a transient-local ROS subscription would get them.
 
 The bridge subscribes to viewer topics only (robot state, markers, poses, steering,
-statuses): none of the 2N per-tick leg topics, so the lockstep is not slowed down.  The
+statuses) and one leg topic, L1's position (for psi*): not the other per-tick leg topics,
+so the lockstep is not slowed down.  The
 server listens on 127.0.0.1 unless ``--network`` (then 0.0.0.0).
 """
 from __future__ import annotations
@@ -27,6 +28,7 @@ from foxglove.websocket import Capability
 from rclpy.node import Node
 
 from fcp_gait_ros.bag.schema import get_message_class, message_definition
+from fcp_gait_ros.core.frames import Side
 from fcp_gait_ros.ros.topics import (
     CLOCK,
     HEAD_IMU,
@@ -43,12 +45,15 @@ from fcp_gait_ros.ros.topics import (
     TF_STATIC,
     TRUNK_POSES,
     latched_qos,
+    leg_topic,
     qos,
 )
 
 __all__ = ["FoxgloveBridge", "BRIDGED_TOPICS", "LATCHED_TOPICS", "DEFAULT_PORT"]
 
 DEFAULT_PORT = 8765
+#: the first left leg's ForeLegPosition: it carries psi*, the desired heading (heading tracking)
+HEADING_REFERENCE_TOPIC = leg_topic(1, Side.LEFT, "position")
 #: topic -> ROS 2 type of every topic the bridge serves.
 BRIDGED_TOPICS = {
     TF: "tf2_msgs/msg/TFMessage",
@@ -63,6 +68,7 @@ BRIDGED_TOPICS = {
     OPERATOR_STATUS: "std_msgs/msg/String",
     SIM_STATUS: "std_msgs/msg/String",
     CLOCK: "rosgraph_msgs/msg/Clock",
+    HEADING_REFERENCE_TOPIC: "fcp_gait_msgs/msg/ForeLegPosition",
 }
 LATCHED_TOPICS = (ROBOT_DESCRIPTION, TF_STATIC)
 #: the server's time goes out every this many /clock messages (10 Hz at 100 ticks/s)
@@ -169,7 +175,8 @@ def layout():
     """The shipped Foxglove layout (docs/foxglove/fcp_gait.json): the 3D panel on ``odom``
     following the head trunk, with the robot model (the URDF of ``/robot_description``,
     moved by ``/tf``) and the markers (contact points in green); a plot of the head's
-    heading (yaw of the head IMU's orientation, degrees); the steering command of the first
+    heading (yaw of the head IMU's orientation, degrees) and of the desired heading psi*
+    that the first legs track (L1's ForeLegPosition); the steering command of the first
     legs over time and the operator's status (the command in force)."""
     three_d = fl.ThreeDeePanel(
         title="robot (odom)",
@@ -183,7 +190,9 @@ def layout():
     heading = fl.PlotPanel(
         title="head heading [deg]",
         config=fl.PlotConfig(paths=[fl.PlotSeries(value=f"{HEAD_IMU}.orientation.@rpy.yaw.@degrees",
-                                                  label="head heading (IMU yaw)", enabled=True)],
+                                                  label="head heading (IMU yaw)", enabled=True),
+                                    fl.PlotSeries(value=f"{HEADING_REFERENCE_TOPIC}.heading_reference.@degrees",
+                                                  label="desired heading psi* (L1)", enabled=True)],
                              show_legend=True, x_axis_val="timestamp"))
     steering = fl.StateTransitionsPanel(
         title="commands",
