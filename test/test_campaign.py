@@ -142,7 +142,8 @@ def test_a_bad_family_file_is_one_line_naming_file_and_key_and_exit_2(tmp_path, 
 
 def test_every_shipped_family_plans(seed_key):
     names = list_families()
-    assert names == ["box", "flat", "rough", "stairs", "steering", "steering_rough", "steering_straight", "turn"]
+    assert names == ["box", "flat", "lost_leg", "lost_two_legs", "rough", "stairs", "steering", "steering_rough",
+                     "steering_straight", "turn"]
     for name in names:
         plan = plan_family(load_family(name))
         assert plan.runs and all(r.overrides[seed_key] >= 1 for r in plan.runs)

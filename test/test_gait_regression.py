@@ -47,6 +47,31 @@ def test_left_turns_left_and_right_turns_right():
     assert sum(h < -5.0 for h in right) >= 3, right
 
 
+def test_forward_after_a_turn_holds_the_heading():
+    runs = ensemble("forward_after_turn", RUNS)   # forward 2 s, left 8 s (psi* +45.8 deg), forward 8 s
+    for s in runs:
+        assert not s["fallen"], s["fallen_reason"]                  # 10 of 10 standing
+    left = [phase(s, "left")["heading_change_deg"] for s in runs]
+    assert all(h >= 10.0 for h in left), left                       # +17.8 .. +52.0 deg
+    after = [s["phases"][2]["heading_change_deg"] for s in runs]     # the forward phase after the turn
+    # |heading change| <= 15 deg in 8 of 10 (two ran away, -64.7 and +71.9 deg):
+    # >= 3 of 6 fails with < 2 % at that rate
+    assert sum(abs(h) <= 15.0 for h in after) >= 3, after
+
+
+def test_stop_stops_and_forward_walks_again():
+    runs = ensemble("stop", RUNS)                 # forward 6 s, stop 4 s, forward 3 s
+    for s in runs:
+        assert not s["fallen"], s["fallen_reason"]                  # 10 of 10 standing
+        stop = phase(s, "stop")
+        assert stop["stop_travel_m"] <= 0.3, stop                   # 0.021 .. 0.118 m (any trunk)
+        assert s["phases"][2]["forward_m"] >= 0.5, s["phases"][2]   # 0.75 .. 0.98 m in 3 s
+    # every trunk turned <= 5 deg and was at rest (< 0.02 m/s) within 3 s in 9 of 10
+    # (one turned 12.6 deg and came to rest after 4.0 s): >= 4 of 6 fails with < 2 %
+    ok = [phase(s, "stop")["stop_turn_deg"] <= 5.0 and phase(s, "stop")["stop_rest_after_s"] <= 3.0 for s in runs]
+    assert sum(ok) >= 4, [phase(s, "stop") for s in runs]
+
+
 def test_the_head_climbs_the_stairs():
     runs = ensemble("stairs", RUNS)                                 # 20 s; treads at 0.2, 0.4, 0.6 m
     for s in runs:

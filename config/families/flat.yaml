@@ -1,10 +1,10 @@
 # Walk straight on flat ground: the floors of the straight walk as a success rate over
-# 20 perturbed 30 s runs (one cell).
-# Cost: 20 runs x 30 s = 600 s simulated, about 3 min on 2 cores at RTF 1.7 per core.
+# 10 perturbed 30 s runs (one cell).
+# Cost: 10 runs x 30 s = 300 s simulated, about 1.5 min on 2 idle cores (--repeats 20 for a tighter interval).
 name: flat
 description: Walk forward on flat ground for 30 s; success = standing, >= 3 m forward, |lateral| <= 0.5 m.
 base: flat
-repeats: 20
+repeats: 10
 success:
   not_fallen: true
   forward_m_min: 3.0

@@ -1,5 +1,5 @@
 # Closed-loop steering on flat ground (docs/paper-notes.md, "Heading tracking"): four
-# schedules of 35 s, 10 perturbed runs each.  The floors are criteria on every phase of a
+# schedules of 35 s, 5 perturbed runs each.  The floors are criteria on every phase of a
 # kind, in every cell:
 #   forward after a turn (>= 5 s): |heading change| <= 15 deg, |heading - psi*| <= 5 deg from 5 s on;
 #   left / right at the default rate for 20 s: heading change within +-25 % of psi*'s;
@@ -8,7 +8,7 @@
 #   a turning Twist (5 s each of angular.z +-0.05, +-0.1, +-0.2 rad/s): mean yaw rate
 #   within +-25 % of angular.z; a straight Twist (linear.x 0.1, 0.2, 0.3 m/s, 10-11 s each):
 #   speed within +-30 % of linear.x (monotone: read phases[1..3].speed_mps).
-# Cost: 4 cells x 10 runs x 35 s = 1400 s simulated, about 8 min on 2 idle cores.
+# Cost: 4 cells x 5 runs x 35 s = 700 s simulated, about 4 min on 2 idle cores.
 name: steering
 description: Forward / left / right / stop schedules and Twist schedules on flat ground, 35 s; success = every steering floor.
 base: flat
@@ -28,7 +28,7 @@ grid:
        {t: 29.0, twist: {linear_x: 0.3, angular_z: -0.2}}]
     - [{t: 0.0, command: forward}, {t: 3.0, twist: {linear_x: 0.1, angular_z: 0.0}},
        {t: 14.0, twist: {linear_x: 0.2, angular_z: 0.0}}, {t: 25.0, twist: {linear_x: 0.3, angular_z: 0.0}}]
-repeats: 10
+repeats: 5
 success:
   not_fallen: true
   commands:
