@@ -20,10 +20,13 @@ fcp-launch) or ``--segments``.
 """
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 import time
 
+from fcp_gait_ros.core.config import ConfigError, load_config
+from fcp_gait_ros.core.options import OptionError, parse_param_overrides
 from fcp_gait_ros.ros.common import StopFlag, fail, init_context, split_ros_args
 from fcp_gait_ros.ros.topics import NAMESPACE, READY, graph_spec
 
@@ -92,7 +95,6 @@ def _format(graph, spec_names) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    import argparse
     argv = list(sys.argv[1:] if argv is None else argv)
     own, ros_args = split_ros_args(argv)
     parser = argparse.ArgumentParser(prog=PROG, description="Check that a running FCP graph is decentralised.")
@@ -106,8 +108,6 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(own)
     segments = args.segments
     if segments is None:
-        from fcp_gait_ros.core.config import ConfigError, load_config
-        from fcp_gait_ros.core.options import OptionError, parse_param_overrides
         try:
             cfg = load_config(None, parse_param_overrides(args.param), args.params)
         except (ConfigError, OptionError) as exc:
@@ -117,7 +117,7 @@ def main(argv: list[str] | None = None) -> int:
         return fail(PROG, "--segments must be >= 1")
     stop = StopFlag().install()
     context = init_context([PROG] + ros_args)
-    import rclpy
+    import rclpy  # after the arguments are checked: a usage error needs no ROS
     node = rclpy.create_node("fcp_graph_check", context=context, start_parameter_services=False)
     try:
         # discovery is gradual: wait until the graph is complete and has not changed for 1 s

@@ -38,6 +38,7 @@ have been.
 """
 from __future__ import annotations
 
+import argparse
 import bisect
 import json
 import math
@@ -45,8 +46,12 @@ import sys
 import time
 
 from fcp_gait_ros.core.config import ConfigError
+from fcp_gait_ros.core.faults import FaultPlan
+from fcp_gait_ros.core.frames import Side
 from fcp_gait_ros.core.messages import Command
 from fcp_gait_ros.core.operator_logic import Operator, Rejected, TwistInput, parse_input, twist_text
+from fcp_gait_ros.core.options import resolve_scenario
+from fcp_gait_ros.core.scenario import ScenarioError
 from fcp_gait_ros.ros import cdr
 from fcp_gait_ros.ros.common import (
     ReadyReporter,
@@ -98,6 +103,8 @@ def _input_text(item) -> str:
 class OperatorNode:
     def __init__(self, context=None, cli_args: list[str] | None = None, status_period_s: float = 1.0,
                  restore: bool = False, scenario=None):
+        # rclpy and the message classes load with the node, not with the module (its
+        # helpers, command_word etc., are used without ROS)
         from geometry_msgs.msg import Twist
         from rclpy.node import Node
         from rosgraph_msgs.msg import Clock
@@ -129,8 +136,6 @@ class OperatorNode:
             self.sub_restore = node.create_subscription(String, OPERATOR_COMMAND, self._on_restore, latched_qos())
         readers = 2
         if scenario is not None:                  # a first leg lost from the start reads nothing
-            from fcp_gait_ros.core.faults import FaultPlan
-            from fcp_gait_ros.core.frames import Side
             plan = FaultPlan.from_scenario(self.cfg, scenario)
             readers = sum(1 for side in Side if not ((o := plan.leg_outage(1, side, 0)) and o.for_good))
         self.ready = ReadyReporter(node, [(self.pub_steering, readers)], [(self.sub_clock, 1)],
@@ -324,7 +329,6 @@ class OperatorNode:
 
 
 def main(argv: list[str] | None = None) -> int:
-    import argparse
     argv = list(sys.argv[1:] if argv is None else argv)
     own, ros_args = split_ros_args(argv)
     parser = argparse.ArgumentParser(prog=PROG, description="The operator node of the FCP graph.")
@@ -335,8 +339,6 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(own)
     scenario = None
     if args.scenario is not None:
-        from fcp_gait_ros.core.options import resolve_scenario
-        from fcp_gait_ros.core.scenario import ScenarioError
         try:
             scenario = resolve_scenario(args.scenario)
         except ScenarioError as exc:

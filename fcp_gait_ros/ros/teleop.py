@@ -13,11 +13,14 @@ exit; without a terminal on stdin it reads one word per line instead.
 """
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import select
 import sys
+import termios
 import time
+import tty as ttymod
 
 from fcp_gait_ros.core.allocation import COMMAND_WORDS
 from fcp_gait_ros.core.operator_logic import Rejected, parse_twist_text
@@ -53,7 +56,7 @@ def _valid(word: str) -> bool:
 
 class _Teleop:
     def __init__(self, context):
-        import rclpy
+        import rclpy  # rclpy loads with the node, not with the module (key_to_word etc. need no ROS)
         from std_msgs.msg import String
         self.node = context_node = rclpy.create_node("fcp_teleop", context=context,
                                                      start_parameter_services=False)
@@ -150,8 +153,6 @@ def _interactive(timeout: float, ros_args) -> int:
         print(f"{PROG}: {HELP}" if tty else f"{PROG}: reading one word per line from stdin "
               f"({', '.join(COMMAND_WORDS)}; 'q' quits)", flush=True)
         if tty:
-            import termios
-            import tty as ttymod
             fd = sys.stdin.fileno()
             saved = termios.tcgetattr(fd)
             ttymod.setcbreak(fd)
@@ -206,7 +207,6 @@ def _interactive(timeout: float, ros_args) -> int:
         return 0
     finally:
         if saved is not None:
-            import termios
             termios.tcsetattr(sys.stdin.fileno(), termios.TCSADRAIN, saved)
             print()
         if tele is not None:
@@ -216,7 +216,6 @@ def _interactive(timeout: float, ros_args) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    import argparse
     argv = list(sys.argv[1:] if argv is None else argv)
     own, ros_args = split_ros_args(argv)
     parser = argparse.ArgumentParser(prog=PROG, description="Send teleop commands to the FCP operator.",
