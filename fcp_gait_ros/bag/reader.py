@@ -507,7 +507,7 @@ def recover(src: str | os.PathLike, dst: str | os.PathLike, *, overwrite: bool =
                            flush_interval=None, overwrite=overwrite, metadata_name=None)
         try:
             for name, data in reader.metadata().items():
-                writer._add_metadata_raw(name, data)
+                writer.add_metadata(name, data, verbatim=True)
             for name, media, _size in reader.attachments():
                 writer.add_attachment(_Att(name, reader.attachment(name), media))
             ids: dict[int, int] = {}
@@ -532,5 +532,6 @@ def recover(src: str | os.PathLike, dst: str | os.PathLike, *, overwrite: bool =
             except BagError:
                 pass
             raise
-        return RecoverReport(src, dst, count, writer.chunk_count, reader.complete,
-                             list(reader.warnings))
+    with BagReader(dst) as out:
+        chunks = len(out.summary.chunk_indexes)
+    return RecoverReport(src, dst, count, chunks, reader.complete, list(reader.warnings))
