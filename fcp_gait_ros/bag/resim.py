@@ -2,35 +2,16 @@
 
     fcp-bag resim BAG.mcap [--layout direct] [--quiet] [--json FILE]
 
-Everything comes from the bag (:class:`~fcp_gait_ros.bag.recorded.RecordedRun`), nothing
-from the files on disk:
-
-* the parameters (the full set the nodes ran with) and the scenario (terrain, as run) from
-  the ``fcp_gait_ros`` metadata record (or the attached scenario file), the tick count
-  from ``ticks`` (or the recorded run summary);
-* the operator commands from ``/fcp/steering``: every change of ``sequence`` at tick k
-  gives (k, command) -- falling back to the ``/fcp/teleop`` words (``word@TICK``) and
-  ``/cmd_vel``;
-
-then runs it in the direct layout (``sim.run.run_scenario``, no ROS) and compares:
-
-* the trunk poses of every recorded ``/fcp/trunk_poses`` message (every
-  ``sim.pose_publish_period_ticks`` ticks) with the re-simulated ones at the same tick:
-  exact float64 equality;
-* the re-simulated ``trajectory_sha256`` (every trunk pose of every tick) with the
-  recorded run's (``fcp_gait_ros.result`` metadata, or the simulator's final status);
-* the steering of every tick with the recorded ``/fcp/steering`` (a difference there means
-  the schedule was not reproduced).
-
-Prints ``EQUAL`` or ``DIFFERENT`` (first differing tick, max deviation) on stdout, progress
-on stderr; exit code 0 equal, 1 different, 2 the bag cannot be re-simulated (what is
-missing is named).
+Everything comes from the bag (:class:`~fcp_gait_ros.bag.recorded.RecordedRun`: parameters,
+scenario, tick count, the commands of ``/fcp/steering`` or the teleop input), nothing from
+the files on disk; the run is ``sim.run.run_scenario`` in the direct layout, compared with
+the recorded ``/fcp/trunk_poses`` (exact float64 equality), ``trajectory_sha256`` and
+steering (docs/bags.md, "Re-simulation").  Prints ``EQUAL`` or ``DIFFERENT`` on stdout,
+progress on stderr; exit code 0 equal, 1 different, 2 the bag cannot be re-simulated.
 """
 from __future__ import annotations
 
-import ctypes
 import json
-import os
 import sys
 from pathlib import Path
 
@@ -44,7 +25,7 @@ from fcp_gait_ros.sim.progress import Progress
 
 __all__ = ["add_arguments", "run", "resimulate"]
 
-EXIT_EQUAL, EXIT_DIFFERENT, EXIT_CANNOT = 0, 1, 2
+EXIT_EQUAL, EXIT_DIFFERENT = 0, 1        # (2: ResimError.exit_code)
 
 
 def add_arguments(parser) -> None:
@@ -59,29 +40,6 @@ def add_arguments(parser) -> None:
 def _steering_tuple(s):
     return (int(s.command), int(s.allocation), float(s.propulsion_distance_left).hex(),
             float(s.propulsion_distance_right).hex(), int(s.sequence))
-
-
-def _import_pybullet_quietly() -> None:
-    """Import pybullet with its banner ("pybullet build time: ...", printed by the C
-    library on stdout) sent to stderr: stdout carries only the verdict."""
-    if "pybullet" in sys.modules:
-        return
-    try:
-        sys.stdout.flush()
-        saved = os.dup(1)
-    except (OSError, ValueError, AttributeError):
-        import pybullet  # noqa: F401
-        return
-    try:
-        os.dup2(2, 1)
-        import pybullet  # noqa: F401
-        try:
-            ctypes.CDLL(None).fflush(None)
-        except (OSError, AttributeError):
-            pass
-    finally:
-        os.dup2(saved, 1)
-        os.close(saved)
 
 
 def resimulate(path, *, progress_stream=None, log=None) -> dict:
@@ -134,7 +92,6 @@ def resimulate(path, *, progress_stream=None, log=None) -> dict:
         f"{spec.scenario_source}), {ticks} ticks ({ticks * dt:.2f} s sim), parameters from the "
         f"bag, commands from {sched.source}: {sched.words()}")
 
-    _import_pybullet_quietly()
     from fcp_gait_ros.sim.run import run_scenario  # imports pybullet: only when re-simulating
     wanted = {k for k in recorded_poses if 0 <= k < ticks}
     got: dict[int, np.ndarray] = {}
@@ -157,43 +114,34 @@ def resimulate(path, *, progress_stream=None, log=None) -> dict:
                          hooks=[spy], progress=progress)
     wall, resim_summary = resim.wall_time_s, resim.summary
 
-    # trunk poses, tick by tick
-    differing, first, max_pos, max_quat = [], None, 0.0, 0.0
-    for k in sorted(wanted):
-        a, b = recorded_poses[k], got[k]
-        if a.shape != b.shape:
-            differing.append(k)
-            first = k if first is None else first
-            max_pos = max_quat = float("inf")
-            continue
-        if not np.array_equal(a, b):
-            differing.append(k)
-            first = k if first is None else first
-            d = np.abs(a - b)
-            max_pos = max(max_pos, float(np.nanmax(d[:, :3])))
-            max_quat = max(max_quat, float(np.nanmax(d[:, 3:])))
-    poses_equal = not differing
+    # trunk poses, tick by tick (another shape: an infinite deviation)
+    differing = [k for k in sorted(wanted) if recorded_poses[k].shape != got[k].shape
+                 or not np.array_equal(recorded_poses[k], got[k])]
+    first, max_pos, max_quat = (differing or [None])[0], 0.0, 0.0
+    for k in differing:
+        d = np.abs(recorded_poses[k] - got[k]) if recorded_poses[k].shape == got[k].shape \
+            else np.full((1, 7), np.inf)
+        max_pos, max_quat = max(max_pos, float(np.nanmax(d[:, :3]))), max(max_quat, float(np.nanmax(d[:, 3:])))
     # steering, tick by tick
     steer_diff = [k for k in sorted(sched.steering)
                   if k < ticks and (k not in steering or
                                     _steering_tuple(steering[k]) != _steering_tuple(sched.steering[k]))]
     hash_equal = None if not recorded_hash else recorded_hash == resim_summary["trajectory_sha256"]
-    equal = poses_equal and hash_equal is not False
+    equal = not differing and hash_equal is not False
     machine = {}
     if not equal and spec.metadata.get("trajectory_environment"):
         try:
             machine = environment_differences(json.loads(spec.metadata["trajectory_environment"]))
         except (ValueError, AttributeError):
             notes.append("the bag's trajectory_environment metadata is not readable JSON")
-    out = {
+    return {
         "bag": str(path), "equal": equal, "scenario": scenario.name,
         "terrain": scenario.terrain.type, "ticks": ticks, "layout": "direct",
         "commands": sched.words(), "commands_source": sched.source,
         "pose_samples": len(wanted), "pose_samples_differing": len(differing),
         "first_differing_tick": first,
         "first_differing_time_s": None if first is None else round(first * dt, 6),
-        "max_position_deviation_m": max_pos if differing else 0.0,
-        "max_orientation_deviation": max_quat if differing else 0.0,
+        "max_position_deviation_m": max_pos, "max_orientation_deviation": max_quat,
         "trajectory_sha256": resim_summary["trajectory_sha256"],
         "recorded_trajectory_sha256": recorded_hash,
         "trajectory_sha256_source": result.get("source") if recorded_hash else None,
@@ -206,7 +154,6 @@ def resimulate(path, *, progress_stream=None, log=None) -> dict:
         "resim_summary": {k: resim_summary[k] for k in ("forward_m", "lateral_m",
                                                          "heading_change_deg", "fallen")},
     }
-    return out
 
 
 def _format(r: dict) -> list[str]:
@@ -267,10 +214,8 @@ def run(args) -> int:
             print(f"fcp-bag resim: {text}", file=err, flush=True)
     try:
         result = resimulate(args.bag, progress_stream=None if args.quiet else err, log=log)
-    except ResimError:
-        raise
     except BagError as exc:             # unreadable bag: not "DIFFERENT" (exit 1)
-        raise ResimError(str(exc)) from None
+        raise exc if isinstance(exc, ResimError) else ResimError(str(exc)) from None
     for line in _format(result):
         print(line, flush=True)
     if args.json:

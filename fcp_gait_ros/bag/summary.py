@@ -1,34 +1,21 @@
 """The run summary of a recorded run, computed from the messages in the bag (``fcp-bag info``).
 
-:func:`compute_summary` computes, from the bag's :class:`~fcp_gait_ros.bag.recorded.RecordedRun`:
-
-* the head trunk's pose of every tick from ``/fcp/leg_L1/state`` (``trunk_position`` and
-  ``trunk_orientation``: the same values the simulator's metrics use), else from
-  ``/fcp/trunk_poses`` (every ``sim.pose_publish_period_ticks`` ticks): distance along the
-  initial heading, lateral offset, heading change (unwrapped tick by tick, as
-  ``metrics.RunMetrics``);
-* falls from ``/fcp/trunk_poses`` (every trunk): a trunk upside down (its z axis below the
-  horizon, as the simulator's ``rolled_over``), or a trunk's lowest corner within
-  :data:`GROUND_TOUCH_M` of the terrain under it (the terrain and trunk size from the
-  bag's scenario and parameters) -- an estimate, the simulator itself checks contacts;
-* steps per leg: landings (mode 3 -> 4) in each leg's ``/fcp/leg_XX/command`` modes, as
-  ``metrics.RunMetrics`` counts them;
-* duration: the ``/clock`` ticks; the commands from ``/fcp/steering`` (the run's schedule);
-* wall time and RTF when the bag knows them (``fcp_gait_ros.result``: the simulator's
-  summary, or the recorder's wall time between the first and the last ``/clock``);
-
-and, when the bag holds the simulator's own summary, says whether the figures agree.
-:func:`run_summary` formats it as the lines of the "Run summary" section of ``info``.
-No rclpy, no pybullet.
+:func:`compute_summary` derives, from the bag's :class:`~fcp_gait_ros.bag.recorded.RecordedRun`,
+the head trunk's distance, lateral offset and heading change, falls (a trunk upside down, or
+a trunk corner within :data:`GROUND_TOUCH_M` of the terrain: an estimate, the simulator
+checks contacts), the steps per leg (landings, mode 3 -> 4), the duration, the commands and
+the wall time; :func:`run_summary` formats it, saying where the simulator's own summary in
+the bag agrees (docs/bags.md, "The run summary of fcp-bag info").  No rclpy, no pybullet.
 """
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
 
 from fcp_gait_ros.bag.recorded import TRUNK_POSES, RecordedRun
-from fcp_gait_ros.core.pose import wrap_angle, yaw_of
+from fcp_gait_ros.core.pose import quat_to_matrix, wrap_angle, yaw_of
 from fcp_gait_ros.sim.terrain import height_at, heightfield_grid
 
 __all__ = ["compute_summary", "run_summary", "GROUND_TOUCH_M"]
@@ -51,58 +38,36 @@ def _head_path(run: RecordedRun) -> tuple[np.ndarray | None, str]:
 
 def _falls(poses: dict[int, np.ndarray], cfg, scenario, dt: float) -> dict:
     """Upside-down trunks and the smallest trunk-ground clearance over the samples."""
-    out: dict = {"samples": len(poses), "fallen": False, "reason": None,
-                 "min_clearance_m": None}
-    if not poses:
-        return out
+    out: dict = {"samples": len(poses), "fallen": False, "reason": None, "min_clearance_m": None}
     ticks = sorted(poses)
     arr = np.stack([poses[k] for k in ticks])            # S x N x 7
-    x, y, z, w = (arr[..., 3 + i] for i in range(4))
-    r22 = 1 - 2 * (x * x + y * y)
     if not np.all(np.isfinite(arr)):
         s = int(np.nonzero(~np.all(np.isfinite(arr), axis=(1, 2)))[0][0])
-        out.update(fallen=True, reason=f"non-finite trunk pose at t={ticks[s] * dt:.2f} s")
-        return out
-    upside = r22 < 0
-    first_up = int(np.argmax(upside.any(axis=1))) if upside.any() else None
-    first_touch, clearance = None, None
+        return {**out, "fallen": True, "reason": f"non-finite trunk pose at t={ticks[s] * dt:.2f} s"}
+    R = np.array([[quat_to_matrix(q) for q in sample] for sample in arr[..., 3:]])  # S x N x 3 x 3
+    events = []
+    upside = R[..., 2, 2] < 0                            # the trunk's z axis below the horizon
+    if upside.any():
+        s = int(np.argmax(upside.any(axis=1)))
+        events.append((s, f"trunk {int(np.argmax(upside[s])) + 1} upside down at t={ticks[s] * dt:.2f} s"))
     if cfg is not None:
         t = cfg.robot.trunk
-        half = np.array([t.depth_m, t.width_m, t.height_m]) / 2.0
-        corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * half
-        # rotation matrices of every trunk of every sample
-        R = np.empty(arr.shape[:2] + (3, 3))
-        R[..., 0, 0] = 1 - 2 * (y * y + z * z)
-        R[..., 0, 1] = 2 * (x * y - z * w)
-        R[..., 0, 2] = 2 * (x * z + y * w)
-        R[..., 1, 0] = 2 * (x * y + z * w)
-        R[..., 1, 1] = 1 - 2 * (x * x + z * z)
-        R[..., 1, 2] = 2 * (y * z - x * w)
-        R[..., 2, 0] = 2 * (x * z - y * w)
-        R[..., 2, 1] = 2 * (y * z + x * w)
-        R[..., 2, 2] = r22
+        corners = np.array(list(itertools.product((-1, 1), repeat=3))) * \
+            np.array([t.depth_m, t.width_m, t.height_m]) / 2.0
         world = np.einsum("snij,cj->snci", R, corners) + arr[..., None, :3]   # S x N x 8 x 3
         ground = np.zeros(world.shape[:3])
         terrain = getattr(scenario, "terrain", None)
         if terrain is not None and terrain.type != "flat":
             grid = heightfield_grid(terrain) if terrain.type == "heightfield" else None
-            flat_xy = world[..., :2].reshape(-1, 2)
-            ground = np.array([height_at(terrain, float(a), float(b), grid) for a, b in flat_xy]
-                              ).reshape(world.shape[:3])
+            ground = np.array([height_at(terrain, float(a), float(b), grid)
+                               for a, b in world[..., :2].reshape(-1, 2)]).reshape(world.shape[:3])
         gap = (world[..., 2] - ground).min(axis=2)                              # S x N
-        clearance = float(gap.min())
+        out["min_clearance_m"] = float(gap.min())
         touched = gap < GROUND_TOUCH_M
         if touched.any():
-            first_touch = int(np.argmax(touched.any(axis=1)))
-        out["min_clearance_m"] = clearance
-    events = []
-    if first_up is not None:
-        seg = int(np.argmax(upside[first_up])) + 1
-        events.append((first_up, f"trunk {seg} upside down at t={ticks[first_up] * dt:.2f} s"))
-    if first_touch is not None:
-        seg = int(np.argmax(gap[first_touch] < GROUND_TOUCH_M)) + 1
-        events.append((first_touch, f"trunk{seg} within {GROUND_TOUCH_M * 1000:.0f} mm of the "
-                                    f"ground at t={ticks[first_touch] * dt:.2f} s"))
+            s = int(np.argmax(touched.any(axis=1)))
+            events.append((s, f"trunk{int(np.argmax(touched[s])) + 1} within {GROUND_TOUCH_M * 1000:.0f} "
+                              f"mm of the ground at t={ticks[s] * dt:.2f} s"))
     if events:
         out.update(fallen=True, reason=min(events)[1])
     return out
