@@ -1,30 +1,17 @@
 """One recorded run, decoded from a bag: :class:`RecordedRun`, what ``fcp-bag info`` (the run
 summary), ``fcp-bag resim`` and ``fcp-report BAG.mcap`` know of a run.
 
-:meth:`RecordedRun.read` reads the bag once and keeps, from the bag alone (never from the
-files on disk):
-
-* ``metadata``: the ``fcp_gait_ros`` record the launcher writes at open
-  (:mod:`fcp_gait_ros.bag.runmeta`), and ``result``: the run's result -- the
-  ``fcp_gait_ros.result`` record the recorder writes at close (the simulator's summary,
-  the wall time between the first and the last ``/clock``), else the last
-  ``/fcp/simulator/status`` that carries a trajectory hash;
-* ``cfg``: the full parameter set the nodes ran with (``parameters``); ``scenario``: the
-  scenario as run (``scenario_resolved``, else the attached scenario file with the
-  recorded seed).  Where one is missing or invalid, ``problems`` says why and
-  :meth:`~RecordedRun.spec` raises it as :class:`ResimError`;
-* ``modes``: leg name -> tick -> mode of ``/fcp/leg_XX/command``; ``states``: leg name ->
-  tick -> :class:`~fcp_gait_ros.core.messages.LegState` of the first legs
-  (``/fcp/leg_L1/state``, ``/fcp/leg_R1/state``; one leg of every segment when the bag has
-  no ``/fcp/trunk_poses``);
-* ``trunk_poses``: tick -> N x 7 (x y z qx qy qz qw) of every ``/fcp/trunk_poses`` message;
-* ``steering``: tick -> SteeringCommand of ``/fcp/steering``; ``inputs``: the teleop words
-  of ``/fcp/teleop`` and the ``/cmd_vel`` twists, in log-time order.
-
+:meth:`RecordedRun.read` reads the bag once and keeps, from the bag alone: the run metadata
+(:mod:`fcp_gait_ros.bag.runmeta`) and the result (the ``fcp_gait_ros.result`` record, else
+the last ``/fcp/simulator/status`` with a trajectory hash); the configuration and scenario
+as run (``problems`` says why one is missing; :meth:`~RecordedRun.spec` raises it as
+:class:`ResimError`); the modes of every leg (leg name -> tick -> mode), the
+:class:`~fcp_gait_ros.core.messages.LegState` of the first legs (of one leg of every segment
+without ``/fcp/trunk_poses``), the trunk poses (tick -> N x 7: x y z qx qy qz qw), the
+steering (tick -> SteeringCommand) and the operator inputs (``/fcp/teleop``, ``/cmd_vel``).
 :meth:`~RecordedRun.schedule` turns the steering (else the inputs) back into the schedule
-of a direct run.  The project's own messages are decoded by :mod:`fcp_gait_ros.ros.cdr`
-(float64 bit for bit), the standard ones (String, PoseArray, Twist) by ``rosbags``'
-typestore of ROS 2 Jazzy.  No rclpy, no pybullet.
+of a direct run.  The project's messages are decoded by :mod:`fcp_gait_ros.ros.cdr`, the
+standard ones by ``rosbags``' typestore (float64 bit for bit).  No rclpy, no pybullet.
 """
 from __future__ import annotations
 
@@ -155,7 +142,10 @@ class RecordedRun:
             scenario, scenario_source = _scenario(bag, meta, path)
         except ResimError as err:
             problems["scenario"] = err
-        dt = cfg.sim.control_dt_s if cfg is not None else _float(meta.get("control_dt_s"), None)
+        try:
+            dt = cfg.sim.control_dt_s if cfg is not None else float(meta["control_dt_s"])
+        except (KeyError, ValueError):
+            dt = None
         run = cls(path=path, metadata=dict(meta), result={}, cfg=cfg, scenario=scenario,
                   scenario_source=scenario_source, problems=problems, control_dt_s=dt,
                   topics=bag.topics(), warnings=list(bag.warnings),
@@ -247,29 +237,24 @@ class RecordedRun:
         items, notes, sources = [], [], []
         approx = 0
         for i, (log_time, topic, value) in enumerate(self.inputs):
-            plain_tick = 0 if log_time <= 0 else log_time // dt_ns + 1
-            if topic == TELEOP:
-                text = value.strip()
-                word, at, tick_text = text.partition("@")
-                try:
-                    command = parse_command(word)
-                except ValueError:
+            tick = 0 if log_time <= 0 else log_time // dt_ns + 1   # a live input: after its /clock
+            text = value.strip() if topic == TELEOP else ""
+            word, at, tick_text = text.partition("@")
+            try:
+                command = parse_command(word) if topic == TELEOP else \
+                    twist_to_command(value[0], value[1], cfg.operator.twist_deadband)
+            except ValueError:
+                if topic == TELEOP:
                     notes.append(f"ignored teleop input {text!r} (not a command)")
-                    continue
-                if at:
-                    try:
-                        tick = int(tick_text)
-                    except ValueError:
-                        notes.append(f"ignored teleop input {text!r} (bad tick)")
-                        continue
-                else:
-                    tick, approx = plain_tick, approx + (plain_tick > 0)
-            else:
+                continue
+            if at:
                 try:
-                    command = twist_to_command(value[0], value[1], cfg.operator.twist_deadband)
+                    tick = int(tick_text)
                 except ValueError:
+                    notes.append(f"ignored teleop input {text!r} (bad tick)")
                     continue
-                tick, approx = plain_tick, approx + (plain_tick > 0)
+            else:
+                approx += tick > 0
             if topic not in sources:
                 sources.append(topic)
             items.append((tick, i, command))
@@ -280,13 +265,6 @@ class RecordedRun:
                          "them by a tick)")
         return RecordedSchedule([(t, c) for t, _, c in items], " + ".join(sources) or "none", {},
                                 notes)
-
-
-def _float(text, default: float | None) -> float | None:
-    try:
-        return float(text)
-    except (TypeError, ValueError):
-        return default
 
 
 def _parameters(meta: dict, path) -> Any:
@@ -344,21 +322,15 @@ def _result(record: dict | None, statuses: list) -> dict:
     Keys (when known): ``trajectory_sha256``, ``ticks``, ``summary`` (dict),
     ``clock_wall_time_s``, ``clock_messages``, ``source``, ``status``."""
     out: dict = {}
-    if record:
-        out["source"] = f"metadata '{RESULT_METADATA}'"
+    for key, kind in (("summary", json.loads), ("trajectory_sha256", str), ("ticks", int),
+                      ("clock_messages", int), ("clock_wall_time_s", float)):
         try:
-            if record.get("summary"):
-                out["summary"] = json.loads(record["summary"])
+            if (record or {}).get(key):
+                out[key] = kind(record[key])
         except ValueError:
             pass
-        if record.get("trajectory_sha256"):
-            out["trajectory_sha256"] = record["trajectory_sha256"]
-        for key, kind in (("ticks", int), ("clock_messages", int), ("clock_wall_time_s", float)):
-            if record.get(key):
-                try:
-                    out[key] = kind(record[key])
-                except ValueError:
-                    pass
+    if record:
+        out["source"] = f"metadata '{RESULT_METADATA}'"
     if "trajectory_sha256" in out and "ticks" in out:
         return out
     last = None
@@ -371,8 +343,7 @@ def _result(record: dict | None, statuses: list) -> dict:
             last = st
     if last:
         if last.get("trajectory_sha256") and "trajectory_sha256" not in out:
-            out["trajectory_sha256"] = last["trajectory_sha256"]
-            out["source"] = STATUS
+            out["trajectory_sha256"], out["source"] = last["trajectory_sha256"], STATUS
         if "ticks" not in out and last.get("state") == "finished" and last.get("tick"):
             out["ticks"] = int(last["tick"])
         out.setdefault("status", last)
