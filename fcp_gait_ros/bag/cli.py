@@ -1,17 +1,8 @@
-"""``fcp-bag``: record, play, inspect and recover ros2 MCAP bags (docs/bags.md).
-
-    fcp-bag record OUT.mcap [--topics T ... | --regex RE] [--exclude RE] [--clock sim|wall]
-                            [--scenario FILE] [--meta KEY=VALUE ...] [--attach FILE ...]
-                            [--summary-file FILE]
-    fcp-bag play BAG.mcap [--rate R] [--start S] [--duration S] [--topics T ...] [--loop]
-    fcp-bag info BAG.mcap [--verify]
-    fcp-bag recover BAG.mcap [-o OUT.mcap]
-    fcp-bag resim BAG.mcap [--layout direct]
+"""``fcp-bag record|play|info|recover|resim``: ros2 MCAP bags (docs/bags.md; ``--help``).
 
 Errors are one line on stderr (``fcp-bag: error: ...``), exit code 1 (2 for command-line
-usage errors, 2 for a bag ``resim`` cannot use); no traceback (``FCP_BAG_DEBUG=1`` shows
-it).  Arguments after ``--ros-args`` go to rclpy.  ``resim`` is :mod:`~fcp_gait_ros.bag.resim`;
-the "Run summary" section of ``info`` is :func:`fcp_gait_ros.bag.summary.run_summary`.
+usage errors and for a bag ``resim`` cannot use); no traceback (``FCP_BAG_DEBUG=1`` shows
+it).  Arguments after ``--ros-args`` go to rclpy.
 """
 from __future__ import annotations
 
@@ -21,7 +12,7 @@ import os
 import signal
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 
 from fcp_gait_ros.bag import resim
@@ -35,21 +26,22 @@ __all__ = ["main", "format_info"]
 _PROG = "fcp-bag"
 
 
-def _err(text: str) -> None:
-    print(f"{_PROG}: error: {' '.join(str(text).split())}", file=sys.stderr)
+def _err(text: str, kind: str = "error") -> None:
+    print(f"{_PROG}: {kind}: {' '.join(str(text).split())}", file=sys.stderr)
 
 
 def _warn(text: str) -> None:
-    print(f"{_PROG}: warning: {' '.join(str(text).split())}", file=sys.stderr)
+    _err(text, "warning")
 
 
 # -- info -------------------------------------------------------------------------------
 def _size(n: float) -> str:
-    for unit in ("B", "KiB", "MiB", "GiB"):
-        if n < 1024 or unit == "GiB":
-            return f"{n:.1f} {unit}" if unit != "B" else f"{int(n)} B"
+    if n < 1024:
+        return f"{int(n)} B"
+    for unit in ("KiB", "MiB", "GiB"):
         n /= 1024
-    return f"{n:.1f} GiB"
+        if n < 1024 or unit == "GiB":
+            return f"{n:.1f} {unit}"
 
 
 def _time(ns: int, sim: bool) -> str:
@@ -161,9 +153,12 @@ def _init_ros(ros_args: list[str]):
 
 
 class _StopFlag:
+    """SIGINT/SIGTERM handler: sets ``stopped`` and calls the callbacks (Player.stop)."""
+
     def __init__(self):
-        self.stopped = False
-        self.callbacks: list[Callable[[], None]] = []
+        self.stopped, self.callbacks = False, []
+        signal.signal(signal.SIGINT, self)
+        signal.signal(signal.SIGTERM, self)
 
     def __call__(self, signum, frame):
         self.stopped = True
@@ -171,23 +166,11 @@ class _StopFlag:
             cb()
 
 
-def _install_stop(flag: _StopFlag) -> None:
-    signal.signal(signal.SIGINT, flag)
-    signal.signal(signal.SIGTERM, flag)
-
-
-def _parse_meta(items: Sequence[str]) -> dict[str, str]:
-    out = {}
-    for item in items or ():
-        if "=" not in item:
-            raise BagError(f"--meta expects KEY=VALUE, got {item!r}")
-        k, v = item.split("=", 1)
-        out[k.strip()] = v
-    return out
-
-
 def _cmd_record(args, ros_args) -> int:
-    metadata = _parse_meta(args.meta)
+    bad = [item for item in args.meta or () if "=" not in item]
+    if bad:
+        raise BagError(f"--meta expects KEY=VALUE, got {bad[0]!r}")
+    metadata = {k.strip(): v for k, _, v in (item.partition("=") for item in args.meta or ())}
     attachments = [Attachment.from_file(p) for p in args.attach or ()]
     if args.scenario:
         scen = Path(args.scenario)
@@ -200,7 +183,7 @@ def _cmd_record(args, ros_args) -> int:
             metadata.setdefault("parameters", params.read_text(encoding="utf-8"))
         except OSError as err:
             raise BagError(f"cannot read parameter file {params}: {err.strerror}") from None
-    topics = args.topics if args.topics else (args.regex if args.regex else None)
+    topics = args.topics or args.regex or None
     if args.nice:
         # a lower CPU priority: the recorder drains its DDS queues when the graph's
         # lockstep critical path leaves a core idle, instead of competing with it
@@ -209,7 +192,6 @@ def _cmd_record(args, ros_args) -> int:
         except OSError as err:
             _warn(f"--nice {args.nice}: {err.strerror}")
     flag = _StopFlag()
-    _install_stop(flag)
     rclpy = _init_ros(ros_args)
     from fcp_gait_ros.bag.recorder import Recorder  # an rclpy node (see _init_ros)
     recorder = None
@@ -231,25 +213,20 @@ def _cmd_record(args, ros_args) -> int:
             executor.spin_once(timeout_sec=0.1)
     finally:
         if recorder is not None:
-            recorder.close()
-            n, k = recorder.message_count, len(recorder.topics_recorded)
-            error = recorder.error
-            recorder.destroy_node()
-        else:
-            error = None
+            recorder.destroy_node()                 # (closes the bag)
         if rclpy.ok():
             rclpy.shutdown()
-    if error is not None:
-        _err(error)
+    if recorder.error is not None:
+        _err(recorder.error)
         return 1
-    print(f"{_PROG}: wrote {n} messages on {k} topics to {args.output}", file=sys.stderr)
+    print(f"{_PROG}: wrote {recorder.message_count} messages on {len(recorder.topics_recorded)} "
+          f"topics to {args.output}", file=sys.stderr)
     return 0
 
 
 def _cmd_play(args, ros_args) -> int:
     reader = BagReader(args.bag)
     flag = _StopFlag()
-    _install_stop(flag)
     rclpy = _init_ros(ros_args)
     from fcp_gait_ros.bag.player import Player  # rclpy (see _init_ros)
     node = rclpy.create_node(args.node_name)
@@ -292,15 +269,13 @@ def _cmd_play(args, ros_args) -> int:
 
 # -- parser -----------------------------------------------------------------------------
 def _float_pos(text: str) -> float:
-    v = float(text)
-    if v <= 0:
+    if (v := float(text)) <= 0:
         raise argparse.ArgumentTypeError(f"must be > 0: {text}")
     return v
 
 
 def _float_nonneg(text: str) -> float:
-    v = float(text)
-    if v < 0:
+    if (v := float(text)) < 0:
         raise argparse.ArgumentTypeError(f"must be >= 0: {text}")
     return v
 
@@ -328,7 +303,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="run summary JSON to store in the bag at the end (fcp-launch passes "
                         "the run folder's summary.json)")
     p.add_argument("--duration", type=_float_pos, metavar="S", help="stop after S wall seconds")
-    p.add_argument("--chunk-size", type=int, default=None, metavar="BYTES",
+    p.add_argument("--chunk-size", type=int, default=DEFAULT_CHUNK_SIZE, metavar="BYTES",
                    help="uncompressed chunk size (default 1 MiB)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing file")
     p.add_argument("--nice", type=int, default=0, metavar="N",
@@ -372,16 +347,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         argv, ros_args = argv[:i], argv[i:]
     try:
         args = build_parser().parse_args(argv)
-        if args.command == "record":
-            args.chunk_size = args.chunk_size or DEFAULT_CHUNK_SIZE
-            return _cmd_record(args, ros_args)
-        if args.command == "play":
-            return _cmd_play(args, ros_args)
-        if args.command == "info":
-            return _cmd_info(args)
-        if args.command == "recover":
-            return _cmd_recover(args)
-        return resim.run(args)
+        if args.command in ("record", "play"):
+            return (_cmd_record if args.command == "record" else _cmd_play)(args, ros_args)
+        return {"info": _cmd_info, "recover": _cmd_recover, "resim": resim.run}[args.command](args)
     except BagError as err:
         _err(err)
         return err.exit_code
