@@ -1,29 +1,16 @@
 """Message definitions and type hashes of installed ROS 2 interfaces, as rosbag2 Jazzy writes them.
 
-``message_definition("geometry_msgs/msg/PoseStamped")`` returns the text rosbag2 stores as
-the ``ros2msg`` schema of a topic of that type: a port of rosbag2_cpp's
-``LocalMessageDefinitionSource::get_full_text`` (rosbag2 ``jazzy`` branch,
-``rosbag2_cpp/src/rosbag2_cpp/message_definitions/local_message_definition_source.cpp``):
-
-* the root type's installed ``.msg`` file, byte for byte (comments and trailing newline kept);
-* then, for each dependency in ``std::set`` order (sorted names) and depth-first, each type
-  once: ``"\\n"``, a line of exactly 80 ``=``, a line ``MSG: pkg/Type``, and that type's
-  ``.msg`` text.  Dependencies are found with rosbag2's own regular expression (the first
-  word of every line that is not a primitive type; a name without ``/`` gets the package of
-  the file it is in), so ``builtin_interfaces/Time`` is included like any other;
-* if any ``.msg`` file of the tree is missing, rosbag2 falls back to the ``.idl`` files
-  (encoding ``ros2idl``, sections ``IDL: pkg/msg/Type``); so does this module.
-
-The installed files are found the way ament_index does it (``<prefix>/share/<pkg>/msg/``
-for each prefix of ``AMENT_PREFIX_PATH``), and also without that variable, which the pip
-wheels of ROS 2 do not set: the interpreter's prefix (the venv the wheels install into)
-and the prefix the package's Python module is installed under.
-
-``topic_type_hash`` returns the RIHS01 type hash of a type (the value rosbag2 stores in
-the channel metadata ``topic_type_hash``), read from the ``<Type>.json`` type description
-that rosidl installs beside the ``.msg`` file.  The recorder prefers the hash the
-publishers announce (``TopicEndpointInfo.topic_type_hash``), exactly as rosbag2 does.
-
+:func:`full_text` is a port of rosbag2_cpp's ``LocalMessageDefinitionSource::get_full_text``
+(rosbag2 ``jazzy``, ``rosbag2_cpp/src/rosbag2_cpp/message_definitions/
+local_message_definition_source.cpp``): the root type's ``.msg`` file byte for byte, then
+each dependency once, depth-first in sorted order, after ``"\n"``, 80 ``=`` and
+``MSG: pkg/Type``; the ``.idl`` files when a ``.msg`` is missing (docs/bags.md, "Schema
+text").  ``rosbags``' ``Typestore.generate_msgdef`` is not used: it drops the comments and
+the default values (``float64 w 1`` becomes ``float64 w``) and knows only the types of its
+store.  The files are found in ``<prefix>/share/<pkg>/`` for the prefixes of
+``AMENT_PREFIX_PATH``, which the pip wheels do not set, the interpreter's prefix and the
+prefix the package's Python module is installed under.  :func:`topic_type_hash` is the RIHS01
+hash of the ``<Type>.json`` type description rosidl installs beside the ``.msg`` file.
 This module does not import rclpy.
 """
 from __future__ import annotations
@@ -42,7 +29,7 @@ from fcp_gait_ros.bag.errors import UnknownTypeError
 __all__ = [
     "DELIMITER_LINE", "split_type_name", "canonical_type_name", "share_directories",
     "find_interface_file", "message_definition", "full_text", "topic_type_hash",
-    "get_message_class", "has_header", "dependencies",
+    "get_message_class", "has_header",
 ]
 
 #: exactly 80 '=' (rosbag2: LocalMessageDefinitionSource::delimiter)
@@ -80,44 +67,26 @@ def canonical_type_name(type_name: str) -> str:
     return f"{pkg}/{kind}/{name}"
 
 
-def _candidate_prefixes(package: str) -> list[Path]:
-    prefixes: list[Path] = []
-    for entry in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
-        if entry:
-            prefixes.append(Path(entry))
-    prefixes.append(Path(sys.prefix))
-    try:
-        spec = importlib.util.find_spec(package)
-    except (ImportError, ValueError):
-        spec = None
-    if spec is not None and spec.submodule_search_locations:
-        for location in spec.submodule_search_locations:
-            # <prefix>/lib/pythonX.Y/site-packages/<package>
-            path = Path(location).resolve()
-            if len(path.parents) > 3:
-                prefixes.append(path.parents[3])
-    seen: set[Path] = set()
-    out = []
-    for p in prefixes:
-        if p not in seen:
-            seen.add(p)
-            out.append(p)
-    return out
-
-
 @functools.cache
 def share_directories(package: str) -> tuple[Path, ...]:
     """The ``share/<package>`` directories that may hold the package's interfaces, in the
     order they are searched: prefixes whose ament index registers the package first (what
     ``ament_index_cpp::get_package_share_directory`` returns), then any other."""
-    marked, unmarked = [], []
-    for prefix in _candidate_prefixes(package):
-        share = prefix / "share" / package
-        if (prefix / "share" / "ament_index" / "resource_index" / "packages" / package).is_file():
-            marked.append(share)
-        elif share.is_dir():
-            unmarked.append(share)
-    return tuple(marked + unmarked)
+    prefixes = [Path(p) for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
+    prefixes.append(Path(sys.prefix))
+    try:
+        spec = importlib.util.find_spec(package)
+    except (ImportError, ValueError):
+        spec = None
+    for location in getattr(spec, "submodule_search_locations", None) or ():
+        parents = Path(location).resolve().parents   # <prefix>/lib/pythonX.Y/site-packages/<package>
+        if len(parents) > 3:
+            prefixes.append(parents[3])
+    prefixes = list(dict.fromkeys(prefixes))
+    marked = [p / "share" / package for p in prefixes
+              if (p / "share/ament_index/resource_index/packages" / package).is_file()]
+    return tuple(marked + [p / "share" / package for p in prefixes
+                           if (p / "share" / package).is_dir() and p / "share" / package not in marked])
 
 
 def find_interface_file(package: str, subfolder: str, name: str, extension: str) -> Path | None:
@@ -140,28 +109,13 @@ def _load_spec(topic_type: str, fmt: str) -> tuple[str, tuple[str, ...]]:
     path = find_interface_file(package, subfolder, name, ".msg" if fmt == _MSG else ".idl")
     if path is None:
         raise _DefinitionNotFound(topic_type)
-    # rosbag2 reads the file as bytes into a std::string: no newline translation.
-    text = path.read_bytes().decode("utf-8")
-    return text, tuple(sorted(_parse_dependencies(fmt, text, package)))
-
-
-def _parse_dependencies(fmt: str, text: str, package_context: str) -> set[str]:
-    deps: set[str] = set()
+    text = path.read_bytes().decode("utf-8")   # (rosbag2: bytes into a std::string, no newline translation)
     if fmt == _MSG:
-        for m in _MSG_FIELD_TYPE_RE.finditer(text):
-            t = m.group(1)
-            if t in _PRIMITIVE_TYPES:
-                continue
-            deps.add(t if "/" in t else f"{package_context}/{t}")
+        deps = {t if "/" in t else f"{package}/{t}" for t in _MSG_FIELD_TYPE_RE.findall(text)
+                if t not in _PRIMITIVE_TYPES}
     else:
-        for m in _IDL_FIELD_TYPE_RE.finditer(text):
-            deps.add(m.group(1))
-    return deps
-
-
-def dependencies(type_name: str) -> tuple[str, ...]:
-    """Direct dependencies of a type as rosbag2 finds them in its .msg text (sorted)."""
-    return _load_spec(_root_name(type_name), _MSG)[1]
+        deps = set(_IDL_FIELD_TYPE_RE.findall(text))
+    return text, tuple(sorted(deps))
 
 
 def _delimiter(topic_type: str, fmt: str) -> str:
@@ -191,12 +145,9 @@ def full_text(type_name: str) -> tuple[str, str]:
         text, deps = _load_spec(topic_type, fmt)
         parts = [text]
         for dep in deps:
-            key = (dep, fmt)
-            if key not in seen:
-                seen.add(key)
-                parts.append("\n")
-                parts.append(_delimiter(dep, fmt))
-                parts.append(append_recursive(dep, fmt, depth - 1))
+            if (dep, fmt) not in seen:
+                seen.add((dep, fmt))
+                parts += ["\n", _delimiter(dep, fmt), append_recursive(dep, fmt, depth - 1)]
         return "".join(parts)
 
     try:
@@ -226,17 +177,12 @@ def topic_type_hash(type_name: str) -> str:
     except UnknownTypeError:
         return ""
     path = find_interface_file(pkg, kind, name, ".json")
-    if path is None:
-        return ""
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-        wanted = f"{pkg}/{kind}/{name}"
-        for entry in data.get("type_hashes", []):
-            if entry.get("type_name") == wanted:
-                return str(entry.get("hash_string", ""))
-    except (OSError, ValueError, AttributeError):
-        pass
-    return ""
+        hashes = json.loads(path.read_text(encoding="utf-8"))["type_hashes"] if path else []
+        return next((str(e.get("hash_string", "")) for e in hashes
+                     if e.get("type_name") == f"{pkg}/{kind}/{name}"), "")
+    except (OSError, ValueError, AttributeError, KeyError, TypeError):
+        return ""
 
 
 @functools.cache
@@ -244,12 +190,10 @@ def get_message_class(type_name: str):
     """The generated Python class of a type; :class:`UnknownTypeError` if not installed."""
     pkg, kind, name = split_type_name(type_name)
     try:
-        module = importlib.import_module(f"{pkg}.{kind}")
-        cls = getattr(module, name)
+        return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
     except (ImportError, AttributeError):
         raise UnknownTypeError(f"message type {pkg}/{kind}/{name} is not installed "
                                f"(no Python module {pkg}.{kind}.{name})") from None
-    return cls
 
 
 @functools.cache
@@ -257,9 +201,7 @@ def has_header(type_name: str) -> bool:
     """True if the type's first field is a ``std_msgs/Header``: its CDR bytes then start,
     after the 4-byte encapsulation header, with the stamp (int32 sec, uint32 nanosec)."""
     try:
-        cls = get_message_class(type_name)
-        fields = getattr(cls, "_fields_and_field_types", {})
-        first = next(iter(fields.values()), None)
-        return first == "std_msgs/Header"
+        fields = getattr(get_message_class(type_name), "_fields_and_field_types", {})
     except UnknownTypeError:
         return False
+    return next(iter(fields.values()), None) == "std_msgs/Header"
