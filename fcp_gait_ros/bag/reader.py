@@ -1,17 +1,13 @@
 """BagReader: read ros2 MCAP bags (ours, rosbag2's, anyone's) through the ``mcap`` library.
 
-* A complete file is read by ``mcap``'s ``SeekingReader`` (what ``mcap.reader.make_reader``
-  returns for a file): summary, chunk index, messages in log-time order, each chunk's CRC
-  checked as it is read.  ``mcap`` does not check the summary CRC; :class:`BagReader` does.
-* A file without a footer -- a recorder killed with ``kill -9``, a full disk -- cannot be
-  opened by ``mcap`` (``SeekingReader`` needs the footer; ``StreamReader`` raises at the
-  partial record the interrupted write left, without saying what came before).  The
-  recovery scan (:meth:`BagReader._scan`, the one part written here) walks the records with
-  ``StreamReader``, stops at that partial record, keeps every complete chunk whose CRC
-  matches, says in :attr:`BagReader.warnings` what was lost, and builds the chunk index
-  that the same ``SeekingReader`` then reads.  :func:`recover` rewrites such a file complete.
-* Problems raise the named exceptions of :mod:`fcp_gait_ros.bag.errors` with one-line
-  messages (missing file, not MCAP, truncated, corrupt, unsupported profile).
+A complete file is read by ``mcap``'s ``SeekingReader`` (summary, chunk index, log-time
+order, chunk CRCs); the summary CRC, which ``mcap`` does not check, is checked here.  A file
+without a footer (a killed recorder, a full disk) cannot be opened by ``mcap``: the recovery
+scan (:meth:`BagReader._scan`, the one part written here) walks its records with ``mcap``'s
+``StreamReader`` up to the partial record the interrupted write left, keeps every complete
+chunk whose CRC matches, says in :attr:`BagReader.warnings` what was lost and builds the
+chunk index that the same ``SeekingReader`` then reads; :func:`recover` rewrites such a file
+complete.  Problems raise the named exceptions of :mod:`fcp_gait_ros.bag.errors`.
 """
 from __future__ import annotations
 
@@ -82,6 +78,7 @@ class BagMessage(NamedTuple):
 
 @dataclass
 class TopicInfo:
+    """One topic (channel) of a bag."""
     topic: str
     type: str
     channel_id: int
@@ -93,9 +90,9 @@ class TopicInfo:
 
     @property
     def installed(self) -> bool:
+        """True if the topic's message type is installed here (it can be played, decoded)."""
         try:
-            get_message_class(self.type)
-            return True
+            return get_message_class(self.type) is not None
         except UnknownTypeError:
             return False
 

@@ -1,35 +1,18 @@
 """Recorder: an rclpy node that records topics of a running graph into a ros2 MCAP bag.
 
 It works like ``ros2 bag record`` (rosbag2 Jazzy ``rosbag2_transport/recorder.cpp``):
-
-* discovery: ``get_topic_names_and_types()`` every ``discovery_period`` seconds; a topic is
-  subscribed once it matches the selection (a list of names or a regex; hidden topics only
-  on request) and has at least one publisher;
-* the subscription is raw (``raw=True``: the callback receives the serialized CDR bytes,
-  nothing is deserialised) with rosbag2's adapted QoS (reliable / transient_local only if
-  every publisher offers it) and a deeper history (100) than rosbag2's 10 — history is
-  local and does not affect matching;
-* the channel records the publishers' offered QoS (``get_publishers_info_by_topic``) in
-  rosbag2's YAML form and their common ``topic_type_hash``;
-* ``log_time`` = the receive time on ONE clock: ``clock='sim'`` (default) — the latest
-  ``/clock`` value received (the lockstep simulator publishes it every tick; messages that
-  arrive before the first ``/clock`` are held and written with it), ``clock='wall'`` —
-  ``time.time_ns()``.  The two are never mixed within a bag.  ``publish_time`` = the
-  ``std_msgs/Header`` stamp for types whose first field is a header (read from the CDR
-  bytes: sec int32 and nanosec uint32 right after the 4-byte encapsulation header), else
-  = log_time.  (rosbag2 takes publish_time from the DDS source timestamp, a wall time, which
-  would mix clocks under sim time.)
-* per message the callback does: one clock read, at most one ``struct.unpack_from``, and a
-  ``deque.append``; a writer thread drains the queue into :class:`BagWriter` (compression
-  runs there);
-* a write error (full disk...) is logged once, recording stops, the node and the graph go
-  on; :attr:`Recorder.error` holds the :class:`BagWriteError`;
-* :meth:`close` (also called by ``destroy_node``) writes the summary: Ctrl-C leaves a
-  complete, indexed file.  Before it, a metadata record ``fcp_gait_ros.result`` (see
-  :data:`RESULT_METADATA`): the wall time between the first and the last ``/clock``
-  received, and -- with ``summary_file`` (``fcp-launch --record`` passes the run folder's
-  ``summary.json``) -- the run summary the simulator wrote at the end of the run, its
-  ``trajectory_sha256`` in particular (``fcp-bag resim`` compares against it).
+discovery every ``discovery_period`` seconds; a raw subscription (the CDR bytes, nothing
+deserialised) with rosbag2's adapted QoS (:func:`~fcp_gait_ros.bag.qos.adapt_request_to_offers`)
+and a history of 100; the publishers' offered QoS and common type hash in the channel.
+``log_time`` is the receive time on ONE clock: the latest ``/clock`` (``clock='sim'``;
+earlier messages are held and written with the first one) or ``time.time_ns()``
+(``clock='wall'``); ``publish_time`` is the header stamp read from the CDR bytes, else
+log_time (docs/bags.md, "Clocks").  The callback only timestamps and queues; a writer
+thread drains the queue into :class:`BagWriter`.  A write error is logged once and stops
+the recording, not the graph (:attr:`Recorder.error`).  :meth:`close` (also called by
+``destroy_node``) writes the :data:`RESULT_METADATA` record (the wall time between the
+first and the last ``/clock``; with ``summary_file``, the simulator's run summary) and the
+summary, leaving a complete, indexed file.
 """
 from __future__ import annotations
 
@@ -49,8 +32,6 @@ from rclpy.qos import HistoryPolicy
 
 from fcp_gait_ros.bag.errors import BagError, BagWriteError, UnknownTypeError
 from fcp_gait_ros.bag.qos import adapt_request_to_offers
-
-# name of the metadata record written at close (wall time of the recording, run summary)
 from fcp_gait_ros.bag.runmeta import RESULT_METADATA
 from fcp_gait_ros.bag.schema import get_message_class, has_header
 from fcp_gait_ros.bag.writer import DEFAULT_CHUNK_SIZE, DEFAULT_FLUSH_INTERVAL, Attachment, BagWriter
@@ -58,7 +39,6 @@ from fcp_gait_ros.bag.writer import DEFAULT_CHUNK_SIZE, DEFAULT_FLUSH_INTERVAL, 
 __all__ = ["Recorder", "topic_selector", "RESULT_METADATA"]
 
 _STAMP = struct.Struct("<iI")
-_CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
 _MAX_PENDING = 200_000
 _SUBSCRIPTION_DEPTH = 100
 
@@ -292,27 +272,19 @@ class Recorder(Node):
                 pass
 
     def _drain(self) -> None:
-        q = self._queue
-        write = self.writer.write
+        q, write = self._queue, self.writer.write
         try:
             while q:
                 cid, lt, pt, data = q.popleft()
                 write(cid, data, lt, pt)
             self.writer.flush_if_due()
-        except BagWriteError as err:
-            self._on_write_error(err)
-        except BagError as err:  # closed underneath us
-            self._on_write_error(BagWriteError(str(err)))
+        except BagError as err:  # a write error, or the bag closed underneath us
+            self._on_write_error(err if isinstance(err, BagWriteError) else BagWriteError(str(err)))
 
     def _writer_loop(self) -> None:
         while not self._wake.is_set():
-            if self._queue and self.error is None:
+            if self.error is None:
                 self._drain()
-            elif self.error is None:
-                try:
-                    self.writer.flush_if_due()
-                except BagWriteError as err:
-                    self._on_write_error(err)
             self._wake.wait(0.01)
 
     # -- closing --------------------------------------------------------------------------
