@@ -1,20 +1,13 @@
 """Player: republish a bag's messages with their recorded timing (like ``ros2 bag play``).
 
-* messages go out in log-time order, at their original spacing divided by ``rate``
-  (``start``/``duration`` in seconds from the bag's first message select a window;
-  ``loop`` repeats it);
-* the serialized CDR bytes are published as they are (``Publisher.publish(bytes)``): no
-  deserialisation;
-* each publisher's QoS comes from the channel's ``offered_qos_profiles``
-  (rosbag2 ``Rosbag2QoS::adapt_offer_to_recorded_offers``: the recorded profile with
-  history keep_last 10 if all recorded publishers agree, else the default);
-* ``/clock``: with ``clock=True`` (default) nodes on sim time follow the bag — a recorded
-  ``/clock`` channel is replayed whatever the topic selection; a bag without one gets a
-  ``rosgraph_msgs/Clock`` synthesised from the log time before every message that advances
-  it (at most one per ``clock_period`` of bag time);
-* topics whose type is not installed are skipped with a warning
-  (:class:`MissingTypesError` if nothing is left);
-* ``progress``: a callable receiving :class:`PlayProgress` about twice a second.
+Messages go out in log-time order at their original spacing divided by ``rate`` (``start``
+and ``duration``, seconds from the first message, select a window; ``loop`` repeats it),
+as the CDR bytes they are stored as, each publisher with the recorded QoS
+(:func:`~fcp_gait_ros.bag.qos.adapt_offer_to_recorded_offers`).  With ``clock=True`` a
+recorded ``/clock`` is replayed whatever the selection, else one is synthesised from the log
+time (at most one per ``clock_period``).  Topics whose type is not installed are skipped with
+a warning (:class:`MissingTypesError` if none is left); ``progress`` receives
+:class:`PlayProgress` about twice a second.
 """
 from __future__ import annotations
 
@@ -71,23 +64,16 @@ class Player:
                  warn: Callable[[str], None] | None = None):
         if rate <= 0:
             raise ValueError("rate must be > 0")
-        self.node = node
+        self.node, self.rate, self.loop, self.clock_topic = node, float(rate), loop, clock_topic
         self.reader = bag if isinstance(bag, BagReader) else BagReader(bag)
         self._own_reader = not isinstance(bag, BagReader)
-        self.rate = float(rate)
-        self.loop = loop
-        self.clock = clock
-        self.clock_topic = clock_topic
         self.clock_period_ns = int(clock_period * 1e9)
-        self.wait_for_subscribers = wait_for_subscribers
-        self.progress = progress
+        self.wait_for_subscribers, self.progress = wait_for_subscribers, progress
         self._warn = warn or _log.warning
         self._stop = threading.Event()
-        self.t0, self.t1 = self.reader.time_range(start, duration)
-        if self.t0 is None:
-            self.t0 = self.reader.start_time
-        if self.t1 is None:
-            self.t1 = self.reader.end_time + 1
+        t0, t1 = self.reader.time_range(start, duration)
+        self.t0 = self.reader.start_time if t0 is None else t0
+        self.t1 = self.reader.end_time + 1 if t1 is None else t1
         for w in self.reader.warnings:
             self._warn(w)
 
@@ -101,11 +87,9 @@ class Player:
         self.skipped: list[str] = []
         for topic in sorted(selected):
             info = infos[topic]
-            if info.message_encoding != "cdr":
-                self._warn(f"skipping {topic}: message encoding {info.message_encoding!r}")
-                self.skipped.append(topic)
-                continue
             try:
+                if info.message_encoding != "cdr":
+                    raise UnknownTypeError(f"message encoding {info.message_encoding!r}")
                 cls = get_message_class(info.type)
             except UnknownTypeError as err:
                 self._warn(f"skipping {topic}: {err}")
@@ -182,9 +166,11 @@ class Player:
                 self.progress(PlayProgress(total, total, count, passes - 1))
             if not self.loop or count == 0:
                 break
-        result = PlayResult(published, passes, time.monotonic() - t_start, list(self.skipped),
-                            self._stop.is_set())
-        return result
+        return PlayResult(published, passes, time.monotonic() - t_start, list(self.skipped),
+                          self._stop.is_set())
+
+    def _all_publishers(self) -> list:
+        return list(self.publishers.values()) + ([self._clock_pub] if self._clock_pub else [])
 
     def flush(self, timeout_s: float = 2.0) -> bool:
         """Wait until every reliable subscriber has acknowledged what was published (like
@@ -192,7 +178,7 @@ class Player:
         process; True if all were acknowledged within ``timeout_s``."""
         ok = True
         deadline = time.monotonic() + timeout_s
-        for p in list(self.publishers.values()) + ([self._clock_pub] if self._clock_pub else []):
+        for p in self._all_publishers():
             left = max(0.0, deadline - time.monotonic())
             try:
                 ok = p.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))) and ok
@@ -202,7 +188,7 @@ class Player:
 
     def close(self) -> None:
         self.flush()
-        for p in list(self.publishers.values()) + ([self._clock_pub] if self._clock_pub else []):
+        for p in self._all_publishers():
             try:
                 self.node.destroy_publisher(p)
             except Exception:

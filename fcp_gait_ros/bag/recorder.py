@@ -96,7 +96,6 @@ class Recorder(Node):
         self.error: BagWriteError | None = None
         self._select = topic_selector(topics, exclude, include_hidden)
         self._rec_subs: dict[str, Any] = {}
-        self._channels: dict[str, int] = {}
         self._warned: set[str] = set()
         self._counts: collections.Counter = collections.Counter()
         self._queue: collections.deque = collections.deque()
@@ -189,14 +188,10 @@ class Recorder(Node):
             except BagWriteError as err:
                 self._on_write_error(err)
                 return
-            self._channels[topic] = cid
         qos = adapt_request_to_offers(topic, offers)
-        qos.history = HistoryPolicy.KEEP_LAST
-        qos.depth = _SUBSCRIPTION_DEPTH
-        if topic == self.clock_topic and self.clock_mode == "sim":
-            callback = self._make_clock_callback(cid)
-        else:
-            callback = self._make_callback(topic, cid, has_header(type_name))
+        qos.history, qos.depth = HistoryPolicy.KEEP_LAST, _SUBSCRIPTION_DEPTH
+        callback = self._make_clock_callback(cid) if topic == self.clock_topic and self.clock_mode == "sim" \
+            else self._make_callback(topic, cid, has_header(type_name))
         self._rec_subs[topic] = self.create_subscription(cls, topic, callback, qos, raw=True)
         if record:
             self.get_logger().info(f"recording {topic} [{type_name}]")
@@ -236,8 +231,7 @@ class Recorder(Node):
             if not self._recording:
                 return
             self._clock_last = (now, time.time())
-            if self._clock_first is None:
-                self._clock_first = self._clock_last
+            self._clock_first = self._clock_first or self._clock_last
             self._clock_count += 1
             if self._pending:
                 self._release_pending(now)
@@ -296,7 +290,7 @@ class Recorder(Node):
         self._recording = False
         try:
             self._timer.cancel()
-        except Exception:
+        except Exception:  # the context is shut down
             pass
         self._wake.set()
         self._thread.join(timeout=30)
