@@ -161,33 +161,27 @@ class BagReader:
         head = self._f.read(len(MAGIC))
         if not head:
             raise NotMcapError(f"{self.path} is empty, not an MCAP file")
+        if head != MAGIC and MAGIC.startswith(head):
+            raise TruncatedBagError(f"{self.path} is truncated: it ends inside the MCAP magic ({self.size} bytes)")
         if head != MAGIC:
-            if len(head) < len(MAGIC) and MAGIC.startswith(head):
-                raise TruncatedBagError(f"{self.path} is truncated: it ends inside the MCAP "
-                                        f"magic ({self.size} bytes)")
             raise NotMcapError(f"{self.path} is not an MCAP file (bad magic)")
         op, length = self._head(len(MAGIC))
         data_start = len(MAGIC) + _RECORD.size + length
         if self.size < len(MAGIC) + _RECORD.size or data_start > self.size:
-            raise TruncatedBagError(f"{self.path} is truncated: it ends inside its header "
-                                    f"record ({self.size} bytes)")
-        if op != Opcode.HEADER:
-            raise CorruptBagError(f"{self.path} is corrupted: the first record is not a "
-                                  f"header (opcode {op:#x})")
+            raise TruncatedBagError(f"{self.path} is truncated: it ends inside its header record ({self.size} bytes)")
         try:
+            if op != Opcode.HEADER:
+                raise ValueError(f"the first record is not a header (opcode {op:#x})")
             self.header = Header.read(ReadDataStream(io.BytesIO(self._f.read(length))))
-        except Exception:
-            raise CorruptBagError(f"{self.path} is corrupted: unreadable header record") \
-                from None
+        except Exception as err:
+            raise CorruptBagError(f"{self.path} is corrupted: unreadable header record ({_why(err)})") from None
         if self.header.profile != "ros2":
-            raise UnsupportedBagError(
-                f"{self.path}: MCAP profile is {self.header.profile!r}, not 'ros2'")
+            raise UnsupportedBagError(f"{self.path}: MCAP profile is {self.header.profile!r}, not 'ros2'")
         self.complete, self._loose, self._scanned = False, [], None
         footer = summary = None
         try:
             footer = self._footer(data_start)
-            if footer is not None and footer.summary_start:
-                summary = self._summary(footer)
+            summary = self._summary(footer) if footer is not None and footer.summary_start else None
         except CorruptBagError as err:
             if not skip_damaged:
                 raise
@@ -195,20 +189,16 @@ class BagReader:
             footer = None
         if summary is not None:
             self.complete = True
-            if summary.statistics is None or (summary.statistics.message_count
-                                              and not summary.chunk_indexes):
+            if summary.statistics is None or (summary.statistics.message_count and not summary.chunk_indexes):
                 summary = self._scan(strict=True)   # no statistics, no chunks: walk to count
             elif skip_damaged:
                 summary.chunk_indexes = [ci for ci in summary.chunk_indexes if self._undamaged(ci)]
         elif footer is None and not allow_incomplete:
-            raise TruncatedBagError(f"{self.path} has no footer: the recording was "
-                                    "interrupted (fcp-bag recover rewrites it complete)")
+            raise TruncatedBagError(f"{self.path} has no footer: the recording was interrupted "
+                                    "(fcp-bag recover rewrites it complete)")
         else:
-            summary = self._scan(strict=footer is not None and not skip_damaged,
-                                 interrupted=footer is None)
-        self.summary = summary
-        self.schemas: dict[int, Schema] = summary.schemas
-        self.channels: dict[int, Channel] = summary.channels
+            summary = self._scan(strict=footer is not None and not skip_damaged, interrupted=footer is None)
+        self.summary, self.schemas, self.channels = summary, summary.schemas, summary.channels
         self.statistics: Statistics = summary.statistics
         self._mcap = _Indexed(self._f, summary)
 
@@ -230,7 +220,7 @@ class BagReader:
 
     def _summary(self, footer: Footer) -> Summary:
         """The summary section as ``mcap`` reads it, after checking its CRC (which covers
-        the summary and the footer up to the CRC field)."""
+        the summary and the footer up to the CRC field) and what it points to."""
         self._f.seek(footer.summary_start)
         covered = self._f.read(self._footer_start + _FOOTER.size - 4 - footer.summary_start)
         if footer.summary_crc and zlib.crc32(covered) != footer.summary_crc:
@@ -240,16 +230,12 @@ class BagReader:
             self._f.seek(0)
             summary = SeekingReader(self._f).get_summary()
         except Exception as err:
-            raise CorruptBagError(f"{self.path} is corrupted: unreadable summary ({_why(err)})") \
-                from None
-        for ch in summary.channels.values():
-            if ch.schema_id and ch.schema_id not in summary.schemas:
-                raise CorruptBagError(f"{self.path} is corrupted: channel {ch.topic} refers "
-                                      f"to missing schema {ch.schema_id}")
-        if any(ci.chunk_start_offset + ci.chunk_length > footer.summary_start
-               for ci in summary.chunk_indexes):
-            raise CorruptBagError(f"{self.path} is corrupted: chunk index points outside "
-                                  "the data section")
+            raise CorruptBagError(f"{self.path} is corrupted: unreadable summary ({_why(err)})") from None
+        missing = [ch.topic for ch in summary.channels.values() if ch.schema_id and ch.schema_id not in summary.schemas]
+        if missing:
+            raise CorruptBagError(f"{self.path} is corrupted: channel {missing[0]} refers to a missing schema")
+        if any(ci.chunk_start_offset + ci.chunk_length > footer.summary_start for ci in summary.chunk_indexes):
+            raise CorruptBagError(f"{self.path} is corrupted: chunk index points outside the data section")
         return summary
 
     def _breakup(self, offset: int, chunk: Chunk | None = None) -> list:
@@ -344,21 +330,11 @@ class BagReader:
         return summary
 
     # -- queries ------------------------------------------------------------------------
-    @property
-    def start_time(self) -> int:
-        return self.statistics.message_start_time
-
-    @property
-    def end_time(self) -> int:
-        return self.statistics.message_end_time
-
-    @property
-    def duration(self) -> int:
-        return self.end_time - self.start_time if self.message_count else 0
-
-    @property
-    def message_count(self) -> int:
-        return self.statistics.message_count
+    start_time = property(lambda self: self.statistics.message_start_time, doc="first log time [ns]")
+    end_time = property(lambda self: self.statistics.message_end_time, doc="last log time [ns]")
+    message_count = property(lambda self: self.statistics.message_count)
+    duration = property(lambda self: self.end_time - self.start_time if self.message_count else 0,
+                        doc="last minus first log time [ns], 0 without messages")
 
     def topics(self) -> dict[str, TopicInfo]:
         """topic -> TopicInfo, sorted by topic name."""
@@ -421,10 +397,7 @@ class BagReader:
                    ) -> tuple[int | None, int | None]:
         """Seconds from the bag's first message (start) and a duration -> [t0, t1) in ns."""
         t0 = None if start is None else self.start_time + int(round(start * 1e9))
-        t1 = None
-        if duration is not None:
-            t1 = (t0 if t0 is not None else self.start_time) + int(round(duration * 1e9))
-        return t0, t1
+        return t0, None if duration is None else (self.start_time if t0 is None else t0) + int(round(duration * 1e9))
 
     def messages(self, topics: Iterable[str] | str | Pattern | None = None, *,
                  start: float | None = None, duration: float | None = None,
@@ -453,10 +426,7 @@ class BagReader:
             found = heapq.merge(found, loose, key=lambda t: t[2].log_time)
         try:
             for schema, ch, m in found:
-                yield BagMessage(ch.topic, schema.name if schema else "", m.log_time,
-                                 m.publish_time, m.data, ch.id)
-        except BagError:
-            raise
+                yield BagMessage(ch.topic, schema.name if schema else "", m.log_time, m.publish_time, m.data, ch.id)
         except Exception as err:
             raise CorruptBagError(f"{self.path} is corrupted: a chunk is damaged ({_why(err)})") \
                 from None

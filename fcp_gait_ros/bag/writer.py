@@ -142,16 +142,13 @@ def _metadata_strings(meta: Mapping[str, Any]) -> dict[str, str]:
 
 
 class BagWriter:
-    """Write a ros2 MCAP bag.
-
-    ``BagWriter(path, metadata={'scenario': 'straight', 'parameters': {...}},
-    attachments=[Attachment.from_file('config/scenarios/straight.yaml')])``
+    """Write a ros2 MCAP bag: ``BagWriter(path, metadata={'scenario': 'straight', ...},
+    attachments=[Attachment.from_file('config/scenarios/straight.yaml')])``.
 
     ``metadata`` values that are not strings are stored as JSON; ``project_version``,
     ``git_revision``, ``created`` (ISO 8601 UTC), ``ros_distro`` and ``writer`` are added
-    unless given.  Raises :class:`BagOpenError` when the file cannot be created and
-    :class:`BagWriteError` when a write fails.  Each call holds an internal lock (one
-    writer thread is the intended use).  A context manager.
+    unless given.  :class:`BagOpenError` when the file cannot be created,
+    :class:`BagWriteError` when a write fails.  Each call holds a lock.  A context manager.
     """
 
     def __init__(self, path: str | os.PathLike, metadata: Mapping[str, Any] | None = None,
@@ -185,8 +182,7 @@ class BagWriter:
         except OSError as err:
             raise BagOpenError(f"cannot create bag {self.path}: {err.strerror}") from None
         self._stream = _FileStream(fd, self.path)
-        self._mcap = Writer(self._stream, chunk_size=int(chunk_size),
-                            compression=_COMPRESSION[compression])
+        self._mcap = Writer(self._stream, chunk_size=int(chunk_size), compression=_COMPRESSION[compression])
         try:
             version = distributions.version("fcp_gait_ros")
         except distributions.PackageNotFoundError:
@@ -212,10 +208,6 @@ class BagWriter:
     def failed(self) -> BagWriteError | None:
         """The write error that stopped this writer, or None."""
         return self._error
-
-    @property
-    def closed(self) -> bool:
-        return self._closed
 
     @property
     def message_count(self) -> int:
