@@ -469,36 +469,25 @@ def recover(src: str | os.PathLike, dst: str | os.PathLike, *, overwrite: bool =
     src, dst = Path(src), Path(dst)
     if dst.exists() and src.exists() and os.path.samefile(src, dst):
         raise BagError(f"recover: the output must be another file than {src}")
-    with BagReader(src, allow_incomplete=True, skip_damaged_chunks=True) as reader:
-        writer = BagWriter(dst, None, (), chunk_size=chunk_size or DEFAULT_CHUNK_SIZE,
-                           flush_interval=None, overwrite=overwrite, metadata_name=None)
-        try:
-            for name, data in reader.metadata().items():
-                writer.add_metadata(name, data, verbatim=True)
-            for name, media, _size in reader.attachments():
-                writer.add_attachment(_Att(name, reader.attachment(name), media))
-            ids: dict[int, int] = {}
-            for cid, ch in sorted(reader.channels.items()):
-                schema = reader.schemas.get(ch.schema_id)
-                if schema is None:
-                    reader.warnings.append(f"{src}: channel {ch.topic} has no schema; skipped")
-                    continue
-                ids[cid] = writer.add_topic(
-                    ch.topic, schema.name, qos_profiles=ch.metadata.get("offered_qos_profiles", ""),
-                    type_hash=ch.metadata.get("topic_type_hash", ""),
-                    schema_text=schema.data.decode("utf-8", "replace"),
-                    schema_encoding=schema.encoding, message_encoding=ch.message_encoding)
-            count = 0
-            for m in reader.messages([reader.channels[c].topic for c in ids]):
-                writer.write(ids[m.channel_id], m.data, m.log_time, m.publish_time)
-                count += 1
-            writer.close()
-        except BaseException:
-            try:
-                writer.close()
-            except BagError:
-                pass
-            raise
+    with BagReader(src, allow_incomplete=True, skip_damaged_chunks=True) as reader, \
+            BagWriter(dst, None, (), chunk_size=chunk_size or DEFAULT_CHUNK_SIZE, flush_interval=None,
+                      overwrite=overwrite, metadata_name=None) as writer:
+        for name, data in reader.metadata().items():
+            writer.add_metadata(name, data, verbatim=True)
+        for name, media, _size in reader.attachments():
+            writer.add_attachment(_Att(name, reader.attachment(name), media))
+        ids: dict[int, int] = {}
+        for cid, ch in sorted(reader.channels.items()):
+            schema = reader.schemas.get(ch.schema_id)
+            if schema is None:
+                reader.warnings.append(f"{src}: channel {ch.topic} has no schema; skipped")
+                continue
+            ids[cid] = writer.add_topic(
+                ch.topic, schema.name, qos_profiles=ch.metadata.get("offered_qos_profiles", ""),
+                type_hash=ch.metadata.get("topic_type_hash", ""), schema_text=schema.data.decode("utf-8", "replace"),
+                schema_encoding=schema.encoding, message_encoding=ch.message_encoding)
+        for m in reader.messages([reader.channels[c].topic for c in ids]):
+            writer.write(ids[m.channel_id], m.data, m.log_time, m.publish_time)
     with BagReader(dst) as out:
-        chunks = len(out.summary.chunk_indexes)
-    return RecoverReport(src, dst, count, chunks, reader.complete, list(reader.warnings))
+        return RecoverReport(src, dst, out.message_count, len(out.summary.chunk_indexes), reader.complete,
+                             list(reader.warnings))
