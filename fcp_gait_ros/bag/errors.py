@@ -1,9 +1,6 @@
-"""Named exceptions of the bag package.
-
-Every exception carries a one-line message that names the file and the problem; the CLI
-prints ``fcp-bag: error: <message>`` and exits non-zero, without a traceback.  The
-recorder catches :class:`BagWriteError` (a full disk, an I/O error) and logs it while the
-rest of the graph keeps running.
+"""Named exceptions of the bag package, each with a one-line message naming the file and the
+problem: the CLI prints ``fcp-bag: error: <message>`` and exits with ``exit_code``, without a
+traceback; the recorder logs a :class:`BagWriteError` and the graph keeps running.
 """
 from __future__ import annotations
 

@@ -157,53 +157,34 @@ def resimulate(path, *, progress_stream=None, log=None) -> dict:
 
 
 def _format(r: dict) -> list[str]:
-    lines = []
-    compared = []
-    if r["pose_samples"]:
-        compared.append(f"{r['pose_samples']} trunk-pose samples of /fcp/trunk_poses")
-    if r["recorded_trajectory_sha256"]:
-        compared.append(f"trajectory_sha256 (recorded in {r['trajectory_sha256_source']})")
-    if r["steering_ticks_compared"]:
-        compared.append(f"the steering of {r['steering_ticks_compared']} ticks")
-    lines.append(f"resim: '{r['scenario']}' ({r['terrain']}), {r['ticks']} ticks in the direct "
-                 f"layout ({r['wall_time_s']:.1f} s wall); commands from {r['commands_source']}: "
-                 f"{r['commands']}")
-    lines.append("compared: " + ", ".join(compared))
-    for note in r["notes"]:
-        lines.append(f"note: {note}")
+    n, h = r["pose_samples"], r["recorded_trajectory_sha256"]
+    compared = [f"{n} trunk-pose samples of /fcp/trunk_poses"] * bool(n) + \
+        [f"trajectory_sha256 (recorded in {r['trajectory_sha256_source']})"] * bool(h) + \
+        [f"the steering of {r['steering_ticks_compared']} ticks"] * bool(r["steering_ticks_compared"])
+    lines = [f"resim: '{r['scenario']}' ({r['terrain']}), {r['ticks']} ticks in the direct layout "
+             f"({r['wall_time_s']:.1f} s wall); commands from {r['commands_source']}: {r['commands']}",
+             "compared: " + ", ".join(compared), *(f"note: {note}" for note in r["notes"])]
     if r["steering_ticks_differing"]:
-        lines.append(f"steering: {r['steering_ticks_differing']} tick(s) differ from the recorded "
-                     f"/fcp/steering, the first at tick {r['first_steering_difference']} (the "
-                     "recorded commands were not reproduced)")
-    h = r["recorded_trajectory_sha256"]
+        lines.append(f"steering: {r['steering_ticks_differing']} tick(s) differ from the recorded /fcp/steering, the "
+                     f"first at tick {r['first_steering_difference']} (the recorded commands were not reproduced)")
     if r["equal"]:
-        text = "EQUAL: "
-        parts = []
-        if r["pose_samples"]:
-            parts.append(f"all {r['pose_samples']} recorded trunk-pose samples are bit-identical")
-        if h:
-            parts.append(f"trajectory_sha256 {r['trajectory_sha256'][:16]}... matches")
-        lines.append(text + "; ".join(parts))
-    else:
-        parts = []
-        if r["pose_samples_differing"]:
-            parts.append(f"trunk poses first differ at tick {r['first_differing_tick']} "
-                         f"(t={r['first_differing_time_s']:.2f} s), {r['pose_samples_differing']} of "
-                         f"{r['pose_samples']} samples differ; max deviation "
-                         f"{r['max_position_deviation_m']:.3g} m (position), "
-                         f"{r['max_orientation_deviation']:.3g} (quaternion)")
-        elif r["pose_samples"]:
-            parts.append(f"all {r['pose_samples']} trunk-pose samples equal")
-        if r["trajectory_sha256_equal"] is False:
-            parts.append(f"trajectory_sha256 {r['trajectory_sha256'][:16]}... != recorded "
-                         f"{h[:16]}...")
-        machine = r.get("machine_differences") or {}
-        if machine:
-            parts.append("recorded on another machine or environment: "
-                         + ", ".join(f"{k} {a!r} there, {b!r} here" for k, (a, b) in machine.items())
-                         + " (docs/determinism.md)")
-        lines.append(("DIFFERENT (machine): " if machine else "DIFFERENT: ") + "; ".join(parts))
-    return lines
+        parts = [f"all {n} recorded trunk-pose samples are bit-identical"] * bool(n) + \
+            [f"trajectory_sha256 {r['trajectory_sha256'][:16]}... matches"] * bool(h)
+        return lines + ["EQUAL: " + "; ".join(parts)]
+    parts = []
+    if r["pose_samples_differing"]:
+        parts.append(f"trunk poses first differ at tick {r['first_differing_tick']} (t={r['first_differing_time_s']:.2f} "
+                     f"s), {r['pose_samples_differing']} of {n} samples differ; max deviation "
+                     f"{r['max_position_deviation_m']:.3g} m (position), {r['max_orientation_deviation']:.3g} (quaternion)")
+    elif n:
+        parts.append(f"all {n} trunk-pose samples equal")
+    if r["trajectory_sha256_equal"] is False:
+        parts.append(f"trajectory_sha256 {r['trajectory_sha256'][:16]}... != recorded {h[:16]}...")
+    machine = r.get("machine_differences") or {}
+    if machine:
+        parts.append("recorded on another machine or environment: " + ", ".join(
+            f"{k} {a!r} there, {b!r} here" for k, (a, b) in machine.items()) + " (docs/determinism.md)")
+    return lines + [("DIFFERENT (machine): " if machine else "DIFFERENT: ") + "; ".join(parts)]
 
 
 def run(args) -> int:

@@ -1,21 +1,10 @@
-"""What a bag must carry to be re-simulated: the run metadata the launcher gives the
-recorder (docs/bags.md; :mod:`fcp_gait_ros.bag.recorded` reads it back).
-
-``fcp-launch --record`` stores in the ``fcp_gait_ros`` metadata record (written at open,
-so it survives a killed recorder):
-
-* ``scenario`` (name), ``scenario_source`` (the path it was loaded from) and
-  ``scenario_resolved``: the scenario exactly as run (``--seed`` applied), as JSON in the
-  scenario-file schema (:func:`scenario_to_dict`); the scenario file itself goes in as an
-  attachment (``scenario_file`` names it);
-* ``parameters``: the *full* parameter set the nodes ran with (``config.flatten`` of the
-  loaded configuration: shipped file + overlays + overrides), as JSON, with
-  ``parameters_format: flat-json``;
-* ``ticks``, ``duration_s``, ``control_dt_s``, ``seed``, ``layout``;
-
-and, at close, a record ``fcp_gait_ros.result`` (:data:`RESULT_METADATA`) with the run
-summary of the simulator (``trajectory_sha256``...) and the wall time of the recording.
-No rclpy, no pybullet.
+"""What a bag must carry to be re-simulated: the run metadata the launcher gives the recorder
+(docs/bags.md, "What fcp-launch --record stores"; :mod:`fcp_gait_ros.bag.recorded` reads it
+back): in the ``fcp_gait_ros`` record (written at open, so it survives a killed recorder) the
+scenario as run (``scenario_resolved``, :func:`scenario_to_dict`; the file as an attachment),
+the full parameter set (``parameters``, flat JSON), ``ticks``, ``duration_s``,
+``control_dt_s``, ``seed``, ``layout``; at close, :data:`RESULT_METADATA` with the
+simulator's run summary.  No rclpy, no pybullet.
 """
 from __future__ import annotations
 
