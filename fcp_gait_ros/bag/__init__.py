@@ -21,5 +21,4 @@ from fcp_gait_ros.bag.writer import Attachment, BagWriter
 
 __all__ = ["BagError", "BagNotFoundError", "BagOpenError", "BagWriteError", "CorruptBagError",
            "MissingTypesError", "NotMcapError", "TruncatedBagError", "UnknownTypeError",
-           "UnsupportedBagError", "BagMessage", "BagReader", "recover", "Attachment",
-           "BagWriter"]
+           "UnsupportedBagError", "BagMessage", "BagReader", "recover", "Attachment", "BagWriter"]

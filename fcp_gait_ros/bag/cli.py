@@ -47,32 +47,29 @@ def _size(n: float) -> str:
 def _time(ns: int, sim: bool) -> str:
     if sim or ns < 10**17:  # sim time starts near 0; wall time is > 1973
         return f"{ns / 1e9:.6f} s"
-    return time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(ns / 1e9)) + \
-        f".{ns % 10**9:09d} ({ns / 1e9:.6f})"
+    return time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(ns / 1e9)) + f".{ns % 10**9:09d} ({ns / 1e9:.6f})"
 
 
 def format_info(reader: BagReader) -> list[str]:
     """The lines ``fcp-bag info`` prints (before the run summary)."""
-    metadata, topics, chunks = reader.metadata(), list(reader.topics().values()), \
-        reader.summary.chunk_indexes
+    metadata, topics, chunks = reader.metadata(), list(reader.topics().values()), reader.summary.chunk_indexes
     meta = metadata.get("fcp_gait_ros", {})
     sim = meta.get("clock") == "sim"
     dur = reader.duration / 1e9
     n = reader.message_count
+    state = "complete, indexed" if reader.complete else \
+        "INCOMPLETE: no summary (read by the recovery scan; 'fcp-bag recover' rewrites it complete)"
     lines = [
         f"Files:             {reader.path}",
         f"Bag size:          {_size(reader.size)}",
         f"Storage id:        mcap (profile {reader.header.profile}; written by {reader.header.library})",
-        "State:             " + ("complete, indexed" if reader.complete else
-                                 "INCOMPLETE: no summary (read by the recovery scan; "
-                                 "'fcp-bag recover' rewrites it complete)"),
+        f"State:             {state}",
         f"Duration:          {dur:.6f} s",
         f"Start:             {_time(reader.start_time, sim) if n else '-'}",
         f"End:               {_time(reader.end_time, sim) if n else '-'}",
         f"Clock:             {meta.get('clock', 'unknown')}",
         f"Messages:          {n}",
-        f"Chunks:            {len(chunks)} "
-        f"({', '.join(sorted({c.compression or 'none' for c in chunks})) or '-'})",
+        f"Chunks:            {len(chunks)} ({', '.join(sorted({c.compression or 'none' for c in chunks})) or '-'})",
         f"Topic information: {len(topics)} topics",
     ]
     width = max((len(t.topic) for t in topics), default=0)
@@ -107,20 +104,16 @@ def _cmd_info(args) -> int:
                 "path": str(reader.path), "size": reader.size, "complete": reader.complete,
                 "message_count": reader.message_count, "start_time": reader.start_time,
                 "end_time": reader.end_time, "duration": reader.duration,
-                "chunk_count": len(reader.summary.chunk_indexes),
-                "library": reader.header.library,
+                "chunk_count": len(reader.summary.chunk_indexes), "library": reader.header.library,
                 "topics": [{"topic": t.topic, "type": t.type, "count": t.message_count,
-                            "type_hash": t.type_hash, "installed": t.installed}
-                           for t in reader.topics().values()],
-                "metadata": reader.metadata(),
-                "attachments": [list(a) for a in reader.attachments()]}, indent=2))
+                            "type_hash": t.type_hash, "installed": t.installed} for t in reader.topics().values()],
+                "metadata": reader.metadata(), "attachments": [list(a) for a in reader.attachments()]}, indent=2))
             return 0
         for line in format_info(reader):
             print(line)
         missing = [t.topic for t in reader.topics().values() if not t.installed]
         if missing:
-            _warn(f"types not installed for {', '.join(missing)}: they cannot be played "
-                  "or decoded here")
+            _warn(f"types not installed for {', '.join(missing)}: they cannot be played or decoded here")
         section = run_summary(reader)
         if section:
             print("Run summary:")
@@ -139,8 +132,7 @@ def _cmd_recover(args) -> int:
     for w in report.warnings:
         _warn(w)
     state = "complete" if report.source_complete else "incomplete"
-    print(f"recovered {report.message_count} messages in {report.chunk_count} chunk(s) "
-          f"from {state} {src} into {dst}")
+    print(f"recovered {report.message_count} messages in {report.chunk_count} chunk(s) from {state} {src} into {dst}")
     return 0
 
 
@@ -199,10 +191,8 @@ def _cmd_record(args, ros_args) -> int:
         recorder = Recorder(args.node_name, args.output, topics, args.clock,
                             exclude=args.exclude, include_hidden=args.include_hidden,
                             metadata=metadata, attachments=attachments,
-                            chunk_size=args.chunk_size, overwrite=args.overwrite,
-                            summary_file=args.summary_file)
-        print(f"{_PROG}: recording to {args.output} (clock: {args.clock}); Ctrl-C stops",
-              file=sys.stderr, flush=True)
+                            chunk_size=args.chunk_size, overwrite=args.overwrite, summary_file=args.summary_file)
+        print(f"{_PROG}: recording to {args.output} (clock: {args.clock}); Ctrl-C stops", file=sys.stderr, flush=True)
         from rclpy.experimental import EventsExecutor  # (rclpy: see _init_ros)
         executor = EventsExecutor()
         executor.add_node(recorder)
@@ -246,8 +236,7 @@ def _cmd_play(args, ros_args) -> int:
     try:
         player = Player(node, reader, rate=args.rate, start=args.start, duration=args.duration,
                         topics=args.topics, loop=args.loop, clock=not args.no_clock,
-                        wait_for_subscribers=args.wait_for_subscribers, progress=progress,
-                        warn=_warn)
+                        wait_for_subscribers=args.wait_for_subscribers, progress=progress, warn=_warn)
         flag.callbacks.append(player.stop)
         if flag.stopped:
             player.stop()
@@ -281,8 +270,7 @@ def _float_nonneg(text: str) -> float:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog=_PROG, description="Record, replay, inspect and recover ros2 MCAP bags "
+    parser = argparse.ArgumentParser(prog=_PROG, description="Record, replay, inspect and recover ros2 MCAP bags "
                                 "(readable by rosbag2, Foxglove and rosbags).")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
 
@@ -315,8 +303,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-r", "--rate", type=_float_pos, default=1.0, help="speed factor")
     p.add_argument("--start", type=_float_nonneg, default=None, metavar="S",
                    help="start S seconds after the first message")
-    p.add_argument("--duration", type=_float_pos, default=None, metavar="S",
-                   help="play S seconds of the bag")
+    p.add_argument("--duration", type=_float_pos, default=None, metavar="S", help="play S seconds of the bag")
     p.add_argument("-t", "--topics", nargs="+", metavar="TOPIC", help="topics to play")
     p.add_argument("-l", "--loop", action="store_true", help="repeat until Ctrl-C")
     p.add_argument("--no-clock", action="store_true", help="do not publish /clock")

@@ -59,8 +59,7 @@ class Player:
                  start: float | None = None, duration: float | None = None,
                  topics: Iterable[str] | str | Pattern | None = None, loop: bool = False,
                  clock: bool = True, clock_topic: str = "/clock", clock_period: float = 0.001,
-                 wait_for_subscribers: float = 0.0,
-                 progress: Callable[[PlayProgress], None] | None = None,
+                 wait_for_subscribers: float = 0.0, progress: Callable[[PlayProgress], None] | None = None,
                  warn: Callable[[str], None] | None = None):
         if rate <= 0:
             raise ValueError("rate must be > 0")
@@ -79,8 +78,7 @@ class Player:
 
         infos = self.reader.topics()
         selected = set(self.reader.topic_names(topics))
-        self.has_recorded_clock = clock and clock_topic in infos and \
-            infos[clock_topic].type == _CLOCK_TYPE
+        self.has_recorded_clock = clock and clock_topic in infos and infos[clock_topic].type == _CLOCK_TYPE
         if self.has_recorded_clock:
             selected.add(clock_topic)
         self.publishers: dict[str, object] = {}
@@ -103,8 +101,7 @@ class Player:
             qos = adapt_offer_to_recorded_offers(topic, recorded)
             self.publishers[topic] = node.create_publisher(cls, topic, qos)
         if selected and not self.publishers:
-            raise MissingTypesError(f"{self.reader.path}: none of the selected topics has an "
-                                    "installed message type")
+            raise MissingTypesError(f"{self.reader.path}: none of the selected topics has an installed message type")
         self._clock_pub = None
         if clock and not self.has_recorded_clock:
             self._clock_pub = node.create_publisher(Clock, clock_topic, QoSProfile(depth=10))
@@ -158,16 +155,14 @@ class Player:
                     now = time.monotonic()
                     if now >= next_progress:
                         next_progress = now + 0.5
-                        self.progress(PlayProgress((m.log_time - self.t0) / 1e9, total, count,
-                                                   passes))
+                        self.progress(PlayProgress((m.log_time - self.t0) / 1e9, total, count, passes))
             published += count
             passes += 1
             if self.progress is not None:
                 self.progress(PlayProgress(total, total, count, passes - 1))
             if not self.loop or count == 0:
                 break
-        return PlayResult(published, passes, time.monotonic() - t_start, list(self.skipped),
-                          self._stop.is_set())
+        return PlayResult(published, passes, time.monotonic() - t_start, list(self.skipped), self._stop.is_set())
 
     def _all_publishers(self) -> list:
         return list(self.publishers.values()) + ([self._clock_pub] if self._clock_pub else [])

@@ -92,14 +92,12 @@ def adapt_request_to_offers(topic: str, offers: Sequence[Any]):
     transient = sum(o["durability"] == 1 for o in offers)
     if reliable != len(offers):
         if reliable:
-            _log.warning("some, but not all, publishers on %s are reliable: "
-                         "subscribing best effort", topic)
+            _log.warning("some, but not all, publishers on %s are reliable: subscribing best effort", topic)
         d["reliability"] = 2
     if offers and transient == len(offers):
         d["durability"] = 1
     elif transient:
-        _log.warning("some, but not all, publishers on %s are transient_local: "
-                     "subscribing volatile", topic)
+        _log.warning("some, but not all, publishers on %s are transient_local: subscribing volatile", topic)
     return _to_rclpy(d)
 
 

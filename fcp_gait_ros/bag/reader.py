@@ -132,8 +132,7 @@ class BagReader:
     open and leaves out the damaged ones with a warning.  A context manager.
     """
 
-    def __init__(self, path: str | os.PathLike, *, allow_incomplete: bool = True,
-                 skip_damaged_chunks: bool = False):
+    def __init__(self, path: str | os.PathLike, *, allow_incomplete: bool = True, skip_damaged_chunks: bool = False):
         self.path = Path(path)
         self.warnings: list[str] = []
         if not self.path.exists():
@@ -309,19 +308,16 @@ class BagReader:
                 elif isinstance(r, (Metadata, Attachment)):
                     (meta if isinstance(r, Metadata) else attachments).append(r)
         if not (summary.channels or summary.chunk_indexes or self._loose or isinstance(rec, DataEnd)):
-            raise TruncatedBagError(f"{self.path} is truncated at byte {end}: "
-                                    "no complete chunk, no channel")
+            raise TruncatedBagError(f"{self.path} is truncated at byte {end}: no complete chunk, no channel")
         if interrupted:
             self.warnings.insert(0, (
                 f"{self.path} has no summary (recording interrupted?): read {sum(counts.values())} "
                 f"messages in {len(summary.chunk_indexes)} complete chunk(s); {self.size - end} "
-                "bytes after the last complete record were ignored; 'fcp-bag recover' rewrites it "
-                "complete"))
+                "bytes after the last complete record were ignored; 'fcp-bag recover' rewrites it complete"))
         self._loose.sort(key=lambda m: m.log_time)
         times = [t for c in summary.chunk_indexes if c.message_index_offsets
                  for t in (c.message_start_time, c.message_end_time)] + [m.log_time for m in self._loose]
-        summary.statistics = Statistics(
-            message_count=sum(counts.values()), schema_count=len(summary.schemas),
+        summary.statistics = Statistics(message_count=sum(counts.values()), schema_count=len(summary.schemas),
             channel_count=len(summary.channels), attachment_count=len(attachments),
             metadata_count=len(meta), chunk_count=len(summary.chunk_indexes),
             message_start_time=min(times, default=0), message_end_time=max(times, default=0),
@@ -342,8 +338,7 @@ class BagReader:
         counts = self.statistics.channel_message_counts
         for cid, ch in sorted(self.channels.items(), key=lambda kv: kv[1].topic):
             schema = self.schemas.get(ch.schema_id)
-            out[ch.topic] = TopicInfo(
-                topic=ch.topic, type=schema.name if schema else "", channel_id=cid,
+            out[ch.topic] = TopicInfo(topic=ch.topic, type=schema.name if schema else "", channel_id=cid,
                 message_count=counts.get(cid, 0), message_encoding=ch.message_encoding,
                 schema_encoding=schema.encoding if schema else "",
                 offered_qos_profiles=ch.metadata.get("offered_qos_profiles", ""),
@@ -356,8 +351,7 @@ class BagReader:
         try:
             return list(read())
         except Exception as err:
-            raise CorruptBagError(f"{self.path} is corrupted: unreadable {what} record "
-                                  f"({_why(err)})") from None
+            raise CorruptBagError(f"{self.path} is corrupted: unreadable {what} record ({_why(err)})") from None
 
     def metadata(self) -> dict[str, dict[str, str]]:
         """name -> key/value map of every metadata record (a repeated name: the last)."""
@@ -367,8 +361,7 @@ class BagReader:
         """(name, media type, size) of every attachment."""
         if self.summary.attachment_indexes:
             return [(a.name, a.media_type, a.data_size) for a in self.summary.attachment_indexes]
-        return [(a.name, a.media_type, len(a.data))
-                for a in self._records("attachment", self._mcap.iter_attachments)]
+        return [(a.name, a.media_type, len(a.data)) for a in self._records("attachment", self._mcap.iter_attachments)]
 
     def attachment(self, name: str) -> bytes:
         for a in self._records("attachment", self._mcap.iter_attachments):
@@ -418,18 +411,15 @@ class BagReader:
             found = self._mcap.iter_messages(names, log_time_order=log_time_order,
                                              starting_at=start_time, ending_before=end_time)
         loose = [(self.schemas.get(self.channels[m.channel_id].schema_id),
-                  self.channels[m.channel_id], m) for m in self._loose
-                 if self.channels[m.channel_id].topic in names
-                 and (start_time is None or m.log_time >= start_time)
-                 and (end_time is None or m.log_time < end_time)]
+                  self.channels[m.channel_id], m) for m in self._loose if self.channels[m.channel_id].topic in names
+                 and (start_time is None or m.log_time >= start_time) and (end_time is None or m.log_time < end_time)]
         if loose:
             found = heapq.merge(found, loose, key=lambda t: t[2].log_time)
         try:
             for schema, ch, m in found:
                 yield BagMessage(ch.topic, schema.name if schema else "", m.log_time, m.publish_time, m.data, ch.id)
         except Exception as err:
-            raise CorruptBagError(f"{self.path} is corrupted: a chunk is damaged ({_why(err)})") \
-                from None
+            raise CorruptBagError(f"{self.path} is corrupted: a chunk is damaged ({_why(err)})") from None
 
     def decoded(self, topics=None, *, warn: Callable[[str], None] | None = None, **kw,
                 ) -> Iterator[tuple[BagMessage, Any]]:
@@ -444,8 +434,7 @@ class BagReader:
             except UnknownTypeError as err:
                 (warn or _log.warning)(f"skipping {topic}: {err}")
         if selected and not classes:
-            raise MissingTypesError(f"{self.path}: none of the selected topics has an installed "
-                                    "message type")
+            raise MissingTypesError(f"{self.path}: none of the selected topics has an installed message type")
         for m in self.messages(list(classes), **kw):
             yield m, deserialize_message(m.data, classes[m.topic])
 
@@ -482,8 +471,7 @@ def recover(src: str | os.PathLike, dst: str | os.PathLike, *, overwrite: bool =
             if schema is None:
                 reader.warnings.append(f"{src}: channel {ch.topic} has no schema; skipped")
                 continue
-            ids[cid] = writer.add_topic(
-                ch.topic, schema.name, qos_profiles=ch.metadata.get("offered_qos_profiles", ""),
+            ids[cid] = writer.add_topic(ch.topic, schema.name, qos_profiles=ch.metadata.get("offered_qos_profiles", ""),
                 type_hash=ch.metadata.get("topic_type_hash", ""), schema_text=schema.data.decode("utf-8", "replace"),
                 schema_encoding=schema.encoding, message_encoding=ch.message_encoding)
         for m in reader.messages([reader.channels[c].topic for c in ids]):

@@ -39,8 +39,7 @@ from fcp_gait_ros.core.operator_logic import twist_to_command
 from fcp_gait_ros.core.scenario import HeightfieldTerrain, ScenarioError, parse_scenario
 from fcp_gait_ros.ros import cdr
 
-__all__ = ["RecordedRun", "RecordedSchedule", "RunSpec", "ResimError", "TRUNK_POSES", "STEERING",
-           "TELEOP", "CMD_VEL"]
+__all__ = ["RecordedRun", "RecordedSchedule", "RunSpec", "ResimError", "TRUNK_POSES", "STEERING", "TELEOP", "CMD_VEL"]
 
 TRUNK_POSES, STEERING, TELEOP, CMD_VEL = "/fcp/trunk_poses", "/fcp/steering", "/fcp/teleop", "/cmd_vel"
 STATUS, CLOCK = "/fcp/simulator/status", "/clock"
@@ -130,8 +129,7 @@ class RecordedRun:
         problems: dict[str, ResimError] = {}
         if not records.get(METADATA_NAME):
             problems["metadata"] = ResimError(
-                f"{path}: no '{METADATA_NAME}' metadata record (not recorded by this project); "
-                "cannot re-simulate it")
+                f"{path}: no '{METADATA_NAME}' metadata record (not recorded by this project); cannot re-simulate it")
         cfg = scenario = None
         scenario_source = ""
         try:
@@ -162,16 +160,13 @@ class RecordedRun:
         """One pass over the topics of interest, in file order (every value is keyed by its
         tick; the inputs are sorted by log time); returns the statuses (log time, JSON) and
         the trunk poses (stamp, poses), sorted."""
-        commands = {t: f"{m.group(1)}{m.group(2)}" for t in self.topics
-                    if (m := _COMMAND_TOPIC.match(t))}
+        commands = {t: f"{m.group(1)}{m.group(2)}" for t in self.topics if (m := _COMMAND_TOPIC.match(t))}
         self.modes = {leg: {} for leg in commands.values()}
         legs = ["L1", "R1"]
         if TRUNK_POSES not in self.topics:      # the trunk paths from one leg of every segment
             for seg in range(2, max((int(leg[1:]) for leg in self.modes), default=1) + 1):
-                legs += [next((f"{s}{seg}" for s in "LR" if f"/fcp/leg_{s}{seg}/state" in self.topics),
-                              "")]
-        states = {f"/fcp/leg_{leg}/state": leg for leg in legs
-                  if f"/fcp/leg_{leg}/state" in self.topics}
+                legs += [next((f"{s}{seg}" for s in "LR" if f"/fcp/leg_{s}{seg}/state" in self.topics), "")]
+        states = {f"/fcp/leg_{leg}/state": leg for leg in legs if f"/fcp/leg_{leg}/state" in self.topics}
         self.states = {leg: {} for leg in states.values()}
         statuses, stamped, unpack_command = [], [], cdr.LEG_COMMAND.unpack
         decode = _typestore(bag).deserialize_cdr
@@ -261,10 +256,8 @@ class RecordedRun:
         items.sort()
         if approx:
             notes.append(f"{approx} live input(s) without a tick: taken to act one tick after the "
-                         "/clock they were logged at (the graph does the same; a race can move "
-                         "them by a tick)")
-        return RecordedSchedule([(t, c) for t, _, c in items], " + ".join(sources) or "none", {},
-                                notes)
+                         "/clock they were logged at (the graph does the same; a race can move them by a tick)")
+        return RecordedSchedule([(t, c) for t, _, c in items], " + ".join(sources) or "none", {}, notes)
 
 
 def _parameters(meta: dict, path) -> Any:
@@ -290,8 +283,7 @@ def _parameters(meta: dict, path) -> Any:
     try:
         return from_flat(data, source=f"{path} (recorded parameters)")
     except ConfigError as err:
-        raise ResimError(f"cannot re-simulate: {err} (the bag must hold the full parameter set)") \
-            from None
+        raise ResimError(f"cannot re-simulate: {err} (the bag must hold the full parameter set)") from None
 
 
 def _scenario(reader: BagReader, meta: dict, path):
@@ -307,8 +299,7 @@ def _scenario(reader: BagReader, meta: dict, path):
         if name is None:
             raise ResimError(f"{path}: the bag holds no scenario (neither 'scenario_resolved' "
                              f"metadata nor a scenario file attachment); cannot re-simulate it")
-        scenario = parse_scenario(yaml.safe_load(reader.attachment(name).decode("utf-8")),
-                                  source=f"{path}:{name}")
+        scenario = parse_scenario(yaml.safe_load(reader.attachment(name).decode("utf-8")), source=f"{path}:{name}")
         if meta.get("seed") and isinstance(scenario.terrain, HeightfieldTerrain):
             scenario = dataclasses.replace(
                 scenario, terrain=dataclasses.replace(scenario.terrain, seed=int(meta["seed"])))
@@ -382,8 +373,7 @@ def _steering_schedule(steering: dict, initial) -> RecordedSchedule:
             if n >= 1 and not (n == 1 and s.command == prev_cmd):
                 schedule.extend((tick, c) for c in _chain(prev_cmd, s.command, n))
                 if n > 1:
-                    notes.append(f"sequence jumped by {n} at tick {tick}: rebuilt as "
-                                 f"{n} commands within that tick")
+                    notes.append(f"sequence jumped by {n} at tick {tick}: rebuilt as {n} commands within that tick")
             else:
                 schedule.append((tick, s.command))
                 notes.append(f"unexpected sequence {s.sequence} after {prev_seq} at tick {tick}")

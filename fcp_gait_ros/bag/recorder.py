@@ -43,8 +43,7 @@ _MAX_PENDING = 200_000
 _SUBSCRIPTION_DEPTH = 100
 
 
-def topic_selector(topics: Iterable[str] | str | Pattern | None, exclude: str | Pattern | None,
-                   include_hidden: bool):
+def topic_selector(topics: Iterable[str] | str | Pattern | None, exclude: str | Pattern | None, include_hidden: bool):
     """A predicate topic -> bool.  ``topics``: None (all), a list of names, or a regex
     (str or compiled; ``re.search`` on the full topic name)."""
     if isinstance(topics, str):
@@ -77,11 +76,9 @@ class Recorder(Node):
     def __init__(self, node_name: str = "fcp_bag_recorder", output: str = "run.mcap",
                  topics: Iterable[str] | str | Pattern | None = None, clock: str = "sim", *,
                  exclude: str | Pattern | None = None, include_hidden: bool = False,
-                 metadata: Mapping[str, Any] | None = None,
-                 attachments: Iterable[Attachment | str] = (),
+                 metadata: Mapping[str, Any] | None = None, attachments: Iterable[Attachment | str] = (),
                  discovery_period: float = 0.5, chunk_size: int = DEFAULT_CHUNK_SIZE,
-                 flush_interval: float = DEFAULT_FLUSH_INTERVAL, overwrite: bool = False,
-                 clock_topic: str = "/clock",
+                 flush_interval: float = DEFAULT_FLUSH_INTERVAL, overwrite: bool = False, clock_topic: str = "/clock",
                  summary_file: str | None = None, **node_kwargs):
         if clock not in ("sim", "wall"):
             raise ValueError(f"clock must be 'sim' or 'wall', not {clock!r}")
@@ -112,8 +109,7 @@ class Recorder(Node):
         self._clock_last: tuple[int, float] | None = None
         self._clock_warned = False
         self._wake = threading.Event()
-        self._thread = threading.Thread(target=self._writer_loop, name=f"{node_name}-writer",
-                                        daemon=True)
+        self._thread = threading.Thread(target=self._writer_loop, name=f"{node_name}-writer", daemon=True)
         self._thread.start()
         self._timer = self.create_timer(discovery_period, self._discover)
         self._discover()
@@ -143,8 +139,7 @@ class Recorder(Node):
         if self.clock_mode == "sim" and self._sim_now is None and not self._clock_warned \
                 and time.monotonic() - self._started > 5.0:
             self._clock_warned = True
-            self.get_logger().warning(
-                f"no {self.clock_topic} received after 5 s: messages are held until the first "
+            self.get_logger().warning(f"no {self.clock_topic} received after 5 s: messages are held until the first "
                 "one (record with clock='wall' for a graph without a simulator)")
         try:
             names_and_types = self.get_topic_names_and_types()
@@ -180,8 +175,7 @@ class Recorder(Node):
         cid = None
         if record:
             try:
-                cid = self.writer.add_topic(topic, type_name, qos_profiles=offers,
-                                            type_hash=type_hash)
+                cid = self.writer.add_topic(topic, type_name, qos_profiles=offers, type_hash=type_hash)
             except UnknownTypeError as err:
                 self._warn_once(topic, f"not recording {topic}: {err}")
                 return
@@ -244,8 +238,7 @@ class Recorder(Node):
         with self._lock:
             if len(self._pending) >= _MAX_PENDING:
                 self._pending.pop(0)
-                self._warn_once("pending", f"no {self.clock_topic} yet: dropping the oldest "
-                                           "held messages")
+                self._warn_once("pending", f"no {self.clock_topic} yet: dropping the oldest held messages")
             self._pending.append(item)
 
     def _release_pending(self, now: int) -> None:
@@ -296,8 +289,7 @@ class Recorder(Node):
         self._thread.join(timeout=30)
         if self.error is None:
             if self._pending:
-                self.get_logger().warning(
-                    f"{len(self._pending)} messages arrived before any {self.clock_topic} "
+                self.get_logger().warning(f"{len(self._pending)} messages arrived before any {self.clock_topic} "
                     "and were not written")
             self._drain()
             self._write_result()

@@ -59,8 +59,7 @@ def resimulate(path, *, progress_stream=None, log=None) -> dict:
     recorded_poses, result = run.trunk_poses, run.result
     ticks = spec.ticks
     if result.get("ticks") and result["ticks"] != ticks:
-        log(f"the recorded run stopped after {result['ticks']} of {ticks} ticks: re-simulating "
-            f"{result['ticks']}")
+        log(f"the recorded run stopped after {result['ticks']} of {ticks} ticks: re-simulating {result['ticks']}")
         ticks = int(result["ticks"])
     recorded_hash = result.get("trajectory_sha256")
     if not recorded_poses and not recorded_hash:
@@ -119,8 +118,7 @@ def resimulate(path, *, progress_stream=None, log=None) -> dict:
                  or not np.array_equal(recorded_poses[k], got[k])]
     first, max_pos, max_quat = (differing or [None])[0], 0.0, 0.0
     for k in differing:
-        d = np.abs(recorded_poses[k] - got[k]) if recorded_poses[k].shape == got[k].shape \
-            else np.full((1, 7), np.inf)
+        d = np.abs(recorded_poses[k] - got[k]) if recorded_poses[k].shape == got[k].shape else np.full((1, 7), np.inf)
         max_pos, max_quat = max(max_pos, float(np.nanmax(d[:, :3]))), max(max_quat, float(np.nanmax(d[:, 3:])))
     # steering, tick by tick
     steer_diff = [k for k in sorted(sched.steering)
@@ -134,25 +132,18 @@ def resimulate(path, *, progress_stream=None, log=None) -> dict:
             machine = environment_differences(json.loads(spec.metadata["trajectory_environment"]))
         except (ValueError, AttributeError):
             notes.append("the bag's trajectory_environment metadata is not readable JSON")
-    return {
-        "bag": str(path), "equal": equal, "scenario": scenario.name,
+    return {"bag": str(path), "equal": equal, "scenario": scenario.name,
         "terrain": scenario.terrain.type, "ticks": ticks, "layout": "direct",
         "commands": sched.words(), "commands_source": sched.source,
-        "pose_samples": len(wanted), "pose_samples_differing": len(differing),
-        "first_differing_tick": first,
+        "pose_samples": len(wanted), "pose_samples_differing": len(differing), "first_differing_tick": first,
         "first_differing_time_s": None if first is None else round(first * dt, 6),
         "max_position_deviation_m": max_pos, "max_orientation_deviation": max_quat,
-        "trajectory_sha256": resim_summary["trajectory_sha256"],
-        "recorded_trajectory_sha256": recorded_hash,
+        "trajectory_sha256": resim_summary["trajectory_sha256"], "recorded_trajectory_sha256": recorded_hash,
         "trajectory_sha256_source": result.get("source") if recorded_hash else None,
-        "trajectory_sha256_equal": hash_equal,
-        "steering_ticks_compared": len([k for k in sched.steering if k < ticks]),
-        "steering_ticks_differing": len(steer_diff),
-        "first_steering_difference": steer_diff[0] if steer_diff else None,
-        "wall_time_s": round(wall, 3), "notes": notes,
-        "machine_differences": {k: list(v) for k, v in machine.items()},
-        "resim_summary": {k: resim_summary[k] for k in ("forward_m", "lateral_m",
-                                                         "heading_change_deg", "fallen")},
+        "trajectory_sha256_equal": hash_equal, "steering_ticks_compared": len([k for k in sched.steering if k < ticks]),
+        "steering_ticks_differing": len(steer_diff), "first_steering_difference": steer_diff[0] if steer_diff else None,
+        "wall_time_s": round(wall, 3), "notes": notes, "machine_differences": {k: list(v) for k, v in machine.items()},
+        "resim_summary": {k: resim_summary[k] for k in ("forward_m", "lateral_m", "heading_change_deg", "fallen")},
     }
 
 

@@ -41,8 +41,7 @@ def scenario_to_dict(scenario) -> dict:
     return out
 
 
-def run_metadata(cfg, scenario, ticks: int, *, seed: int | None = None,
-                 layout: str | None = None) -> dict[str, str]:
+def run_metadata(cfg, scenario, ticks: int, *, seed: int | None = None, layout: str | None = None) -> dict[str, str]:
     """The ``fcp_gait_ros`` metadata entries of a launcher run (strings)."""
     dt = cfg.sim.control_dt_s
     out = {

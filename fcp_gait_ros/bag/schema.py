@@ -26,10 +26,8 @@ from pathlib import Path
 
 from fcp_gait_ros.bag.errors import UnknownTypeError
 
-__all__ = [
-    "DELIMITER_LINE", "split_type_name", "canonical_type_name", "share_directories",
-    "find_interface_file", "message_definition", "full_text", "topic_type_hash",
-    "get_message_class", "has_header",
+__all__ = ["DELIMITER_LINE", "split_type_name", "canonical_type_name", "share_directories",
+    "find_interface_file", "message_definition", "full_text", "topic_type_hash", "get_message_class", "has_header",
 ]
 
 #: exactly 80 '=' (rosbag2: LocalMessageDefinitionSource::delimiter)
@@ -39,8 +37,7 @@ DELIMITER_LINE = "=" * 80
 _PACKAGE_TYPENAME_RE = re.compile(r"^([a-zA-Z0-9_]+)/(?:msg/|srv/)?([a-zA-Z0-9_]+)$")
 _MSG_FIELD_TYPE_RE = re.compile(r"(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+")
 _IDL_FIELD_TYPE_RE = re.compile(r"(?:^|\n)#include\s+(?:\"|<)([a-zA-Z0-9_/]+)\.idl(?:\"|>)")
-_PRIMITIVE_TYPES = frozenset({
-    "bool", "byte", "char", "float32", "float64", "int8", "uint8",
+_PRIMITIVE_TYPES = frozenset({"bool", "byte", "char", "float32", "float64", "int8", "uint8",
     "int16", "uint16", "int32", "uint32", "int64", "uint64", "string"})
 _MAX_RECURSION_DEPTH = 50  # ROSBAG2_CPP_LOCAL_MESSAGE_DEFINITION_SOURCE_MAX_RECURSION_DEPTH
 
@@ -157,8 +154,7 @@ def full_text(type_name: str) -> tuple[str, str]:
     try:
         return "ros2idl", _delimiter(root, _IDL) + append_recursive(root, _IDL, _MAX_RECURSION_DEPTH)
     except _DefinitionNotFound as err:
-        raise UnknownTypeError(
-            f"message type {type_name} is not installed (no definition of {err} found)") from None
+        raise UnknownTypeError(f"message type {type_name} is not installed (no definition of {err} found)") from None
 
 
 def message_definition(type_name: str) -> str:
@@ -179,8 +175,7 @@ def topic_type_hash(type_name: str) -> str:
     path = find_interface_file(pkg, kind, name, ".json")
     try:
         hashes = json.loads(path.read_text(encoding="utf-8"))["type_hashes"] if path else []
-        return next((str(e.get("hash_string", "")) for e in hashes
-                     if e.get("type_name") == f"{pkg}/{kind}/{name}"), "")
+        return next((str(e.get("hash_string", "")) for e in hashes if e.get("type_name") == f"{pkg}/{kind}/{name}"), "")
     except (OSError, ValueError, AttributeError, KeyError, TypeError):
         return ""
 

@@ -150,8 +150,7 @@ def run_summary(bag) -> list[str]:
     if s["forward_m"] is not None:
         note = _agree(s["forward_m"], rec.get("forward_m"), 1e-3)
         lines.append(f"distance:        {s['forward_m']:+.3f} m along the initial heading, lateral "
-                     f"{s['lateral_m']:+.3f} m (head trunk, {s['pose_source']}"
-                     + (f"; {note}" if note else "") + ")")
+                     f"{s['lateral_m']:+.3f} m (head trunk, {s['pose_source']}" + (f"; {note}" if note else "") + ")")
         note = _agree(s["heading_change_deg"], rec.get("heading_change_deg"), 0.05)
         lines.append(f"heading change:  {s['heading_change_deg']:+.1f} deg" + (f" ({note})" if note else ""))
     f = s["falls"]

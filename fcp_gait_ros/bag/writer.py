@@ -41,8 +41,7 @@ from fcp_gait_ros.bag import schema as _schema
 from fcp_gait_ros.bag.errors import BagOpenError, BagWriteError
 from fcp_gait_ros.bag.qos import qos_profiles_to_yaml
 
-__all__ = ["BagWriter", "DEFAULT_CHUNK_SIZE", "DEFAULT_FLUSH_INTERVAL", "METADATA_NAME",
-           "git_revision", "Attachment"]
+__all__ = ["BagWriter", "DEFAULT_CHUNK_SIZE", "DEFAULT_FLUSH_INTERVAL", "METADATA_NAME", "git_revision", "Attachment"]
 
 #: uncompressed bytes of records per chunk (rosbag2's MCAP default is 768 KiB)
 DEFAULT_CHUNK_SIZE = 1024 * 1024
@@ -137,8 +136,7 @@ def _metadata_strings(meta: Mapping[str, Any]) -> dict[str, str]:
     """Metadata values as strings: str as is, bytes decoded, anything else as JSON."""
     return {str(k): v if isinstance(v, str) else
             bytes(v).decode("utf-8", "replace") if isinstance(v, (bytes, bytearray)) else
-            json.dumps(v, sort_keys=True, default=str)
-            for k, v in meta.items() if v is not None}
+            json.dumps(v, sort_keys=True, default=str) for k, v in meta.items() if v is not None}
 
 
 class BagWriter:
@@ -152,11 +150,9 @@ class BagWriter:
     """
 
     def __init__(self, path: str | os.PathLike, metadata: Mapping[str, Any] | None = None,
-                 attachments: Iterable[Attachment | str | os.PathLike] = (), *,
-                 chunk_size: int = DEFAULT_CHUNK_SIZE,
+                 attachments: Iterable[Attachment | str | os.PathLike] = (), *, chunk_size: int = DEFAULT_CHUNK_SIZE,
                  flush_interval: float | None = DEFAULT_FLUSH_INTERVAL,
-                 compression: str = "zstd", overwrite: bool = False,
-                 metadata_name: str | None = METADATA_NAME):
+                 compression: str = "zstd", overwrite: bool = False, metadata_name: str | None = METADATA_NAME):
         if compression not in _COMPRESSION:
             raise ValueError(f"unknown compression {compression!r}")
         self.path = Path(path)
@@ -187,8 +183,7 @@ class BagWriter:
             version = distributions.version("fcp_gait_ros")
         except distributions.PackageNotFoundError:
             version = "0+unknown"
-        self.metadata = {
-            "project": "fcp_gait_ros", "project_version": version, "git_revision": git_revision(),
+        self.metadata = {"project": "fcp_gait_ros", "project_version": version, "git_revision": git_revision(),
             "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
             "ros_distro": os.environ.get("ROS_DISTRO", "jazzy"),
             "writer": "fcp_gait_ros.bag.writer.BagWriter", **_metadata_strings(metadata or {})}
@@ -197,8 +192,7 @@ class BagWriter:
             if metadata_name is not None:
                 self._mcap.add_metadata(metadata_name, self.metadata)
             for a in atts:
-                self._mcap.add_attachment(a.create_time, time.time_ns(), a.name, a.media_type,
-                                          a.data)
+                self._mcap.add_attachment(a.create_time, time.time_ns(), a.name, a.media_type, a.data)
         except BagWriteError as err:
             self._stream.close()
             raise BagOpenError(f"cannot write bag {self.path}: {err}") from None
@@ -254,19 +248,16 @@ class BagWriter:
                     schema_encoding, schema_text = _schema.full_text(type_name)
                 self._schemas[type_name] = self._mcap.register_schema(
                     type_name, schema_encoding, schema_text.encode("utf-8"))
-            qos = qos_profiles if isinstance(qos_profiles, str) else \
-                qos_profiles_to_yaml(qos_profiles or [])
-            cid = self._mcap.register_channel(topic, message_encoding, self._schemas[type_name], {
-                "offered_qos_profiles": qos,
-                "topic_type_hash": _schema.topic_type_hash(type_name) if type_hash is None
-                else type_hash})
+            qos = qos_profiles if isinstance(qos_profiles, str) else qos_profiles_to_yaml(qos_profiles or [])
+            type_hash = _schema.topic_type_hash(type_name) if type_hash is None else type_hash
+            cid = self._mcap.register_channel(topic, message_encoding, self._schemas[type_name],
+                                              {"offered_qos_profiles": qos, "topic_type_hash": type_hash})
             self._counts[cid] = 0
             self._channels[topic] = cid
             self._channel_types[topic] = type_name
             return cid
 
-    def write(self, channel: int | str, data: bytes, log_time: int,
-              publish_time: int | None = None) -> None:
+    def write(self, channel: int | str, data: bytes, log_time: int, publish_time: int | None = None) -> None:
         """Append one message (CDR bytes).  ``channel``: id from add_topic, or topic name."""
         cid = self._channels.get(channel) if type(channel) is str else channel
         with self._lock:                          # (not _guard: a generator costs 1 us here)
@@ -276,8 +267,7 @@ class BagWriter:
                 raise KeyError(f"topic {channel} was not added to {self.path}" if cid is None
                                else f"channel {cid} was not added to {self.path}")
             try:
-                self._mcap.add_message(cid, log_time, data,
-                                       log_time if publish_time is None else publish_time)
+                self._mcap.add_message(cid, log_time, data, log_time if publish_time is None else publish_time)
                 self._counts[cid] += 1
                 if self._stream.pos != self._pos:  # mcap closed the full chunk (this message in it)
                     self._pos, self._chunk_started = self._stream.pos, None
@@ -291,8 +281,7 @@ class BagWriter:
                 self._error = err
                 raise
 
-    def write_message(self, topic: str, msg: Any, log_time: int,
-                      publish_time: int | None = None) -> None:
+    def write_message(self, topic: str, msg: Any, log_time: int, publish_time: int | None = None) -> None:
         """Serialize an rclpy message (``rclpy.serialization.serialize_message``) and write
         it; the topic is added (without QoS information) on first use."""
         from rclpy.serialization import serialize_message  # rclpy only for this method
