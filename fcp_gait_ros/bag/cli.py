@@ -8,11 +8,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import signal
 import sys
 import time
 from collections.abc import Sequence
+from contextlib import contextmanager
 from pathlib import Path
 
 from fcp_gait_ros.bag import resim
@@ -137,13 +139,6 @@ def _cmd_recover(args) -> int:
 
 
 # -- ROS commands -----------------------------------------------------------------------
-def _init_ros(ros_args: list[str]):
-    import rclpy  # rclpy (slow to import) only for record and play
-    from rclpy.signals import SignalHandlerOptions
-    rclpy.init(args=["fcp-bag"] + ros_args, signal_handler_options=SignalHandlerOptions.NO)
-    return rclpy
-
-
 class _StopFlag:
     """SIGINT/SIGTERM handler: sets ``stopped`` and calls the callbacks (Player.stop)."""
 
@@ -156,6 +151,21 @@ class _StopFlag:
         self.stopped = True
         for cb in self.callbacks:
             cb()
+
+
+@contextmanager
+def _ros(ros_args: list[str]):
+    """(rclpy, stop flag) for record and play: rclpy initialised without its signal handlers,
+    shut down at the end."""
+    flag = _StopFlag()
+    import rclpy  # rclpy (slow to import) only for record and play
+    from rclpy.signals import SignalHandlerOptions
+    rclpy.init(args=["fcp-bag"] + ros_args, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        yield rclpy, flag
+    finally:
+        if rclpy.ok():
+            rclpy.shutdown()
 
 
 def _cmd_record(args, ros_args) -> int:
@@ -183,29 +193,22 @@ def _cmd_record(args, ros_args) -> int:
             os.nice(args.nice)
         except OSError as err:
             _warn(f"--nice {args.nice}: {err.strerror}")
-    flag = _StopFlag()
-    rclpy = _init_ros(ros_args)
-    from fcp_gait_ros.bag.recorder import Recorder  # an rclpy node (see _init_ros)
-    recorder = None
-    try:
-        recorder = Recorder(args.node_name, args.output, topics, args.clock,
-                            exclude=args.exclude, include_hidden=args.include_hidden,
-                            metadata=metadata, attachments=attachments,
+    with _ros(ros_args) as (rclpy, flag):
+        from rclpy.experimental import EventsExecutor  # (rclpy: see _ros)
+
+        from fcp_gait_ros.bag.recorder import Recorder  # an rclpy node (see _ros)
+        recorder = Recorder(args.node_name, args.output, topics, args.clock, exclude=args.exclude,
+                            include_hidden=args.include_hidden, metadata=metadata, attachments=attachments,
                             chunk_size=args.chunk_size, overwrite=args.overwrite, summary_file=args.summary_file)
-        print(f"{_PROG}: recording to {args.output} (clock: {args.clock}); Ctrl-C stops", file=sys.stderr, flush=True)
-        from rclpy.experimental import EventsExecutor  # (rclpy: see _init_ros)
-        executor = EventsExecutor()
-        executor.add_node(recorder)
-        deadline = None if args.duration is None else time.monotonic() + args.duration
-        while not flag.stopped and rclpy.ok():
-            if deadline is not None and time.monotonic() >= deadline:
-                break
-            executor.spin_once(timeout_sec=0.1)
-    finally:
-        if recorder is not None:
+        try:
+            print(f"{_PROG}: recording to {args.output} (clock: {args.clock}); Ctrl-C stops", file=sys.stderr, flush=True)
+            executor = EventsExecutor()
+            executor.add_node(recorder)
+            deadline = math.inf if args.duration is None else time.monotonic() + args.duration
+            while not flag.stopped and rclpy.ok() and time.monotonic() < deadline:
+                executor.spin_once(timeout_sec=0.1)
+        finally:
             recorder.destroy_node()                 # (closes the bag)
-        if rclpy.ok():
-            rclpy.shutdown()
     if recorder.error is not None:
         _err(recorder.error)
         return 1
@@ -215,44 +218,36 @@ def _cmd_record(args, ros_args) -> int:
 
 
 def _cmd_play(args, ros_args) -> int:
-    reader = BagReader(args.bag)
-    flag = _StopFlag()
-    rclpy = _init_ros(ros_args)
-    from fcp_gait_ros.bag.player import Player  # rclpy (see _init_ros)
-    node = rclpy.create_node(args.node_name)
     tty = sys.stderr.isatty()
 
     def progress(p):
         if args.quiet:
             return
-        line = (f"[{p.bag_time:9.3f} / {p.total:9.3f} s] {p.messages} messages"
-                + (f" (loop {p.loop + 1})" if args.loop else ""))
+        line = f"[{p.bag_time:9.3f} / {p.total:9.3f} s] {p.messages} messages" + (
+            f" (loop {p.loop + 1})" if args.loop else "")
         if tty:
             print("\r" + line, end="", file=sys.stderr, flush=True)
         elif p.bag_time >= p.total:
             print(line, file=sys.stderr, flush=True)
 
-    player = None
-    try:
-        player = Player(node, reader, rate=args.rate, start=args.start, duration=args.duration,
-                        topics=args.topics, loop=args.loop, clock=not args.no_clock,
-                        wait_for_subscribers=args.wait_for_subscribers, progress=progress, warn=_warn)
-        flag.callbacks.append(player.stop)
-        if flag.stopped:
-            player.stop()
-        result = player.play()
-        if tty and not args.quiet:
-            print(file=sys.stderr)
-        if not args.quiet:
-            print(f"{_PROG}: published {result.messages} messages in {result.wall_time:.2f} s"
-                  + (" (stopped)" if result.stopped else ""), file=sys.stderr)
-    finally:
-        if player is not None:
-            player.close()
-        reader.close()
-        node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+    with BagReader(args.bag) as reader, _ros(ros_args) as (rclpy, flag):
+        from fcp_gait_ros.bag.player import Player  # rclpy (see _ros)
+        node, player = rclpy.create_node(args.node_name), None
+        try:
+            player = Player(node, reader, rate=args.rate, start=args.start, duration=args.duration,
+                            topics=args.topics, loop=args.loop, clock=not args.no_clock,
+                            wait_for_subscribers=args.wait_for_subscribers, progress=progress, warn=_warn)
+            flag.callbacks.append(player.stop)
+            if flag.stopped:
+                player.stop()
+            result = player.play()
+        finally:
+            if player is not None:
+                player.close()
+            node.destroy_node()
+    if not args.quiet:
+        print(("\n" if tty else "") + f"{_PROG}: published {result.messages} messages in {result.wall_time:.2f} s"
+              + (" (stopped)" if result.stopped else ""), file=sys.stderr)
     return 0
 
 
