@@ -266,7 +266,7 @@ def _float_nonneg(text: str) -> float:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog=_PROG, description="Record, replay, inspect and recover ros2 MCAP bags "
-                                "(readable by rosbag2, Foxglove and rosbags).")
+                                     "(readable by rosbag2, Foxglove and rosbags).")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
 
     p = sub.add_parser("record", help="record topics of a running graph")

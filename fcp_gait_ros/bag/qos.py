@@ -1,14 +1,9 @@
-"""QoS profiles in rosbag2's YAML form (channel metadata ``offered_qos_profiles``).
+"""QoS profiles in rosbag2's YAML form (channel metadata ``offered_qos_profiles``, docs/bags.md).
 
-Parsing and the policy names are ``rosbags``' (``rosbags.rosbag2.metadata.parse_qos`` reads
-the string form of metadata version 9, the Jazzy default, and the integer form of version
-<= 8; ``dump_qos_v9`` names the policies).  What is ours (rosbag2 ``jazzy``
-``rosbag2_storage/src/rosbag2_storage/qos.cpp``): the YAML is dumped in rosbag2's key order
-(history, depth, reliability, durability, deadline, lifespan, liveliness,
-liveliness_lease_duration, avoid_ros_namespace_conventions; rosbags sorts the keys), without
-a trailing newline, ``[]`` for no profile; the "infinity" durations of Foxy bags read as
-RMW_DURATION_INFINITE; and ``Rosbag2QoS::adapt_request_to_offers`` (the recorder's
-subscription QoS) and ``adapt_offer_to_recorded_offers`` (the player's publisher QoS).
+Parsing (metadata version 9 and the integer form of <= 8) and the policy names are
+``rosbags``' (``parse_qos``, ``dump_qos_v9``); ours is rosbag2's key order (rosbags sorts the
+keys), Foxy's "infinity" durations, and ``Rosbag2QoS::adapt_request_to_offers`` (the
+recorder's subscription) and ``adapt_offer_to_recorded_offers`` (the player's publishers).
 A profile here is a dict of ints (durations in ns), as :func:`qos_profile_to_dict` makes it.
 """
 from __future__ import annotations

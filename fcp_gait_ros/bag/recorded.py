@@ -345,15 +345,11 @@ def _chain(prev, final, n: int) -> list:
     """n commands, each different from the one before (starting after ``prev``), ending
     with ``final``: what the operator must have received for its sequence number to grow
     by n within one tick."""
-    out, cur = [], prev
+    out = []
     for i in range(n - 1):
-        for c in Command:
-            if c != cur and (i < n - 2 or c != final):
-                out.append(c)
-                cur = c
-                break
-    out.append(final)
-    return out
+        prev = next(c for c in Command if c != prev and (i < n - 2 or c != final))
+        out.append(prev)
+    return out + [final]
 
 
 def _steering_schedule(steering: dict, initial) -> RecordedSchedule:

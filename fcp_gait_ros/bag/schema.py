@@ -1,17 +1,12 @@
 """Message definitions and type hashes of installed ROS 2 interfaces, as rosbag2 Jazzy writes them.
 
-:func:`full_text` is a port of rosbag2_cpp's ``LocalMessageDefinitionSource::get_full_text``
-(rosbag2 ``jazzy``, ``rosbag2_cpp/src/rosbag2_cpp/message_definitions/
-local_message_definition_source.cpp``): the root type's ``.msg`` file byte for byte, then
-each dependency once, depth-first in sorted order, after ``"\n"``, 80 ``=`` and
-``MSG: pkg/Type``; the ``.idl`` files when a ``.msg`` is missing (docs/bags.md, "Schema
-text").  ``rosbags``' ``Typestore.generate_msgdef`` is not used: it drops the comments and
-the default values (``float64 w 1`` becomes ``float64 w``) and knows only the types of its
-store.  The files are found in ``<prefix>/share/<pkg>/`` for the prefixes of
-``AMENT_PREFIX_PATH``, which the pip wheels do not set, the interpreter's prefix and the
-prefix the package's Python module is installed under.  :func:`topic_type_hash` is the RIHS01
-hash of the ``<Type>.json`` type description rosidl installs beside the ``.msg`` file.
-This module does not import rclpy.
+:func:`full_text` ports rosbag2_cpp's ``LocalMessageDefinitionSource::get_full_text``: the
+root type's ``.msg`` file byte for byte, then each dependency once, depth-first in sorted
+order, after ``"\n"``, 80 ``=`` and ``MSG: pkg/Type``; ``.idl`` files when a ``.msg`` is
+missing (docs/bags.md, "Schema text", also says why not ``rosbags``' ``generate_msgdef``).
+Files are found in ``<prefix>/share/<pkg>/`` for the ``AMENT_PREFIX_PATH`` prefixes (the pip
+wheels set none), the interpreter's prefix and the package module's prefix.
+:func:`topic_type_hash` reads the RIHS01 hash from rosidl's ``<Type>.json``.  No rclpy.
 """
 from __future__ import annotations
 

@@ -99,11 +99,8 @@ def compute_summary(bag) -> dict:
         d = p1[1:3] - p0[1:3]
         out["forward_m"] = round(float(d[0] * math.cos(h0) + d[1] * math.sin(h0)), 4)
         out["lateral_m"] = round(float(-d[0] * math.sin(h0) + d[1] * math.cos(h0)), 4)
-        heading, last = 0.0, h0
-        for row in path[1:]:
-            h = yaw_of(row[4:8])
-            heading += wrap_angle(h - last)
-            last = h
+        yaws = [yaw_of(row[4:8]) for row in path]
+        heading = sum(wrap_angle(b - a) for a, b in zip(yaws, yaws[1:]))   # unwrapped tick by tick
         out["heading_change_deg"] = round(math.degrees(heading), 3)
         out["pose_ticks"] = (int(p0[0]), int(p1[0]))
     else:

@@ -1,23 +1,19 @@
-"""BagWriter: a ros2-profile MCAP file as rosbag2 Jazzy's MCAP storage plugin writes it
-(docs/bags.md, "What exactly is in a bag"), through ``mcap.writer.Writer``.
+"""BagWriter: a ros2-profile MCAP file as rosbag2 Jazzy writes it (docs/bags.md), through
+``mcap.writer.Writer``, with our chunk policy and file.
 
-Our own part is the chunk policy and the file: a chunk is closed when it holds
-``chunk_size`` bytes of records (mcap) *or* when it is ``flush_interval`` seconds old (wall
-time, ``Writer.flush``), so a ``kill -9`` of the writing process loses at most the chunk
-in progress (<= 1 MiB of records, <= 1 s of recording); the metadata record
-:data:`METADATA_NAME` and the attachments are written at open, outside chunks.  Every byte
-goes to the file through ``os.write`` (no user-space buffer), and an I/O error (ENOSPC,
-EFBIG, EIO) is raised at once as :class:`~fcp_gait_ros.bag.errors.BagWriteError`; the
-writer is then *failed*: later writes raise the same error and ``close()`` only releases
-the file, which the recovery scan reads up to its last complete chunk.
+A chunk is closed when it holds ``chunk_size`` bytes of records (mcap) or is ``flush_interval``
+seconds old (``Writer.flush``), so a ``kill -9`` loses at most the chunk in progress (<= 1 MiB,
+<= 1 s); the metadata record and the attachments are written at open.  Every byte goes to
+the file through ``os.write``; an I/O error (ENOSPC, EFBIG, EIO) raises
+:class:`~fcp_gait_ros.bag.errors.BagWriteError` at once and fails the writer (later writes
+raise it again, ``close()`` only releases the file; the recovery scan reads what was written).
 
 Cost, measured (``BagWriter.write`` of 100 000 messages of 260 bytes on 100 channels, zstd,
 1 MiB chunks, close included; a shared two-core machine at load average 4): 6.4-6.9 us per
-message, against 2.0-2.3 us for the hand-packed chunk writer this replaced (one
-``struct.pack`` per message; ``mcap``'s ``add_message`` builds a Message record and its
-index entry object by object).  The recorder spends about 85 us of CPU per message in DDS
-and rclpy (docs/bags.md, "Cost"), so the library's writer adds about 5 % to that, 0.45 ms
-per tick of 98 messages; it was taken for one writer instead of two to maintain.
+message, against 2.0-2.3 us for the hand-packed chunk writer this replaced (``mcap``'s
+``add_message`` builds a Message record and its index entry object by object).  That is
+about 5 % of the 85 us of CPU the recorder spends per message in DDS and rclpy (docs/bags.md,
+"Cost"), 0.45 ms per tick of 98 messages: taken, for one writer instead of two.
 """
 from __future__ import annotations
 
