@@ -4,7 +4,8 @@ traceback; the recorder logs a :class:`BagWriteError` and the graph keeps runnin
 """
 from __future__ import annotations
 
-__all__ = ["BagError", "BagNotFoundError", "NotMcapError", "TruncatedBagError", "CorruptBagError",
+__all__ = [
+    "BagError", "BagNotFoundError", "NotMcapError", "TruncatedBagError", "CorruptBagError",
     "UnsupportedBagError", "MissingTypesError", "UnknownTypeError", "BagOpenError", "BagWriteError",
 ]
 

@@ -84,7 +84,6 @@ class TopicInfo:
     channel_id: int
     message_count: int
     message_encoding: str
-    schema_encoding: str
     offered_qos_profiles: str
     type_hash: str
 
@@ -317,7 +316,8 @@ class BagReader:
         self._loose.sort(key=lambda m: m.log_time)
         times = [t for c in summary.chunk_indexes if c.message_index_offsets
                  for t in (c.message_start_time, c.message_end_time)] + [m.log_time for m in self._loose]
-        summary.statistics = Statistics(message_count=sum(counts.values()), schema_count=len(summary.schemas),
+        summary.statistics = Statistics(
+            message_count=sum(counts.values()), schema_count=len(summary.schemas),
             channel_count=len(summary.channels), attachment_count=len(attachments),
             metadata_count=len(meta), chunk_count=len(summary.chunk_indexes),
             message_start_time=min(times, default=0), message_end_time=max(times, default=0),
@@ -338,10 +338,9 @@ class BagReader:
         counts = self.statistics.channel_message_counts
         for cid, ch in sorted(self.channels.items(), key=lambda kv: kv[1].topic):
             schema = self.schemas.get(ch.schema_id)
-            out[ch.topic] = TopicInfo(topic=ch.topic, type=schema.name if schema else "", channel_id=cid,
-                message_count=counts.get(cid, 0), message_encoding=ch.message_encoding,
-                schema_encoding=schema.encoding if schema else "",
-                offered_qos_profiles=ch.metadata.get("offered_qos_profiles", ""),
+            out[ch.topic] = TopicInfo(
+                topic=ch.topic, type=schema.name if schema else "", channel_id=cid, message_count=counts.get(cid, 0),
+                message_encoding=ch.message_encoding, offered_qos_profiles=ch.metadata.get("offered_qos_profiles", ""),
                 type_hash=ch.metadata.get("topic_type_hash", ""))
         return out
 
@@ -471,7 +470,8 @@ def recover(src: str | os.PathLike, dst: str | os.PathLike, *, overwrite: bool =
             if schema is None:
                 reader.warnings.append(f"{src}: channel {ch.topic} has no schema; skipped")
                 continue
-            ids[cid] = writer.add_topic(ch.topic, schema.name, qos_profiles=ch.metadata.get("offered_qos_profiles", ""),
+            ids[cid] = writer.add_topic(
+                ch.topic, schema.name, qos_profiles=ch.metadata.get("offered_qos_profiles", ""),
                 type_hash=ch.metadata.get("topic_type_hash", ""), schema_text=schema.data.decode("utf-8", "replace"),
                 schema_encoding=schema.encoding, message_encoding=ch.message_encoding)
         for m in reader.messages([reader.channels[c].topic for c in ids]):

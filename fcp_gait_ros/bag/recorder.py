@@ -139,7 +139,8 @@ class Recorder(Node):
         if self.clock_mode == "sim" and self._sim_now is None and not self._clock_warned \
                 and time.monotonic() - self._started > 5.0:
             self._clock_warned = True
-            self.get_logger().warning(f"no {self.clock_topic} received after 5 s: messages are held until the first "
+            self.get_logger().warning(
+                f"no {self.clock_topic} received after 5 s: messages are held until the first "
                 "one (record with clock='wall' for a graph without a simulator)")
         try:
             names_and_types = self.get_topic_names_and_types()
@@ -289,7 +290,8 @@ class Recorder(Node):
         self._thread.join(timeout=30)
         if self.error is None:
             if self._pending:
-                self.get_logger().warning(f"{len(self._pending)} messages arrived before any {self.clock_topic} "
+                self.get_logger().warning(
+                    f"{len(self._pending)} messages arrived before any {self.clock_topic} "
                     "and were not written")
             self._drain()
             self._write_result()

@@ -132,7 +132,8 @@ def resimulate(path, *, progress_stream=None, log=None) -> dict:
             machine = environment_differences(json.loads(spec.metadata["trajectory_environment"]))
         except (ValueError, AttributeError):
             notes.append("the bag's trajectory_environment metadata is not readable JSON")
-    return {"bag": str(path), "equal": equal, "scenario": scenario.name,
+    return {
+        "bag": str(path), "equal": equal, "scenario": scenario.name,
         "terrain": scenario.terrain.type, "ticks": ticks, "layout": "direct",
         "commands": sched.words(), "commands_source": sched.source,
         "pose_samples": len(wanted), "pose_samples_differing": len(differing), "first_differing_tick": first,

@@ -21,7 +21,8 @@ from pathlib import Path
 
 from fcp_gait_ros.bag.errors import UnknownTypeError
 
-__all__ = ["DELIMITER_LINE", "split_type_name", "canonical_type_name", "share_directories",
+__all__ = [
+    "DELIMITER_LINE", "split_type_name", "canonical_type_name", "share_directories",
     "find_interface_file", "message_definition", "full_text", "topic_type_hash", "get_message_class", "has_header",
 ]
 
@@ -32,7 +33,8 @@ DELIMITER_LINE = "=" * 80
 _PACKAGE_TYPENAME_RE = re.compile(r"^([a-zA-Z0-9_]+)/(?:msg/|srv/)?([a-zA-Z0-9_]+)$")
 _MSG_FIELD_TYPE_RE = re.compile(r"(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+")
 _IDL_FIELD_TYPE_RE = re.compile(r"(?:^|\n)#include\s+(?:\"|<)([a-zA-Z0-9_/]+)\.idl(?:\"|>)")
-_PRIMITIVE_TYPES = frozenset({"bool", "byte", "char", "float32", "float64", "int8", "uint8",
+_PRIMITIVE_TYPES = frozenset({
+    "bool", "byte", "char", "float32", "float64", "int8", "uint8",
     "int16", "uint16", "int32", "uint32", "int64", "uint64", "string"})
 _MAX_RECURSION_DEPTH = 50  # ROSBAG2_CPP_LOCAL_MESSAGE_DEFINITION_SOURCE_MAX_RECURSION_DEPTH
 

@@ -179,7 +179,8 @@ class BagWriter:
             version = distributions.version("fcp_gait_ros")
         except distributions.PackageNotFoundError:
             version = "0+unknown"
-        self.metadata = {"project": "fcp_gait_ros", "project_version": version, "git_revision": git_revision(),
+        self.metadata = {
+            "project": "fcp_gait_ros", "project_version": version, "git_revision": git_revision(),
             "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
             "ros_distro": os.environ.get("ROS_DISTRO", "jazzy"),
             "writer": "fcp_gait_ros.bag.writer.BagWriter", **_metadata_strings(metadata or {})}
