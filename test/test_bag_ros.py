@@ -218,6 +218,43 @@ def test_channel_metadata_is_the_publishers_qos_and_type_hash(recorded):
             assert info.offered_qos_profiles.startswith("- history: ")
 
 
+def test_messages_before_the_first_clock_are_held_and_logged_at_it(tmp_path, rclpy_context):
+    """Under sim time a message that arrives before any /clock is held and written with the
+    first /clock's time, before it; later messages get the latest /clock."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import String
+
+    from fcp_gait_ros.bag import BagReader
+    from fcp_gait_ros.bag.recorder import Recorder
+    path = tmp_path / "held.mcap"
+    node = rclpy.create_node("held_graph", context=rclpy_context)
+    chat, clock = node.create_publisher(String, "/chatter", 10), node.create_publisher(Clock, "/clock", 10)
+    rec = Recorder("held_recorder", str(path), ["/chatter"], "sim", context=rclpy_context, discovery_period=0.1)
+    ex = SingleThreadedExecutor(context=rclpy_context)
+    ex.add_node(node)
+    ex.add_node(rec)
+    assert _spin_until(ex, lambda: "/chatter" in rec.topics_recorded and chat.get_subscription_count() > 0
+                       and clock.get_subscription_count() > 0, 10)
+    for i in range(3):
+        chat.publish(String(data=f"early {i}"))
+    assert _spin_until(ex, lambda: rec._counts["/chatter"] == 3, 10)
+    for sec in (5, 6):
+        c = Clock()
+        c.clock.sec = sec
+        clock.publish(c)
+        assert _spin_until(ex, lambda n=sec - 4: rec._clock_count == n, 10)
+        chat.publish(String(data=f"late {sec}"))
+        assert _spin_until(ex, lambda n=sec - 1: rec._counts["/chatter"] == n, 10)
+    rec.close()
+    ex.shutdown()
+    with BagReader(path) as r:
+        got = [(msg.data, m.log_time) for m, msg in r.decoded(["/chatter"])]
+    assert got == [("early 0", 5 * 10**9), ("early 1", 5 * 10**9), ("early 2", 5 * 10**9),
+                   ("late 5", 5 * 10**9), ("late 6", 6 * 10**9)]
+
+
 def _raw_subscriber(node, topics_types, depth=1000):
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     got: dict[str, list] = {}

@@ -96,11 +96,9 @@ class Recorder(Node):
         self._warned: set[str] = set()
         self._counts: collections.Counter = collections.Counter()
         self._queue: collections.deque = collections.deque()
-        self._pending: list = []
         self._sim_now: int | None = None
         self._recording = True
         self._closed = False
-        self._lock = threading.Lock()
         self._started = time.monotonic()
         self._started_wall = time.time()
         self.summary_file = summary_file
@@ -207,10 +205,10 @@ class Recorder(Node):
                 pt = sec * 1_000_000_000 + nsec
             else:
                 pt = None
-            if lt is None:
-                self._hold((cid, pt, data))
-                return
-            self._queue.append((cid, lt, pt if pt is not None else lt, data))
+            if lt is None and len(self._queue) >= _MAX_PENDING:   # no /clock yet: held in the queue
+                self._queue.popleft()
+                self._warn_once("pending", f"no {self.clock_topic} yet: dropping the oldest held messages")
+            self._queue.append((cid, lt, pt, data))
         return callback
 
     def _make_clock_callback(self, cid: int | None):
@@ -228,25 +226,10 @@ class Recorder(Node):
             self._clock_last = (now, time.time())
             self._clock_first = self._clock_first or self._clock_last
             self._clock_count += 1
-            if self._pending:
-                self._release_pending(now)
             if cid is not None:
                 self._counts[topic] += 1
                 self._queue.append((cid, now, now, data))
         return callback
-
-    def _hold(self, item) -> None:
-        with self._lock:
-            if len(self._pending) >= _MAX_PENDING:
-                self._pending.pop(0)
-                self._warn_once("pending", f"no {self.clock_topic} yet: dropping the oldest held messages")
-            self._pending.append(item)
-
-    def _release_pending(self, now: int) -> None:
-        with self._lock:
-            pending, self._pending = self._pending, []
-        for cid, pt, data in pending:
-            self._queue.append((cid, now, pt if pt is not None else now, data))
 
     # -- writing --------------------------------------------------------------------------
     def _on_write_error(self, err: BagWriteError) -> None:
@@ -260,11 +243,13 @@ class Recorder(Node):
                 pass
 
     def _drain(self) -> None:
-        q, write = self._queue, self.writer.write
+        """Write the queue; a message held before the first /clock (log time None) gets its time."""
+        q, write, first = self._queue, self.writer.write, self._clock_first
         try:
-            while q:
+            while q and (first is not None or q[0][1] is not None):
                 cid, lt, pt, data = q.popleft()
-                write(cid, data, lt, pt)
+                lt = first[0] if lt is None else lt
+                write(cid, data, lt, lt if pt is None else pt)
             self.writer.flush_if_due()
         except BagError as err:  # a write error, or the bag closed underneath us
             self._on_write_error(err if isinstance(err, BagWriteError) else BagWriteError(str(err)))
@@ -289,10 +274,9 @@ class Recorder(Node):
         self._wake.set()
         self._thread.join(timeout=30)
         if self.error is None:
-            if self._pending:
+            if self.clock_mode == "sim" and self._clock_first is None and self._queue:
                 self.get_logger().warning(
-                    f"{len(self._pending)} messages arrived before any {self.clock_topic} "
-                    "and were not written")
+                    f"{len(self._queue)} messages arrived before any {self.clock_topic} and were not written")
             self._drain()
             self._write_result()
         try:
