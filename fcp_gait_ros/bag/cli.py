@@ -1,27 +1,20 @@
-"""``fcp-bag``: record, play, inspect and recover ros2 MCAP bags (docs/bags.md).
-
-    fcp-bag record OUT.mcap [--topics T ... | --regex RE] [--exclude RE] [--clock sim|wall]
-                            [--scenario FILE] [--meta KEY=VALUE ...] [--attach FILE ...]
-                            [--summary-file FILE]
-    fcp-bag play BAG.mcap [--rate R] [--start S] [--duration S] [--topics T ...] [--loop]
-    fcp-bag info BAG.mcap [--verify]
-    fcp-bag recover BAG.mcap [-o OUT.mcap]
-    fcp-bag resim BAG.mcap [--layout direct]
+"""``fcp-bag record|play|info|recover|resim``: ros2 MCAP bags (docs/bags.md; ``--help``).
 
 Errors are one line on stderr (``fcp-bag: error: ...``), exit code 1 (2 for command-line
-usage errors, 2 for a bag ``resim`` cannot use); no traceback (``FCP_BAG_DEBUG=1`` shows
-it).  Arguments after ``--ros-args`` go to rclpy.  ``resim`` is :mod:`~fcp_gait_ros.bag.resim`;
-the "Run summary" section of ``info`` is :func:`fcp_gait_ros.bag.summary.run_summary`.
+usage errors and for a bag ``resim`` cannot use); no traceback (``FCP_BAG_DEBUG=1`` shows
+it).  Arguments after ``--ros-args`` go to rclpy.
 """
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import signal
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
+from contextlib import contextmanager
 from pathlib import Path
 
 from fcp_gait_ros.bag import resim
@@ -35,52 +28,50 @@ __all__ = ["main", "format_info"]
 _PROG = "fcp-bag"
 
 
-def _err(text: str) -> None:
-    print(f"{_PROG}: error: {' '.join(str(text).split())}", file=sys.stderr)
+def _err(text: str, kind: str = "error") -> None:
+    print(f"{_PROG}: {kind}: {' '.join(str(text).split())}", file=sys.stderr)
 
 
 def _warn(text: str) -> None:
-    print(f"{_PROG}: warning: {' '.join(str(text).split())}", file=sys.stderr)
+    _err(text, "warning")
 
 
 # -- info -------------------------------------------------------------------------------
 def _size(n: float) -> str:
-    for unit in ("B", "KiB", "MiB", "GiB"):
-        if n < 1024 or unit == "GiB":
-            return f"{n:.1f} {unit}" if unit != "B" else f"{int(n)} B"
+    if n < 1024:
+        return f"{int(n)} B"
+    for unit in ("KiB", "MiB", "GiB"):
         n /= 1024
-    return f"{n:.1f} GiB"
+        if n < 1024 or unit == "GiB":
+            return f"{n:.1f} {unit}"
 
 
 def _time(ns: int, sim: bool) -> str:
     if sim or ns < 10**17:  # sim time starts near 0; wall time is > 1973
         return f"{ns / 1e9:.6f} s"
-    return time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(ns / 1e9)) + \
-        f".{ns % 10**9:09d} ({ns / 1e9:.6f})"
+    return time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(ns / 1e9)) + f".{ns % 10**9:09d} ({ns / 1e9:.6f})"
 
 
 def format_info(reader: BagReader) -> list[str]:
     """The lines ``fcp-bag info`` prints (before the run summary)."""
-    metadata, topics, chunks = reader.metadata(), list(reader.topics().values()), \
-        reader.summary.chunk_indexes
+    metadata, topics, chunks = reader.metadata(), list(reader.topics().values()), reader.summary.chunk_indexes
     meta = metadata.get("fcp_gait_ros", {})
     sim = meta.get("clock") == "sim"
     dur = reader.duration / 1e9
     n = reader.message_count
+    state = "complete, indexed" if reader.complete else \
+        "INCOMPLETE: no summary (read by the recovery scan; 'fcp-bag recover' rewrites it complete)"
     lines = [
         f"Files:             {reader.path}",
         f"Bag size:          {_size(reader.size)}",
         f"Storage id:        mcap (profile {reader.header.profile}; written by {reader.header.library})",
-        "State:             " + ("complete, indexed" if reader.complete else
-                                 "INCOMPLETE: no summary (read by the recovery scan; "
-                                 "'fcp-bag recover' rewrites it complete)"),
+        f"State:             {state}",
         f"Duration:          {dur:.6f} s",
         f"Start:             {_time(reader.start_time, sim) if n else '-'}",
         f"End:               {_time(reader.end_time, sim) if n else '-'}",
         f"Clock:             {meta.get('clock', 'unknown')}",
         f"Messages:          {n}",
-        f"Chunks:            {len(chunks)} "
-        f"({', '.join(sorted({c.compression or 'none' for c in chunks})) or '-'})",
+        f"Chunks:            {len(chunks)} ({', '.join(sorted({c.compression or 'none' for c in chunks})) or '-'})",
         f"Topic information: {len(topics)} topics",
     ]
     width = max((len(t.topic) for t in topics), default=0)
@@ -115,20 +106,16 @@ def _cmd_info(args) -> int:
                 "path": str(reader.path), "size": reader.size, "complete": reader.complete,
                 "message_count": reader.message_count, "start_time": reader.start_time,
                 "end_time": reader.end_time, "duration": reader.duration,
-                "chunk_count": len(reader.summary.chunk_indexes),
-                "library": reader.header.library,
+                "chunk_count": len(reader.summary.chunk_indexes), "library": reader.header.library,
                 "topics": [{"topic": t.topic, "type": t.type, "count": t.message_count,
-                            "type_hash": t.type_hash, "installed": t.installed}
-                           for t in reader.topics().values()],
-                "metadata": reader.metadata(),
-                "attachments": [list(a) for a in reader.attachments()]}, indent=2))
+                            "type_hash": t.type_hash, "installed": t.installed} for t in reader.topics().values()],
+                "metadata": reader.metadata(), "attachments": [list(a) for a in reader.attachments()]}, indent=2))
             return 0
         for line in format_info(reader):
             print(line)
         missing = [t.topic for t in reader.topics().values() if not t.installed]
         if missing:
-            _warn(f"types not installed for {', '.join(missing)}: they cannot be played "
-                  "or decoded here")
+            _warn(f"types not installed for {', '.join(missing)}: they cannot be played or decoded here")
         section = run_summary(reader)
         if section:
             print("Run summary:")
@@ -147,23 +134,18 @@ def _cmd_recover(args) -> int:
     for w in report.warnings:
         _warn(w)
     state = "complete" if report.source_complete else "incomplete"
-    print(f"recovered {report.message_count} messages in {report.chunk_count} chunk(s) "
-          f"from {state} {src} into {dst}")
+    print(f"recovered {report.message_count} messages in {report.chunk_count} chunk(s) from {state} {src} into {dst}")
     return 0
 
 
 # -- ROS commands -----------------------------------------------------------------------
-def _init_ros(ros_args: list[str]):
-    import rclpy  # rclpy (slow to import) only for record and play
-    from rclpy.signals import SignalHandlerOptions
-    rclpy.init(args=["fcp-bag"] + ros_args, signal_handler_options=SignalHandlerOptions.NO)
-    return rclpy
-
-
 class _StopFlag:
+    """SIGINT/SIGTERM handler: sets ``stopped`` and calls the callbacks (Player.stop)."""
+
     def __init__(self):
-        self.stopped = False
-        self.callbacks: list[Callable[[], None]] = []
+        self.stopped, self.callbacks = False, []
+        signal.signal(signal.SIGINT, self)
+        signal.signal(signal.SIGTERM, self)
 
     def __call__(self, signum, frame):
         self.stopped = True
@@ -171,23 +153,26 @@ class _StopFlag:
             cb()
 
 
-def _install_stop(flag: _StopFlag) -> None:
-    signal.signal(signal.SIGINT, flag)
-    signal.signal(signal.SIGTERM, flag)
-
-
-def _parse_meta(items: Sequence[str]) -> dict[str, str]:
-    out = {}
-    for item in items or ():
-        if "=" not in item:
-            raise BagError(f"--meta expects KEY=VALUE, got {item!r}")
-        k, v = item.split("=", 1)
-        out[k.strip()] = v
-    return out
+@contextmanager
+def _ros(ros_args: list[str]):
+    """(rclpy, stop flag) for record and play: rclpy initialised without its signal handlers,
+    shut down at the end."""
+    flag = _StopFlag()
+    import rclpy  # rclpy (slow to import) only for record and play
+    from rclpy.signals import SignalHandlerOptions
+    rclpy.init(args=["fcp-bag"] + ros_args, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        yield rclpy, flag
+    finally:
+        if rclpy.ok():
+            rclpy.shutdown()
 
 
 def _cmd_record(args, ros_args) -> int:
-    metadata = _parse_meta(args.meta)
+    bad = [item for item in args.meta or () if "=" not in item]
+    if bad:
+        raise BagError(f"--meta expects KEY=VALUE, got {bad[0]!r}")
+    metadata = {k.strip(): v for k, _, v in (item.partition("=") for item in args.meta or ())}
     attachments = [Attachment.from_file(p) for p in args.attach or ()]
     if args.scenario:
         scen = Path(args.scenario)
@@ -200,7 +185,7 @@ def _cmd_record(args, ros_args) -> int:
             metadata.setdefault("parameters", params.read_text(encoding="utf-8"))
         except OSError as err:
             raise BagError(f"cannot read parameter file {params}: {err.strerror}") from None
-    topics = args.topics if args.topics else (args.regex if args.regex else None)
+    topics = args.topics or args.regex or None
     if args.nice:
         # a lower CPU priority: the recorder drains its DDS queues when the graph's
         # lockstep critical path leaves a core idle, instead of competing with it
@@ -208,107 +193,80 @@ def _cmd_record(args, ros_args) -> int:
             os.nice(args.nice)
         except OSError as err:
             _warn(f"--nice {args.nice}: {err.strerror}")
-    flag = _StopFlag()
-    _install_stop(flag)
-    rclpy = _init_ros(ros_args)
-    from fcp_gait_ros.bag.recorder import Recorder  # an rclpy node (see _init_ros)
-    recorder = None
-    try:
-        recorder = Recorder(args.node_name, args.output, topics, args.clock,
-                            exclude=args.exclude, include_hidden=args.include_hidden,
-                            metadata=metadata, attachments=attachments,
-                            chunk_size=args.chunk_size, overwrite=args.overwrite,
-                            summary_file=args.summary_file)
-        print(f"{_PROG}: recording to {args.output} (clock: {args.clock}); Ctrl-C stops",
-              file=sys.stderr, flush=True)
-        from rclpy.experimental import EventsExecutor  # (rclpy: see _init_ros)
-        executor = EventsExecutor()
-        executor.add_node(recorder)
-        deadline = None if args.duration is None else time.monotonic() + args.duration
-        while not flag.stopped and rclpy.ok():
-            if deadline is not None and time.monotonic() >= deadline:
-                break
-            executor.spin_once(timeout_sec=0.1)
-    finally:
-        if recorder is not None:
-            recorder.close()
-            n, k = recorder.message_count, len(recorder.topics_recorded)
-            error = recorder.error
-            recorder.destroy_node()
-        else:
-            error = None
-        if rclpy.ok():
-            rclpy.shutdown()
-    if error is not None:
-        _err(error)
+    with _ros(ros_args) as (rclpy, flag):
+        from rclpy.experimental import EventsExecutor  # (rclpy: see _ros)
+
+        from fcp_gait_ros.bag.recorder import Recorder  # an rclpy node (see _ros)
+        recorder = Recorder(args.node_name, args.output, topics, args.clock, exclude=args.exclude,
+                            include_hidden=args.include_hidden, metadata=metadata, attachments=attachments,
+                            chunk_size=args.chunk_size, overwrite=args.overwrite, summary_file=args.summary_file)
+        try:
+            print(f"{_PROG}: recording to {args.output} (clock: {args.clock}); Ctrl-C stops", file=sys.stderr, flush=True)
+            executor = EventsExecutor()
+            executor.add_node(recorder)
+            deadline = math.inf if args.duration is None else time.monotonic() + args.duration
+            while not flag.stopped and rclpy.ok() and time.monotonic() < deadline:
+                executor.spin_once(timeout_sec=0.1)
+        finally:
+            recorder.destroy_node()                 # (closes the bag)
+    if recorder.error is not None:
+        _err(recorder.error)
         return 1
-    print(f"{_PROG}: wrote {n} messages on {k} topics to {args.output}", file=sys.stderr)
+    print(f"{_PROG}: wrote {recorder.message_count} messages on {len(recorder.topics_recorded)} "
+          f"topics to {args.output}", file=sys.stderr)
     return 0
 
 
 def _cmd_play(args, ros_args) -> int:
-    reader = BagReader(args.bag)
-    flag = _StopFlag()
-    _install_stop(flag)
-    rclpy = _init_ros(ros_args)
-    from fcp_gait_ros.bag.player import Player  # rclpy (see _init_ros)
-    node = rclpy.create_node(args.node_name)
     tty = sys.stderr.isatty()
 
     def progress(p):
         if args.quiet:
             return
-        line = (f"[{p.bag_time:9.3f} / {p.total:9.3f} s] {p.messages} messages"
-                + (f" (loop {p.loop + 1})" if args.loop else ""))
+        line = f"[{p.bag_time:9.3f} / {p.total:9.3f} s] {p.messages} messages" + (
+            f" (loop {p.loop + 1})" if args.loop else "")
         if tty:
             print("\r" + line, end="", file=sys.stderr, flush=True)
         elif p.bag_time >= p.total:
             print(line, file=sys.stderr, flush=True)
 
-    player = None
-    try:
-        player = Player(node, reader, rate=args.rate, start=args.start, duration=args.duration,
-                        topics=args.topics, loop=args.loop, clock=not args.no_clock,
-                        wait_for_subscribers=args.wait_for_subscribers, progress=progress,
-                        warn=_warn)
-        flag.callbacks.append(player.stop)
-        if flag.stopped:
-            player.stop()
-        result = player.play()
-        if tty and not args.quiet:
-            print(file=sys.stderr)
-        if not args.quiet:
-            print(f"{_PROG}: published {result.messages} messages in {result.wall_time:.2f} s"
-                  + (" (stopped)" if result.stopped else ""), file=sys.stderr)
-    finally:
-        if player is not None:
-            player.close()
-        reader.close()
-        node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+    with BagReader(args.bag) as reader, _ros(ros_args) as (rclpy, flag):
+        from fcp_gait_ros.bag.player import Player  # rclpy (see _ros)
+        node, player = rclpy.create_node(args.node_name), None
+        try:
+            player = Player(node, reader, rate=args.rate, start=args.start, duration=args.duration,
+                            topics=args.topics, loop=args.loop, clock=not args.no_clock,
+                            wait_for_subscribers=args.wait_for_subscribers, progress=progress, warn=_warn)
+            flag.callbacks.append(player.stop)
+            if flag.stopped:
+                player.stop()
+            result = player.play()
+        finally:
+            if player is not None:
+                player.close()
+            node.destroy_node()
+    if not args.quiet:
+        print(("\n" if tty else "") + f"{_PROG}: published {result.messages} messages in {result.wall_time:.2f} s"
+              + (" (stopped)" if result.stopped else ""), file=sys.stderr)
     return 0
 
 
 # -- parser -----------------------------------------------------------------------------
 def _float_pos(text: str) -> float:
-    v = float(text)
-    if v <= 0:
+    if (v := float(text)) <= 0:
         raise argparse.ArgumentTypeError(f"must be > 0: {text}")
     return v
 
 
 def _float_nonneg(text: str) -> float:
-    v = float(text)
-    if v < 0:
+    if (v := float(text)) < 0:
         raise argparse.ArgumentTypeError(f"must be >= 0: {text}")
     return v
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog=_PROG, description="Record, replay, inspect and recover ros2 MCAP bags "
-                                "(readable by rosbag2, Foxglove and rosbags).")
+    parser = argparse.ArgumentParser(prog=_PROG, description="Record, replay, inspect and recover ros2 MCAP bags "
+                                     "(readable by rosbag2, Foxglove and rosbags).")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
 
     p = sub.add_parser("record", help="record topics of a running graph")
@@ -328,7 +286,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="run summary JSON to store in the bag at the end (fcp-launch passes "
                         "the run folder's summary.json)")
     p.add_argument("--duration", type=_float_pos, metavar="S", help="stop after S wall seconds")
-    p.add_argument("--chunk-size", type=int, default=None, metavar="BYTES",
+    p.add_argument("--chunk-size", type=int, default=DEFAULT_CHUNK_SIZE, metavar="BYTES",
                    help="uncompressed chunk size (default 1 MiB)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing file")
     p.add_argument("--nice", type=int, default=0, metavar="N",
@@ -340,8 +298,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-r", "--rate", type=_float_pos, default=1.0, help="speed factor")
     p.add_argument("--start", type=_float_nonneg, default=None, metavar="S",
                    help="start S seconds after the first message")
-    p.add_argument("--duration", type=_float_pos, default=None, metavar="S",
-                   help="play S seconds of the bag")
+    p.add_argument("--duration", type=_float_pos, default=None, metavar="S", help="play S seconds of the bag")
     p.add_argument("-t", "--topics", nargs="+", metavar="TOPIC", help="topics to play")
     p.add_argument("-l", "--loop", action="store_true", help="repeat until Ctrl-C")
     p.add_argument("--no-clock", action="store_true", help="do not publish /clock")
@@ -372,16 +329,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         argv, ros_args = argv[:i], argv[i:]
     try:
         args = build_parser().parse_args(argv)
-        if args.command == "record":
-            args.chunk_size = args.chunk_size or DEFAULT_CHUNK_SIZE
-            return _cmd_record(args, ros_args)
-        if args.command == "play":
-            return _cmd_play(args, ros_args)
-        if args.command == "info":
-            return _cmd_info(args)
-        if args.command == "recover":
-            return _cmd_recover(args)
-        return resim.run(args)
+        if args.command in ("record", "play"):
+            return (_cmd_record if args.command == "record" else _cmd_play)(args, ros_args)
+        return {"info": _cmd_info, "recover": _cmd_recover, "resim": resim.run}[args.command](args)
     except BagError as err:
         _err(err)
         return err.exit_code

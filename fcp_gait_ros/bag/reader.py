@@ -1,17 +1,13 @@
 """BagReader: read ros2 MCAP bags (ours, rosbag2's, anyone's) through the ``mcap`` library.
 
-* A complete file is read by ``mcap``'s ``SeekingReader`` (what ``mcap.reader.make_reader``
-  returns for a file): summary, chunk index, messages in log-time order, each chunk's CRC
-  checked as it is read.  ``mcap`` does not check the summary CRC; :class:`BagReader` does.
-* A file without a footer -- a recorder killed with ``kill -9``, a full disk -- cannot be
-  opened by ``mcap`` (``SeekingReader`` needs the footer; ``StreamReader`` raises at the
-  partial record the interrupted write left, without saying what came before).  The
-  recovery scan (:meth:`BagReader._scan`, the one part written here) walks the records with
-  ``StreamReader``, stops at that partial record, keeps every complete chunk whose CRC
-  matches, says in :attr:`BagReader.warnings` what was lost, and builds the chunk index
-  that the same ``SeekingReader`` then reads.  :func:`recover` rewrites such a file complete.
-* Problems raise the named exceptions of :mod:`fcp_gait_ros.bag.errors` with one-line
-  messages (missing file, not MCAP, truncated, corrupt, unsupported profile).
+A complete file is read by ``mcap``'s ``SeekingReader`` (summary, chunk index, log-time
+order, chunk CRCs); the summary CRC, which ``mcap`` does not check, is checked here.  A file
+without a footer (a killed recorder, a full disk) cannot be opened by ``mcap``: the recovery
+scan (:meth:`BagReader._scan`, the one part written here) walks its records with ``mcap``'s
+``StreamReader`` up to the partial record the interrupted write left, keeps every complete
+chunk whose CRC matches, says in :attr:`BagReader.warnings` what was lost and builds the
+chunk index that the same ``SeekingReader`` then reads; :func:`recover` rewrites such a file
+complete.  Problems raise the named exceptions of :mod:`fcp_gait_ros.bag.errors`.
 """
 from __future__ import annotations
 
@@ -82,20 +78,20 @@ class BagMessage(NamedTuple):
 
 @dataclass
 class TopicInfo:
+    """One topic (channel) of a bag."""
     topic: str
     type: str
     channel_id: int
     message_count: int
     message_encoding: str
-    schema_encoding: str
     offered_qos_profiles: str
     type_hash: str
 
     @property
     def installed(self) -> bool:
+        """True if the topic's message type is installed here (it can be played, decoded)."""
         try:
-            get_message_class(self.type)
-            return True
+            return get_message_class(self.type) is not None
         except UnknownTypeError:
             return False
 
@@ -135,8 +131,7 @@ class BagReader:
     open and leaves out the damaged ones with a warning.  A context manager.
     """
 
-    def __init__(self, path: str | os.PathLike, *, allow_incomplete: bool = True,
-                 skip_damaged_chunks: bool = False):
+    def __init__(self, path: str | os.PathLike, *, allow_incomplete: bool = True, skip_damaged_chunks: bool = False):
         self.path = Path(path)
         self.warnings: list[str] = []
         if not self.path.exists():
@@ -164,33 +159,27 @@ class BagReader:
         head = self._f.read(len(MAGIC))
         if not head:
             raise NotMcapError(f"{self.path} is empty, not an MCAP file")
+        if head != MAGIC and MAGIC.startswith(head):
+            raise TruncatedBagError(f"{self.path} is truncated: it ends inside the MCAP magic ({self.size} bytes)")
         if head != MAGIC:
-            if len(head) < len(MAGIC) and MAGIC.startswith(head):
-                raise TruncatedBagError(f"{self.path} is truncated: it ends inside the MCAP "
-                                        f"magic ({self.size} bytes)")
             raise NotMcapError(f"{self.path} is not an MCAP file (bad magic)")
         op, length = self._head(len(MAGIC))
         data_start = len(MAGIC) + _RECORD.size + length
         if self.size < len(MAGIC) + _RECORD.size or data_start > self.size:
-            raise TruncatedBagError(f"{self.path} is truncated: it ends inside its header "
-                                    f"record ({self.size} bytes)")
-        if op != Opcode.HEADER:
-            raise CorruptBagError(f"{self.path} is corrupted: the first record is not a "
-                                  f"header (opcode {op:#x})")
+            raise TruncatedBagError(f"{self.path} is truncated: it ends inside its header record ({self.size} bytes)")
         try:
+            if op != Opcode.HEADER:
+                raise ValueError(f"the first record is not a header (opcode {op:#x})")
             self.header = Header.read(ReadDataStream(io.BytesIO(self._f.read(length))))
-        except Exception:
-            raise CorruptBagError(f"{self.path} is corrupted: unreadable header record") \
-                from None
+        except Exception as err:
+            raise CorruptBagError(f"{self.path} is corrupted: unreadable header record ({_why(err)})") from None
         if self.header.profile != "ros2":
-            raise UnsupportedBagError(
-                f"{self.path}: MCAP profile is {self.header.profile!r}, not 'ros2'")
+            raise UnsupportedBagError(f"{self.path}: MCAP profile is {self.header.profile!r}, not 'ros2'")
         self.complete, self._loose, self._scanned = False, [], None
         footer = summary = None
         try:
             footer = self._footer(data_start)
-            if footer is not None and footer.summary_start:
-                summary = self._summary(footer)
+            summary = self._summary(footer) if footer is not None and footer.summary_start else None
         except CorruptBagError as err:
             if not skip_damaged:
                 raise
@@ -198,20 +187,16 @@ class BagReader:
             footer = None
         if summary is not None:
             self.complete = True
-            if summary.statistics is None or (summary.statistics.message_count
-                                              and not summary.chunk_indexes):
+            if summary.statistics is None or (summary.statistics.message_count and not summary.chunk_indexes):
                 summary = self._scan(strict=True)   # no statistics, no chunks: walk to count
             elif skip_damaged:
                 summary.chunk_indexes = [ci for ci in summary.chunk_indexes if self._undamaged(ci)]
         elif footer is None and not allow_incomplete:
-            raise TruncatedBagError(f"{self.path} has no footer: the recording was "
-                                    "interrupted (fcp-bag recover rewrites it complete)")
+            raise TruncatedBagError(f"{self.path} has no footer: the recording was interrupted "
+                                    "(fcp-bag recover rewrites it complete)")
         else:
-            summary = self._scan(strict=footer is not None and not skip_damaged,
-                                 interrupted=footer is None)
-        self.summary = summary
-        self.schemas: dict[int, Schema] = summary.schemas
-        self.channels: dict[int, Channel] = summary.channels
+            summary = self._scan(strict=footer is not None and not skip_damaged, interrupted=footer is None)
+        self.summary, self.schemas, self.channels = summary, summary.schemas, summary.channels
         self.statistics: Statistics = summary.statistics
         self._mcap = _Indexed(self._f, summary)
 
@@ -233,7 +218,7 @@ class BagReader:
 
     def _summary(self, footer: Footer) -> Summary:
         """The summary section as ``mcap`` reads it, after checking its CRC (which covers
-        the summary and the footer up to the CRC field)."""
+        the summary and the footer up to the CRC field) and what it points to."""
         self._f.seek(footer.summary_start)
         covered = self._f.read(self._footer_start + _FOOTER.size - 4 - footer.summary_start)
         if footer.summary_crc and zlib.crc32(covered) != footer.summary_crc:
@@ -243,16 +228,12 @@ class BagReader:
             self._f.seek(0)
             summary = SeekingReader(self._f).get_summary()
         except Exception as err:
-            raise CorruptBagError(f"{self.path} is corrupted: unreadable summary ({_why(err)})") \
-                from None
-        for ch in summary.channels.values():
-            if ch.schema_id and ch.schema_id not in summary.schemas:
-                raise CorruptBagError(f"{self.path} is corrupted: channel {ch.topic} refers "
-                                      f"to missing schema {ch.schema_id}")
-        if any(ci.chunk_start_offset + ci.chunk_length > footer.summary_start
-               for ci in summary.chunk_indexes):
-            raise CorruptBagError(f"{self.path} is corrupted: chunk index points outside "
-                                  "the data section")
+            raise CorruptBagError(f"{self.path} is corrupted: unreadable summary ({_why(err)})") from None
+        missing = [ch.topic for ch in summary.channels.values() if ch.schema_id and ch.schema_id not in summary.schemas]
+        if missing:
+            raise CorruptBagError(f"{self.path} is corrupted: channel {missing[0]} refers to a missing schema")
+        if any(ci.chunk_start_offset + ci.chunk_length > footer.summary_start for ci in summary.chunk_indexes):
+            raise CorruptBagError(f"{self.path} is corrupted: chunk index points outside the data section")
         return summary
 
     def _breakup(self, offset: int, chunk: Chunk | None = None) -> list:
@@ -326,14 +307,12 @@ class BagReader:
                 elif isinstance(r, (Metadata, Attachment)):
                     (meta if isinstance(r, Metadata) else attachments).append(r)
         if not (summary.channels or summary.chunk_indexes or self._loose or isinstance(rec, DataEnd)):
-            raise TruncatedBagError(f"{self.path} is truncated at byte {end}: "
-                                    "no complete chunk, no channel")
+            raise TruncatedBagError(f"{self.path} is truncated at byte {end}: no complete chunk, no channel")
         if interrupted:
             self.warnings.insert(0, (
                 f"{self.path} has no summary (recording interrupted?): read {sum(counts.values())} "
                 f"messages in {len(summary.chunk_indexes)} complete chunk(s); {self.size - end} "
-                "bytes after the last complete record were ignored; 'fcp-bag recover' rewrites it "
-                "complete"))
+                "bytes after the last complete record were ignored; 'fcp-bag recover' rewrites it complete"))
         self._loose.sort(key=lambda m: m.log_time)
         times = [t for c in summary.chunk_indexes if c.message_index_offsets
                  for t in (c.message_start_time, c.message_end_time)] + [m.log_time for m in self._loose]
@@ -347,21 +326,11 @@ class BagReader:
         return summary
 
     # -- queries ------------------------------------------------------------------------
-    @property
-    def start_time(self) -> int:
-        return self.statistics.message_start_time
-
-    @property
-    def end_time(self) -> int:
-        return self.statistics.message_end_time
-
-    @property
-    def duration(self) -> int:
-        return self.end_time - self.start_time if self.message_count else 0
-
-    @property
-    def message_count(self) -> int:
-        return self.statistics.message_count
+    start_time = property(lambda self: self.statistics.message_start_time, doc="first log time [ns]")
+    end_time = property(lambda self: self.statistics.message_end_time, doc="last log time [ns]")
+    message_count = property(lambda self: self.statistics.message_count)
+    duration = property(lambda self: self.end_time - self.start_time if self.message_count else 0,
+                        doc="last minus first log time [ns], 0 without messages")
 
     def topics(self) -> dict[str, TopicInfo]:
         """topic -> TopicInfo, sorted by topic name."""
@@ -370,10 +339,8 @@ class BagReader:
         for cid, ch in sorted(self.channels.items(), key=lambda kv: kv[1].topic):
             schema = self.schemas.get(ch.schema_id)
             out[ch.topic] = TopicInfo(
-                topic=ch.topic, type=schema.name if schema else "", channel_id=cid,
-                message_count=counts.get(cid, 0), message_encoding=ch.message_encoding,
-                schema_encoding=schema.encoding if schema else "",
-                offered_qos_profiles=ch.metadata.get("offered_qos_profiles", ""),
+                topic=ch.topic, type=schema.name if schema else "", channel_id=cid, message_count=counts.get(cid, 0),
+                message_encoding=ch.message_encoding, offered_qos_profiles=ch.metadata.get("offered_qos_profiles", ""),
                 type_hash=ch.metadata.get("topic_type_hash", ""))
         return out
 
@@ -383,8 +350,7 @@ class BagReader:
         try:
             return list(read())
         except Exception as err:
-            raise CorruptBagError(f"{self.path} is corrupted: unreadable {what} record "
-                                  f"({_why(err)})") from None
+            raise CorruptBagError(f"{self.path} is corrupted: unreadable {what} record ({_why(err)})") from None
 
     def metadata(self) -> dict[str, dict[str, str]]:
         """name -> key/value map of every metadata record (a repeated name: the last)."""
@@ -394,8 +360,7 @@ class BagReader:
         """(name, media type, size) of every attachment."""
         if self.summary.attachment_indexes:
             return [(a.name, a.media_type, a.data_size) for a in self.summary.attachment_indexes]
-        return [(a.name, a.media_type, len(a.data))
-                for a in self._records("attachment", self._mcap.iter_attachments)]
+        return [(a.name, a.media_type, len(a.data)) for a in self._records("attachment", self._mcap.iter_attachments)]
 
     def attachment(self, name: str) -> bytes:
         for a in self._records("attachment", self._mcap.iter_attachments):
@@ -424,10 +389,7 @@ class BagReader:
                    ) -> tuple[int | None, int | None]:
         """Seconds from the bag's first message (start) and a duration -> [t0, t1) in ns."""
         t0 = None if start is None else self.start_time + int(round(start * 1e9))
-        t1 = None
-        if duration is not None:
-            t1 = (t0 if t0 is not None else self.start_time) + int(round(duration * 1e9))
-        return t0, t1
+        return t0, None if duration is None else (self.start_time if t0 is None else t0) + int(round(duration * 1e9))
 
     def messages(self, topics: Iterable[str] | str | Pattern | None = None, *,
                  start: float | None = None, duration: float | None = None,
@@ -448,21 +410,15 @@ class BagReader:
             found = self._mcap.iter_messages(names, log_time_order=log_time_order,
                                              starting_at=start_time, ending_before=end_time)
         loose = [(self.schemas.get(self.channels[m.channel_id].schema_id),
-                  self.channels[m.channel_id], m) for m in self._loose
-                 if self.channels[m.channel_id].topic in names
-                 and (start_time is None or m.log_time >= start_time)
-                 and (end_time is None or m.log_time < end_time)]
+                  self.channels[m.channel_id], m) for m in self._loose if self.channels[m.channel_id].topic in names
+                 and (start_time is None or m.log_time >= start_time) and (end_time is None or m.log_time < end_time)]
         if loose:
             found = heapq.merge(found, loose, key=lambda t: t[2].log_time)
         try:
             for schema, ch, m in found:
-                yield BagMessage(ch.topic, schema.name if schema else "", m.log_time,
-                                 m.publish_time, m.data, ch.id)
-        except BagError:
-            raise
+                yield BagMessage(ch.topic, schema.name if schema else "", m.log_time, m.publish_time, m.data, ch.id)
         except Exception as err:
-            raise CorruptBagError(f"{self.path} is corrupted: a chunk is damaged ({_why(err)})") \
-                from None
+            raise CorruptBagError(f"{self.path} is corrupted: a chunk is damaged ({_why(err)})") from None
 
     def decoded(self, topics=None, *, warn: Callable[[str], None] | None = None, **kw,
                 ) -> Iterator[tuple[BagMessage, Any]]:
@@ -477,8 +433,7 @@ class BagReader:
             except UnknownTypeError as err:
                 (warn or _log.warning)(f"skipping {topic}: {err}")
         if selected and not classes:
-            raise MissingTypesError(f"{self.path}: none of the selected topics has an installed "
-                                    "message type")
+            raise MissingTypesError(f"{self.path}: none of the selected topics has an installed message type")
         for m in self.messages(list(classes), **kw):
             yield m, deserialize_message(m.data, classes[m.topic])
 
@@ -502,35 +457,25 @@ def recover(src: str | os.PathLike, dst: str | os.PathLike, *, overwrite: bool =
     src, dst = Path(src), Path(dst)
     if dst.exists() and src.exists() and os.path.samefile(src, dst):
         raise BagError(f"recover: the output must be another file than {src}")
-    with BagReader(src, allow_incomplete=True, skip_damaged_chunks=True) as reader:
-        writer = BagWriter(dst, None, (), chunk_size=chunk_size or DEFAULT_CHUNK_SIZE,
-                           flush_interval=None, overwrite=overwrite, metadata_name=None)
-        try:
-            for name, data in reader.metadata().items():
-                writer._add_metadata_raw(name, data)
-            for name, media, _size in reader.attachments():
-                writer.add_attachment(_Att(name, reader.attachment(name), media))
-            ids: dict[int, int] = {}
-            for cid, ch in sorted(reader.channels.items()):
-                schema = reader.schemas.get(ch.schema_id)
-                if schema is None:
-                    reader.warnings.append(f"{src}: channel {ch.topic} has no schema; skipped")
-                    continue
-                ids[cid] = writer.add_topic(
-                    ch.topic, schema.name, qos_profiles=ch.metadata.get("offered_qos_profiles", ""),
-                    type_hash=ch.metadata.get("topic_type_hash", ""),
-                    schema_text=schema.data.decode("utf-8", "replace"),
-                    schema_encoding=schema.encoding, message_encoding=ch.message_encoding)
-            count = 0
-            for m in reader.messages([reader.channels[c].topic for c in ids]):
-                writer.write(ids[m.channel_id], m.data, m.log_time, m.publish_time)
-                count += 1
-            writer.close()
-        except BaseException:
-            try:
-                writer.close()
-            except BagError:
-                pass
-            raise
-        return RecoverReport(src, dst, count, writer.chunk_count, reader.complete,
+    with BagReader(src, allow_incomplete=True, skip_damaged_chunks=True) as reader, \
+            BagWriter(dst, None, (), chunk_size=chunk_size or DEFAULT_CHUNK_SIZE, flush_interval=None,
+                      overwrite=overwrite, metadata_name=None) as writer:
+        for name, data in reader.metadata().items():
+            writer.add_metadata(name, data, verbatim=True)
+        for name, media, _size in reader.attachments():
+            writer.add_attachment(_Att(name, reader.attachment(name), media))
+        ids: dict[int, int] = {}
+        for cid, ch in sorted(reader.channels.items()):
+            schema = reader.schemas.get(ch.schema_id)
+            if schema is None:
+                reader.warnings.append(f"{src}: channel {ch.topic} has no schema; skipped")
+                continue
+            ids[cid] = writer.add_topic(
+                ch.topic, schema.name, qos_profiles=ch.metadata.get("offered_qos_profiles", ""),
+                type_hash=ch.metadata.get("topic_type_hash", ""), schema_text=schema.data.decode("utf-8", "replace"),
+                schema_encoding=schema.encoding, message_encoding=ch.message_encoding)
+        for m in reader.messages([reader.channels[c].topic for c in ids]):
+            writer.write(ids[m.channel_id], m.data, m.log_time, m.publish_time)
+    with BagReader(dst) as out:
+        return RecoverReport(src, dst, out.message_count, len(out.summary.chunk_indexes), reader.complete,
                              list(reader.warnings))

@@ -1,30 +1,17 @@
 """One recorded run, decoded from a bag: :class:`RecordedRun`, what ``fcp-bag info`` (the run
 summary), ``fcp-bag resim`` and ``fcp-report BAG.mcap`` know of a run.
 
-:meth:`RecordedRun.read` reads the bag once and keeps, from the bag alone (never from the
-files on disk):
-
-* ``metadata``: the ``fcp_gait_ros`` record the launcher writes at open
-  (:mod:`fcp_gait_ros.bag.runmeta`), and ``result``: the run's result -- the
-  ``fcp_gait_ros.result`` record the recorder writes at close (the simulator's summary,
-  the wall time between the first and the last ``/clock``), else the last
-  ``/fcp/simulator/status`` that carries a trajectory hash;
-* ``cfg``: the full parameter set the nodes ran with (``parameters``); ``scenario``: the
-  scenario as run (``scenario_resolved``, else the attached scenario file with the
-  recorded seed).  Where one is missing or invalid, ``problems`` says why and
-  :meth:`~RecordedRun.spec` raises it as :class:`ResimError`;
-* ``modes``: leg name -> tick -> mode of ``/fcp/leg_XX/command``; ``states``: leg name ->
-  tick -> :class:`~fcp_gait_ros.core.messages.LegState` of the first legs
-  (``/fcp/leg_L1/state``, ``/fcp/leg_R1/state``; one leg of every segment when the bag has
-  no ``/fcp/trunk_poses``);
-* ``trunk_poses``: tick -> N x 7 (x y z qx qy qz qw) of every ``/fcp/trunk_poses`` message;
-* ``steering``: tick -> SteeringCommand of ``/fcp/steering``; ``inputs``: the teleop words
-  of ``/fcp/teleop`` and the ``/cmd_vel`` twists, in log-time order.
-
+:meth:`RecordedRun.read` reads the bag once and keeps, from the bag alone: the run metadata
+(:mod:`fcp_gait_ros.bag.runmeta`) and the result (the ``fcp_gait_ros.result`` record, else
+the last ``/fcp/simulator/status`` with a trajectory hash); the configuration and scenario
+as run (``problems`` says why one is missing; :meth:`~RecordedRun.spec` raises it as
+:class:`ResimError`); the modes of every leg (leg name -> tick -> mode), the
+:class:`~fcp_gait_ros.core.messages.LegState` of the first legs (of one leg of every segment
+without ``/fcp/trunk_poses``), the trunk poses (tick -> N x 7: x y z qx qy qz qw), the
+steering (tick -> SteeringCommand) and the operator inputs (``/fcp/teleop``, ``/cmd_vel``).
 :meth:`~RecordedRun.schedule` turns the steering (else the inputs) back into the schedule
-of a direct run.  The project's own messages are decoded by :mod:`fcp_gait_ros.ros.cdr`
-(float64 bit for bit), the standard ones (String, PoseArray, Twist) by ``rosbags``'
-typestore of ROS 2 Jazzy.  No rclpy, no pybullet.
+of a direct run.  The project's messages are decoded by :mod:`fcp_gait_ros.ros.cdr`, the
+standard ones by ``rosbags``' typestore (float64 bit for bit).  No rclpy, no pybullet.
 """
 from __future__ import annotations
 
@@ -52,8 +39,7 @@ from fcp_gait_ros.core.operator_logic import twist_to_command
 from fcp_gait_ros.core.scenario import HeightfieldTerrain, ScenarioError, parse_scenario
 from fcp_gait_ros.ros import cdr
 
-__all__ = ["RecordedRun", "RecordedSchedule", "RunSpec", "ResimError", "TRUNK_POSES", "STEERING",
-           "TELEOP", "CMD_VEL"]
+__all__ = ["RecordedRun", "RecordedSchedule", "RunSpec", "ResimError", "TRUNK_POSES", "STEERING", "TELEOP", "CMD_VEL"]
 
 TRUNK_POSES, STEERING, TELEOP, CMD_VEL = "/fcp/trunk_poses", "/fcp/steering", "/fcp/teleop", "/cmd_vel"
 STATUS, CLOCK = "/fcp/simulator/status", "/clock"
@@ -143,8 +129,7 @@ class RecordedRun:
         problems: dict[str, ResimError] = {}
         if not records.get(METADATA_NAME):
             problems["metadata"] = ResimError(
-                f"{path}: no '{METADATA_NAME}' metadata record (not recorded by this project); "
-                "cannot re-simulate it")
+                f"{path}: no '{METADATA_NAME}' metadata record (not recorded by this project); cannot re-simulate it")
         cfg = scenario = None
         scenario_source = ""
         try:
@@ -155,7 +140,10 @@ class RecordedRun:
             scenario, scenario_source = _scenario(bag, meta, path)
         except ResimError as err:
             problems["scenario"] = err
-        dt = cfg.sim.control_dt_s if cfg is not None else _float(meta.get("control_dt_s"), None)
+        try:
+            dt = cfg.sim.control_dt_s if cfg is not None else float(meta["control_dt_s"])
+        except (KeyError, ValueError):
+            dt = None
         run = cls(path=path, metadata=dict(meta), result={}, cfg=cfg, scenario=scenario,
                   scenario_source=scenario_source, problems=problems, control_dt_s=dt,
                   topics=bag.topics(), warnings=list(bag.warnings),
@@ -172,16 +160,13 @@ class RecordedRun:
         """One pass over the topics of interest, in file order (every value is keyed by its
         tick; the inputs are sorted by log time); returns the statuses (log time, JSON) and
         the trunk poses (stamp, poses), sorted."""
-        commands = {t: f"{m.group(1)}{m.group(2)}" for t in self.topics
-                    if (m := _COMMAND_TOPIC.match(t))}
+        commands = {t: f"{m.group(1)}{m.group(2)}" for t in self.topics if (m := _COMMAND_TOPIC.match(t))}
         self.modes = {leg: {} for leg in commands.values()}
         legs = ["L1", "R1"]
         if TRUNK_POSES not in self.topics:      # the trunk paths from one leg of every segment
             for seg in range(2, max((int(leg[1:]) for leg in self.modes), default=1) + 1):
-                legs += [next((f"{s}{seg}" for s in "LR" if f"/fcp/leg_{s}{seg}/state" in self.topics),
-                              "")]
-        states = {f"/fcp/leg_{leg}/state": leg for leg in legs
-                  if f"/fcp/leg_{leg}/state" in self.topics}
+                legs += [next((f"{s}{seg}" for s in "LR" if f"/fcp/leg_{s}{seg}/state" in self.topics), "")]
+        states = {f"/fcp/leg_{leg}/state": leg for leg in legs if f"/fcp/leg_{leg}/state" in self.topics}
         self.states = {leg: {} for leg in states.values()}
         statuses, stamped, unpack_command = [], [], cdr.LEG_COMMAND.unpack
         decode = _typestore(bag).deserialize_cdr
@@ -247,46 +232,32 @@ class RecordedRun:
         items, notes, sources = [], [], []
         approx = 0
         for i, (log_time, topic, value) in enumerate(self.inputs):
-            plain_tick = 0 if log_time <= 0 else log_time // dt_ns + 1
-            if topic == TELEOP:
-                text = value.strip()
-                word, at, tick_text = text.partition("@")
-                try:
-                    command = parse_command(word)
-                except ValueError:
+            tick = 0 if log_time <= 0 else log_time // dt_ns + 1   # a live input: after its /clock
+            text = value.strip() if topic == TELEOP else ""
+            word, at, tick_text = text.partition("@")
+            try:
+                command = parse_command(word) if topic == TELEOP else \
+                    twist_to_command(value[0], value[1], cfg.operator.twist_deadband)
+            except ValueError:
+                if topic == TELEOP:
                     notes.append(f"ignored teleop input {text!r} (not a command)")
-                    continue
-                if at:
-                    try:
-                        tick = int(tick_text)
-                    except ValueError:
-                        notes.append(f"ignored teleop input {text!r} (bad tick)")
-                        continue
-                else:
-                    tick, approx = plain_tick, approx + (plain_tick > 0)
-            else:
+                continue
+            if at:
                 try:
-                    command = twist_to_command(value[0], value[1], cfg.operator.twist_deadband)
+                    tick = int(tick_text)
                 except ValueError:
+                    notes.append(f"ignored teleop input {text!r} (bad tick)")
                     continue
-                tick, approx = plain_tick, approx + (plain_tick > 0)
+            else:
+                approx += tick > 0
             if topic not in sources:
                 sources.append(topic)
             items.append((tick, i, command))
         items.sort()
         if approx:
             notes.append(f"{approx} live input(s) without a tick: taken to act one tick after the "
-                         "/clock they were logged at (the graph does the same; a race can move "
-                         "them by a tick)")
-        return RecordedSchedule([(t, c) for t, _, c in items], " + ".join(sources) or "none", {},
-                                notes)
-
-
-def _float(text, default: float | None) -> float | None:
-    try:
-        return float(text)
-    except (TypeError, ValueError):
-        return default
+                         "/clock they were logged at (the graph does the same; a race can move them by a tick)")
+        return RecordedSchedule([(t, c) for t, _, c in items], " + ".join(sources) or "none", {}, notes)
 
 
 def _parameters(meta: dict, path) -> Any:
@@ -312,8 +283,7 @@ def _parameters(meta: dict, path) -> Any:
     try:
         return from_flat(data, source=f"{path} (recorded parameters)")
     except ConfigError as err:
-        raise ResimError(f"cannot re-simulate: {err} (the bag must hold the full parameter set)") \
-            from None
+        raise ResimError(f"cannot re-simulate: {err} (the bag must hold the full parameter set)") from None
 
 
 def _scenario(reader: BagReader, meta: dict, path):
@@ -329,8 +299,7 @@ def _scenario(reader: BagReader, meta: dict, path):
         if name is None:
             raise ResimError(f"{path}: the bag holds no scenario (neither 'scenario_resolved' "
                              f"metadata nor a scenario file attachment); cannot re-simulate it")
-        scenario = parse_scenario(yaml.safe_load(reader.attachment(name).decode("utf-8")),
-                                  source=f"{path}:{name}")
+        scenario = parse_scenario(yaml.safe_load(reader.attachment(name).decode("utf-8")), source=f"{path}:{name}")
         if meta.get("seed") and isinstance(scenario.terrain, HeightfieldTerrain):
             scenario = dataclasses.replace(
                 scenario, terrain=dataclasses.replace(scenario.terrain, seed=int(meta["seed"])))
@@ -344,21 +313,15 @@ def _result(record: dict | None, statuses: list) -> dict:
     Keys (when known): ``trajectory_sha256``, ``ticks``, ``summary`` (dict),
     ``clock_wall_time_s``, ``clock_messages``, ``source``, ``status``."""
     out: dict = {}
-    if record:
-        out["source"] = f"metadata '{RESULT_METADATA}'"
+    for key, kind in (("summary", json.loads), ("trajectory_sha256", str), ("ticks", int),
+                      ("clock_messages", int), ("clock_wall_time_s", float)):
         try:
-            if record.get("summary"):
-                out["summary"] = json.loads(record["summary"])
+            if (record or {}).get(key):
+                out[key] = kind(record[key])
         except ValueError:
             pass
-        if record.get("trajectory_sha256"):
-            out["trajectory_sha256"] = record["trajectory_sha256"]
-        for key, kind in (("ticks", int), ("clock_messages", int), ("clock_wall_time_s", float)):
-            if record.get(key):
-                try:
-                    out[key] = kind(record[key])
-                except ValueError:
-                    pass
+    if record:
+        out["source"] = f"metadata '{RESULT_METADATA}'"
     if "trajectory_sha256" in out and "ticks" in out:
         return out
     last = None
@@ -371,8 +334,7 @@ def _result(record: dict | None, statuses: list) -> dict:
             last = st
     if last:
         if last.get("trajectory_sha256") and "trajectory_sha256" not in out:
-            out["trajectory_sha256"] = last["trajectory_sha256"]
-            out["source"] = STATUS
+            out["trajectory_sha256"], out["source"] = last["trajectory_sha256"], STATUS
         if "ticks" not in out and last.get("state") == "finished" and last.get("tick"):
             out["ticks"] = int(last["tick"])
         out.setdefault("status", last)
@@ -383,15 +345,11 @@ def _chain(prev, final, n: int) -> list:
     """n commands, each different from the one before (starting after ``prev``), ending
     with ``final``: what the operator must have received for its sequence number to grow
     by n within one tick."""
-    out, cur = [], prev
+    out = []
     for i in range(n - 1):
-        for c in Command:
-            if c != cur and (i < n - 2 or c != final):
-                out.append(c)
-                cur = c
-                break
-    out.append(final)
-    return out
+        prev = next(c for c in Command if c != prev and (i < n - 2 or c != final))
+        out.append(prev)
+    return out + [final]
 
 
 def _steering_schedule(steering: dict, initial) -> RecordedSchedule:
@@ -411,8 +369,7 @@ def _steering_schedule(steering: dict, initial) -> RecordedSchedule:
             if n >= 1 and not (n == 1 and s.command == prev_cmd):
                 schedule.extend((tick, c) for c in _chain(prev_cmd, s.command, n))
                 if n > 1:
-                    notes.append(f"sequence jumped by {n} at tick {tick}: rebuilt as "
-                                 f"{n} commands within that tick")
+                    notes.append(f"sequence jumped by {n} at tick {tick}: rebuilt as {n} commands within that tick")
             else:
                 schedule.append((tick, s.command))
                 notes.append(f"unexpected sequence {s.sequence} after {prev_seq} at tick {tick}")

@@ -1,35 +1,18 @@
 """Recorder: an rclpy node that records topics of a running graph into a ros2 MCAP bag.
 
 It works like ``ros2 bag record`` (rosbag2 Jazzy ``rosbag2_transport/recorder.cpp``):
-
-* discovery: ``get_topic_names_and_types()`` every ``discovery_period`` seconds; a topic is
-  subscribed once it matches the selection (a list of names or a regex; hidden topics only
-  on request) and has at least one publisher;
-* the subscription is raw (``raw=True``: the callback receives the serialized CDR bytes,
-  nothing is deserialised) with rosbag2's adapted QoS (reliable / transient_local only if
-  every publisher offers it) and a deeper history (100) than rosbag2's 10 — history is
-  local and does not affect matching;
-* the channel records the publishers' offered QoS (``get_publishers_info_by_topic``) in
-  rosbag2's YAML form and their common ``topic_type_hash``;
-* ``log_time`` = the receive time on ONE clock: ``clock='sim'`` (default) — the latest
-  ``/clock`` value received (the lockstep simulator publishes it every tick; messages that
-  arrive before the first ``/clock`` are held and written with it), ``clock='wall'`` —
-  ``time.time_ns()``.  The two are never mixed within a bag.  ``publish_time`` = the
-  ``std_msgs/Header`` stamp for types whose first field is a header (read from the CDR
-  bytes: sec int32 and nanosec uint32 right after the 4-byte encapsulation header), else
-  = log_time.  (rosbag2 takes publish_time from the DDS source timestamp, a wall time, which
-  would mix clocks under sim time.)
-* per message the callback does: one clock read, at most one ``struct.unpack_from``, and a
-  ``deque.append``; a writer thread drains the queue into :class:`BagWriter` (compression
-  runs there);
-* a write error (full disk...) is logged once, recording stops, the node and the graph go
-  on; :attr:`Recorder.error` holds the :class:`BagWriteError`;
-* :meth:`close` (also called by ``destroy_node``) writes the summary: Ctrl-C leaves a
-  complete, indexed file.  Before it, a metadata record ``fcp_gait_ros.result`` (see
-  :data:`RESULT_METADATA`): the wall time between the first and the last ``/clock``
-  received, and -- with ``summary_file`` (``fcp-launch --record`` passes the run folder's
-  ``summary.json``) -- the run summary the simulator wrote at the end of the run, its
-  ``trajectory_sha256`` in particular (``fcp-bag resim`` compares against it).
+discovery every ``discovery_period`` seconds; a raw subscription (the CDR bytes, nothing
+deserialised) with rosbag2's adapted QoS (:func:`~fcp_gait_ros.bag.qos.adapt_request_to_offers`)
+and a history of 100; the publishers' offered QoS and common type hash in the channel.
+``log_time`` is the receive time on ONE clock: the latest ``/clock`` (``clock='sim'``;
+earlier messages are held and written with the first one) or ``time.time_ns()``
+(``clock='wall'``); ``publish_time`` is the header stamp read from the CDR bytes, else
+log_time (docs/bags.md, "Clocks").  The callback only timestamps and queues; a writer
+thread drains the queue into :class:`BagWriter`.  A write error is logged once and stops
+the recording, not the graph (:attr:`Recorder.error`).  :meth:`close` (also called by
+``destroy_node``) writes the :data:`RESULT_METADATA` record (the wall time between the
+first and the last ``/clock``; with ``summary_file``, the simulator's run summary) and the
+summary, leaving a complete, indexed file.
 """
 from __future__ import annotations
 
@@ -49,8 +32,6 @@ from rclpy.qos import HistoryPolicy
 
 from fcp_gait_ros.bag.errors import BagError, BagWriteError, UnknownTypeError
 from fcp_gait_ros.bag.qos import adapt_request_to_offers
-
-# name of the metadata record written at close (wall time of the recording, run summary)
 from fcp_gait_ros.bag.runmeta import RESULT_METADATA
 from fcp_gait_ros.bag.schema import get_message_class, has_header
 from fcp_gait_ros.bag.writer import DEFAULT_CHUNK_SIZE, DEFAULT_FLUSH_INTERVAL, Attachment, BagWriter
@@ -58,13 +39,11 @@ from fcp_gait_ros.bag.writer import DEFAULT_CHUNK_SIZE, DEFAULT_FLUSH_INTERVAL, 
 __all__ = ["Recorder", "topic_selector", "RESULT_METADATA"]
 
 _STAMP = struct.Struct("<iI")
-_CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
 _MAX_PENDING = 200_000
 _SUBSCRIPTION_DEPTH = 100
 
 
-def topic_selector(topics: Iterable[str] | str | Pattern | None, exclude: str | Pattern | None,
-                   include_hidden: bool):
+def topic_selector(topics: Iterable[str] | str | Pattern | None, exclude: str | Pattern | None, include_hidden: bool):
     """A predicate topic -> bool.  ``topics``: None (all), a list of names, or a regex
     (str or compiled; ``re.search`` on the full topic name)."""
     if isinstance(topics, str):
@@ -97,11 +76,9 @@ class Recorder(Node):
     def __init__(self, node_name: str = "fcp_bag_recorder", output: str = "run.mcap",
                  topics: Iterable[str] | str | Pattern | None = None, clock: str = "sim", *,
                  exclude: str | Pattern | None = None, include_hidden: bool = False,
-                 metadata: Mapping[str, Any] | None = None,
-                 attachments: Iterable[Attachment | str] = (),
+                 metadata: Mapping[str, Any] | None = None, attachments: Iterable[Attachment | str] = (),
                  discovery_period: float = 0.5, chunk_size: int = DEFAULT_CHUNK_SIZE,
-                 flush_interval: float = DEFAULT_FLUSH_INTERVAL, overwrite: bool = False,
-                 clock_topic: str = "/clock",
+                 flush_interval: float = DEFAULT_FLUSH_INTERVAL, overwrite: bool = False, clock_topic: str = "/clock",
                  summary_file: str | None = None, **node_kwargs):
         if clock not in ("sim", "wall"):
             raise ValueError(f"clock must be 'sim' or 'wall', not {clock!r}")
@@ -116,15 +93,12 @@ class Recorder(Node):
         self.error: BagWriteError | None = None
         self._select = topic_selector(topics, exclude, include_hidden)
         self._rec_subs: dict[str, Any] = {}
-        self._channels: dict[str, int] = {}
         self._warned: set[str] = set()
         self._counts: collections.Counter = collections.Counter()
         self._queue: collections.deque = collections.deque()
-        self._pending: list = []
         self._sim_now: int | None = None
         self._recording = True
         self._closed = False
-        self._lock = threading.Lock()
         self._started = time.monotonic()
         self._started_wall = time.time()
         self.summary_file = summary_file
@@ -133,8 +107,7 @@ class Recorder(Node):
         self._clock_last: tuple[int, float] | None = None
         self._clock_warned = False
         self._wake = threading.Event()
-        self._thread = threading.Thread(target=self._writer_loop, name=f"{node_name}-writer",
-                                        daemon=True)
+        self._thread = threading.Thread(target=self._writer_loop, name=f"{node_name}-writer", daemon=True)
         self._thread.start()
         self._timer = self.create_timer(discovery_period, self._discover)
         self._discover()
@@ -201,22 +174,17 @@ class Recorder(Node):
         cid = None
         if record:
             try:
-                cid = self.writer.add_topic(topic, type_name, qos_profiles=offers,
-                                            type_hash=type_hash)
+                cid = self.writer.add_topic(topic, type_name, qos_profiles=offers, type_hash=type_hash)
             except UnknownTypeError as err:
                 self._warn_once(topic, f"not recording {topic}: {err}")
                 return
             except BagWriteError as err:
                 self._on_write_error(err)
                 return
-            self._channels[topic] = cid
         qos = adapt_request_to_offers(topic, offers)
-        qos.history = HistoryPolicy.KEEP_LAST
-        qos.depth = _SUBSCRIPTION_DEPTH
-        if topic == self.clock_topic and self.clock_mode == "sim":
-            callback = self._make_clock_callback(cid)
-        else:
-            callback = self._make_callback(topic, cid, has_header(type_name))
+        qos.history, qos.depth = HistoryPolicy.KEEP_LAST, _SUBSCRIPTION_DEPTH
+        callback = self._make_clock_callback(cid) if topic == self.clock_topic and self.clock_mode == "sim" \
+            else self._make_callback(topic, cid, has_header(type_name))
         self._rec_subs[topic] = self.create_subscription(cls, topic, callback, qos, raw=True)
         if record:
             self.get_logger().info(f"recording {topic} [{type_name}]")
@@ -237,10 +205,10 @@ class Recorder(Node):
                 pt = sec * 1_000_000_000 + nsec
             else:
                 pt = None
-            if lt is None:
-                self._hold((cid, pt, data))
-                return
-            self._queue.append((cid, lt, pt if pt is not None else lt, data))
+            if lt is None and len(self._queue) >= _MAX_PENDING:   # no /clock yet: held in the queue
+                self._queue.popleft()
+                self._warn_once("pending", f"no {self.clock_topic} yet: dropping the oldest held messages")
+            self._queue.append((cid, lt, pt, data))
         return callback
 
     def _make_clock_callback(self, cid: int | None):
@@ -256,29 +224,12 @@ class Recorder(Node):
             if not self._recording:
                 return
             self._clock_last = (now, time.time())
-            if self._clock_first is None:
-                self._clock_first = self._clock_last
+            self._clock_first = self._clock_first or self._clock_last
             self._clock_count += 1
-            if self._pending:
-                self._release_pending(now)
             if cid is not None:
                 self._counts[topic] += 1
                 self._queue.append((cid, now, now, data))
         return callback
-
-    def _hold(self, item) -> None:
-        with self._lock:
-            if len(self._pending) >= _MAX_PENDING:
-                self._pending.pop(0)
-                self._warn_once("pending", f"no {self.clock_topic} yet: dropping the oldest "
-                                           "held messages")
-            self._pending.append(item)
-
-    def _release_pending(self, now: int) -> None:
-        with self._lock:
-            pending, self._pending = self._pending, []
-        for cid, pt, data in pending:
-            self._queue.append((cid, now, pt if pt is not None else now, data))
 
     # -- writing --------------------------------------------------------------------------
     def _on_write_error(self, err: BagWriteError) -> None:
@@ -292,27 +243,21 @@ class Recorder(Node):
                 pass
 
     def _drain(self) -> None:
-        q = self._queue
-        write = self.writer.write
+        """Write the queue; a message held before the first /clock (log time None) gets its time."""
+        q, write, first = self._queue, self.writer.write, self._clock_first
         try:
-            while q:
+            while q and (first is not None or q[0][1] is not None):
                 cid, lt, pt, data = q.popleft()
-                write(cid, data, lt, pt)
+                lt = first[0] if lt is None else lt
+                write(cid, data, lt, lt if pt is None else pt)
             self.writer.flush_if_due()
-        except BagWriteError as err:
-            self._on_write_error(err)
-        except BagError as err:  # closed underneath us
-            self._on_write_error(BagWriteError(str(err)))
+        except BagError as err:  # a write error, or the bag closed underneath us
+            self._on_write_error(err if isinstance(err, BagWriteError) else BagWriteError(str(err)))
 
     def _writer_loop(self) -> None:
         while not self._wake.is_set():
-            if self._queue and self.error is None:
+            if self.error is None:
                 self._drain()
-            elif self.error is None:
-                try:
-                    self.writer.flush_if_due()
-                except BagWriteError as err:
-                    self._on_write_error(err)
             self._wake.wait(0.01)
 
     # -- closing --------------------------------------------------------------------------
@@ -324,15 +269,14 @@ class Recorder(Node):
         self._recording = False
         try:
             self._timer.cancel()
-        except Exception:
+        except Exception:  # the context is shut down
             pass
         self._wake.set()
         self._thread.join(timeout=30)
         if self.error is None:
-            if self._pending:
+            if self.clock_mode == "sim" and self._clock_first is None and self._queue:
                 self.get_logger().warning(
-                    f"{len(self._pending)} messages arrived before any {self.clock_topic} "
-                    "and were not written")
+                    f"{len(self._queue)} messages arrived before any {self.clock_topic} and were not written")
             self._drain()
             self._write_result()
         try:
