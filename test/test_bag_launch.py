@@ -230,11 +230,11 @@ def _copy(src: Path, dst: Path, edit_message=None, edit_meta=None) -> None:
 
 def test_resim_of_a_bag_with_edited_steering_is_different(run, mprocs, tmp_path):
     from fcp_gait_ros.bag.recorded import RecordedRun
-    from fcp_gait_ros.core.allocation import steering_for
     from fcp_gait_ros.core.messages import Command
+    from fcp_gait_ros.core.operator_logic import Operator
     from fcp_gait_ros.ros import cdr
     bag, _, _ = run
-    gait = RecordedRun.read(bag).spec().cfg.gait    # the parameters the run had, not today's config
+    cfg = RecordedRun.read(bag).spec().cfg          # the parameters the run had, not today's config
 
     def right_instead_of_left(m):
         if m.topic != "/fcp/steering":
@@ -243,7 +243,9 @@ def test_resim_of_a_bag_with_edited_steering_is_different(run, mprocs, tmp_path)
         if s.command != Command.LEFT:
             return m.data
         _, _, frame, _ = cdr.STEERING.header(m.data)
-        edited = steering_for(gait, Command.RIGHT, s.tick, s.sequence)
+        op = Operator(cfg)                              # what the operator sends for 'right'
+        op.restore(Command.RIGHT, s.sequence)
+        edited = op.steering(s.tick)
         return cdr.encode_steering(edited, m.publish_time, frame.encode())
     edited = tmp_path / "edited.mcap"
     _copy(bag, edited, edit_message=right_instead_of_left)

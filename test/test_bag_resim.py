@@ -112,15 +112,16 @@ def test_run_metadata_reads_back_into_the_same_configuration_and_scenario(tmp_pa
     assert spec.scenario_source == "attachment rough.yaml"
 
 
-def _steering(gait, plan, ticks):
-    """SteeringCommands of ticks 0..ticks-1; plan: [(tick, command, sequence)]."""
-    from fcp_gait_ros.core.allocation import steering_for
-    out, cur = [], None
-    plan = list(plan)
+def _steering(cfg, plan, ticks):
+    """SteeringCommands of ticks 0..ticks-1 as the operator sends them; plan: [(tick,
+    [commands given at that tick])] (several in one tick: the sequence jumps)."""
+    from fcp_gait_ros.core.operator_logic import Operator
+    op, out, plan = Operator(cfg), [], list(plan)
     for k in range(ticks):
         while plan and plan[0][0] <= k:
-            cur = plan.pop(0)[1:]
-        out.append(steering_for(gait, cur[0], k, cur[1]))
+            for command in plan.pop(0)[1]:
+                op.set_command(command)
+        out.append(op.steering(k))
     return out
 
 
@@ -129,8 +130,9 @@ def test_schedule_from_steering_reproduces_every_ticks_steering(tmp_path):
     from fcp_gait_ros.core.options import resolve_scenario
     cfg = load_config()
     assert cfg.operator.initial_command == "forward"
-    recorded = _steering(cfg.gait, [(0, Command.FORWARD, 0), (20, Command.LEFT, 1),
-                                    (50, Command.RIGHT, 3), (70, Command.STOP, 4)], 100)
+    recorded = _steering(cfg, [(0, []), (20, [Command.LEFT]), (50, [Command.FORWARD, Command.RIGHT]),
+                               (70, [Command.STOP])], 100)
+    assert [recorded[k].sequence for k in (0, 20, 50, 70)] == [0, 1, 3, 4]
     path = tmp_path / "steer.mcap"
     _write_spec_bag(path, cfg, resolve_scenario("flat"), 100, steering=recorded)
     sched = RecordedRun.read(path).schedule(cfg)
@@ -281,7 +283,7 @@ def test_what_resim_needs_is_named_when_missing(tmp_path, capsys, case, message)
     cfg = load_config()
     scenario = resolve_scenario("flat")
     path = tmp_path / "bag.mcap"
-    steering = _steering(cfg.gait, [(0, Command.FORWARD, 0)], 5)
+    steering = _steering(cfg, [(0, [])], 5)
     if case == "no metadata":
         with BagWriter(path, {}, metadata_name=None, overwrite=True) as w:
             w.add_topic("/fcp/steering", "fcp_gait_msgs/msg/SteeringCommand")
