@@ -134,6 +134,7 @@
       control_dt_s: 0.01           # section VI: controller sampling 10 ms
       gravity_mps2: 9.81
       solver_iterations: 50
+      structure: chain             # chain: one multibody (N <= 12); segments: one per segment + fixed constraints
       contact_force_threshold_n: 1.0   # a tip is "in contact" above this normal force
       command_deadline_s: 1.0      # wall-clock wait for a leg's command before reusing its last one
       neighbour_deadline_s: 1.0    # wall-clock wait of a leg node for its neighbours' messages

@@ -323,6 +323,9 @@ class SimConfig:
                                           "ms) [s]")]
     gravity_mps2: Annotated[Positive, doc("gravitational acceleration (section VI: 9.81) [m/s^2]")]
     solver_iterations: Annotated[Integer, Field(ge=1), doc("PyBullet's constraint solver iterations per step")]
+    structure: Annotated[Literal["chain", "segments"], doc("chain | segments: the robot as one PyBullet multibody "
+                                                           "(N <= 12) or one per segment joined by fixed constraints "
+                                                           "(docs/simulation.md)")]
     contact_force_threshold_n: Annotated[Positive, doc("a tip is in contact above this normal force [N]")]
     command_deadline_s: Annotated[Positive, doc("wall-clock wait for a leg's command before reusing its last one [s]")]
     neighbour_deadline_s: Annotated[Positive, doc("wall-clock wait of a leg node for its neighbours' messages [s]")]

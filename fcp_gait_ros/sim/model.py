@@ -17,6 +17,18 @@ Structure (docs/simulation.md, "Model"):
   tip centre in C_i^s (left: m1 axis -z_B, m2/m3 axis +x_B of the yawed link; right:
   m1 axis +z_B, m2/m3 axis -x_B; every link extends along +-y at zero angles).
 
+Two structures of the same robot (``sim.structure``, docs/simulation.md "Structure"):
+
+* ``chain``: the whole robot is one multibody, as above (10N - 2 links; PyBullet's state
+  queries hold fewer than 128 links, so N <= 12).
+* ``segments``: one multibody per segment (:func:`build_segment_urdf`): base ``trunk_i``
+  with its two legs and, for i < N, the joint to the next trunk ``pitch_{i+1}`` ->
+  ``interseg_{i+1}`` -> ``yaw_{i+1}`` -> ``mount_{i+1}``, exactly the chain's joints;
+  ``mount_{i+1}`` stands for trunk i+1's joint frame and is held to trunk i+1 by a fixed
+  constraint.  Same joint names, axes, angles and Table I masses; the chain's
+  intersegment link mass is split between ``interseg`` and ``mount``, so the total mass
+  is the same.  Any N.
+
 The URDF route (rather than createMultiBody) gives every joint and link a name PyBullet
 reports back, inertias written explicitly (loaded with URDF_USE_INERTIA_FROM_FILE) and a
 text a reviewer can dump and read (``python -m fcp_gait_ros.sim.model``).
@@ -31,8 +43,8 @@ from dataclasses import dataclass, field
 from fcp_gait_ros.core.frames import Side, leg_name
 
 __all__ = ["INTERSEGMENT_LINK_MASS_KG", "INTERSEGMENT_LINK_INERTIA_KGM2", "LegJoints",
-           "RobotIndex", "build_urdf", "load_robot", "box_inertia", "sphere_inertia",
-           "leg_order", "total_mass"]
+           "RobotIndex", "build_urdf", "build_segment_urdf", "load_robot", "box_inertia", "sphere_inertia",
+           "leg_order", "total_mass", "STRUCTURES", "CONSTRAINT_MAX_FORCE_N", "align_segments"]
 
 from fcp_gait_ros.core.body_mass import INTERSEGMENT_LINK_MASS_KG, total_mass  # noqa: E402  (pure; re-exported)
 
@@ -44,6 +56,13 @@ from fcp_gait_ros.core.body_mass import INTERSEGMENT_LINK_MASS_KG, total_mass  #
 #: between segments that grows until the robot bounces off the ground (measured: all 20
 #: contacts lost at t = 2.2 s of stance-only propulsion); 1e-2 kg m^2 is stable.
 INTERSEGMENT_LINK_INERTIA_KGM2 = 1e-2
+
+#: The values of ``sim.structure``.
+STRUCTURES = ("chain", "segments")
+#: The fixed constraints of the ``segments`` structure may apply up to this force [N]
+#: (PyBullet's default for a user constraint is 500 N, less than the robot's weight;
+#: this one never binds).
+CONSTRAINT_MAX_FORCE_N = 1e6
 
 
 def box_inertia(mass: float, sx: float, sy: float, sz: float) -> tuple[float, float, float]:
@@ -128,6 +147,32 @@ def build_urdf(cfg, name: str = "fcp_centipede") -> str:
     return "".join(parts)
 
 
+def build_segment_urdf(cfg, segment: int) -> str:
+    """URDF text of segment ``segment``'s own multibody in the ``segments`` structure (module
+    docstring): base ``trunk_i`` (link frame = trunk centre), its legs, and for i < N the
+    joint to trunk i+1 ending in ``mount_{i+1}`` (trunk i+1's joint frame)."""
+    r = cfg.robot
+    n, i = r.segments, segment
+    big_l, tr = r.joint_offset_m, r.trunk
+    trunk = f"trunk_{i}"
+    parts = [f'<?xml version="1.0"?>\n<robot name="fcp_segment_{i}">\n']
+    trunk_inertia = box_inertia(tr.mass_kg, tr.depth_m, tr.width_m, tr.height_m)
+    parts.append(_link(trunk, _inertial(tr.mass_kg, trunk_inertia)
+                       + _box_geom((tr.depth_m, tr.width_m, tr.height_m), (0, 0, 0), "0.75 0.75 0.8 1")))
+    for side in (Side.LEFT, Side.RIGHT):
+        parts.append(_leg_urdf(cfg, i, side, trunk, 0.0))
+    if i < n:
+        inter, mount = f"interseg_{i + 1}", f"mount_{i + 1}"
+        m, j = INTERSEGMENT_LINK_MASS_KG / 2.0, INTERSEGMENT_LINK_INERTIA_KGM2
+        parts.append(_link(inter, _inertial(m, (j, j, j))))
+        parts.append(_link(mount, _inertial(m, (j, j, j))))
+        lim_p, lim_y = r.intersegment.pitch_limit_rad, r.intersegment.yaw_limit_rad
+        parts.append(_joint(f"pitch_{i + 1}", "revolute", trunk, inter, (-big_l, 0, 0), (0, -1, 0), (-lim_p, lim_p)))
+        parts.append(_joint(f"yaw_{i + 1}", "revolute", inter, mount, (0, 0, 0), (0, 0, 1), (-lim_y, lim_y)))
+    parts.append("</robot>\n")
+    return "".join(parts)
+
+
 def _leg_urdf(cfg, segment: int, side: Side, trunk: str, cx: float) -> str:
     r = cfg.robot
     leg = leg_name(segment, side)
@@ -163,27 +208,48 @@ def _leg_urdf(cfg, segment: int, side: Side, trunk: str, cx: float) -> str:
 
 @dataclass(frozen=True)
 class LegJoints:
-    """PyBullet indices of one leg: motors m1..m3 (= link1..3) and the tip link."""
+    """PyBullet indices of one leg: motors m1..m3 (= link1..3) and the tip link, in ``body``."""
     segment: int
     side: Side
     motors: tuple[int, int, int]
     tip: int
+    body: int = -1
 
 
 @dataclass
 class RobotIndex:
-    """Name -> index maps of a loaded robot and the per-leg / per-joint index lists."""
-    body: int
+    """Name -> index maps of a loaded robot and the per-leg / per-joint index lists.
+
+    Joint and link indices are those of the body the joint or link belongs to
+    (``body_of``); with the ``chain`` structure that is always ``body``."""
+    body: int                           # the head's body: trunk_1 is its base
     segments: int
     joint_index: dict[str, int]
-    link_index: dict[str, int]          # link name -> link index (-1 = trunk_1, the base)
+    link_index: dict[str, int]          # link name -> link index (-1 = the body's base)
     legs: list[LegJoints]               # leg_order(N)
-    trunks: list[int]                   # link index of trunk_1..N (-1 for the base)
+    trunks: list[int]                   # link index of trunk_1..N (-1 for a base)
     pitch: list[int]                    # joint index of pitch_2..N
     yaw: list[int]                      # joint index of yaw_2..N
     motor_joints: list[int] = field(default_factory=list)   # every motor, in leg order, m1..m3
     passive_joints: list[int] = field(default_factory=list)  # pitch_2, yaw_2, pitch_3, ...
     tip_links: frozenset = frozenset()
+    structure: str = "chain"
+    bodies: tuple[int, ...] = ()        # every multibody of the robot, segment order
+    body_of: dict[str, int] = field(default_factory=dict)   # joint or link name -> its body
+    trunk_bodies: list[int] = field(default_factory=list)   # body of trunk_1..N
+    constraints: list[int] = field(default_factory=list)    # the fixed constraints (segments)
+    joint_offset_m: float = 0.0                             # L: trunk centre to joint centre
+
+    @property
+    def joint_names(self) -> list[str]:
+        """Names of the motors (leg order, m1..m3) and passive joints (pitch_2, yaw_2, ...):
+        the order of ``Simulation.joint_states()``."""
+        names = [f"{leg_name(leg.segment, leg.side)}_m{k}" for leg in self.legs for k in (1, 2, 3)]
+        return names + [f"{kind}_{i}" for i in range(2, self.segments + 1) for kind in ("pitch", "yaw")]
+
+    def joints(self) -> list[tuple[int, int]]:
+        """(body, joint index) of every joint in ``joint_names`` order."""
+        return [(self.body_of[name], self.joint_index[name]) for name in self.joint_names]
 
 
 def link_count(segments: int) -> int:
@@ -199,50 +265,102 @@ MAX_SEGMENTS = max(n for n in range(3, 100) if link_count(n) <= PYBULLET_MAX_LIN
 
 
 def check_segments(cfg) -> None:
-    """ConfigError naming robot.segments if PyBullet cannot simulate that many segments."""
+    """ConfigError naming robot.segments if the simulator's structure cannot hold that many
+    segments (the ``chain``: one PyBullet body of at most :data:`PYBULLET_MAX_LINKS` links)."""
     from fcp_gait_ros.core.config import ConfigError
     n = cfg.robot.segments
-    if n > MAX_SEGMENTS:
+    if cfg.sim.structure == "chain" and n > MAX_SEGMENTS:
         raise ConfigError("simulator", "robot.segments",
                           f"{n} segments are {link_count(n)} links in one PyBullet body; PyBullet "
-                          f"holds at most {PYBULLET_MAX_LINKS}, so the simulator takes N <= {MAX_SEGMENTS} "
-                          "(the kinematic harness fcp-verify takes any N)")
+                          f"holds at most {PYBULLET_MAX_LINKS}, so sim.structure 'chain' takes N <= {MAX_SEGMENTS} "
+                          "(sim.structure 'segments' takes any N; the kinematic harness fcp-verify too)")
 
 
-def load_robot(client, cfg, position, orientation=(0.0, 0.0, 0.0, 1.0)) -> RobotIndex:
-    """Write the URDF to a temporary file, load it into ``client`` and index its joints.
-
-    ConfigError (key ``robot.segments``) when the robot has more links than one PyBullet
-    body can hold (:data:`MAX_SEGMENTS`).
-    """
-    import pybullet as p
-    check_segments(cfg)
-    text = build_urdf(cfg)
+def _load_urdf_text(p, client, text: str, position, orientation) -> int:
     fd, path = tempfile.mkstemp(prefix="fcp_centipede_", suffix=".urdf")
     try:
         with os.fdopen(fd, "w") as fh:
             fh.write(text)
         flags = p.URDF_USE_INERTIA_FROM_FILE      # no self-collision: see docs/simulation.md
-        body = p.loadURDF(path, basePosition=list(position), baseOrientation=list(orientation),
+        return p.loadURDF(path, basePosition=list(position), baseOrientation=list(orientation),
                           useFixedBase=False, flags=flags, physicsClientId=client)
     finally:
         os.unlink(path)
-    joint_index, link_index = {}, {p.getBodyInfo(body, physicsClientId=client)[0].decode(): -1}
-    for j in range(p.getNumJoints(body, physicsClientId=client)):
-        info = p.getJointInfo(body, j, physicsClientId=client)
-        joint_index[info[1].decode()] = j
-        link_index[info[12].decode()] = j
+
+
+def load_robot(client, cfg, position, orientation=(0.0, 0.0, 0.0, 1.0)) -> RobotIndex:
+    """Load the robot of ``cfg.sim.structure`` into ``client`` and index its joints.
+
+    ``position`` / ``orientation``: the pose of trunk_1's centre.  ConfigError (key
+    ``robot.segments``) when the structure cannot hold that many segments.
+    """
+    import pybullet as p
+    check_segments(cfg)
     n = cfg.robot.segments
+    if cfg.sim.structure == "chain":
+        bodies = [_load_urdf_text(p, client, build_urdf(cfg), position, orientation)]
+    else:
+        rot = p.getMatrixFromQuaternion(list(orientation))
+        spacing = 2.0 * cfg.robot.joint_offset_m           # trunk centres are 2L apart
+        bodies = []
+        for i in range(1, n + 1):
+            dx = -(i - 1) * spacing                          # along the trunk's own x
+            pos = [position[k] + rot[3 * k] * dx for k in range(3)]
+            bodies.append(_load_urdf_text(p, client, build_segment_urdf(cfg, i), pos, orientation))
+    joint_index, link_index, body_of = {}, {}, {}
+    for b in bodies:
+        base = p.getBodyInfo(b, physicsClientId=client)[0].decode()
+        link_index[base], body_of[base] = -1, b
+        for j in range(p.getNumJoints(b, physicsClientId=client)):
+            info = p.getJointInfo(b, j, physicsClientId=client)
+            joint_index[info[1].decode()] = j
+            link_index[info[12].decode()] = j
+            body_of[info[1].decode()] = body_of[info[12].decode()] = b
+    constraints = []
+    if cfg.sim.structure == "segments":
+        big_l = cfg.robot.joint_offset_m
+        for i in range(1, n):
+            mount = f"mount_{i + 1}"
+            cid = p.createConstraint(bodies[i - 1], link_index[mount], bodies[i], -1, p.JOINT_FIXED,
+                                     (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (big_l, 0.0, 0.0),
+                                     physicsClientId=client)
+            p.changeConstraint(cid, maxForce=CONSTRAINT_MAX_FORCE_N, physicsClientId=client)
+            constraints.append(cid)
     legs = [LegJoints(i, s, tuple(joint_index[f"{leg_name(i, s)}_m{k}"] for k in (1, 2, 3)),
-                      link_index[f"{leg_name(i, s)}_tip"]) for i, s in leg_order(n)]
+                      link_index[f"{leg_name(i, s)}_tip"], body_of[f"{leg_name(i, s)}_tip"])
+            for i, s in leg_order(n)]
     pitch = [joint_index[f"pitch_{i}"] for i in range(2, n + 1)]
     yaw = [joint_index[f"yaw_{i}"] for i in range(2, n + 1)]
-    return RobotIndex(body=body, segments=n, joint_index=joint_index, link_index=link_index,
+    return RobotIndex(body=bodies[0], segments=n, joint_index=joint_index, link_index=link_index,
                       legs=legs, trunks=[link_index[f"trunk_{i}"] for i in range(1, n + 1)],
                       pitch=pitch, yaw=yaw,
                       motor_joints=[j for leg in legs for j in leg.motors],
                       passive_joints=[j for pair in zip(pitch, yaw) for j in pair],
-                      tip_links=frozenset(leg.tip for leg in legs))
+                      tip_links=frozenset(leg.tip for leg in legs),
+                      structure=cfg.sim.structure, bodies=tuple(bodies), body_of=body_of,
+                      trunk_bodies=[body_of[f"trunk_{i}"] for i in range(1, n + 1)],
+                      constraints=constraints, joint_offset_m=cfg.robot.joint_offset_m)
+
+
+def align_segments(client, robot: RobotIndex) -> None:
+    """``segments`` structure: put every trunk i >= 2 where its fore body's ``mount_i`` says
+    (the fixed constraint exactly satisfied), keeping its velocity; for a caller that set
+    joint angles or a base pose with resetJointState / resetBasePositionAndOrientation.
+    Nothing to do for the ``chain``."""
+    import pybullet as p
+    if robot.structure != "segments":
+        return
+    for i in range(2, robot.segments + 1):
+        fore, body = robot.trunk_bodies[i - 2], robot.trunk_bodies[i - 1]
+        state = p.getLinkState(fore, robot.link_index[f"mount_{i}"], computeForwardKinematics=1,
+                               physicsClientId=client)
+        pos, orn = state[4], state[5]                  # the mount's link frame = trunk i's joint frame
+        rot = p.getMatrixFromQuaternion(orn)
+        big_l = robot.joint_offset_m
+        centre = [pos[k] - rot[3 * k] * big_l for k in range(3)]   # trunk i's centre is L behind
+        lin, ang = p.getBaseVelocity(body, physicsClientId=client)
+        p.resetBasePositionAndOrientation(body, centre, orn, physicsClientId=client)
+        p.resetBaseVelocity(body, lin, ang, physicsClientId=client)
 
 
 if __name__ == "__main__":   # dump the URDF of the shipped configuration

@@ -132,30 +132,48 @@ class Simulation:
         start = initial_start(sim.perturbation, 6 * robot.segments)
         self.robot: RobotIndex = load_robot(c, cfg, (start.dx, start.dy, height),
                                             p.getQuaternionFromEuler((0.0, 0.0, start.yaw)))
-        body = self.robot.body
+        robot_index = self.robot
+        motor_keys = [(leg.body, j) for leg in robot_index.legs for j in leg.motors]
         self.initial_angles = {side: kinematics.inverse(self._geom, tip0, side).angles for side in Side}
         desired = []
-        for leg in self.robot.legs:
+        for leg in robot_index.legs:
             for j, q in zip(leg.motors, self.initial_angles[leg.side]):
-                p.resetJointState(body, j, q + start.joint_offsets[len(desired)], 0.0, physicsClientId=c)
+                p.resetJointState(leg.body, j, q + start.joint_offsets[len(desired)], 0.0, physicsClientId=c)
                 desired.append(q)
         self._desired = np.array(desired, dtype=float)
-        n_joints = p.getNumJoints(body, physicsClientId=c)
-        # Velocity motors off: the joints are driven by explicit torques only.
-        p.setJointMotorControlArray(body, list(range(n_joints)), p.VELOCITY_CONTROL,
-                                    forces=[0.0] * n_joints, physicsClientId=c)
         mat = robot.materials
-        p.changeDynamics(body, -1, linearDamping=0.0, angularDamping=0.0, physicsClientId=c)
-        for link in range(-1, n_joints):
-            tip = link in self.robot.tip_links
-            p.changeDynamics(body, link,
-                             lateralFriction=mat.tip_friction if tip else mat.link_friction,
-                             restitution=mat.tip_restitution if tip else mat.link_restitution,
-                             jointDamping=0.0, physicsClientId=c)
-            p.setCollisionFilterGroupMask(body, link, ROBOT_GROUP, TERRAIN_GROUP, physicsClientId=c)
-            if tip and mat.tip_contact_stiffness_n_per_m > 0.0:      # compliant rubber tip
-                p.changeDynamics(body, link, contactStiffness=mat.tip_contact_stiffness_n_per_m,
-                                 contactDamping=mat.tip_contact_damping_ns_per_m, physicsClientId=c)
+        tip_keys = {(leg.body, leg.tip) for leg in robot_index.legs}
+        for body in robot_index.bodies:
+            n_joints = p.getNumJoints(body, physicsClientId=c)
+            # Velocity motors off: the joints are driven by explicit torques only.
+            p.setJointMotorControlArray(body, list(range(n_joints)), p.VELOCITY_CONTROL,
+                                        forces=[0.0] * n_joints, physicsClientId=c)
+            p.changeDynamics(body, -1, linearDamping=0.0, angularDamping=0.0, physicsClientId=c)
+            for link in range(-1, n_joints):
+                tip = (body, link) in tip_keys
+                p.changeDynamics(body, link,
+                                 lateralFriction=mat.tip_friction if tip else mat.link_friction,
+                                 restitution=mat.tip_restitution if tip else mat.link_restitution,
+                                 jointDamping=0.0, physicsClientId=c)
+                p.setCollisionFilterGroupMask(body, link, ROBOT_GROUP, TERRAIN_GROUP, physicsClientId=c)
+                if tip and mat.tip_contact_stiffness_n_per_m > 0.0:      # compliant rubber tip
+                    p.changeDynamics(body, link, contactStiffness=mat.tip_contact_stiffness_n_per_m,
+                                     contactDamping=mat.tip_contact_damping_ns_per_m, physicsClientId=c)
+        self._tip_keys = [(leg.body, leg.tip) for leg in robot_index.legs]
+        passive_keys = [(robot_index.body_of[name], robot_index.joint_index[name])
+                        for name in robot_index.joint_names[len(motor_keys):]]
+        # per body: its joints in PyBullet order and where their values go in the flat
+        # arrays of joint_states() (motors in leg order, then pitch_2, yaw_2, ...)
+        keys = motor_keys + passive_keys
+        # (read in body order: _read_order[r] is the flat index of the r-th joint read)
+        self._body_joints, read_order = [], []
+        for body in robot_index.bodies:
+            slots = [k for k, key in enumerate(keys) if key[0] == body]
+            self._body_joints.append((body, [keys[k][1] for k in slots], len(read_order), len(read_order) + len(slots)))
+            read_order += slots
+        self._read_order = np.array(read_order, dtype=np.intp)
+        self._from_read = np.argsort(self._read_order)     # flat index -> position in the read
+        self._single_body = len(robot_index.bodies) == 1
         self._motor = list(self.robot.motor_joints)
         self._passive = list(self.robot.passive_joints)
         self._joints = self._motor + self._passive
@@ -175,7 +193,11 @@ class Simulation:
         self._observed = None
         self._tip_list = [leg.tip for leg in self.robot.legs]
         self._trunk_links = [t for t in self.robot.trunks if t >= 0]
-        self._name_of_link = {v: k for k, v in self.robot.link_index.items()}
+        self._name_of_link = {(self.robot.body_of[k], v): k for k, v in self.robot.link_index.items()}
+        # per body: its tip links and where they go in leg order (tip_world_positions)
+        self._body_tips = [(body, [leg.tip for leg in self.robot.legs if leg.body == body],
+                            [k for k, leg in enumerate(self.robot.legs) if leg.body == body])
+                           for body in self.robot.bodies]
         self.tick = 0
         self.physics_steps = 0
 
@@ -229,19 +251,34 @@ class Simulation:
             self._desired[3 * k:3 * k + 3] = q
 
     def _pybullet_joint_states(self) -> tuple[np.ndarray, np.ndarray]:
-        states = p.getJointStates(self.robot.body, self._joints, physicsClientId=self.client)
-        return np.array([s[0] for s in states]), np.array([s[1] for s in states])
+        c = self.client
+        if self._single_body:
+            states = p.getJointStates(self.robot.body, self._joints, physicsClientId=c)
+            return np.array([s[0] for s in states]), np.array([s[1] for s in states])
+        qs, vs = [], []
+        for body, joints, _, _ in self._body_joints:
+            for st in p.getJointStates(body, joints, physicsClientId=c):
+                qs.append(st[0])
+                vs.append(st[1])
+        back = self._from_read
+        return np.array(qs).take(back), np.array(vs).take(back)
 
     def physics_step(self) -> None:
         """One physics step: eq. (1) on every motor, springs on the intersegment joints."""
-        c, body = self.client, self.robot.body
+        c = self.client
         q, v = self._read_joints()
         nm = self._nm
         tau = self._tau
         modes.pd_torque(self._kp, self._kd, self._desired, q[:nm], v[:nm], self._limit, out=tau[:nm])  # eq. (1)
         tau[nm:] = -self._k * q[nm:] - self._d * v[nm:]
-        p.setJointMotorControlArray(body, self._joints, p.TORQUE_CONTROL, forces=tau.tolist(),
-                                    physicsClientId=c)
+        if self._single_body:
+            p.setJointMotorControlArray(self.robot.body, self._joints, p.TORQUE_CONTROL, forces=tau.tolist(),
+                                        physicsClientId=c)
+        else:
+            forces = tau.take(self._read_order).tolist()
+            for body, joints, a, b in self._body_joints:
+                p.setJointMotorControlArray(body, joints, p.TORQUE_CONTROL, forces=forces[a:b],
+                                            physicsClientId=c)
         p.stepSimulation(physicsClientId=c)
         self.physics_steps += 1
 
@@ -268,6 +305,11 @@ class Simulation:
         """Pose of every trunk centre in the world: (N, 7) rows x, y, z, qx, qy, qz, qw."""
         c, body = self.client, self.robot.body
         out = np.empty((self.cfg.robot.segments, 7))
+        if not self._single_body:                  # every trunk is the base of its own body
+            for i, b in enumerate(self.robot.trunk_bodies):
+                pos, orn = p.getBasePositionAndOrientation(b, physicsClientId=c)
+                out[i, :3], out[i, 3:] = pos, orn
+            return out
         pos, orn = p.getBasePositionAndOrientation(body, physicsClientId=c)
         out[0, :3], out[0, 3:] = pos, orn
         if self._trunk_links:
@@ -278,24 +320,38 @@ class Simulation:
 
     def tip_world_positions(self) -> np.ndarray:
         """Centre of every tip sphere in the world, (2N, 3) in leg order."""
-        ls = p.getLinkStates(self.robot.body, self._tip_list, computeForwardKinematics=1,
-                             physicsClientId=self.client)
-        return np.array([s[4] for s in ls])
+        if self._single_body:
+            ls = p.getLinkStates(self.robot.body, self._tip_list, computeForwardKinematics=1,
+                                 physicsClientId=self.client)
+            return np.array([s[4] for s in ls])
+        out = np.empty((len(self._tip_list), 3))
+        for body, tips, slots in self._body_tips:
+            ls = p.getLinkStates(body, tips, computeForwardKinematics=1, physicsClientId=self.client)
+            out[slots] = [s[4] for s in ls]
+        return out
 
     def _contacts(self) -> list:
-        return p.getContactPoints(bodyA=self.robot.body, physicsClientId=self.client)
+        """getContactPoints of every robot body (A = the robot's link)."""
+        if self._single_body:
+            return p.getContactPoints(bodyA=self.robot.body, physicsClientId=self.client)
+        out = []
+        for body in self.robot.bodies:
+            out.extend(p.getContactPoints(bodyA=body, physicsClientId=self.client))
+        return out
 
     def tip_normal_forces(self) -> np.ndarray:
         """Sum of the terrain's normal forces on each tip [N] (last physics step), leg order."""
-        forces: dict[int, float] = {}
+        forces: dict[tuple[int, int], float] = {}
         for cp in self._contacts():
-            forces[cp[3]] = forces.get(cp[3], 0.0) + cp[9]
-        return np.array([forces.get(t, 0.0) for t in self._tip_list])
+            key = (cp[1], cp[3])
+            forces[key] = forces.get(key, 0.0) + cp[9]
+        return np.array([forces.get(t, 0.0) for t in self._tip_keys])
 
     def body_ground_contacts(self) -> list[str]:
         """Names of the robot links other than the tips touching the terrain (sorted)."""
-        tips = self.robot.tip_links
-        return sorted({self._name_of_link[cp[3]] for cp in self._contacts() if cp[3] not in tips})
+        tips = set(self._tip_keys)
+        return sorted({self._name_of_link[(cp[1], cp[3])] for cp in self._contacts()
+                       if (cp[1], cp[3]) not in tips})
 
     def rolled_over(self) -> list[int]:
         """Segments whose trunk is upside down (its z axis points below the horizon)."""

@@ -93,10 +93,8 @@ class RobotFrames:
         joints = urdf_joints(self.urdf)
         self.root = root_link(joints)
         by_name = {j.name: j for j in joints}
-        names_by_index = {index: name for name, index in sim.robot.joint_index.items()}
         # the order of Simulation.joint_states(): RobotIndex.motor_joints + passive_joints
-        self.joint_names = [names_by_index[i] for i in
-                            list(sim.robot.motor_joints) + list(sim.robot.passive_joints)]
+        self.joint_names = list(sim.robot.joint_names)
         movable = [by_name[n] for n in self.joint_names]
         for j in movable:
             if any(j.rpy) or j.kind not in ("revolute", "continuous"):
