@@ -133,4 +133,5 @@ def test_layouts_are_bit_identical(runs):
     # the same phases (the teleop schedule took effect at the same ticks)
     phases = {layout: runs[layout]["summary"]["phases"] for layout in LAYOUTS}
     assert phases["processes"] == phases["single-process"] == phases["direct"]
-    assert [p["command"] for p in phases["direct"]] == ["forward", "right", "left", "forward"]
+    assert [p["command"] for p in phases["direct"]] == ["forward", "right", "left", "forward", "twist:0.2,-0.1",
+                                                        "stop", "twist:0.3,0.0"]

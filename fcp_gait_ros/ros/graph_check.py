@@ -6,10 +6,11 @@ Lists every node with its subscriptions and publications (from DDS discovery, as
 * exactly 2N leg nodes ``/fcp/leg_<side><segment>`` exist, no more, no fewer;
 * each leg node subscribes to exactly its own state, its fore leg's position
   (segment > 1), its rear leg's contact (segment < N), its partner's in_mode_4 and, for
-  the first legs, /fcp/steering -- and to nothing else;
+  the first legs, /fcp/steering -- and to nothing else but the launcher's notices of
+  exited nodes (/fcp/faults);
 * each leg node publishes exactly its command, in_mode_4, position (segment < N) and
   contact (segment > 1), besides the infrastructure topics every node has (/rosout,
-  /parameter_events) and /fcp/ready;
+  /parameter_events), /fcp/ready and its counts of refused messages (/fcp/rejections);
 * the simulator and the operator are present.
 
 Prints one line per problem naming the node, then PASS or FAIL; exit 0 on PASS, 1 on
@@ -25,12 +26,13 @@ import sys
 import time
 
 from fcp_gait_ros.ros.common import StopFlag, fail, init_context, split_ros_args
-from fcp_gait_ros.ros.topics import NAMESPACE, READY, graph_spec
+from fcp_gait_ros.ros.topics import FAULTS, NAMESPACE, READY, REJECTIONS, graph_spec
 
 __all__ = ["main", "check_graph", "snapshot"]
 
 PROG = "fcp-graph-check"
-INFRA_PUBLICATIONS = {"/rosout", "/parameter_events", READY}
+INFRA_PUBLICATIONS = {"/rosout", "/parameter_events", READY, REJECTIONS}
+INFRA_SUBSCRIPTIONS = {FAULTS}         # the launcher's notice of a node that exited, not a neighbour
 
 
 def snapshot(node) -> dict[str, dict[str, list[str]]]:
@@ -63,7 +65,7 @@ def check_graph(graph: dict[str, dict[str, list[str]]], segments: int) -> list[s
         if f not in graph:
             continue
         want_subs = set(spec[f].subscriptions)
-        got_subs = set(graph[f]["subscriptions"])
+        got_subs = set(graph[f]["subscriptions"]) - INFRA_SUBSCRIPTIONS
         for t in sorted(got_subs - want_subs):
             problems.append(f"{f}: subscribes to {t}, which is not one of its neighbours' topics")
         for t in sorted(want_subs - got_subs):
