@@ -1,15 +1,15 @@
-"""The graph run by fcp-launch, and the equivalence of the three layouts.
+"""The graph run by fcp-launch, and the equivalence of the layouts.
 
 One scenario on flat ground with teleop commands at t = 0 and three more during the run
 (so the launcher's schedule is exercised: one within the first ticks, sent before the
 start, two sent during the run), 8 s of sim time (paced to the wall clock in the ROS layouts), run once per
-layout (module-scoped):
+layout (module-scoped; ``groups:4`` is the processes layout with four leg nodes per process):
 
-* both ROS layouts: every node comes up, fcp-graph-check passes while it runs, the run
+* the ROS layouts: every node comes up, fcp-graph-check passes while it runs, the run
   folder holds a log per node, the summary and the history;
 * the head moves forward in those 8 s (nothing more is asked of the gait, which is
   still being tuned);
-* EQUIVALENCE: ``processes``, ``single-process`` and ``direct`` give the same
+* EQUIVALENCE: ``processes``, ``groups:4``, ``single-process`` and ``direct`` give the same
   ``trajectory_sha256`` -- every trunk pose of every tick bit-identical -- from a
   perturbed start (``--perturb-seed``), with the
   simulator rendering snapshots during the run (``--snapshot-times``) in every layout,
@@ -46,7 +46,7 @@ commands:
   - {t: 4.0, command: stop}
   - {t: 5.0, twist: {linear_x: 0.3, angular_z: 0.0}}
 """
-LAYOUTS = ("processes", "single-process", "direct")
+LAYOUTS = ("processes", "groups:4", "single-process", "direct")
 SNAPSHOT_TIMES = "0,4"
 #: the layouts must agree on a perturbed start too (every node gets the seed as a parameter)
 PERTURB_SEED = 7
@@ -64,7 +64,7 @@ def runs(mprocs, scenario_file, tmp_path_factory):
     """layout -> {"summary", "run_dir", "output", "graph_check": (rc, output) or None}."""
     out = {}
     for layout in LAYOUTS:
-        run_dir = tmp_path_factory.mktemp(f"run-{layout}")
+        run_dir = tmp_path_factory.mktemp(f"run-{layout.replace(':', '')}")
         summary = run_dir / "copy" / "summary.json"
         pace = ["--realtime"] if layout != "direct" else []
         launcher = mprocs.start_module("fcp_gait_ros.launch.cli", "--layout", layout, "--scenario", scenario_file,
@@ -104,11 +104,16 @@ def test_run_completes_and_writes_its_folder(runs, layout):
         logs = {p.stem for p in (r["run_dir"] / "logs").glob("*.log")}
         assert {"sim", "operator"} | {f"leg_{s}{i}" for i in range(1, 11) for s in "LR"} <= logs
         assert "up: segment 3, side L" in (r["run_dir"] / "logs" / "leg_L3.log").read_text()
+    if layout == "groups:4":                # 20 legs in 5 processes of consecutive legs
+        logs = {p.stem for p in (r["run_dir"] / "logs").glob("leg_*.log")}
+        assert logs == {"leg_L1-R1-L2-R2", "leg_L3-R3-L4-R4", "leg_L5-R5-L6-R6", "leg_L7-R7-L8-R8",
+                        "leg_L9-R9-L10-R10"}
+        assert "up: segment 3, side L" in (r["run_dir"] / "logs" / "leg_L3-R3-L4-R4.log").read_text()
     if layout == "single-process":
         assert (r["run_dir"] / "logs" / "single-process.log").is_file()
 
 
-@pytest.mark.parametrize("layout", ["processes", "single-process"])
+@pytest.mark.parametrize("layout", ["processes", "groups:4", "single-process"])
 def test_all_nodes_up_and_graph_is_decentralised(runs, layout):
     r = runs[layout]
     assert "all 22 nodes up and matched" in r["output"]
@@ -127,11 +132,11 @@ def test_the_head_moves_forward(runs, layout):
 def test_layouts_are_bit_identical(runs):
     shas = {layout: runs[layout]["summary"]["trajectory_sha256"] for layout in LAYOUTS}
     assert len(set(shas.values())) == 1, shas
-    for layout in ("processes", "single-process"):
+    for layout in ("processes", "groups:4", "single-process"):
         s = runs[layout]["summary"]
         assert s["schedule_slips"] == 0, s.get("schedule_slip_notes")
     # the same phases (the teleop schedule took effect at the same ticks)
     phases = {layout: runs[layout]["summary"]["phases"] for layout in LAYOUTS}
-    assert phases["processes"] == phases["single-process"] == phases["direct"]
+    assert phases["processes"] == phases["groups:4"] == phases["single-process"] == phases["direct"]
     assert [p["command"] for p in phases["direct"]] == ["forward", "right", "left", "forward", "twist:0.2,-0.1",
                                                         "stop", "twist:0.3,0.0"]

@@ -85,6 +85,7 @@ def test_leg_node_executable_exits_2_on_a_misspelled_parameter(procs):
     (["--params", "/nonexistent.yaml"], "no such parameter file"),
     (["--layout", "direct", "--only", "legs"], "--only needs --layout processes"),
     (["--only", "L99"], "--only"),
+    (["--layout", "groups:21"], "--layout groups:21: K must be at most the 20 legs"),
     (["--duration", "-1"], "duration must be > 0"),
 ])
 def test_launcher_validates_before_starting_anything(procs, tmp_path, args, message):
@@ -95,3 +96,14 @@ def test_launcher_validates_before_starting_anything(procs, tmp_path, args, mess
     assert message in out, out
     assert out.count("\n") <= 2 and "Traceback" not in out
     assert not (run_dir / "logs").exists()      # no node was started
+
+
+def test_groups_layout_takes_a_positive_number_of_legs_per_process():
+    import argparse
+
+    from fcp_gait_ros.launch.cli import group_size, layout_type
+    assert layout_type("groups:2") == "groups:2" and group_size("groups:2") == 2
+    assert layout_type("processes") == "processes" and group_size("processes") is None
+    for bad in ("groups:0", "groups:-1", "groups:x", "groups:", "group:2"):
+        with pytest.raises(argparse.ArgumentTypeError, match="groups:K"):
+            layout_type(bad)

@@ -1,6 +1,6 @@
 """``fcp-launch``: run a scenario with the node graph, all started by one Python script.
 
-    fcp-launch [--layout processes|single-process|direct] [--scenario NAME|FILE]
+    fcp-launch [--layout processes|groups:K|single-process|direct] [--scenario NAME|FILE]
                [--duration S] [--realtime] [--summary FILE.json] [--run-dir DIR]
                [--gui] [--seed N] [--params FILE ...] [--param key:=value ...]
                [--domain-id ID] [--network] [--only ROLE[,ROLE]] [--record FILE.mcap]
@@ -9,9 +9,11 @@
                [--quiet] [--ros-args -p key:=value ...]
 
 Layouts (docs/graph.md): ``processes`` (default) one OS process per node: the
-simulator, the operator and the 2N leg nodes; ``single-process`` the same nodes in
-this process under one EventsExecutor; ``direct`` no ROS at all (DirectLoop).  The three
-give the same ``trajectory_sha256`` for the same scenario and parameters.
+simulator, the operator and the 2N leg nodes; ``groups:K`` the same, but K leg nodes per
+process (consecutive in leg order: ``groups:2`` is one process per segment), under one
+EventsExecutor each; ``single-process`` every node in this process under one
+EventsExecutor; ``direct`` no ROS at all (DirectLoop).  They give the same
+``trajectory_sha256`` for the same scenario and parameters.
 
 ``--foxglove [PORT]`` serves the running graph's viewer topics (TF, the URDF, markers, ...)
 over the Foxglove WebSocket protocol on ws://localhost:PORT (default 8765; all interfaces
@@ -46,7 +48,7 @@ from pathlib import Path
 __all__ = ["main", "build_parser"]
 
 PROG = "fcp-launch"
-LAYOUTS = ("processes", "single-process", "direct")
+LAYOUTS = ("processes", "single-process", "direct")        # and groups:K (layout_type)
 ROLES = ("sim", "operator", "legs")
 EXIT_OK, EXIT_FAIL, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 #: defaults of --foxglove and --animation (launch/foxglove.py DEFAULT_PORT, sim/animation.py
@@ -74,6 +76,27 @@ class _LineStream:
         return False
 
 
+def layout_type(text: str) -> str:
+    """argparse type of --layout: one of LAYOUTS or ``groups:K`` (K >= 1 leg nodes per process)."""
+    if text in LAYOUTS:
+        return text
+    k = group_size(text)
+    if k is None:
+        raise argparse.ArgumentTypeError(f"invalid choice: {text!r} (choose from {', '.join(LAYOUTS)}, groups:K)")
+    return f"groups:{k}"
+
+
+def group_size(layout: str) -> int | None:
+    """K of a ``groups:K`` layout (None for the other layouts or a bad K)."""
+    if not layout.startswith("groups:"):
+        return None
+    try:
+        k = int(layout[len("groups:"):])
+    except ValueError:
+        return None
+    return k if k >= 1 else None
+
+
 def default_run_dir(scenario_name: str, root: str | Path = "runs") -> Path:
     stamp = time.strftime("%Y%m%d-%H%M%S")
     base = Path(root) / f"{scenario_name}-{stamp}"
@@ -90,9 +113,9 @@ def build_parser() -> argparse.ArgumentParser:
         prog=PROG, description="Run the FCP centipede: simulator, operator and one node per leg.",
         epilog="Arguments after --ros-args: '-p key:=value' (same as --param) and "
                "'--params-file FILE' (same as --params).")
-    p.add_argument("--layout", choices=LAYOUTS, default="processes",
-                   help="processes: one OS process per node (default); single-process: all nodes in "
-                        "this process, one EventsExecutor; direct: no ROS")
+    p.add_argument("--layout", type=layout_type, default="processes", metavar="LAYOUT",
+                   help="processes: one OS process per node (default); groups:K: K leg nodes per process; "
+                        "single-process: all nodes in this process, one EventsExecutor; direct: no ROS")
     p.add_argument("--scenario", default="flat", help="scenario name (config/scenarios) or file (default: flat)")
     p.add_argument("--duration", type=float, default=None, metavar="S",
                    help="sim seconds to run (default: the scenario's duration_s)")
@@ -237,6 +260,9 @@ def main(argv: list[str] | None = None) -> int:
         only = _parse_only(args.only, cfg.robot.segments)
         if only is not None and args.layout != "processes":
             raise OptionError("--only needs --layout processes")
+        k = group_size(args.layout)
+        if k is not None and k > 2 * cfg.robot.segments:
+            raise OptionError(f"--layout {args.layout}: K must be at most the {2 * cfg.robot.segments} legs")
         if args.record is not None and args.layout == "direct":
             raise OptionError("--record needs a ROS layout (processes or single-process)")
         if args.foxglove is not None:
@@ -257,10 +283,10 @@ def main(argv: list[str] | None = None) -> int:
         disabled = [d.strip() for item in args.disable_leg for d in item.split(",") if d.strip()]
         from fcp_gait_ros.core.faults import FaultPlan
         plan = FaultPlan.from_scenario(cfg, scenario, disabled)
-        if args.layout == "single-process" and any(o.kind in ("kill", "stop") or (o.for_good and o.start > 0)
-                                                   for o in plan.outages):
+        if (args.layout == "single-process" or k is not None) and any(
+                o.kind in ("kill", "stop") or (o.for_good and o.start > 0) for o in plan.outages):
             raise OptionError(f"{scenario.source}: faults: kill and stop entries need --layout processes "
-                              "(or direct): the single-process layout cannot kill one of its nodes")
+                              f"(or direct): the {args.layout} layout cannot kill one of its nodes alone")
         if only is not None and plan:
             raise OptionError("--only: a run with faults (scenario faults, --disable-leg) runs on one host")
     except (ConfigError, ScenarioError, OptionError, _UsageError) as exc:
@@ -427,26 +453,29 @@ class _Run:
         t0 = time.monotonic()
         self.context = init_context([PROG])
         recorder_name = None
-        if a.layout == "processes":
+        if a.layout == "processes" or group_size(a.layout) is not None:
             self.children = ch = Children(self.run_dir / "logs", dict(os.environ))
             if a.record is not None:
                 recorder_name = "fcp_bag_recorder"
                 ch.start("recorder", "/" + recorder_name,
                          [py, "-u", "-m", "fcp_gait_ros.bag", "record", str(a.record), "--scenario",
                           self.scenario.source, "--node-name", recorder_name,
-                          *self._record_meta("processes", cli=True)], role="recorder")
+                          *self._record_meta(a.layout, cli=True)], role="recorder")
             if sim_local:
                 ch.start("sim", "/fcp/simulator", [py, "-u", "-m", "fcp_gait_ros.ros.sim_node",
-                                                    *self._sim_args("processes"), "--ros-args", *self.param_args],
+                                                    *self._sim_args(a.layout), "--ros-args", *self.param_args],
                          role="sim")
             if op_local:
                 ch.start("operator", "/fcp/operator", [py, "-u", "-m", "fcp_gait_ros.ros.operator_node",
                                                         *self._leg_args(), "--ros-args", *self.param_args],
                          role="operator")
-            for seg, side in legs_local:
-                name = f"leg_{side.value}{seg}"
-                ch.start(name, f"/fcp/{name}", [py, "-u", "-m", "fcp_gait_ros.ros.leg_node", f"{side.value}{seg}",
-                                                *self._leg_args(), "--ros-args", *self.param_args], role="leg")
+            k = group_size(a.layout) or 1
+            for first in range(0, len(legs_local), k):
+                group = [f"{side.value}{seg}" for seg, side in legs_local[first:first + k]]
+                name = "leg_" + "-".join(group)
+                ch.start(name, ", ".join(f"/fcp/leg_{g}" for g in group),
+                         [py, "-u", "-m", "fcp_gait_ros.ros.leg_node", *group, *self._leg_args(),
+                          "--ros-args", *self.param_args], role="leg")
             self.say(f"started {len(ch.children)} processes (logs in {self.run_dir / 'logs'})")
             if self.plan:
                 from fcp_gait_ros.launch.faults import FaultInjector
@@ -562,7 +591,8 @@ class _Run:
             restart, why = self.respawner.decide(c)
             code = describe_exit(c.poll())
             if c.planned is None and c.role in ("leg", "operator"):
-                self.sup.notice_exit(c.node)         # its neighbours and the simulator stop waiting
+                for node in c.node.split(", "):      # groups:K: every leg node of the process
+                    self.sup.notice_exit(node)       # its neighbours and the simulator stop waiting
             if restart:
                 self._restart(c, code, why)
             elif c.planned is not None:

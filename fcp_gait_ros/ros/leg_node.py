@@ -31,11 +31,12 @@ that neighbour, and does not compute the ticks of its own outages.  A node that 
 late (a restarted process: its first tick is not 0) rebuilds its automaton from what it
 observes at that tick (LegController.rebuild); one that was stopped resumes.
 
-    fcp-leg L3 [--scenario FILE] [--ros-args --params-file config/fcp_gait.yaml -p gait.kp:=500.0 ...]
+    fcp-leg L3 [R3 ...] [--scenario FILE] [--ros-args --params-file config/fcp_gait.yaml -p gait.kp:=500.0 ...]
 
 ``L3`` sets the node name ``leg_L3``, the namespace ``/fcp`` and the defaults of the
 parameters ``segment`` (3) and ``side`` (L); without it, give them as ROS arguments
-(``-r __node:=leg_L3 -p segment:=3 -p side:=L``).
+(``-r __node:=leg_L3 -p segment:=3 -p side:=L``).  Several legs (the launcher's
+``groups:K`` layout) are several nodes in this one process, under one executor.
 """
 from __future__ import annotations
 
@@ -381,7 +382,8 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     own, ros_args = split_ros_args(argv)
     parser = argparse.ArgumentParser(prog=PROG, description="One leg-controller node of the FCP graph.")
-    parser.add_argument("leg", nargs="?", help="which leg, e.g. L3 or leg_R10 (sets name, segment, side)")
+    parser.add_argument("legs", nargs="*", metavar="leg",
+                        help="which leg(s), e.g. L3 or leg_R10 (sets name, segment, side); several: one node each")
     parser.add_argument("--scenario", default=None, metavar="FILE",
                         help="the run's scenario: its fault entries (planned outages, relays) apply")
     args = parser.parse_args(own)
@@ -398,20 +400,24 @@ def main(argv: list[str] | None = None) -> int:
         context = init_context(["fcp-leg"] + ros_args)
     except Exception as exc:
         return fail(PROG, f"bad ROS arguments: {exc}")
-    leg = executor = None
+    legs: list[LegNode] = []
+    executor = None
     try:
         try:
-            leg = LegNode(args.leg, context=context, scenario=scenario)
+            for name in args.legs or [None]:
+                legs.append(LegNode(name, context=context, scenario=scenario))
         except (ParameterError, ConfigError, ScenarioError, ValueError) as exc:
             return fail(PROG, str(exc))
         executor = make_executor(context)
-        executor.add_node(leg.node)
-        leg.log.info(f"up: segment {leg.segment}, side {leg.side.value}; waiting for states")
+        for leg in legs:
+            executor.add_node(leg.node)
+            leg.log.info(f"up: segment {leg.segment}, side {leg.side.value}; waiting for states")
         spin_until(executor, lambda: stop.stopped, context=context)
-        extra = f"; refused {leg.rejections.total} messages: {leg.rejected}" if leg.rejections.total else ""
-        leg.log.info(f"stopping ({stop.reason}) after {leg.ticks_done} ticks{extra}")
+        for leg in legs:
+            extra = f"; refused {leg.rejections.total} messages: {leg.rejected}" if leg.rejections.total else ""
+            leg.log.info(f"stopping ({stop.reason}) after {leg.ticks_done} ticks{extra}")
     finally:
-        shutdown(executor, [leg.destroy] if leg is not None else [], context)
+        shutdown(executor, [leg.destroy for leg in legs], context)
     return 0
 
 
