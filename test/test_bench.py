@@ -1,4 +1,5 @@
-"""fcp-bench smoke run: one ROS layout, 1 s of sim time, and the physics-only part.
+"""fcp-bench smoke run: one ROS layout, 1 s of sim time, and the physics-only part
+(no baseline), and the floors and the page from made-up results.
 
 Checks that the JSON has every field with a sane value (types, ranges, consistency);
 the numbers themselves are the benchmark's, not a test's: no speed thresholds here.
@@ -21,7 +22,8 @@ def bench(ros_env, tmp_path_factory):
     out = tmp_path_factory.mktemp("bench")
     path = out / "bench.json"
     proc = subprocess.run([sys.executable, "-m", "fcp_gait_ros.bench.cli", "--layouts", "single-process",
-                           "--seconds", str(SECONDS), "--json", str(path), "--keep", str(out / "runs")],
+                           "--seconds", str(SECONDS), "--json", str(path), "--keep", str(out / "runs"),
+                           "--no-baseline"],
                           env=ros_env, capture_output=True, text=True, timeout=110)
     return proc, path, out
 
@@ -65,18 +67,19 @@ def test_smoke_run_writes_every_field(bench):
         assert p["wall_s"] > 0 and p["cpu_s"] > 0 and p["rtf"] > 0 and p["cpu_ms_per_tick"] > 0
         assert p["us_per_physics_step"] > 0
     assert ph["physics_and_states"]["cpu_ms_per_tick"] > 0
-    names = {t["target"] for t in r["targets"]}
-    assert "single-process RTF >= 2.0" in names and "single-process peak RSS <= 400 MB" in names
-    assert all(isinstance(t["met"], bool) for t in r["targets"])
+    assert r["baseline"] is None and r["structure"] == "chain"
+    # without a baseline or a direct run, only the deadline misses are judged
+    assert [f["floor"] for f in r["floors"]] == ["N = 10 single-process deadline misses"]
+    assert r["floors"][0]["met"] is True
 
 
 @pytest.mark.ros
 def test_smoke_run_prints_the_table_and_keeps_the_runs(bench):
     proc, _, out = bench
     text = proc.stdout
-    assert "| N  | layout" in text and "single-process" in text and "physics only" in text
+    assert "| N  | settings  | layout" in text and "single-process" in text and "physics only" in text
     assert "load average" in text and "trajectories identical" in text
-    run_dir = out / "runs" / "N10-single-process"
+    run_dir = out / "runs" / "candidate-N10-single-process"
     assert (run_dir / "summary.json").is_file() and (run_dir / "tick_times.npz").is_file()
 
 
@@ -90,8 +93,62 @@ def test_latency_stats_ignore_missing_stamps():
 
 
 def test_bad_options_exit_2():
-    for args in (["--layouts", "nope"], ["--segments", "x"], ["--segments", "1"], ["--seconds", "0"]):
+    for args in (["--layouts", "nope"], ["--layouts", "groups:0"], ["--segments", "x"], ["--segments", "1"],
+                 ["--seconds", "0"], ["--baseline-params", "/nonexistent.yaml"], ["--param", "sim.structure:=tree"]):
         proc = subprocess.run([sys.executable, "-m", "fcp_gait_ros.bench.cli", *args], capture_output=True,
                               text=True, timeout=60)
         assert proc.returncode == 2, (args, proc.stderr)
         assert "fcp-bench: error:" in proc.stderr
+
+
+def _run(layout, rtf, cpu, pss=100.0, fallen=False, sim_s=10.0, msgs=None):
+    return {"layout": layout, "rtf": rtf, "wall_s": sim_s / rtf, "cpu_s": cpu * sim_s / 10, "cpu_ms_per_tick": cpu,
+            "messages_per_tick": msgs, "latency_ms": None, "deadline_misses": 0, "peak_rss_mb": pss,
+            "peak_pss_mb": pss, "processes": 1, "fallen": fallen, "sim_s": sim_s, "exit_code": 0,
+            "forward_m": 1.0, "trajectory_sha256": "ab" * 32, "wall_ms_per_tick": 1e3 / rtf / 100,
+            "load_before": [0.1, 0.1, 0.1]}
+
+
+def _block(runs, physics_cpu):
+    from fcp_gait_ros.bench.cli import _derive
+    ph = {"physics": {"cpu_ms_per_tick": physics_cpu, "rtf": 3.0, "wall_s": 1.0, "cpu_s": 1.0,
+                      "wall_ms_per_tick": physics_cpu},
+          "physics_and_states": {"cpu_ms_per_tick": physics_cpu, "rtf": 3.0, "wall_s": 1.0, "cpu_s": 1.0}}
+    b = {"runs": runs, "physics": ph}
+    _derive(b)
+    return b
+
+
+def test_floors_are_ratios_of_the_candidate_against_the_baseline():
+    from fcp_gait_ros.bench.cli import floors, floors_table, markdown
+    cand = _block([_run("direct", 4.0, 2.0), _run("single-process", 3.2, 3.0), _run("processes", 2.0, 5.0, 500.0)],
+                  2.0)
+    base = _block([_run("direct", 1.0, 8.0), _run("single-process", 0.6, 10.0), _run("processes", 0.3, 14.0, 1700.0)],
+                  5.0)
+    base["segments"] = 10
+    n20 = _block([_run("direct", 1.0, 4.0, sim_s=30.0), _run("single-process", 0.5, 7.0, sim_s=30.0, fallen=True)],
+                 4.0)
+    n40 = _block([_run("direct", 0.4, 9.0, sim_s=30.0), _run("single-process", 0.2, 15.0, sim_s=30.0)], 8.0)
+    results = {"segments": {"10": cand, "20": n20, "40": n40}, "baseline": base}
+    got = {f["floor"]: f for f in floors(results)}
+    phys = got["physics-only CPU per tick, candidate / baseline"]
+    assert phys["value"] == 0.4 and phys["met"] is True
+    direct = got["direct RTF, candidate / baseline"]
+    assert direct["value"] == 4.0 and direct["met"] is True
+    assert got["single-process RTF / direct RTF"]["value"] == 0.8 and got["single-process RTF / direct RTF"]["met"]
+    assert got["processes RTF / direct RTF"]["value"] == 0.5 and got["processes RTF / direct RTF"]["met"] is False
+    assert got["processes peak PSS [MB]"]["met"] is True
+    assert got["N = 20 walks 30 s flat in single-process without falling"]["met"] is False    # it fell
+    assert got["N = 40 runs in direct"]["met"] is True
+    growth = got["ROS part of the CPU per tick (single-process - direct), N = 40 / N = 10"]
+    assert growth["value"] == 6.0 and growth["met"] is False       # 1 -> 6 ms: more than linear
+    assert "messages per tick, candidate / baseline (layouts bit-identical)" not in got   # no counts given
+    results["floors"] = floors(results)
+    assert "**not met**" in floors_table(results) and "**met**" in floors_table(results)
+    results.update({"machine": {"cpu_model": "X", "cores": 2}, "command": "fcp-bench --segments 10,20,40",
+                    "started": "s", "finished": "f", "scenario": "flat", "seconds": 10.0, "long_seconds": 30.0,
+                    "baseline_params": "config/bench-baseline.yaml", "load_end": [0.1, 0.1, 0.1],
+                    "process_segments": 12})
+    page = markdown(results)
+    assert page.count("fcp-bench --segments 10,20,40") == 2          # in the header and under "How to reproduce"
+    assert "## Scaling with N" in page and "## Floors" in page

@@ -1,7 +1,7 @@
 """Physics alone: PyBullet stepping of the robot with canned standing commands (every tip
 held at its initial point, all 2N in contact), no controller, no ROS.
 
-    python -m fcp_gait_ros.bench.physics --segments 10 --seconds 10
+    python -m fcp_gait_ros.bench.physics --segments 10 --seconds 10 [--params FILE] [--param KEY:=VALUE]
 
 Prints one JSON object: wall and CPU time per tick of ``Simulation.step_tick`` alone
 (``physics``) and of what the simulator does every tick whatever the layout
@@ -18,15 +18,15 @@ import time
 __all__ = ["measure", "main"]
 
 
-def measure(segments: int, seconds: float, scenario: str = "flat") -> dict:
+def measure(segments: int, seconds: float, scenario: str = "flat", overlays=(), overrides=None) -> dict:
     from fcp_gait_ros.core.config import load_config
     from fcp_gait_ros.core.scenario import load_scenario
     from fcp_gait_ros.sim.physics import Simulation
-    cfg = load_config(overrides={"robot.segments": segments})
+    cfg = load_config(overlays=overlays, overrides={**(overrides or {}), "robot.segments": segments})
     dt = cfg.sim.control_dt_s
     ticks = max(1, int(round(seconds / dt)))
     out = {"segments": segments, "sim_s": round(ticks * dt, 6), "ticks": ticks,
-           "commands": "standing (all tips in contact)"}
+           "commands": "standing (all tips in contact)", "structure": cfg.sim.structure}
     for name, with_states in (("physics", False), ("physics_and_states", True)):
         sim = Simulation(cfg, load_scenario(scenario))
         commands = sim.standing_commands()
@@ -53,8 +53,12 @@ def main(argv=None) -> int:
     ap.add_argument("--segments", type=int, default=10)
     ap.add_argument("--seconds", type=float, default=10.0)
     ap.add_argument("--scenario", default="flat")
+    ap.add_argument("--params", action="append", default=[], metavar="FILE", help="parameter file overlay")
+    ap.add_argument("--param", action="append", default=[], metavar="KEY:=VALUE", help="one override")
     args = ap.parse_args(argv)
-    print(json.dumps(measure(args.segments, args.seconds, args.scenario)))
+    from fcp_gait_ros.core.options import parse_param_overrides
+    print(json.dumps(measure(args.segments, args.seconds, args.scenario, args.params,
+                             parse_param_overrides(args.param))))
     return 0
 
 
