@@ -138,6 +138,7 @@
       contact_force_threshold_n: 1.0   # a tip is "in contact" above this normal force
       command_deadline_s: 1.0      # wall-clock wait for a leg's command before reusing its last one
       neighbour_deadline_s: 1.0    # wall-clock wait of a leg node for its neighbours' messages
+      lockstep_messages: on_change # on_change: Contact and In-Mode-4 when they change; every_tick: all, every tick
       pose_publish_period_ticks: 5     # trunk poses at 20 Hz
       marker_publish_period_ticks: 10  # markers at 10 Hz
       tf_publish_period_ticks: 10      # /tf (odom -> trunk_1, every moving joint) at 10 Hz

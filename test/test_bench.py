@@ -54,6 +54,7 @@ def test_smoke_run_writes_every_field(bench):
     assert run["deadline_misses"] == 0
     assert 10 < run["peak_rss_mb"] < 4096 and 0 < run["peak_pss_mb"] <= run["peak_rss_mb"]
     assert run["processes"] == 1                     # everything in the launcher's process
+    assert 42 < run["messages_per_tick"] < 98        # on change: fewer than every message every tick
     assert len(run["trajectory_sha256"]) == 64 and run["forward_m"] > 0 and run["fallen"] is False
     assert set(run["wall_ms_per_tick_split"]) == {"legs", "simulator"}
     assert run["rtf_vs_direct"] is None              # no direct run to compare with
@@ -121,10 +122,10 @@ def _block(runs, physics_cpu):
 
 def test_floors_are_ratios_of_the_candidate_against_the_baseline():
     from fcp_gait_ros.bench.cli import floors, floors_table, markdown
-    cand = _block([_run("direct", 4.0, 2.0), _run("single-process", 3.2, 3.0), _run("processes", 2.0, 5.0, 500.0)],
-                  2.0)
-    base = _block([_run("direct", 1.0, 8.0), _run("single-process", 0.6, 10.0), _run("processes", 0.3, 14.0, 1700.0)],
-                  5.0)
+    cand = _block([_run("direct", 4.0, 2.0, msgs=61.0), _run("single-process", 3.2, 3.0, msgs=61.0),
+                   _run("processes", 2.0, 5.0, 500.0, msgs=61.0)], 2.0)
+    base = _block([_run("direct", 1.0, 8.0, msgs=98.0), _run("single-process", 0.6, 10.0, msgs=98.0),
+                   _run("processes", 0.3, 14.0, 1700.0, msgs=98.0)], 5.0)
     base["segments"] = 10
     n20 = _block([_run("direct", 1.0, 4.0, sim_s=30.0), _run("single-process", 0.5, 7.0, sim_s=30.0, fallen=True)],
                  4.0)
@@ -142,7 +143,8 @@ def test_floors_are_ratios_of_the_candidate_against_the_baseline():
     assert got["N = 40 runs in direct"]["met"] is True
     growth = got["ROS part of the CPU per tick (single-process - direct), N = 40 / N = 10"]
     assert growth["value"] == 6.0 and growth["met"] is False       # 1 -> 6 ms: more than linear
-    assert "messages per tick, candidate / baseline (layouts bit-identical)" not in got   # no counts given
+    msgs = got["messages per tick, candidate / baseline (layouts bit-identical)"]
+    assert msgs["value"] == 0.622 and msgs["met"] is False                 # 61 of 98: more than half
     results["floors"] = floors(results)
     assert "**not met**" in floors_table(results) and "**met**" in floors_table(results)
     results.update({"machine": {"cpu_model": "X", "cores": 2}, "command": "fcp-bench --segments 10,20,40",

@@ -270,3 +270,122 @@ def test_the_join_is_the_plain_lookup_of_the_tick_before_for_random_interleaving
         assert [r.tick for r in answered] == list(range(40))
         for r in answered:
             expect_inputs_of(join, r, r.tick)
+
+
+# ------------------------------------------------------------------ messages on change
+
+def announced_join(leg=MIDDLE) -> TickJoin:
+    return TickJoin(CFG, *leg, deadline_s=DEADLINE, announced=True)
+
+
+def test_on_change_reads_the_announced_stamps_and_waits_for_nothing_else():
+    from fcp_gait_ros.core.tickjoin import Announce
+    j = announced_join()
+    steer = []                                             # a middle leg has no steering
+    assert Source.STEERING not in j.needs and not steer
+    init = j.offer(Source.STATE, 0, Msg(Source.STATE, 0), announce=Announce())
+    assert init is not None and init.inputs.rear == initial_outputs(CFG, 3, Side.LEFT).contact
+    # tick 1: the rear Contact was not sent after tick 0 (announced -1): only fore and partner
+    assert j.offer(Source.FORE, 0, Msg(Source.FORE, 0)) is None
+    assert j.offer(Source.STATE, 1, Msg(Source.STATE, 1), announce=Announce(-1, 0)) is None
+    assert j.missing() == [Source.PARTNER]
+    r = j.offer(Source.PARTNER, 0, Msg(Source.PARTNER, 0))
+    assert r is not None and r.tick == 1 and r.inputs.partner == Msg(Source.PARTNER, 0)
+    assert r.inputs.rear == initial_outputs(CFG, 3, Side.LEFT).contact
+    # ticks 2, 3: nothing new from the partner (announced 0 again): its tick-0 message stands
+    for k in (2, 3):
+        j.offer(Source.FORE, k - 1, Msg(Source.FORE, k - 1))
+        r = j.offer(Source.STATE, k, Msg(Source.STATE, k), announce=Announce(-1, 0))
+        assert r is not None and r.inputs.partner == Msg(Source.PARTNER, 0) and r.inputs.fore == Msg(Source.FORE, k - 1)
+    # a rear Contact sent after tick 3, but a state of tick 4 that announces it before it arrives
+    j.offer(Source.FORE, 3, Msg(Source.FORE, 3))
+    assert j.offer(Source.STATE, 4, Msg(Source.STATE, 4), announce=Announce(3, 0)) is None
+    assert j.missing() == [Source.REAR]
+    r = j.offer(Source.REAR, 3, Msg(Source.REAR, 3))
+    assert r is not None and r.inputs.rear == Msg(Source.REAR, 3)
+    # older than the one last read: stale, never used
+    assert not j.wants(Source.REAR, 2) and j.wants(Source.REAR, 3) and not j.wants(Source.PARTNER, -1)
+    assert j.offer(Source.REAR, 2, Msg(Source.REAR, 2)) is None
+    # an announce older than what was read (a command the simulator missed) reads the newer one
+    j.offer(Source.FORE, 4, Msg(Source.FORE, 4))
+    r = j.offer(Source.STATE, 5, Msg(Source.STATE, 5), announce=Announce(-1, -1))
+    assert r is not None and r.inputs.rear == Msg(Source.REAR, 3) and r.inputs.partner == Msg(Source.PARTNER, 0)
+    # a duplicate of the announced message is refused, the first one stays
+    assert j.offer(Source.REAR, 3, Msg(Source.REAR, 3, copy=1)) is None and j.duplicates == {"rear": 1}
+
+
+def test_on_change_an_announced_message_that_never_comes_is_replaced_once_then_not_waited_for():
+    from fcp_gait_ros.core.tickjoin import Announce
+    j = announced_join()
+    j.offer(Source.STATE, 0, Msg(Source.STATE, 0), announce=Announce())
+    j.offer(Source.FORE, 0, Msg(Source.FORE, 0))
+    j.offer(Source.PARTNER, 0, Msg(Source.PARTNER, 0))
+    assert j.offer(Source.STATE, 1, Msg(Source.STATE, 1), announce=Announce(0, 0), now=10.0) is None
+    assert j.expire(10.5) is None
+    r = j.expire(10.0 + DEADLINE)
+    assert r is not None and r.replaced == (Source.REAR,) and r.inputs.rear == initial_outputs(CFG, 3, Side.LEFT).contact
+    assert j.late == {"rear": 1} and Source.REAR in j.silent
+    # the silent rear leg is not waited for again ...
+    j.offer(Source.FORE, 1, Msg(Source.FORE, 1))
+    r = j.offer(Source.STATE, 2, Msg(Source.STATE, 2), announce=Announce(0, 0), now=12.0)
+    assert r is not None and r.replaced == (Source.REAR,) and j.late == {"rear": 2}
+    # ... until it speaks again: its message is read at the next tick that announces it
+    j.offer(Source.REAR, 2, Msg(Source.REAR, 2))
+    assert Source.REAR not in j.silent
+    j.offer(Source.FORE, 2, Msg(Source.FORE, 2))
+    r = j.offer(Source.STATE, 3, Msg(Source.STATE, 3), announce=Announce(2, 0), now=13.0)
+    assert r is not None and r.replaced == () and r.inputs.rear == Msg(Source.REAR, 2)
+
+
+def test_a_join_with_a_fault_plan_reads_every_tick_messages():
+    from fcp_gait_ros.core.faults import FaultPlan
+    from fcp_gait_ros.core.scenario import load_scenario
+    plan = FaultPlan.from_scenario(CFG, load_scenario("flat"), ["L3"])
+    with pytest.raises(ValueError, match="every-tick"):
+        TickJoin(CFG, *MIDDLE, plan=plan, announced=True)
+
+
+def test_outbox_sends_contact_and_in_mode_4_on_change_everything_when_fresh_or_every_tick():
+    from dataclasses import replace
+
+    from fcp_gait_ros.core.tickjoin import Outbox, Published
+    init = initial_outputs(CFG, *MIDDLE)
+
+    def outputs(k, count=None, stance=None, ready=None):
+        c, m = init.contact, init.in_mode_4
+        return replace(init, fore_position=replace(init.fore_position, tick=k),
+                       contact=replace(c, tick=k, contact_count=c.contact_count if count is None else count),
+                       in_mode_4=replace(m, tick=k, in_mode_4=m.in_mode_4 if stance is None else stance,
+                                         ready_to_leave=m.ready_to_leave if ready is None else ready))
+    o = Outbox(CFG, *MIDDLE)
+    assert [w for w, _ in o.after_tick(0, outputs(0))] == ["position"] and o.published == Published(-1, -1)
+    assert [w for w, _ in o.after_tick(1, outputs(1, count=init.contact.contact_count + 1))] == ["position",
+                                                                                                   "contact"]
+    assert o.published == Published(1, -1)
+    sent = o.after_tick(2, outputs(2, count=init.contact.contact_count + 1, ready=not init.in_mode_4.ready_to_leave))
+    assert [w for w, _ in sent] == ["in_mode_4", "position"] and o.published == Published(1, 2)
+    assert sent[0][1].tick == 2
+    assert [w for w, _ in o.after_tick(3, outputs(3, count=init.contact.contact_count + 1,
+                                                  ready=not init.in_mode_4.ready_to_leave))] == ["position"]
+    assert o.sent == {"position": 4, "contact": 1, "in_mode_4": 1}
+    # a restarted leg sends everything once; every_tick always
+    assert [w for w, _ in o.after_tick(4, outputs(4, count=init.contact.contact_count + 1,
+                                                  ready=not init.in_mode_4.ready_to_leave), fresh=True)] == [
+        "in_mode_4", "position", "contact"] and o.published == Published(4, 4)
+    e = Outbox(CFG, *MIDDLE, every_tick=True)
+    for k in range(3):
+        assert [w for w, _ in e.after_tick(k, outputs(k))] == ["in_mode_4", "position", "contact"]
+        assert e.published == Published(k, k)
+    first, end = Outbox(CFG, *FIRST), Outbox(CFG, *END)
+    assert [w for w, _ in first.after_tick(0, outputs(0), fresh=True)] == ["in_mode_4", "position"]
+    assert [w for w, _ in end.after_tick(0, outputs(0), fresh=True)] == ["in_mode_4", "contact"]
+
+
+def test_announce_for_relays_the_rear_contact_and_the_partner_in_mode_4():
+    from fcp_gait_ros.core.tickjoin import Announce, Published, announce_for
+    pub = {(i, s): Published(10 * i + s.index, 100 * i + s.index) for i in range(1, SEGMENTS + 1) for s in Side}
+
+    def of(i, s):
+        return pub[(i, s)]
+    assert announce_for(2, Side.LEFT, SEGMENTS, of) == Announce(30, 201)
+    assert announce_for(SEGMENTS, Side.RIGHT, SEGMENTS, of) == Announce(-1, 100 * SEGMENTS)   # no rear leg

@@ -253,3 +253,27 @@ def test_a_dead_simulator_ends_the_run_with_one_line_and_stops_everything(procs,
     from rosbags.highlevel import AnyReader
     with AnyReader([bag]) as reader:                                # closed by the recorder: complete
         assert reader.message_count > 0
+
+
+def test_a_leg_killed_from_outside_rejoins_with_messages_on_change(procs, tmp_path):
+    """No fault plan: the messages stay on change.  The restarted leg sends everything
+    after its first tick and gets its neighbours' latest Contact and In-Mode-4 from the
+    transient-local history; the run walks on."""
+    scen = scenario(tmp_path)
+    launcher, run_dir = launch(procs, tmp_path, scen, "--realtime", duration=6.0)
+    launcher.wait_for_output("starting the simulation", timeout=150)
+    time.sleep(2.0)
+    _children(launcher.pid, "fcp_gait_ros.ros.leg_node L5 ").send_signal(signal.SIGKILL)
+    summary = finish(launcher, run_dir)
+    out = launcher.output()
+    assert "/fcp/leg_L5 (pid" in out and "restarted as pid" in out, out
+    log = (run_dir / "logs" / "leg_L5.log").read_text()
+    assert "joined late: automaton rebuilt" in log, log
+    for name in ("rear", "partner"):                 # L6's Contact and R5's In-Mode-4 were there at once
+        assert f"no {name} message" not in log, log
+    assert summary["ticks"] == 600 and not summary["fallen"] and summary["forward_m"] > 0.5
+    assert summary["lockstep_messages"]["ratio"] < 0.7                # on change throughout
+    # nothing refused but at most a command of the restarted leg for a tick the simulator had
+    # already ended without it (its first state may be an old one)
+    refused = {f"{node} {what}": n for node, counts in summary["rejected_messages"].items() for what, n in counts.items()}
+    assert set(refused) <= {"/fcp/simulator command: stamp from the past"}, refused

@@ -60,6 +60,8 @@ def sample(name: str):
         x.trunk_pose.orientation.z = math.sin(0.15)
         x.trunk_pose.orientation.w = math.cos(0.15)
         x.probe_depths = [math.nan, 0.42, math.inf]
+        x.rear_contact_tick = -1
+        x.partner_in_mode_4_tick = 2**63 - 1
     elif name == "LegCommand":
         x = m.LegCommand()
         _header(x, 7, 10_000_000, "leg_L1")
@@ -70,6 +72,8 @@ def sample(name: str):
         x.desired_tip_position = [0.05, 0.4, -0.1]
         x.mode = 4
         x.ik_clamped = True
+        x.contact_tick = -(2**63)
+        x.in_mode_4_tick = 123_456_789
     elif name == "ForeLegPosition":
         x = m.ForeLegPosition()
         _header(x, 1, 1, "leg_R3")

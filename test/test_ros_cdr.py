@@ -158,3 +158,23 @@ def test_stamps_are_integer_nanoseconds():
     t = Time()
     st.set(t, 12_345_678)
     assert (t.sec, t.nanosec) == (12_345, 678_000_000) and st.tick_of(t) == 12_345_678
+
+
+def test_the_announce_and_published_stamps_both_ways():
+    from fcp_gait_msgs.msg import LegCommand as RosCommand
+    from fcp_gait_msgs.msg import LegState as RosState
+    from fcp_gait_ros.core.tickjoin import Announce, Published
+    state, command = samples()[0], samples()[1]
+    st = cdr.StampMaker(0.01)
+    for a in (Announce(), Announce(7, 2**40), Announce(-1, 0)):
+        data = cdr.encode_leg_state(state, state.tick * st.dt_ns, b"leg_R3", a)
+        m = deserialize_message(data, RosState)
+        assert (m.rear_contact_tick, m.partner_in_mode_4_tick) == (a.rear_contact_tick, a.partner_in_mode_4_tick)
+        assert cdr.decode_announce(serialize_message(m)) == a
+        _same(cdr.decode_leg_state(data), state)
+    for p in (Published(), Published(3, 99), Published(2**62, -1)):
+        data = cdr.encode_leg_command(command, 0, b"leg_L10", p)
+        m = deserialize_message(data, RosCommand)
+        assert (m.contact_tick, m.in_mode_4_tick) == (p.contact_tick, p.in_mode_4_tick)
+        assert cdr.decode_published(serialize_message(m)) == p
+    assert cdr.decode_announce(cdr.encode_leg_state(state, 0, b"x")) == Announce()       # default: none sent

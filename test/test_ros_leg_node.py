@@ -1,12 +1,15 @@
 """The leg node's lockstep: buffered by tick, independent of arrival order, bit-identical
 to the direct layout, and a late neighbour replaced by its latest message after the
-deadline (warned once).
+deadline (warned once); with messages on change, it waits only for what its state
+announces and publishes Contact and In-Mode-4 when they change.
 
 A reference run of the direct loop (the kinematic plant: no PyBullet, fast) gives the
 states every leg saw and the messages every leg sent, tick by tick.  One LegNode is fed
 the messages of its state and its neighbours through its subscription callbacks in
 several orders -- neighbours of tick k before the state of tick k, after it, in
-reverse -- and must publish the very commands the direct loop computed.
+reverse -- and must publish the very commands the direct loop computed: every message
+every tick (``sim.lockstep_messages: every_tick``), or only the messages the direct
+loop's outboxes sent, with the states announcing them (on_change, the default).
 """
 from __future__ import annotations
 
@@ -26,6 +29,9 @@ from fcp_gait_ros.core.messages import Command  # noqa: E402
 from fcp_gait_ros.harness.kinematic_plant import KinematicPlant  # noqa: E402
 
 TICKS = 60
+#: the reference runs longer: the first Contact and In-Mode-4 changes come after 250 ticks
+#: (the tail legs), what the on-change test needs
+REFERENCE_TICKS = 400
 
 
 @pytest.fixture(scope="module")
@@ -34,16 +40,18 @@ def reference():
     cfg = load_config()
     plant = KinematicPlant(cfg)
     loop = DirectLoop(cfg, plant, [(0, Command.FORWARD), (25, Command.LEFT)], observers=[])
-    rec = {"states": [], "commands": [], "outputs": [], "steering": []}
+    rec = {"states": [], "commands": [], "outputs": [], "steering": [], "published": []}
 
     def observe(k, states, commands):
         rec["states"].append(copy.deepcopy(list(states)))
         rec["commands"].append(copy.deepcopy(list(commands)))
         rec["steering"].append(copy.deepcopy(loop.operator.steering(k)))
     loop.observers.append(observe)
-    for _ in range(TICKS):
+    for _ in range(REFERENCE_TICKS):
         loop.step()
         rec["outputs"].append(copy.deepcopy(list(loop.previous)))
+        rec["published"].append([o.published for o in loop.outboxes])
+    assert loop.on_change
     return cfg, rec
 
 
@@ -52,11 +60,13 @@ class _Capture:
 
     def __init__(self, name, order, msg_type):
         self.name, self.order, self.got, self.type = name, order, [], msg_type
+        self.raw = []
 
     def publish(self, data):
         import rclpy_messages as cv  # the rclpy reference (not our codec)
         from rclpy.serialization import deserialize_message
         assert isinstance(data, bytes)
+        self.raw.append(data)
         self.got.append(cv.from_msg(deserialize_message(data, self.type)))
         self.order.append(self.name)
 
@@ -64,7 +74,10 @@ class _Capture:
         return 1
 
 
-def _make(cfg, leg, rclpy_context, extra_args=()):
+EVERY_TICK = ("-p", "sim.lockstep_messages:=every_tick")
+
+
+def _make(cfg, leg, rclpy_context, extra_args=EVERY_TICK):
     from fcp_gait_ros.ros.leg_node import LegNode
     node = LegNode(leg, context=rclpy_context, cli_args=["--ros-args", *extra_args] if extra_args else None)
     caps = {}
@@ -186,7 +199,7 @@ def test_waits_for_the_neighbours_of_the_previous_tick(reference, rclpy_context)
 def test_late_neighbour_replaced_after_deadline_and_warned_once(reference, rclpy_context, capfd):
     cfg, rec = reference
     from fcp_gait_ros.ros.common import make_executor
-    node, caps = _make(cfg, "L2", rclpy_context, ["-p", "sim.neighbour_deadline_s:=0.1"])
+    node, caps = _make(cfg, "L2", rclpy_context, ["-p", "sim.neighbour_deadline_s:=0.1", *EVERY_TICK])
     ex = make_executor(rclpy_context)
     ex.add_node(node.node)
     try:
@@ -205,4 +218,81 @@ def test_late_neighbour_replaced_after_deadline_and_warned_once(reference, rclpy
         assert err.count("no partner message") == 1 and "leg_R2" in err
     finally:
         ex.shutdown()
+        node.destroy()
+
+
+def _feed_on_change(cfg, rec, segment, side, k):
+    """What leg (segment, side) receives for tick k with messages on change: its state with
+    the Announce the simulator relays, the fore position of k-1, and the rear Contact and
+    partner In-Mode-4 of k-1 only if the direct loop's outboxes sent them after tick k-1."""
+    import rclpy_messages as cv
+    from rclpy.serialization import serialize_message
+
+    from fcp_gait_ros.core.tickjoin import Announce, announce_for
+    st = cv.StampMaker(cfg.sim.control_dt_s)
+    n = cfg.robot.segments
+    if k == 0:
+        a = Announce()
+    else:
+        pub = rec["published"][k - 1]
+        a = announce_for(segment, side, n, lambda i, s: pub[leg_index(i, s)])
+    state = cv.to_msg(rec["states"][k][leg_index(segment, side)], st)
+    state.rear_contact_tick, state.partner_in_mode_4_tick = a.rear_contact_tick, a.partner_in_mode_4_tick
+    out = [("state", state)]
+    if k >= 1:
+        prev, pub = rec["outputs"][k - 1], rec["published"][k - 1]
+        if segment > 1:
+            out.append(("fore", cv.to_msg(prev[leg_index(segment - 1, side)].fore_position, st)))
+        if segment < n and pub[leg_index(segment + 1, side)].contact_tick == k - 1:
+            out.append(("rear", cv.to_msg(prev[leg_index(segment + 1, side)].contact, st)))
+        if pub[leg_index(segment, side.other)].in_mode_4_tick == k - 1:
+            out.append(("partner", cv.to_msg(prev[leg_index(segment, side.other)].in_mode_4, st)))
+    if segment == 1:
+        out.append(("steering", cv.to_msg(rec["steering"][k], st)))
+    return [(kind, serialize_message(msg)) for kind, msg in out]
+
+
+@pytest.mark.parametrize("leg", ["L1", "R9", "L10"])
+@pytest.mark.parametrize("order", ["natural", "shuffled_ahead"])
+def test_on_change_commands_equal_direct_layout_and_only_changes_go_out(reference, rclpy_context, leg, order):
+    cfg, rec = reference
+    from fcp_gait_ros.ros import cdr
+    from fcp_gait_ros.ros.topics import parse_leg_name
+    segment, side = parse_leg_name(leg)
+    j = leg_index(segment, side)
+    node, caps = _make(cfg, leg, rclpy_context, extra_args=())
+    assert node.on_change
+    rng = random.Random(11)
+    try:
+        for k in range(REFERENCE_TICKS):
+            msgs = _feed_on_change(cfg, rec, segment, side, k)
+            if order == "natural":
+                batch = msgs
+            else:
+                if k == 0:
+                    for kind, msg in msgs[1:]:
+                        _deliver(node, kind, msg)
+                batch = _feed_on_change(cfg, rec, segment, side, k + 1)[1:] if k + 1 < REFERENCE_TICKS else []
+                rng.shuffle(batch)
+                batch.insert(rng.randrange(len(batch) + 1), msgs[0])
+            for kind, msg in batch:
+                _deliver(node, kind, msg)
+        got = caps["pub_command"].got
+        assert [c.tick for c in got] == list(range(REFERENCE_TICKS))
+        for k in range(REFERENCE_TICKS):
+            _same_command(got[k], rec["commands"][k][j])
+            assert cdr.decode_published(caps["pub_command"].raw[k]) == rec["published"][k][j]
+        # In-Mode-4 and Contact went out exactly at the ticks the direct loop sent them
+        sent_m4 = [k for k in range(REFERENCE_TICKS) if rec["published"][k][j].in_mode_4_tick == k]
+        assert [m.tick for m in caps["pub_in_mode_4"].got] == sent_m4 and len(sent_m4) < REFERENCE_TICKS // 2
+        # (the reference has changes to send: some leg lifts off and lands in these ticks)
+        assert any(p.in_mode_4_tick > 0 for p in rec["published"][-1])
+        assert any(p.contact_tick > 0 for p in rec["published"][-1])
+        if "pub_contact" in caps:
+            sent_c = [k for k in range(REFERENCE_TICKS) if rec["published"][k][j].contact_tick == k]
+            assert [m.tick for m in caps["pub_contact"].got] == sent_c and len(sent_c) < REFERENCE_TICKS // 4
+        if "pub_position" in caps:
+            assert [p.tick for p in caps["pub_position"].got] == list(range(REFERENCE_TICKS))
+        assert not node.late_neighbours
+    finally:
         node.destroy()

@@ -18,8 +18,8 @@ with canned standing commands, every tip in contact).  A configuration whose
 
 At N = 10 it also runs the **baseline**: the same layouts and the physics with
 ``--baseline-params`` laid over the same configuration (default
-``config/bench-baseline.yaml``: the former settings -- the robot as one multibody), and
-reports the **floors** of the speed-up as ratios
+``config/bench-baseline.yaml``: the former settings -- the robot as one multibody, every
+neighbour message after every tick), and reports the **floors** of the speed-up as ratios
 of the two, measured in the same invocation, so they hold on any machine
 (:data:`FLOORS`): physics-only CPU per tick, direct RTF, the ROS layouts' RTF against
 direct, messages per tick, the processes layout's peak PSS; with N = 20 and 40 in

@@ -329,6 +329,9 @@ class SimConfig:
     contact_force_threshold_n: Annotated[Positive, doc("a tip is in contact above this normal force [N]")]
     command_deadline_s: Annotated[Positive, doc("wall-clock wait for a leg's command before reusing its last one [s]")]
     neighbour_deadline_s: Annotated[Positive, doc("wall-clock wait of a leg node for its neighbours' messages [s]")]
+    lockstep_messages: Annotated[Literal["on_change", "every_tick"],
+                                 doc("on_change | every_tick: a leg publishes its Contact and In-Mode-4 when they "
+                                     "change, or every message after every tick (docs/graph.md)")]
     pose_publish_period_ticks: Annotated[Integer, Field(ge=1), doc("trunk poses are published every this many ticks")]
     marker_publish_period_ticks: Annotated[Integer, Field(ge=1), doc("markers are published every this many ticks")]
     tf_publish_period_ticks: Annotated[Integer, Field(ge=1), doc("/tf is published every this many ticks")]

@@ -16,7 +16,10 @@ as the processes layout sees them: a killed leg is a fresh controller and join f
 tick it dies (a restarted process), a stopped one keeps its own; while a leg is out it
 computes nothing, and the plant gets the command the simulator makes for it
 (:func:`~fcp_gait_ros.core.faults.held_command`); while the operator is out no steering
-goes out.  No rclpy or pybullet here.
+goes out.  Without a plan, a leg's messages go through its
+:class:`~fcp_gait_ros.core.tickjoin.Outbox` and every join reads what the simulator would
+announce (``sim.lockstep_messages``: on change or every tick; core/tickjoin.py).  No rclpy
+or pybullet here.
 """
 from __future__ import annotations
 
@@ -29,9 +32,10 @@ from fcp_gait_ros.core.faults import FaultLog, FaultPlan, fore_relay, held_comma
 from fcp_gait_ros.core.frames import Side, leg_name
 from fcp_gait_ros.core.messages import Command, LegCommand, LegState
 from fcp_gait_ros.core.operator_logic import Operator, Rejected
-from fcp_gait_ros.core.tickjoin import Source, TickJoin
+from fcp_gait_ros.core.tickjoin import Outbox, Published, Source, TickJoin, announce_for
 
-__all__ = ["leg_ids", "leg_index", "Plant", "TickObserver", "schedule_ticks", "DirectLoop"]
+__all__ = ["leg_ids", "leg_index", "Plant", "TickObserver", "schedule_ticks", "DirectLoop", "lockstep_messages",
+           "on_change"]
 
 
 def leg_ids(segments: int) -> list[tuple[int, Side]]:
@@ -62,6 +66,28 @@ def _receivers(segment: int, side: Side, segments: int, joins=None) -> list[tupl
             if Source.REAR2 in needs and rear_relay(seg, sd, segments) == (segment, side):
                 out.append((r, "contact", Source.REAR2))
     return out
+
+
+def on_change(cfg, plan: FaultPlan | None = None) -> bool:
+    """Whether a run publishes Contact and In-Mode-4 on change: ``sim.lockstep_messages``
+    says on_change and there is no fault plan (a plan's faults are defined on every-tick
+    streams; core/tickjoin.py)."""
+    return cfg.sim.lockstep_messages == "on_change" and not plan
+
+
+def lockstep_messages(segments: int, ticks: int, sent: dict[str, int]) -> dict:
+    """Messages per tick of the lockstep: the 2N states, 2N commands, /clock and the
+    steering of every tick, and the neighbour messages ``sent`` counts (position, contact,
+    in_mode_4) over ``ticks``; against the 10N - 2 of publishing every message every tick."""
+    legs = 2 * segments
+    total = {"state": legs * ticks, "command": legs * ticks, "clock": ticks, "steering": ticks,
+             "position": sent.get("position", 0), "contact": sent.get("contact", 0),
+             "in_mode_4": sent.get("in_mode_4", 0)}
+    every_tick = 10 * segments - 2
+    per_tick = sum(total.values()) / ticks if ticks else 0.0
+    return {"per_tick": round(per_tick, 3), "every_tick_protocol": every_tick,
+            "ratio": round(per_tick / every_tick, 4) if ticks else None,
+            "by_kind_per_tick": {k: round(v / ticks, 3) for k, v in total.items()} if ticks else {}}
 
 
 class Plant(Protocol):
@@ -100,7 +126,10 @@ class DirectLoop:
         plan = self.plan if self.plan else None
         self.plan = plan
         self.controllers = [LegController(self.cfg, i, s) for i, s in leg_ids(n)]
-        self.joins = [TickJoin(self.cfg, i, s, plan=plan) for i, s in leg_ids(n)]
+        self.on_change = on_change(self.cfg, plan)
+        self.joins = [TickJoin(self.cfg, i, s, plan=plan, announced=self.on_change) for i, s in leg_ids(n)]
+        self.outboxes = [Outbox(self.cfg, i, s, every_tick=not self.on_change) for i, s in leg_ids(n)]
+        self.sent = {"position": 0, "contact": 0, "in_mode_4": 0}     # neighbour messages (planned runs)
         #: every leg's messages of the last tick computed ("tick -1" before the first)
         self.previous: list[LegOutputs] = [initial_outputs(self.cfg, i, s) for i, s in leg_ids(n)]
         self._make_routes()
@@ -123,6 +152,14 @@ class DirectLoop:
         joins = self.joins if self.plan is not None else None
         self._routes = [[(self.joins[j].offer, field, source) for j, field, source in _receivers(i, s, n, joins)]
                         for i, s in leg_ids(n)]
+        #: what -> [(offer, source)] of each leg (the Outbox's kinds; position, contact, in_mode_4)
+        kind = {"fore_position": "position", "contact": "contact", "in_mode_4": "in_mode_4"}
+        self._routes_by_kind = []
+        for routes in self._routes:
+            by: dict[str, list] = {"position": [], "contact": [], "in_mode_4": []}
+            for offer, field, source in routes:
+                by[kind[field]].append((offer, source))
+            self._routes_by_kind.append(by)
         self._steered = [self.joins[leg_index(1, s)].offer for s in (Side.LEFT, Side.RIGHT)]
 
     def _apply_schedule(self, tick: int) -> None:
@@ -143,14 +180,24 @@ class DirectLoop:
             offer(Source.STEERING, k, steering)
         states = self.plant.leg_states(k)
         commands, outputs = [], []
-        for controller, join, routes, state in zip(self.controllers, self.joins, self._routes, states):
-            ready = join.offer(Source.STATE, k, state)
-            if ready is None:       # cannot happen: every message of tick k-1 was offered
+        n = self.cfg.robot.segments
+        published = [o.published for o in self.outboxes]          # what the commands of k-1 said
+        announce = None
+
+        def of(segment: int, side: Side) -> Published:
+            return published[leg_index(segment, side)]
+        for controller, join, outbox, routes, state in zip(self.controllers, self.joins, self.outboxes,
+                                                           self._routes_by_kind, states):
+            if self.on_change:
+                announce = announce_for(state.segment, state.side, n, of)
+            ready = join.offer(Source.STATE, k, state, announce=announce)
+            if ready is None:       # cannot happen: every message tick k reads was offered
                 raise RuntimeError(f"tick {k}: leg {state.side.value}{state.segment} lacks "
                                    f"{[s.label for s in join.missing()]}")
             command, out = controller.step(ready.state, ready.inputs)
-            for offer, field, source in routes:
-                offer(source, k, getattr(out, field))
+            for what, msg in outbox.after_tick(k, out):
+                for offer, source in routes[what]:
+                    offer(source, k, msg)
             commands.append(command)
             outputs.append(out)
         for observe in self.observers:
@@ -196,6 +243,12 @@ class DirectLoop:
             command, out = controller.step(ready.state, ready.inputs)
             for offer, field, source in routes:
                 offer(source, k, getattr(out, field))
+            sent = self.sent
+            sent["in_mode_4"] += 1
+            if state.segment < cfg.robot.segments:
+                sent["position"] += 1
+            if state.segment > 1:
+                sent["contact"] += 1
             self._last[j] = command
             commands.append(command)
             outputs[j] = out
@@ -206,6 +259,14 @@ class DirectLoop:
         self.previous = outputs
         self.tick = k + 1
         return commands
+
+    def lockstep_messages(self) -> dict:
+        """Messages per tick so far, as the node graph sends them (:func:`lockstep_messages`)."""
+        sent = dict(self.sent)
+        for o in self.outboxes:
+            for what, count in o.sent.items():
+                sent[what] += count
+        return lockstep_messages(self.cfg.robot.segments, self.tick, sent)
 
     def run(self, ticks: int, progress: Callable[[int], None] | None = None) -> None:
         for _ in range(ticks):

@@ -32,6 +32,23 @@ leg's own outages are skipped (no state in one is answered); the first tick answ
 after one says so (``ReadyTick.rejoin``: "rebuild" for a fresh join -- a restarted
 process --, "resume" for one that was stopped).
 
+Messages on change (``sim.lockstep_messages: on_change``, docs/graph.md "Messages on
+change").  Contact and In-Mode-4 change only at landings and mode changes, so a leg
+publishes them only when their content changes (:class:`Outbox`; the fore position,
+which changes every tick, every tick).  Each LegCommand of tick k carries the stamps of
+its leg's latest Contact and In-Mode-4 (:class:`Published`); the simulator relays them in
+the neighbours' LegStates of tick k+1 (:class:`Announce`, :func:`announce_for`), and a join
+built with ``announced=True`` reads the rear Contact and the partner's In-Mode-4 of exactly
+the announced stamp -- the sender's content after tick k-1, bit for bit what publishing
+every tick gives -- and waits for nothing else of theirs.  A message older than the one
+last read is stale; one of the announced stamp that does not come is replaced at the
+deadline like any missing message (the neighbour is silent from then on).  A restarted
+sender publishes everything after its first tick (its new stamps are later than any of
+its old ones); a restarted receiver gets its neighbours' latest Contact and In-Mode-4
+from the publishers' history (transient-local QoS, ros/topics.py).  A run with a fault
+plan publishes every message every tick (the plan's relays, drops and delays are defined
+on every-tick streams).
+
 The class never reads a clock: the caller passes its own time (``now`` [s], any
 monotonic clock; only differences count).  The leg node passes wall time; the direct loop
 never waits, so time does not matter there.  Both layouts use this one class
@@ -48,11 +65,36 @@ from fcp_gait_ros.core.controller import initial_outputs
 from fcp_gait_ros.core.faults import FaultPlan, fore_relay, rear_relay
 from fcp_gait_ros.core.frames import Side, leg_name
 
-__all__ = ["Source", "ReadyTick", "TickJoin", "DEADLINE_TOLERANCE"]
+__all__ = ["Source", "ReadyTick", "TickJoin", "DEADLINE_TOLERANCE", "Announce", "Published", "announce_for",
+           "Outbox", "ANNOUNCED"]
 
 #: A wait counts as expired at this fraction of the deadline: a one-shot timer of exactly
 #: the deadline may fire a hair early.
 DEADLINE_TOLERANCE = 0.999
+
+
+@dataclass(frozen=True, slots=True)
+class Announce:
+    """What a leg's LegState of tick k says about its neighbours' messages on change: the
+    stamps of the rear leg's latest Contact and of the partner's latest In-Mode-4 after
+    tick k-1 (relayed by the simulator from their LegCommands; -1: the initial message)."""
+    rear_contact_tick: int = -1
+    partner_in_mode_4_tick: int = -1
+
+
+@dataclass(frozen=True, slots=True)
+class Published:
+    """What a leg's LegCommand of tick k says about its own messages: the stamps of its
+    latest Contact and In-Mode-4 (-1: none sent yet, the initial ones stand)."""
+    contact_tick: int = -1
+    in_mode_4_tick: int = -1
+
+
+def announce_for(segment: int, side: Side, segments: int, published) -> Announce:
+    """The Announce of leg (segment, side) from every leg's :class:`Published` of the tick
+    before (``published(segment, side)`` -> Published); what the simulator relays."""
+    return Announce(rear_contact_tick=published(segment + 1, side).contact_tick if segment < segments else -1,
+                    partner_in_mode_4_tick=published(segment, side.other).in_mode_4_tick)
 
 
 class Source(IntEnum):
@@ -77,6 +119,8 @@ class Source(IntEnum):
         return _FIELD[self]
 
 
+#: The sources a join built with ``announced=True`` reads at the announced stamp.
+ANNOUNCED = (Source.REAR, Source.PARTNER)
 _FIELD = {Source.FORE: 0, Source.REAR: 1, Source.PARTNER: 2, Source.STEERING: 3,
           Source.FORE2: 0, Source.REAR2: 1}
 # how a planned tick reads a source (TickJoin._plan_for)
@@ -98,10 +142,14 @@ class TickJoin:
     """The lockstep inputs of one leg (segment, side); see the module docstring."""
 
     def __init__(self, cfg, segment: int, side: Side, deadline_s: float | None = None,
-                 plan: FaultPlan | None = None):
+                 plan: FaultPlan | None = None, announced: bool = False):
         n = cfg.robot.segments
         if not 1 <= segment <= n:
             raise ValueError(f"segment must be in 1..{n}, got {segment}")
+        if announced and plan:
+            raise ValueError("a join with a fault plan reads every-tick messages (announced=False)")
+        #: messages on change: the rear Contact and the partner's In-Mode-4 at the announced stamps
+        self.announced = bool(announced)
         self.segment, self.side = segment, side
         self.deadline_s = cfg.sim.neighbour_deadline_s if deadline_s is None else float(deadline_s)
         plan = plan if plan else None
@@ -132,6 +180,8 @@ class TickJoin:
         self._needed = [(s, self._buffers[s]) for s in self.needs]
         self._latest: dict[Source, Any] = {s: None for s in self.needs}
         self._states: dict[int, Any] = {}
+        self._announces: dict[int, Announce] = {}      # tick -> the Announce its state came with
+        self._used: dict[Source, int] = {s: -1 for s in ANNOUNCED}   # stamps last read (announced)
         self.next_tick = 0                       # the oldest tick not answered yet
         self.ticks_done = 0
         self.late: dict[str, int] = {}           # Source.label -> ticks answered with a stand-in
@@ -169,7 +219,20 @@ class TickJoin:
         steering of that tick or later.  What it does not want, the caller need not decode."""
         if source is Source.STATE or source is Source.STEERING:
             return tick >= self.next_tick
+        if self.announced and source in ANNOUNCED:
+            return tick >= self._used[source]   # not older than the one last read
         return tick >= self.next_tick - 1 - (self._keep.get(source, 0) if self._keep else 0)
+
+    @property
+    def horizon(self) -> int | None:
+        """The newest tick this join knows of: the newest state offered, or the next tick to
+        answer; None before it has seen any state (a message's stamp cannot be judged yet,
+        e.g. the history a restarted leg receives from transient-local publishers)."""
+        if self._states:
+            return max(self.next_tick, max(self._states))
+        if self.ticks_done == 0 and self.next_tick == 0:
+            return None
+        return self.next_tick
 
     def missing(self) -> list[Source]:
         """The neighbour messages the newest waiting state still lacks (empty: none waits)."""
@@ -178,6 +241,8 @@ class TickJoin:
         k = max(self._states)
         if self._plan is not None:
             return [s for s, _field, _b, how, t in self._plan_for(k) if how == _MSG and t not in self._buffers[s]]
+        if self.announced:
+            return [s for s, b in self._needed if self._stamp(s, k) not in b]
         return [s for s, _b in self._needed if self.wanted_tick(s, k) not in self._buffers[s]]
 
     def own_outage(self, tick: int):
@@ -188,8 +253,11 @@ class TickJoin:
         return None
 
     # ------------------------------------------------------------------ input
-    def offer(self, source: Source, tick: int, message: Any, now: float = 0.0) -> ReadyTick | None:
-        """Take one message; returns the tick it completes, if any (at most one)."""
+    def offer(self, source: Source, tick: int, message: Any, now: float = 0.0,
+              announce: Announce | None = None) -> ReadyTick | None:
+        """Take one message (a state with its ``announce``: what the neighbours published
+        after tick-1, read by a join built with ``announced=True``); returns the tick it
+        completes, if any (at most one)."""
         if source is Source.STATE:
             if tick < self.next_tick:
                 return None                      # a duplicate or stale state
@@ -204,6 +272,8 @@ class TickJoin:
                 self.duplicates["state"] = self.duplicates.get("state", 0) + 1
                 return None
             self._states[tick] = message
+            if self.announced:
+                self._announces[tick] = announce if announce is not None else Announce()
         else:
             buffer = self._buffers.get(source)
             if buffer is None:
@@ -251,8 +321,10 @@ class TickJoin:
             return self._join_planned(k, now, force)
         got: list[Any] = [None, None, None, None]     # NeighbourInputs' fields, by Source
         missing: tuple[Source, ...] = ()
+        announced = self._announced_stamps(k) if self.announced else None
         for s, b in self._needed:
-            m = b.get(k if s is Source.STEERING else k - 1)
+            m = b.get(announced[s] if announced is not None and s in announced else
+                      (k if s is Source.STEERING else k - 1))
             if m is None:
                 missing += (s,)
             else:
@@ -264,7 +336,21 @@ class TickJoin:
                 return None
             for s in missing:                    # deadline passed: the latest message received
                 got[s] = self._stand_in(s)
-        return self._answer(k, got, missing, ())
+        return self._answer(k, got, missing, (), announced)
+
+    def _stamp(self, s: Source, k: int) -> int:
+        """The stamp of the ``s`` message tick k reads (a join built with ``announced``)."""
+        if s in ANNOUNCED:
+            return self._announced_stamps(k)[s]
+        return k if s is Source.STEERING else k - 1
+
+    def _announced_stamps(self, k: int) -> dict[Source, int]:
+        """Source -> the announced stamp tick k reads (never older than the one last read:
+        a command the simulator missed may announce an older one)."""
+        a = self._announces.get(k) or Announce()
+        used = self._used
+        return {Source.REAR: max(a.rear_contact_tick, used[Source.REAR]),
+                Source.PARTNER: max(a.partner_in_mode_4_tick, used[Source.PARTNER])}
 
     def _stand_in(self, s: Source) -> Any:
         """The latest message of ``s`` for a tick answered without its own; ``s`` is silent
@@ -274,16 +360,19 @@ class TickJoin:
         self.silent.add(s)
         return b[max(b)] if b else self._latest[s]
 
-    def _answer(self, k: int, got: list, missing: tuple, unused: tuple) -> ReadyTick:
+    def _answer(self, k: int, got: list, missing: tuple, unused: tuple,
+                announced: dict[Source, int] | None = None) -> ReadyTick:
         self.waiting_since = None
         state = self._states.pop(k)
         self._states.clear()                     # older unanswered states are never answered
+        if self.announced:
+            self._announces.clear()
         rejoin = None
         if k > 0 and self.ticks_done == 0:
             rejoin = "rebuild"                   # a fresh join: a (re)started leg joins late
         elif self._own_outages and any(o.end == k for o in self._own_outages):
             rejoin = "resume"
-        self._keep_only_what_later_ticks_use(k, unused)
+        self._keep_only_what_later_ticks_use(k, unused, announced)
         self.next_tick = k + 1
         self.ticks_done += 1
         return ReadyTick(k, state, NeighbourInputs(*got), missing, rejoin)
@@ -357,11 +446,22 @@ class TickJoin:
     def _count_planned(self, s: Source) -> None:
         self.planned[s.label] = self.planned.get(s.label, 0) + 1
 
-    def _keep_only_what_later_ticks_use(self, k: int, unused: tuple = ()) -> None:
+    def _keep_only_what_later_ticks_use(self, k: int, unused: tuple = (),
+                                        announced: dict[Source, int] | None = None) -> None:
         """Remember the message each neighbour sent for tick k (the stand-in for a later
-        deadline) and drop everything older than what tick k+1 reads."""
+        deadline) and drop everything older than what tick k+1 reads (announced: the
+        stamp tick k read, or a later one)."""
         keep = self._keep
         for s, b in self._needed:
+            if announced is not None and s in announced:
+                used = announced[s]
+                m = b.get(used)
+                if m is not None:
+                    self._latest[s] = m
+                    self._used[s] = used         # a later tick reads this one or a newer one
+                for t in [t for t in b if t < self._used[s]]:
+                    del b[t]
+                continue
             if not b:
                 continue
             used = k if s is Source.STEERING else k - 1
@@ -372,3 +472,52 @@ class TickJoin:
                 used -= keep.get(s, 0)
             for t in [t for t in b if t <= used]:
                 del b[t]
+
+
+class Outbox:
+    """What one leg (segment, side) publishes after each tick -- the sender side of the
+    messages on change (module docstring) -- and its :class:`Published` stamps.
+
+    :meth:`after_tick` returns the messages to publish after tick k, as (what, message)
+    with ``what`` one of ``"in_mode_4"``, ``"position"`` (every tick, segment < N) and
+    ``"contact"`` (segment > 1), in that order: Contact when its contact_count changed,
+    In-Mode-4 when in_mode_4 or ready_to_leave changed (the only fields a receiver reads;
+    core/automaton.py), everything after the first tick of a (re)started leg
+    (``fresh``: its neighbours may hold older content than the initial one) and, with
+    ``every_tick``, everything after every tick."""
+
+    def __init__(self, cfg, segment: int, side: Side, every_tick: bool = False):
+        n = cfg.robot.segments
+        self.segment, self.side = segment, side
+        self.has_rear, self.has_fore = segment < n, segment > 1
+        self.every_tick = bool(every_tick)
+        init = initial_outputs(cfg, segment, side)
+        self._contact = init.contact.contact_count                 # the content last sent
+        self._in_mode_4 = (bool(init.in_mode_4.in_mode_4), bool(init.in_mode_4.ready_to_leave))
+        self.published = Published()
+        #: messages sent so far, by kind ("position", "contact", "in_mode_4")
+        self.sent = {"position": 0, "contact": 0, "in_mode_4": 0}
+
+    def after_tick(self, k: int, outputs, fresh: bool = False) -> list[tuple[str, Any]]:
+        """Record tick k's outputs (LegOutputs); the messages to publish now."""
+        out = []
+        every = self.every_tick or fresh
+        contact_tick, in_mode_4_tick = self.published.contact_tick, self.published.in_mode_4_tick
+        m = outputs.in_mode_4
+        key = (bool(m.in_mode_4), bool(m.ready_to_leave))
+        if every or key != self._in_mode_4:
+            self._in_mode_4 = key
+            in_mode_4_tick = k
+            out.append(("in_mode_4", m))
+        if self.has_rear:
+            out.append(("position", outputs.fore_position))
+        if self.has_fore:
+            c = outputs.contact.contact_count
+            if every or c != self._contact:
+                self._contact = c
+                contact_tick = k
+                out.append(("contact", outputs.contact))
+        self.published = Published(contact_tick, in_mode_4_tick)
+        for what, _ in out:
+            self.sent[what] += 1
+        return out

@@ -35,13 +35,15 @@ from fcp_gait_ros.core.messages import (
     LegState,
     SteeringCommand,
 )
+from fcp_gait_ros.core.tickjoin import Announce, Published
 
 __all__ = ["ENCAPSULATION", "StampMaker", "Codec", "LEG_STATE", "LEG_COMMAND", "FORE_POSITION", "CONTACT", "IN_MODE_4",
-           "STEERING", "encode_clock", "decode_clock_ns", "stamp_ns", "tick_of", "ENCODERS", "DECODERS"]
+           "STEERING", "encode_clock", "decode_clock_ns", "stamp_ns", "tick_of", "ENCODERS", "DECODERS",
+           "decode_announce", "decode_published"]
 
 ENCAPSULATION = b"\x00\x01\x00\x00"     # CDR, little endian
 _SIDES = (Side.LEFT, Side.RIGHT)
-_SIZE = {"i": 4, "I": 4, "Q": 8, "B": 1, "?": 1, "d": 8}
+_SIZE = {"i": 4, "I": 4, "q": 8, "Q": 8, "B": 1, "?": 1, "d": 8}
 
 
 class StampMaker:
@@ -121,8 +123,8 @@ class Codec:
         return self.struct_for(n - 1).unpack_from(data)[5:]   # (DDS may pad the payload to 4 bytes)
 
 
-LEG_STATE = Codec("QBB3d3d3d?ddd3d4d3d")
-LEG_COMMAND = Codec("QBB3d3dB?")
+LEG_STATE = Codec("QBB3d3d3d?ddd3d4d3dqq")          # ... rear_contact_tick, partner_in_mode_4_tick
+LEG_COMMAND = Codec("QBB3d3dB?qq")                   # ... contact_tick, in_mode_4_tick
 FORE_POSITION = Codec("QBBB3d3dddd")
 CONTACT = Codec("QBBI")
 IN_MODE_4 = Codec("QBB??")
@@ -155,13 +157,18 @@ def _a(values) -> np.ndarray:
     return np.array(values, dtype=np.float64)
 
 
-def encode_leg_state(s: LegState, stamp_ns: int, frame: bytes) -> bytes:
+_NO_ANNOUNCE, _NOT_PUBLISHED = Announce(), Published()
+
+
+def encode_leg_state(s: LegState, stamp_ns: int, frame: bytes, announce: Announce = _NO_ANNOUNCE) -> bytes:
+    """A LegState with the simulator's :class:`~fcp_gait_ros.core.tickjoin.Announce`."""
     tp, tq = s.trunk_position, s.trunk_orientation
     return LEG_STATE.pack(stamp_ns, frame, int(s.tick), int(s.segment), s.side.index,
                           *s.joint_angles, *s.joint_velocities, *s.tip_position, bool(s.contact),
                           float(s.normal_force), float(s.intersegment_yaw), float(s.intersegment_pitch),
                           float(tp[0]), float(tp[1]), float(tp[2]),
-                          float(tq[0]), float(tq[1]), float(tq[2]), float(tq[3]), *s.probe_depths)
+                          float(tq[0]), float(tq[1]), float(tq[2]), float(tq[3]), *s.probe_depths,
+                          int(announce.rear_contact_tick), int(announce.partner_in_mode_4_tick))
 
 
 def decode_leg_state(data: bytes) -> LegState:
@@ -172,9 +179,23 @@ def decode_leg_state(data: bytes) -> LegState:
                     trunk_position=_a(v[16:19]), trunk_orientation=_a(v[19:23]), probe_depths=_a(v[23:26]))
 
 
-def encode_leg_command(c: LegCommand, stamp_ns: int, frame: bytes) -> bytes:
+def decode_announce(data: bytes) -> Announce:
+    """The :class:`~fcp_gait_ros.core.tickjoin.Announce` of a serialized LegState."""
+    v = LEG_STATE.unpack(data)
+    return Announce(v[26], v[27])
+
+
+def encode_leg_command(c: LegCommand, stamp_ns: int, frame: bytes, published: Published = _NOT_PUBLISHED) -> bytes:
+    """A LegCommand with its leg's :class:`~fcp_gait_ros.core.tickjoin.Published` stamps."""
     return LEG_COMMAND.pack(stamp_ns, frame, int(c.tick), int(c.segment), c.side.index,
-                            *c.desired_joint_angles, *c.desired_tip_position, int(c.mode), bool(c.ik_clamped))
+                            *c.desired_joint_angles, *c.desired_tip_position, int(c.mode), bool(c.ik_clamped),
+                            int(published.contact_tick), int(published.in_mode_4_tick))
+
+
+def decode_published(data: bytes) -> Published:
+    """The :class:`~fcp_gait_ros.core.tickjoin.Published` stamps of a serialized LegCommand."""
+    v = LEG_COMMAND.unpack(data)
+    return Published(v[11], v[12])
 
 
 def decode_leg_command(data: bytes) -> LegCommand:

@@ -50,8 +50,9 @@ from fcp_gait_ros.core.config import ConfigError
 from fcp_gait_ros.core.controller import LegController
 from fcp_gait_ros.core.faults import FaultPlan
 from fcp_gait_ros.core.frames import Side, leg_name
+from fcp_gait_ros.core.lockstep import on_change
 from fcp_gait_ros.core.scenario import ScenarioError
-from fcp_gait_ros.core.tickjoin import ReadyTick, Source, TickJoin
+from fcp_gait_ros.core.tickjoin import Outbox, ReadyTick, Source, TickJoin
 from fcp_gait_ros.ros import cdr
 from fcp_gait_ros.ros.common import (
     ReadyReporter,
@@ -65,7 +66,16 @@ from fcp_gait_ros.ros.common import (
     split_ros_args,
 )
 from fcp_gait_ros.ros.params import ParameterError, declare_config
-from fcp_gait_ros.ros.topics import FAULTS, NAMESPACE, REJECTIONS, STEERING, leg_topic, parse_leg_name, qos
+from fcp_gait_ros.ros.topics import (
+    FAULTS,
+    NAMESPACE,
+    REJECTIONS,
+    STEERING,
+    leg_topic,
+    on_change_qos,
+    parse_leg_name,
+    qos,
+)
 
 __all__ = ["LegNode", "main", "RejectionReporter"]
 
@@ -119,10 +129,14 @@ class LegNode:
         self.deadline_s = cfg.sim.neighbour_deadline_s
         self.log = node.get_logger()
         frame = leg_name(segment, side)
-        q = qos()
+        q, q_change = qos(), on_change_qos()
 
         self.has_fore, self.has_rear, self.is_first = segment > 1, segment < n, segment == 1
-        self.join = join = TickJoin(cfg, segment, side, self.deadline_s, plan=self.plan)
+        #: messages on change (core/tickjoin.py): Contact and In-Mode-4 when they change, read
+        #: at the stamps the simulator announces; every tick with a fault plan
+        self.on_change = on_change(cfg, self.plan)
+        self.join = join = TickJoin(cfg, segment, side, self.deadline_s, plan=self.plan, announced=self.on_change)
+        self.outbox = Outbox(cfg, segment, side, every_tick=not self.on_change)
         self.rejections = validate.Rejections(self._warn_refused)
         self._state_check = (segment, side)
         self._lower, self._upper = cfg.robot.joint_lower_rad, cfg.robot.joint_upper_rad
@@ -131,12 +145,12 @@ class LegNode:
         self._frame = frame.encode()
         self._dt_ns = cdr_dt_ns(cfg.sim.control_dt_s)
         self.pub_command = node.create_publisher(LegCommand, leg_topic(segment, side, "command"), q)
-        self.pub_in_mode_4 = node.create_publisher(InMode4, leg_topic(segment, side, "in_mode_4"), q)
+        self.pub_in_mode_4 = node.create_publisher(InMode4, leg_topic(segment, side, "in_mode_4"), q_change)
         self.pub_position = self.pub_contact = None
         if self.has_rear:
             self.pub_position = node.create_publisher(ForeLegPosition, leg_topic(segment, side, "position"), q)
         if self.has_fore:
-            self.pub_contact = node.create_publisher(Contact, leg_topic(segment, side, "contact"), q)
+            self.pub_contact = node.create_publisher(Contact, leg_topic(segment, side, "contact"), q_change)
 
         # subscriptions: exactly the neighbours (topics.graph_spec), plus the legs it
         # relays to around a planned absent neighbour (Source.FORE2 / REAR2)
@@ -162,7 +176,7 @@ class LegNode:
             msg_type, what = types[source]
             seg, sd = senders[source]
             subs.append(node.create_subscription(msg_type, leg_topic(seg, sd, what), self.callbacks[source],
-                                                 q, raw=True))
+                                                 q if what == "position" else q_change, raw=True))
             lost = plan.leg_outage(seg, sd, 0)          # a leg out from the start has no publisher
             needed.append(0 if lost is not None and lost.for_good else 1)
         self.subscriptions = subs
@@ -240,6 +254,12 @@ class LegNode:
         self._offer(Source.STATE, data, cdr.decode_leg_state,
                     lambda s: validate.check_leg_state(s, *self._state_check))
 
+    def _announce_of(self, source: Source, data: bytes):
+        """A state's Announce (read only by a join on change)."""
+        if source is Source.STATE and self.on_change:
+            return cdr.decode_announce(data)
+        return None
+
     def _on_steering(self, data: bytes) -> None:
         self._offer(Source.STEERING, data, cdr.decode_steering, validate.check_steering)
 
@@ -259,13 +279,15 @@ class LegNode:
             self.rejections.refuse(what, "undecodable", time.monotonic(), str(exc))
             return
         bad = check(msg) or validate.check_stamp(tick, cdr.stamp_ns(data), self._dt_ns)
-        if bad is None and source is not Source.STATE and tick > join.next_tick + validate.FUTURE_TICKS:
+        horizon = join.horizon
+        if bad is None and source is not Source.STATE and horizon is not None \
+                and tick > horizon + validate.FUTURE_TICKS:
             bad = "stamp from the future"
         if bad is not None:
             self.rejections.refuse(what, bad, time.monotonic(), f"tick {tick}")
             return
         before = join.duplicates.get(what, 0) if join.duplicates else 0
-        ready = join.offer(source, tick, msg, now=time.monotonic())
+        ready = join.offer(source, tick, msg, now=time.monotonic(), announce=self._announce_of(source, data))
         if join.duplicates and join.duplicates.get(what, 0) != before:
             self.rejections.refuse(what, "duplicate", time.monotonic(), f"tick {tick}")
         if ready is not None:
@@ -325,14 +347,19 @@ class LegNode:
             self.controller.on_rejoin()
             self.log.info(f"tick {k}: back after its outage, resuming in mode {int(self.controller.mode)}")
         command, out = self.controller.step(state, ready.inputs)
-        # the simulator's critical path first
+        # what goes out (a restarted leg sends everything once: its neighbours may hold
+        # older content than its initial one)
+        messages = self.outbox.after_tick(k, out, fresh=ready.rejoin == "rebuild")
+        # the simulator's critical path first; the command says what this leg has published
         stamp, frame = k * self._dt_ns, self._frame
-        self.pub_command.publish(cdr.encode_leg_command(command, stamp, frame))
-        self.pub_in_mode_4.publish(cdr.encode_in_mode_4(out.in_mode_4, stamp, frame))
-        if self.pub_position is not None:
-            self.pub_position.publish(cdr.encode_fore_position(out.fore_position, stamp, frame))
-        if self.pub_contact is not None:
-            self.pub_contact.publish(cdr.encode_contact(out.contact, stamp, frame))
+        self.pub_command.publish(cdr.encode_leg_command(command, stamp, frame, self.outbox.published))
+        for what, msg in messages:
+            if what == "position":
+                self.pub_position.publish(cdr.encode_fore_position(msg, stamp, frame))
+            elif what == "contact":
+                self.pub_contact.publish(cdr.encode_contact(msg, stamp, frame))
+            else:
+                self.pub_in_mode_4.publish(cdr.encode_in_mode_4(msg, stamp, frame))
 
     def destroy(self) -> None:
         self.reporter.flush()

@@ -53,8 +53,9 @@ from fcp_gait_ros.core import validate
 from fcp_gait_ros.core.config import ConfigError
 from fcp_gait_ros.core.faults import FaultLog, FaultPlan, held_command
 from fcp_gait_ros.core.frames import leg_name
-from fcp_gait_ros.core.lockstep import leg_ids
+from fcp_gait_ros.core.lockstep import leg_ids, leg_index, lockstep_messages
 from fcp_gait_ros.core.options import parse_times
+from fcp_gait_ros.core.tickjoin import Published, announce_for
 from fcp_gait_ros.ros import cdr
 from fcp_gait_ros.ros.common import (
     ReadyReporter,
@@ -163,6 +164,11 @@ class SimNode:
         self.tick = 0                               # tick whose commands are awaited
         self._slots: list = [None] * self.n_legs
         self._received = 0
+        # messages on change (core/tickjoin.py): each leg's latest Published stamps, from its
+        # commands, relayed in its neighbours' next states; and the neighbour messages counted
+        self._published: list[Published] = [Published()] * self.n_legs
+        self._published_now: list[Published | None] = [None] * self.n_legs
+        self._sent = {"position": 0, "contact": 0, "in_mode_4": 0}
         # benchmark instrumentation (fcp-bench): state published / command received per leg
         self.tick_times = None
         if tick_times is not None:
@@ -372,13 +378,18 @@ class SimNode:
         states = self.run.leg_states()
         encode = cdr.encode_leg_state
         tt = self.tick_times
+        published, n = self._published, self.cfg.robot.segments
+
+        def of(segment, side) -> Published:
+            return published[leg_index(segment, side)]
+        announces = [announce_for(seg, side, n, of) for seg, side in self.legs]
         if tt is None:
-            for pub, frame, s in zip(self.pub_states, self._frames, states):
-                pub.publish(encode(s, stamp_ns, frame))
+            for pub, frame, s, a in zip(self.pub_states, self._frames, states, announces):
+                pub.publish(encode(s, stamp_ns, frame, a))
         else:
             row, now_ns = tt.published[k], tt.now
-            for j, (pub, frame, s) in enumerate(zip(self.pub_states, self._frames, states)):
-                data = encode(s, stamp_ns, frame)
+            for j, (pub, frame, s, a) in enumerate(zip(self.pub_states, self._frames, states, announces)):
+                data = encode(s, stamp_ns, frame, a)
                 row[j] = now_ns()
                 pub.publish(data)
         self._deadline_timer.reset()
@@ -430,6 +441,7 @@ class SimNode:
             if tt is not None:
                 tt.received[self.tick, j] = tt.now()
             slots[j] = c
+            self._published_now[j] = cdr.decode_published(data)
             self._received += 1
             if self._silent[j]:                  # heard from again: waited for from now on
                 self._silent[j] = False
@@ -471,11 +483,20 @@ class SimNode:
         slots, last = self._slots, self._last_commands
         commands = []
         k = self.tick
+        published, now, sent, n = self._published, self._published_now, self._sent, self.cfg.robot.segments
         for j in range(self.n_legs):
             c = slots[j]
             if c is not None:
                 last[j] = self._computed[j] = c
                 slots[j] = None
+                p, old = now[j], published[j]
+                now[j] = None
+                # never older than before (a late command the deadline already replaced)
+                published[j] = Published(max(p.contact_tick, old.contact_tick), max(p.in_mode_4_tick, old.in_mode_4_tick))
+                seg = self.legs[j][0]
+                sent["position"] += seg < n                 # the neighbour messages of tick k it sent
+                sent["contact"] += seg > 1 and p.contact_tick == k
+                sent["in_mode_4"] += p.in_mode_4_tick == k
             elif self._out_now[j] is not None:
                 o = self._out_now[j]
                 seg, side = self.legs[j]
@@ -520,6 +541,7 @@ class SimNode:
             self.tick_times.write(self.run.tick)
         summary = self.run.summary(self.layout, self.wall_time_s, self.deadline_misses)
         summary["ticks"] = self.run.tick
+        summary["lockstep_messages"] = lockstep_messages(self.cfg.robot.segments, self.run.tick, self._sent)
         if self.run.tick:
             summary["wall_ms_per_tick"] = {
                 "legs": round(1e3 * self._legs_time_s / self.run.tick, 3),

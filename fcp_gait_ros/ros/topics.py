@@ -14,7 +14,7 @@ from fcp_gait_ros.core.lockstep import leg_ids
 __all__ = ["NAMESPACE", "SIM_NODE", "OPERATOR_NODE", "STEERING", "TELEOP", "CMD_VEL",
            "OPERATOR_STATUS", "CLOCK", "TRUNK_POSES", "MARKERS", "SIM_START", "SIM_STATUS",
            "READY", "REJECTIONS", "OPERATOR_COMMAND", "FAULTS", "QOS_DEPTH", "leg_topic", "leg_node_name",
-           "leg_fqn", "parse_leg_name",
+           "leg_fqn", "parse_leg_name", "on_change_qos",
            "NodeSpec", "graph_spec", "qos", "ready_qos", "latched_qos", "ODOM_FRAME", "TF", "TF_STATIC",
            "ROBOT_DESCRIPTION", "JOINT_STATES", "HEAD_IMU", "ROBOT_STATE_TOPICS"]
 
@@ -137,6 +137,17 @@ def qos():
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=QOS_DEPTH,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
+
+
+def on_change_qos():
+    """A leg's contact and in_mode_4 topics (published on change, docs/graph.md "Messages
+    on change"): as :func:`qos`, but transient local, so a restarted leg receives its
+    neighbours' latest Contact and In-Mode-4 at once, which may have been sent long before.
+    (A volatile subscriber, e.g. a recorder, matches it too.)"""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=QOS_DEPTH,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def ready_qos(depth: int = 1):

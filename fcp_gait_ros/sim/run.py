@@ -333,6 +333,7 @@ def run_scenario(cfg, scenario: Scenario, *, ticks: int | None = None,
         summary = run.summary(layout, wall, 0)
         summary["ticks"] = run.tick
         summary["faults"] = loop.faults.summary(run.tick)
+        summary["lockstep_messages"] = loop.lockstep_messages()
         summary["rejected_messages"] = {}          # no messages in one process: nothing to refuse
         if interrupted:
             summary["interrupted"] = True

@@ -1,5 +1,6 @@
 # The message "Contact" of section IV.A (leg i+1 -> leg i): "the leg tip contacted the ground".
-# Published every tick; the event is a change of contact_count, so no landing is lost
+# Published when contact_count changes (every tick with sim.lockstep_messages: every_tick or a
+# fault plan; docs/graph.md, "Messages on change"); the event is a change of contact_count, so no landing is lost
 # when the fore leg cannot act on it at once.
 
 std_msgs/Header header           # stamp: sim time of tick k

@@ -1,5 +1,7 @@
 # The message "In Mode 4" of section IV.A, between the two legs the automaton couples
-# (the left and right legs of one segment, docs/paper-notes.md).  Published every tick.
+# (the left and right legs of one segment, docs/paper-notes.md).  Published when in_mode_4 or
+# ready_to_leave changes (every tick with sim.lockstep_messages: every_tick or a fault plan;
+# docs/graph.md, "Messages on change").
 
 std_msgs/Header header           # stamp: sim time of tick k
 uint64 tick                      # control tick index k

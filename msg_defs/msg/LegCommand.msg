@@ -10,3 +10,8 @@ float64[3] desired_joint_angles  # theta_hat_1..3 [rad]: the set point of the PD
 float64[3] desired_tip_position  # [m] the desired tip position in C_i^s those angles reach (P_up, P_new_i or P_hat_i)
 uint8 mode                       # control mode 1..4 of section III after this tick's transition
 bool ik_clamped                  # true when the desired tip was out of reach and was clamped
+
+# Messages on change (docs/graph.md, "Messages on change"): the stamps of this leg's latest
+# Contact and InMode4 up to this tick; the simulator relays them in the neighbours' next LegStates.
+int64 contact_tick               # tick of this leg's latest Contact (-1: none sent yet)
+int64 in_mode_4_tick             # tick of this leg's latest InMode4 (-1: none sent yet)

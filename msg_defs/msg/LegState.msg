@@ -24,3 +24,8 @@ float64 intersegment_pitch       # psi_i [rad]: pitch of that joint (eq. (3)); >
 
 geometry_msgs/Pose trunk_pose    # [m], unit quaternion: pose of this leg's own trunk (frame B_i: x forward, y left, z up) in "odom"
 float64[3] probe_depths          # [m] first legs only: z in C_i^s (down) of the terrain under the forward point of section V.A and two points beyond it (allocation.probe_points); NaN if no terrain is found or i > 1
+
+# Messages on change (docs/graph.md, "Messages on change"), relayed by the simulator from the
+# neighbours' LegCommands of tick k-1: the stamps of the messages this tick is computed from.
+int64 rear_contact_tick          # tick of the rear leg's latest Contact (-1: none yet, the initial one)
+int64 partner_in_mode_4_tick     # tick of the coupled leg's latest InMode4 (-1: none yet, the initial one)
