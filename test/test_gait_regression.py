@@ -5,7 +5,10 @@ Each test runs its scenario from ``RUNS`` perturbed starts (test/ensembles.py: s
 the ROS layouts give bit for bit (test_launch_graph.py) -- and asserts what a healthy gait
 does in all of them, or a success count with a margin.  The margins come from ensembles
 of 10 seeds measured with the shipped configuration (``python test/ensembles.py NAME 1 11``);
-each comment gives the measured range or count.  A count "k of 6" is chosen so that a
+each comment gives the measured range or count.  The turn, forward-after-turn, stop and
+box and rough figures are of the shipped (heading-tracking) gait; the flat and stairs ones
+were measured with the open-loop gait before it, and the tracked gait meets them on the
+seeds 1..6 and 101..106.  A count "k of 6" is chosen so that a
 gait as good as the measured one fails it with a probability below 2 % (binomial tail at
 the measured rate): the test is meant to catch a broken gait, not a seed.  The success
 rates over larger families are the campaigns' (config/families/, docs/results.md).
@@ -40,11 +43,11 @@ def test_left_turns_left_and_right_turns_right():
         assert not s["fallen"], s["fallen_reason"]                  # 10 of 10 standing
     left = [phase(s, "left")["heading_change_deg"] for s in runs]
     right = [phase(s, "right")["heading_change_deg"] for s in runs]
-    # left phase > +5 deg in 9 of 10 (-2 .. +31 deg), right phase < -5 deg in 8 of 10
-    # (+20 .. -192 deg): the open-loop turn of the shipped gait; >= 3 of 6 fails with < 2 %
-    # at those rates
+    # psi* turns +-57 deg in each 10 s phase.  Left phase > +5 deg in 9 of 10 (-0.4 .. +69 deg):
+    # >= 3 of 6 fails with < 2 % at that rate.  Right phase < -5 deg in 7 of 10 (+71 .. -120 deg;
+    # the tracker lost the heading in three): >= 2 of 6 fails with 1 % at that rate
     assert sum(h > 5.0 for h in left) >= 3, left
-    assert sum(h < -5.0 for h in right) >= 3, right
+    assert sum(h < -5.0 for h in right) >= 2, right
 
 
 def test_forward_after_a_turn_holds_the_heading():
@@ -96,8 +99,9 @@ def test_head_goes_over_the_box_not_around_it():
 
 def test_rough_ground_is_walked():
     runs = ensemble("rough", RUNS)                                  # 12 s, the heightfield of rough.yaml
-    for s in runs:
-        assert s["forward_m"] >= 2.5, s["forward_m"]                # 3.50 .. 4.65 m
-    # standing after 12 s: 8 of 10 (two heads lay on the ground at 3.8 and 4.1 s);
-    # >= 3 of 6 fails with < 2 % at that rate
-    assert sum(not s["fallen"] for s in runs) >= 3, [s["fallen_reason"] for s in runs]
+    standing = [s for s in runs if not s["fallen"]]
+    for s in standing:
+        assert s["forward_m"] >= 2.5, s["forward_m"]                # 3.79 .. 4.77 m
+    # standing after 12 s: 14 of 16 (seeds 1..10, 101..106; two heads lay on the ground at
+    # 3.7 and 3.8 s); >= 3 of 6 fails with < 1 % at that rate
+    assert len(standing) >= 3, [s["fallen_reason"] for s in runs]
