@@ -39,11 +39,25 @@ parameters or scenario; 130 stopped with Ctrl-C.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import sys
 import time
 from pathlib import Path
+
+import yaml
+
+from fcp_gait_ros.core.config import ConfigError, default_config_path, load_config
+from fcp_gait_ros.core.faults import FaultPlan
+from fcp_gait_ros.core.lockstep import leg_ids, schedule_ticks
+from fcp_gait_ros.core.options import OptionError, parse_param_overrides, parse_times, resolve_scenario, ticks_for
+from fcp_gait_ros.core.scenario import FaultEntry, ScenarioError
+from fcp_gait_ros.launch.faults import FaultInjector, Respawner, transport_env
+from fcp_gait_ros.launch.supervisor import Children, Supervisor, describe_exit, tail
+from fcp_gait_ros.ros.common import StopFlag, init_context, make_executor
+from fcp_gait_ros.ros.topics import graph_spec, leg_fqn, parse_leg_name
+from fcp_gait_ros.sim.model import check_segments
 
 __all__ = ["main", "build_parser"]
 
@@ -108,7 +122,6 @@ def default_run_dir(scenario_name: str, root: str | Path = "runs") -> Path:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from fcp_gait_ros.core.options import parse_times
     p = argparse.ArgumentParser(
         prog=PROG, description="Run the FCP centipede: simulator, operator and one node per leg.",
         epilog="Arguments after --ros-args: '-p key:=value' (same as --param) and "
@@ -196,8 +209,6 @@ def _split_ros_args(argv: list[str]) -> tuple[list[str], list[str], list[str]]:
 
 def _parse_only(text: str | None, segments: int):
     """--only -> (sim?, operator?, set of (segment, side)) or None for everything."""
-    from fcp_gait_ros.core.lockstep import leg_ids
-    from fcp_gait_ros.ros.topics import parse_leg_name
     if text is None:
         return None
     sim = op = False
@@ -243,16 +254,12 @@ def main(argv: list[str] | None = None) -> int:
         overrides_text.append(f"sim.perturbation.seed:={args.perturb_seed}")
 
     # ---------------------------------------------------------------- validate everything first
-    from fcp_gait_ros.core.config import ConfigError, default_config_path, load_config
-    from fcp_gait_ros.core.options import OptionError, parse_param_overrides, resolve_scenario, ticks_for
-    from fcp_gait_ros.core.scenario import ScenarioError
     try:
         overrides = parse_param_overrides(overrides_text)
         for f in overlays:
             if not Path(f).is_file():
                 raise OptionError(f"--params {f}: no such parameter file")
         cfg = load_config(None, overrides=overrides, overlays=overlays)
-        from fcp_gait_ros.sim.model import check_segments
         check_segments(cfg)                       # PyBullet's link limit, before anything starts
         scenario = resolve_scenario(args.scenario, args.seed)
         duration = args.duration if args.duration is not None else scenario.duration_s
@@ -281,7 +288,6 @@ def main(argv: list[str] | None = None) -> int:
         if args.max_restarts < 0:
             raise OptionError("--max-restarts must be >= 0")
         disabled = [d.strip() for item in args.disable_leg for d in item.split(",") if d.strip()]
-        from fcp_gait_ros.core.faults import FaultPlan
         plan = FaultPlan.from_scenario(cfg, scenario, disabled)
         if (args.layout == "single-process" or k is not None) and any(
                 o.kind in ("kill", "stop") or (o.for_good and o.start > 0) for o in plan.outages):
@@ -301,7 +307,6 @@ def main(argv: list[str] | None = None) -> int:
     if disabled:
         scenario = _with_disabled_legs(scenario, disabled, run_dir)
 
-    from fcp_gait_ros.ros.common import StopFlag
     stop = StopFlag().install()
     out = err if err.isatty() else _LineStream(err)
     if not args.quiet:
@@ -309,6 +314,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{args.layout}, {cfg.robot.segments} segments; run folder {run_dir}", file=err, flush=True)
 
     if args.layout == "direct":
+        # PyBullet (sim.run) only for the direct layout: the parser and the ROS launcher run without it
         from fcp_gait_ros.launch.direct import run_direct
         summary = run_direct(cfg, scenario, ticks, run_dir=run_dir, summary_path=args.summary,
                              progress=not args.quiet, realtime=args.realtime, gui=args.gui, stop=stop,
@@ -327,10 +333,8 @@ def main(argv: list[str] | None = None) -> int:
         os.environ.pop("ROS_STATIC_PEERS", None)
     os.environ.pop("ROS_LOCALHOST_ONLY", None)
     os.environ.setdefault("ROS_LOG_DIR", str(run_dir / "logs" / "ros"))
-    from fcp_gait_ros.launch.faults import transport_env
     os.environ.update(transport_env(run_dir, args.network))     # before any participant exists
     param_args = _ros_param_args(default_config_path(), overlays, overrides_text)
-    from fcp_gait_ros.core.lockstep import schedule_ticks
     ticks_of = schedule_ticks([(c.t, c.value) for c in scenario.commands], cfg.sim.control_dt_s)
     schedule = [(tick, c.label) for (tick, _), c in zip(ticks_of, scenario.commands)]
     run = _Run(args, cfg, scenario, ticks, run_dir, param_args, schedule, only, stop, out, plan)
@@ -344,12 +348,8 @@ def _with_disabled_legs(scenario, legs: list[str], run_dir: Path):
     """The scenario with a ``{t: 0, fault: kill, node: LEG, respawn: false}`` entry per
     disabled leg, written as the run's scenario file (``RUN_DIR/scenario.yaml``), which
     every node reads: one source for the plan everywhere (the bag's metadata included)."""
-    import dataclasses
-
-    import yaml
-
+    # rosbags and mcap (bag.runmeta) only when legs are disabled: a plain run does not load them
     from fcp_gait_ros.bag.runmeta import scenario_to_dict
-    from fcp_gait_ros.core.scenario import FaultEntry
     faults = tuple(FaultEntry(t=0.0, fault="kill", node=leg, respawn=False) for leg in legs) + tuple(scenario.faults)
     derived = dataclasses.replace(scenario, faults=faults, source=str(run_dir / "scenario.yaml"))
     text = (f"# {scenario.source} with --disable-leg {','.join(legs)} (written by fcp-launch)\n"
@@ -373,7 +373,6 @@ class _Run:
     """One ROS run (processes or single-process layout)."""
 
     def __init__(self, args, cfg, scenario, ticks, run_dir: Path, param_args, schedule, only, stop, out, plan):
-        from fcp_gait_ros.launch.faults import Respawner
         self.args, self.cfg, self.scenario, self.ticks = args, cfg, scenario, ticks
         self.plan = plan
         self.respawner = Respawner(not args.no_respawn, args.max_restarts)
@@ -399,7 +398,6 @@ class _Run:
 
     # ---------------------------------------------------------------- what runs where
     def _local_roles(self):
-        from fcp_gait_ros.core.lockstep import leg_ids
         legs = [leg for leg in leg_ids(self.cfg.robot.segments) if not self._lost_from_start(*leg)]
         if self.only is None:
             return True, True, legs
@@ -434,18 +432,15 @@ class _Run:
     def _record_meta(self, layout: str, cli: bool):
         """The bag's run metadata (full parameters, resolved scenario, ticks) and, at its
         close, the run summary, so that ``fcp-bag resim`` can re-run it (bag/runmeta.py)."""
+        # rosbags and mcap (bag.runmeta) only with --record
         from fcp_gait_ros.bag import runmeta
         make = runmeta.recorder_cli_args if cli else runmeta.recorder_kwargs
         return make(self.cfg, self.scenario, self.ticks, seed=self.args.seed, layout=layout,
                     summary_file=self.run_dir / "summary.json")
 
     def execute(self) -> int:
-        from fcp_gait_ros.launch.supervisor import Children, Supervisor
-        from fcp_gait_ros.ros.common import init_context, make_executor
-        from fcp_gait_ros.ros.topics import graph_spec
         a = self.args
         sim_local, op_local, legs_local = self._local_roles()
-        from fcp_gait_ros.ros.topics import leg_fqn
         lost = {leg_fqn(seg, side) for seg, side in
                 [(o.leg[0], o.leg[1]) for o in self.plan.outages if o.leg and o.start == 0 and o.for_good]}
         expected = [name for name in graph_spec(self.cfg.robot.segments) if name not in lost]
@@ -478,7 +473,6 @@ class _Run:
                           "--ros-args", *self.param_args], role="leg")
             self.say(f"started {len(ch.children)} processes (logs in {self.run_dir / 'logs'})")
             if self.plan:
-                from fcp_gait_ros.launch.faults import FaultInjector
                 self.injector = FaultInjector(self.plan, ch, self.say, self.cfg.sim.control_dt_s)
                 for line in self.plan.describe(self.cfg.sim.control_dt_s):
                     self.say(f"planned fault: {line}")
@@ -493,6 +487,7 @@ class _Run:
         self.executor = ex = make_executor(self.context)
         ex.add_node(sup.node)
         if a.foxglove is not None:
+            # the foxglove bridge library only with --foxglove
             from fcp_gait_ros.launch.foxglove import bridge_or_error
             self.foxglove, problem = bridge_or_error(self.context, a.foxglove, a.network)
             if problem:
@@ -545,7 +540,7 @@ class _Run:
                 return self._finished(t0)
 
     def _build_single_process(self, recorder: Path | None) -> None:
-        from fcp_gait_ros.core.lockstep import leg_ids
+        # the nodes (rclpy, PyBullet) only for the single-process layout: the processes launcher starts them as children
         from fcp_gait_ros.ros.leg_node import LegNode
         from fcp_gait_ros.ros.operator_node import OperatorNode
         from fcp_gait_ros.ros.sim_node import SimNode
@@ -574,6 +569,7 @@ class _Run:
                                            scenario=self.scenario if self.plan else None))
         self.nodes = [o.node for o in self._owned]
         if recorder is not None:
+            # the recorder (rosbags, mcap) only with --record
             from fcp_gait_ros.bag.recorder import Recorder
             self._recorder = Recorder("fcp_bag_recorder", str(recorder), None, "sim", context=self.context,
                                       **self._record_meta("single-process", cli=False))
@@ -583,7 +579,6 @@ class _Run:
         """Children that exited during the run: the simulator ends it; a leg, the operator
         or the recorder is restarted (launch/faults.py Respawner) or ends it; a leg lost
         by plan is let go.  None: the run goes on."""
-        from fcp_gait_ros.launch.supervisor import describe_exit
         for c in dead:
             if c.role == "sim":
                 return self._sim_died(c)
@@ -634,7 +629,6 @@ class _Run:
         return argv, cut
 
     def _sim_died(self, c) -> int:
-        from fcp_gait_ros.launch.supervisor import describe_exit
         self.sup.finish_progress()
         t = self.sup.tick
         when = f" at sim t={t * self.cfg.sim.control_dt_s:.2f} s" if t is not None else " during start-up"
@@ -646,7 +640,6 @@ class _Run:
         return EXIT_FAIL
 
     def _child_died(self, dead) -> int:
-        from fcp_gait_ros.launch.supervisor import describe_exit, tail
         self.sup.finish_progress()
         t = self.sup.tick
         when = f" at sim t={t * self.cfg.sim.control_dt_s:.2f} s" if t is not None else " during start-up"
@@ -726,6 +719,7 @@ class _Run:
             summary["recovered_bags"] = self._recover_cut_bags()
 
     def _recover_cut_bags(self) -> list[dict]:
+        # rosbags and mcap (bag.reader) only when a restarted recorder left a cut bag
         from fcp_gait_ros.bag.reader import recover
         out = []
         for cut in self.cut_bags:
