@@ -39,6 +39,25 @@ from collections import deque
 from collections.abc import Sequence
 from pathlib import Path
 
+from fcp_gait_ros.core.operator_logic import Operator, parse_input
+from fcp_gait_ros.ros import cdr
+from fcp_gait_ros.ros.topics import (
+    CLOCK,
+    FAULTS,
+    NAMESPACE,
+    OPERATOR_COMMAND,
+    OPERATOR_STATUS,
+    READY,
+    REJECTIONS,
+    SIM_START,
+    SIM_STATUS,
+    TELEOP,
+    TRUNK_POSES,
+    graph_spec,
+    latched_qos,
+    qos,
+    ready_qos,
+)
 from fcp_gait_ros.sim.progress import Progress
 
 __all__ = ["Child", "Children", "Supervisor", "tail", "SCHEDULE_LEAD_TICKS"]
@@ -210,29 +229,12 @@ class Supervisor:
                  total_ticks: int, drive: bool = True, quiet: bool = False,
                  recorder_node: str | None = None, startup_timeout_s: float = 120.0,
                  out=None, clock_hooks: Sequence = ()):
+        # rclpy and the ROS messages only for the node: launch.cli imports this module (Children,
+        # describe_exit) in every layout, the direct one without ROS
         from geometry_msgs.msg import PoseArray
         from rclpy.node import Node
         from rosgraph_msgs.msg import Clock
         from std_msgs.msg import Empty, String
-
-        from fcp_gait_ros.core.operator_logic import Operator, parse_input
-        from fcp_gait_ros.ros import cdr
-        from fcp_gait_ros.ros.topics import (
-            CLOCK,
-            FAULTS,
-            NAMESPACE,
-            OPERATOR_COMMAND,
-            OPERATOR_STATUS,
-            READY,
-            REJECTIONS,
-            SIM_START,
-            SIM_STATUS,
-            TELEOP,
-            TRUNK_POSES,
-            latched_qos,
-            qos,
-            ready_qos,
-        )
         self.node = node = Node("launcher", namespace=NAMESPACE, context=context,
                                 start_parameter_services=False)
         self.log = node.get_logger()
@@ -418,7 +420,6 @@ class Supervisor:
         return out
 
     def _unrecorded_topics(self) -> list[str]:
-        from fcp_gait_ros.ros.topics import graph_spec
         topics = set()
         for spec in graph_spec(self.cfg.robot.segments).values():
             topics.update(t for t, n in spec.publications.items())
