@@ -20,6 +20,8 @@ import threading
 import time
 from collections.abc import Callable, Iterable
 
+from fcp_gait_ros.ros.topics import READY, ready_qos
+
 __all__ = ["StopFlag", "init_context", "make_executor", "spin_until", "die_with_parent",
            "ReadyReporter", "split_ros_args", "fail", "EXIT_USAGE", "shutdown"]
 
@@ -71,6 +73,7 @@ def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
 
 def init_context(args: list[str] | None = None):
     """A fresh initialised rclpy context (rclpy's own signal handlers off: StopFlag does it)."""
+    # rclpy only when a node starts: the direct launcher imports this module (StopFlag) without ROS
     import rclpy
     from rclpy.signals import SignalHandlerOptions
     context = rclpy.Context()
@@ -79,7 +82,7 @@ def init_context(args: list[str] | None = None):
 
 
 def make_executor(context=None):
-    from rclpy.experimental import EventsExecutor
+    from rclpy.experimental import EventsExecutor  # rclpy only for ROS: see init_context
     return EventsExecutor(context=context)
 
 
@@ -163,9 +166,7 @@ class ReadyReporter:
     def __init__(self, node, publishers: Iterable[tuple[object, int]],
                  subscriptions: Iterable[tuple[object, int]], period_s: float = 0.05,
                  on_ready: Callable[[], None] | None = None, also: Callable[[], bool] | None = None):
-        from std_msgs.msg import String
-
-        from fcp_gait_ros.ros.topics import READY, ready_qos
+        from std_msgs.msg import String  # ROS messages only for a node: see init_context
         self.node = node
         self.publishers = [(p, n) for p, n in publishers if n > 0]
         self.subscriptions = [(s, n) for s, n in subscriptions if n > 0]

@@ -133,6 +133,7 @@ def graph_spec(segments: int) -> dict[str, NodeSpec]:
 
 def qos():
     """The QoS of every topic of the graph: reliable, keep last QOS_DEPTH, volatile."""
+    # rclpy only here: bag/, report/ and the direct launcher import this module without ROS
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=QOS_DEPTH,
                       reliability=ReliabilityPolicy.RELIABLE,
@@ -144,6 +145,7 @@ def on_change_qos():
     on change"): as :func:`qos`, but transient local, so a restarted leg receives its
     neighbours' latest Contact and In-Mode-4 at once, which may have been sent long before.
     (A volatile subscriber, e.g. a recorder, matches it too.)"""
+    # rclpy only here: bag/, report/ and the direct launcher import this module without ROS
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=QOS_DEPTH,
                       reliability=ReliabilityPolicy.RELIABLE,
@@ -156,6 +158,7 @@ def ready_qos(depth: int = 1):
     Publishers keep their one message; a subscriber needs a depth of at least the number
     of nodes (one history for the whole topic: with depth 1 a burst of announcements
     would keep only the last one)."""
+    # rclpy only here: bag/, report/ and the direct launcher import this module without ROS
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
                       reliability=ReliabilityPolicy.RELIABLE,
@@ -166,6 +169,7 @@ def latched_qos():
     """/tf_static and /robot_description: reliable, keep last 1, transient local (a
     viewer or recorder that joins later still receives the one message), as
     robot_state_publisher offers them."""
+    # rclpy only here: bag/, report/ and the direct launcher import this module without ROS
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                       reliability=ReliabilityPolicy.RELIABLE,
