@@ -40,17 +40,23 @@ parameters ``segment`` (3) and ``side`` (L); without it, give them as ROS argume
 """
 from __future__ import annotations
 
+import argparse
 import json
 import struct
 import sys
 import time
 
+from rclpy.node import Node
+from std_msgs.msg import String
+
+from fcp_gait_msgs.msg import Contact, ForeLegPosition, InMode4, LegCommand, LegState, SteeringCommand
 from fcp_gait_ros.core import validate
 from fcp_gait_ros.core.config import ConfigError
 from fcp_gait_ros.core.controller import LegController
-from fcp_gait_ros.core.faults import FaultPlan
+from fcp_gait_ros.core.faults import FaultPlan, fore_relay, rear_relay
 from fcp_gait_ros.core.frames import Side, leg_name
-from fcp_gait_ros.core.lockstep import on_change
+from fcp_gait_ros.core.lockstep import leg_ids, on_change
+from fcp_gait_ros.core.options import resolve_scenario
 from fcp_gait_ros.core.scenario import ScenarioError
 from fcp_gait_ros.core.tickjoin import Outbox, ReadyTick, Source, TickJoin
 from fcp_gait_ros.ros import cdr
@@ -71,6 +77,7 @@ from fcp_gait_ros.ros.topics import (
     NAMESPACE,
     REJECTIONS,
     STEERING,
+    latched_qos,
     leg_topic,
     on_change_qos,
     parse_leg_name,
@@ -96,9 +103,6 @@ class LegNode:
 
     def __init__(self, leg: str | None = None, context=None, cli_args: list[str] | None = None,
                  scenario=None):
-        from rclpy.node import Node
-
-        from fcp_gait_msgs.msg import Contact, ForeLegPosition, InMode4, LegCommand, LegState, SteeringCommand
         segment0, side0 = parse_leg_name(leg) if leg else (1, Side.LEFT)
         name = leg_name(segment0, side0) if leg else "leg"
         self.node = node = Node(name, namespace=NAMESPACE, context=context, cli_args=cli_args,
@@ -201,8 +205,6 @@ class LegNode:
     def _readers_at_start(self, what: str) -> int:
         """1 if some leg reads this leg's ``what`` at tick 0 (its neighbour, or a leg that
         relays around a neighbour lost from the start), else 0 (ReadyReporter)."""
-        from fcp_gait_ros.core.faults import fore_relay, rear_relay
-        from fcp_gait_ros.core.lockstep import leg_ids
         plan, me, n = self.plan, (self.segment, self.side), self.segments
 
         def lost(leg) -> bool:
@@ -374,7 +376,6 @@ class RejectionReporter:
     no such endpoint); transient local, so the launcher gets the counts once it matches."""
 
     def __init__(self, node, rejections: validate.Rejections):
-        from std_msgs.msg import String
         self.node, self.rejections = node, rejections
         self._pub = None
         self._String = String
@@ -394,7 +395,6 @@ class RejectionReporter:
             return
         self._sent = total
         if self._pub is None:
-            from fcp_gait_ros.ros.topics import latched_qos
             self._pub = self.node.create_publisher(self._String, REJECTIONS, latched_qos())
         self._msg.data = json.dumps({"node": self.node.get_fully_qualified_name(),
                                      "rejected": self.rejections.counts})
@@ -405,7 +405,6 @@ class RejectionReporter:
 
 
 def main(argv: list[str] | None = None) -> int:
-    import argparse
     argv = list(sys.argv[1:] if argv is None else argv)
     own, ros_args = split_ros_args(argv)
     parser = argparse.ArgumentParser(prog=PROG, description="One leg-controller node of the FCP graph.")
@@ -416,7 +415,6 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(own)
     scenario = None
     if args.scenario is not None:
-        from fcp_gait_ros.core.options import resolve_scenario
         try:
             scenario = resolve_scenario(args.scenario)
         except ScenarioError as exc:
