@@ -44,17 +44,27 @@ and exits 0.  Stopped early (SIGINT), it writes the partial summary with
 """
 from __future__ import annotations
 
+import argparse
 import json
+import struct
 import sys
 import time
 from pathlib import Path
 
+from geometry_msgs.msg import Point, Pose, PoseArray
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Empty, String
+from visualization_msgs.msg import Marker, MarkerArray
+
+from fcp_gait_msgs.msg import LegCommand, LegState
 from fcp_gait_ros.core import validate
 from fcp_gait_ros.core.config import ConfigError
 from fcp_gait_ros.core.faults import FaultLog, FaultPlan, held_command
 from fcp_gait_ros.core.frames import leg_name
 from fcp_gait_ros.core.lockstep import leg_ids, leg_index, lockstep_messages
-from fcp_gait_ros.core.options import parse_times
+from fcp_gait_ros.core.options import OptionError, parse_times, resolve_scenario, ticks_for
+from fcp_gait_ros.core.scenario import ScenarioError
 from fcp_gait_ros.core.tickjoin import Published, announce_for
 from fcp_gait_ros.ros import cdr
 from fcp_gait_ros.ros.common import (
@@ -85,7 +95,9 @@ from fcp_gait_ros.ros.topics import (
     qos,
     ready_qos,
 )
-from fcp_gait_ros.sim.run import write_run_outputs
+from fcp_gait_ros.sim.progress import Progress
+from fcp_gait_ros.sim.run import SimulationRun, write_run_outputs
+from fcp_gait_ros.sim.ticktimes import TickTimes
 
 __all__ = ["SimNode", "main", "add_sim_arguments", "REJOIN_LEAD_TICKS", "REJOIN_TIMEOUT_S"]
 
@@ -95,7 +107,7 @@ PROG = "fcp-sim"
 REJOIN_LEAD_TICKS = 5
 #: The longest the lockstep waits for a restarted node before it goes on without it [s].
 REJOIN_TIMEOUT_S = 30.0
-_DECODE_ERRORS = (ValueError, IndexError, UnicodeDecodeError, __import__("struct").error)
+_DECODE_ERRORS = (ValueError, IndexError, UnicodeDecodeError, struct.error)
 
 
 class SimNode:
@@ -105,17 +117,6 @@ class SimNode:
                  gui: bool = False, context=None, cli_args: list[str] | None = None,
                  tick_times: Path | None = None, snapshot_times: list | None = None,
                  animation_fps: float | None = None):
-        from geometry_msgs.msg import PoseArray
-        from rclpy.node import Node
-        from rosgraph_msgs.msg import Clock
-        from std_msgs.msg import Empty, String
-        from visualization_msgs.msg import MarkerArray
-
-        from fcp_gait_msgs.msg import LegCommand, LegState
-        from fcp_gait_ros.core.options import ticks_for
-        from fcp_gait_ros.sim.progress import Progress
-        from fcp_gait_ros.sim.run import SimulationRun
-
         self.node = node = Node(SIM_NODE, namespace=NAMESPACE, context=context, cli_args=cli_args,
                                 start_parameter_services=False)
         try:
@@ -172,7 +173,6 @@ class SimNode:
         # benchmark instrumentation (fcp-bench): state published / command received per leg
         self.tick_times = None
         if tick_times is not None:
-            from fcp_gait_ros.sim.ticktimes import TickTimes
             self.tick_times = TickTimes(self.total_ticks, self.n_legs, tick_times, layout)
 
         # /clock, the states and the commands travel as serialized bytes (ros/cdr.py)
@@ -589,7 +589,6 @@ class SimNode:
 
     # ------------------------------------------------------------------ visualisation
     def _publish_poses(self, k: int) -> None:
-        from geometry_msgs.msg import Pose, PoseArray
         msg = self._poses_msg
         if msg is None:
             msg = self._poses_msg = PoseArray()
@@ -603,8 +602,6 @@ class SimNode:
         self.pub_poses.publish(msg)
 
     def _publish_markers(self, k: int) -> None:
-        from geometry_msgs.msg import Point
-        from visualization_msgs.msg import Marker, MarkerArray
         sim, robot = self.run.sim, self.cfg.robot
         n = robot.segments
         if self._markers_msg is None:
@@ -681,10 +678,6 @@ def add_sim_arguments(parser) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    import argparse
-
-    from fcp_gait_ros.core.options import OptionError, resolve_scenario
-    from fcp_gait_ros.core.scenario import ScenarioError
     argv = list(sys.argv[1:] if argv is None else argv)
     own, ros_args = split_ros_args(argv)
     parser = argparse.ArgumentParser(prog=PROG, description="The lockstep simulator node of the FCP graph.")
