@@ -73,11 +73,17 @@ import sys
 import tempfile
 import time
 from collections.abc import Sequence
+from importlib import metadata
 from pathlib import Path
 
-# the largest N one PyBullet body can hold (the chain structure; segments takes any N)
+from fcp_gait_ros.bench.monitor import TreeMonitor
+from fcp_gait_ros.core.config import load_config
+from fcp_gait_ros.core.options import parse_param_overrides
 from fcp_gait_ros.launch.cli import group_size
+
+# the largest N one PyBullet body can hold (the chain structure; segments takes any N)
 from fcp_gait_ros.sim.model import MAX_SEGMENTS
+from fcp_gait_ros.sim.ticktimes import load_latency
 
 __all__ = ["main", "build_parser", "run_layout", "machine_info", "LAYOUTS", "FLOORS", "floors", "markdown"]
 
@@ -148,7 +154,6 @@ def machine_info() -> dict:
         pass
     info = {"cpu_model": model, "cores": os.cpu_count(), "python": platform.python_version(),
             "platform": platform.platform()}
-    from importlib import metadata
     for dist in ("pybullet", "ros-jazzy-rclpy", "numpy"):
         try:
             info[dist] = metadata.version(dist)
@@ -201,8 +206,6 @@ def run_layout(layout: str, segments: int, seconds: float, scenario: str, run_di
                startup_timeout_s: float = 180.0, record: Path | None = None,
                params: Sequence[str] = (), param: Sequence[str] = ()) -> dict:
     """One fcp-launch run with every measurement of the benchmark (see the module doc)."""
-    from fcp_gait_ros.bench.monitor import TreeMonitor
-    from fcp_gait_ros.sim.ticktimes import load_latency
     run_dir.mkdir(parents=True, exist_ok=True)
     summary_path, ticks_path = run_dir / "bench-summary.json", run_dir / "tick_times.npz"
     argv = [sys.executable, "-m", "fcp_gait_ros.launch.cli", "--layout", layout, "--scenario", scenario,
@@ -550,8 +553,6 @@ def _run_block(n: int, layouts: Sequence[str], seconds: float, args, root: Path,
 
 
 def _structure_of(params, param) -> str:
-    from fcp_gait_ros.core.config import load_config
-    from fcp_gait_ros.core.options import parse_param_overrides
     return load_config(overlays=params, overrides=parse_param_overrides(param)).sim.structure
 
 

@@ -15,13 +15,15 @@ import json
 import sys
 import time
 
+from fcp_gait_ros.core.config import load_config
+from fcp_gait_ros.core.options import parse_param_overrides
+from fcp_gait_ros.core.scenario import load_scenario
+from fcp_gait_ros.sim.physics import Simulation
+
 __all__ = ["measure", "main"]
 
 
 def measure(segments: int, seconds: float, scenario: str = "flat", overlays=(), overrides=None) -> dict:
-    from fcp_gait_ros.core.config import load_config
-    from fcp_gait_ros.core.scenario import load_scenario
-    from fcp_gait_ros.sim.physics import Simulation
     cfg = load_config(overlays=overlays, overrides={**(overrides or {}), "robot.segments": segments})
     dt = cfg.sim.control_dt_s
     ticks = max(1, int(round(seconds / dt)))
@@ -56,7 +58,6 @@ def main(argv=None) -> int:
     ap.add_argument("--params", action="append", default=[], metavar="FILE", help="parameter file overlay")
     ap.add_argument("--param", action="append", default=[], metavar="KEY:=VALUE", help="one override")
     args = ap.parse_args(argv)
-    from fcp_gait_ros.core.options import parse_param_overrides
     print(json.dumps(measure(args.segments, args.seconds, args.scenario, args.params,
                              parse_param_overrides(args.param))))
     return 0
