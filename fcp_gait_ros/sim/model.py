@@ -40,6 +40,7 @@ import os
 import tempfile
 from dataclasses import dataclass, field
 
+from fcp_gait_ros.core.errors import ConfigError
 from fcp_gait_ros.core.frames import Side, leg_name
 
 __all__ = ["INTERSEGMENT_LINK_MASS_KG", "INTERSEGMENT_LINK_INERTIA_KGM2", "LegJoints",
@@ -267,7 +268,6 @@ MAX_SEGMENTS = max(n for n in range(3, 100) if link_count(n) <= PYBULLET_MAX_LIN
 def check_segments(cfg) -> None:
     """ConfigError naming robot.segments if the simulator's structure cannot hold that many
     segments (the ``chain``: one PyBullet body of at most :data:`PYBULLET_MAX_LINKS` links)."""
-    from fcp_gait_ros.core.config import ConfigError
     n = cfg.robot.segments
     if cfg.sim.structure == "chain" and n > MAX_SEGMENTS:
         raise ConfigError("simulator", "robot.segments",
@@ -294,6 +294,7 @@ def load_robot(client, cfg, position, orientation=(0.0, 0.0, 0.0, 1.0)) -> Robot
     ``position`` / ``orientation``: the pose of trunk_1's centre.  ConfigError (key
     ``robot.segments``) when the structure cannot hold that many segments.
     """
+    # PyBullet only to load: launch/, bench/ and campaign/ import this module (check_segments) without it
     import pybullet as p
     check_segments(cfg)
     n = cfg.robot.segments
@@ -347,7 +348,7 @@ def align_segments(client, robot: RobotIndex) -> None:
     (the fixed constraint exactly satisfied), keeping its velocity; for a caller that set
     joint angles or a base pose with resetJointState / resetBasePositionAndOrientation.
     Nothing to do for the ``chain``."""
-    import pybullet as p
+    import pybullet as p  # only here: see load_robot
     if robot.structure != "segments":
         return
     for i in range(2, robot.segments + 1):
