@@ -192,7 +192,6 @@ class LegNode:
         self.ready = ReadyReporter(node, pubs, list(zip(subs, needed)))
         self.reporter = RejectionReporter(node, self.rejections)
         # the launcher's notice of a neighbour that exited: stop waiting for it at once
-        from std_msgs.msg import String
         self.sub_faults = node.create_subscription(String, FAULTS, self._on_fault_notice, q)
 
         # one-shot deadline timer, armed only while the join waits for a neighbour
