@@ -45,6 +45,12 @@ import math
 import sys
 import time
 
+from geometry_msgs.msg import Twist
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import String
+
+from fcp_gait_msgs.msg import SteeringCommand
 from fcp_gait_ros.core.config import ConfigError
 from fcp_gait_ros.core.faults import FaultPlan
 from fcp_gait_ros.core.frames import Side
@@ -103,14 +109,6 @@ def _input_text(item) -> str:
 class OperatorNode:
     def __init__(self, context=None, cli_args: list[str] | None = None, status_period_s: float = 1.0,
                  restore: bool = False, scenario=None):
-        # rclpy and the message classes load with the node, not with the module (its
-        # helpers, command_word etc., are used without ROS)
-        from geometry_msgs.msg import Twist
-        from rclpy.node import Node
-        from rosgraph_msgs.msg import Clock
-        from std_msgs.msg import String
-
-        from fcp_gait_msgs.msg import SteeringCommand
         self.node = node = Node(OPERATOR_NODE, namespace=NAMESPACE, context=context, cli_args=cli_args,
                                 start_parameter_services=False)
         try:
