@@ -8,6 +8,8 @@
 * Every module's project imports, at any depth (also inside functions, which importing
   does not execute), must be in ``LAYERS`` for its sub-package: imports point down.
 * No import cycle between project modules, counting function-level imports.
+* Imports are at module level; one inside a function (to keep a heavy optional library
+  such as rclpy or PyBullet out of a module imported without it) says why in a comment.
 * The core never reads a clock: time enters as an argument (ticks).
 """
 from __future__ import annotations
@@ -323,3 +325,80 @@ def test_the_control_path_does_not_import_the_clock_allowed_modules(probes):
                    "harness.kinematic_plant", "core.metrics"):
         loaded = {m.removeprefix("fcp_gait_ros.") for m in probes[module]["package"]}
         assert not loaded & set(CLOCK_ALLOWED), (module, loaded & set(CLOCK_ALLOWED))
+
+
+def _comment_lines(source: str) -> tuple[set[int], set[int]]:
+    """(lines with a comment, lines that are only a comment) of ``source``."""
+    with_comment, only_comment = set(), set()
+    for tok in tokenize.generate_tokens(io.StringIO(source).readline):
+        if tok.type == tokenize.COMMENT:
+            with_comment.add(tok.start[0])
+            if tok.line[:tok.start[1]].strip() == "":
+                only_comment.add(tok.start[0])
+    return with_comment, only_comment
+
+
+def local_imports_without_reason(path: Path, root: Path = ROOT) -> list[str]:
+    """``file:line: import`` of every import inside a function with no comment saying why.
+
+    Imports that follow each other in a function are one block: a comment on the line(s)
+    directly above the block (blank lines between allowed), or at the end of one of its
+    import lines, covers that import and the ones after it in the block."""
+    source = path.read_text()
+    lines = source.splitlines()
+    with_comment, only_comment = _comment_lines(source)
+    out = set()
+    for func in ast.walk(ast.parse(source)):
+        if not isinstance(func, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            continue
+        for node in ast.walk(func):
+            for field in ("body", "orelse", "finalbody"):
+                body = getattr(node, field, None)
+                if not isinstance(body, list):
+                    continue
+                covered = False
+                for k, stmt in enumerate(body):
+                    if not isinstance(stmt, (ast.Import, ast.ImportFrom)):
+                        covered = False
+                        continue
+                    if k == 0 or not isinstance(body[k - 1], (ast.Import, ast.ImportFrom)):
+                        above = stmt.lineno - 1          # the block starts: the nearest non-blank line above
+                        while above >= 1 and not lines[above - 1].strip():
+                            above -= 1
+                        covered = above in only_comment
+                    covered = covered or stmt.lineno in with_comment
+                    if not covered:
+                        out.add((stmt.lineno, f"{path.relative_to(root)}:{stmt.lineno}: "
+                                              f"{lines[stmt.lineno - 1].strip()}"))
+    return [text for _, text in sorted(out)]
+
+
+def test_the_local_import_scan_finds_an_import_without_reason(tmp_path):
+    sample = tmp_path / "sample.py"
+    sample.write_text(
+        "def f():\n"
+        "    # rclpy only for the node\n"
+        "    import rclpy\n"
+        "\n"
+        "    from rclpy.node import Node\n"
+        "    x = 1\n"
+        "    import json\n"                              # line 7: no reason
+        "    import pybullet as p  # only to load\n"
+        "    import os\n"
+        "    class C:\n"
+        "        def g(self):\n"
+        "            if x:\n"
+        "                import sys\n"                   # line 13: no reason, nested
+        "    return '# not a comment'; import re\n")     # line 14: '#' in a string only
+    assert local_imports_without_reason(sample, tmp_path) == [
+        "sample.py:7: import json", "sample.py:13: import sys", "sample.py:14: return '# not a comment'; import re"]
+
+
+def test_function_local_imports_say_why():
+    """Module-level imports by default; one inside a function only to keep a heavy optional
+    dependency (rclpy, PyBullet, matplotlib, rosbags, ...) out of a module that is imported
+    without it, with a comment saying so."""
+    offenders = [o for p in sorted(PACKAGE.rglob("*.py")) if "__pycache__" not in p.parts
+                 for o in local_imports_without_reason(p)]
+    assert offenders == [], ("function-local imports without a reason comment (hoist them, or say why "
+                             "on the line above):\n" + "\n".join(offenders))
