@@ -1,5 +1,7 @@
 """fcp-launch --record: the recorder runs as its own process from before the first tick,
-so the bag holds every tick of every lockstep topic, /clock and the teleop input."""
+so the bag holds every tick of every lockstep topic, /clock and the teleop input.  The run
+publishes every neighbour message every tick (sim.lockstep_messages: every_tick), so each
+topic's count is known: the default sends Contact and In-Mode-4 only when they change."""
 from __future__ import annotations
 
 import json
@@ -15,7 +17,8 @@ TICKS = 30
 def test_record_holds_every_tick(procs, tmp_path):
     bag = tmp_path / "run.mcap"
     launcher = procs.start_module("fcp_gait_ros.launch.cli", "--duration", TICKS * 0.01, "--run-dir",
-                                  tmp_path / "run", "--record", bag, "--quiet", name="launch", timeout=170)
+                                  tmp_path / "run", "--record", bag, "--quiet", "--param", "sim.lockstep_messages:=every_tick",
+                                  name="launch", timeout=170)
     assert launcher.wait(170) == 0, launcher.output()
     info = procs.start([sys.executable, "-m", "fcp_gait_ros.bag", "info", bag, "--json"], name="info", timeout=60)
     assert info.wait(60) == 0, info.output()
