@@ -95,10 +95,15 @@ def test_rosbags_decodes_every_message_of_every_topic(run):
         for conn, _, raw in reader.messages():
             decoded.setdefault(conn.topic, []).append(reader.deserialize(raw, conn.msgtype))
     assert {t: len(v) for t, v in decoded.items()} == {t: n for t, n in counts.items() if n}
-    per_tick = ["/clock", "/fcp/steering"] + _leg_topics()
-    assert len(per_tick) == 2 + 10 * SEGMENTS - 4
-    for topic in per_tick:
+    leg_topics = _leg_topics()
+    assert len(leg_topics) == 10 * SEGMENTS - 4
+    # every tick: /clock, the steering, each leg's state, command and position; Contact and
+    # In-Mode-4 only when they change (sim.lockstep_messages: on_change), at least once
+    on_change = [t for t in leg_topics if t.endswith(("/contact", "/in_mode_4"))]
+    for topic in ["/clock", "/fcp/steering"] + [t for t in leg_topics if t not in on_change]:
         assert counts.get(topic) == TICKS, (topic, counts.get(topic))
+    for topic in on_change:
+        assert 1 <= counts.get(topic, 0) <= TICKS, (topic, counts.get(topic))
     assert [c.clock.sec * 10**9 + c.clock.nanosec for c in decoded["/clock"]] == \
         [k * 10_000_000 for k in range(TICKS)]
     assert sorted(m.tick for m in decoded["/fcp/leg_R7/command"]) == list(range(TICKS))

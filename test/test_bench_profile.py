@@ -20,6 +20,9 @@ def test_profile_direct_parts():
     assert r["own_time"] and all(f["own_ms_per_tick"] >= 0 for f in r["own_time"])
 
 
-def test_segments_beyond_pybullet_limit_exit_2(capsys):
-    assert cli.main(["--segments", "5,13", "--no-physics"]) == 2
-    assert "at most 12" in capsys.readouterr().err
+def test_bad_segments_are_a_usage_error(capsys):
+    # N > 12 is no error any more (it runs with sim.structure: segments); bad lists are
+    assert cli.main(["--segments", "5,x", "--no-physics"]) == 2
+    assert "--segments takes comma-separated integers" in capsys.readouterr().err
+    assert cli.main(["--segments", "1", "--no-physics"]) == 2
+    assert "--segments must be integers >= 2" in capsys.readouterr().err

@@ -17,8 +17,8 @@ TICKS = 30
 def test_record_holds_every_tick(procs, tmp_path):
     bag = tmp_path / "run.mcap"
     launcher = procs.start_module("fcp_gait_ros.launch.cli", "--duration", TICKS * 0.01, "--run-dir",
-                                  tmp_path / "run", "--record", bag, "--quiet", "--param", "sim.lockstep_messages:=every_tick",
-                                  name="launch", timeout=170)
+                                  tmp_path / "run", "--record", bag, "--quiet",
+                                  "--param", "sim.lockstep_messages:=every_tick", name="launch", timeout=170)
     assert launcher.wait(170) == 0, launcher.output()
     info = procs.start([sys.executable, "-m", "fcp_gait_ros.bag", "info", bag, "--json"], name="info", timeout=60)
     assert info.wait(60) == 0, info.output()
