@@ -13,7 +13,7 @@ gait as good as the measured one fails it with a probability below 2 % (binomial
 the measured rate): the test is meant to catch a broken gait, not a seed.  The success
 rates over larger families are the campaigns' (config/families/, docs/results.md).
 
-Cost: about 70 s of sim time per ensemble, 4.5 min of wall time on 2 cores in all.
+Cost: 684 s of sim time in all (7 ensembles of 6 runs, two at a time).
 """
 from __future__ import annotations
 
