@@ -207,7 +207,13 @@ def test_a_default_run_binds_its_dds_sockets_to_the_loopback_only(procs, tmp_pat
     rows = [ln for ln in subprocess.run(["ss", "-lnup"], capture_output=True, text=True).stdout.splitlines()
             if f"pid={p.pid}," in ln]
     assert p.wait(100) == 0, p.output()
-    ports = [ln.split()[3] for ln in rows]
-    dds = [a for a in ports if base <= int(a.rsplit(":", 1)[1]) < base + 250]
+    bound = [(int(a.rsplit(":", 1)[1]), a) for a in (ln.split()[3] for ln in rows)]
+    # RTPS well-known ports of the domain: multicast base + 0 / + 1, and participant i's
+    # unicast base + 10 + 2i (metatraffic) / base + 11 + 2i (user).  A participant always
+    # opens its metatraffic port, so an ephemeral socket that happens to fall in the
+    # domain's 250 ports (seen once: 0.0.0.0:51195 with no 51194) is not taken for one.
+    participants = {(n - base - 10) // 2 for n, _ in bound if base + 10 <= n < base + 250 and (n - base) % 2 == 0}
+    rtps = {base, base + 1} | {base + 10 + 2 * i + k for i in participants for k in (0, 1)}
+    dds = [a for n, a in bound if n in rtps]
     assert dds and all(a.startswith("127.0.0.1:") for a in dds), rows
     assert Path(tmp_path / "run" / "logs" / "fastdds_loopback.xml").is_file()
