@@ -106,6 +106,11 @@ def schedule_ticks(commands: Iterable[tuple[float, Command]], control_dt: float)
     return [(int(round(t / control_dt)), c) for t, c in commands]
 
 
+def _lacking(k: int, state, join) -> None:
+    """A tick the direct loop cannot join is a bug: name the inputs that are missing."""
+    raise RuntimeError(f"tick {k}: leg {state.side.value}{state.segment} lacks {[s.label for s in join.missing()]}")
+
+
 @dataclass
 class DirectLoop:
     """All 2N controllers and the operator called directly, with the lockstep semantics.
@@ -192,21 +197,14 @@ class DirectLoop:
                 announce = announce_for(state.segment, state.side, n, of)
             ready = join.offer(Source.STATE, k, state, announce=announce)
             if ready is None:       # cannot happen: every message tick k reads was offered
-                raise RuntimeError(f"tick {k}: leg {state.side.value}{state.segment} lacks "
-                                   f"{[s.label for s in join.missing()]}")
+                _lacking(k, state, join)
             command, out = controller.step(ready.state, ready.inputs)
             for what, msg in outbox.after_tick(k, out):
                 for offer, source in routes[what]:
                     offer(source, k, msg)
             commands.append(command)
             outputs.append(out)
-        for observe in self.observers:
-            observe(k, states, commands)
-        self.plant.apply_commands(commands)
-        self.plant.step_tick()
-        self.previous = outputs
-        self.tick = k + 1
-        return commands
+        return self._finish_tick(k, states, commands, outputs)
 
     def _step_planned(self) -> list[LegCommand]:
         """Tick k with the plan's faults (module docstring)."""
@@ -234,8 +232,7 @@ class DirectLoop:
                 continue
             ready = join.offer(Source.STATE, k, state)
             if ready is None:
-                raise RuntimeError(f"tick {k}: leg {state.side.value}{state.segment} lacks "
-                                   f"{[s.label for s in join.missing()]}")
+                _lacking(k, state, join)
             if ready.rejoin == "rebuild":
                 controller.rebuild(ready.state, ready.inputs)
             elif ready.rejoin == "resume":
@@ -252,6 +249,10 @@ class DirectLoop:
             self._last[j] = command
             commands.append(command)
             outputs[j] = out
+        return self._finish_tick(k, states, commands, outputs)
+
+    def _finish_tick(self, k: int, states, commands: list[LegCommand], outputs) -> list[LegCommand]:
+        """The end of tick k in both paths: observers, the plant's step, the outputs kept."""
         for observe in self.observers:
             observe(k, states, commands)
         self.plant.apply_commands(commands)
