@@ -318,6 +318,11 @@ def _rate(successes: int, n: int, wilson) -> str:
     return f"{successes}/{n} = {successes / n:.0%}{ci}"
 
 
+def _bounds_text(bounds: dict, name_key: str) -> str:
+    """The bounds given of one phase criterion (those not None), e.g. "turn ratio min 0.75"."""
+    return ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in bounds.items() if k != name_key and v is not None)
+
+
 def _criteria_text(success: dict) -> str:
     words = {"not_fallen": "not fallen", "all_on_top": "every trunk on the top tread",
              "forward_m_min": "forward ≥ {} m", "abs_heading_change_deg_max": "|heading change| ≤ {}°",
@@ -325,14 +330,9 @@ def _criteria_text(success: dict) -> str:
     parts = []
     for key, value in success.items():
         if key == "phases":
-            for ph in value:
-                bounds = ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in ph.items() if k != "index")
-                parts.append(f"phase {ph['index']}: {bounds}")
+            parts += [f"phase {ph['index']}: {_bounds_text(ph, 'index')}" for ph in value]
         elif key == "commands":
-            for cm in value:
-                bounds = ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in cm.items()
-                                   if k != "command" and v is not None)
-                parts.append(f"every {cm['command']} phase: {bounds}")
+            parts += [f"every {cm['command']} phase: {_bounds_text(cm, 'command')}" for cm in value]
         elif value is True and key in words:
             parts.append(words[key])
         elif value not in (None, False) and key in words:
