@@ -113,7 +113,9 @@ def test_schema_errors_name_the_key_and_the_nearest_valid_one(tmp_path, change, 
     ({"grid": {"commands[9].t": [1.0]}}, "grid.commands[9].t", "not in the base scenario"),
     ({"params": {"robot.segments": 3, "sim.perturbation.seed": 4}}, "params.sim.perturbation.seed",
      "set by the campaign"),
-    ({"success": {"all_on_top": True}}, "success.all_on_top", "needs a stairs terrain"),
+    ({"success": {"all_on_top": True}}, "success.all_on_top", "needs an ascending stairs terrain"),
+    ({"success": {"all_past": True}}, "success.all_past", "needs a box or a descending stairs terrain"),
+    ({"success": {"end_when_met": True}}, "success.end_when_met", "asks for neither"),
     ({"success": {"phases": [{"index": 1, "heading_change_deg_min": 30}]}}, "success.phases[0].index",
      "1 command phase(s) within 0.4 s"),
 ])
@@ -142,8 +144,8 @@ def test_a_bad_family_file_is_one_line_naming_file_and_key_and_exit_2(tmp_path, 
 
 def test_every_shipped_family_plans(seed_key):
     names = list_families()
-    assert names == ["box", "flat", "lost_leg", "lost_two_legs", "rough", "stairs", "steering", "steering_rough",
-                     "steering_straight", "turn"]
+    assert names == ["box", "drop", "flat", "lost_leg", "lost_two_legs", "rough", "stairs", "stairs_down",
+                     "steering", "steering_rough", "steering_straight", "turn"]
     for name in names:
         plan = plan_family(load_family(name))
         assert plan.runs and all(r.overrides[seed_key] >= 1 for r in plan.runs)

@@ -145,7 +145,7 @@ def _mutate(path, value, delete=False):
     (("terrain", "steps"), 2.5, False, "terrain.steps", "expected an integer, got 2.5"),
     (("terrain", "steps"), 0, False, "terrain.steps", "must be >= 1, got 0"),
     (("terrain", "amplitude_m"), 0.1, False, "terrain.amplitude_m",
-     "unknown key; known keys here: start_x_m, steps, rise_m, run_m, width_m, top_run_m, type"),
+     "unknown key; known keys here: start_x_m, steps, rise_m, run_m, width_m, top_run_m, descending, type"),
     (("terrain", "start_x_m"), -1.0, False, "terrain.start_x_m", "must be >= 0, got -1.0"),
     (("terrain", "top_run_m"), 0.0, False, "terrain.top_run_m", "must be > 0, got 0.0"),
     (("commands",), {"t": 0}, False, "commands", "expected a list, got {'t': 0}"),

@@ -1,15 +1,22 @@
-# Walking over a 0.5 m deep box across the path, 0.10 m and 0.15 m high (the shipped box),
-# 3 perturbed 60 s runs per height.  The summary has no per-trunk end positions, so
-# "the whole body got over the box" is read from the head: 5.2 m forward puts a straight
-# body of 10 trunks (9 x 0.35 m behind the head) past the box's far edge at 2.0 m.
-# Cost: 2 cells x 3 runs x 60 s = 360 s simulated, about 2 min on 2 idle cores.
+# Over a box across the path: height 0.08-0.20 m x depth (along the path) 0.3-1.0 m, the
+# widths 1, 2 and 3 m pooled into every cell; its centre 2.25 m ahead, so its near face is
+# 1.75-2.1 m ahead of the head trunk (the shipped box scenario is the cell 0.15 m / 0.6 m,
+# 2 m wide).  Success: all N trunks beyond the box's far face within 60 s, not fallen on
+# the way over and down; a run ends once they are.
+# Cost: 12 cells x 3 widths x 1 run x at most 60 s; crossings end after 15-30 s, so about
+# 15 min on 2 cores.
 name: box
-description: A 0.5 m deep, 2 m wide box 1.5 m ahead, 0.10 m or 0.15 m high, 60 s; success = standing and the head 5.2 m forward.
+description: A box 1.75-2.1 m ahead, 0.08-0.20 m high, 0.3-1.0 m deep, 1-3 m wide, 60 s; success = standing and all trunks past it.
 base: box
+duration_s: 60
 grid:
-  terrain.size_m[2]: [0.10, 0.15]
-repeats: 3
+  terrain.size_m[2]: [0.08, 0.12, 0.15, 0.20]
+  terrain.size_m[0]: [0.3, 0.6, 1.0]
+ensemble:
+  terrain.size_m[1]: [1.0, 2.0, 3.0]
+repeats: 1
 success:
   not_fallen: true
-  forward_m_min: 5.2
-metrics: [forward_m, lateral_m, heading_change_deg]
+  all_past: true
+  end_when_met: true
+metrics: [all_past_at_s, segments_past, forward_m, lateral_m, heading_change_deg]

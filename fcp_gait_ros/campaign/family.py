@@ -17,7 +17,9 @@ Schema (docs/campaigns.md)::
     seed_offset: 0                   # repeat r runs with sim.perturbation.seed = seed_offset + r
     success:                         # every criterion given must hold
       not_fallen: true
-      all_on_top: true
+      all_on_top: true               # ascending stairs: every trunk on the top tread
+      all_past: false                # box, descending stairs: every trunk past the goal line
+      end_when_met: false            # end a run as soon as all_on_top / all_past holds
       forward_m_min: 1.0
       abs_heading_change_deg_max: 30
       abs_lateral_m_max: 1.0
@@ -68,6 +70,7 @@ class FamilyError(ValueError):
 #: family may aggregate; ``phases[i].forward_m`` / ``phases[i].heading_change_deg`` too.
 METRICS = ("forward_m", "lateral_m", "heading_change_deg", "sim_time_s", "wall_time_s", "rtf",
            "trunk_contact_s", "segments_on_top", "segments_on_top_end", "all_on_top_at_s",
+           "segments_past", "all_past_at_s", "ended_early_at_s",
            "relay_error_m.median", "relay_error_m.p95", "relay_error_m.max",
            "coupled_swing_violations", "pair_swing_ticks", "adjacent_swing_ticks",
            "steps_per_leg.min", "steps_per_leg.max", "ik_clamped_commands")
@@ -136,7 +139,9 @@ class CommandCriterion(_PhaseBounds):
 class Success(_Strict):
     """The success criteria of a run; every criterion given must hold."""
     not_fallen: bool = True
-    all_on_top: bool = False
+    all_on_top: bool = False          # ascending stairs: every trunk on the top tread
+    all_past: bool = False            # box, descending stairs: every trunk beyond the goal line
+    end_when_met: bool = False        # end the run once all_on_top / all_past holds
     forward_m_min: float | None = None
     abs_heading_change_deg_max: float | None = Field(default=None, ge=0)
     abs_lateral_m_max: float | None = Field(default=None, ge=0)

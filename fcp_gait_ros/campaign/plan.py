@@ -28,6 +28,7 @@ from fcp_gait_ros.core.config import ConfigError, load_config
 from fcp_gait_ros.core.options import ticks_for
 from fcp_gait_ros.core.scenario import ScenarioError, StairsTerrain, load_scenario, parse_scenario, scenario_path
 from fcp_gait_ros.sim.model import check_segments
+from fcp_gait_ros.sim.terrain import goal_x
 
 __all__ = ["SEED_KEY", "RunSpec", "Cell", "Plan", "plan_family", "cell_label", "set_path"]
 
@@ -47,11 +48,12 @@ class RunSpec:
     scenario_source: str
     overrides: dict       # dotted config overrides, the seed included
     ticks: int
+    until: str | None = None   # "all_on_top" / "all_past": end the run once it holds
 
     def as_dict(self) -> dict:
         return {"run_id": self.run_id, "cell": self.cell, "ensemble": self.ensemble, "seed": self.seed,
                 "scenario": self.scenario, "scenario_source": self.scenario_source,
-                "overrides": self.overrides, "ticks": self.ticks}
+                "overrides": self.overrides, "ticks": self.ticks, "until": self.until}
 
 
 @dataclass
@@ -156,9 +158,19 @@ def _message(exc: ConfigError | ScenarioError) -> str:
     return text[len(prefix):] if text.startswith(prefix) else text
 
 
-def _run_id(scenario: Mapping, overrides: Mapping, ticks: int) -> str:
-    blob = json.dumps({"scenario": scenario, "overrides": overrides, "ticks": ticks}, sort_keys=True)
+def _run_id(scenario: Mapping, overrides: Mapping, ticks: int, until: str | None = None) -> str:
+    key = {"scenario": scenario, "overrides": overrides, "ticks": ticks}
+    if until is not None:                # a run that may end early is another run
+        key["until"] = until
+    blob = json.dumps(key, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def _until(success) -> str | None:
+    """The terrain criterion a run ends on (``success.end_when_met``), or None."""
+    if not success.end_when_met:
+        return None
+    return "all_on_top" if success.all_on_top else "all_past"
 
 
 def _section(key: str, family: Family) -> str:
@@ -202,6 +214,7 @@ def plan_family(family: Family, *, repeats: int | None = None, duration_s: float
     grid_keys = list(family.grid)
     ens_keys = list(family.ensemble)
     seeds = [family.seed_offset + r for r in range(1, repeats + 1)]
+    until = _until(family.success)
     scenarios: dict[str, tuple[dict, float]] = {}
     configs: dict[str, Any] = {}
     cells = []
@@ -223,8 +236,8 @@ def plan_family(family: Family, *, repeats: int | None = None, duration_s: float
                 overrides = {**conf_over, seed_key: seed}
                 cfg = _cell_config(family, overrides, configs, cell.label, seed_key)
                 ticks = ticks_for(run_duration, cfg.sim.control_dt_s)
-                spec = RunSpec(_run_id(mapping, overrides, ticks), values, ens, seed, mapping,
-                               base_source, overrides, ticks)
+                spec = RunSpec(_run_id(mapping, overrides, ticks, until), values, ens, seed, mapping,
+                               base_source, overrides, ticks, until)
                 cell.runs.append(spec)
             _check_criteria(family, mapping, run_duration, cell.label)
         cells.append(cell)
@@ -289,14 +302,26 @@ def _cell_config(family: Family, overrides: Mapping[str, Any], cache: dict, labe
     return cfg
 
 
+def _terrain_text(terrain) -> str:
+    descending = isinstance(terrain, StairsTerrain) and terrain.descending
+    return f"{terrain.type!r}" + (" (descending)" if descending else "")
+
+
 def _check_criteria(family: Family, mapping: dict, run_duration: float, label: str) -> None:
     """Criteria that cannot hold for a cell are errors of the family, not failed runs."""
     source = family.source
     success = family.success
     scenario = parse_scenario(mapping, family.source)
-    if success.all_on_top and not isinstance(scenario.terrain, StairsTerrain):
+    terrain = scenario.terrain
+    if success.all_on_top and not (isinstance(terrain, StairsTerrain) and not terrain.descending):
         raise FamilyError(source, "success.all_on_top",
-                          f"needs a stairs terrain; cell {label} has {scenario.terrain.type!r}")
+                          f"needs an ascending stairs terrain; cell {label} has {_terrain_text(terrain)}")
+    if success.all_past and goal_x(terrain) is None:
+        raise FamilyError(source, "success.all_past",
+                          f"needs a box or a descending stairs terrain; cell {label} has {_terrain_text(terrain)}")
+    if success.end_when_met and not (success.all_on_top or success.all_past):
+        raise FamilyError(source, "success.end_when_met",
+                          "ends a run when all_on_top or all_past holds; the family asks for neither")
     started = [c for c in scenario.commands if c.t < run_duration]
     for j, phase in enumerate(success.phases):
         if phase.index >= len(started):

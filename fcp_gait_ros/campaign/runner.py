@@ -38,6 +38,14 @@ __all__ = ["execute", "SerialExecutor", "PoolExecutor", "DaskExecutor", "WorkerD
            "CampaignOutcome", "run_campaign", "make_record"]
 
 
+#: ``RunSpec.until`` -> the predicate that ends the run early (``success.end_when_met``):
+#: the criterion holds from the tick it first held, so the rest of the run cannot change it.
+UNTIL = {
+    "all_on_top": lambda run: run.all_on_top_at_s is not None,
+    "all_past": lambda run: run.all_past_at_s is not None,
+}
+
+
 class WorkerDied(RuntimeError):
     """A worker process of the local pool died (not a run that raised: its process)."""
 
@@ -51,7 +59,8 @@ def execute(spec: dict, stop=None) -> dict:
     try:
         cfg = load_config(overrides=spec["overrides"])
         scenario = parse_scenario(spec["scenario"], spec["scenario_source"])
-        result = run_scenario(cfg, scenario, ticks=spec["ticks"], keep_history=False, stop=stop)
+        result = run_scenario(cfg, scenario, ticks=spec["ticks"], keep_history=False, stop=stop,
+                              until=UNTIL.get(spec.get("until")))
     except Exception as exc:
         return {**where, "status": "error", "error": f"{type(exc).__name__}: {exc}",
                 "traceback": "".join(traceback.format_exc(limit=-4)),

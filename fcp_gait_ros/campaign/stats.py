@@ -48,6 +48,8 @@ def failed_criteria(summary: Mapping[str, Any], success: Success) -> list[str]:
         failed.append("not_fallen")
     if success.all_on_top and summary.get("all_on_top_at_s") is None:
         failed.append("all_on_top")
+    if success.all_past and summary.get("all_past_at_s") is None:
+        failed.append("all_past")
     if success.forward_m_min is not None and not summary["forward_m"] >= success.forward_m_min:
         failed.append("forward_m_min")
     if (success.abs_heading_change_deg_max is not None

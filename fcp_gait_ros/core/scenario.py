@@ -23,7 +23,10 @@ the initial heading, y to its left; "opt" keys have the default shown):
 
 * ``flat``: none.
 * ``stairs``: ``start_x_m`` (first riser), ``steps`` (>= 1), ``rise_m``, ``run_m``;
-  opt ``width_m`` 4.0, ``top_run_m`` (= run_m; length of the top tread).
+  opt ``width_m`` 4.0, ``top_run_m`` (= run_m; length of the top tread), ``descending``
+  false.  Descending, the robot starts on a landing ``steps x rise_m`` high that reaches
+  ``start_x_m``, where the first step down is; the last riser is at
+  ``start_x_m + (steps - 1) run_m`` and flat ground is beyond it.
 * ``heightfield``: ``amplitude_m`` (heights within +-a), ``seed`` (int); opt
   ``start_x_m`` 0.5 (rough ground begins there; flat behind it), ``size_m`` [8.0, 4.0]
   (length and width of the rough patch), ``resolution_m`` 0.05, ``feature_m`` 0.2
@@ -92,6 +95,7 @@ class StairsTerrain:
     run_m: Positive
     width_m: Positive = 4.0
     top_run_m: Positive | None = None       # None: run_m
+    descending: Flag = False                # True: the robot starts on the top and walks down
     type: Literal["stairs"] = "stairs"
 
     @property
@@ -101,6 +105,11 @@ class StairsTerrain:
     @property
     def top_height_m(self) -> float:
         return self.steps * self.rise_m
+
+    @property
+    def bottom_x_m(self) -> float:
+        """Descending: x of the last riser, where the flat ground below begins."""
+        return self.start_x_m + (self.steps - 1) * self.run_m
 
 
 @dataclass(frozen=True, config=SCHEMA)

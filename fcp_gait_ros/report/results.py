@@ -325,6 +325,7 @@ def _bounds_text(bounds: dict, name_key: str) -> str:
 
 def _criteria_text(success: dict) -> str:
     words = {"not_fallen": "not fallen", "all_on_top": "every trunk on the top tread",
+             "all_past": "every trunk past the obstacle", "end_when_met": "the run ends once it holds",
              "forward_m_min": "forward ≥ {} m", "abs_heading_change_deg_max": "|heading change| ≤ {}°",
              "abs_lateral_m_max": "|lateral| ≤ {} m"}
     parts = []

@@ -32,7 +32,7 @@ from fcp_gait_ros.core.messages import LegCommand, LegState
 from fcp_gait_ros.core.pose import quat_to_matrix
 from fcp_gait_ros.core.scenario import FlatTerrain, Scenario
 from fcp_gait_ros.sim.model import RobotIndex, leg_order, load_robot, total_mass
-from fcp_gait_ros.sim.terrain import build_terrain
+from fcp_gait_ros.sim.terrain import build_terrain, start_height
 
 __all__ = ["Simulation", "InitialStart", "initial_start", "explicit_damping_margin", "ROBOT_GROUP", "TERRAIN_GROUP",
            "PROBE_RANGE_M"]
@@ -126,9 +126,10 @@ class Simulation:
             p.setCollisionFilterGroupMask(b, -1, TERRAIN_GROUP, TERRAIN_GROUP | ROBOT_GROUP,
                                           physicsClientId=c)
         # Initial state (VI.A): every tip at modes.initial_tip = (0, Y_tgt, L_z/2) in its leg
-        # frame, the trunks in a straight line along +x, the tip spheres resting on z = 0.
+        # frame, the trunks in a straight line along +x, the tip spheres resting on the ground.
+        # On a descending staircase's landing the whole robot starts start_height higher.
         tip0 = modes.initial_tip(cfg.gait)
-        height = float(tip0[2]) + robot.tip.radius_m
+        height = float(tip0[2]) + robot.tip.radius_m + start_height(self.terrain)
         start = initial_start(sim.perturbation, 6 * robot.segments)
         self.robot: RobotIndex = load_robot(c, cfg, (start.dx, start.dy, height),
                                             p.getQuaternionFromEuler((0.0, 0.0, start.yaw)))

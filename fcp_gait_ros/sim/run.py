@@ -27,7 +27,7 @@ from fcp_gait_ros.sim.animation import AnimationObserver, write_frames
 from fcp_gait_ros.sim.camera import SnapshotObserver, snapshot_ticks
 from fcp_gait_ros.sim.physics import Simulation
 from fcp_gait_ros.sim.progress import Progress
-from fcp_gait_ros.sim.terrain import height_at
+from fcp_gait_ros.sim.terrain import goal_x, height_at
 
 __all__ = ["SimulationRun", "RunResult", "run_scenario", "scenario_loop", "scenario_schedule", "write_run_outputs",
            "FALL_CHECK_PERIOD_TICKS", "DEADLOCK_S"]
@@ -74,6 +74,9 @@ class SimulationRun:
         self._contact_run: dict[str, int] = {}       # trunk -> consecutive checks in contact
         self.most_on_top = 0                         # stairs: most trunks on the top tread at once
         self.all_on_top_at_s: float | None = None # stairs: sim time all N first were
+        self.goal_x = goal_x(scenario.terrain)       # box, descending stairs: the line to cross
+        self.most_past = 0                           # most trunks beyond goal_x at once
+        self.all_past_at_s: float | None = None      # sim time all N first were
 
     @property
     def tick(self) -> int:
@@ -97,7 +100,7 @@ class SimulationRun:
         if self.animation is not None:
             self.animation(sim.tick, None, commands)
         if sim.tick % FALL_CHECK_PERIOD_TICKS == 0:
-            self._track_on_top(poses)
+            self._track_goals(poses)
             if self.fallen_reason is None:
                 self._check_fall()
         sim.apply_commands(commands)
@@ -133,10 +136,10 @@ class SimulationRun:
                 return
 
     def segments_on_top(self, poses=None) -> int | None:
-        """Stairs: trunks whose centre is over the top tread and above it (now, or in the
-        (N, >= 3) trunk ``poses`` given); else None."""
+        """Ascending stairs: trunks whose centre is over the top tread and above it (now, or
+        in the (N, >= 3) trunk ``poses`` given); else None."""
         terrain = self.scenario.terrain
-        if not isinstance(terrain, StairsTerrain):
+        if not isinstance(terrain, StairsTerrain) or terrain.descending:
             return None
         top = terrain.steps * terrain.rise_m
         count = 0
@@ -145,19 +148,34 @@ class SimulationRun:
                 count += 1
         return count
 
-    def _track_on_top(self, poses) -> None:
-        """The most trunks on the top tread at once, and when all N first were: the stairs
-        floor of the results page is "all N trunks above the top tread within 120 s"; the
-        most on top at once is reported, since a body may walk off a finite top again."""
+    def _track_goals(self, poses) -> None:
+        """The most trunks on the top tread at once, and when all N first were (ascending
+        stairs: the floor is "all N trunks above the top tread within 120 s"; the most on top
+        at once is reported, since a body may walk off a finite top again); the same for the
+        trunks beyond the goal line of a box or a descending staircase."""
+        n = self.cfg.robot.segments
         count = self.segments_on_top(poses)
-        if count is None:
-            return
-        self.most_on_top = max(self.most_on_top, count)
-        if count == self.cfg.robot.segments and self.all_on_top_at_s is None:
-            self.all_on_top_at_s = round(self.sim.time_s, 3)
+        if count is not None:
+            self.most_on_top = max(self.most_on_top, count)
+            if count == n and self.all_on_top_at_s is None:
+                self.all_on_top_at_s = round(self.sim.time_s, 3)
+        past = self.segments_past(poses)
+        if past is not None:
+            self.most_past = max(self.most_past, past)
+            if past == n and self.all_past_at_s is None:
+                self.all_past_at_s = round(self.sim.time_s, 3)
+
+    def segments_past(self, poses=None) -> int | None:
+        """Box, descending stairs: trunks whose centre is beyond the goal line (the box's
+        far face, the last riser), now or in ``poses``; else None."""
+        if self.goal_x is None:
+            return None
+        xs = (self.sim.trunk_poses() if poses is None else poses)[:, 0]
+        return int(sum(1 for x in xs if x > self.goal_x))
 
     def summary(self, layout: str, wall_time_s: float, deadline_misses: int = 0) -> dict:
         m = self.metrics.summary()
+        poses_now = self.sim.trunk_poses()
         sim_time = m["sim_time_s"]
         return {
             "scenario": self.scenario.name, "layout": layout,
@@ -169,10 +187,11 @@ class SimulationRun:
             "heading_change_deg": m["heading_change_deg"],
             "fallen": self.fallen_reason is not None, "fallen_reason": self.fallen_reason,
             "trunk_contact_s": round(self.trunk_contact_ticks * self.cfg.sim.control_dt_s, 2),
-            "segments_on_top": (self.most_on_top if isinstance(self.scenario.terrain, StairsTerrain)
-                                else None),
-            "segments_on_top_end": self.segments_on_top(),
+            "segments_on_top": self.most_on_top if self.segments_on_top(poses_now) is not None else None,
+            "segments_on_top_end": self.segments_on_top(poses_now),
             "all_on_top_at_s": self.all_on_top_at_s,
+            "segments_past": self.most_past if self.goal_x is not None else None,
+            "all_past_at_s": self.all_past_at_s,
             "relay_error_m": {k: m["relay_error_m"][k] for k in ("median", "p95", "max", "count")},
             "coupled_swing_violations": m["coupled_swing_violations"],
             "pair_swing_ticks": m["pair_swing_ticks"],
@@ -286,7 +305,8 @@ def run_scenario(cfg, scenario: Scenario, *, ticks: int | None = None,
                  realtime: bool = False, gui: bool = False, keep_history: bool = True,
                  snapshot_times: Sequence[float] | None = None, layout: str = "direct",
                  run_dir: Path | None = None, summary_path: Path | None = None,
-                 animation_fps: float | None = None, plan: FaultPlan | None = None) -> RunResult:
+                 animation_fps: float | None = None, plan: FaultPlan | None = None,
+                 until: Callable[[SimulationRun], bool] | None = None) -> RunResult:
     """Run ``scenario`` in one process: the 2N controllers and the operator called directly
     (:class:`~fcp_gait_ros.core.lockstep.DirectLoop`, the tick semantics of every layout)
     on a :class:`SimulationRun`.  The one way to run a scenario without ROS: the launcher's
@@ -301,7 +321,9 @@ def run_scenario(cfg, scenario: Scenario, *, ticks: int | None = None,
     ``realtime``: never faster than the wall clock; ``animation_fps``: render frames of a
     moving picture at this rate of sim time (``run.animation``); ``plan``: the faults to
     inject (default: the scenario's fault entries; core/faults.py), reported in the
-    summary's ``faults``.  With ``run_dir`` / ``summary_path`` the summary (and history,
+    summary's ``faults``; ``until``: a predicate of the run, asked after every tick, that
+    ends the run early when true (a campaign's terrain criterion once met; the summary's
+    ``ended_early_at_s``).  With ``run_dir`` / ``summary_path`` the summary (and history,
     snapshots, animation) are written there.
     """
     dt = cfg.sim.control_dt_s
@@ -313,7 +335,7 @@ def run_scenario(cfg, scenario: Scenario, *, ticks: int | None = None,
         x0 = float(run.sim.trunk_poses()[0, 0])
         if progress is not None:
             progress.restart()
-        interrupted = False
+        interrupted = ended_early = False
         start = time.perf_counter()
         for _ in range(ticks):
             if stop is not None and stop.stopped:
@@ -327,6 +349,9 @@ def run_scenario(cfg, scenario: Scenario, *, ticks: int | None = None,
                     time.sleep(delay)
             if progress is not None and k % 10 == 0:
                 progress.update(k * dt, float(run.sim.trunk_poses()[0, 0]) - x0)
+            if until is not None and until(run):
+                ended_early = True
+                break
         wall = time.perf_counter() - start
         for finish in finishers:
             finish()
@@ -337,6 +362,8 @@ def run_scenario(cfg, scenario: Scenario, *, ticks: int | None = None,
         summary["rejected_messages"] = {}          # no messages in one process: nothing to refuse
         if interrupted:
             summary["interrupted"] = True
+        if ended_early:
+            summary["ended_early_at_s"] = round(run.tick * dt, 3)
         if progress is not None:
             progress.update(run.tick * dt, float(run.sim.trunk_poses()[0, 0]) - x0, force=True)
         if run_dir is not None or summary_path is not None:

@@ -6,7 +6,10 @@ are measured in this frame (``start_x_m`` from the head trunk's centre).
 
 * flat: a static plane.
 * stairs: the plane plus one solid block per step (step k: from x = start + (k-1) run,
-  k x rise high, ``width_m`` wide; the last one ``top_run`` long).
+  k x rise high, ``width_m`` wide; the last one ``top_run`` long).  Descending: a landing
+  ``steps x rise`` high from ``STAIRS_LANDING_BEHIND_M`` behind the robot to ``start_x_m``,
+  then ``steps - 1`` blocks down (step k: (steps - k) x rise high); the robot starts on the
+  landing (:func:`start_height`).
 * box: the plane plus one block.
 * heightfield: one static heightfield that is the ground everywhere the robot can go:
   flat (z = 0) behind ``start_x_m`` and in a margin around the rough patch, random
@@ -27,13 +30,15 @@ import numpy as np
 
 from fcp_gait_ros.core.scenario import BoxTerrain, FlatTerrain, HeightfieldTerrain, StairsTerrain, Terrain
 
-__all__ = ["HeightGrid", "heightfield_grid", "height_at", "build_terrain",
-           "HEIGHTFIELD_MARGIN_BEHIND_M", "HEIGHTFIELD_MARGIN_M"]
+__all__ = ["HeightGrid", "heightfield_grid", "height_at", "build_terrain", "start_height", "goal_x",
+           "HEIGHTFIELD_MARGIN_BEHIND_M", "HEIGHTFIELD_MARGIN_M", "STAIRS_LANDING_BEHIND_M"]
 
 #: Flat heightfield ground behind start_x_m (the robot stands there; 10 segments are 3.3 m).
 HEIGHTFIELD_MARGIN_BEHIND_M = 6.0
 #: Flat heightfield ground ahead of and beside the rough patch.
 HEIGHTFIELD_MARGIN_M = 2.0
+#: Descending stairs: the landing the robot starts on reaches this far behind the head.
+STAIRS_LANDING_BEHIND_M = 6.0
 
 
 @dataclass(frozen=True)
@@ -100,13 +105,37 @@ def heightfield_grid(t: HeightfieldTerrain) -> HeightGrid:
 
 
 def _stairs_blocks(t: StairsTerrain) -> list[tuple[float, float, float]]:
-    """(x_start, x_end, height) of each solid step block."""
+    """(x_start, x_end, height) of each solid step block (and of the landing, descending)."""
+    if t.descending:
+        out = [(-STAIRS_LANDING_BEHIND_M, t.start_x_m, t.top_height_m)]
+        for k in range(1, t.steps):
+            xa = t.start_x_m + (k - 1) * t.run_m
+            out.append((xa, xa + t.run_m, (t.steps - k) * t.rise_m))
+        return out
     out = []
     for k in range(1, t.steps + 1):
         xa = t.start_x_m + (k - 1) * t.run_m
         xb = xa + (t.top_run if k == t.steps else t.run_m)
         out.append((xa, xb, k * t.rise_m))
     return out
+
+
+def start_height(terrain: Terrain) -> float:
+    """Height [m] of the ground the robot starts on: a descending staircase's landing, else 0."""
+    if isinstance(terrain, StairsTerrain) and terrain.descending:
+        return terrain.top_height_m
+    return 0.0
+
+
+def goal_x(terrain: Terrain) -> float | None:
+    """The line a trunk has crossed the obstacle beyond (x of the box's far face, of a
+    descending staircase's last riser); None for a terrain without one (flat, rough
+    ground, ascending stairs, whose goal is the top tread: ``SimulationRun.segments_on_top``)."""
+    if isinstance(terrain, BoxTerrain):
+        return terrain.position_m[0] + terrain.size_m[0] / 2.0
+    if isinstance(terrain, StairsTerrain) and terrain.descending:
+        return terrain.bottom_x_m
+    return None
 
 
 def height_at(terrain: Terrain, x: float, y: float, grid: HeightGrid | None = None) -> float:
