@@ -313,10 +313,10 @@ def test_stairs_summary_counts_the_most_trunks_on_the_top_tread_during_the_run()
     try:
         top_x = 1.5 + 2 * 1.0 + 0.5                       # on the top tread (3.5 .. 5.5 m)
         on_top = np.array([[top_x + 0.4, 0.0, 0.8], [top_x, 0.0, 0.8], [top_x - 0.4, 0.0, 0.8]])
-        run._track_on_top(on_top[:2] - [0.0, 0.0, 0.5])    # below the tread's height: not on it
+        run._track_goals(on_top[:2] - [0.0, 0.0, 0.5])    # below the tread's height: not on it
         assert run.most_on_top == 0
-        run._track_on_top(on_top)
-        run._track_on_top(on_top + [5.0, 0.0, 0.0])        # walked off the far end
+        run._track_goals(on_top)
+        run._track_goals(on_top + [5.0, 0.0, 0.0])        # walked off the far end
         s = run.summary("direct", 1.0)
         assert s["segments_on_top"] == 3 and s["all_on_top_at_s"] == 0.0
         assert s["segments_on_top_end"] == 0                # the robot itself is still at the start
@@ -328,6 +328,65 @@ def test_stairs_summary_counts_the_most_trunks_on_the_top_tread_during_the_run()
         assert s["segments_on_top"] is None and s["segments_on_top_end"] is None
     finally:
         flat.close()
+
+
+DESCENDING = {"type": "stairs", "start_x_m": 1.5, "steps": 3, "rise_m": 0.15, "run_m": 0.8,
+              "descending": True}
+
+
+def test_descending_stairs_step_down_from_a_landing_the_robot_starts_on():
+    from fcp_gait_ros.sim.terrain import STAIRS_LANDING_BEHIND_M, goal_x, start_height
+    t = _scenario(DESCENDING).terrain
+    assert start_height(t) == pytest.approx(0.45) and goal_x(t) == pytest.approx(1.5 + 2 * 0.8)
+    heights = [height_at(t, x, 0.0) for x in (-STAIRS_LANDING_BEHIND_M + 0.1, 1.4, 1.6, 2.4, 3.2, 5.0)]
+    assert heights == pytest.approx([0.45, 0.45, 0.30, 0.15, 0.0, 0.0])
+    assert start_height(_scenario({**DESCENDING, "descending": False}).terrain) == 0.0
+    cfg = load_config(overrides={"robot.segments": 3})
+    sim = Simulation(cfg, _scenario(DESCENDING))
+    try:
+        for _ in range(50):
+            sim.apply_commands(sim.standing_commands())
+            sim.step_tick()
+        assert sim.is_finite() and sim.body_ground_contacts() == []
+        assert all(s.contact for s in sim.leg_states())
+        flat = Simulation(cfg, _scenario({"type": "flat"}))
+        try:
+            lift = sim.trunk_poses()[:, 2] - flat.trunk_poses()[:, 2]
+        finally:
+            flat.close()
+        assert lift == pytest.approx(np.full(3, 0.45), abs=0.01)      # standing on the landing
+    finally:
+        sim.close()
+
+
+@pytest.mark.parametrize("terrain, goal", [
+    ({"type": "box", "size_m": [0.6, 2.0, 0.15], "position_m": [2.25, 0.0]}, 2.55),
+    (DESCENDING, 3.1),
+])
+def test_all_past_is_when_every_trunk_first_was_beyond_the_goal_line(terrain, goal):
+    from fcp_gait_ros.sim.run import SimulationRun
+    cfg = load_config(overrides={"robot.segments": 3})
+    run = SimulationRun(cfg, _scenario(terrain), keep_history=False)
+    try:
+        line = np.array([[goal + 0.4, 0.0, 0.3], [goal + 0.05, 0.0, 0.3], [goal - 0.05, 0.0, 0.3]])
+        run._track_goals(line)                              # the last trunk not yet past
+        assert run.most_past == 2 and run.all_past_at_s is None
+        run._track_goals(line + [0.1, 0.0, 0.0])
+        s = run.summary("direct", 1.0)
+        assert s["segments_past"] == 3 and s["all_past_at_s"] == 0.0
+        assert s["segments_on_top"] is None                 # not an ascending staircase
+    finally:
+        run.close()
+
+
+def test_a_run_ends_early_once_until_holds_and_says_when():
+    from fcp_gait_ros.sim.run import run_scenario
+    cfg = load_config(overrides={"robot.segments": 3})
+    result = run_scenario(cfg, _scenario({"type": "flat"}), ticks=100, keep_history=False,
+                          until=lambda run: run.tick >= 30)
+    assert result.summary["ticks"] == 30 and result.summary["ended_early_at_s"] == 0.3
+    assert "ended_early_at_s" not in run_scenario(cfg, _scenario({"type": "flat"}), ticks=10,
+                                                  keep_history=False).summary
 
 
 def test_compliant_tips_get_the_configured_contact_stiffness_and_sink_under_load(cfg):
