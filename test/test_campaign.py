@@ -20,13 +20,20 @@ import sys
 from pathlib import Path
 
 import matplotlib.image
+import matplotlib.pyplot as plt
 import pytest
 import yaml
 
 from fcp_gait_ros.campaign import cli, runner
 from fcp_gait_ros.campaign import plan as plan_mod
 from fcp_gait_ros.campaign.family import FamilyError, list_families, load_family, parse_family
-from fcp_gait_ros.campaign.outputs import figure_series, success_figure
+from fcp_gait_ros.campaign.outputs import (
+    campaign_aggregate,
+    capability_figure,
+    figure_series,
+    success_figure,
+    write_outputs,
+)
 from fcp_gait_ros.campaign.plan import plan_family, set_path
 from fcp_gait_ros.campaign.results import ResultsError, ResultsFile
 from fcp_gait_ros.campaign.stats import failed_criteria, wilson_interval
@@ -408,6 +415,159 @@ def test_the_figure_shows_one_line_per_value_of_the_second_key_with_wilson_bars(
         assert list(line.get_xdata()) == pytest.approx([0.1, 0.2], abs=0.01)   # nudged apart
     fig.savefig(tmp_path / "f.png")
     assert matplotlib.image.imread(tmp_path / "f.png").shape == (420, 640, 4)
+
+
+# ------------------------------------------------------------------ the capability curve
+
+@pytest.mark.parametrize("change, key, hint", [
+    ({"capability": {"axis": "gait.kq"}}, "capability.axis", "not a grid key (did you mean 'gait.kp'?)"),
+    ({"ensemble": {"terrain.seed": [1, 2]}, "capability": {"axis": "terrain.seed"}}, "capability.axis",
+     "an ensemble key"),
+    ({"grid": {"commands[0].command": ["forward", "left"]}, "capability": {"axis": "commands[0].command"}},
+     "capability.axis", "not numbers ('forward')"),
+    ({"grid": {"gait.kp": [300.0], "gait.flag": [True, False]}, "capability": {"axis": "gait.flag"}},
+     "capability.axis", "not numbers (True)"),
+    ({"capability": {"axis": "gait.kp", "series": "gait.kd"}}, "capability.series", "neither a grid nor an ensemble key"),
+    ({"capability": {"axis": "gait.kp", "series": "gait.kp"}}, "capability.series", "is the axis itself"),
+    ({"capability": {"axis": "gait.kp", "lable": "gain"}}, "capability.lable", "did you mean 'capability.label'?"),
+    ({"capability": {"label": "gain"}}, "capability.axis", "missing key"),
+])
+def test_a_bad_capability_axis_is_a_named_error(tmp_path, change, key, hint):
+    path = write_family(tmp_path, {**TINY, **change})
+    with pytest.raises(FamilyError) as exc:
+        load_family(path)
+    assert exc.value.key == key and exc.value.source == str(path)
+    assert hint in str(exc.value)
+
+
+def test_the_terrain_families_name_their_capability_axis():
+    axes = {name: load_family(name).capability for name in ("stairs", "box", "rough")}
+    assert {n: c.axis for n, c in axes.items()} == {
+        "stairs": "terrain.rise_m", "box": "terrain.size_m[2]", "rough": "terrain.amplitude_m"}
+
+
+#: stairs: rise x steps x run cells, the width pooled as an ensemble, 2 repeats: 32 runs
+CAPABILITY_FAMILY = {
+    "name": "capstairs", "base": "stairs", "duration_s": 1.0,
+    "grid": {"terrain.rise_m": [0.2, 0.1], "terrain.steps": [3, 5], "terrain.run_m": [0.6, 1.0]},
+    "ensemble": {"terrain.width_m": [10.0, 20.0]}, "repeats": 2,
+    "success": {"not_fallen": True, "all_on_top": True},
+    "capability": {"axis": "terrain.rise_m", "label": "step height [m]", "series": "terrain.steps",
+                   "series_label": "steps"},
+}
+
+
+def _synthetic_summary(spec) -> dict:
+    """A made-up run: at rise 0.2 every repeat 1 falls, and five steps of 0.6 m run keep the
+    body off the top tread; everything else climbs."""
+    v = {**spec.cell, **spec.ensemble}
+    repeat = spec.seed                        # seed_offset 0
+    fallen = v["terrain.rise_m"] == 0.2 and repeat == 1
+    on_top = None if v["terrain.rise_m"] == 0.2 and v["terrain.steps"] == 5 and v["terrain.run_m"] == 0.6 else 40.0
+    return {"fallen": fallen, "all_on_top_at_s": on_top, "forward_m": 5.0, "lateral_m": 0.0,
+            "heading_change_deg": 0.0, "sim_time_s": 1.0, "wall_time_s": 1.0}
+
+
+def _synthetic_results(plan, path: Path) -> None:
+    """runs.jsonl of the plan with made-up summaries: the first run of the (0.1 m, 3 steps)
+    point raised, the second is missing; every line claims success (criteria are evaluated
+    from the summaries, not taken from the file)."""
+    first = [r for r in plan.runs if r.cell["terrain.rise_m"] == 0.1 and r.cell["terrain.steps"] == 3]
+    with open(path, "w") as f:
+        for spec in plan.runs:
+            if spec is first[1]:
+                continue
+            rec = {"run_id": spec.run_id, "cell": spec.cell, "ensemble": spec.ensemble, "seed": spec.seed,
+                   "status": "ok", "success": True, "failed": [], "summary": _synthetic_summary(spec)}
+            if spec is first[0]:
+                rec = {**rec, "status": "error", "error": "RuntimeError: boom"}
+                del rec["summary"]
+            f.write(json.dumps(rec) + "\n")
+
+
+def test_the_capability_curve_pools_cells_and_ensemble_with_wilson_intervals(tmp_path, seed_key):
+    plan = plan_family(load_family(write_family(tmp_path, CAPABILITY_FAMILY)))
+    assert len(plan.runs) == 32
+    _synthetic_results(plan, tmp_path / "runs.jsonl")
+    records = ResultsFile(tmp_path / "runs.jsonl").load()
+    agg = campaign_aggregate(plan, records, command=["test"])
+    cap = agg["capability"]
+    assert cap["axis"] == "terrain.rise_m" and cap["series"] == "terrain.steps"
+    assert cap["pooled"] == ["terrain.run_m", "terrain.width_m"]
+    got = [(p["series"], p["x"], p["successes"], p["n"], p["errors"], p["missing"], p["cells"]) for p in cap["points"]]
+    assert got == [(3, 0.1, 6, 6, 1, 1, 2), (3, 0.2, 4, 8, 0, 0, 2),      # series in grid order, x ascending
+                   (5, 0.1, 8, 8, 0, 0, 2), (5, 0.2, 2, 8, 0, 0, 2)]
+    wilson = [v for p in cap["points"] for v in p["wilson95"]]
+    assert wilson == pytest.approx([0.6097, 1.0, 0.2152, 0.7848, 0.6756, 1.0, 0.0715, 0.5907], abs=5e-5)
+    assert [p["success_rate"] for p in cap["points"]] == pytest.approx([1.0, 0.5, 1.0, 0.25])
+    # the points are the cells' own counts, pooled
+    for p in cap["points"]:
+        cells = [c for c in agg["cells"] if c["cell"]["terrain.rise_m"] == p["x"]
+                 and c["cell"]["terrain.steps"] == p["series"]]
+        assert (sum(c["successes"] for c in cells), sum(c["n"] for c in cells)) == (p["successes"], p["n"])
+    # an ensemble key as the series, and no series at all
+    by_width = campaign_aggregate(plan_family(load_family(write_family(tmp_path, {
+        **CAPABILITY_FAMILY, "capability": {"axis": "terrain.rise_m", "series": "terrain.width_m"}}))),
+        records, command=["test"])["capability"]
+    assert [(p["series"], p["x"], p["successes"], p["n"]) for p in by_width["points"]] == [
+        (10.0, 0.1, 6, 6), (10.0, 0.2, 3, 8), (20.0, 0.1, 8, 8), (20.0, 0.2, 3, 8)]
+    assert by_width["pooled"] == ["terrain.steps", "terrain.run_m"] and by_width["label"] == "terrain.rise_m"
+    alone = campaign_aggregate(plan_family(load_family(write_family(tmp_path, {
+        **CAPABILITY_FAMILY, "capability": {"axis": "terrain.rise_m"}}))), records, command=["test"])["capability"]
+    assert [(p["series"], p["x"], p["successes"], p["n"], p["cells"]) for p in alone["points"]] == [
+        (None, 0.1, 14, 14, 4), (None, 0.2, 6, 16, 4)]
+    # a family without a capability axis has none
+    plain = {k: v for k, v in CAPABILITY_FAMILY.items() if k != "capability"}
+    assert campaign_aggregate(plan_family(load_family(write_family(tmp_path, plain))), records,
+                              command=["test"])["capability"] is None
+
+
+def test_a_list_index_grid_key_as_the_axis(tmp_path, seed_key):
+    """box: the height is terrain.size_m[2]; the depth, an ensemble key, is pooled."""
+    fam = {"name": "capbox", "base": "box", "duration_s": 1.0,
+           "grid": {"terrain.size_m[2]": [0.15, 0.1]}, "ensemble": {"terrain.size_m[0]": [0.3, 0.6]},
+           "repeats": 2, "success": {"not_fallen": True, "forward_m_min": 5.2},
+           "capability": {"axis": "terrain.size_m[2]", "label": "box height [m]"}}
+    plan = plan_family(load_family(write_family(tmp_path, fam)))
+    records = {r.run_id: {"run_id": r.run_id, "status": "ok",
+                          "summary": {"fallen": False, "forward_m": 6.0 if r.cell["terrain.size_m[2]"] == 0.1
+                                      or r.ensemble["terrain.size_m[0]"] == 0.3 else 4.0,
+                                      "lateral_m": 0.0, "heading_change_deg": 0.0, "sim_time_s": 1.0,
+                                      "wall_time_s": 1.0}} for r in plan.runs}
+    cap = campaign_aggregate(plan, records, command=["test"])["capability"]
+    assert [(p["x"], p["successes"], p["n"]) for p in cap["points"]] == [(0.1, 4, 4), (0.15, 2, 4)]
+    assert cap["pooled"] == ["terrain.size_m[0]"]
+
+
+def test_the_capability_figure_shows_each_point_with_its_wilson_bars_and_runs(tmp_path, seed_key):
+    plan = plan_family(load_family(write_family(tmp_path, CAPABILITY_FAMILY)))
+    _synthetic_results(plan, tmp_path / "runs.jsonl")
+    agg = campaign_aggregate(plan, ResultsFile(tmp_path / "runs.jsonl").load(), command=["test"])
+    fig = capability_figure(agg)
+    ax = fig.axes[0]
+    assert ax.get_xlabel() == "step height [m]" and "step height" in ax.get_title()
+    assert ax.get_legend().get_title().get_text() == "steps"
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == ["3", "5"]
+    assert len(ax.containers) == 2
+    points = agg["capability"]["points"]
+    for container, mine in zip(ax.containers, (points[:2], points[2:])):
+        line, _, (segments,) = container.lines
+        assert list(line.get_ydata()) == pytest.approx([p["success_rate"] for p in mine])
+        assert list(line.get_xdata()) == pytest.approx([0.1, 0.2], abs=0.01)     # nudged apart
+        ends = [v for seg in segments.get_segments() for v in (seg[0][1], seg[1][1])]
+        assert ends == pytest.approx([v for p in mine for v in p["wilson95"]])
+    assert [t.get_text() for t in ax.texts] == ["6/6", "4/8", "8/8", "2/8"]
+    plt.close(fig)
+    paths = write_outputs(agg, tmp_path / "out")
+    assert matplotlib.image.imread(paths["capability_png"]).shape == (420, 640, 4)
+    md = (tmp_path / "out" / "cells.md").read_text()
+    assert "| step height [m] | steps | successes/runs | success rate | Wilson 95 % | cells pooled |" in md
+    assert "| 0.2 | 5 | 2/8 | 25% | [0.07, 0.59] | 2 |" in md
+    assert "| 0.1 | 3 | 6/6 (1 error) | 100% | [0.61, 1.00] | 2 |" in md
+    plain = {k: v for k, v in CAPABILITY_FAMILY.items() if k != "capability"}
+    agg = campaign_aggregate(plan_family(load_family(write_family(tmp_path, plain))), {}, command=["test"])
+    assert "capability_png" not in write_outputs(agg, tmp_path / "plain")
+    assert not (tmp_path / "plain" / "capability.png").exists()
 
 
 def test_outputs_of_a_campaign(tmp_path, capsys, seed_key):

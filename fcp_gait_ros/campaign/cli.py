@@ -6,7 +6,8 @@
 
 Every (cell, repeat) of the family runs in the direct layout; finished runs go to
 ``DIR/runs.jsonl`` at once, and a re-run with the same ``--out`` skips them (resume).
-Then ``DIR/cells.json``, ``cells.md`` and ``success.png`` are written (docs/campaigns.md).
+Then ``DIR/cells.json``, ``cells.md``, ``success.png`` and, for a family with a capability
+axis, ``capability.png`` are written (docs/campaigns.md).
 Exit codes: 0 every planned run is done; 1 some run raised (recorded as an error) or a
 worker process died; 2 a bad family file, option or results file (one line naming
 the file and key); 130 stopped with Ctrl-C (finished runs are kept).
@@ -125,7 +126,8 @@ def main(argv: list[str] | None = None) -> int:
     total_n = sum(c["n"] for c in agg["cells"])
     print(f"{PROG}: ran {outcome.ran} run(s) in {outcome.wall_time_s:.1f} s on {executor.name}; "
           f"{r['done']}/{r['planned']} done, {total_k}/{total_n} successes, {r['errors']} error(s), "
-          f"{r['missing']} missing; wrote {paths['json']}, {paths['md'].name}, {paths['png'].name}", file=err)
+          f"{r['missing']} missing; wrote {paths['json']}, {paths['md'].name}, {paths['png'].name}"
+          + (f", {paths['capability_png'].name}" if "capability_png" in paths else ""), file=err)
     for cell in agg["cells"]:
         rate = "–" if cell["success_rate"] is None else f"{cell['success_rate']:.0%}"
         ci = "" if cell["wilson95"] is None else f" [{cell['wilson95'][0]:.2f}, {cell['wilson95'][1]:.2f}]"

@@ -27,6 +27,11 @@ Schema (docs/campaigns.md)::
         - {command: left, min_duration_s: 20, turn_ratio_min: 0.75, turn_ratio_max: 1.25}
         - {command: stop, stop_travel_m_max: 0.3, stop_turn_deg_max: 5, stop_rest_after_s_max: 3}
     metrics: [forward_m, heading_change_deg]   # summary values aggregated per cell
+    capability:                      # optional: the capability figure (success rate against axis)
+      axis: terrain.rise_m           # a grid key with numeric values
+      label: step height [m]         # optional: the axis' name on the figure
+      series: terrain.run_m          # optional: one line per value of this grid or ensemble key
+      series_label: tread [m]        # optional: the legend's title
 
 Keys that start with ``terrain.``, ``commands`` or ``faults`` (``terrain.size_m[2]``,
 ``commands[1].command``, ``faults`` as a whole list) and ``duration_s`` vary the scenario; every other key is a
@@ -50,7 +55,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from fcp_gait_ros.core.scenario import list_scenarios
 
-__all__ = ["FamilyError", "Family", "Success", "PhaseCriterion", "CommandCriterion", "PHASE_VALUES",
+__all__ = ["FamilyError", "Family", "Success", "PhaseCriterion", "CommandCriterion", "Capability", "PHASE_VALUES",
            "load_family", "parse_family",
            "family_dir", "family_path", "list_families", "expand_values", "is_scenario_key",
            "METRICS", "PHASE_METRIC", "check_metric", "DEFAULT_METRICS"]
@@ -144,6 +149,17 @@ class Success(_Strict):
     commands: list[CommandCriterion] = []
 
 
+class Capability(_Strict):
+    """The capability axis of a family: success rate against ``axis``, a grid key with
+    numeric values.  The runs of every cell with the same axis value are pooled (over the
+    other grid keys, the ensemble and the repeats) into one point; with ``series`` (another
+    grid key, or an ensemble key) one line per value of it."""
+    axis: str = Field(min_length=1)
+    label: str | None = None          # the x axis' name (default: the key)
+    series: str | None = Field(default=None, min_length=1)
+    series_label: str | None = None   # the legend's title (default: the key)
+
+
 class Family(_Strict):
     """A validated family file (the grid's values already expanded to lists)."""
     name: str = Field(min_length=1)
@@ -157,6 +173,7 @@ class Family(_Strict):
     seed_offset: int = Field(default=0, ge=0)
     success: Success = Success()
     metrics: list[str] = list(DEFAULT_METRICS)
+    capability: Capability | None = None
     source: str = Field(default="<family>", exclude=True)
 
     @field_validator("params", mode="before")
@@ -295,7 +312,38 @@ def parse_family(data: Any, source: str = "<family>") -> Family:
                 raise FamilyError(source, f"{section}.{k}", "is also fixed in params; give it in one place")
     for k in set(grid) & set(ensemble):
         raise FamilyError(source, f"ensemble.{k}", "is also a grid key; give it in one place")
+    if family.capability is not None:
+        _check_capability(family.capability, grid, ensemble, source)
     return family.model_copy(update={"grid": grid, "ensemble": ensemble})
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _check_capability(cap: Capability, grid: dict[str, list], ensemble: dict[str, list], source: str) -> None:
+    """The axis is a grid key with numeric values; the series another grid key or an ensemble key."""
+    known = f"grid: {', '.join(grid) or 'none'}"
+    if cap.axis not in grid:
+        hint = difflib.get_close_matches(cap.axis, list(grid), n=1, cutoff=0.6)
+        why = (" (an ensemble key: its values are pooled into every point, not an axis)"
+               if cap.axis in ensemble else f" (did you mean '{hint[0]}'?)" if hint else f"; {known}")
+        raise FamilyError(source, "capability.axis", f"{cap.axis!r} is not a grid key{why}")
+    bad = [v for v in grid[cap.axis] if not _is_number(v)]
+    if bad:
+        raise FamilyError(source, "capability.axis",
+                          f"grid.{cap.axis} has values that are not numbers ({bad[0]!r}); the capability "
+                          "axis needs numeric values")
+    if cap.series is not None:
+        if cap.series == cap.axis:
+            raise FamilyError(source, "capability.series", f"{cap.series!r} is the axis itself")
+        if cap.series not in grid and cap.series not in ensemble:
+            keys = [*grid, *ensemble]
+            hint = difflib.get_close_matches(cap.series, keys, n=1, cutoff=0.6)
+            raise FamilyError(source, "capability.series",
+                              f"{cap.series!r} is neither a grid nor an ensemble key"
+                              + (f" (did you mean '{hint[0]}'?)" if hint
+                                 else f"; {known}; ensemble: {', '.join(ensemble) or 'none'}"))
 
 
 def load_family(path: str | Path) -> Family:

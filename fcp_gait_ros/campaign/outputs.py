@@ -1,7 +1,9 @@
 """What a campaign writes next to its results file: ``cells.json`` (the aggregate),
-``cells.md`` (a Markdown table) and ``success.png`` (success rate against the first
+``cells.md`` (a Markdown table), ``success.png`` (success rate against the first
 varied key with Wilson 95 % intervals as error bars; one line per value of the other
-varied keys).  Matplotlib with the Agg backend.
+varied keys) and, for a family with a ``capability`` axis, ``capability.png`` (success
+rate against that axis, the cells with the same axis value pooled; successes/runs at
+each point).  Matplotlib with the Agg backend.
 """
 from __future__ import annotations
 
@@ -19,11 +21,12 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from fcp_gait_ros.campaign.plan import Plan, cell_label  # noqa: E402
-from fcp_gait_ros.campaign.stats import aggregate  # noqa: E402
+from fcp_gait_ros.campaign.stats import aggregate, capability  # noqa: E402
 from fcp_gait_ros.sim.machine import machine_info  # noqa: E402
 
 __all__ = ["campaign_aggregate", "write_outputs", "cells_markdown", "success_figure",
-           "figure_series"]
+           "figure_series", "capability_markdown", "capability_series", "capability_figure",
+           "write_capability_figure", "capability_pooled_text"]
 
 
 def campaign_aggregate(plan: Plan, records: dict, *, command: Sequence[str] | None = None,
@@ -52,6 +55,7 @@ def campaign_aggregate(plan: Plan, records: dict, *, command: Sequence[str] | No
         "machine": machine_info(),
         "command": " ".join(command) if command is not None else " ".join(["fcp-campaign", *sys.argv[1:]]),
         "cells": cells,
+        "capability": capability(plan, records),
     }
 
 
@@ -92,6 +96,10 @@ def cells_markdown(agg: dict) -> str:
                        + (f" (n={q['n']})" if q["n"] != cell["n"] else ""))
         row.append(", ".join(f"{k} ×{v}" for k, v in cell["failed_criteria"].items()) or "–")
         lines.append("| " + " | ".join(row) + " |")
+    if agg.get("capability"):
+        cap = agg["capability"]
+        lines += ["", f"Capability: success rate against {cap['label']} (`{cap['axis']}`), "
+                  + capability_pooled_text(cap) + ":", "", *capability_markdown(agg)]
     m, c = agg["machine"], agg["cost"]
     lines += ["", f"Machine: {m['cpu']}, {m['cores']} cores, Python {m['python']}, numpy {m['numpy']}. "
               f"Command: `{agg['command']}`.",
@@ -163,8 +171,104 @@ def success_figure(agg: dict):
     return fig
 
 
+def capability_pooled_text(cap: dict) -> str:
+    """What each point of the capability curve pools, in words."""
+    pooled = ", ".join(f"`{k}`" for k in cap["pooled"])
+    return ("each point pools the runs of every cell with that value"
+            + (f" (over {pooled} and the repeats)" if pooled else " (over the repeats)"))
+
+
+def capability_markdown(agg: dict) -> list[str]:
+    """The capability curve as Markdown table lines: axis value, series value, successes/runs,
+    rate, Wilson 95 % interval and the number of cells pooled, one row per point."""
+    cap = agg["capability"]
+    head = [cap["label"], *([cap["series_label"]] if cap["series"] else []), "successes/runs",
+            "success rate", "Wilson 95 %", "cells pooled"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for p in cap["points"]:
+        rate = "–" if p["success_rate"] is None else f"{p['success_rate']:.0%}"
+        ci = "–" if p["wilson95"] is None else f"[{p['wilson95'][0]:.2f}, {p['wilson95'][1]:.2f}]"
+        errors = p["errors"]
+        runs = f"{p['successes']}/{p['n']}" + (f" ({errors} error{'s' if errors != 1 else ''})" if errors else "")
+        row = [_fmt(p["x"]), *([_series_text(p["series"])] if cap["series"] else []), runs, rate, ci,
+               str(p["cells"])]
+        lines.append("| " + " | ".join(row) + " |")
+    return lines
+
+
+def _series_text(value: Any) -> str:
+    return json.dumps(value) if isinstance(value, (list, dict)) else _fmt(value)
+
+
+def capability_series(agg: dict) -> dict[str, dict]:
+    """The lines of the capability figure: per series value (its text; "all" without a
+    series) the axis values, rates, Wilson bounds, successes and runs of its points with at
+    least one finished run."""
+    cap = agg["capability"]
+    out: dict[str, dict] = {}
+    for p in cap["points"]:
+        if p["n"] == 0:
+            continue
+        s = out.setdefault(_series_text(p["series"]) if cap["series"] else "all",
+                           {"x": [], "rate": [], "lo": [], "hi": [], "k": [], "n": []})
+        s["x"].append(p["x"])
+        s["rate"].append(p["success_rate"])
+        s["lo"].append(p["wilson95"][0])
+        s["hi"].append(p["wilson95"][1])
+        s["k"].append(p["successes"])
+        s["n"].append(p["n"])
+    return out
+
+
+def capability_figure(agg: dict):
+    """The capability figure (a matplotlib Figure; the caller saves and closes it): success
+    rate against the family's capability axis with Wilson 95 % error bars, one line per
+    series value, successes/runs written at each point."""
+    cap = agg["capability"]
+    series = capability_series(agg)
+    fig, ax = plt.subplots(figsize=(6.4, 4.2), dpi=100)
+    all_x = sorted({x for s in series.values() for x in s["x"]})
+    span = (all_x[-1] - all_x[0]) if len(all_x) > 1 else 1.0
+    count = len(series)
+    for i, (label, s) in enumerate(series.items()):
+        shift = (i - (count - 1) / 2) * 0.015 * span if count > 1 else 0.0   # keep the bars apart
+        x = np.asarray(s["x"], dtype=float) + shift
+        rate = np.asarray(s["rate"], dtype=float)
+        err = np.clip(np.vstack([rate - np.asarray(s["lo"]), np.asarray(s["hi"]) - rate]), 0.0, None)
+        bars = ax.errorbar(x, rate, yerr=err, marker="o", capsize=4, label=label,
+                           linestyle="-" if len(x) > 1 else "none")
+        for xi, ri, k, n in zip(x, rate, s["k"], s["n"]):     # one text row per line: equal rates stay apart
+            ax.annotate(f"{k}/{n}", (xi, ri), textcoords="offset points", xytext=(5, 4 - 10 * i),
+                        fontsize="x-small", color=bars.lines[0].get_color())
+    if all_x:
+        ax.set_xticks(all_x)
+        ax.set_xticklabels([_fmt(float(x)) for x in all_x])
+    ax.margins(x=0.1)
+    ax.set_ylim(-0.05, 1.1)
+    ax.set_ylabel("success rate (Wilson 95 % interval)")
+    ax.set_xlabel(cap["label"])
+    ax.set_title(f"{agg['family']}: success rate against {cap['label']}" if series
+                 else f"{agg['family']}: no finished runs", fontsize="medium")
+    if cap["series"] and series:
+        ax.legend(title=cap["series_label"], fontsize="small")
+    ax.grid(True, alpha=0.3)
+    fig.tight_layout()
+    return fig
+
+
+def write_capability_figure(agg: dict, path: Path) -> Path:
+    """Save :func:`capability_figure` of ``agg`` (a family with a capability axis) to ``path``."""
+    fig = capability_figure(agg)
+    try:
+        fig.savefig(path)
+    finally:
+        plt.close(fig)
+    return Path(path)
+
+
 def write_outputs(agg: dict, out_dir: Path) -> dict[str, Path]:
-    """cells.json, cells.md and success.png into ``out_dir``; their paths."""
+    """cells.json, cells.md, success.png and (with a capability axis) capability.png into
+    ``out_dir``; their paths."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = {"json": out_dir / "cells.json", "md": out_dir / "cells.md", "png": out_dir / "success.png"}
@@ -175,4 +279,6 @@ def write_outputs(agg: dict, out_dir: Path) -> dict[str, Path]:
         fig.savefig(paths["png"])
     finally:
         plt.close(fig)
+    if agg.get("capability"):
+        paths["capability_png"] = write_capability_figure(agg, out_dir / "capability.png")
     return paths

@@ -5,10 +5,13 @@
   interval Newcombe 1998 recommends for small n: it stays inside [0, 1] and is not
   degenerate at 0 or n successes, unlike the normal approximation);
 * :func:`aggregate`: per cell n, successes, rate, interval, the criteria that failed, and
-  median / p10 / p90 of each metric.
+  median / p10 / p90 of each metric;
+* :func:`capability`: the family's capability curve, success rate against its axis, the
+  runs of every cell with the same axis value pooled (per value of its series).
 """
 from __future__ import annotations
 
+import json
 import math
 import re
 from collections import Counter
@@ -20,7 +23,8 @@ import numpy as np
 from fcp_gait_ros.campaign.family import Success
 from fcp_gait_ros.campaign.plan import Plan
 
-__all__ = ["Z95", "wilson_interval", "failed_criteria", "phase_kind", "metric_value", "quantiles", "aggregate"]
+__all__ = ["Z95", "wilson_interval", "failed_criteria", "phase_kind", "metric_value", "quantiles", "aggregate",
+           "capability"]
 
 #: The two-sided 95 % quantile of the standard normal distribution.
 Z95 = 1.959963984540054
@@ -191,3 +195,48 @@ def aggregate(plan: Plan, records: Mapping[str, Mapping[str, Any]]) -> list[dict
                         for name in plan.family.metrics},
         })
     return out
+
+
+def capability(plan: Plan, records: Mapping[str, Mapping[str, Any]]) -> dict | None:
+    """The capability curve of the family (None if it has no ``capability`` axis): one
+    point per (series value, axis value), pooling every run of the plan with those values
+    -- the cells of the other grid keys, the ensemble members and the repeats -- with the
+    success rate (the family's criteria, evaluated as in :func:`aggregate`) and its
+    Wilson 95 % interval.  Points in the order of the series' values, then ascending axis
+    value; ``cells``: how many grid cells a point pools."""
+    cap = plan.family.capability
+    if cap is None:
+        return None
+    success = plan.family.success
+    points: dict[tuple[str, float], dict] = {}
+    cells: dict[tuple[str, float], set] = {}
+    for spec in plan.runs:
+        values = {**spec.cell, **spec.ensemble}
+        x = values[cap.axis]
+        s = values[cap.series] if cap.series is not None else None
+        key = (json.dumps(s, sort_keys=True), x)
+        p = points.setdefault(key, {"x": x, "series": s, "planned": 0, "n": 0, "successes": 0,
+                                    "errors": 0, "missing": 0})
+        cells.setdefault(key, set()).add(json.dumps(spec.cell, sort_keys=True))
+        p["planned"] += 1
+        rec = records.get(spec.run_id)
+        if rec is None:
+            p["missing"] += 1
+        elif rec.get("status") == "ok":
+            p["n"] += 1
+            if not failed_criteria(rec["summary"], success):
+                p["successes"] += 1
+        else:
+            p["errors"] += 1
+    order = list(dict.fromkeys(k[0] for k in points))        # the series in the plan's order
+    out = []
+    for key in sorted(points, key=lambda k: (order.index(k[0]), k[1])):
+        p = points[key]
+        interval = wilson_interval(p["successes"], p["n"])
+        out.append({**p, "cells": len(cells[key]),
+                    "success_rate": p["successes"] / p["n"] if p["n"] else None,
+                    "wilson95": list(interval) if interval else None})
+    pooled = [k for k in plan.family.grid if k not in (cap.axis, cap.series)]
+    pooled += [k for k in plan.family.ensemble if k != cap.series]
+    return {"axis": cap.axis, "label": cap.label or cap.axis, "series": cap.series,
+            "series_label": cap.series_label or cap.series, "pooled": pooled, "points": out}
