@@ -13,3 +13,6 @@ success:
   not_fallen: true
   forward_m_min: 5.2
 metrics: [forward_m, lateral_m, heading_change_deg]
+capability:
+  axis: terrain.size_m[2]
+  label: box height [m]

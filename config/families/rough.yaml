@@ -14,3 +14,6 @@ success:
   not_fallen: true
   forward_m_min: 2.0
 metrics: [forward_m, lateral_m, heading_change_deg]
+capability:
+  axis: terrain.amplitude_m
+  label: rough amplitude [m]

@@ -11,3 +11,6 @@ success:
   not_fallen: true
   all_on_top: true
 metrics: [all_on_top_at_s, segments_on_top, forward_m, lateral_m]
+capability:
+  axis: terrain.rise_m
+  label: step height [m]
