@@ -617,6 +617,64 @@ def test_results_page_from_a_campaign_and_one_run(tmp_path):
     assert again.outcome.ran == 0 and again.aggregate["cells"] == done.aggregate["cells"]
 
 
+CAPABILITY_FAMILY = """\
+name: capbox
+description: Boxes 0.10 and 0.15 m high, 0.3 or 0.6 m deep; success = standing, past the box.
+base: box
+duration_s: 1.0
+grid:
+  terrain.size_m[2]: [0.10, 0.15]
+ensemble:
+  terrain.size_m[0]: [0.3, 0.6]
+repeats: 2
+success:
+  not_fallen: true
+  forward_m_min: 5.2
+capability:
+  axis: terrain.size_m[2]
+  label: box height [m]
+"""
+
+
+def test_results_page_shows_the_capability_curve_from_the_campaign(tmp_path):
+    """A family with a capability axis whose campaign is done (a synthetic runs.jsonl, so
+    nothing runs): the page gets its table of pooled points and capability_<family>.png."""
+    from fcp_gait_ros.campaign.family import load_family
+    from fcp_gait_ros.campaign.plan import plan_family
+    from fcp_gait_ros.report.results import run_families, write_results_md
+    family = tmp_path / "capbox.yaml"
+    family.write_text(CAPABILITY_FAMILY)
+    plan = plan_family(load_family(family))
+    out = tmp_path / "campaigns" / "capbox"
+    out.mkdir(parents=True)
+    with open(out / "runs.jsonl", "w") as f:
+        for r in plan.runs:      # the 0.15 m box stops the deep-box runs
+            forward = 4.0 if r.cell["terrain.size_m[2]"] == 0.15 and r.ensemble["terrain.size_m[0]"] == 0.6 else 6.0
+            summary = {"fallen": False, "forward_m": forward, "lateral_m": 0.0, "heading_change_deg": 0.0,
+                       "sim_time_s": 1.0, "wall_time_s": 2.0}
+            f.write(json.dumps({"run_id": r.run_id, "status": "ok", "summary": summary}) + "\n")
+    (done,) = run_families([str(family)], tmp_path / "campaigns", jobs=1, progress=False)
+    assert done.outcome.ran == 0
+    assert (out / "capability.png").is_file()
+    page = tmp_path / "docs" / "results.md"
+    written = write_results_md([done], [], page, tmp_path / "docs" / "figures",
+                               command="fcp-report --results --families capbox", total_wall_s=1.0)
+    assert {p.name for p in written} == {"capbox_success.png", "capability_capbox.png"}
+    assert _is_png(tmp_path / "docs" / "figures" / "capability_capbox.png")
+    text = page.read_text()
+    section = text[text.index("#### capbox: capability"):]
+    assert "Success rate against box height [m] (`terrain.size_m[2]`)" in section
+    assert "over `terrain.size_m[0]` and the repeats" in section
+    assert "| box height [m] | successes/runs | success rate | Wilson 95 % | cells pooled |" in section
+    assert "| 0.1 | 4/4 | 100% | [0.51, 1.00] | 1 |" in section
+    assert "| 0.15 | 2/4 | 50% | [0.15, 0.85] | 1 |" in section
+    assert "![capbox: capability curve](figures/capability_capbox.png)" in section
+    # a family without the axis has neither
+    plain = {**done.aggregate, "family": "plain", "capability": None}
+    written = write_results_md([plain], [], page, tmp_path / "docs" / "figures", command="x", total_wall_s=1.0)
+    assert written == [] and "capability" not in page.read_text()
+
+
 def test_results_processes_layout_without_launcher_is_one_line(tmp_path, monkeypatch):
     from fcp_gait_ros.report import results as R
     monkeypatch.setattr(R, "_launcher_command", lambda: (_ for _ in ()).throw(

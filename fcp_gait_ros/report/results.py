@@ -4,7 +4,9 @@ A walking body is chaotic, so the page reports success rates over perturbed ense
 never one trajectory: it runs every shipped family of ``config/families/`` with
 ``fcp-campaign``'s machinery (resumable, in ``runs/results/campaigns/<family>/``) and
 shows each family's criteria, its cells (n, successes, rate with its Wilson 95 %
-interval, medians) and its success-rate figure.  A few single runs -- one perturbation
+interval, medians) and its success-rate figure; a family with a ``capability`` axis also
+gets its capability curve (success rate against that axis, the cells with the same value
+pooled) as a table and as ``figures/capability_<family>.png``.  A few single runs -- one perturbation
 seed each, labelled so -- only illustrate what a run looks like (contact points, gait
 diagram, paths, the stairs snapshots); they measure nothing.  The page states once the
 machine, the git revision and the command that regenerates it.
@@ -342,8 +344,8 @@ def _criteria_text(success: dict) -> str:
     return "; ".join(parts) or "–"
 
 
-def _family_section(agg: dict, figure: str | None) -> list[str]:
-    """One family: what it runs, its criteria, its cells, its figure."""
+def _family_section(agg: dict, figure: str | None, capability_figure: str | None = None) -> list[str]:
+    """One family: what it runs, its criteria, its cells, its figure; its capability curve."""
     from fcp_gait_ros.campaign.outputs import cells_markdown  # imports matplotlib
     table = cells_markdown(agg).splitlines()
     start = next(i for i, line in enumerate(table) if line.startswith("| "))
@@ -355,6 +357,24 @@ def _family_section(agg: dict, figure: str | None) -> list[str]:
     lines += table[start:end] + [""]
     if figure:
         lines += [f"![{agg['family']}: success rate per cell]({figure})", ""]
+    if agg.get("capability"):
+        lines += _capability_section(agg, capability_figure)
+    return lines
+
+
+def _capability_section(agg: dict, figure: str | None) -> list[str]:
+    """The family's capability curve: what a point pools, the table, the figure."""
+    from fcp_gait_ros.campaign.outputs import capability_markdown, capability_pooled_text  # imports matplotlib
+    cap = agg["capability"]
+    pooled = capability_pooled_text(cap)
+    lines = [f"#### {agg['family']}: capability", "",
+             f"Success rate against {cap['label']} (`{cap['axis']}`)"
+             + (f", one line per {cap['series_label']} (`{cap['series']}`)" if cap["series"] else "")
+             + f". {pooled[0].upper()}{pooled[1:]}; the figure writes successes/runs at each point, "
+             "its bars are the Wilson 95 % intervals.", "",
+             *capability_markdown(agg), ""]
+    if figure:
+        lines += [f"![{agg['family']}: capability curve]({figure})", ""]
     return lines
 
 
@@ -412,7 +432,13 @@ def write_results_md(families: Sequence, illustrations: Sequence[dict], path: Pa
             shutil.copyfile(png, dst)
             written.append(dst)
             figure = f"{rel}/{dst.name}"
-        lines += _family_section(agg, figure)
+        cap_figure = None
+        if agg.get("capability"):
+            from fcp_gait_ros.campaign.outputs import write_capability_figure  # imports matplotlib
+            dst = write_capability_figure(agg, figures_dir / f"capability_{agg['family']}.png")
+            written.append(dst)
+            cap_figure = f"{rel}/{dst.name}"
+        lines += _family_section(agg, figure, cap_figure)
     if illustrations:
         lines += ["## Single runs, for illustration", "",
                   f"One run of each scenario from perturbation seed {ILLUSTRATION_SEED}: what a run "
