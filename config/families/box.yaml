@@ -20,3 +20,8 @@ success:
   all_past: true
   end_when_met: true
 metrics: [all_past_at_s, segments_past, forward_m, lateral_m, heading_change_deg]
+capability:
+  axis: terrain.size_m[2]
+  label: box height [m]
+  series: terrain.size_m[0]
+  series_label: depth [m]

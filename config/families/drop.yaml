@@ -18,3 +18,6 @@ success:
   all_past: true
   end_when_met: true
 metrics: [all_past_at_s, segments_past, forward_m, lateral_m]
+capability:
+  axis: terrain.rise_m
+  label: ledge height [m]

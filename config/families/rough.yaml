@@ -18,3 +18,8 @@ success:
   not_fallen: true
   forward_m_min: 3.0
 metrics: [forward_m, lateral_m, heading_change_deg]
+capability:
+  axis: terrain.amplitude_m
+  label: rough amplitude [m]
+  series: terrain.feature_m
+  series_label: feature size [m]

@@ -20,3 +20,8 @@ success:
   all_on_top: true
   end_when_met: true
 metrics: [all_on_top_at_s, segments_on_top, forward_m, lateral_m]
+capability:
+  axis: terrain.rise_m
+  label: step height [m]
+  series: terrain.run_m
+  series_label: tread [m]

@@ -20,3 +20,8 @@ success:
   all_past: true
   end_when_met: true
 metrics: [all_past_at_s, segments_past, forward_m, lateral_m]
+capability:
+  axis: terrain.rise_m
+  label: step height, down [m]
+  series: terrain.run_m
+  series_label: tread [m]
