@@ -13,6 +13,7 @@ from fcp_gait_ros.core.config import load_config
 from fcp_gait_ros.core.scenario import BoxTerrain, HeightfieldTerrain, ScenarioError, StairsTerrain, load_scenario
 from fcp_gait_ros.report.errors import ReportError
 from fcp_gait_ros.sim.progress import Progress
+from fcp_gait_ros.sim.terrain import stairs_blocks
 
 __all__ = ["REPO", "PROG", "make_figures", "quiet_pybullet_import", "default_gait_window",
            "snapshot_scenario", "terrain_regions"]
@@ -75,12 +76,9 @@ def snapshot_scenario(data, override: str | None = None):
 def terrain_regions(terrain) -> list[tuple]:
     """Footprints (x0, y0, x1, y1, label) of a scenario's terrain for the xy figures."""
     if isinstance(terrain, StairsTerrain):
-        out, half = [], terrain.width_m / 2.0
-        for k in range(terrain.steps):
-            x0 = terrain.start_x_m + k * terrain.run_m
-            x1 = x0 + (terrain.top_run if k == terrain.steps - 1 else terrain.run_m)
-            out.append((x0, -half, x1, half, f"stairs ({terrain.steps} x {terrain.rise_m:g} m)"))
-        return out
+        half = terrain.width_m / 2.0
+        label = f"stairs {'down ' if terrain.descending else ''}({terrain.steps} x {terrain.rise_m:g} m)"
+        return [(x0, -half, x1, half, label) for x0, x1, _ in stairs_blocks(terrain)]
     if isinstance(terrain, BoxTerrain):
         (sx, sy, sz), (px, py) = terrain.size_m, terrain.position_m
         return [(px - sx / 2, py - sy / 2, px + sx / 2, py + sy / 2, f"box ({sz:g} m high)")]

@@ -30,7 +30,7 @@ import numpy as np
 
 from fcp_gait_ros.core.scenario import BoxTerrain, FlatTerrain, HeightfieldTerrain, StairsTerrain, Terrain
 
-__all__ = ["HeightGrid", "heightfield_grid", "height_at", "build_terrain", "start_height", "goal_x",
+__all__ = ["HeightGrid", "heightfield_grid", "height_at", "build_terrain", "start_height", "goal_x", "stairs_blocks",
            "HEIGHTFIELD_MARGIN_BEHIND_M", "HEIGHTFIELD_MARGIN_M", "STAIRS_LANDING_BEHIND_M"]
 
 #: Flat heightfield ground behind start_x_m (the robot stands there; 10 segments are 3.3 m).
@@ -104,7 +104,7 @@ def heightfield_grid(t: HeightfieldTerrain) -> HeightGrid:
     return HeightGrid(x0=float(x0), y0=float(y0), res=float(res), z=z)
 
 
-def _stairs_blocks(t: StairsTerrain) -> list[tuple[float, float, float]]:
+def stairs_blocks(t: StairsTerrain) -> list[tuple[float, float, float]]:
     """(x_start, x_end, height) of each solid step block (and of the landing, descending)."""
     if t.descending:
         out = [(-STAIRS_LANDING_BEHIND_M, t.start_x_m, t.top_height_m)]
@@ -145,7 +145,7 @@ def height_at(terrain: Terrain, x: float, y: float, grid: HeightGrid | None = No
     if isinstance(terrain, StairsTerrain):
         if abs(y) > terrain.width_m / 2.0:
             return 0.0
-        for xa, xb, h in _stairs_blocks(terrain):
+        for xa, xb, h in stairs_blocks(terrain):
             if xa <= x <= xb:
                 return h
         return 0.0
@@ -194,7 +194,7 @@ def build_terrain(client: int, terrain: Terrain, materials) -> list[int]:
         plane = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=client)
         static(plane, [0.0, 0.0, 0.0])
         if isinstance(terrain, StairsTerrain):
-            for xa, xb, h in _stairs_blocks(terrain):
+            for xa, xb, h in stairs_blocks(terrain):
                 block(xa, xb, -terrain.width_m / 2.0, terrain.width_m / 2.0, h)
         elif isinstance(terrain, BoxTerrain):
             (sx, sy, sz), (px, py) = terrain.size_m, terrain.position_m
