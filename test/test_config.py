@@ -128,7 +128,7 @@ def test_paper_overlay_turns_every_mechanism_not_in_the_paper_off():
     g, m = paper.gait, paper.robot.materials
     assert (g.stance.load_gain_m, m.tip_contact_stiffness_n_per_m, m.tip_contact_damping_ns_per_m,
             g.landing.approach_height_m, g.fore_ready_timeout_s, g.allocation.reach_timeout_s,
-            g.propulsion.heading_gain_m_per_rad) == (0.0,) * 7
+            g.propulsion.heading_gain_m_per_rad, g.midair_timeout_s) == (0.0,) * 8
     assert (g.stance.hold_support, g.stance.brace_at_target, g.stance.propel_in_single_stance,
             g.lift_when_fore_ready) == (False, False, True, False)
     assert g.stance.load_single_stance_factor == 1.0

@@ -43,6 +43,7 @@ from fcp_gait_ros.core.automaton import (
     role_of,
 )
 from fcp_gait_ros.core.config import flatten, load_config, paper_overlay_path, replace_flat
+from fcp_gait_ros.core.control_area import control_area
 from fcp_gait_ros.core.frames import Side, backward_sign
 from fcp_gait_ros.core.mechanisms import (
     SWITCHES,
@@ -279,6 +280,31 @@ def test_fore_ready_timeout_lifts_a_leg_whose_fore_point_stays_out_of_reach():
     assert r.mode is Mode.STANCE and not r.in_mode_4.ready_to_leave
 
 
+def test_midair_timeout_approaches_a_fore_point_that_stays_out_of_area_1():
+    """gait.midair_timeout_s: a leg waiting at P_up whose fore leg stands with its point out
+    of Area 1 (a stalled body never brings it in) approaches that point after waiting that
+    long, clamped into its own A_i; 0 (CFG) waits for ever, and a fore leg that swings is
+    waited for whatever the time."""
+    side, seg, timeout = Side.RIGHT, 5, 0.5
+    wait_ticks = round(timeout / CFG.sim.control_dt_s)
+    cfg = replace_flat(CFG, {"gait.midair_timeout_s": timeout})
+    p_up = modes.midair_point(GAIT, side)
+
+    def modes_at_p_up(config, fore_mode):
+        a = MiddleLegAutomaton(config, seg, side)
+        a.mode = Mode.MIDAIR
+        return a, [a.step(leg_state(seg, side, p_up, contact=False, tick=k),
+                          middle_inputs(seg, side, fore_x=OUT_OF_REACH, fore_mode=fore_mode)).mode
+                   for k in range(3 * wait_ticks)]
+    a, timed = modes_at_p_up(cfg, Mode.STANCE)
+    assert timed.index(Mode.APPROACHING) == wait_ticks
+    assert control_area(cfg).contains(a.p_new)           # Update clamps P_new_i into A_i
+    assert set(modes_at_p_up(CFG, Mode.STANCE)[1]) == {Mode.MIDAIR}
+    assert set(modes_at_p_up(cfg, Mode.APPROACHING)[1]) == {Mode.MIDAIR}
+    first = FirstLegAutomaton(cfg, 1, side)
+    assert not first.midair_timeout                      # the first legs have the reach timeout
+
+
 def _run_pair(cfg, segment, ticks, rear_counts, partner_start=(True, True), tips=None):
     """Both legs of a segment, their In-Mode-4 messages crossing with one tick of delay.
 
@@ -467,6 +493,7 @@ SWITCH_ON = {
     Mechanism.LIFT_WHEN_FORE_READY: {"gait.lift_when_fore_ready": True},
     Mechanism.FORE_READY_TIMEOUT: {"gait.lift_when_fore_ready": True, "gait.fore_ready_timeout_s": 2.0},
     Mechanism.REACH_TIMEOUT: {"gait.allocation.reach_timeout_s": 2.0},
+    Mechanism.MIDAIR_TIMEOUT: {"gait.midair_timeout_s": 2.0},
     Mechanism.HEADING_HOLD: {"gait.propulsion.heading_gain_m_per_rad": 0.015},
     Mechanism.POINT_HEADING_HOLD: {"gait.allocation.hold_heading": True},
     Mechanism.HEADING_TRACKING: {"gait.steering.heading_tracking": True},

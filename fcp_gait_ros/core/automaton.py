@@ -232,6 +232,19 @@ def _fore_tip_in_area1(a: LegAutomaton, t: _Tick) -> bool:
                              t.state.intersegment_pitch, a.side)
 
 
+def _fore_tip_in_area1_or_waited(a: LegAutomaton, t: _Tick) -> bool:
+    """The 2 -> 3 guard of legs 2..N (:func:`_fore_tip_in_area1`).  Ours (midair_timeout):
+    also once the leg has waited gait.midair_timeout_s at P_up with its fore leg standing
+    -- a body that cannot advance never brings the fore point in, and a leg hanging at
+    P_up keeps its coupled leg in mode 4 (the In-Mode-4 guard): the whole body waits.  It
+    then approaches the fore point clamped into its own A_i (Update)."""
+    if _fore_tip_in_area1(a, t):
+        return True
+    fore = t.inputs.fore
+    return (a.midair_timeout and fore is not None and fore.mode == Mode.STANCE
+            and a.ticks_in_mode * a.cfg.sim.control_dt_s >= a.gait.midair_timeout_s)
+
+
 def _new_point_in_area(a: LegAutomaton, t: _Tick) -> bool:
     """P_new_1 has entered A_1 "when the robot moves forward" (V.A): its footprint (x, y)
     lies in A_1's; its depth is the terrain's, which a climbing or pitched head may see
@@ -291,6 +304,7 @@ class LegAutomaton:
         self.lift_when_fore_ready = Mechanism.LIFT_WHEN_FORE_READY in on and self.role is not Role.FIRST
         self.fore_ready_timeout = Mechanism.FORE_READY_TIMEOUT in on
         self.reach_timeout = Mechanism.REACH_TIMEOUT in on
+        self.midair_timeout = Mechanism.MIDAIR_TIMEOUT in on and self.role is not Role.FIRST
         self.relay_every_tick = Mechanism.DELTA_RELAY_EVERY_TICK in on     # ours
         self.rest_when_stopped = Mechanism.REST_WHEN_STOPPED in on         # ours
         self.asymmetry_decay = (self.gait.steering.asymmetry_decay
@@ -607,7 +621,7 @@ _OUTPUT_ACTIONS: dict[Event, Callable[[LegAutomaton, _Tick], None]] = {
 _T = Transition
 _MIDDLE = (
     _T(Mode.LEAVING, Mode.MIDAIR, None, _reached_midair, (), "[tip at P_up]"),
-    _T(Mode.MIDAIR, Mode.APPROACHING, None, _fore_tip_in_area1, (Event.UPDATE,),
+    _T(Mode.MIDAIR, Mode.APPROACHING, None, _fore_tip_in_area1_or_waited, (Event.UPDATE,),
        "[P_(i-1) in Area 1]/Update(P_new_i)"),
     _T(Mode.APPROACHING, Mode.STANCE, Event.TOUCHDOWN, _always, (Event.INHERIT_DELTA, Event.CONTACT),
        "Touchdown/Delta_i := Delta_(i-1); Contact"),

@@ -289,6 +289,9 @@ class GaitConfig:
     lift_when_fore_ready: Annotated[Flag, doc("leave mode 4 only when the fore contact point is in reach; not in the paper")]
     fore_ready_timeout_s: Annotated[NonNegative, doc("... or after waiting this long for it with the exit otherwise "
                                                      "due (0: wait for ever) [s]")]
+    midair_timeout_s: Annotated[NonNegative, doc("legs 2..N: approach the fore point clamped into A_i after waiting "
+                                                 "this long at P_up with the fore leg standing (0: wait for ever; "
+                                                 "not in the paper) [s]")]
     in_mode_4_guard: Annotated[Literal["partner_in_stance", "literal"], doc("partner_in_stance | literal "
                                                                             "(docs/paper-notes.md)")]
 

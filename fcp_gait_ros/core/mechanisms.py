@@ -25,7 +25,7 @@ tells which are on for a configuration.
   ``landing_search`` lets a tip that reached P_new_i without touching ground go on down
   along gravity (it has no switch: without it such a leg hovers for ever).
 * The guards' additions (``lift_when_fore_ready``, ``fore_ready_timeout``,
-  ``reach_timeout``), the first legs' heading holds (``heading_hold``,
+  ``reach_timeout``, ``midair_timeout``), the first legs' heading holds (``heading_hold``,
   ``point_heading_hold``), the heading tracking (``heading_tracking``, core/steering.py),
   the Delta relay (``delta_relay_every_tick``, ``symmetric_relay``) and
   ``rest_when_stopped`` live in the automaton (core/automaton.py), which asks
@@ -63,6 +63,7 @@ class Mechanism(Enum):
     LIFT_WHEN_FORE_READY = "lift_when_fore_ready"
     FORE_READY_TIMEOUT = "fore_ready_timeout"
     REACH_TIMEOUT = "reach_timeout"
+    MIDAIR_TIMEOUT = "midair_timeout"
     HEADING_HOLD = "heading_hold"
     POINT_HEADING_HOLD = "point_heading_hold"
     HEADING_TRACKING = "heading_tracking"
@@ -98,6 +99,8 @@ SWITCHES: dict[Mechanism, Switch] = {
                                          "Lift only when the fore point is in reach"),
     Mechanism.REACH_TIMEOUT: Switch("gait.allocation.reach_timeout_s",
                                     lambda g: g.allocation.reach_timeout_s > 0.0, "P_new_1 in A_1"),
+    Mechanism.MIDAIR_TIMEOUT: Switch("gait.midair_timeout_s", lambda g: g.midair_timeout_s > 0.0,
+                                     "Midair timeout"),
     # the older holds act only without heading tracking, which supersedes them
     Mechanism.HEADING_HOLD: Switch("gait.propulsion.heading_gain_m_per_rad",
                                    lambda g: g.propulsion.heading_gain_m_per_rad > 0.0
