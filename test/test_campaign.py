@@ -600,3 +600,14 @@ def test_outputs_of_a_campaign(tmp_path, capsys, seed_key):
                                                          if c["cell"]["robot.segments"] == 4]
     assert matplotlib.image.imread(out / "success.png").shape == (420, 640, 4)
     assert agg["machine"]["cores"] >= 1 and agg["cost"]["sim_s"] == pytest.approx(8 * 0.4)
+
+
+def test_a_family_aggregated_without_running_counts_the_runs_not_there_as_missing(tmp_path):
+    """run_family(run=False) (``fcp-report --results --no-run``) simulates nothing: every
+    planned run not in the results file is missing, none is done."""
+    from fcp_gait_ros.campaign.api import run_family
+    out = tmp_path / "campaign"
+    done = run_family(write_family(tmp_path, TINY), out, jobs=1, progress=False, run=False)
+    assert done.aggregate["runs"] == {"planned": 6, "done": 0, "errors": 0, "missing": 6}
+    assert not (out / "runs.jsonl").exists() or (out / "runs.jsonl").read_text() == ""
+    assert all(c["n"] == 0 for c in done.aggregate["cells"])

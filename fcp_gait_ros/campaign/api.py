@@ -62,17 +62,19 @@ def finish(plan: Plan, results: ResultsFile, outcome: CampaignOutcome, executor,
 
 def run_family(family: str | Path, out_dir: Path | None = None, *, jobs: int | None = None,
                scheduler: str | None = None, repeats: int | None = None, duration_s: float | None = None,
-               progress: bool = True, stream=None, command: Sequence[str] | None = None) -> FamilyRun:
+               progress: bool = True, stream=None, command: Sequence[str] | None = None,
+               run: bool = True) -> FamilyRun:
     """Run the shipped family ``family`` (or a family file), resuming from ``out_dir``'s
     results file (default runs/campaigns/<name>).  FamilyError / ResultsError on a bad
-    family or results file; a run that raises is recorded, not raised."""
+    family or results file; a run that raises is recorded, not raised.  ``run=False``:
+    nothing runs; the aggregate counts the runs not in the file as missing."""
     stream = sys.stderr if stream is None else stream
     fam = load_family(family)
     plan = plan_family(fam, repeats=repeats, duration_s=duration_s)
     out_dir = Path(out_dir) if out_dir is not None else default_out_dir(fam.name)
     results = ResultsFile(out_dir / "runs.jsonl")
     results.load()
-    todo = pending_runs(plan, results.records)
+    todo = pending_runs(plan, results.records) if run else []
     executor = make_executor(jobs, scheduler, todo)
     try:
         outcome = run_campaign(plan, results, executor, progress=progress, stream=stream, todo=todo)

@@ -121,6 +121,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--runs-dir", metavar="DIR", help="campaigns and runs (default runs/results); re-using it resumes")
     r.add_argument("--docs", metavar="DIR", help="folder of results.md and figures/ (default docs)")
     r.add_argument("--no-illustrations", action="store_true", help="no single runs (only the campaigns)")
+    r.add_argument("--no-run", action="store_true",
+                   help="run no campaign: the page from the runs already in --runs-dir (a run not there "
+                        "is counted as missing in its cell)")
     r.add_argument("--no-snapshots", action="store_true", help="no rendering in the stairs illustration")
     return p
 
@@ -141,7 +144,7 @@ def _results(args, argv: Sequence[str]) -> int:
     sys.stderr.write(f"{PROG}: campaigns {', '.join(families)} into {runs / 'campaigns'}\n")
     try:
         done = R.run_families(families, runs / "campaigns", jobs=args.jobs, repeats=args.repeats,
-                              duration_s=args.duration)
+                              duration_s=args.duration, run=not args.no_run)
     except (FamilyError, ResultsError) as err:
         raise ReportError(" ".join(str(err).split())) from None
     illustrations = []

@@ -303,13 +303,15 @@ def format_table(rows: Sequence[tuple[str, dict | None]]) -> str:
 
 
 def run_families(families: Sequence[str], runs_dir: Path, *, jobs: int | None = None,
-                 repeats: int | None = None, duration_s: float | None = None, progress: bool = True) -> list:
-    """Run (or resume) each family's campaign into ``runs_dir/<family>``; the FamilyRun of each."""
+                 repeats: int | None = None, duration_s: float | None = None, progress: bool = True,
+                 run: bool = True) -> list:
+    """Run (or resume) each family's campaign into ``runs_dir/<family>``; the FamilyRun of
+    each.  ``run=False``: only aggregate what the folders hold (the rest is missing)."""
     from fcp_gait_ros.campaign.api import run_family  # imports pybullet and matplotlib
     out = []
     for name in families:
         out.append(run_family(name, Path(runs_dir) / Path(name).stem, jobs=jobs, repeats=repeats, duration_s=duration_s,
-                              progress=progress, command=["fcp-report", "--results"]))
+                              progress=progress, command=["fcp-report", "--results"], run=run))
     return out
 
 
@@ -421,11 +423,16 @@ def write_results_md(families: Sequence, illustrations: Sequence[dict], path: Pa
         n = sum(c["n"] for c in agg["cells"])
         cost = agg["cost"]
         per_run = cost.get("run_wall_s_median")
-        lines.append(f"| [{agg['family']}](#{agg['family']}) | {len(agg['cells'])} | {agg['runs']['done']} "
+        runs = agg["runs"]
+        done = f"{runs['done']}" + (f" of {runs['planned']}" if runs.get("missing") else "")
+        lines.append(f"| [{agg['family']}](#{agg['family']}) | {len(agg['cells'])} | {done} "
                      f"| {_rate(k, n, None)} | {cost['sim_s']:g} s | "
                      + ("–" if per_run is None else f"{per_run:g} s") + " |")
     lines += ["", "Cost per run: the median wall time of one run on one core of this machine "
-              "(the campaigns run two at a time).", ""]
+              "(the campaigns run two at a time)."
+              + (" \"N of M\" runs: the campaign has run N of its M planned runs; the rates are of"
+                 " those N (`fcp-report --results --no-run`)." if any(a["runs"].get("missing") for a in aggs)
+                 else ""), ""]
     for agg, png in zip(aggs, pngs):
         figure = None
         if png and Path(png).is_file():
