@@ -142,8 +142,8 @@ def test_a_bad_family_file_is_one_line_naming_file_and_key_and_exit_2(tmp_path, 
 
 def test_every_shipped_family_plans(seed_key):
     names = list_families()
-    assert names == ["box", "flat", "lost_leg", "lost_two_legs", "rough", "stairs", "steering", "steering_rough",
-                     "steering_straight", "turn"]
+    assert names == ["box", "faults_processes", "faults_recorder", "flat", "lost_leg", "lost_two_legs", "rough",
+                     "stairs", "steering", "steering_rough", "steering_straight", "turn"]
     for name in names:
         plan = plan_family(load_family(name))
         assert plan.runs and all(r.overrides[seed_key] >= 1 for r in plan.runs)
@@ -438,3 +438,154 @@ def test_outputs_of_a_campaign(tmp_path, capsys, seed_key):
                                                          if c["cell"]["robot.segments"] == 4]
     assert matplotlib.image.imread(out / "success.png").shape == (420, 640, 4)
     assert agg["machine"]["cores"] >= 1 and agg["cost"]["sim_s"] == pytest.approx(8 * 0.4)
+
+
+# ------------------------------------------------------------------ ROS layouts (fcp-launch children)
+# The launched run itself is tested in test_campaign_launch.py (a ROS test); here what
+# needs no ROS: the plan's checks, the command line, the launcher's failures, the floors.
+
+FAULTY = {**TINY, "grid": {"faults": [[], [{"t": 0.2, "fault": "kill", "node": "L2"}]]}, "repeats": 1}
+
+
+@pytest.mark.parametrize("change, layout, key, message", [
+    ({"record": True}, None, "record", "needs a ROS layout"),
+    ({"compare_direct": True}, None, "compare_direct", "needs a ROS layout"),
+    ({"success": {"rejoin_wall_s_max": 2.0}}, None, "success.rejoin_wall_s_max", "needs a ROS layout"),
+    ({"layout": "processes", "success": {"equal_to_direct": True}}, None, "success.equal_to_direct",
+     "needs compare_direct"),
+    ({"layout": "processes", "success": {"bag_lost_s_max": 1.0}}, None, "success.bag_lost_s_max", "needs record"),
+    ({"grid": {"faults": [[{"t": 0.2, "fault": "kill", "node": "recorder"}]]}}, "processes", "record",
+     "kills the recorder"),
+    ({}, "single-process", "layout", "needs layout processes"),
+    ({"layout": "groups:2"}, None, "layout", "Input should be"),
+])
+def test_what_a_layout_cannot_do_is_an_error_of_the_family(tmp_path, seed_key, change, layout, key, message):
+    with pytest.raises(FamilyError) as exc:
+        plan_family(load_family(write_family(tmp_path, {**FAULTY, **change})), layout=layout)
+    assert exc.value.key == key and message in str(exc.value)
+
+
+def test_a_ros_layout_keeps_the_direct_run_ids_and_has_its_own(tmp_path, seed_key):
+    fam = load_family(write_family(tmp_path, FAULTY))
+    direct, processes = plan_family(fam), plan_family(fam, layout="processes", compare_direct=True)
+    blob = {"scenario": direct.runs[0].scenario, "overrides": direct.runs[0].overrides, "ticks": 40}
+    assert direct.runs[0].run_id == plan_mod.hashlib.sha256(json.dumps(blob, sort_keys=True).encode()).hexdigest()[:16]
+    assert processes.layout == "processes" and processes.compare_direct
+    assert {r.run_id for r in direct.runs}.isdisjoint(r.run_id for r in processes.runs)
+    assert all(r.as_dict()["layout"] == "processes" and r.compare_direct for r in processes.runs)
+    with_bag = plan_family(load_family(write_family(tmp_path, {**FAULTY, "record": True})), layout="processes")
+    assert {r.run_id for r in with_bag.runs}.isdisjoint(r.run_id for r in processes.runs)
+
+
+@pytest.mark.parametrize("value", [1e-05, 1e20, 0.1, -0.0, 2.5e-300, 300, True, "forward", [1.5, 2], "1e-05", "yes"])
+def test_a_parameter_reaches_the_launcher_as_it_was(value):
+    from fcp_gait_ros.campaign.launcher import param_text
+    from fcp_gait_ros.core.options import parse_param_overrides
+    got = parse_param_overrides([param_text("gait.kp", value)])["gait.kp"]
+    assert got == value and type(got) is type(value) and repr(got) == repr(value)
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--jobs", "2"], "--jobs: 2: layout processes runs one run at a time"),
+    (["--scheduler", "tcp://127.0.0.1:1"], "--scheduler"),
+])
+def test_a_ros_layout_runs_one_run_at_a_time(tmp_path, capsys, seed_key, extra, message):
+    family = write_family(tmp_path, FAULTY)
+    rc, err = run_cli(capsys, family, "--layout", "processes", "--out", tmp_path / "out", *extra)
+    assert rc == 2 and message in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_failed_or_hung_launcher_is_an_error_with_its_last_lines(tmp_path, capsys, seed_key, monkeypatch):
+    from fcp_gait_ros.campaign import launcher
+    seen, real = [], launcher.launcher_argv
+
+    def fake(spec, run_dir, scenario_file, domain_id, dt):
+        seen.append((spec["layout"], domain_id, scenario_file.read_text(), real(spec, run_dir, scenario_file,
+                                                                                domain_id, dt)))
+        if spec["cell"]["faults"]:     # the kill cell hangs
+            return [sys.executable, "-c", "import time; print('hanging', flush=True); time.sleep(600)"]
+        return [sys.executable, "-c", "print('\\n'.join(f'line {i}' for i in range(50))); raise SystemExit(3)"]
+    monkeypatch.setattr(launcher, "launcher_argv", fake)
+    out = tmp_path / "out"
+    rc, err = run_cli(capsys, write_family(tmp_path, FAULTY), "--layout", "processes", "--out", out, "--quiet",
+                      "--run-timeout", "3")
+    assert rc == 1 and "2 run(s) raised" in err
+    records = {bool(r["cell"]["faults"]): r for r in lines(out / "runs.jsonl")}
+    failed, hung = records[False], records[True]
+    assert failed["status"] == hung["status"] == "error" and failed["layout"] == "processes"
+    assert failed["error"] == "fcp-launch exited with exit code 3" and failed["exit_code"] == 3
+    assert failed["output"].splitlines() == [f"line {i}" for i in range(20, 50)]
+    assert hung["error"].startswith("fcp-launch did not finish within 3 s (stopped") and "hanging" in hung["output"]
+    # what the real launcher would have been given: the scenario file, the seed and the overrides, a domain
+    layout, domain, scenario, argv = seen[1]
+    assert layout == "processes" and domain in range(101, 200) and "node: L2" in scenario
+    assert argv[argv.index("--domain-id") + 1] == str(domain) and argv[argv.index("--duration") + 1] == "0.4"
+    params = [argv[i + 1] for i, a in enumerate(argv) if a == "--param"]
+    assert params == ["robot.segments:=3", f"{seed_key}:={hung['seed']}"]
+    assert Path(argv[argv.index("--scenario") + 1]) == Path(hung["run_dir"]) / "scenario.yaml"
+
+
+def test_criteria_and_metrics_of_fault_runs():
+    from fcp_gait_ros.campaign.family import check_metric
+    from fcp_gait_ros.campaign.stats import metric_value
+    fam = parse_family({**TINY, "layout": "processes", "record": True, "compare_direct": True,
+                        "success": {"equal_to_direct": True, "rejoin_wall_s_max": 2.0, "bag_lost_s_max": 1.0}})
+    summary = {"fallen": False, "forward_m": 1.0, "lateral_m": 0.0, "heading_change_deg": 0.0,
+               "faults": [{"node": "leg_L2", "fault": "kill", "wall_out_s": 1.5},
+                          {"node": "leg_R3", "fault": "stop", "wall_out_s": 9.0},
+                          {"node": "recorder", "fault": "kill"}],
+               "recovered_bags": [{"lost_s": 0.4}]}
+    assert failed_criteria(summary, fam.success, True) == []
+    assert failed_criteria(summary, fam.success, None) == ["equal_to_direct"]
+    slow = {**summary, "faults": [{"node": "leg_L2", "fault": "kill", "wall_out_s": 2.5}],
+            "recovered_bags": [{"lost_s": 1.2}, {"error": "no chunk"}]}
+    assert failed_criteria(slow, fam.success, False) == ["equal_to_direct", "rejoin_wall_s_max", "bag_lost_s_max"]
+    never_back = {**summary, "faults": [{"node": "leg_L2", "fault": "kill"}]}
+    assert failed_criteria(never_back, fam.success, True) == ["rejoin_wall_s_max"]
+    assert check_metric("faults[0].wall_out_s") is None and check_metric("recovered_bags[1].lost_s") is None
+    assert "wall_out_s" in check_metric("faults[0].wall_ot_s")
+    assert metric_value(summary, "faults[0].wall_out_s") == 1.5 and metric_value(summary, "faults[5].wall_out_s") is None
+    assert metric_value(summary, "recovered_bags[0].lost_s") == 0.4
+
+
+def _record(cell_faults, seed=1, forward=12.0, fallen=False, equal=True, status="ok", **summary):
+    rec = {"run_id": f"{json.dumps(cell_faults)}-{seed}", "cell": {"faults": cell_faults}, "seed": seed, "ticks": 3000,
+           "layout": "processes", "status": status}
+    if status == "ok":
+        rec["summary"] = {"ticks": 3000, "fallen": fallen, "forward_m": forward, **summary}
+        rec["equal_to_direct"] = equal
+    else:
+        rec["error"] = "fcp-launch exited with exit code 1"
+    return rec
+
+
+def test_the_floor_table_judges_each_floor_over_its_trials(tmp_path):
+    from fcp_gait_ros.campaign import floors
+    kill = lambda leg, t: [{"t": t, "fault": "kill", "node": leg}]              # noqa: E731
+    leg_fault = lambda leg, s: [{"node": f"leg_{leg}", "fault": "kill", "wall_out_s": s}]   # noqa: E731
+    records = [
+        _record([], forward=12.0),
+        _record(kill("L1", 4.0), forward=11.0, faults=leg_fault("L1", 1.2)),
+        _record(kill("R5", 9.0), forward=10.0, faults=leg_fault("R5", 2.4)),        # 0.83 and 2.4 s: fails
+        _record(kill("L9", 20.0), status="error"),                                 # not completed
+        _record([{"t": 7.0, "fault": "stop", "node": "R3", "duration_s": 3.0}], forward=11.5, fallen=False),
+        _record([{"t": 7.0, "fault": "kill", "node": "recorder"}],
+                recovered_bags=[{"lost_s": 0.3, "messages": 9, "rosbags_messages": 9}]),
+        _record([{"t": 5.0, "fault": "kill", "node": "L4", "respawn": False}]),     # lost for good: no floor here
+    ]
+    rows = {r["kind"]: r for r in floors.floor_rows(floors.trials(records))}
+    assert rows["kill"]["trials"] == 3 and rows["kill"]["holds"] is False
+    text = rows["kill"]["result"]
+    assert "completed 2/3" in text and "not fallen 2/2 (1 not judged)" in text
+    assert "forward >= 85% of the unfaulted run's 1/2 (1 not judged) (min 0.83)" in text
+    assert "within 2 s wall 1/2 (1 not judged) (max 2.40 s)" in text
+    assert "equal to the direct layout's 2/2 (1 not judged)" in text
+    assert rows["stop"]["holds"] is True and rows["stop"]["trials"] == 1
+    assert rows["recorder"]["holds"] is True and "<= 1 s of messages lost 1/1 (max 0.30 s)" in rows["recorder"]["result"]
+    path = tmp_path / "runs.jsonl"
+    path.write_text("".join(json.dumps(r) + "\n" for r in records) + '{"run_id": "torn', )
+    assert floors.main([str(tmp_path), "--markdown", str(tmp_path / "floors.md")]) == 0
+    md = (tmp_path / "floors.md").read_text()
+    assert "| kill -9 of one leg node (respawned, rejoins 0.5 s later) | 3 |" in md and "| **no** |" in md
+    assert "| kill R5 at 9.0 s | 1 | processes | ok | False | 10.00 | 0.83 | 2.40 | – | True |" in md

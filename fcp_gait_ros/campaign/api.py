@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from fcp_gait_ros.campaign.family import load_family
+from fcp_gait_ros.campaign.launcher import LaunchExecutor
 from fcp_gait_ros.campaign.outputs import campaign_aggregate, write_outputs
 from fcp_gait_ros.campaign.plan import Plan, plan_family
 from fcp_gait_ros.campaign.results import ResultsFile
@@ -42,8 +43,16 @@ def default_out_dir(family_name: str) -> Path:
     return Path("runs") / "campaigns" / family_name
 
 
-def make_executor(jobs: int | None, scheduler: str | None, todo: Sequence) -> object:
-    """Dask (``scheduler``), this process (one job, or at most one run to do) or a local pool."""
+def make_executor(jobs: int | None, scheduler: str | None, todo: Sequence, plan: Plan | None = None,
+                  out_dir: Path | None = None, run_timeout_s: float | None = None) -> object:
+    """Dask (``scheduler``), this process (one job, or at most one run to do) or a local
+    pool; a plan in a ROS layout: fcp-launch children, one at a time, into ``out_dir``."""
+    if plan is not None and plan.layout != "direct":
+        if scheduler is not None or (jobs is not None and jobs > 1):
+            raise ValueError(f"layout {plan.layout} runs one run at a time (a processes run is 23 processes): "
+                             "no --jobs above 1, no --scheduler")
+        return LaunchExecutor(out_dir if out_dir is not None else default_out_dir(plan.family.name), plan.layout,
+                              run_timeout_s)
     if scheduler is not None:
         return DaskExecutor(scheduler)
     jobs = jobs if jobs is not None else (os.cpu_count() or 1)
@@ -62,18 +71,20 @@ def finish(plan: Plan, results: ResultsFile, outcome: CampaignOutcome, executor,
 
 def run_family(family: str | Path, out_dir: Path | None = None, *, jobs: int | None = None,
                scheduler: str | None = None, repeats: int | None = None, duration_s: float | None = None,
-               progress: bool = True, stream=None, command: Sequence[str] | None = None) -> FamilyRun:
+               progress: bool = True, stream=None, command: Sequence[str] | None = None,
+               layout: str | None = None, compare_direct: bool | None = None) -> FamilyRun:
     """Run the shipped family ``family`` (or a family file), resuming from ``out_dir``'s
-    results file (default runs/campaigns/<name>).  FamilyError / ResultsError on a bad
-    family or results file; a run that raises is recorded, not raised."""
+    results file (default runs/campaigns/<name>); ``layout`` / ``compare_direct`` replace
+    the family's.  FamilyError / ResultsError on a bad family or results file; a run that
+    raises is recorded, not raised.  In a ROS layout ``jobs`` is ignored (one run at a time)."""
     stream = sys.stderr if stream is None else stream
     fam = load_family(family)
-    plan = plan_family(fam, repeats=repeats, duration_s=duration_s)
+    plan = plan_family(fam, repeats=repeats, duration_s=duration_s, layout=layout, compare_direct=compare_direct)
     out_dir = Path(out_dir) if out_dir is not None else default_out_dir(fam.name)
     results = ResultsFile(out_dir / "runs.jsonl")
     results.load()
     todo = pending_runs(plan, results.records)
-    executor = make_executor(jobs, scheduler, todo)
+    executor = make_executor(None if plan.layout != "direct" else jobs, scheduler, todo, plan, out_dir)
     try:
         outcome = run_campaign(plan, results, executor, progress=progress, stream=stream, todo=todo)
     finally:

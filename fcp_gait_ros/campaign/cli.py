@@ -2,9 +2,12 @@
 
     fcp-campaign FAMILY.yaml|NAME [--jobs N] [--out DIR] [--repeats N] [--duration S]
                  [--cell KEY=VALUE ...] [--scheduler ADDRESS] [--retry-errors]
-                 [--dry-run] [--quiet]
+                 [--layout direct|single-process|processes] [--compare-direct]
+                 [--run-timeout S] [--dry-run] [--quiet]
 
-Every (cell, repeat) of the family runs in the direct layout; finished runs go to
+Every (cell, repeat) of the family runs in the family's layout (default direct; ``--layout``
+replaces it; a ROS layout runs each run through ``fcp-launch`` as a child process, one at a
+time, fcp_gait_ros.campaign.launcher); finished runs go to
 ``DIR/runs.jsonl`` at once, and a re-run with the same ``--out`` skips them (resume).
 Then ``DIR/cells.json``, ``cells.md`` and ``success.png`` are written (docs/campaigns.md).
 Exit codes: 0 every planned run is done; 1 some run raised (recorded as an error) or a
@@ -21,7 +24,7 @@ from pathlib import Path
 import yaml
 
 from fcp_gait_ros.campaign.api import default_out_dir, finish, make_executor
-from fcp_gait_ros.campaign.family import FamilyError, load_family
+from fcp_gait_ros.campaign.family import LAYOUTS, FamilyError, load_family
 from fcp_gait_ros.campaign.plan import plan_family
 from fcp_gait_ros.campaign.results import ResultsError, ResultsFile
 from fcp_gait_ros.campaign.runner import pending_runs, run_campaign
@@ -32,11 +35,15 @@ PROG = "fcp-campaign"
 EXIT_OK, EXIT_FAIL, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 #: The real-time factor per core assumed by --dry-run before any run of the family is done.
 ASSUMED_RTF = 1.5
+#: The same for the ROS layouts (the processes layout on 2 busy cores), and the wall
+#: seconds a launched run adds to its simulated ones (start-up of its processes, tear-down).
+ASSUMED_RTF_ROS = {"processes": 0.3, "single-process": 0.8}
+LAUNCH_OVERHEAD_S = 15.0
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog=PROG, description="Run a family of perturbed runs in the direct "
-                                "layout and report success rates per cell (docs/campaigns.md).")
+    p = argparse.ArgumentParser(prog=PROG, description="Run a family of perturbed runs (direct layout, or "
+                                "fcp-launch in a ROS layout) and report success rates per cell (docs/campaigns.md).")
     p.add_argument("family", help="a family file, or the name of a shipped one (config/families/)")
     p.add_argument("--jobs", type=int, default=None,
                    help=f"local worker processes (default: the number of cores, {os.cpu_count()}; "
@@ -52,6 +59,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help="send the runs to the Dask distributed scheduler at ADDRESS (tcp://host:8786); "
                         "needs the [cluster] extra")
     p.add_argument("--retry-errors", action="store_true", help="run again the runs recorded as errors")
+    p.add_argument("--layout", choices=LAYOUTS, default=None,
+                   help="the layout of every run (replaces the family's layout:, default direct); a ROS layout "
+                        "runs each run through fcp-launch, one at a time")
+    p.add_argument("--compare-direct", action="store_true", default=None,
+                   help="ROS layouts: also run each run in direct and record whether the trajectories are equal "
+                        "(the family's compare_direct: true does the same)")
+    p.add_argument("--run-timeout", type=float, default=None, metavar="S",
+                   help="ROS layouts: wall seconds one launched run may take (default 180 + 10 x its sim seconds)")
     p.add_argument("--dry-run", action="store_true", help="validate and show the plan; run nothing")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     return p
@@ -83,8 +98,20 @@ def main(argv: list[str] | None = None) -> int:
             raise FamilyError("--duration", str(args.duration), "must be > 0")
         if args.repeats is not None and args.repeats < 1:
             raise FamilyError("--repeats", str(args.repeats), "must be >= 1")
+        if args.run_timeout is not None and not args.run_timeout > 0:
+            raise FamilyError("--run-timeout", str(args.run_timeout), "must be > 0")
         family = load_family(args.family)
-        plan = plan_family(family, repeats=args.repeats, duration_s=args.duration, only=_parse_cells(args.cell))
+        plan = plan_family(family, repeats=args.repeats, duration_s=args.duration, only=_parse_cells(args.cell),
+                           layout=args.layout, compare_direct=args.compare_direct)
+        if plan.layout != "direct":
+            if args.jobs is not None and args.jobs > 1:
+                raise FamilyError("--jobs", str(args.jobs), f"layout {plan.layout} runs one run at a time (a "
+                                  "processes run is 23 processes; on 2 cores two at once would time each other)")
+            if args.scheduler is not None:
+                raise FamilyError("--scheduler", args.scheduler, f"layout {plan.layout} runs through fcp-launch "
+                                  "on this machine, one run at a time")
+        elif args.run_timeout is not None:
+            raise FamilyError("--run-timeout", str(args.run_timeout), "applies to a ROS layout (--layout)")
         out_dir = args.out if args.out is not None else default_out_dir(family.name)
         results = ResultsFile(out_dir / "runs.jsonl")
         results.load()
@@ -96,9 +123,14 @@ def main(argv: list[str] | None = None) -> int:
               f"{results.path.name}.corrupt, its run runs again: {results.torn[:80]!r}", file=err)
     todo = pending_runs(plan, results.records, args.retry_errors)
     jobs = args.jobs if args.jobs is not None else (os.cpu_count() or 1)
+    if plan.layout != "direct":
+        jobs = 1
     done = len(plan.runs) - len(todo)
     foreign = len(set(results.records) - {r.run_id for r in plan.runs})
-    print(f"{PROG}: family '{family.name}': {len(plan.cells)} cell(s), {len(plan.runs)} runs "
+    print(f"{PROG}: family '{family.name}'"
+          + (f" (layout {plan.layout}{', compared with direct' if plan.compare_direct else ''})"
+             if plan.layout != "direct" else "")
+          + f": {len(plan.cells)} cell(s), {len(plan.runs)} runs "
           f"({len(plan.runs) // max(1, len(plan.cells))} per cell), {done} already in {results.path}, "
           f"{len(todo)} to run ({plan.sim_seconds(todo):g} s simulated)"
           + (f"; {foreign} other run(s) in the file belong to no run of this plan" if foreign else ""), file=err)
@@ -106,7 +138,7 @@ def main(argv: list[str] | None = None) -> int:
         _print_plan(plan, results.records, todo, jobs if args.scheduler is None else None, err)
         return EXIT_OK
     try:
-        executor = make_executor(args.jobs, args.scheduler, todo)
+        executor = make_executor(args.jobs, args.scheduler, todo, plan, out_dir, args.run_timeout)
     except ImportError:
         print(f"{PROG}: error: --scheduler needs Dask distributed: pip install 'fcp_gait_ros[cluster]'", file=err)
         return EXIT_USAGE
@@ -129,8 +161,10 @@ def main(argv: list[str] | None = None) -> int:
     for cell in agg["cells"]:
         rate = "–" if cell["success_rate"] is None else f"{cell['success_rate']:.0%}"
         ci = "" if cell["wilson95"] is None else f" [{cell['wilson95'][0]:.2f}, {cell['wilson95'][1]:.2f}]"
+        eq = cell.get("equal_to_direct") or {}
         print(f"  {cell['label']}: {cell['successes']}/{cell['n']} {rate}{ci}"
-              + (f", {cell['errors']} error(s)" if cell["errors"] else ""), file=err)
+              + (f", {cell['errors']} error(s)" if cell["errors"] else "")
+              + (f", equal to direct {eq['equal']}/{eq['compared']}" if eq.get("compared") else ""), file=err)
     if outcome.interrupted:
         print(f"{PROG}: interrupted; re-run the same command to resume", file=err)
         return EXIT_INTERRUPTED
@@ -153,16 +187,41 @@ def _print_plan(plan, records, todo, jobs, err) -> None:
         pending = sum(1 for r in cell.runs if r.run_id in todo_ids)
         print(f"  {cell.label}: {len(cell.runs)} runs of {cell.runs[0].ticks * plan.control_dt_s:g} s, {pending} to run",
               file=err)
-    sims = [rec["summary"]["sim_time_s"] for rec in records.values() if rec.get("status") == "ok"]
-    walls = [rec["summary"]["wall_time_s"] for rec in records.values() if rec.get("status") == "ok"]
+    sim = plan.sim_seconds(todo)
+    if plan.layout != "direct":
+        _print_launch_plan(plan, records, todo, err)
+        return
+    direct = [rec for rec in records.values() if rec.get("status") == "ok" and rec.get("layout", "direct") == "direct"]
+    sims = [rec["summary"]["sim_time_s"] for rec in direct]
+    walls = [rec["summary"]["wall_time_s"] for rec in direct]
     rtf, basis = ((sum(sims) / sum(walls), f"RTF {sum(sims) / sum(walls):.2f} measured on {len(sims)} done run(s)")
                   if walls and sum(walls) > 0 else (ASSUMED_RTF, f"an assumed RTF {ASSUMED_RTF} per core"))
-    sim = plan.sim_seconds(todo)
     if jobs is None:
         print(f"{PROG}: dry run: {sim:g} s simulated to run: {sim / rtf:.0f} s of worker time at {basis}", file=err)
     else:
         print(f"{PROG}: dry run: {sim:g} s simulated to run: about {sim / rtf / jobs:.0f} s wall on {jobs} "
               f"worker(s) at {basis}", file=err)
+
+
+def _print_launch_plan(plan, records, todo, err) -> None:
+    """A ROS layout's estimate: the runs one after the other, each its whole wall time
+    (start-up, the run, tear-down, and the direct run of compare_direct)."""
+    done = [rec for rec in records.values() if rec.get("status") == "ok" and rec.get("layout") == plan.layout]
+    sim_done = sum(rec["summary"]["sim_time_s"] for rec in done)
+    wall_done = sum((rec.get("wall_time_s") or 0.0) + ((rec.get("direct") or {}).get("wall_time_s") or 0.0)
+                    for rec in done)
+    sim = plan.sim_seconds(todo)
+    if done and sim_done > 0 and wall_done > 0:
+        per_s = wall_done / sim_done
+        basis = f"{per_s:.2f} wall s per sim s measured on {len(done)} done run(s), start-up included"
+        wall = sim * per_s
+    else:
+        rtf = ASSUMED_RTF_ROS[plan.layout]
+        wall = sim / rtf + LAUNCH_OVERHEAD_S * len(todo) + (sim / ASSUMED_RTF if plan.compare_direct else 0.0)
+        basis = (f"an assumed RTF {rtf} ({plan.layout}) and {LAUNCH_OVERHEAD_S:g} s of start-up per run"
+                 + (f", plus the direct comparisons at RTF {ASSUMED_RTF}" if plan.compare_direct else ""))
+    print(f"{PROG}: dry run: {sim:g} s simulated to run in {len(todo)} launched run(s), one at a time: about "
+          f"{wall:.0f} s wall ({wall / 60:.1f} min) at {basis}", file=err)
 
 
 if __name__ == "__main__":

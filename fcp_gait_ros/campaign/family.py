@@ -15,6 +15,9 @@ Schema (docs/campaigns.md)::
       terrain.seed: {range: [1, 6]}
     repeats: 5                       # perturbed repeats per cell (and ensemble value)
     seed_offset: 0                   # repeat r runs with sim.perturbation.seed = seed_offset + r
+    layout: direct                   # direct (default), single-process or processes (fcp-launch as a child)
+    compare_direct: false            # ROS layouts: also run each spec in direct, record both shas
+    record: false                    # ROS layouts: each run records RUN_DIR/run.mcap (--record)
     success:                         # every criterion given must hold
       not_fallen: true
       all_on_top: true
@@ -22,6 +25,9 @@ Schema (docs/campaigns.md)::
       abs_heading_change_deg_max: 30
       abs_lateral_m_max: 1.0
       phases: [{index: 1, heading_change_deg_min: 20}]
+      equal_to_direct: true          # compare_direct: the trajectory equals the direct layout's
+      rejoin_wall_s_max: 2.0         # ROS layouts: every killed leg back within this wall time
+      bag_lost_s_max: 1.0            # record: a killed recorder's bag lost at most this much sim time
       commands:                      # per phase of a kind, in every cell (steering)
         - {command: forward, after: turn, abs_heading_change_deg_max: 15, heading_error_late_deg_max: 5}
         - {command: left, min_duration_s: 20, turn_ratio_min: 0.75, turn_ratio_max: 1.25}
@@ -51,6 +57,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from fcp_gait_ros.core.scenario import list_scenarios
 
 __all__ = ["FamilyError", "Family", "Success", "PhaseCriterion", "CommandCriterion", "PHASE_VALUES",
+           "LIST_VALUES", "LIST_METRIC", "LAYOUTS",
            "load_family", "parse_family",
            "family_dir", "family_path", "list_families", "expand_values", "is_scenario_key",
            "METRICS", "PHASE_METRIC", "check_metric", "DEFAULT_METRICS"]
@@ -65,18 +72,31 @@ class FamilyError(ValueError):
 
 
 #: Numeric values of a run summary (fcp_gait_ros.sim.run.SimulationRun.summary) that a
-#: family may aggregate; ``phases[i].forward_m`` / ``phases[i].heading_change_deg`` too.
+#: family may aggregate; ``phases[i].forward_m`` / ``phases[i].heading_change_deg`` too, and
+#: the values of the summary's fault reports (LIST_METRIC: ``faults[0].wall_out_s``,
+#: ``restarts[0].announced_after_s``, ``recovered_bags[0].lost_s``; docs/graph.md).
 METRICS = ("forward_m", "lateral_m", "heading_change_deg", "sim_time_s", "wall_time_s", "rtf",
            "trunk_contact_s", "segments_on_top", "segments_on_top_end", "all_on_top_at_s",
            "relay_error_m.median", "relay_error_m.p95", "relay_error_m.max",
            "coupled_swing_violations", "pair_swing_ticks", "adjacent_swing_ticks",
-           "steps_per_leg.min", "steps_per_leg.max", "ik_clamped_commands")
+           "steps_per_leg.min", "steps_per_leg.max", "ik_clamped_commands",
+           "deadline_misses", "rejoin_wait_s", "schedule_slips")
 #: the values of a phase (core/metrics.py, Phase) a criterion or a metric may name
 PHASE_VALUES = ("forward_m", "heading_change_deg", "heading_ref_change_deg", "heading_error_rms_deg",
                 "heading_error_max_deg", "heading_error_late_max_deg", "heading_error_end_deg",
                 "turn_rate_deg_s", "turn_ratio", "speed_mps", "speed_command_mps", "speed_ratio",
                 "overshoot_deg", "settling_time_s", "stop_travel_m", "stop_turn_deg", "stop_rest_after_s")
 PHASE_METRIC = re.compile(r"^phases\[(\d+)\]\.(" + "|".join(PHASE_VALUES) + r")$")
+#: the numeric values of the summary's fault reports a metric may name, per list
+LIST_VALUES = {
+    "faults": ("tick_failed", "tick_rejoined", "t_failed_s", "t_rejoined_s", "missed_ticks",
+               "commands_held", "wall_out_s"),
+    "restarts": ("tick", "wall", "announced_after_s"),
+    "recovered_bags": ("messages", "chunks", "killed_at_s", "last_message_s", "lost_s"),
+}
+LIST_METRIC = re.compile(r"^(" + "|".join(LIST_VALUES) + r")\[(\d+)\]\.(\w+)$")
+#: the layouts a campaign runs in (docs/campaigns.md); the ROS ones through fcp-launch
+LAYOUTS = ("direct", "single-process", "processes")
 DEFAULT_METRICS = ("forward_m", "lateral_m", "heading_change_deg")
 
 
@@ -84,6 +104,11 @@ def check_metric(name: str) -> str | None:
     """None if ``name`` is a metric; else the message (with the nearest metric)."""
     if name in METRICS or PHASE_METRIC.match(name):
         return None
+    m = LIST_METRIC.match(name)
+    if m and m.group(3) in LIST_VALUES[m.group(1)]:
+        return None
+    if m:
+        return f"unknown metric {name!r}: a {m.group(1)}[i] entry has {', '.join(LIST_VALUES[m.group(1)])}"
     hint = difflib.get_close_matches(name, METRICS, n=1, cutoff=0.6)
     return (f"unknown metric {name!r}" + (f" (did you mean '{hint[0]}'?)" if hint else
             f"; known: {', '.join(METRICS)}, phases[i].<{'|'.join(PHASE_VALUES)}>"))
@@ -142,6 +167,15 @@ class Success(_Strict):
     abs_lateral_m_max: float | None = Field(default=None, ge=0)
     phases: list[PhaseCriterion] = []
     commands: list[CommandCriterion] = []
+    #: compare_direct: the run's trajectory_sha256 equals the direct layout's for the same spec
+    equal_to_direct: bool = False
+    #: ROS layouts: every planned kill of a leg back in the lockstep within this many wall
+    #: seconds (the summary's faults[].wall_out_s: its first tick out -> its command of the
+    #: rejoin tick); a killed leg that never came back misses it
+    rejoin_wall_s_max: float | None = Field(default=None, gt=0)
+    #: record: every bag a killed recorder left lost at most this many seconds of sim time
+    #: (the summary's recovered_bags[].lost_s); a cut bag that could not be recovered misses it
+    bag_lost_s_max: float | None = Field(default=None, ge=0)
 
 
 class Family(_Strict):
@@ -155,6 +189,9 @@ class Family(_Strict):
     ensemble: dict[str, Any] = {}
     repeats: int = Field(default=1, ge=1)
     seed_offset: int = Field(default=0, ge=0)
+    layout: Literal["direct", "single-process", "processes"] = "direct"
+    compare_direct: bool = False
+    record: bool = False
     success: Success = Success()
     metrics: list[str] = list(DEFAULT_METRICS)
     source: str = Field(default="<family>", exclude=True)

@@ -39,6 +39,7 @@ def campaign_aggregate(plan: Plan, records: dict, *, command: Sequence[str] | No
         "varied": fam.varied, "ensemble": {k: v for k, v in fam.ensemble.items()},
         "repeats": len({r.seed for r in plan.runs}), "seeds": sorted({r.seed for r in plan.runs}),
         "seed_key": plan.seed_key,
+        "layout": plan.layout, "compare_direct": plan.compare_direct, "record": fam.record,
         "success": fam.success.model_dump(exclude_none=True),
         "metrics": list(fam.metrics),
         "runs": {"planned": len(plan.runs), "done": sum(1 for r in done if r.get("status") == "ok"),
@@ -67,7 +68,9 @@ def cells_markdown(agg: dict) -> str:
     """The aggregate as a Markdown table (one row per cell)."""
     varied = agg["varied"]
     metrics = agg["metrics"]
+    compared = any((c.get("equal_to_direct") or {}).get("compared") for c in agg["cells"])
     head = [*varied, "n", "successes", "success rate", "Wilson 95 %", "errors",
+            *(["equal to direct"] if compared else []),
             *[f"{m} median [p10, p90]" for m in metrics], "failed criteria"]
     lines = [f"# Campaign `{agg['family']}`", ""]
     if agg["description"]:
@@ -78,13 +81,19 @@ def cells_markdown(agg: dict) -> str:
               f"(`{agg['seed_key']}` = {agg['seeds'][0]}..{agg['seeds'][-1]})"
               + (f", pooled over {ens}" if ens else "") + ".", ""]
     r = agg["runs"]
-    lines += [f"Runs: {r['done']} done of {r['planned']} planned, {r['errors']} errors, {r['missing']} missing.", ""]
+    lines += [f"Runs: {r['done']} done of {r['planned']} planned, {r['errors']} errors, {r['missing']} missing"
+              + (f"; layout {agg['layout']} (fcp-launch)" if agg.get("layout", "direct") != "direct" else "")
+              + (", each compared with the direct layout's trajectory" if agg.get("compare_direct") else "")
+              + (", recording a bag" if agg.get("record") else "") + ".", ""]
     lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for cell in agg["cells"]:
         rate = "–" if cell["success_rate"] is None else f"{cell['success_rate']:.0%}"
         ci = "–" if cell["wilson95"] is None else f"[{cell['wilson95'][0]:.2f}, {cell['wilson95'][1]:.2f}]"
         row = [*(_fmt(cell["cell"][k]) for k in varied), str(cell["n"]), str(cell["successes"]), rate, ci,
                str(cell["errors"])]
+        if compared:
+            eq = cell.get("equal_to_direct") or {}
+            row.append(f"{eq.get('equal', 0)}/{eq.get('compared', 0)}")
         for m in metrics:
             q = cell["metrics"][m]
             row.append("–" if q["median"] is None else

@@ -6,8 +6,14 @@ ensemble's values (pooled into the cell) and the perturbed repeats: repeat r run
 ``sim.perturbation.seed = seed_offset + r`` (r = 1..repeats; seed 0 is the unperturbed
 run and no campaign runs it).  Each run is identified by ``run_id``, a hash of what
 determines its trajectory (the scenario mapping, the config overrides with the seed,
-the number of ticks), so a results file written for another version of the family never
-passes for this one.
+the number of ticks; and the layout and the recording of a ROS-layout run), so a results
+file written for another version of the family never passes for this one.
+
+The layout (the family's ``layout``, or ``fcp-campaign --layout``) is part of the plan: a
+ROS layout runs each spec through ``fcp-launch`` (fcp_gait_ros.campaign.launcher), and
+what such a run can be asked is checked here too (kill and stop faults need
+``processes``; a recorder fault needs ``record: true``; the criteria on wall times,
+bags and the direct comparison need what they measure).
 """
 from __future__ import annotations
 
@@ -23,7 +29,7 @@ from typing import Any
 
 import yaml
 
-from fcp_gait_ros.campaign.family import Family, FamilyError, is_scenario_key
+from fcp_gait_ros.campaign.family import LAYOUTS, Family, FamilyError, is_scenario_key
 from fcp_gait_ros.core.config import ConfigError, load_config
 from fcp_gait_ros.core.options import ticks_for
 from fcp_gait_ros.core.scenario import ScenarioError, StairsTerrain, load_scenario, parse_scenario, scenario_path
@@ -47,11 +53,15 @@ class RunSpec:
     scenario_source: str
     overrides: dict       # dotted config overrides, the seed included
     ticks: int
+    layout: str = "direct"          # direct, single-process or processes
+    record: bool = False            # ROS layouts: the run records a bag
+    compare_direct: bool = False    # ROS layouts: the same spec also runs in direct
 
     def as_dict(self) -> dict:
         return {"run_id": self.run_id, "cell": self.cell, "ensemble": self.ensemble, "seed": self.seed,
                 "scenario": self.scenario, "scenario_source": self.scenario_source,
-                "overrides": self.overrides, "ticks": self.ticks}
+                "overrides": self.overrides, "ticks": self.ticks, "layout": self.layout,
+                "record": self.record, "compare_direct": self.compare_direct}
 
 
 @dataclass
@@ -68,6 +78,8 @@ class Plan:
     duration_s: float            # of the base (a grid may vary it; see the cells' runs)
     seed_key: str = SEED_KEY
     control_dt_s: float = 0.01   # sim.control_dt_s of the runs (of the first cell)
+    layout: str = "direct"       # the layout every run of the plan runs in
+    compare_direct: bool = False
 
     @property
     def runs(self) -> list[RunSpec]:
@@ -156,8 +168,14 @@ def _message(exc: ConfigError | ScenarioError) -> str:
     return text[len(prefix):] if text.startswith(prefix) else text
 
 
-def _run_id(scenario: Mapping, overrides: Mapping, ticks: int) -> str:
-    blob = json.dumps({"scenario": scenario, "overrides": overrides, "ticks": ticks}, sort_keys=True)
+def _run_id(scenario: Mapping, overrides: Mapping, ticks: int, layout: str = "direct", record: bool = False) -> str:
+    """What determines a run; a direct run's id is what it was before campaigns had layouts."""
+    what: dict[str, Any] = {"scenario": scenario, "overrides": overrides, "ticks": ticks}
+    if layout != "direct":
+        what["layout"] = layout
+    if record:
+        what["record"] = True
+    blob = json.dumps(what, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
@@ -170,12 +188,16 @@ def _section(key: str, family: Family) -> str:
 
 
 def plan_family(family: Family, *, repeats: int | None = None, duration_s: float | None = None,
-                only: Mapping[str, Any] | None = None, seed_key: str | None = None) -> Plan:
+                only: Mapping[str, Any] | None = None, seed_key: str | None = None,
+                layout: str | None = None, compare_direct: bool | None = None) -> Plan:
     """Every run of ``family`` (``repeats`` / ``duration_s`` replace the file's; ``only``
     keeps the cells and ensemble members whose values equal it; ``seed_key``: the perturbation's config key,
-    default :data:`SEED_KEY`), each cell's scenario and configuration validated.
-    FamilyError on anything that would not run."""
+    default :data:`SEED_KEY`; ``layout`` / ``compare_direct``: replace the file's), each cell's
+    scenario and configuration validated.  FamilyError on anything that would not run."""
     source = family.source
+    layout = family.layout if layout is None else layout
+    compare = family.compare_direct if compare_direct is None else bool(compare_direct)
+    _check_layout(family, layout, compare)
     seed_key = SEED_KEY if seed_key is None else seed_key
     repeats = family.repeats if repeats is None else int(repeats)
     if repeats < 1:
@@ -223,17 +245,56 @@ def plan_family(family: Family, *, repeats: int | None = None, duration_s: float
                 overrides = {**conf_over, seed_key: seed}
                 cfg = _cell_config(family, overrides, configs, cell.label, seed_key)
                 ticks = ticks_for(run_duration, cfg.sim.control_dt_s)
-                spec = RunSpec(_run_id(mapping, overrides, ticks), values, ens, seed, mapping,
-                               base_source, overrides, ticks)
+                spec = RunSpec(_run_id(mapping, overrides, ticks, layout, family.record), values, ens, seed,
+                               mapping, base_source, overrides, ticks, layout, family.record, compare)
                 cell.runs.append(spec)
             _check_criteria(family, mapping, run_duration, cell.label)
+            _check_faults(family, mapping, layout, cell.label)
         cells.append(cell)
     ids = [r.run_id for c in cells for r in c.runs]
     if len(set(ids)) != len(ids):
         raise FamilyError(source, "grid", "two cells give the same runs (a repeated value?)")
     dt = next(iter(configs.values())).sim.control_dt_s
     return Plan(family, cells, duration_s if duration_s is not None else
-                (family.duration_s if family.duration_s is not None else base_duration), seed_key, dt)
+                (family.duration_s if family.duration_s is not None else base_duration), seed_key, dt,
+                layout, compare)
+
+
+def _check_layout(family: Family, layout: str, compare: bool) -> None:
+    """Options and criteria that the layout cannot honour are errors of the family."""
+    source = family.source
+    if layout not in LAYOUTS:
+        raise FamilyError(source, "layout", f"expected one of {', '.join(LAYOUTS)}, got {layout!r}")
+    ros = layout != "direct"
+    success = family.success
+    if not ros:
+        for key, on in (("record", family.record), ("compare_direct", compare),
+                        ("success.rejoin_wall_s_max", success.rejoin_wall_s_max is not None),
+                        ("success.bag_lost_s_max", success.bag_lost_s_max is not None)):
+            if on:
+                raise FamilyError(source, key, "needs a ROS layout (layout: processes or single-process); "
+                                  "this campaign runs in direct")
+    if success.equal_to_direct and not compare:
+        raise FamilyError(source, "success.equal_to_direct",
+                          "needs compare_direct: true (or fcp-campaign --compare-direct)")
+    if success.bag_lost_s_max is not None and not family.record:
+        raise FamilyError(source, "success.bag_lost_s_max", "needs record: true (a bag to lose)")
+
+
+def _check_faults(family: Family, mapping: dict, layout: str, label: str) -> None:
+    """A cell's fault entries that its layout cannot inject (as fcp-launch would refuse them)."""
+    source = family.source
+    for i, f in enumerate(mapping.get("faults") or []):
+        if not isinstance(f, Mapping):
+            continue
+        if f.get("node") == "recorder" and not (layout != "direct" and family.record):
+            raise FamilyError(source, "record", f"cell {label}: faults[{i}] kills the recorder: needs a ROS "
+                              "layout and record: true")
+        from_start = f.get("fault") == "kill" and f.get("respawn") is False and not f.get("t")
+        if layout == "single-process" and f.get("fault") in ("kill", "stop") and not from_start:
+            raise FamilyError(source, "layout", f"cell {label}: faults[{i}] ({f.get('fault')} {f.get('node')}) "
+                              "needs layout processes (or direct): the single-process layout cannot kill one "
+                              "of its nodes alone")
 
 
 def _cell_scenario(family: Family, base: dict, base_source: str, base_duration: float,

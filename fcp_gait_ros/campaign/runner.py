@@ -4,7 +4,8 @@
 ``runs.jsonl`` at once, so a stopped campaign resumes where it stopped.
 
 A run goes through :func:`fcp_gait_ros.sim.run.run_scenario` in the direct layout (the
-tick semantics of every layout).  A run that raises is recorded as an error (status
+tick semantics of every layout); in a ROS layout through ``fcp-launch`` as a child
+process (fcp_gait_ros.campaign.launcher, one run at a time).  A run that raises is recorded as an error (status
 ``error``, the exception and the last frames of its traceback), never a crash of the
 campaign.  Ctrl-C stops the runs under way at their next tick (they are not recorded),
 keeps every finished one and exits 130.
@@ -188,12 +189,19 @@ def make_record(spec: RunSpec, outcome: dict, plan: Plan) -> dict:
         "status": outcome["status"], "host": outcome.get("host"), "pid": outcome.get("pid"),
         "wall_time_s": outcome.get("wall_time_s"),
     }
+    if spec.layout != "direct":           # a launched run: where it ran, and its comparison with direct
+        record["layout"] = spec.layout
+        for key in ("run_dir", "domain_id", "exit_code", "direct", "equal_to_direct"):
+            if key in outcome:
+                record[key] = outcome[key]
     if outcome["status"] == "ok":
-        failed = failed_criteria(outcome["summary"], plan.family.success)
+        failed = failed_criteria(outcome["summary"], plan.family.success, outcome.get("equal_to_direct"))
         record.update(success=not failed, failed=failed, summary=outcome["summary"])
     else:
         record.update(success=None, failed=None, error=outcome.get("error"),
                       traceback=outcome.get("traceback"))
+        if outcome.get("output") is not None:
+            record["output"] = outcome["output"]
     return record
 
 

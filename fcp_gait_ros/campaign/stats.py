@@ -41,8 +41,9 @@ def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, floa
     return (lower, upper)
 
 
-def failed_criteria(summary: Mapping[str, Any], success: Success) -> list[str]:
-    """The criteria of ``success`` that the run ``summary`` misses, by name."""
+def failed_criteria(summary: Mapping[str, Any], success: Success, equal_to_direct: bool | None = None) -> list[str]:
+    """The criteria of ``success`` that the run ``summary`` misses, by name.
+    ``equal_to_direct``: the run's comparison with the direct layout (None: not compared)."""
     failed = []
     if success.not_fallen and summary.get("fallen"):
         failed.append("not_fallen")
@@ -55,6 +56,19 @@ def failed_criteria(summary: Mapping[str, Any], success: Success) -> list[str]:
         failed.append("abs_heading_change_deg_max")
     if success.abs_lateral_m_max is not None and not abs(summary["lateral_m"]) <= success.abs_lateral_m_max:
         failed.append("abs_lateral_m_max")
+    if success.equal_to_direct and equal_to_direct is not True:
+        failed.append("equal_to_direct")
+    if success.rejoin_wall_s_max is not None:
+        for f in summary.get("faults") or []:
+            if f.get("fault") == "kill" and str(f.get("node", "")).startswith("leg_"):
+                back = f.get("wall_out_s")
+                if back is None or not back <= success.rejoin_wall_s_max:
+                    failed.append("rejoin_wall_s_max")
+    if success.bag_lost_s_max is not None:
+        for bag in summary.get("recovered_bags") or []:
+            lost = bag.get("lost_s")
+            if lost is None or not lost <= success.bag_lost_s_max:
+                failed.append("bag_lost_s_max")
     phases = summary.get("phases") or []
     for crit in success.phases:
         name = f"phases[{crit.index}]"
@@ -130,18 +144,18 @@ def _missed_bounds(phase: Mapping[str, Any], crit) -> list[str]:
     return missed
 
 
-_PHASE = re.compile(r"^phases\[(\d+)\]\.(\w+)$")
+_LIST = re.compile(r"^(\w+)\[(\d+)\]\.(\w+)$")
 
 
 def metric_value(summary: Mapping[str, Any], name: str) -> float | None:
     """A metric of a summary (``forward_m``, ``relay_error_m.median``,
-    ``phases[1].heading_change_deg``); None where the run has none (a stairs time never
-    reached, a phase never started)."""
-    m = _PHASE.match(name)
+    ``phases[1].heading_change_deg``, ``faults[0].wall_out_s``); None where the run has none
+    (a stairs time never reached, a phase never started, a fault report a layout lacks)."""
+    m = _LIST.match(name)
     if m:
-        phases = summary.get("phases") or []
-        i = int(m.group(1))
-        value = phases[i].get(m.group(2)) if i < len(phases) else None
+        entries = summary.get(m.group(1)) or []
+        i = int(m.group(2))
+        value = entries[i].get(m.group(3)) if i < len(entries) and isinstance(entries[i], Mapping) else None
     else:
         value: Any = summary
         for part in name.split("."):
@@ -168,16 +182,17 @@ def aggregate(plan: Plan, records: Mapping[str, Mapping[str, Any]]) -> list[dict
     success = plan.family.success
     out = []
     for cell in plan.cells:
-        summaries, errors, missing = [], 0, 0
+        summaries, compared, errors, missing = [], [], 0, 0
         for spec in cell.runs:
             rec = records.get(spec.run_id)
             if rec is None:
                 missing += 1
             elif rec.get("status") == "ok":
                 summaries.append(rec["summary"])
+                compared.append(rec.get("equal_to_direct"))
             else:
                 errors += 1
-        fails = [failed_criteria(s, success) for s in summaries]
+        fails = [failed_criteria(s, success, eq) for s, eq in zip(summaries, compared)]
         n, k = len(summaries), sum(1 for f in fails if not f)
         interval = wilson_interval(k, n)
         counts = Counter(name for f in fails for name in f)
@@ -189,5 +204,7 @@ def aggregate(plan: Plan, records: Mapping[str, Mapping[str, Any]]) -> list[dict
             "failed_criteria": dict(sorted(counts.items())),
             "metrics": {name: quantiles(metric_value(s, name) for s in summaries)
                         for name in plan.family.metrics},
+            "equal_to_direct": {"equal": sum(1 for eq in compared if eq is True),
+                                "compared": sum(1 for eq in compared if eq is not None)},
         })
     return out

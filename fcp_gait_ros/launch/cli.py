@@ -55,7 +55,7 @@ from fcp_gait_ros.core.options import OptionError, parse_param_overrides, parse_
 from fcp_gait_ros.core.scenario import FaultEntry, ScenarioError
 from fcp_gait_ros.launch.faults import FaultInjector, Respawner, transport_env
 from fcp_gait_ros.launch.supervisor import Children, Supervisor, describe_exit, tail
-from fcp_gait_ros.ros.common import StopFlag, init_context, make_executor
+from fcp_gait_ros.ros.common import StopFlag, die_with_parent, init_context, make_executor
 from fcp_gait_ros.ros.topics import graph_spec, leg_fqn, parse_leg_name
 from fcp_gait_ros.sim.model import check_segments
 
@@ -242,6 +242,7 @@ def _ros_param_args(config_file: Path, overlays: list[str], overrides: list[str]
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     err = sys.stderr
+    die_with_parent()          # started by a campaign (FCP_PARENT_PID): SIGTERM, i.e. stop, when it dies
     try:
         own, ros_overrides, ros_files = _split_ros_args(argv)
     except _UsageError as exc:
@@ -719,20 +720,39 @@ class _Run:
             summary["recovered_bags"] = self._recover_cut_bags()
 
     def _recover_cut_bags(self) -> list[dict]:
+        """Each cut bag recovered, then read with rosbags: its messages, the sim time of its
+        last one and ``lost_s``, the sim time from the recorder's kill (the tick the launcher
+        signalled it; a death it did not cause: the tick it saw the exit) to that message."""
         # rosbags and mcap (bag.reader) only when a restarted recorder left a cut bag
+        from rosbags.highlevel import AnyReader
+
         from fcp_gait_ros.bag.reader import recover
+        dt = self.cfg.sim.control_dt_s
+        kills = sorted(k for k, action, node, _pid in (self.injector.done if self.injector is not None else [])
+                       if node == "recorder" and action == "kill")
+        restarts = [r for r in self.restarts if r["node"] == "/fcp_bag_recorder"]   # one per cut bag, in order
         out = []
-        for cut in self.cut_bags:
+        for cut, restart in zip(self.cut_bags, restarts):
             dst = cut.with_name(cut.stem + ".recovered.mcap")
+            seen = restart["tick"]
+            killed = max([k for k in kills if seen is None or k <= seen], default=seen)
+            entry = {"bag": str(cut), "killed_at_s": None if killed is None else round(killed * dt, 3)}
             try:
                 report = recover(cut, dst, overwrite=True)
-                out.append({"bag": str(cut), "recovered": str(dst), "messages": report.message_count,
-                            "chunks": report.chunk_count})
-                self.say(f"the recorder's cut bag {cut} recovered into {dst} "
-                         f"({report.message_count} messages)")
+                entry.update(recovered=str(dst), messages=report.message_count, chunks=report.chunk_count)
+                with AnyReader([dst]) as reader:     # the recovered bag as rosbags reads it
+                    entry["rosbags_messages"] = reader.message_count
+                    # rosbags' end_time is one nanosecond after the latest message
+                    last = (reader.end_time - 1) * 1e-9 if reader.message_count else None
+                entry["last_message_s"] = None if last is None else round(last, 3)
+                entry["lost_s"] = (round(entry["killed_at_s"] - entry["last_message_s"], 3)
+                                   if last is not None and killed is not None else None)
+                self.say(f"the recorder's cut bag {cut} recovered into {dst} ({report.message_count} messages, "
+                         f"the last at sim t={entry['last_message_s']} s; killed at {entry['killed_at_s']} s)")
             except Exception as exc:                 # reported, the run's result stands
-                out.append({"bag": str(cut), "error": str(exc)})
-                self.error(f"could not recover the recorder's cut bag {cut}: {exc}")
+                entry["error"] = str(exc)
+                self.error(f"could not recover or read the recorder's cut bag {cut}: {exc}")
+            out.append(entry)
         return out
 
     def cleanup(self) -> None:

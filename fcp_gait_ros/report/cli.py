@@ -35,7 +35,7 @@ import traceback
 from collections.abc import Sequence
 from pathlib import Path
 
-from fcp_gait_ros.campaign.family import FamilyError, list_families
+from fcp_gait_ros.campaign.family import FamilyError, list_families, load_family
 from fcp_gait_ros.campaign.results import ResultsError
 from fcp_gait_ros.core.config import load_config
 from fcp_gait_ros.core.options import parse_times
@@ -109,7 +109,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--results", action="store_true",
                    help="run the shipped families (config/families) and write docs/results.md")
     r.add_argument("--families", type=_parse_families, metavar="A,B,...",
-                   help="families to run (default: every shipped family)")
+                   help="families to run (default: every shipped family of the direct layout; one of a ROS "
+                        "layout, such as faults_processes, only when named)")
     r.add_argument("--repeats", type=int, default=None, metavar="N",
                    help="perturbed repeats per cell (default: each family's)")
     r.add_argument("--duration", type=_positive, metavar="S",
@@ -131,7 +132,8 @@ def _results(args, argv: Sequence[str]) -> int:
                           "with params: (docs/campaigns.md) and run fcp-campaign")
     docs = Path(args.docs) if args.docs else REPO / "docs"
     runs = Path(args.runs_dir) if args.runs_dir else REPO / "runs" / "results"
-    families = args.families or list_families()
+    # a family in a ROS layout (fcp-launch, one run at a time, half an hour) only when named
+    families = args.families or [n for n in list_families() if load_family(n).layout == "direct"]
     for name, value in (("--jobs", args.jobs), ("--repeats", args.repeats)):
         if value is not None and value < 1:
             raise ReportError(f"{name} must be >= 1, got {value}")
