@@ -27,6 +27,7 @@ import numpy as np
 import pytest
 
 from fcp_gait_ros.report import figures as F
+from fcp_gait_ros.report.cli import default_families
 from fcp_gait_ros.report.cli import main as report_main
 from fcp_gait_ros.report.data import landings_from_modes, load_bag, load_input, load_run_dir
 from fcp_gait_ros.report.errors import ReportError
@@ -641,3 +642,10 @@ def test_terrain_regions_and_figures_with_them():
     (patch,) = ax.patches
     assert (patch.get_x(), patch.get_y(), patch.get_x() + patch.get_width(),
             patch.get_y() + patch.get_height()) == box[:4]
+
+
+def test_the_results_page_runs_the_direct_families_and_a_ros_one_only_when_named():
+    from fcp_gait_ros.campaign.family import list_families, load_family
+    ros = [n for n in list_families() if load_family(n).layout != "direct"]
+    assert "faults_processes" in ros and "faults_recorder" in ros
+    assert set(default_families()) == set(list_families()) - set(ros) and "flat" in default_families()

@@ -55,6 +55,12 @@ def _parse_window(text: str) -> tuple[float, float]:
     return a, b
 
 
+def default_families() -> list[str]:
+    """The families of ``--results`` without ``--families``: every shipped one of the direct
+    layout (one in a ROS layout -- fcp-launch, one run at a time, half an hour -- only when named)."""
+    return [n for n in list_families() if load_family(n).layout == "direct"]
+
+
 def _parse_families(text: str) -> list[str]:
     names = [v.strip() for v in text.split(",") if v.strip()]
     known = list_families()
@@ -132,8 +138,7 @@ def _results(args, argv: Sequence[str]) -> int:
                           "with params: (docs/campaigns.md) and run fcp-campaign")
     docs = Path(args.docs) if args.docs else REPO / "docs"
     runs = Path(args.runs_dir) if args.runs_dir else REPO / "runs" / "results"
-    # a family in a ROS layout (fcp-launch, one run at a time, half an hour) only when named
-    families = args.families or [n for n in list_families() if load_family(n).layout == "direct"]
+    families = args.families or default_families()
     for name, value in (("--jobs", args.jobs), ("--repeats", args.repeats)):
         if value is not None and value < 1:
             raise ReportError(f"{name} must be >= 1, got {value}")
