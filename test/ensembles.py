@@ -37,6 +37,12 @@ SHORT_RUNS = {
               "commands": [{"t": 0.0, "command": "forward"}, {"t": 6.0, "command": "stop"},
                            {"t": 10.0, "command": "forward"}]}, 13.0),
     "stairs": ("stairs", 20.0),
+    # the stairs family's cell rise 0.15 m, run 0.8 m, 3 steps: shorter treads than the
+    # shipped 1.0 m, where the family's stalls are (legs hanging at P_up)
+    "stairs_short_treads": ({"name": "stairs_short_treads", "duration_s": 15.0,
+                             "terrain": {"type": "stairs", "start_x_m": 1.5, "steps": 3, "rise_m": 0.15,
+                                         "run_m": 0.8, "width_m": 20.0, "top_run_m": 60.0},
+                             "commands": [{"t": 0.0, "command": "forward"}]}, 15.0),
     "box": ("box", 12.0),
     "rough": ("rough", 12.0),
 }
@@ -111,4 +117,5 @@ if __name__ == "__main__":
                                                               "forward_m")} for p in s["phases"]],
                           "relay_p95": s["relay_error_m"]["p95"], "steps_min": s["steps_per_leg"]["min"],
                           "head_rise_m": float(path[:, 2].max() - path[0, 2]),
+                          "head_rise_t": {h: time_head_rises({"head_path_m": path}, h) for h in (0.1, 0.25, 0.4)},
                           "head_end_xy": path[-1, :2].tolist()}))

@@ -35,7 +35,7 @@ import traceback
 from collections.abc import Sequence
 from pathlib import Path
 
-from fcp_gait_ros.campaign.family import FamilyError, list_families
+from fcp_gait_ros.campaign.family import FamilyError, list_families, load_family
 from fcp_gait_ros.campaign.results import ResultsError
 from fcp_gait_ros.core.config import load_config
 from fcp_gait_ros.core.options import parse_times
@@ -53,6 +53,12 @@ def _parse_window(text: str) -> tuple[float, float]:
     if not (0 <= a < b):
         raise argparse.ArgumentTypeError(f"expected 0 <= T0 < T1, got {text!r}")
     return a, b
+
+
+def default_families() -> list[str]:
+    """The families of ``--results`` without ``--families``: every shipped one of the direct
+    layout (one in a ROS layout -- fcp-launch, one run at a time, half an hour -- only when named)."""
+    return [n for n in list_families() if load_family(n).layout == "direct"]
 
 
 def _parse_families(text: str) -> list[str]:
@@ -109,7 +115,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--results", action="store_true",
                    help="run the shipped families (config/families) and write docs/results.md")
     r.add_argument("--families", type=_parse_families, metavar="A,B,...",
-                   help="families to run (default: every shipped family)")
+                   help="families to run (default: every shipped family of the direct layout; one of a ROS "
+                        "layout, such as faults_processes, only when named)")
     r.add_argument("--repeats", type=int, default=None, metavar="N",
                    help="perturbed repeats per cell (default: each family's)")
     r.add_argument("--duration", type=_positive, metavar="S",
@@ -134,7 +141,7 @@ def _results(args, argv: Sequence[str]) -> int:
                           "with params: (docs/campaigns.md) and run fcp-campaign")
     docs = Path(args.docs) if args.docs else REPO / "docs"
     runs = Path(args.runs_dir) if args.runs_dir else REPO / "runs" / "results"
-    families = args.families or list_families()
+    families = args.families or default_families()
     for name, value in (("--jobs", args.jobs), ("--repeats", args.repeats)):
         if value is not None and value < 1:
             raise ReportError(f"{name} must be >= 1, got {value}")
