@@ -13,7 +13,7 @@ gait as good as the measured one fails it with a probability below 2 % (binomial
 the measured rate): the test is meant to catch a broken gait, not a seed.  The success
 rates over larger families are the campaigns' (config/families/, docs/results.md).
 
-Cost: 684 s of sim time in all (7 ensembles of 6 runs, two at a time).
+Cost: 774 s of sim time in all (8 ensembles of 6 runs, two at a time).
 """
 from __future__ import annotations
 
@@ -85,23 +85,34 @@ def test_the_head_climbs_the_stairs():
     assert sum(t is not None for t in top) >= 3, top
 
 
+def test_the_head_climbs_stairs_with_short_treads():
+    """The stairs family's cell rise 0.15 m, run 0.8 m (shorter treads than the shipped
+    1.0 m, where the family's stalls are): the head onto the second tread."""
+    runs = ensemble("stairs_short_treads", RUNS)                    # 15 s; treads at 0.15, 0.3, 0.45 m
+    times = [time_head_rises(s, 0.25) for s in runs]
+    # within 12 s: 10 of 10 (seeds 1..10, at 4.2 .. 11.9 s; in 3 the head trunk lay on the
+    # first riser's edge for 0.5 s, which the fall check counts, so "not fallen" is not
+    # asserted); >= 4 of 6 fails with < 2 % at a rate of 0.9
+    assert sum(t is not None and t <= 12.0 for t in times) >= 4, times
+
+
 def test_head_goes_over_the_box_not_around_it():
-    runs = ensemble("box", RUNS)                  # 12 s; box 0.15 m high, x 1.5-2.0 m, |y| < 1 m
-    centre = float(load_scenario("box").terrain.position_m[0])      # 1.75 m
+    runs = ensemble("box", RUNS)                  # 12 s; box 0.15 m high, x 1.95-2.55 m, |y| < 1 m
+    centre = float(load_scenario("box").terrain.position_m[0])      # 2.25 m
     standing = [s for s in runs if not s["fallen"]]
-    # 19 of 20 standing (in one, trunk 3 lay on the ground for 0.5 s at 6.6 s): >= 4 of 6
+    # 10 of 10 standing (seeds 1..10; the 0.5 m deep box before it: 19 of 20): >= 4 of 6
     assert len(standing) >= 4, [s["fallen_reason"] for s in runs if s["fallen"]]
     for s in standing:
         x, y, _ = head_where_x_reaches(s, centre)                   # the head over the centre line
-        assert x >= centre and abs(y) <= 0.5, (x, y)                # |y| <= 0.08 m in 20
-        assert s["forward_m"] >= 2.0, s["forward_m"]                # 2.27 .. 4.71 m
+        assert x >= centre and abs(y) <= 0.5, (x, y)
+        assert s["forward_m"] >= 2.0, s["forward_m"]                # 2.65 .. 4.43 m in 10
 
 
 def test_rough_ground_is_walked():
-    runs = ensemble("rough", RUNS)                                  # 12 s, the heightfield of rough.yaml
+    runs = ensemble("rough", RUNS)               # 12 s, rough.yaml's 40 m x 12 m heightfield (+-0.05 m)
     standing = [s for s in runs if not s["fallen"]]
     for s in standing:
-        assert s["forward_m"] >= 2.5, s["forward_m"]                # 3.79 .. 4.77 m
-    # standing after 12 s: 14 of 16 (seeds 1..10, 101..106; two heads lay on the ground at
-    # 3.7 and 3.8 s); >= 3 of 6 fails with < 1 % at that rate
+        assert s["forward_m"] >= 2.5, s["forward_m"]                # 4.19 .. 4.78 m in 9
+    # standing after 12 s: 9 of 10 (seeds 1..10; one head lay on the ground at 3.8 s);
+    # >= 3 of 6 fails with < 1 % at that rate
     assert len(standing) >= 3, [s["fallen_reason"] for s in runs]
