@@ -1,8 +1,9 @@
 """Faults in the processes layout, one short run per kind (docs/graph.md, "Failure model"):
 
-* a leg node killed (kill -9 by the scenario's fault entry) is restarted, rebuilds its
-  automaton and rejoins at its planned tick: the run completes, the summary counts the
-  fault, and the trajectory is the direct layout's for the same scenario;
+* a leg node killed (kill -9 by the scenario's fault entry) is restarted -- the warm spare
+  becomes it --, rebuilds its automaton and rejoins at its planned tick: the run
+  completes, the summary counts the fault, and the trajectory is the direct layout's for
+  the same scenario;
 * a leg lost for good (``--disable-leg``): the others walk on, the same as direct;
 * hostile LegCommands (NaN, out of range, another leg's id, stamps from the past and
   the future, duplicates) and broken LegStates / ForeLegPositions sent from outside the
@@ -71,8 +72,16 @@ def test_a_killed_leg_is_restarted_and_rejoins_at_its_planned_tick(procs, tmp_pa
     fault = summary["faults"][0]
     assert (fault["node"], fault["fault"], fault["tick_failed"], fault["tick_rejoined"]) == ("leg_L5", "kill", 60, 110)
     assert fault["missed_ticks"] == 50 and fault["commands_held"] == 50 and fault["wall_out_s"] > 0
-    assert summary["restarts"][0]["node"] == "/fcp/leg_L5" and summary["deadline_misses"] == 0
-    assert "joined late: automaton rebuilt" in (run_dir / "logs" / "leg_L5.log").read_text()
+    restart = summary["restarts"][0]
+    assert restart["node"] == "/fcp/leg_L5" and summary["deadline_misses"] == 0
+    # the warm spare became L5: its pid, its output in L5's one log, and the next spare started
+    assert restart["spare"] is True and "restarted as pid" in out and ", the warm spare (killed by plan" in out
+    assert summary["warm_spare"] == {"started": 2, "used": 1, "died": 0}
+    log = (run_dir / "logs" / "leg_L5.log").read_text()
+    assert f"the warm spare (pid {restart['new_pid']}) takes over" in log, log
+    assert f"the warm spare (pid {restart['new_pid']}, waiting" in log and "becomes L5: L5 --scenario" in log
+    assert "joined late: automaton rebuilt" in log
+    assert not (run_dir / "logs" / "spare-1.log").exists() and (run_dir / "logs" / "spare-2.log").exists()
     assert not summary["fallen"] and summary["ticks"] == 200
     assert summary["trajectory_sha256"] == direct_sha(procs, tmp_path, scen)      # reproducible
 
@@ -81,7 +90,7 @@ def test_a_lost_leg_is_lifted_and_the_others_walk_on(procs, tmp_path):
     scen = scenario(tmp_path)
     launcher, run_dir = launch(procs, tmp_path, scen, "--disable-leg", "L5")
     summary = finish(launcher, run_dir)
-    assert "started 21 processes" in launcher.output()            # L5 never starts
+    assert "started 22 processes: 21 nodes and a warm spare" in launcher.output()   # L5 never starts
     fault = summary["faults"][0]
     assert (fault["node"], fault["fault"], fault["tick_failed"], fault["tick_rejoined"]) == ("leg_L5", "lost", 0, None)
     assert fault["commands_held"] == 200 and not summary["fallen"]
@@ -258,17 +267,20 @@ def test_a_dead_simulator_ends_the_run_with_one_line_and_stops_everything(procs,
 def test_a_leg_killed_from_outside_rejoins_with_messages_on_change(procs, tmp_path):
     """No fault plan: the messages stay on change.  The restarted leg sends everything
     after its first tick and gets its neighbours' latest Contact and In-Mode-4 from the
-    transient-local history; the run walks on."""
+    transient-local history; the run walks on.  With --no-spare: a fresh process (the
+    restart without a warm spare)."""
     scen = scenario(tmp_path)
-    launcher, run_dir = launch(procs, tmp_path, scen, "--realtime", duration=6.0)
+    launcher, run_dir = launch(procs, tmp_path, scen, "--realtime", "--no-spare", duration=6.0)
     launcher.wait_for_output("starting the simulation", timeout=150)
     time.sleep(2.0)
     _children(launcher.pid, "fcp_gait_ros.ros.leg_node L5 ").send_signal(signal.SIGKILL)
     summary = finish(launcher, run_dir)
     out = launcher.output()
     assert "/fcp/leg_L5 (pid" in out and "restarted as pid" in out, out
+    assert "started 22 processes (logs" in out and summary["restarts"][0]["spare"] is False
+    assert "warm_spare" not in summary and not list((run_dir / "logs").glob("spare-*.log"))
     log = (run_dir / "logs" / "leg_L5.log").read_text()
-    assert "joined late: automaton rebuilt" in log, log
+    assert "joined late: automaton rebuilt" in log and "warm spare" not in log, log
     for name in ("rear", "partner"):                 # L6's Contact and R5's In-Mode-4 were there at once
         assert f"no {name} message" not in log, log
     assert summary["ticks"] == 600 and not summary["fallen"] and summary["forward_m"] > 0.5

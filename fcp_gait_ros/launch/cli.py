@@ -5,7 +5,7 @@
                [--gui] [--seed N] [--params FILE ...] [--param key:=value ...]
                [--domain-id ID] [--network] [--only ROLE[,ROLE]] [--record FILE.mcap]
                [--foxglove [PORT]] [--animation [FPS]] [--snapshot-times T,T,...]
-               [--disable-leg L5[,R8]] [--no-respawn] [--max-restarts N]
+               [--disable-leg L5[,R8]] [--no-respawn] [--max-restarts N] [--no-spare]
                [--quiet] [--ros-args -p key:=value ...]
 
 Layouts (docs/graph.md): ``processes`` (default) one OS process per node: the
@@ -27,6 +27,9 @@ the loop does the same to its controllers); ``--disable-leg L5`` loses a leg fro
 start (it is never started).  In the processes layout a leg node, the operator or the
 recorder that exits while the run goes on is restarted (``--no-respawn``: the run fails
 instead; ``--max-restarts``, default 3 per node); a dead simulator ends the run (exit 1).
+With respawn the launcher keeps a warm spare leg process (launch/spare.py: started and
+initialised ahead, it becomes the restarted leg, so that the leg is back within about a
+second instead of a fresh process's several; ``--no-spare``: restart legs afresh).
 Without ``--network`` every DDS participant of the run uses the loopback interface only
 (launch/faults.py).
 
@@ -54,6 +57,7 @@ from fcp_gait_ros.core.lockstep import leg_ids, schedule_ticks
 from fcp_gait_ros.core.options import OptionError, parse_param_overrides, parse_times, resolve_scenario, ticks_for
 from fcp_gait_ros.core.scenario import FaultEntry, ScenarioError
 from fcp_gait_ros.launch.faults import FaultInjector, Respawner, transport_env
+from fcp_gait_ros.launch.spare import SPARE_ROLE, WarmSpare, spare_argv
 from fcp_gait_ros.launch.supervisor import Children, Supervisor, describe_exit, tail
 from fcp_gait_ros.ros.common import StopFlag, die_with_parent, init_context, make_executor
 from fcp_gait_ros.ros.topics import graph_spec, leg_fqn, parse_leg_name
@@ -172,6 +176,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="processes layout: a node that exits ends the run instead of being restarted")
     p.add_argument("--max-restarts", type=int, default=3, metavar="N",
                    help="processes layout: restart a node at most N times (default 3)")
+    p.add_argument("--no-spare", action="store_true",
+                   help="processes layout: no warm spare; by default, with respawn, one more leg process "
+                        "is started ahead (imports, ROS and DDS done) and waits to become a leg that dies, "
+                        "which is then back in the lockstep sooner than a fresh process")
     p.add_argument("--tick-times", type=Path, default=None, metavar="FILE.npz",
                    help="benchmark instrumentation (fcp-bench): when the simulator published each leg's "
                         "state and received its command, per tick")
@@ -378,6 +386,7 @@ class _Run:
         self.plan = plan
         self.respawner = Respawner(not args.no_respawn, args.max_restarts)
         self.injector = None
+        self.spare: WarmSpare | None = None
         self.restarts: list[dict] = []
         self.cut_bags: list[Path] = []
         self.run_dir, self.param_args, self.schedule, self.only = run_dir, param_args, schedule, only
@@ -466,13 +475,19 @@ class _Run:
                                                         *self._leg_args(), "--ros-args", *self.param_args],
                          role="operator")
             k = group_size(a.layout) or 1
+            leg_argv = None
             for first in range(0, len(legs_local), k):
                 group = [f"{side.value}{seg}" for seg, side in legs_local[first:first + k]]
                 name = "leg_" + "-".join(group)
-                ch.start(name, ", ".join(f"/fcp/leg_{g}" for g in group),
-                         [py, "-u", "-m", "fcp_gait_ros.ros.leg_node", *group, *self._leg_args(),
-                          "--ros-args", *self.param_args], role="leg")
-            self.say(f"started {len(ch.children)} processes (logs in {self.run_dir / 'logs'})")
+                leg_argv = [py, "-u", "-m", "fcp_gait_ros.ros.leg_node", *group, *self._leg_args(),
+                            "--ros-args", *self.param_args]
+                ch.start(name, ", ".join(f"/fcp/leg_{g}" for g in group), leg_argv, role="leg")
+            nodes = len(ch.children)
+            if leg_argv is not None and not a.no_respawn and not a.no_spare:
+                self.spare = WarmSpare(ch, spare_argv(leg_argv), self.say)
+                self.spare.start()
+            spare = f": {nodes} nodes and a warm spare" if self.spare is not None else ""
+            self.say(f"started {len(ch.children)} processes{spare} (logs in {self.run_dir / 'logs'})")
             if self.plan:
                 self.injector = FaultInjector(self.plan, ch, self.say, self.cfg.sim.control_dt_s)
                 for line in self.plan.describe(self.cfg.sim.control_dt_s):
@@ -528,6 +543,8 @@ class _Run:
                     code = self._handle_dead(dead)
                     if code is not None:
                         return code
+                if self.spare is not None:
+                    self.spare.poll(self._announced)
             if self.sim_node is not None and self.sim_node.done:
                 sup.phase = "finished" if self.sim_node.state == "finished" else "interrupted"
             sup.poll()
@@ -576,10 +593,18 @@ class _Run:
                                       **self._record_meta("single-process", cli=False))
             self.nodes.append(self._recorder)
 
+    def _announced(self, pid: int) -> bool:
+        """Has the process ``pid`` announced a node on /fcp/ready?"""
+        return any(p == pid for _node, p, _t in self.sup.announcements)
+
     def _handle_dead(self, dead) -> int | None:
         """Children that exited during the run: the simulator ends it; a leg, the operator
         or the recorder is restarted (launch/faults.py Respawner) or ends it; a leg lost
-        by plan is let go.  None: the run goes on."""
+        by plan is let go; a warm spare is noted and replaced (launch/spare.py).  None: the
+        run goes on."""
+        for c in [c for c in dead if c.role == SPARE_ROLE]:
+            self.spare.died(c)
+        dead = [c for c in dead if c.role != SPARE_ROLE]
         for c in dead:
             if c.role == "sim":
                 return self._sim_died(c)
@@ -609,11 +634,14 @@ class _Run:
         tick = self.sup.tick if self.sup is not None else None
         old = c.pid
         self.respawner.count(c)
-        self.children.restart(c, argv, note=f"{code}; {why}")
+        note = f"{code}; {why}"
+        spare = c.role == "leg" and self.spare is not None and self.spare.take(c, note=note)
+        if not spare:
+            self.children.restart(c, argv, note=note)
         self.restarts.append({"node": c.node, "old_pid": old, "new_pid": c.pid, "exit": code, "why": why,
-                              "tick": tick, "wall": time.monotonic()})
+                              "tick": tick, "wall": time.monotonic(), "spare": spare})
         self.say(f"{c.node} (pid {old}) exited with {code}{'' if tick is None else f' at tick {tick}'}; "
-                 f"restarted as pid {c.pid} ({why})")
+                 f"restarted as pid {c.pid}{', the warm spare' if spare else ''} ({why})")
 
     def _next_bag(self, argv: list[str]) -> tuple[list[str], Path]:
         """A restarted recorder writes NAME.1.mcap, NAME.2.mcap, ...; the cut bag is returned."""
@@ -713,6 +741,8 @@ class _Run:
             for r in summary["restarts"]:
                 back = [t - t0 for n, pid, t in self.sup.announcements if n == r["node"] and pid == r["new_pid"]]
                 r["announced_after_s"] = round(back[0] - r["wall"], 3) if back else None
+        if self.spare is not None:
+            summary["warm_spare"] = self.spare.report
         if self.injector is not None and self.injector.done:
             summary["fault_actions"] = [{"tick": k, "action": a, "node": n, "pid": p}
                                         for k, a, n, p in self.injector.done]

@@ -41,6 +41,7 @@ from pathlib import Path
 
 from fcp_gait_ros.core.operator_logic import Operator, parse_input
 from fcp_gait_ros.ros import cdr
+from fcp_gait_ros.ros.spare import READY_TEXT
 from fcp_gait_ros.ros.topics import (
     CLOCK,
     FAULTS,
@@ -106,11 +107,14 @@ class Child:
     def poll(self) -> int | None:
         return self.popen.poll()
 
-    def close_log(self) -> None:
-        try:
-            self._log_file.close()
-        except OSError:
-            pass
+    def close_log(self, stdin: bool = True) -> None:
+        """Close the launcher's handle of the log (and, with ``stdin``, the stdin pipe of a spare)."""
+        for f in (self._log_file, self.popen.stdin if stdin else None):
+            try:
+                if f is not None:
+                    f.close()
+            except OSError:
+                pass
 
 
 def _group_alive(pgid: int) -> bool:
@@ -144,14 +148,17 @@ class Children:
         self.env.setdefault("PYTHONUNBUFFERED", "1")
         self.children: list[Child] = []
 
-    def start(self, name: str, node: str, argv: Sequence[str], role: str = "") -> Child:
+    def start(self, name: str, node: str, argv: Sequence[str], role: str = "", stdin_pipe: bool = False) -> Child:
+        """``stdin_pipe``: the child's stdin is a pipe from the launcher (a warm spare
+        waits there for its hand-over); else /dev/null."""
         self.log_dir.mkdir(parents=True, exist_ok=True)
         log_path = self.log_dir / f"{name}.log"
         log_file = open(log_path, "wb")
         log_file.write((" ".join(map(str, argv)) + "\n").encode())
         log_file.flush()
         popen = subprocess.Popen(list(map(str, argv)), stdout=log_file, stderr=subprocess.STDOUT,
-                                 stdin=subprocess.DEVNULL, env=self.env, start_new_session=True)
+                                 stdin=subprocess.PIPE if stdin_pipe else subprocess.DEVNULL, env=self.env,
+                                 start_new_session=True)
         child = Child(name, node, list(map(str, argv)), popen, log_path, log_file, role)
         self.children.append(child)
         return child
@@ -171,6 +178,57 @@ class Children:
         child.expected_exit = False
         child.pids.append(child.popen.pid)
         return child
+
+    def adopt(self, child: Child, spare: Child, line: bytes, note: str = "") -> bool:
+        """The exited ``child`` becomes the running process ``spare`` (a warm spare,
+        launch/spare.py): ``line`` (its hand-over) written to the spare's stdin, which is then
+        closed; the spare's output so far appended to the child's log, to which the spare
+        writes from then on (it redirects its own output); the spare's log removed once
+        copied (kept if the spare had not yet said it was ready: it may still write there).
+        False, with a line in the child's log, if the spare is gone (restart it afresh)."""
+        child.close_log()
+        log_file = open(child.log_path, "ab")
+        log_file.write(f"---- restarted{': ' + note if note else ''}; the warm spare (pid {spare.pid}) "
+                       f"takes over; its output before: ----\n".encode())
+        spare.close_log(stdin=False)
+        try:
+            before = spare.log_path.read_bytes()
+        except OSError:
+            before = b""
+        log_file.write(before if before.endswith(b"\n") or not before else before + b"\n")
+        log_file.flush()
+        try:
+            spare.popen.stdin.write(line)
+            spare.popen.stdin.flush()
+            spare.popen.stdin.close()
+        except OSError:                               # BrokenPipeError: it died just now
+            try:
+                spare.popen.stdin.close()
+            except OSError:
+                pass
+            log_file.write(f"---- the warm spare (pid {spare.pid}) is gone; started afresh ----\n".encode())
+            log_file.close()
+            return False
+        if READY_TEXT.encode() in before:             # nothing more before the hand-over (ros/leg_node.py)
+            spare.log_path.unlink(missing_ok=True)
+        else:
+            log_file.write(f"---- (the spare was not ready yet: more of its output in {spare.log_path}) ----\n"
+                           .encode())
+            log_file.flush()
+        child.popen, child._log_file = spare.popen, log_file
+        child.planned = None
+        child.expected_exit = False
+        child.pids.append(spare.popen.pid)
+        self.forget(spare)
+        return True
+
+    def forget(self, child: Child) -> None:
+        """No longer one of the children (a spare that became a leg, or died)."""
+        child.expected_exit = True
+        if child in self.children:
+            self.children.remove(child)
+        if child.poll() is not None:
+            child.close_log()
 
     def dead(self) -> list[Child]:
         """Children that exited and were not expected to."""

@@ -32,21 +32,30 @@ late (a restarted process: its first tick is not 0) rebuilds its automaton from 
 observes at that tick (LegController.rebuild); one that was stopped resumes.
 
     fcp-leg L3 [R3 ...] [--scenario FILE] [--ros-args --params-file config/fcp_gait.yaml -p gait.kp:=500.0 ...]
+    fcp-leg --spare [--ros-args ...]      # a warm spare: waits on stdin to become a leg (ros/spare.py)
 
 ``L3`` sets the node name ``leg_L3``, the namespace ``/fcp`` and the defaults of the
 parameters ``segment`` (3) and ``side`` (L); without it, give them as ROS arguments
 (``-r __node:=leg_L3 -p segment:=3 -p side:=L``).  Several legs (the launcher's
 ``groups:K`` layout) are several nodes in this one process, under one executor.
+
+``--spare`` (the launcher's warm spare, docs/graph.md "Failure model"): the process does
+the slow part of a start ahead and waits on stdin for the line that names its leg(s) and
+their arguments; from then on it is that leg process, its output appended to the leg's
+log.  The node itself is the same :class:`LegNode`: the rejoin is that of a fresh process.
 """
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import struct
 import sys
 import time
+from pathlib import Path
 
 from rclpy.node import Node
+from rclpy.type_support import check_for_type_support
 from std_msgs.msg import String
 
 from fcp_gait_msgs.msg import Contact, ForeLegPosition, InMode4, LegCommand, LegState, SteeringCommand
@@ -72,6 +81,7 @@ from fcp_gait_ros.ros.common import (
     split_ros_args,
 )
 from fcp_gait_ros.ros.params import ParameterError, declare_config
+from fcp_gait_ros.ros.spare import READY_TEXT, HandoffError, LineReader, decode_handoff
 from fcp_gait_ros.ros.topics import (
     FAULTS,
     NAMESPACE,
@@ -403,35 +413,64 @@ class RejectionReporter:
             pass
 
 
-def main(argv: list[str] | None = None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
-    own, ros_args = split_ros_args(argv)
+def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog=PROG, description="One leg-controller node of the FCP graph.")
     parser.add_argument("legs", nargs="*", metavar="leg",
                         help="which leg(s), e.g. L3 or leg_R10 (sets name, segment, side); several: one node each")
     parser.add_argument("--scenario", default=None, metavar="FILE",
                         help="the run's scenario: its fault entries (planned outages, relays) apply")
-    args = parser.parse_args(own)
-    scenario = None
-    if args.scenario is not None:
-        try:
-            scenario = resolve_scenario(args.scenario)
-        except ScenarioError as exc:
-            return fail(PROG, str(exc))
+    parser.add_argument("--spare", action="store_true",
+                        help="a warm spare (fcp-launch starts one): start, initialise ROS with the given ROS "
+                             "arguments, then wait on stdin for the line that says which leg(s) to become "
+                             "and with which arguments (ros/spare.py)")
+    return parser
+
+
+def _scenario_of(args):
+    """(scenario or None, problem or None) of the parsed arguments."""
+    if args.scenario is None:
+        return None, None
+    try:
+        return resolve_scenario(args.scenario), None
+    except ScenarioError as exc:
+        return None, str(exc)
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    own, ros_args = split_ros_args(argv)
+    args = _parser().parse_args(own)
+    if args.spare:
+        if args.legs or args.scenario is not None:
+            return fail(PROG, "--spare takes no legs and no --scenario: they come with the hand-over on stdin")
+        return _spare(ros_args)
+    scenario, problem = _scenario_of(args)
+    if problem is not None:
+        return fail(PROG, problem)
     die_with_parent()
     stop = StopFlag().install()
     try:
         context = init_context(["fcp-leg"] + ros_args)
     except Exception as exc:
         return fail(PROG, f"bad ROS arguments: {exc}")
+    return _serve(args.legs or [None], scenario, context, stop)
+
+
+def _serve(names: list[str | None], scenario, context, stop: StopFlag, placeholder=None) -> int:
+    """Create the leg node(s) in ``context`` and spin until stopped (a fresh process and a
+    warm spare after its hand-over alike); ``placeholder``: the spare's node that made its
+    DDS participant, destroyed once the legs exist (they keep the participant)."""
     legs: list[LegNode] = []
     executor = None
+    closers = [placeholder.destroy_node] if placeholder is not None else []
     try:
         try:
-            for name in args.legs or [None]:
+            for name in names:
                 legs.append(LegNode(name, context=context, scenario=scenario))
         except (ParameterError, ConfigError, ScenarioError, ValueError) as exc:
             return fail(PROG, str(exc))
+        while closers:
+            closers.pop()()
         executor = make_executor(context)
         for leg in legs:
             executor.add_node(leg.node)
@@ -441,8 +480,72 @@ def main(argv: list[str] | None = None) -> int:
             extra = f"; refused {leg.rejections.total} messages: {leg.rejected}" if leg.rejections.total else ""
             leg.log.info(f"stopping ({stop.reason}) after {leg.ticks_done} ticks{extra}")
     finally:
-        shutdown(executor, [leg.destroy for leg in legs], context)
+        shutdown(executor, closers + [leg.destroy for leg in legs], context)
     return 0
+
+
+#: The message types of a leg node: their type support is loaded while a spare waits.
+_LEG_TYPES = (LegState, LegCommand, ForeLegPosition, Contact, InMode4, SteeringCommand, String)
+
+
+def _spare(ros_args: list[str]) -> int:
+    """``fcp-leg --spare``: the slow part of a start done ahead (this interpreter and its
+    imports, the rclpy context with the run's ROS arguments, the message type support and
+    the DDS participant -- rmw makes it with a context's first node, here a placeholder
+    ``/fcp/spare_<pid>`` without endpoints of the graph -- discovered by the graph while it
+    waits), then the hand-over line on stdin (ros/spare.py): its output goes to the leg's
+    log and it becomes the leg(s) exactly as a fresh process of those arguments would.  The
+    launcher decides which leg and when; the spare only refuses a hand-over whose ROS
+    arguments are not those its context has."""
+    die_with_parent()
+    stop = StopFlag().install()
+    pid = os.getpid()
+    try:
+        context = init_context(["fcp-leg"] + ros_args)
+    except Exception as exc:
+        return fail(PROG, f"bad ROS arguments: {exc}")
+    for msg_type in _LEG_TYPES:
+        check_for_type_support(msg_type)
+    placeholder = Node(f"spare_{pid}", namespace=NAMESPACE, context=context, start_parameter_services=False,
+                       enable_rosout=False)
+    since = time.monotonic()
+    print(f"{PROG}: warm spare (pid {pid}) {READY_TEXT}", flush=True)
+    try:
+        line = LineReader(sys.stdin.fileno()).read(lambda: stop.stopped)
+        handoff = decode_handoff(line) if line is not None else None
+    except HandoffError as exc:
+        shutdown(None, [placeholder.destroy_node], context)
+        return fail(PROG, f"warm spare (pid {pid}): {exc}")
+    if handoff is None:
+        why = f"stopping ({stop.reason})" if stop.stopped else "stdin closed"
+        print(f"{PROG}: warm spare (pid {pid}): {why} before a leg was handed over", flush=True)
+        shutdown(None, [placeholder.destroy_node], context)
+        return 0
+    _append_output_to(handoff.log)
+    own, leg_ros_args = split_ros_args(list(handoff.argv))
+    args = _parser().parse_args(own)
+    scenario, problem = _scenario_of(args)
+    if problem is None and (args.spare or not args.legs):
+        problem = "the hand-over must name the leg(s) to become, and not --spare"
+    if problem is None and leg_ros_args != ros_args:
+        problem = (f"the hand-over's ROS arguments {leg_ros_args} are not the spare's {ros_args}: "
+                   "such a leg must be started afresh")
+    if problem is not None:
+        shutdown(None, [placeholder.destroy_node], context)
+        return fail(PROG, f"warm spare (pid {pid}): {problem}")
+    print(f"{PROG}: the warm spare (pid {pid}, waiting {time.monotonic() - since:.1f} s) becomes "
+          f"{' '.join(args.legs)}: {' '.join(handoff.argv)}", flush=True)
+    return _serve(args.legs, scenario, context, stop, placeholder=placeholder)
+
+
+def _append_output_to(log: Path) -> None:
+    """This process's stdout and stderr (rcutils logs to fd 2) appended to ``log``."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    fd = os.open(log, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+    os.dup2(fd, 1)
+    os.dup2(fd, 2)
+    os.close(fd)
 
 
 if __name__ == "__main__":
