@@ -764,3 +764,20 @@ def test_the_floor_table_judges_each_floor_over_its_trials(tmp_path):
     md = (tmp_path / "floors.md").read_text()
     assert "| kill -9 of one leg node (respawned, rejoins 0.5 s later) | 3 |" in md and "| **no** |" in md
     assert "| kill R5 at 9.0 s | 1 | processes | ok | False | 10.00 | 0.83 | 2.40 | – | True |" in md
+
+
+def test_the_capability_curve_judges_a_run_as_its_cell_does(tmp_path, seed_key):
+    """A run whose trajectory differs from the direct layout's fails equal_to_direct in its
+    cell and in its capability point alike."""
+    from fcp_gait_ros.campaign.stats import aggregate, capability
+    fam = load_family(write_family(tmp_path, {**TINY, "layout": "processes", "compare_direct": True,
+                                              "success": {"not_fallen": True, "equal_to_direct": True},
+                                              "capability": {"axis": "gait.kp"}}))
+    plan = plan_family(fam)
+    summary = {"fallen": False, "forward_m": 1.0, "lateral_m": 0.0, "heading_change_deg": 0.0}
+    records = {r.run_id: {"status": "ok", "summary": summary, "equal_to_direct": i % 2 == 0}
+               for i, r in enumerate(plan.runs)}
+    cells = aggregate(plan, records)
+    points = capability(plan, records)["points"]
+    assert [c["successes"] for c in cells] == [p["successes"] for p in points] == [2, 1]
+    assert [c["n"] for c in cells] == [p["n"] for p in points] == [3, 3]

@@ -180,6 +180,12 @@ def quantiles(values: Iterable[float]) -> dict:
     return {"median": float(median), "p10": float(p10), "p90": float(p90), "n": int(a.size)}
 
 
+def _record_failed(record: Mapping[str, Any], success: Success) -> list[str]:
+    """The criteria a finished run's record misses (its summary and its comparison with
+    direct): how the cells and the capability curve both judge a run."""
+    return failed_criteria(record["summary"], success, record.get("equal_to_direct"))
+
+
 def aggregate(plan: Plan, records: Mapping[str, Mapping[str, Any]]) -> list[dict]:
     """One entry per cell of ``plan`` from the results ``records`` (run_id -> record);
     success is evaluated with the plan's criteria (so a changed criterion applies to old
@@ -188,18 +194,19 @@ def aggregate(plan: Plan, records: Mapping[str, Mapping[str, Any]]) -> list[dict
     success = plan.family.success
     out = []
     for cell in plan.cells:
-        summaries, compared, errors, missing = [], [], 0, 0
+        done, errors, missing = [], 0, 0
         for spec in cell.runs:
             rec = records.get(spec.run_id)
             if rec is None:
                 missing += 1
             elif rec.get("status") == "ok":
-                summaries.append(rec["summary"])
-                compared.append(rec.get("equal_to_direct"))
+                done.append(rec)
             else:
                 errors += 1
-        fails = [failed_criteria(s, success, eq) for s, eq in zip(summaries, compared)]
-        n, k = len(summaries), sum(1 for f in fails if not f)
+        summaries = [rec["summary"] for rec in done]
+        compared = [rec.get("equal_to_direct") for rec in done]
+        fails = [_record_failed(rec, success) for rec in done]
+        n, k = len(done), sum(1 for f in fails if not f)
         interval = wilson_interval(k, n)
         counts = Counter(name for f in fails for name in f)
         out.append({
@@ -243,7 +250,7 @@ def capability(plan: Plan, records: Mapping[str, Mapping[str, Any]]) -> dict | N
             p["missing"] += 1
         elif rec.get("status") == "ok":
             p["n"] += 1
-            if not failed_criteria(rec["summary"], success):
+            if not _record_failed(rec, success):
                 p["successes"] += 1
         else:
             p["errors"] += 1
