@@ -175,7 +175,7 @@ class SimulationRun:
 
     def summary(self, layout: str, wall_time_s: float, deadline_misses: int = 0) -> dict:
         m = self.metrics.summary()
-        poses_now = self.sim.trunk_poses()
+        on_top_end = self.segments_on_top()          # None: not an ascending staircase
         sim_time = m["sim_time_s"]
         return {
             "scenario": self.scenario.name, "layout": layout,
@@ -187,8 +187,8 @@ class SimulationRun:
             "heading_change_deg": m["heading_change_deg"],
             "fallen": self.fallen_reason is not None, "fallen_reason": self.fallen_reason,
             "trunk_contact_s": round(self.trunk_contact_ticks * self.cfg.sim.control_dt_s, 2),
-            "segments_on_top": self.most_on_top if self.segments_on_top(poses_now) is not None else None,
-            "segments_on_top_end": self.segments_on_top(poses_now),
+            "segments_on_top": self.most_on_top if on_top_end is not None else None,
+            "segments_on_top_end": on_top_end,
             "all_on_top_at_s": self.all_on_top_at_s,
             "segments_past": self.most_past if self.goal_x is not None else None,
             "all_past_at_s": self.all_past_at_s,
