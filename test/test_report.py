@@ -551,21 +551,28 @@ def test_scenario_copy_seed_and_duration(tmp_path):
     assert full[0].snapshot_times == [0.0, 8.0, 16.0, 24.0, 32.0, 40.0]
 
 
-def test_results_processes_command_carries_the_illustration_seed(tmp_path, monkeypatch):
-    """An illustration run in the processes layout is the same perturbed run as in direct."""
+def test_results_processes_run_is_a_launched_campaign_run_with_the_illustration_seed(tmp_path, monkeypatch):
+    """An illustration run in the processes layout goes through the campaign's launcher
+    (its own ROS domain, a timeout) into the job's run folder, as the same perturbed run
+    as in direct; a failed launch is one line naming the run and the launcher's last line."""
+    from fcp_gait_ros.campaign import launcher as L
     from fcp_gait_ros.core.config import load_config
     from fcp_gait_ros.report import results as R
     jobs = R.plan_jobs(tmp_path, ["flat"], [], snapshots=False)
     seen = {}
 
-    def fake_run(cmd, **kw):
-        seen["cmd"] = cmd
-        raise RuntimeError("stop here")
-    monkeypatch.setattr(R, "_launcher_command", lambda: ["fcp-launch"])
-    monkeypatch.setattr(R.subprocess, "run", fake_run)
-    with pytest.raises(RuntimeError):
+    def fake_run_launched(spec, out_dir, *, timeout_s=None, run_dir=None):
+        seen.update(spec=spec, run_dir=run_dir)
+        return {"status": "error", "error": "fcp-launch exited with exit code 1",
+                "output": "line one\nsimulator died: boom"}
+    monkeypatch.setattr(L, "run_launched", fake_run_launched)
+    with pytest.raises(ReportError) as err:
         R._run_processes(jobs[0], load_config(overrides={"sim.perturbation.seed": R.ILLUSTRATION_SEED}))
-    assert seen["cmd"][-2:] == ["--perturb-seed", str(R.ILLUSTRATION_SEED)]
+    assert str(err.value) == "flat: fcp-launch exited with exit code 1; its last line: simulator died: boom"
+    assert seen["spec"]["overrides"] == {"sim.perturbation.seed": R.ILLUSTRATION_SEED}
+    assert seen["spec"]["layout"] == "processes" and seen["spec"]["scenario"]["name"] == "flat"
+    assert seen["spec"]["ticks"] == round(jobs[0].duration_s / 0.01)
+    assert seen["run_dir"] == Path(jobs[0].run_dir)
 
 
 def test_results_refuses_another_configuration(tmp_path, capsys):
@@ -676,12 +683,15 @@ def test_results_page_shows_the_capability_curve_from_the_campaign(tmp_path):
     assert written == [] and "capability" not in page.read_text()
 
 
-def test_results_processes_layout_without_launcher_is_one_line(tmp_path, monkeypatch):
+def test_results_processes_layout_without_ros_is_one_line(tmp_path, monkeypatch, capsys):
     from fcp_gait_ros.report import results as R
-    monkeypatch.setattr(R, "_launcher_command", lambda: (_ for _ in ()).throw(
-        ReportError("--layout processes needs the launcher (fcp-launch), which is not installed yet")))
+    real = R.importlib.util.find_spec
+    monkeypatch.setattr(R.importlib.util, "find_spec", lambda name, *a: None if name == "rclpy" else real(name, *a))
     assert report_main(["--results", "--layout", "processes", "--docs", str(tmp_path),
                         "--runs-dir", str(tmp_path / "r")]) == 1
+    err = capsys.readouterr().err
+    assert "--layout processes needs ROS 2 (rclpy)" in err and "Traceback" not in err
+    assert not (tmp_path / "r").exists()           # nothing ran
 
 
 def test_terrain_regions_and_figures_with_them():

@@ -163,13 +163,16 @@ def _stop(proc: subprocess.Popen) -> None:
             continue
 
 
-def run_launched(spec: dict, out_dir: Path, *, timeout_s: float | None = None) -> dict:
+def run_launched(spec: dict, out_dir: Path, *, timeout_s: float | None = None,
+                 run_dir: Path | None = None) -> dict:
     """Run one spec (as a dict, ``layout`` a ROS layout) through fcp-launch; its outcome as
     :func:`fcp_gait_ros.campaign.runner.execute` gives one, with ``run_dir``,
     ``domain_id``, ``exit_code`` and, on failure, ``output`` (the last lines of the
-    launcher's).  Never raises for a run's failure; Ctrl-C stops the launcher and is raised."""
+    launcher's).  The run folder is ``run_dir``, by default ``out_dir/runs/<run_id>``; it
+    is emptied first.  Never raises for a run's failure; Ctrl-C stops the launcher and is
+    raised."""
     start = time.perf_counter()
-    run_dir = Path(out_dir) / "runs" / spec["run_id"]
+    run_dir = Path(out_dir) / "runs" / spec["run_id"] if run_dir is None else Path(run_dir)
     where = {"run_id": spec["run_id"], "host": socket.gethostname(), "layout": spec["layout"],
              "run_dir": str(run_dir)}
     try:

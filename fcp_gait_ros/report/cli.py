@@ -146,7 +146,7 @@ def _results(args, argv: Sequence[str]) -> int:
         if value is not None and value < 1:
             raise ReportError(f"{name} must be >= 1, got {value}")
     if args.layout == "processes":
-        R._launcher_command()          # fail early, with one line, if there is no launcher
+        R.check_processes_layout()     # fail early, with one line, without ROS 2
     start = time.perf_counter()
     sys.stderr.write(f"{PROG}: campaigns {', '.join(families)} into {runs / 'campaigns'}\n")
     try:

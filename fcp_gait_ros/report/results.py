@@ -22,7 +22,6 @@ import json
 import math
 import multiprocessing as mp
 import os
-import shlex
 import shutil
 import subprocess
 import sys
@@ -139,34 +138,31 @@ def _run_direct(job: Job, cfg) -> tuple[dict, list]:
     return result.summary, result.frames
 
 
-def _launcher_command() -> list[str]:
-    exe = Path(sys.executable).parent / "fcp-launch"
-    if exe.exists():
-        return [str(exe)]
-    found = shutil.which("fcp-launch")
-    if found:
-        return [found]
-    try:
-        if importlib.util.find_spec("fcp_gait_ros.launch.cli") is not None:
-            return [sys.executable, "-c",
-                    "import sys; from fcp_gait_ros.launch.cli import main; sys.exit(main())"]
-    except ImportError:
-        pass
-    raise ReportError("--layout processes needs the launcher (fcp-launch), which is not installed "
-                      "yet; use --layout direct")
+def check_processes_layout() -> None:
+    """Raise :class:`ReportError` (one line) when the processes layout cannot run here:
+    fcp-launch's nodes need ROS 2's rclpy."""
+    if importlib.util.find_spec("rclpy") is None:
+        raise ReportError("--layout processes needs ROS 2 (rclpy), which is not installed here; run "
+                          "scripts/setup.sh, or use --layout direct")
 
 
 def _run_processes(job: Job, cfg) -> tuple[dict, list]:
-    cmd = _launcher_command() + ["--layout", "processes", "--scenario", job.scenario_file,
-                                 "--run-dir", job.run_dir]
-    if cfg is not None:
-        cmd += ["--perturb-seed", str(cfg.sim.perturbation.seed)]
-    sys.stderr.write(f"[{job.label}] {' '.join(shlex.quote(c) for c in cmd)}\n")
-    proc = subprocess.run(cmd, stdout=subprocess.DEVNULL)
-    summary_path = Path(job.run_dir) / "summary.json"
-    if proc.returncode != 0 or not summary_path.is_file():
-        raise ReportError(f"fcp-launch failed for {job.label} (exit {proc.returncode})")
-    summary = json.loads(summary_path.read_text())
+    """The job through fcp-launch in the processes layout, as a campaign runs one
+    (``campaign.launcher.run_launched``: its own ROS domain, a timeout, the launcher's
+    output in ``launcher.log``); the same perturbed run as in direct."""
+    # imports PyBullet (the campaign's direct comparison): only for --layout processes
+    from fcp_gait_ros.campaign.launcher import run_launched
+    seed = int(cfg.sim.perturbation.seed)
+    spec = {"run_id": job.key, "cell": {}, "ensemble": {}, "seed": seed, "layout": "processes",
+            "scenario": yaml.safe_load(Path(job.scenario_file).read_text()), "scenario_source": job.scenario_file,
+            "overrides": {"sim.perturbation.seed": seed}, "record": False,
+            "ticks": int(round(job.duration_s / cfg.sim.control_dt_s))}
+    sys.stderr.write(f"[{job.label}] fcp-launch --layout processes (output in {job.run_dir}/launcher.log)\n")
+    outcome = run_launched(spec, Path(job.run_dir).parent, run_dir=Path(job.run_dir))
+    if outcome["status"] != "ok":
+        last = (outcome.get("output") or "").strip().splitlines()[-1:]
+        raise ReportError(f"{job.label}: {outcome['error']}" + (f"; its last line: {last[0]}" if last else ""))
+    summary = outcome["summary"]
     frames = []
     if job.snapshot_times:
         from fcp_gait_ros.report.snapshots import render_snapshots  # imports pybullet
