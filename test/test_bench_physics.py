@@ -1,4 +1,4 @@
-"""The simulator's speed-ups change nothing (docs/performance.md):
+"""The simulator's speed-ups change nothing (docs/speed.md):
 
 * ``Simulation.observed()`` returns what ``trunk_poses()`` / ``tip_world_positions()``
   read, and reads again once the world has stepped;

@@ -1,4 +1,4 @@
-"""The direct-layout profile of docs/performance.md (fcp_gait_ros.bench.tickprofile): a short
+"""The direct-layout profile of docs/speed.md (fcp_gait_ros.bench.tickprofile): a short
 run gives every part of a tick with sane values; no speed thresholds."""
 from __future__ import annotations
 

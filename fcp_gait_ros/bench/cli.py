@@ -484,7 +484,8 @@ def markdown(results: dict) -> str:
              "(`fcp_gait_ros/bench/cli.py`, whose module docstring defines every column). Each run is one "
              f"`fcp-launch` subprocess walking scenario `{results['scenario']}` straight ahead for "
              f"{results['seconds']:g} s of sim time (N > 12: {results['long_seconds']:g} s); *physics only* is "
-             "PyBullet alone with every tip in contact (`fcp_gait_ros/bench/physics.py`).", ""]
+             "PyBullet alone with every tip in contact (`fcp_gait_ros/bench/physics.py`). Where a tick's time "
+             "goes, what bounds each floor and the levers tried: [speed.md](speed.md).", ""]
     if base:
         lines += [f"The **baseline** runs the same at N = {base['segments']} with `{results['baseline_params']}` "
                   "laid over the same configuration: the former settings, restored by their named settings "

@@ -8,7 +8,7 @@ cProfile, and prints ms per tick of the parts of a tick (physics stepping, the 2
 controller steps, the states, the run metrics, ...), then the top functions by own
 time.  cProfile adds its own overhead to every Python call (about +20 % here), so the
 shares are what counts; the wall time without the profiler is printed first.
-docs/performance.md quotes its output.
+docs/speed.md quotes its output.
 """
 from __future__ import annotations
 
