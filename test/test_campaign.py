@@ -388,6 +388,59 @@ def test_a_dask_cluster_of_two_workers_gives_the_runs_of_this_process(tmp_path, 
     assert all(r["pid"] is not None and r["host"] for r in lines(tmp_path / "dask" / "runs.jsonl"))
 
 
+def _children(pid: int) -> set[int]:
+    try:
+        return {int(c) for c in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()}
+    except OSError:
+        return set()
+
+
+def _alive(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def test_sigterm_stops_the_campaign_and_its_workers_and_keeps_the_finished_runs(tmp_path, serial_runs):
+    """kill PID (a batch system's time limit) stops a pool campaign as Ctrl-C does: exit 130,
+    the resume hint, no worker left running, a results file that resumes."""
+    import os
+    import signal
+    import time
+    _, key, _ = serial_runs
+    family = write_family(tmp_path, {**TINY, "duration_s": 60.0, "repeats": 2})
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-c", _SUBPROCESS, key, str(family), "--jobs", "2", "--out",
+                             str(out), "--quiet"], stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    try:
+        deadline = time.monotonic() + 60.0
+        workers: set[int] = set()
+        while time.monotonic() < deadline and len(workers) < 2:
+            time.sleep(0.5)
+            workers = {c for c in _children(proc.pid) if "spawn_main" in Path(f"/proc/{c}/cmdline").read_text()}
+        assert len(workers) == 2, "the pool's two workers did not start"
+        time.sleep(2.0)                                   # the workers are in their runs
+        os.kill(proc.pid, signal.SIGTERM)
+        err = proc.communicate(timeout=60)[1]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == cli.EXIT_INTERRUPTED, err
+    assert "interrupted" in err and "re-run the same command to resume" in err and "Traceback" not in err
+    deadline = time.monotonic() + 10.0
+    while time.monotonic() < deadline and any(_alive(w) for w in workers):
+        time.sleep(0.2)
+    left = [w for w in workers if _alive(w)]
+    for w in left:                                        # by PID, so that a failure leaves none behind
+        os.kill(w, signal.SIGKILL)
+    assert not left, "a worker outlived its campaign"
+    results = ResultsFile(out / "runs.jsonl")
+    results.load()
+    assert results.torn is None                           # no half-written line to set aside
+
+
 # ------------------------------------------------------------------ outputs
 
 def _agg(cells: list[tuple[dict, int, int]], varied: list[str]) -> dict:

@@ -18,7 +18,9 @@ the file and key); 130 stopped with Ctrl-C (finished runs are kept).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
+import signal
 import sys
 from pathlib import Path
 
@@ -86,6 +88,25 @@ def _parse_cells(items: list[str]) -> dict:
     return out
 
 
+@contextlib.contextmanager
+def _terminate_as_interrupt():
+    """SIGTERM (``kill PID``, a batch system's time limit) stops the campaign as Ctrl-C does:
+    the runs under way stop, the finished ones are kept and the workers end.  Without it
+    SIGTERM ended this process alone and left its workers running.  (A campaign started
+    with ``&`` from a script inherits SIGINT ignored, so SIGTERM is how it is stopped.)"""
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+    try:
+        previous = signal.signal(signal.SIGTERM, interrupt)
+    except ValueError:                      # not the main thread (a caller's): leave it alone
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(argv)
@@ -147,8 +168,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{PROG}: error: --scheduler {args.scheduler}: cannot connect ({exc})", file=err)
         return EXIT_FAIL
     try:
-        outcome = run_campaign(plan, results, executor, retry_errors=args.retry_errors,
-                               progress=not args.quiet, stream=err, todo=todo)
+        with _terminate_as_interrupt():
+            outcome = run_campaign(plan, results, executor, retry_errors=args.retry_errors,
+                                   progress=not args.quiet, stream=err, todo=todo)
     finally:
         executor.close()
         results.close()
