@@ -268,7 +268,10 @@ def _airborne_knee_step(cfg, steps=300):
 
 
 def test_explicit_pd_at_1ms_does_not_chatter_with_table_1_inertias():
-    base = {"robot.segments": 3, "sim.gravity_mps2": 1e-9}
+    """A knee step of a leg in the air in the standing posture, at Table II's K_d = 10:
+    stable; a lighter tibia chatters.  (Other postures are lighter still: see
+    test_walking_legs_do_not_chatter.)"""
+    base = {"robot.segments": 3, "sim.gravity_mps2": 1e-9, "gait.kd": 10.0}
     v = _airborne_knee_step(load_config(overrides=base))
     assert np.abs(v[-100:]).max() < 1e-3                       # settled
     assert np.sum(np.sign(v[1:100]) != np.sign(v[:99])) <= 2   # no step-to-step sign flips
@@ -281,6 +284,42 @@ def test_explicit_pd_at_1ms_does_not_chatter_with_table_1_inertias():
     half = dict(light, **{"sim.physics_dt_s": 0.0005})
     v = _airborne_knee_step(load_config(overrides=half), steps=600)
     assert np.abs(v[-100:]).max() < 0.05
+
+
+def _walking_chatter(overrides: dict, seconds: float = 3.0) -> np.ndarray:
+    """Fraction of physics steps in which each motor (1, 2, 3; mean over the legs) flips
+    the sign of a torque above half its limit from one step to the next, walking flat."""
+    from fcp_gait_ros.core.scenario import load_scenario
+    from fcp_gait_ros.sim.run import run_scenario
+    cfg = load_config(overrides={"sim.perturbation.seed": 1, **overrides})
+    half = 0.5 * cfg.robot.motor_torque_limit_nm
+    motors = 6 * cfg.robot.segments
+    count = {"steps": 0, "flips": np.zeros(motors), "last": None}
+
+    def hook(run, loop):
+        step = run.sim.physics_step
+
+        def counted():
+            step()
+            tau = run.sim.applied_torques()[:motors]
+            if count["last"] is not None:
+                last = count["last"]
+                count["flips"] += (np.sign(tau) != np.sign(last)) & (np.abs(tau) > half) & (np.abs(last) > half)
+            count["last"] = tau
+            count["steps"] += 1
+        run.sim.physics_step = counted
+    run_scenario(cfg, load_scenario("flat"), ticks=int(round(seconds / cfg.sim.control_dt_s)), keep_history=False,
+                 hooks=[hook])
+    return count["flips"].reshape(-1, 3).mean(axis=0) / count["steps"]
+
+
+def test_walking_legs_do_not_chatter():
+    """Eq. (1) computed explicitly every 1 ms: with the shipped K_d no motor's torque flips
+    between the saturation limits from step to step while walking (docs/simulation.md,
+    "Stability").  With Table II's K_d = 10 the femur-tibia mode of a leg in the air
+    chatters in about a fifth of the steps of the first 3 s and propels the body."""
+    assert _walking_chatter({}).max() <= 0.001
+    assert _walking_chatter({"gait.kd": 10.0})[1:].min() >= 0.05
 
 
 @pytest.mark.parametrize("name", ["flat", "turn", "stairs", "rough", "box"])
