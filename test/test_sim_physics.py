@@ -272,8 +272,7 @@ def test_explicit_pd_at_1ms_does_not_chatter_with_table_1_inertias():
     stable; a lighter tibia chatters.  (Other postures are lighter still: see
     test_walking_legs_do_not_chatter.)"""
     base = {"robot.segments": 3, "sim.gravity_mps2": 1e-9, "gait.kd": 10.0}
-    with pytest.warns(UserWarning, match="chatter in walking postures"):   # the standing knee is quiet
-        v = _airborne_knee_step(load_config(overrides=base))
+    v = _airborne_knee_step(load_config(overrides=base))
     assert np.abs(v[-100:]).max() < 1e-3                       # settled
     assert np.sum(np.sign(v[1:100]) != np.sign(v[:99])) <= 2   # no step-to-step sign flips
     # The mechanism (docs/simulation.md): a lighter tibia chatters at 1 ms ...
@@ -320,8 +319,7 @@ def test_walking_legs_do_not_chatter():
     "Stability").  With Table II's K_d = 10 the femur-tibia mode of a leg in the air
     chatters in about a fifth of the steps of the first 3 s and propels the body."""
     assert _walking_chatter({}).max() <= 0.001
-    with pytest.warns(UserWarning, match="chatter in walking postures"):
-        assert _walking_chatter({"gait.kd": 10.0})[1:].min() >= 0.05
+    assert _walking_chatter({"gait.kd": 10.0})[1:].min() >= 0.05
 
 
 @pytest.mark.parametrize("name", ["flat", "turn", "stairs", "rough", "box"])

@@ -66,12 +66,6 @@ def initial_start(perturbation, motors: int) -> InitialStart:
     return InitialStart(dx, dy, yaw, joints)
 
 
-#: K_d x dt [N m s/rad x s] above which the femur-tibia mode of a leg in the air chatters
-#: in the walking postures with Table I's links (docs/simulation.md, "Stability"): measured
-#: quiet at K_d 7 and chattering at 8 (knee at 1.0 rad) and 10 at dt = 1 ms.
-WALKING_KD_DT_MAX = 0.007
-
-
 def explicit_damping_margin(cfg) -> float:
     """How far the tibia is from the explicit-damping chatter of motor 3 in the standing
     posture (docs/simulation.md, "Stability").
@@ -111,10 +105,6 @@ class Simulation:
         if margin < 1.05:
             warnings.warn(f"explicit PD at physics_dt_s={cfg.sim.physics_dt_s}: tibia inertia margin {margin:.2f} "
                           "(< 1.05); motor 3 may chatter (docs/simulation.md, 'Stability')", stacklevel=2)
-        elif cfg.gait.kd * cfg.sim.physics_dt_s > WALKING_KD_DT_MAX * (1.0 + 1e-9):
-            warnings.warn(f"explicit PD with K_d={cfg.gait.kd:g} at physics_dt_s={cfg.sim.physics_dt_s:g}: K_d x dt "
-                          f"above {WALKING_KD_DT_MAX:g}, the legs in the air chatter in walking postures and "
-                          "propel the body (docs/simulation.md, 'Stability')", stacklevel=2)
         self._order = leg_order(cfg.robot.segments)
         self._leg_slot = {key: k for k, key in enumerate(self._order)}
         w = cfg.robot.half_width_m
