@@ -56,7 +56,7 @@
         tip_contact_damping_ns_per_m: 400.0      # its damping; 0 with a rigid contact
     gait:                          # Table II and section III-V
       kp: 600.0                    # K_p of eq. (1) [N m/rad]
-      kd: 7.0                      # K_d of eq. (1) [N m s/rad]. Deviation: paper 10 (docs/paper-notes.md, "K_d")
+      kd: 10.0                     # K_d of eq. (1) [N m s/rad]
       control_area:                # A_i, cuboid L_x x L_y x L_z in C_i (section II)
         lx_m: 0.6
         ly_m: 0.5

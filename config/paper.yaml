@@ -12,7 +12,6 @@
         tip_contact_stiffness_n_per_m: 0.0
         tip_contact_damping_ns_per_m: 0.0
     gait:
-      kd: 10.0                     # K_d of Table II (shipped: 7, "K_d")
       control_area:
         lz_m: 0.4                  # L_z of Table II (shipped: 0.45, "Load sharing")
       allocation:

@@ -313,13 +313,14 @@ def _walking_chatter(overrides: dict, seconds: float = 3.0) -> np.ndarray:
     return count["flips"].reshape(-1, 3).mean(axis=0) / count["steps"]
 
 
-def test_walking_legs_do_not_chatter():
-    """Eq. (1) computed explicitly every 1 ms: with the shipped K_d no motor's torque flips
-    between the saturation limits from step to step while walking (docs/simulation.md,
-    "Stability").  With Table II's K_d = 10 the femur-tibia mode of a leg in the air
-    chatters in about a fifth of the steps of the first 3 s and propels the body."""
-    assert _walking_chatter({}).max() <= 0.001
+def test_walking_legs_chatter_at_table_2_kd_and_not_at_7():
+    """Eq. (1) computed explicitly every 1 ms (docs/simulation.md, "Stability"): with
+    Table II's K_d = 10, the shipped value, the femur-tibia mode of a leg in the air
+    chatters -- the torques of motors 2 and 3 flip between the limits from step to step --
+    in about a fifth of the steps of the first 3 s of a walk, and propels the body; with
+    the candidate K_d = 7 (docs/paper-notes.md, "K_d") no motor does."""
     assert _walking_chatter({"gait.kd": 10.0})[1:].min() >= 0.05
+    assert _walking_chatter({"gait.kd": 7.0}).max() <= 0.001
 
 
 @pytest.mark.parametrize("name", ["flat", "turn", "stairs", "rough", "box"])

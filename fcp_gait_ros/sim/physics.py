@@ -73,10 +73,10 @@ def explicit_damping_margin(cfg) -> float:
     Measured with a knee step of a leg in the air at dt = 1 ms, K_d = 10: stable with the
     inertia of link 3 + tip about motor 3 at 0.30 kg (I = 0.0105 kg m^2), chattering at
     0.27 kg (I = 0.0096).  The boundary scales as K_d dt, so the margin is
-    I / (I_boundary * K_d dt / 0.01); Table I gives 1.2 at K_d 10, 1.7 at the shipped 7.
-    A straighter knee couples femur and tibia into a lighter mode than this one: the
-    walking postures need K_d <= 7 at 1 ms (test_sim_physics.py), which this margin does
-    not see.
+    I / (I_boundary * K_d dt / 0.01); Table I gives 1.2 at K_d 10 (Table II's, shipped), 1.7 at 7.
+    A straighter knee couples femur and tibia into a lighter mode than this one, which
+    this margin does not see: the walking postures chatter at K_d 10 and need K_d <= 7
+    at 1 ms (test_sim_physics.py; docs/paper-notes.md, "K_d").
     """
     r = cfg.robot
     l3 = r.link3.length_m
