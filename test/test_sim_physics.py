@@ -270,7 +270,7 @@ def _airborne_knee_step(cfg, steps=300):
 def test_explicit_pd_at_1ms_does_not_chatter_with_table_1_inertias():
     """A knee step of a leg in the air in the standing posture, at Table II's K_d = 10:
     stable; a lighter tibia chatters.  (Other postures are lighter still: see
-    test_walking_legs_do_not_chatter.)"""
+    test_walking_legs_chatter_at_table_2_kd_and_not_at_7.)"""
     base = {"robot.segments": 3, "sim.gravity_mps2": 1e-9, "gait.kd": 10.0}
     v = _airborne_knee_step(load_config(overrides=base))
     assert np.abs(v[-100:]).max() < 1e-3                       # settled
