@@ -152,11 +152,12 @@ def _run_processes(job: Job, cfg) -> tuple[dict, list]:
     output in ``launcher.log``); the same perturbed run as in direct."""
     # imports PyBullet (the campaign's direct comparison): only for --layout processes
     from fcp_gait_ros.campaign.launcher import run_launched
+    from fcp_gait_ros.campaign.plan import SEED_KEY, RunSpec
     seed = int(cfg.sim.perturbation.seed)
-    spec = {"run_id": job.key, "cell": {}, "ensemble": {}, "seed": seed, "layout": "processes",
-            "scenario": yaml.safe_load(Path(job.scenario_file).read_text()), "scenario_source": job.scenario_file,
-            "overrides": {"sim.perturbation.seed": seed}, "record": False,
-            "ticks": int(round(job.duration_s / cfg.sim.control_dt_s))}
+    spec = RunSpec(run_id=job.key, cell={}, ensemble={}, seed=seed,
+                   scenario=yaml.safe_load(Path(job.scenario_file).read_text()), scenario_source=job.scenario_file,
+                   overrides={SEED_KEY: seed}, ticks=int(round(job.duration_s / cfg.sim.control_dt_s)),
+                   layout="processes").as_dict()
     sys.stderr.write(f"[{job.label}] fcp-launch --layout processes (output in {job.run_dir}/launcher.log)\n")
     outcome = run_launched(spec, Path(job.run_dir).parent, run_dir=Path(job.run_dir))
     if outcome["status"] != "ok":
