@@ -239,6 +239,59 @@ def test_body_contact_is_reported():
         sim.close()
 
 
+BOX = {"type": "box", "size_m": [0.6, 2.0, 0.15], "position_m": [2.25, 0.0]}
+
+
+def test_on_edge_is_a_blocks_convex_top_edge_only():
+    from fcp_gait_ros.sim.terrain import on_edge
+    box = _scenario(BOX).terrain                         # x 1.95 .. 2.55, |y| <= 1, 0.15 m high
+    assert on_edge(box, 2.55, 0.0, 0.15) and on_edge(box, 1.95, 0.3, 0.151)      # far, near edge
+    assert on_edge(box, 2.3, 1.0, 0.15) and on_edge(box, 2.54, -0.99, 0.15)      # side, corner
+    assert not on_edge(box, 2.25, 0.0, 0.15)             # the middle of its top
+    assert not on_edge(box, 2.55, 0.0, 0.0)              # the ground at its foot
+    assert not on_edge(box, 2.55, 0.0, 0.10)             # its face, below the edge
+    assert not on_edge(_scenario({"type": "flat"}).terrain, 0.0, 0.0, 0.0)
+    up = _scenario({**DESCENDING, "descending": False}).terrain     # risers at 1.5, 2.3, 3.1 m
+    assert on_edge(up, 1.5, 0.0, 0.15) and on_edge(up, 2.3, 0.0, 0.30)           # nosings
+    assert not on_edge(up, 2.3, 0.0, 0.15)               # the foot of the second riser
+    down = _scenario(DESCENDING).terrain                  # the landing's edge at 1.5 m, 0.45 m
+    assert on_edge(down, 1.5, 0.0, 0.45) and on_edge(down, 2.3, 0.0, 0.30)
+    assert not on_edge(down, 1.0, 0.0, 0.45)
+
+
+def test_a_body_on_folded_legs_has_fallen_and_a_trunk_on_an_edge_has_not(monkeypatch):
+    """The fall check: a trunk lying on the terrain for FALL_CONTACT_S has fallen; one that
+    touches it only on an obstacle's edge (a belly over a box's edge while its legs climb)
+    has not, and its touch is counted as ``trunk_edge_s``."""
+    from fcp_gait_ros.sim.run import FALL_CHECK_PERIOD_TICKS, FALL_CONTACT_S, SimulationRun
+    cfg = load_config(overrides={"robot.segments": 3})
+    run = SimulationRun(cfg, _scenario({"type": "flat"}), keep_history=False)
+    try:
+        cmds = run.sim.standing_commands()
+        for cmd in cmds:
+            cmd.desired_joint_angles = np.array([0.0, 1.2, -0.3])       # every leg folded up
+        for _ in range(150):
+            run.advance(cmds)
+        assert run.fallen_reason is not None and "lay on the ground" in run.fallen_reason
+        assert run.summary("direct", 1.0)["trunk_edge_s"] == 0.0
+    finally:
+        run.close()
+    checks = int(FALL_CONTACT_S / (FALL_CHECK_PERIOD_TICKS * cfg.sim.control_dt_s)) + 2
+    for point, fallen in (((2.55, 0.1, 0.15), False), ((2.25, 0.1, 0.15), True)):
+        run = SimulationRun(cfg, _scenario(BOX), keep_history=False)
+        try:
+            monkeypatch.setattr(run.sim, "body_ground_contact_points",
+                                lambda p=point: {"trunk_1": [p, (p[0], p[1] + 0.2, p[2])]})
+            for _ in range(checks):
+                run._check_fall()
+            assert (run.fallen_reason is not None) == fallen, (point, run.fallen_reason)
+            edge_s = run.summary("direct", 1.0)["trunk_edge_s"]
+            assert edge_s == (0.0 if fallen else pytest.approx(checks * FALL_CHECK_PERIOD_TICKS
+                                                                * cfg.sim.control_dt_s))
+        finally:
+            run.close()
+
+
 def test_gui_without_display_falls_back_to_direct(monkeypatch):
     monkeypatch.delenv("DISPLAY", raising=False)
     with pytest.warns(UserWarning, match="headless"):

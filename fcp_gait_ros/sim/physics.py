@@ -355,9 +355,18 @@ class Simulation:
 
     def body_ground_contacts(self) -> list[str]:
         """Names of the robot links other than the tips touching the terrain (sorted)."""
+        return sorted(self.body_ground_contact_points())
+
+    def body_ground_contact_points(self) -> dict[str, list[tuple[float, float, float]]]:
+        """The terrain's contact points (on the terrain, world frame) of every robot link
+        other than the tips touching it, by link name."""
         tips = set(self._tip_keys)
-        return sorted({self._name_of_link[(cp[1], cp[3])] for cp in self._contacts()
-                       if (cp[1], cp[3]) not in tips})
+        out: dict[str, list[tuple[float, float, float]]] = {}
+        for cp in self._contacts():
+            key = (cp[1], cp[3])
+            if key not in tips:
+                out.setdefault(self._name_of_link[key], []).append(tuple(cp[6]))
+        return out
 
     def rolled_over(self) -> list[int]:
         """Segments whose trunk is upside down (its z axis points below the horizon)."""

@@ -27,15 +27,15 @@ from fcp_gait_ros.sim.animation import AnimationObserver, write_frames
 from fcp_gait_ros.sim.camera import SnapshotObserver, snapshot_ticks
 from fcp_gait_ros.sim.physics import Simulation
 from fcp_gait_ros.sim.progress import Progress
-from fcp_gait_ros.sim.terrain import goal_x, height_at
+from fcp_gait_ros.sim.terrain import goal_x, height_at, on_edge
 
 __all__ = ["SimulationRun", "RunResult", "run_scenario", "scenario_loop", "scenario_schedule", "write_run_outputs",
            "FALL_CHECK_PERIOD_TICKS", "DEADLOCK_S"]
 
 #: How often the run checks for a fall (trunk on the ground or upside down) [ticks].
 FALL_CHECK_PERIOD_TICKS = 10
-#: A trunk touching the terrain for this long without a break has fallen [s]; shorter
-#: touches (a trunk bumping a stair's edge while climbing) are counted, not a fall.
+#: A trunk lying on the terrain for this long without a break has fallen [s]; shorter
+#: touches are counted, not a fall, and so is a trunk resting on an obstacle's edge.
 FALL_CONTACT_S = 0.5
 #: A leg in one mode for this long counts as a deadlock [s].
 DEADLOCK_S = 20.0
@@ -71,6 +71,7 @@ class SimulationRun:
         self.fallen_reason: str | None = None
         self.ik_clamped_commands = 0
         self.trunk_contact_ticks = 0                 # ticks with any trunk on the terrain
+        self.trunk_edge_ticks = 0                    # ticks with a trunk touching only on edges
         self._contact_run: dict[str, int] = {}       # trunk -> consecutive checks in contact
         self.most_on_top = 0                         # stairs: most trunks on the top tread at once
         self.all_on_top_at_s: float | None = None # stairs: sim time all N first were
@@ -114,8 +115,11 @@ class SimulationRun:
         self.advance(self._pending)
 
     def _check_fall(self) -> None:
-        """Fallen: a non-finite state, a trunk upside down, or a trunk lying on
-        the terrain for FALL_CONTACT_S without a break."""
+        """Fallen: a non-finite state, a trunk upside down, or a trunk lying on the
+        terrain for FALL_CONTACT_S without a break.  A trunk whose every contact point is
+        on an obstacle's edge (:func:`~fcp_gait_ros.sim.terrain.on_edge`: a box's, a
+        step's nosing) rests on what it climbs over, carried by its legs and the edge; it
+        does not lie there, and its touch is counted in ``trunk_edge_s``."""
         sim = self.sim
         if not sim.is_finite():
             self.fallen_reason = f"non-finite state at t={sim.time_s:.2f} s"
@@ -124,10 +128,16 @@ class SimulationRun:
         if rolled:
             self.fallen_reason = f"trunk {rolled[0]} upside down at t={sim.time_s:.2f} s"
             return
-        trunks = {name for name in sim.body_ground_contacts() if name.startswith("trunk")}
-        if trunks:
+        touching = {name: points for name, points in sim.body_ground_contact_points().items()
+                    if name.startswith("trunk")}
+        if touching:
             self.trunk_contact_ticks += FALL_CHECK_PERIOD_TICKS
-        self._contact_run = {t: self._contact_run.get(t, 0) + 1 for t in trunks}
+        terrain = self.scenario.terrain
+        lying = {t for t, points in touching.items()
+                 if not all(on_edge(terrain, *point) for point in points)}
+        if len(lying) < len(touching):
+            self.trunk_edge_ticks += FALL_CHECK_PERIOD_TICKS
+        self._contact_run = {t: self._contact_run.get(t, 0) + 1 for t in lying}
         limit = FALL_CONTACT_S / (FALL_CHECK_PERIOD_TICKS * self.cfg.sim.control_dt_s)
         for trunk, checks in sorted(self._contact_run.items()):
             if checks > limit:
@@ -187,6 +197,7 @@ class SimulationRun:
             "heading_change_deg": m["heading_change_deg"],
             "fallen": self.fallen_reason is not None, "fallen_reason": self.fallen_reason,
             "trunk_contact_s": round(self.trunk_contact_ticks * self.cfg.sim.control_dt_s, 2),
+            "trunk_edge_s": round(self.trunk_edge_ticks * self.cfg.sim.control_dt_s, 2),
             "segments_on_top": self.most_on_top if on_top_end is not None else None,
             "segments_on_top_end": on_top_end,
             "all_on_top_at_s": self.all_on_top_at_s,
