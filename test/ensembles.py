@@ -108,7 +108,7 @@ if __name__ == "__main__":
         summaries = list(pool.map(run_one, [name] * len(seeds), seeds))
     for seed, s in zip(seeds, summaries):
         path = s.pop("head_path_m")
-        keep = ("forward_m", "lateral_m", "heading_change_deg", "fallen", "fallen_reason", "trunk_edge_s",
+        keep = ("forward_m", "lateral_m", "heading_change_deg", "fallen", "fallen_reason", "trunk_leaning_s",
                 "coupled_swing_violations", "segments_on_top")
         print(json.dumps({"seed": seed, **{k: s[k] for k in keep},
                           "phases": [(p["command"], p["heading_change_deg"]) for p in s["phases"]],

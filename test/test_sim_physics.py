@@ -13,6 +13,7 @@ from fcp_gait_ros.core.frames import (
     backward_sign,  # noqa: E402
 )
 from fcp_gait_ros.core.messages import LegCommand  # noqa: E402
+from fcp_gait_ros.core.pose import quat_to_matrix  # noqa: E402
 from fcp_gait_ros.core.scenario import parse_scenario  # noqa: E402
 from fcp_gait_ros.sim.physics import Simulation  # noqa: E402
 from fcp_gait_ros.sim.terrain import height_at, heightfield_grid  # noqa: E402
@@ -239,30 +240,10 @@ def test_body_contact_is_reported():
         sim.close()
 
 
-BOX = {"type": "box", "size_m": [0.6, 2.0, 0.15], "position_m": [2.25, 0.0]}
-
-
-def test_on_edge_is_a_blocks_convex_top_edge_only():
-    from fcp_gait_ros.sim.terrain import on_edge
-    box = _scenario(BOX).terrain                         # x 1.95 .. 2.55, |y| <= 1, 0.15 m high
-    assert on_edge(box, 2.55, 0.0, 0.15) and on_edge(box, 1.95, 0.3, 0.151)      # far, near edge
-    assert on_edge(box, 2.3, 1.0, 0.15) and on_edge(box, 2.54, -0.99, 0.15)      # side, corner
-    assert not on_edge(box, 2.25, 0.0, 0.15)             # the middle of its top
-    assert not on_edge(box, 2.55, 0.0, 0.0)              # the ground at its foot
-    assert not on_edge(box, 2.55, 0.0, 0.10)             # its face, below the edge
-    assert not on_edge(_scenario({"type": "flat"}).terrain, 0.0, 0.0, 0.0)
-    up = _scenario({**DESCENDING, "descending": False}).terrain     # risers at 1.5, 2.3, 3.1 m
-    assert on_edge(up, 1.5, 0.0, 0.15) and on_edge(up, 2.3, 0.0, 0.30)           # nosings
-    assert not on_edge(up, 2.3, 0.0, 0.15)               # the foot of the second riser
-    down = _scenario(DESCENDING).terrain                  # the landing's edge at 1.5 m, 0.45 m
-    assert on_edge(down, 1.5, 0.0, 0.45) and on_edge(down, 2.3, 0.0, 0.30)
-    assert not on_edge(down, 1.0, 0.0, 0.45)
-
-
-def test_a_body_on_folded_legs_has_fallen_and_a_trunk_on_an_edge_has_not(monkeypatch):
-    """The fall check: a trunk lying on the terrain for FALL_CONTACT_S has fallen; one that
-    touches it only on an obstacle's edge (a belly over a box's edge while its legs climb)
-    has not, and its touch is counted as ``trunk_edge_s``."""
+def test_a_body_on_folded_legs_has_fallen_and_a_trunk_leaning_on_one_edge_has_not(monkeypatch):
+    """The fall check: a trunk lying on the terrain (touching it along its length) for
+    FALL_CONTACT_S has fallen; one touching it along one line across it (its nose on a
+    tread, its belly on a box's edge) leans, is not fallen, and counts as ``trunk_leaning_s``."""
     from fcp_gait_ros.sim.run import FALL_CHECK_PERIOD_TICKS, FALL_CONTACT_S, SimulationRun
     cfg = load_config(overrides={"robot.segments": 3})
     run = SimulationRun(cfg, _scenario({"type": "flat"}), keep_history=False)
@@ -273,21 +254,26 @@ def test_a_body_on_folded_legs_has_fallen_and_a_trunk_on_an_edge_has_not(monkeyp
         for _ in range(150):
             run.advance(cmds)
         assert run.fallen_reason is not None and "lay on the ground" in run.fallen_reason
-        assert run.summary("direct", 1.0)["trunk_edge_s"] == 0.0
+        assert run.summary("direct", 1.0)["trunk_leaning_s"] == 0.0
     finally:
         run.close()
     checks = int(FALL_CONTACT_S / (FALL_CHECK_PERIOD_TICKS * cfg.sim.control_dt_s)) + 2
-    for point, fallen in (((2.55, 0.1, 0.15), False), ((2.25, 0.1, 0.15), True)):
-        run = SimulationRun(cfg, _scenario(BOX), keep_history=False)
+    depth, width = cfg.robot.trunk.depth_m, cfg.robot.trunk.width_m
+    for along, fallen in (((0.5 * depth, 0.5 * depth), False),       # the front edge
+                          ((0.5 * depth, -0.5 * depth), True),       # front and rear edges
+                          ((0.05 * depth, -0.05 * depth), False)):   # one line across the belly
+        run = SimulationRun(cfg, _scenario({"type": "flat"}), keep_history=False)
         try:
-            monkeypatch.setattr(run.sim, "body_ground_contact_points",
-                                lambda p=point: {"trunk_1": [p, (p[0], p[1] + 0.2, p[2])]})
+            pose = run.sim.trunk_poses()[0]
+            R = quat_to_matrix(pose[3:])
+            points = [tuple(pose[:3] + R @ np.array([x, y, 0.0])) for x in along for y in (-width / 2, width / 2)]
+            monkeypatch.setattr(run.sim, "body_ground_contact_points", lambda p=points: {"trunk_1": p})
             for _ in range(checks):
                 run._check_fall()
-            assert (run.fallen_reason is not None) == fallen, (point, run.fallen_reason)
-            edge_s = run.summary("direct", 1.0)["trunk_edge_s"]
-            assert edge_s == (0.0 if fallen else pytest.approx(checks * FALL_CHECK_PERIOD_TICKS
-                                                                * cfg.sim.control_dt_s))
+            assert (run.fallen_reason is not None) == fallen, (along, run.fallen_reason)
+            leaning_s = run.summary("direct", 1.0)["trunk_leaning_s"]
+            assert leaning_s == (0.0 if fallen else pytest.approx(checks * FALL_CHECK_PERIOD_TICKS
+                                                                  * cfg.sim.control_dt_s))
         finally:
             run.close()
 

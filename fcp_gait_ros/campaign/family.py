@@ -83,7 +83,7 @@ class FamilyError(ValueError):
 #: the values of the summary's fault reports (LIST_METRIC: ``faults[0].wall_out_s``,
 #: ``restarts[0].announced_after_s``, ``recovered_bags[0].lost_s``; docs/graph.md).
 METRICS = ("forward_m", "lateral_m", "heading_change_deg", "sim_time_s", "wall_time_s", "rtf",
-           "trunk_contact_s", "trunk_edge_s", "segments_on_top", "segments_on_top_end", "all_on_top_at_s",
+           "trunk_contact_s", "trunk_leaning_s", "segments_on_top", "segments_on_top_end", "all_on_top_at_s",
            "segments_past", "all_past_at_s", "ended_early_at_s",
            "relay_error_m.median", "relay_error_m.p95", "relay_error_m.max",
            "coupled_swing_violations", "pair_swing_ticks", "adjacent_swing_ticks",

@@ -22,12 +22,13 @@ from fcp_gait_ros.core.messages import Command, LegCommand, LegState
 from fcp_gait_ros.core.metrics import RunMetrics
 from fcp_gait_ros.core.operator_logic import Operator, Rejected
 from fcp_gait_ros.core.options import ticks_for
+from fcp_gait_ros.core.pose import quat_to_matrix
 from fcp_gait_ros.core.scenario import Scenario, StairsTerrain
 from fcp_gait_ros.sim.animation import AnimationObserver, write_frames
 from fcp_gait_ros.sim.camera import SnapshotObserver, snapshot_ticks
 from fcp_gait_ros.sim.physics import Simulation
 from fcp_gait_ros.sim.progress import Progress
-from fcp_gait_ros.sim.terrain import goal_x, height_at, on_edge
+from fcp_gait_ros.sim.terrain import goal_x, height_at
 
 __all__ = ["SimulationRun", "RunResult", "run_scenario", "scenario_loop", "scenario_schedule", "write_run_outputs",
            "FALL_CHECK_PERIOD_TICKS", "DEADLOCK_S"]
@@ -35,8 +36,12 @@ __all__ = ["SimulationRun", "RunResult", "run_scenario", "scenario_loop", "scena
 #: How often the run checks for a fall (trunk on the ground or upside down) [ticks].
 FALL_CHECK_PERIOD_TICKS = 10
 #: A trunk lying on the terrain for this long without a break has fallen [s]; shorter
-#: touches are counted, not a fall, and so is a trunk resting on an obstacle's edge.
+#: touches are counted, not a fall.
 FALL_CONTACT_S = 0.5
+#: A trunk touching the terrain lies on it when its contact points are this fraction of
+#: its depth apart along it (flat on its bottom face: 1); closer, it leans on one line
+#: across it (a nose on a tread, a belly on an edge) and is not fallen.
+LYING_SPREAD = 0.5
 #: A leg in one mode for this long counts as a deadlock [s].
 DEADLOCK_S = 20.0
 
@@ -71,7 +76,7 @@ class SimulationRun:
         self.fallen_reason: str | None = None
         self.ik_clamped_commands = 0
         self.trunk_contact_ticks = 0                 # ticks with any trunk on the terrain
-        self.trunk_edge_ticks = 0                    # ticks with a trunk touching only on edges
+        self.trunk_leaning_ticks = 0                 # ticks with a trunk touching, not lying
         self._contact_run: dict[str, int] = {}       # trunk -> consecutive checks in contact
         self.most_on_top = 0                         # stairs: most trunks on the top tread at once
         self.all_on_top_at_s: float | None = None # stairs: sim time all N first were
@@ -116,10 +121,11 @@ class SimulationRun:
 
     def _check_fall(self) -> None:
         """Fallen: a non-finite state, a trunk upside down, or a trunk lying on the
-        terrain for FALL_CONTACT_S without a break.  A trunk whose every contact point is
-        on an obstacle's edge (:func:`~fcp_gait_ros.sim.terrain.on_edge`: a box's, a
-        step's nosing) rests on what it climbs over, carried by its legs and the edge; it
-        does not lie there, and its touch is counted in ``trunk_edge_s``."""
+        terrain for FALL_CONTACT_S without a break.  A trunk lies on the terrain when it
+        touches it along its length (contact points at least LYING_SPREAD of its depth
+        apart along its x axis: on its bottom face, or on a side); one that touches it
+        along one line across it leans (its nose on a tread, its belly on a box's edge,
+        its legs and neighbours carrying the rest) and is counted in ``trunk_leaning_s``."""
         sim = self.sim
         if not sim.is_finite():
             self.fallen_reason = f"non-finite state at t={sim.time_s:.2f} s"
@@ -132,11 +138,12 @@ class SimulationRun:
                     if name.startswith("trunk")}
         if touching:
             self.trunk_contact_ticks += FALL_CHECK_PERIOD_TICKS
-        terrain = self.scenario.terrain
+        poses = sim.trunk_poses()
         lying = {t for t, points in touching.items()
-                 if not all(on_edge(terrain, *point) for point in points)}
+                 if self._contact_spread(poses[int(t.split("_")[1]) - 1], points)
+                 >= LYING_SPREAD * self.cfg.robot.trunk.depth_m}
         if len(lying) < len(touching):
-            self.trunk_edge_ticks += FALL_CHECK_PERIOD_TICKS
+            self.trunk_leaning_ticks += FALL_CHECK_PERIOD_TICKS
         self._contact_run = {t: self._contact_run.get(t, 0) + 1 for t in lying}
         limit = FALL_CONTACT_S / (FALL_CHECK_PERIOD_TICKS * self.cfg.sim.control_dt_s)
         for trunk, checks in sorted(self._contact_run.items()):
@@ -144,6 +151,13 @@ class SimulationRun:
                 self.fallen_reason = (f"{trunk} lay on the ground for {FALL_CONTACT_S} s "
                                       f"(t={sim.time_s:.2f} s)")
                 return
+
+    @staticmethod
+    def _contact_spread(pose, points) -> float:
+        """Extent [m] of contact ``points`` (world) along the x axis of the trunk at ``pose``."""
+        x_axis = quat_to_matrix(pose[3:])[:, 0]
+        along = [float(np.dot(np.asarray(p) - pose[:3], x_axis)) for p in points]
+        return max(along) - min(along)
 
     def segments_on_top(self, poses=None) -> int | None:
         """Ascending stairs: trunks whose centre is over the top tread and above it (now, or
@@ -197,7 +211,7 @@ class SimulationRun:
             "heading_change_deg": m["heading_change_deg"],
             "fallen": self.fallen_reason is not None, "fallen_reason": self.fallen_reason,
             "trunk_contact_s": round(self.trunk_contact_ticks * self.cfg.sim.control_dt_s, 2),
-            "trunk_edge_s": round(self.trunk_edge_ticks * self.cfg.sim.control_dt_s, 2),
+            "trunk_leaning_s": round(self.trunk_leaning_ticks * self.cfg.sim.control_dt_s, 2),
             "segments_on_top": self.most_on_top if on_top_end is not None else None,
             "segments_on_top_end": on_top_end,
             "all_on_top_at_s": self.all_on_top_at_s,

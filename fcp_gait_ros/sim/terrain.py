@@ -30,9 +30,8 @@ import numpy as np
 
 from fcp_gait_ros.core.scenario import BoxTerrain, FlatTerrain, HeightfieldTerrain, StairsTerrain, Terrain
 
-__all__ = ["HeightGrid", "heightfield_grid", "height_at", "on_edge", "build_terrain", "start_height", "goal_x",
-           "stairs_blocks", "HEIGHTFIELD_MARGIN_BEHIND_M", "HEIGHTFIELD_MARGIN_M", "STAIRS_LANDING_BEHIND_M",
-           "EDGE_TOLERANCE_M"]
+__all__ = ["HeightGrid", "heightfield_grid", "height_at", "build_terrain", "start_height", "goal_x", "stairs_blocks",
+           "HEIGHTFIELD_MARGIN_BEHIND_M", "HEIGHTFIELD_MARGIN_M", "STAIRS_LANDING_BEHIND_M"]
 
 #: Flat heightfield ground behind start_x_m (the robot stands there; 10 segments are 3.3 m).
 HEIGHTFIELD_MARGIN_BEHIND_M = 6.0
@@ -40,10 +39,6 @@ HEIGHTFIELD_MARGIN_BEHIND_M = 6.0
 HEIGHTFIELD_MARGIN_M = 2.0
 #: Descending stairs: the landing the robot starts on reaches this far behind the head.
 STAIRS_LANDING_BEHIND_M = 6.0
-#: :func:`on_edge`: how near a block's top edge a point counts as on it [m] (a contact
-#: point's position is accurate to PyBullet's contact margin, a few mm; the trunk's
-#: edges are 0.05 m apart vertically, so a belly on an edge is within this).
-EDGE_TOLERANCE_M = 0.02
 
 
 @dataclass(frozen=True)
@@ -160,31 +155,6 @@ def height_at(terrain: Terrain, x: float, y: float, grid: HeightGrid | None = No
     if isinstance(terrain, HeightfieldTerrain):
         return (grid or heightfield_grid(terrain)).at(x, y)
     raise TypeError(f"unknown terrain {terrain!r}")
-
-
-def on_edge(terrain: Terrain, x: float, y: float, z: float, tol: float = EDGE_TOLERANCE_M) -> bool:
-    """Whether world point (x, y, z) is on a convex top edge of the terrain: within ``tol``
-    of a block's top face (height and horizontally) and within ``tol`` of that face's
-    border where the ground beyond it is lower (a box's edges, a step's nosing; not the
-    foot of a riser, where the next block is higher).  Flat ground and heightfields, whose
-    surfaces are continuous, have no edges.  Used by the fall check: a trunk touching the
-    terrain only on edges rests on an obstacle it climbs over, it does not lie on it."""
-    if isinstance(terrain, StairsTerrain):
-        half_w = terrain.width_m / 2.0
-        blocks = [(xa, xb, -half_w, half_w, h) for xa, xb, h in stairs_blocks(terrain)]
-    elif isinstance(terrain, BoxTerrain):
-        (sx, sy, sz), (px, py) = terrain.size_m, terrain.position_m
-        blocks = [(px - sx / 2.0, px + sx / 2.0, py - sy / 2.0, py + sy / 2.0, sz)]
-    else:
-        return False
-    for xa, xb, ya, yb, h in blocks:
-        if abs(z - h) > tol or not (xa - tol <= x <= xb + tol and ya - tol <= y <= yb + tol):
-            continue
-        for bx, by, near in ((xa - tol, y, x - xa <= tol), (xb + tol, y, xb - x <= tol),
-                             (x, ya - tol, y - ya <= tol), (x, yb + tol, yb - y <= tol)):
-            if near and height_at(terrain, bx, by) < h - tol:
-                return True
-    return False
 
 
 def build_terrain(client: int, terrain: Terrain, materials) -> list[int]:
