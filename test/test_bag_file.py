@@ -15,6 +15,7 @@ import sys
 import textwrap
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from fcp_gait_ros.bag import (
@@ -418,3 +419,35 @@ def test_recorder_topic_selection():
     assert names("/clock") and names("/teleop/command") and not names("/leg_L1/state")
     regex = topic_selector(r"^/leg_[LR]\d+/", r"command$", False)
     assert regex("/leg_L3/state") and not regex("/leg_L3/command") and not regex("/clock")
+
+
+def _pitched(pitch_rad: float) -> list[float]:
+    return [0.0, float(np.sin(pitch_rad / 2.0)), 0.0, float(np.cos(pitch_rad / 2.0))]   # about y
+
+
+def test_the_bags_fall_estimate_tells_a_trunk_lying_from_one_leaning_on_its_nose():
+    """bag.summary's falls, from trunk poses: a trunk flat on the ground for
+    FALL_CONTACT_S has fallen (sim.falls); one pitched onto its front edge (a nose on a
+    tread) leans, and one lying for less than FALL_CONTACT_S has not fallen."""
+    from fcp_gait_ros.bag.summary import _falls
+    from fcp_gait_ros.core.config import load_config
+    from fcp_gait_ros.core.scenario import parse_scenario
+    from fcp_gait_ros.sim.falls import FALL_CONTACT_S
+    cfg = load_config(overrides={"robot.segments": 3})
+    t = cfg.robot.trunk
+    flat = parse_scenario({"name": "f", "duration_s": 5.0, "terrain": {"type": "flat"},
+                           "commands": [{"t": 0.0, "command": "forward"}]}, "<f>")
+    dt, every = 0.01, 5
+    standing = [1.0, 0.0, 0.25, 0.0, 0.0, 0.0, 1.0]
+    lying = [0.0, 0.0, t.height_m / 2.0, 0.0, 0.0, 0.0, 1.0]
+    pitch = 0.3                          # nose down: the front bottom edge on the ground
+    z = t.depth_m / 2.0 * np.sin(pitch) + t.height_m / 2.0 * np.cos(pitch)
+    leaning = [0.0, 0.0, z, *_pitched(pitch)]
+
+    def poses(second, samples):
+        return {k * every: np.array([standing, second, standing]) for k in range(samples)}
+    long = int(round(FALL_CONTACT_S / (every * dt))) + 3
+    fell = _falls(poses(lying, long), cfg, flat, dt)
+    assert fell["fallen"] and "trunk2 lay on the ground" in fell["reason"], fell
+    assert not _falls(poses(leaning, long), cfg, flat, dt)["fallen"]
+    assert not _falls(poses(lying, long // 2), cfg, flat, dt)["fallen"]

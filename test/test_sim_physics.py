@@ -244,7 +244,8 @@ def test_a_body_on_folded_legs_has_fallen_and_a_trunk_leaning_on_one_edge_has_no
     """The fall check: a trunk lying on the terrain (touching it along its length) for
     FALL_CONTACT_S has fallen; one touching it along one line across it (its nose on a
     tread, its belly on a box's edge) leans, is not fallen, and counts as ``trunk_leaning_s``."""
-    from fcp_gait_ros.sim.run import FALL_CHECK_PERIOD_TICKS, FALL_CONTACT_S, SimulationRun
+    from fcp_gait_ros.sim.falls import FALL_CONTACT_S
+    from fcp_gait_ros.sim.run import FALL_CHECK_PERIOD_TICKS, SimulationRun
     cfg = load_config(overrides={"robot.segments": 3})
     run = SimulationRun(cfg, _scenario({"type": "flat"}), keep_history=False)
     try:

@@ -2,8 +2,9 @@
 
 :func:`compute_summary` derives, from the bag's :class:`~fcp_gait_ros.bag.recorded.RecordedRun`,
 the head trunk's distance, lateral offset and heading change, falls (a trunk upside down, or
-a trunk corner within :data:`GROUND_TOUCH_M` of the terrain: an estimate, the simulator
-checks contacts), the steps per leg (landings, mode 3 -> 4), the duration, the commands and
+a trunk lying on the terrain for ``sim.falls.FALL_CONTACT_S``, its corners within
+:data:`GROUND_TOUCH_M` of it taken as its contacts: an estimate, the simulator checks
+PyBullet's contacts), the steps per leg (landings, mode 3 -> 4), the duration, the commands and
 the wall time; :func:`run_summary` formats it, saying where the simulator's own summary in
 the bag agrees (docs/bags.md, "The run summary of fcp-bag info").  No rclpy, no pybullet.
 """
@@ -16,6 +17,7 @@ import numpy as np
 
 from fcp_gait_ros.bag.recorded import TRUNK_POSES, RecordedRun
 from fcp_gait_ros.core.pose import quat_to_matrix, wrap_angle, yaw_of
+from fcp_gait_ros.sim.falls import FALL_CONTACT_S, lies
 from fcp_gait_ros.sim.terrain import height_at, heightfield_grid
 
 __all__ = ["compute_summary", "run_summary", "GROUND_TOUCH_M"]
@@ -37,7 +39,8 @@ def _head_path(run: RecordedRun) -> tuple[np.ndarray | None, str]:
 
 
 def _falls(poses: dict[int, np.ndarray], cfg, scenario, dt: float) -> dict:
-    """Upside-down trunks and the smallest trunk-ground clearance over the samples."""
+    """Upside-down trunks, trunks lying on the terrain (sim.falls) and the smallest
+    trunk-ground clearance over the samples."""
     out: dict = {"samples": len(poses), "fallen": False, "reason": None, "min_clearance_m": None}
     ticks = sorted(poses)
     arr = np.stack([poses[k] for k in ticks])            # S x N x 7
@@ -61,16 +64,34 @@ def _falls(poses: dict[int, np.ndarray], cfg, scenario, dt: float) -> dict:
             grid = heightfield_grid(terrain) if terrain.type == "heightfield" else None
             ground = np.array([height_at(terrain, float(a), float(b), grid)
                                for a, b in world[..., :2].reshape(-1, 2)]).reshape(world.shape[:3])
-        gap = (world[..., 2] - ground).min(axis=2)                              # S x N
-        out["min_clearance_m"] = float(gap.min())
-        touched = gap < GROUND_TOUCH_M
-        if touched.any():
-            s = int(np.argmax(touched.any(axis=1)))
-            events.append((s, f"trunk{int(np.argmax(touched[s])) + 1} within {GROUND_TOUCH_M * 1000:.0f} "
-                              f"mm of the ground at t={ticks[s] * dt:.2f} s"))
+        gaps = world[..., 2] - ground                                           # S x N x 8
+        out["min_clearance_m"] = float(gaps.min())
+        # lying (sim.falls): the corners touching are spread along the trunk's depth
+        touching = gaps < GROUND_TOUCH_M
+        spread = (np.where(touching, corners[:, 0], -np.inf).max(axis=2)
+                  - np.where(touching, corners[:, 0], np.inf).min(axis=2))      # S x N
+        lying = touching.any(axis=2) & lies(spread, t.depth_m)
+        fell = _lay_for(lying, np.asarray(ticks) * dt, FALL_CONTACT_S)
+        if fell is not None:
+            s, n, since = fell
+            events.append((s, f"trunk{n + 1} lay on the ground for {FALL_CONTACT_S} s "
+                              f"(from t={since:.2f} s)"))
     if events:
         out.update(fallen=True, reason=min(events)[1])
     return out
+
+
+def _lay_for(lying: np.ndarray, times: np.ndarray, duration_s: float):
+    """(sample, trunk, since) of the first sample at which a trunk has lain (``lying``,
+    samples x trunks) in every sample for ``duration_s`` (``times`` of the samples [s]);
+    None if none did."""
+    since = np.full(lying.shape[1], np.nan)
+    for s, row in enumerate(lying):
+        since = np.where(row, np.where(np.isnan(since), times[s], since), np.nan)
+        done = np.nonzero(times[s] - since >= duration_s - 1e-9)[0]
+        if done.size:
+            return s, int(done[0]), float(since[done[0]])
+    return None
 
 
 def _landings(modes: list) -> int:

@@ -22,10 +22,10 @@ from fcp_gait_ros.core.messages import Command, LegCommand, LegState
 from fcp_gait_ros.core.metrics import RunMetrics
 from fcp_gait_ros.core.operator_logic import Operator, Rejected
 from fcp_gait_ros.core.options import ticks_for
-from fcp_gait_ros.core.pose import quat_to_matrix
 from fcp_gait_ros.core.scenario import Scenario, StairsTerrain
 from fcp_gait_ros.sim.animation import AnimationObserver, write_frames
 from fcp_gait_ros.sim.camera import SnapshotObserver, snapshot_ticks
+from fcp_gait_ros.sim.falls import FALL_CONTACT_S, contact_spread, lies
 from fcp_gait_ros.sim.physics import Simulation
 from fcp_gait_ros.sim.progress import Progress
 from fcp_gait_ros.sim.terrain import goal_x, height_at
@@ -35,13 +35,6 @@ __all__ = ["SimulationRun", "RunResult", "run_scenario", "scenario_loop", "scena
 
 #: How often the run checks for a fall (trunk on the ground or upside down) [ticks].
 FALL_CHECK_PERIOD_TICKS = 10
-#: A trunk lying on the terrain for this long without a break has fallen [s]; shorter
-#: touches are counted, not a fall.
-FALL_CONTACT_S = 0.5
-#: A trunk touching the terrain lies on it when its contact points are this fraction of
-#: its depth apart along it (flat on its bottom face: 1); closer, it leans on one line
-#: across it (a nose on a tread, a belly on an edge) and is not fallen.
-LYING_SPREAD = 0.5
 #: A leg in one mode for this long counts as a deadlock [s].
 DEADLOCK_S = 20.0
 
@@ -121,11 +114,8 @@ class SimulationRun:
 
     def _check_fall(self) -> None:
         """Fallen: a non-finite state, a trunk upside down, or a trunk lying on the
-        terrain for FALL_CONTACT_S without a break.  A trunk lies on the terrain when it
-        touches it along its length (contact points at least LYING_SPREAD of its depth
-        apart along its x axis: on its bottom face, or on a side); one that touches it
-        along one line across it leans (its nose on a tread, its belly on a box's edge,
-        its legs and neighbours carrying the rest) and is counted in ``trunk_leaning_s``."""
+        terrain for FALL_CONTACT_S without a break (:mod:`fcp_gait_ros.sim.falls`); a trunk
+        that touches it and does not lie leans, and is counted in ``trunk_leaning_s``."""
         sim = self.sim
         if not sim.is_finite():
             self.fallen_reason = f"non-finite state at t={sim.time_s:.2f} s"
@@ -140,8 +130,7 @@ class SimulationRun:
             self.trunk_contact_ticks += FALL_CHECK_PERIOD_TICKS
         poses = sim.trunk_poses()
         lying = {t for t, points in touching.items()
-                 if self._contact_spread(poses[int(t.split("_")[1]) - 1], points)
-                 >= LYING_SPREAD * self.cfg.robot.trunk.depth_m}
+                 if lies(contact_spread(poses[int(t.split("_")[1]) - 1], points), self.cfg.robot.trunk.depth_m)}
         if len(lying) < len(touching):
             self.trunk_leaning_ticks += FALL_CHECK_PERIOD_TICKS
         self._contact_run = {t: self._contact_run.get(t, 0) + 1 for t in lying}
@@ -151,13 +140,6 @@ class SimulationRun:
                 self.fallen_reason = (f"{trunk} lay on the ground for {FALL_CONTACT_S} s "
                                       f"(t={sim.time_s:.2f} s)")
                 return
-
-    @staticmethod
-    def _contact_spread(pose, points) -> float:
-        """Extent [m] of contact ``points`` (world) along the x axis of the trunk at ``pose``."""
-        x_axis = quat_to_matrix(pose[3:])[:, 0]
-        along = [float(np.dot(np.asarray(p) - pose[:3], x_axis)) for p in points]
-        return max(along) - min(along)
 
     def segments_on_top(self, poses=None) -> int | None:
         """Ascending stairs: trunks whose centre is over the top tread and above it (now, or
