@@ -90,10 +90,12 @@ def test_the_head_climbs_stairs_with_short_treads():
     1.0 m, where the family's stalls are): the head onto the second tread."""
     runs = ensemble("stairs_short_treads", RUNS)                    # 15 s; treads at 0.15, 0.3, 0.45 m
     times = [time_head_rises(s, 0.25) for s in runs]
-    # within 12 s: 10 of 10 (seeds 1..10, at 4.2 .. 11.9 s; in 3 the head trunk lay on the
-    # first riser's edge for 0.5 s, which the fall check counts, so "not fallen" is not
-    # asserted); >= 4 of 6 fails with < 2 % at a rate of 0.9
+    # within 12 s: 10 of 10 (seeds 1..10, at 4.2 .. 11.9 s); >= 4 of 6 fails with < 2 %
+    # at a rate of 0.9
     assert sum(t is not None and t <= 12.0 for t in times) >= 4, times
+    # standing: 10 of 10; the head trunk leans on a tread it climbs onto for 0.1 .. 2.4 s
+    # (trunk_leaning_s), which the fall check tells from lying (7 of 10 counted before)
+    assert sum(not s["fallen"] for s in runs) >= 4, [s["fallen_reason"] for s in runs]
 
 
 def test_head_goes_over_the_box_not_around_it():
