@@ -196,7 +196,11 @@ def test_without_network_a_participant_next_door_can_neither_see_nor_command_the
 
 
 def test_a_default_run_binds_its_dds_sockets_to_the_loopback_only(procs, tmp_path):
-    """What `ss -lnup` shows during a default single-process run (issue: 0.0.0.0:29410)."""
+    """What `ss -lnup` shows during a default single-process run (issue: 0.0.0.0:29410):
+    every UDP socket of the run on 127.0.0.1, or on the discovery multicast group (joined
+    on the loopback only).  The tests run with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST,
+    under which rmw_fastrtps adds a UDPv4 transport of its own whose send sockets are
+    bound to 0.0.0.0 and to every interface: the launcher sets SYSTEM_DEFAULT for the run."""
     scen = tmp_path / "netns.yaml"
     scen.write_text(SCENARIO)
     p = procs.start_module("fcp_gait_ros.launch.cli", "--layout", "single-process", "--scenario", scen,
@@ -207,13 +211,9 @@ def test_a_default_run_binds_its_dds_sockets_to_the_loopback_only(procs, tmp_pat
     rows = [ln for ln in subprocess.run(["ss", "-lnup"], capture_output=True, text=True).stdout.splitlines()
             if f"pid={p.pid}," in ln]
     assert p.wait(100) == 0, p.output()
-    bound = [(int(a.rsplit(":", 1)[1]), a) for a in (ln.split()[3] for ln in rows)]
-    # RTPS well-known ports of the domain: multicast base + 0 / + 1, and participant i's
-    # unicast base + 10 + 2i (metatraffic) / base + 11 + 2i (user).  A participant always
-    # opens its metatraffic port, so an ephemeral socket that happens to fall in the
-    # domain's 250 ports (seen once: 0.0.0.0:51195 with no 51194) is not taken for one.
-    participants = {(n - base - 10) // 2 for n, _ in bound if base + 10 <= n < base + 250 and (n - base) % 2 == 0}
-    rtps = {base, base + 1} | {base + 10 + 2 * i + k for i in participants for k in (0, 1)}
-    dds = [a for n, a in bound if n in rtps]
-    assert dds and all(a.startswith("127.0.0.1:") for a in dds), rows
+    bound = [ln.split()[3] for ln in rows]
+    # RTPS well-known ports of the domain: multicast base + 0, participant 0's unicast
+    # base + 10 (metatraffic) / base + 11 (user)
+    assert {f"127.0.0.1:{base + 10}", f"127.0.0.1:{base + 11}"} <= set(bound), rows
+    assert all(a.startswith(("127.0.0.1:", "239.255.0.1:")) for a in bound), rows
     assert Path(tmp_path / "run" / "logs" / "fastdds_loopback.xml").is_file()

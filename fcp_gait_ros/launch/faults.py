@@ -6,11 +6,15 @@ node faults in the processes layout, and respawning nodes that exit (docs/graph.
   launcher's own and every child's) gets a Fast DDS profile whose only transports are
   UDPv4 on 127.0.0.1 and shared memory: no socket of the graph is bound to another
   interface, so a participant on another host -- or in another network namespace of this
-  one -- can neither discover the graph nor send into it.  (ROS_AUTOMATIC_DISCOVERY_RANGE
-  =LOCALHOST alone only limits whom a participant looks for: its sockets were bound to
-  0.0.0.0.)  The profile is written into the run folder; Fast DDS 2.x reads
-  FASTRTPS_DEFAULT_PROFILES_FILE, 3.x FASTDDS_DEFAULT_PROFILES_FILE, so both are set.  A
-  profile the user set already is kept.
+  one -- can neither discover the graph nor send into it.  The profile is written into
+  the run folder; Fast DDS 2.x reads FASTRTPS_DEFAULT_PROFILES_FILE, 3.x
+  FASTDDS_DEFAULT_PROFILES_FILE, so both are set.  With it the run sets
+  ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT, so that the profile alone decides, as the
+  rmw_fastrtps README asks of XML configurations: with LOCALHOST, rmw_fastrtps (Jazzy,
+  rmw_fastrtps_shared_cpp/src/participant.cpp) appends its own UDPv4 transport without
+  an interface allowlist to the profile's, whose send sockets are bound to 0.0.0.0 and to
+  every interface's address.  A profile the user set already is kept, and the launcher's
+  LOCALHOST with it.
 * :class:`FaultInjector`: kill -9 (SIGKILL to the process group) or stop (SIGSTOP) a node
   when ``/clock`` has reached one tick past the outage's start -- by then the node has sent
   every message of the tick before, and whatever it sends later is ignored by plan --,
@@ -61,6 +65,8 @@ LOOPBACK_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
 </profiles>
 """
 PROFILE_VARIABLES = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
+#: Set to SYSTEM_DEFAULT with the loopback profile (see the module docstring).
+DISCOVERY_RANGE_VARIABLE = "ROS_AUTOMATIC_DISCOVERY_RANGE"
 #: A stopped node is resumed this many ticks before its outage ends (its backlog of
 #: states in the outage is skipped by plan; the neighbours' messages of the tick before
 #: its rejoin reach it).  Equal to the simulator's REJOIN_LEAD_TICKS.
@@ -75,7 +81,8 @@ def transport_env(run_dir: Path, network: bool, environ: dict | None = None) -> 
     path = Path(run_dir) / "logs" / "fastdds_loopback.xml"
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(LOOPBACK_PROFILE)
-    return {v: str(path.resolve()) for v in PROFILE_VARIABLES}
+    return {**{v: str(path.resolve()) for v in PROFILE_VARIABLES},
+            DISCOVERY_RANGE_VARIABLE: "SYSTEM_DEFAULT"}
 
 
 class FaultInjector:
