@@ -114,7 +114,8 @@ def test_rough_ground_is_walked():
     runs = ensemble("rough", RUNS)               # 12 s, rough.yaml's 40 m x 12 m heightfield (+-0.05 m)
     standing = [s for s in runs if not s["fallen"]]
     for s in standing:
-        assert s["forward_m"] >= 2.5, s["forward_m"]                # 4.19 .. 4.78 m in 9
-    # standing after 12 s: 9 of 10 (seeds 1..10; one head lay on the ground at 3.8 s);
-    # >= 3 of 6 fails with < 1 % at that rate
-    assert len(standing) >= 3, [s["fallen_reason"] for s in runs]
+        assert s["forward_m"] >= 2.5, s["forward_m"]                # 4.19 .. 4.78 m in 9; 2.72 m
+    # in the one whose head trunk leaned on a bump for 2.0 s (seed 2)
+    # standing after 12 s: 10 of 10 (seeds 1..10; seed 2 counted as fallen before the check
+    # told leaning from lying); >= 4 of 6 fails with < 2 % at a rate of 0.9
+    assert len(standing) >= 4, [s["fallen_reason"] for s in runs]
