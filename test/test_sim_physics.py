@@ -279,6 +279,36 @@ def test_a_body_on_folded_legs_has_fallen_and_a_trunk_leaning_on_one_edge_has_no
             run.close()
 
 
+@pytest.mark.parametrize("sensing", ["last_step", "tick_mean"])
+def test_the_legs_sense_the_last_steps_tip_force_or_the_ticks_mean(sensing):
+    """sim.contact_sensing: LegState.normal_force (and contact) is the tip's force in the
+    tick's last physics step, or the mean over the tick's physics steps."""
+    cfg = load_config(overrides={"robot.segments": 3, "sim.contact_sensing": sensing})
+    sim = Simulation(cfg)
+    try:
+        per_step = []
+        step = sim.physics_step
+
+        def recording_step():
+            step()
+            per_step.append(sim.tip_normal_forces())
+        sim.physics_step = recording_step
+        cmds = sim.standing_commands()
+        for _ in range(30):
+            del per_step[:]
+            sim.apply_commands(cmds)
+            sim.step_tick()
+        want = per_step[-1] if sensing == "last_step" else np.mean(per_step, axis=0)
+        assert len(per_step) == cfg.sim.physics_steps_per_tick
+        states = sim.leg_states()
+        forces = np.array([s.normal_force for s in states])
+        assert forces == pytest.approx(want, rel=1e-12, abs=1e-9)
+        assert [s.contact for s in states] == list(want > cfg.sim.contact_force_threshold_n)
+        assert np.ptp(np.array(per_step), axis=0).max() > 0.0      # the force does change in a tick
+    finally:
+        sim.close()
+
+
 def test_gui_without_display_falls_back_to_direct(monkeypatch):
     monkeypatch.delenv("DISPLAY", raising=False)
     with pytest.warns(UserWarning, match="headless"):

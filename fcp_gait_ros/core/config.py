@@ -330,6 +330,10 @@ class SimConfig:
                                                            "(N <= 12) or one per segment joined by fixed constraints "
                                                            "(docs/simulation.md)")]
     contact_force_threshold_n: Annotated[Positive, doc("a tip is in contact above this normal force [N]")]
+    contact_sensing: Annotated[Literal["last_step", "tick_mean"],
+                               doc("last_step | tick_mean: a tip's sensed normal force is the terrain's force "
+                                   "in the tick's last physics step, or its mean over the tick's steps "
+                                   "(docs/simulation.md)")]
     command_deadline_s: Annotated[Positive, doc("wall-clock wait for a leg's command before reusing its last one [s]")]
     neighbour_deadline_s: Annotated[Positive, doc("wall-clock wait of a leg node for its neighbours' messages [s]")]
     lockstep_messages: Annotated[Literal["on_change", "every_tick"],

@@ -629,7 +629,7 @@ class SimNode:
         poses = sim.trunk_poses()
         frames = sim.leg_frames(poses)
         tips = sim.tip_world_positions()
-        forces = sim.tip_normal_forces()
+        forces = sim.sensed_tip_forces()
         for m in arr.markers:
             self.stamps.set(m.header.stamp, k)
         for i in range(n):

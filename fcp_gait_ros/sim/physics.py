@@ -206,6 +206,8 @@ class Simulation:
                            for body in self.robot.bodies]
         self.tick = 0
         self.physics_steps = 0
+        self._tick_mean = sim.contact_sensing == "tick_mean"
+        self._sensed_forces: np.ndarray | None = None    # tick_mean: the last tick's mean
 
     def close(self) -> None:
         if self.client is not None and self.client >= 0:
@@ -294,11 +296,29 @@ class Simulation:
         return self._tau.copy()
 
     def step_tick(self) -> None:
-        """Advance one control tick (cfg.sim.physics_steps_per_tick physics steps)."""
+        """Advance one control tick (cfg.sim.physics_steps_per_tick physics steps).  With
+        ``sim.contact_sensing: tick_mean`` the tips' normal forces are read after every
+        step and their mean is what the legs sense (:meth:`sensed_tip_forces`)."""
         step = self.physics_step
+        if not self._tick_mean:
+            for _ in range(self._steps_per_tick):
+                step()
+            self.tick += 1
+            return
+        total = np.zeros(len(self._tip_keys))
         for _ in range(self._steps_per_tick):
             step()
+            total += self.tip_normal_forces()
+        self._sensed_forces = total / self._steps_per_tick
         self.tick += 1
+
+    def sensed_tip_forces(self) -> np.ndarray:
+        """The tips' normal forces as the legs' sensors read them [N], leg order: the last
+        physics step's (``sim.contact_sensing: last_step``), or the mean over the last
+        tick's steps (``tick_mean``; the current step's before the first tick)."""
+        if self._sensed_forces is None:
+            return self.tip_normal_forces()
+        return self._sensed_forces.copy()
 
     # ------------------------------------------------------------------ state
 
@@ -422,7 +442,7 @@ class Simulation:
         poses = self.trunk_poses()
         frames = self.leg_frames(poses)
         tips = self.tip_world_positions()
-        forces = self.tip_normal_forces()
+        forces = self.sensed_tip_forces()
         probes = self.probe_depths(frames[:2])
         # what the run's metrics read at this state (SimulationRun.advance), read once
         self._observed = (self.physics_steps, self.tick, poses, tips)
