@@ -335,14 +335,12 @@ def main(argv: list[str] | None = None) -> int:
     # ---------------------------------------------------------------- ROS environment
     if args.domain_id is not None:
         os.environ["ROS_DOMAIN_ID"] = str(args.domain_id)
-    if args.network:
-        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "SUBNET"
-    else:
-        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    # the discovery range and the loopback profile, before any participant exists
+    os.environ.update(transport_env(run_dir, args.network))
+    if not args.network:
         os.environ.pop("ROS_STATIC_PEERS", None)
     os.environ.pop("ROS_LOCALHOST_ONLY", None)
     os.environ.setdefault("ROS_LOG_DIR", str(run_dir / "logs" / "ros"))
-    os.environ.update(transport_env(run_dir, args.network))     # before any participant exists
     param_args = _ros_param_args(default_config_path(), overlays, overrides_text)
     ticks_of = schedule_ticks([(c.t, c.value) for c in scenario.commands], cfg.sim.control_dt_s)
     schedule = [(tick, c.label) for (tick, _), c in zip(ticks_of, scenario.commands)]

@@ -13,8 +13,8 @@ node faults in the processes layout, and respawning nodes that exit (docs/graph.
   rmw_fastrtps README asks of XML configurations: with LOCALHOST, rmw_fastrtps (Jazzy,
   rmw_fastrtps_shared_cpp/src/participant.cpp) appends its own UDPv4 transport without
   an interface allowlist to the profile's, whose send sockets are bound to 0.0.0.0 and to
-  every interface's address.  A profile the user set already is kept, and the launcher's
-  LOCALHOST with it.
+  every interface's address.  A profile the user set already is kept, with LOCALHOST;
+  ``--network`` gets SUBNET and no profile.
 * :class:`FaultInjector`: kill -9 (SIGKILL to the process group) or stop (SIGSTOP) a node
   when ``/clock`` has reached one tick past the outage's start -- by then the node has sent
   every message of the tick before, and whatever it sends later is ignored by plan --,
@@ -65,7 +65,7 @@ LOOPBACK_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
 </profiles>
 """
 PROFILE_VARIABLES = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
-#: Set to SYSTEM_DEFAULT with the loopback profile (see the module docstring).
+#: Set by :func:`transport_env` for every run (see the module docstring).
 DISCOVERY_RANGE_VARIABLE = "ROS_AUTOMATIC_DISCOVERY_RANGE"
 #: A stopped node is resumed this many ticks before its outage ends (its backlog of
 #: states in the outage is skipped by plan; the neighbours' messages of the tick before
@@ -74,10 +74,14 @@ CONT_LEAD_TICKS = 5
 
 
 def transport_env(run_dir: Path, network: bool, environ: dict | None = None) -> dict[str, str]:
-    """The variables to set for a run (see module docstring); writes the profile."""
+    """The variables to set for a run (see module docstring); writes the profile.  The
+    discovery range: SUBNET with ``network``, LOCALHOST with a profile the user set,
+    else SYSTEM_DEFAULT beside the loopback profile."""
     env = os.environ if environ is None else environ
-    if network or any(env.get(v) for v in PROFILE_VARIABLES):
-        return {}
+    if network:
+        return {DISCOVERY_RANGE_VARIABLE: "SUBNET"}
+    if any(env.get(v) for v in PROFILE_VARIABLES):
+        return {DISCOVERY_RANGE_VARIABLE: "LOCALHOST"}
     path = Path(run_dir) / "logs" / "fastdds_loopback.xml"
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(LOOPBACK_PROFILE)
