@@ -101,7 +101,7 @@ class SimulationRun:
         if sim.tick % FALL_CHECK_PERIOD_TICKS == 0:
             self._track_goals(poses)
             if self.fallen_reason is None:
-                self._check_fall()
+                self._check_fall(poses)
         sim.apply_commands(commands)
         sim.step_tick()
 
@@ -112,10 +112,11 @@ class SimulationRun:
     def step_tick(self) -> None:
         self.advance(self._pending)
 
-    def _check_fall(self) -> None:
+    def _check_fall(self, poses=None) -> None:
         """Fallen: a non-finite state, a trunk upside down, or a trunk lying on the
         terrain for FALL_CONTACT_S without a break (:mod:`fcp_gait_ros.sim.falls`); a trunk
-        that touches it and does not lie leans, and is counted in ``trunk_leaning_s``."""
+        that touches it and does not lie leans, and is counted in ``trunk_leaning_s``.
+        ``poses``: the trunk poses of this state, if the caller has them."""
         sim = self.sim
         if not sim.is_finite():
             self.fallen_reason = f"non-finite state at t={sim.time_s:.2f} s"
@@ -128,7 +129,8 @@ class SimulationRun:
                     if name.startswith("trunk")}
         if touching:
             self.trunk_contact_ticks += FALL_CHECK_PERIOD_TICKS
-        poses = sim.trunk_poses()
+            if poses is None:
+                poses = sim.trunk_poses()
         lying = {t for t, points in touching.items()
                  if lies(contact_spread(poses[int(t.split("_")[1]) - 1], points), self.cfg.robot.trunk.depth_m)}
         if len(lying) < len(touching):
