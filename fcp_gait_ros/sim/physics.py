@@ -300,16 +300,15 @@ class Simulation:
         ``sim.contact_sensing: tick_mean`` the tips' normal forces are read after every
         step and their mean is what the legs sense (:meth:`sensed_tip_forces`)."""
         step = self.physics_step
-        if not self._tick_mean:
+        if self._tick_mean:
+            total = np.zeros(len(self._tip_keys))
             for _ in range(self._steps_per_tick):
                 step()
-            self.tick += 1
-            return
-        total = np.zeros(len(self._tip_keys))
-        for _ in range(self._steps_per_tick):
-            step()
-            total += self.tip_normal_forces()
-        self._sensed_forces = total / self._steps_per_tick
+                total += self.tip_normal_forces()
+            self._sensed_forces = total / self._steps_per_tick
+        else:
+            for _ in range(self._steps_per_tick):
+                step()
         self.tick += 1
 
     def sensed_tip_forces(self) -> np.ndarray:
