@@ -388,7 +388,7 @@ def test_walking_legs_chatter_at_table_2_kd_and_not_at_7():
     Table II's K_d = 10, the shipped value, the femur-tibia mode of a leg in the air
     chatters -- the torques of motors 2 and 3 flip between the limits from step to step --
     in about a fifth of the steps of the first 3 s of a walk, and propels the body; with
-    the candidate K_d = 7 (docs/paper-notes.md, "K_d") no motor does."""
+    K_d = 7 (measured, not shipped: docs/paper-notes.md, "K_d") no motor does."""
     assert _walking_chatter({"gait.kd": 10.0})[1:].min() >= 0.05
     assert _walking_chatter({"gait.kd": 7.0}).max() <= 0.001
 
