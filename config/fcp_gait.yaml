@@ -137,7 +137,7 @@
       solver_iterations: 50
       structure: chain             # chain: one multibody (N <= 12); segments: one per segment + fixed constraints
       contact_force_threshold_n: 1.0   # a tip is "in contact" above this normal force
-      contact_sensing: last_step     # last_step | tick_mean: the tip force sensor (docs/simulation.md)
+      contact_sensing: tick_mean     # last_step | tick_mean: the tip force sensor (docs/simulation.md)
       command_deadline_s: 1.0      # wall-clock wait for a leg's command before reusing its last one
       neighbour_deadline_s: 1.0    # wall-clock wait of a leg node for its neighbours' messages
       lockstep_messages: on_change # on_change: Contact and In-Mode-4 when they change; every_tick: all, every tick

@@ -2,6 +2,8 @@
 # Use it as an overlay:  fcp-launch --params config/paper.yaml ...
 # (or load_config(overlays=["config/paper.yaml"])).  Why each deviation exists:
 # docs/paper-notes.md.
+# The tips' contact sensor (sim.contact_sensing) is a model of the simulator, on which the
+# paper is silent, and stays as shipped.
 /**:
   ros__parameters:
     robot:

@@ -117,5 +117,6 @@ if __name__ == "__main__":
                                                               "forward_m")} for p in s["phases"]],
                           "relay_p95": s["relay_error_m"]["p95"], "steps_min": s["steps_per_leg"]["min"],
                           "head_rise_m": float(path[:, 2].max() - path[0, 2]),
-                          "head_rise_t": {h: time_head_rises({"head_path_m": path}, h) for h in (0.1, 0.25, 0.4)},
+                          "head_rise_t": {h: time_head_rises({"head_path_m": path}, h)
+                                          for h in (0.1, 0.25, 0.35, 0.4, 0.55)},
                           "head_end_xy": path[-1, :2].tolist()}))

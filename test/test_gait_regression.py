@@ -5,10 +5,8 @@ Each test runs its scenario from ``RUNS`` perturbed starts (test/ensembles.py: s
 the ROS layouts give bit for bit (test_launch_graph.py) -- and asserts what a healthy gait
 does in all of them, or a success count with a margin.  The margins come from ensembles
 of 10 seeds measured with the shipped configuration (``python test/ensembles.py NAME 1 11``);
-each comment gives the measured range or count.  The turn, forward-after-turn, stop and
-box and rough figures are of the shipped (heading-tracking) gait; the flat and stairs ones
-were measured with the open-loop gait before it, and the tracked gait meets them on the
-seeds 1..6 and 101..106.  A count "k of 6" is chosen so that a
+each comment gives the measured range or count (seeds 1..10, the shipped configuration).
+A count "k of 6" is chosen so that a
 gait as good as the measured one fails it with a probability below 2 % (binomial tail at
 the measured rate): the test is meant to catch a broken gait, not a seed.  The success
 rates over larger families are the campaigns' (config/families/, docs/results.md).
@@ -31,10 +29,13 @@ def test_flat_walks_straight_every_leg_stepping_relay_within_5cm():
     for s in runs:
         assert not s["fallen"], s["fallen_reason"]                  # 10 of 10 standing
         assert s["coupled_swing_violations"] == 0                   # 0 in 10
-        assert s["forward_m"] >= 4.5, s["forward_m"]                # 5.61 .. 6.08 m
-        assert abs(s["lateral_m"]) <= 1.2, s["lateral_m"]           # -0.76 .. -0.09 m
-        assert s["steps_per_leg"]["min"] >= 4, s["steps_per_leg"]   # 5 .. 7
-        assert s["relay_error_m"]["p95"] <= 0.05, s["relay_error_m"]  # 0.032 .. 0.036 m
+        assert s["forward_m"] >= 4.5, s["forward_m"]                # 5.31 .. 5.71 m
+        assert abs(s["lateral_m"]) <= 1.2, s["lateral_m"]           # -0.23 .. -0.02 m
+        assert s["steps_per_leg"]["min"] >= 4, s["steps_per_leg"]   # 6 .. 7
+        assert s["relay_error_m"]["p95"] <= 0.10, s["relay_error_m"]  # 0.034 .. 0.070 m
+    # relay p95 <= 5 cm in 9 of 10 (0.034 .. 0.036 m; seed 1: 0.070 m, 10 of its 186 landings
+    # 9-13 cm off, one per segment from R2 at 4.5 s to L8 at 11.3 s): >= 4 of 6 fails with < 2 %
+    assert sum(s["relay_error_m"]["p95"] <= 0.05 for s in runs) >= 4, [s["relay_error_m"] for s in runs]
 
 
 def test_left_turns_left_and_right_turns_right():
@@ -43,11 +44,17 @@ def test_left_turns_left_and_right_turns_right():
         assert not s["fallen"], s["fallen_reason"]                  # 10 of 10 standing
     left = [phase(s, "left")["heading_change_deg"] for s in runs]
     right = [phase(s, "right")["heading_change_deg"] for s in runs]
-    # psi* turns +-57 deg in each 10 s phase.  Left phase > +5 deg in 9 of 10 (-0.4 .. +69 deg):
-    # >= 3 of 6 fails with < 2 % at that rate.  Right phase < -5 deg in 7 of 10 (+71 .. -120 deg;
-    # the tracker lost the heading in three): >= 2 of 6 fails with 1 % at that rate
-    assert sum(h > 5.0 for h in left) >= 3, left
-    assert sum(h < -5.0 for h in right) >= 2, right
+    between = [s["phases"][2]["heading_change_deg"] for s in runs]   # the 5 s forward phase
+    # psi* turns +-57.2 deg in each 10 s phase.  Left +34.0 .. +67.5 deg, right -45.4 .. -71.1 deg;
+    # the forward phase between them +0.6 .. +9.9 deg (10 of 10 each)
+    assert all(h > 5.0 for h in left), left
+    assert all(h < -5.0 for h in right), right
+    assert all(abs(h) <= 15.0 for h in between), between
+    # within +-25 % of psi*'s turn: left 8 of 10 (>= 3 of 6 fails with < 2 %), right 10 of 10, the
+    # widest -71.1 deg at the bound's -71.5 (counted as 9 of 10: >= 4 of 6)
+    ref = 57.238
+    assert sum(abs(h / ref - 1.0) <= 0.25 for h in left) >= 3, left
+    assert sum(abs(-h / ref - 1.0) <= 0.25 for h in right) >= 4, right
 
 
 def test_forward_after_a_turn_holds_the_heading():
@@ -55,11 +62,9 @@ def test_forward_after_a_turn_holds_the_heading():
     for s in runs:
         assert not s["fallen"], s["fallen_reason"]                  # 10 of 10 standing
     left = [phase(s, "left")["heading_change_deg"] for s in runs]
-    assert all(h >= 10.0 for h in left), left                       # +17.8 .. +52.0 deg
+    assert all(h >= 10.0 for h in left), left                       # +20.3 .. +50.3 deg
     after = [s["phases"][2]["heading_change_deg"] for s in runs]     # the forward phase after the turn
-    # |heading change| <= 15 deg in 8 of 10 (two ran away, -64.7 and +71.9 deg):
-    # >= 3 of 6 fails with < 2 % at that rate
-    assert sum(abs(h) <= 15.0 for h in after) >= 3, after
+    assert all(abs(h) <= 15.0 for h in after), after                # -3.7 .. +5.9 deg, 10 of 10
 
 
 def test_stop_stops_and_forward_walks_again():
@@ -67,22 +72,31 @@ def test_stop_stops_and_forward_walks_again():
     for s in runs:
         assert not s["fallen"], s["fallen_reason"]                  # 10 of 10 standing
         stop = phase(s, "stop")
-        assert stop["stop_travel_m"] <= 0.3, stop                   # 0.021 .. 0.118 m (any trunk)
-        assert s["phases"][2]["forward_m"] >= 0.5, s["phases"][2]   # 0.75 .. 0.98 m in 3 s
-    # every trunk turned <= 5 deg and was at rest (< 0.02 m/s) within 3 s in 9 of 10
-    # (one turned 12.6 deg and came to rest after 4.0 s): >= 4 of 6 fails with < 2 %
-    ok = [phase(s, "stop")["stop_turn_deg"] <= 5.0 and phase(s, "stop")["stop_rest_after_s"] <= 3.0 for s in runs]
-    assert sum(ok) >= 4, [phase(s, "stop") for s in runs]
+        assert stop["stop_travel_m"] <= 1.0, stop                   # 0.021 .. 0.495 m (any trunk)
+        assert s["phases"][2]["forward_m"] >= 0.5, s["phases"][2]   # 0.80 .. 0.99 m in 3 s
+    stops = [phase(s, "stop") for s in runs]
+    # every trunk within 0.3 m in 9 of 10 (0.021 .. 0.036 m; seed 1: 0.495 m): >= 4 of 6 fails
+    # with < 2 %
+    assert sum(p["stop_travel_m"] <= 0.3 for p in stops) >= 4, stops
+    # every trunk turned <= 5 deg and was at rest (< 0.02 m/s) within 3 s in 8 of 10 (1.4 ..
+    # 5.2 deg, at rest after 0.52 .. 0.63 s; seed 1 turned 20.7 deg, at rest after 4.0 s):
+    # >= 3 of 6 fails with < 2 %
+    ok = [p["stop_turn_deg"] <= 5.0 and p["stop_rest_after_s"] <= 3.0 for p in stops]
+    assert sum(ok) >= 3, stops
 
 
 def test_the_head_climbs_the_stairs():
     runs = ensemble("stairs", RUNS)                                 # 20 s; treads at 0.2, 0.4, 0.6 m
     for s in runs:
-        t = time_head_rises(s, 0.35)                                # onto the second tread
-        assert t is not None and t <= 15.0, t                       # 10 of 10, at 6.8 .. 12.5 s
-    # onto the top tread (0.55 m above the start) within 20 s: 9 of 10 (10.9 .. 17.8 s)
+        t = time_head_rises(s, 0.25)                                # onto the first tread
+        assert t is not None and t <= 8.0, t                        # 10 of 10, at 4.3 .. 5.7 s
+    # onto the second tread (0.35 m above the start) within 15 s: 8 of 10 (6.7 .. 8.5 s; seed 6
+    # at 15.6 s, seed 7 stalled on the first tread): >= 3 of 6 fails with < 2 %
+    second = [time_head_rises(s, 0.35) for s in runs]
+    assert sum(t is not None and t <= 15.0 for t in second) >= 3, second
+    # onto the top tread (0.55 m) within 20 s: 9 of 10 (9.4 .. 18.5 s): >= 4 of 6
     top = [time_head_rises(s, 0.55) for s in runs]
-    assert sum(t is not None for t in top) >= 3, top
+    assert sum(t is not None for t in top) >= 4, top
 
 
 def test_the_head_climbs_stairs_with_short_treads():
@@ -90,11 +104,11 @@ def test_the_head_climbs_stairs_with_short_treads():
     1.0 m, where the family's stalls are): the head onto the second tread."""
     runs = ensemble("stairs_short_treads", RUNS)                    # 15 s; treads at 0.15, 0.3, 0.45 m
     times = [time_head_rises(s, 0.25) for s in runs]
-    # within 12 s: 10 of 10 (seeds 1..10, at 4.2 .. 11.9 s); >= 4 of 6 fails with < 2 %
+    # within 12 s: 10 of 10 (seeds 1..10, at 3.1 .. 8.7 s); >= 4 of 6 fails with < 2 %
     # at a rate of 0.9
     assert sum(t is not None and t <= 12.0 for t in times) >= 4, times
-    # standing: 10 of 10; the head trunk leans on a tread it climbs onto for 0.1 .. 2.4 s
-    # (trunk_leaning_s), which the fall check tells from lying (7 of 10 counted before)
+    # standing: 10 of 10; the head trunk leans on a tread it climbs onto for up to 1.8 s
+    # (trunk_leaning_s), which the fall check tells from lying
     assert sum(not s["fallen"] for s in runs) >= 4, [s["fallen_reason"] for s in runs]
 
 
@@ -107,15 +121,14 @@ def test_head_goes_over_the_box_not_around_it():
     for s in standing:
         x, y, _ = head_where_x_reaches(s, centre)                   # the head over the centre line
         assert x >= centre and abs(y) <= 0.5, (x, y)
-        assert s["forward_m"] >= 2.0, s["forward_m"]                # 2.65 .. 4.43 m in 10
+        assert s["forward_m"] >= 2.0, s["forward_m"]                # 3.28 .. 4.85 m in 10
 
 
 def test_rough_ground_is_walked():
     runs = ensemble("rough", RUNS)               # 12 s, rough.yaml's 40 m x 12 m heightfield (+-0.05 m)
     standing = [s for s in runs if not s["fallen"]]
     for s in standing:
-        assert s["forward_m"] >= 2.5, s["forward_m"]                # 4.19 .. 4.78 m in 9; 2.72 m
-    # in the one whose head trunk leaned on a bump for 2.0 s (seed 2)
-    # standing after 12 s: 10 of 10 (seeds 1..10; seed 2 counted as fallen before the check
-    # told leaning from lying); >= 4 of 6 fails with < 2 % at a rate of 0.9
+        assert s["forward_m"] >= 2.5, s["forward_m"]                # 3.30 .. 4.36 m
+    # standing after 12 s: 10 of 10 (the head trunk leaning on a bump for 0.3 .. 0.9 s);
+    # >= 4 of 6 fails with < 2 % at a rate of 0.9
     assert len(standing) >= 4, [s["fallen_reason"] for s in runs]
