@@ -270,7 +270,7 @@ def test_a_body_on_folded_legs_has_fallen_and_a_trunk_leaning_on_one_edge_has_no
             points = [tuple(pose[:3] + R @ np.array([x, y, 0.0])) for x in along for y in (-width / 2, width / 2)]
             monkeypatch.setattr(run.sim, "body_ground_contact_points", lambda p=points: {"trunk_1": p})
             for _ in range(checks):
-                run._check_fall()
+                run._check_fall(run.sim.trunk_poses())
             assert (run.fallen_reason is not None) == fallen, (along, run.fallen_reason)
             leaning_s = run.summary("direct", 1.0)["trunk_leaning_s"]
             assert leaning_s == (0.0 if fallen else pytest.approx(checks * FALL_CHECK_PERIOD_TICKS

@@ -31,6 +31,7 @@ from fcp_gait_ros.core.linalg import matmul, matvec, matvec_t
 from fcp_gait_ros.core.messages import LegCommand, LegState
 from fcp_gait_ros.core.pose import quat_to_matrix
 from fcp_gait_ros.core.scenario import FlatTerrain, Scenario
+from fcp_gait_ros.sim.falls import upside_down
 from fcp_gait_ros.sim.model import RobotIndex, leg_order, load_robot, total_mass
 from fcp_gait_ros.sim.terrain import build_terrain, start_height
 
@@ -389,8 +390,7 @@ class Simulation:
 
     def rolled_over(self) -> list[int]:
         """Segments whose trunk is upside down (its z axis points below the horizon)."""
-        poses = self.trunk_poses()
-        return [i + 1 for i, pose in enumerate(poses) if quat_to_matrix(pose[3:])[2, 2] < 0.0]
+        return upside_down(self.trunk_poses())
 
     def max_joint_speed(self) -> float:
         """Largest |joint velocity| [rad/s]; near PyBullet's 100 rad/s cap means divergence."""

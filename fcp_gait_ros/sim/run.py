@@ -25,7 +25,7 @@ from fcp_gait_ros.core.options import ticks_for
 from fcp_gait_ros.core.scenario import Scenario, StairsTerrain
 from fcp_gait_ros.sim.animation import AnimationObserver, write_frames
 from fcp_gait_ros.sim.camera import SnapshotObserver, snapshot_ticks
-from fcp_gait_ros.sim.falls import FALL_CONTACT_S, contact_spread, lies
+from fcp_gait_ros.sim.falls import FALL_CONTACT_S, contact_spread, lies, upside_down
 from fcp_gait_ros.sim.physics import Simulation
 from fcp_gait_ros.sim.progress import Progress
 from fcp_gait_ros.sim.terrain import goal_x, height_at
@@ -112,16 +112,16 @@ class SimulationRun:
     def step_tick(self) -> None:
         self.advance(self._pending)
 
-    def _check_fall(self, poses=None) -> None:
+    def _check_fall(self, poses: np.ndarray) -> None:
         """Fallen: a non-finite state, a trunk upside down, or a trunk lying on the
         terrain for FALL_CONTACT_S without a break (:mod:`fcp_gait_ros.sim.falls`); a trunk
         that touches it and does not lie leans, and is counted in ``trunk_leaning_s``.
-        ``poses``: the trunk poses of this state, if the caller has them."""
+        ``poses``: the trunk poses of this state (:meth:`advance` has read them)."""
         sim = self.sim
         if not sim.is_finite():
             self.fallen_reason = f"non-finite state at t={sim.time_s:.2f} s"
             return
-        rolled = sim.rolled_over()
+        rolled = upside_down(poses)
         if rolled:
             self.fallen_reason = f"trunk {rolled[0]} upside down at t={sim.time_s:.2f} s"
             return
@@ -129,8 +129,6 @@ class SimulationRun:
                     if name.startswith("trunk")}
         if touching:
             self.trunk_contact_ticks += FALL_CHECK_PERIOD_TICKS
-            if poses is None:
-                poses = sim.trunk_poses()
         lying = {t for t, points in touching.items()
                  if lies(contact_spread(poses[int(t.split("_")[1]) - 1], points), self.cfg.robot.trunk.depth_m)}
         if len(lying) < len(touching):
