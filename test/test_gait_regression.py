@@ -50,11 +50,12 @@ def test_left_turns_left_and_right_turns_right():
     assert all(h > 5.0 for h in left), left
     assert all(h < -5.0 for h in right), right
     assert all(abs(h) <= 15.0 for h in between), between
-    # within +-25 % of psi*'s turn: left 8 of 10 (>= 3 of 6 fails with < 2 %), right 10 of 10, the
-    # widest -71.1 deg at the bound's -71.5 (counted as 9 of 10: >= 4 of 6)
-    ref = 57.238
-    assert sum(abs(h / ref - 1.0) <= 0.25 for h in left) >= 3, left
-    assert sum(abs(-h / ref - 1.0) <= 0.25 for h in right) >= 4, right
+    # within +-25 % of psi*'s turn (turn_ratio, as the steering family judges it): left 8 of 10
+    # (>= 3 of 6 fails with < 2 %), right 10 of 10, the widest -71.1 deg at the bound's -71.5
+    # (counted as 9 of 10: >= 4 of 6)
+    ratios = {side: [phase(s, side)["turn_ratio"] for s in runs] for side in ("left", "right")}
+    assert sum(0.75 <= r <= 1.25 for r in ratios["left"]) >= 3, ratios
+    assert sum(0.75 <= r <= 1.25 for r in ratios["right"]) >= 4, ratios
 
 
 def test_forward_after_a_turn_holds_the_heading():
