@@ -179,11 +179,16 @@ def test_grid_expansion_cells_ensemble_seeds_and_run_ids(tmp_path, seed_key):
     assert len({r.run_id for r in plan.runs}) == len(plan.runs) == 36
     # --repeats, --duration and --cell replace the file's
     small = plan_family(load_family(write_family(tmp_path, data)), repeats=1, duration_s=0.2,
-                        only={"gait.kp": 300.0, "terrain.seed": 2})
+                        only={"gait.kp": [300.0], "terrain.seed": [2]})
     assert [c.values["gait.kp"] for c in small.cells] == [300.0] * 3
     assert [(r.ensemble, r.seed, r.ticks) for r in small.runs] == [({"terrain.seed": 2}, 9, 20)] * 3
+    # two values of one key are alternatives (--cell K=A --cell K=B), keys must all match
+    both = plan_family(load_family(write_family(tmp_path, data)), repeats=1,
+                       only={"gait.kp": [300.0, 400.0], "terrain.seed": [2]})
+    assert sorted({c.values["gait.kp"] for c in both.cells}) == [300.0, 400.0]
+    assert {r.ensemble["terrain.seed"] for r in both.runs} == {2}
     with pytest.raises(FamilyError, match="not one of its values"):
-        plan_family(load_family(write_family(tmp_path, data)), only={"gait.kp": 123.0})
+        plan_family(load_family(write_family(tmp_path, data)), only={"gait.kp": [300.0, 123.0]})
 
 
 def test_range_and_indexed_scenario_keys():

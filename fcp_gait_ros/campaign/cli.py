@@ -57,7 +57,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=float, default=None, help="run length [s] of every run (replaces the file's)")
     p.add_argument("--cell", action="append", default=[], metavar="KEY=VALUE",
                    help="run only the cells (grid key) or ensemble members (ensemble key) where KEY has "
-                        "VALUE (YAML); repeatable")
+                        "VALUE (YAML); repeatable: the values given for one key are alternatives, "
+                        "different keys must all match")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="send the runs to the Dask distributed scheduler at ADDRESS (tcp://host:8786); "
                         "needs the [cluster] extra")
@@ -75,16 +76,18 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _parse_cells(items: list[str]) -> dict:
-    out = {}
+def _parse_cells(items: list[str]) -> dict[str, list]:
+    """``--cell KEY=VALUE`` options as KEY -> the values given for it, in order."""
+    out: dict[str, list] = {}
     for item in items:
         key, sep, text = item.partition("=")
         if not sep or not key.strip():
             raise FamilyError("--cell", item, "expected KEY=VALUE")
         try:
-            out[key.strip()] = yaml.safe_load(text)
+            value = yaml.safe_load(text)
         except yaml.YAMLError as exc:
             raise FamilyError("--cell", item, f"the value is not valid YAML ({exc})") from None
+        out.setdefault(key.strip(), []).append(value)
     return out
 
 

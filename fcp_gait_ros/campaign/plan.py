@@ -203,7 +203,8 @@ def plan_family(family: Family, *, repeats: int | None = None, duration_s: float
                 only: Mapping[str, Any] | None = None, seed_key: str | None = None,
                 layout: str | None = None, compare_direct: bool | None = None) -> Plan:
     """Every run of ``family`` (``repeats`` / ``duration_s`` replace the file's; ``only``
-    keeps the cells and ensemble members whose values equal it; ``seed_key``: the perturbation's config key,
+    maps a grid or ensemble key to the values to keep -- a cell or ensemble member is kept
+    when its value of every such key is one of them; ``seed_key``: the perturbation's config key,
     default :data:`SEED_KEY`; ``layout`` / ``compare_direct``: replace the file's), each cell's
     scenario and configuration validated.  FamilyError on anything that would not run."""
     source = family.source
@@ -220,15 +221,17 @@ def plan_family(family: Family, *, repeats: int | None = None, duration_s: float
                               "is set by the campaign (seed_offset + repeat); use repeats and seed_offset")
     if duration_s is not None and "duration_s" in family.grid:
         raise FamilyError(source, "grid.duration_s", "varies the duration; --duration cannot replace it")
-    only = dict(only or {})
-    for k, v in only.items():
+    only = {k: list(vs) for k, vs in (only or {}).items()}
+    for k, wanted in only.items():
         values = family.grid.get(k, family.ensemble.get(k))
         if values is None:
             grid, ensemble = ", ".join(family.grid) or "none", ", ".join(family.ensemble) or "none"
             raise FamilyError(source, f"grid.{k}", f"--cell {k}: neither a grid nor an ensemble key "
                               f"(grid: {grid}; ensemble: {ensemble})")
-        if not any(v == value for value in values):
-            raise FamilyError(source, f"{_section(k, family)}.{k}", f"--cell {k}={v!r}: not one of its values {values!r}")
+        for v in wanted:
+            if not any(v == value for value in values):
+                raise FamilyError(source, f"{_section(k, family)}.{k}",
+                                  f"--cell {k}={v!r}: not one of its values {values!r}")
     base, base_source = _base_mapping(family)
     base_duration = float(base["duration_s"])
     fixed_scenario = {k: v for k, v in family.params.items() if is_scenario_key(k)}
@@ -242,12 +245,12 @@ def plan_family(family: Family, *, repeats: int | None = None, duration_s: float
     cells = []
     for grid_values in itertools.product(*(family.grid[k] for k in grid_keys)):
         values = dict(zip(grid_keys, grid_values))
-        if any(values[k] != v for k, v in only.items() if k in values):
+        if any(values[k] not in vs for k, vs in only.items() if k in values):
             continue
         cell = Cell(values, cell_label(values))
         for ens_values in itertools.product(*(family.ensemble[k] for k in ens_keys)):
             ens = dict(zip(ens_keys, ens_values))
-            if any(ens[k] != v for k, v in only.items() if k in ens):
+            if any(ens[k] not in vs for k, vs in only.items() if k in ens):
                 continue
             varied = {**fixed_scenario, **fixed_config, **values, **ens}
             scen_over = {k: v for k, v in varied.items() if is_scenario_key(k)}
