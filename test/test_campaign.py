@@ -191,6 +191,14 @@ def test_grid_expansion_cells_ensemble_seeds_and_run_ids(tmp_path, seed_key):
         plan_family(load_family(write_family(tmp_path, data)), only={"gait.kp": [300.0, 123.0]})
 
 
+def test_cell_options_of_one_key_are_alternatives():
+    """--cell K=A --cell K=B keeps both values of K (before, the last replaced the first)."""
+    assert cli._parse_cells(["terrain.rise_m=0.2", "terrain.rise_m=0.25", "terrain.steps=3"]) == {
+        "terrain.rise_m": [0.2, 0.25], "terrain.steps": [3]}
+    with pytest.raises(FamilyError, match="expected KEY=VALUE"):
+        cli._parse_cells(["terrain.rise_m"])
+
+
 def test_range_and_indexed_scenario_keys():
     fam = parse_family({**TINY, "grid": {"gait.kp": {"range": [1, 7, 2]}, "terrain.x": {"range": [0.1, 0.4, 0.1]}}})
     assert fam.grid == {"gait.kp": [1, 3, 5], "terrain.x": [0.1, 0.2, 0.3]}

@@ -22,7 +22,7 @@ import hashlib
 import itertools
 import json
 import re
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -200,7 +200,7 @@ def _section(key: str, family: Family) -> str:
 
 
 def plan_family(family: Family, *, repeats: int | None = None, duration_s: float | None = None,
-                only: Mapping[str, Any] | None = None, seed_key: str | None = None,
+                only: Mapping[str, Sequence[Any]] | None = None, seed_key: str | None = None,
                 layout: str | None = None, compare_direct: bool | None = None) -> Plan:
     """Every run of ``family`` (``repeats`` / ``duration_s`` replace the file's; ``only``
     maps a grid or ensemble key to the values to keep -- a cell or ensemble member is kept
