@@ -17,7 +17,7 @@ import numpy as np
 
 from fcp_gait_ros.bag.recorded import TRUNK_POSES, RecordedRun
 from fcp_gait_ros.core.pose import quat_to_matrix, wrap_angle, yaw_of
-from fcp_gait_ros.sim.falls import FALL_CONTACT_S, lies
+from fcp_gait_ros.sim.falls import FALL_CONTACT_S, lies, z_axis_down
 from fcp_gait_ros.sim.terrain import height_at, heightfield_grid
 
 __all__ = ["compute_summary", "run_summary", "GROUND_TOUCH_M"]
@@ -49,7 +49,7 @@ def _falls(poses: dict[int, np.ndarray], cfg, scenario, dt: float) -> dict:
         return {**out, "fallen": True, "reason": f"non-finite trunk pose at t={ticks[s] * dt:.2f} s"}
     R = np.array([[quat_to_matrix(q) for q in sample] for sample in arr[..., 3:]])  # S x N x 3 x 3
     events = []
-    upside = R[..., 2, 2] < 0                            # the trunk's z axis below the horizon
+    upside = z_axis_down(R)                              # S x N (sim.falls)
     if upside.any():
         s = int(np.argmax(upside.any(axis=1)))
         events.append((s, f"trunk {int(np.argmax(upside[s])) + 1} upside down at t={ticks[s] * dt:.2f} s"))

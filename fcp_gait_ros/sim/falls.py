@@ -16,7 +16,7 @@ import numpy as np
 
 from fcp_gait_ros.core.pose import quat_to_matrix
 
-__all__ = ["FALL_CONTACT_S", "LYING_SPREAD", "contact_spread", "lies", "upside_down"]
+__all__ = ["FALL_CONTACT_S", "LYING_SPREAD", "contact_spread", "lies", "z_axis_down", "upside_down"]
 
 #: A trunk lying on the terrain for this long without a break has fallen [s]; shorter
 #: touches are counted, not a fall.
@@ -41,7 +41,13 @@ def lies(spread_m, depth_m: float):
     return spread_m >= LYING_SPREAD * depth_m
 
 
+def z_axis_down(rotations):
+    """Whether a trunk with rotation matrix ``rotations`` (..., 3, 3: one, or an array of
+    them elementwise) is upside down: its z axis points below the horizon."""
+    return np.asarray(rotations)[..., 2, 2] < 0.0
+
+
 def upside_down(poses: Sequence[Sequence[float]]) -> list[int]:
     """Segments (1-based) whose trunk, at ``poses`` (x, y, z, quaternion x, y, z, w per
-    trunk), is upside down: its z axis points below the horizon."""
-    return [i + 1 for i, pose in enumerate(poses) if quat_to_matrix(pose[3:7])[2, 2] < 0.0]
+    trunk), is upside down (:func:`z_axis_down`)."""
+    return [i + 1 for i, pose in enumerate(poses) if z_axis_down(quat_to_matrix(pose[3:7]))]
