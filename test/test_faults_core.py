@@ -371,6 +371,28 @@ def test_behind_an_absent_first_leg_the_other_first_leg_is_mirrored():
     assert np.allclose(mirrored, point(Side.LEFT, 0.25))
 
 
+def test_behind_an_absent_first_leg_the_other_first_legs_delta_asymmetry_is_mirrored():
+    """L1 lost: L2 reads R1's message, and takes the Delta_1 L1's tracker would have had
+    (the speed part minus R1's asymmetry), so the two sides still steer the body."""
+    s = state(2, Side.LEFT, point(Side.LEFT, 0.05), True)
+
+    def delta_after(msg):
+        a = make_automaton(CFG, 2, Side.LEFT)
+        a.mode = Mode.STANCE
+        a.step(s, inputs(2, Side.LEFT, msg))
+        return a.propulsion_distance
+
+    r1 = dataclasses.replace(fore(2, Side.LEFT, 0.25, delta=0.011, from_segment=1, from_side=Side.RIGHT),
+                             speed_propulsion_distance=0.008)
+    assert delta_after(r1) == pytest.approx(0.005)                  # 0.008 - (0.011 - 0.008)
+    l1 = dataclasses.replace(r1, side=Side.LEFT)
+    assert delta_after(l1) == 0.011                                 # the own side's fore leg: as it is
+    strong = dataclasses.replace(r1, propulsion_distance=0.020)
+    assert delta_after(strong) == 0.0                               # never a backward push
+    unknown = dataclasses.replace(r1, speed_propulsion_distance=float("nan"))
+    assert delta_after(unknown) == 0.011                            # no speed part: nothing to mirror about
+
+
 def test_a_contact_count_from_another_leg_or_gone_down_is_a_new_baseline_not_a_landing():
     a = make_automaton(CFG, 4, Side.LEFT)
     s = state(4, Side.LEFT, point(Side.LEFT, 0.05), True)

@@ -52,7 +52,8 @@ Faults (docs/graph.md, "Failure model"; none of this acts in a run without fault
   was stopped and resumes with its own state.
 * A neighbour absent (None in NeighbourInputs, or a message from another leg than the
   usual one: core/tickjoin.py relays around an absent leg).  A fore position from
-  further ahead (or, behind an absent first leg, the other first leg's, mirrored) is
+  further ahead (or, behind an absent first leg, the other first leg's, mirrored, with
+  its Delta_1 asymmetry mirrored too: :meth:`LegAutomaton._inherited_delta`) is
   carried through eq. (2) once per segment between, with this leg's own phi_i / psi_i
   for each (the joints between are not observed): the new contact point lies 2R
   further back per segment, 4R behind the leg two ahead, and is kept in A_i; the 2 -> 3
@@ -501,15 +502,20 @@ class LegAutomaton:
 
     def _inherited_delta(self, tick: _Tick) -> float:
         """Delta_i := Delta_(i-1) (V.B).  Ours (asymmetry_decay < 1, every-tick relay): the
-        fore leg's asymmetry about the speed part, times the decay."""
+        fore leg's asymmetry about the speed part, times the decay.  Ours (faults): behind
+        an absent first leg the fore message is the other first leg's, and its asymmetry
+        is mirrored too -- the Delta_1 the absent leg's tracker would have had (the
+        steering lever of V.B turns the body by the difference of the two sides)."""
         fore = tick.inputs.fore
         if fore is None:
             return self.propulsion_distance
         speed = fore.speed_propulsion_distance
         self.speed_distance = speed
-        if self.asymmetry_decay == 1.0 or not math.isfinite(speed):
+        mirrored = fore.side is not self.side
+        if not math.isfinite(speed) or (self.asymmetry_decay == 1.0 and not mirrored):
             return fore.propulsion_distance
-        return speed + self.asymmetry_decay * (fore.propulsion_distance - speed)
+        sign = -1.0 if mirrored else 1.0
+        return max(0.0, speed + sign * self.asymmetry_decay * (fore.propulsion_distance - speed))
 
     def _heading_reference(self) -> float:
         """psi* for the ForeLegPosition message: NaN but for tracking first legs."""
