@@ -126,7 +126,7 @@
       in_mode_4_guard: partner_in_stance   # partner_in_stance | literal (docs/paper-notes.md)
     operator:                      # operator node (sections V.A, V.B)
       initial_command: forward     # forward | left | right | stop, in force before any teleop input
-      twist_deadband: 0.05         # |angular.z| [rad/s] and linear.x [m/s] below this count as zero (/cmd_vel)
+      twist_deadband: 0.01         # |angular.z| [rad/s] and linear.x [m/s] up to this count as zero (/cmd_vel)
       default_speed_mps: 0.3       # forward / left / right walk at this speed (with gait.steering.heading_tracking)
       twist_reject_linear_mps: 5.0         # |linear.x| above this is refused as absurd (below it, clamped to the speed table)
       twist_reject_angular_rad_per_s: 5.0  # |angular.z| above this is refused (below it, clamped to max_turn_rate)

@@ -301,7 +301,7 @@ class OperatorConfig:
     """The operator node: the command before any input, and the /cmd_vel dead band."""
     initial_command: Annotated[Literal["forward", "left", "right", "stop"],
                                doc("forward | left | right | stop, in force before any teleop input")]
-    twist_deadband: Annotated[NonNegative, doc("|angular.z| [rad/s] and linear.x [m/s] below this count as zero (/cmd_vel)")]
+    twist_deadband: Annotated[NonNegative, doc("|angular.z| [rad/s] and linear.x [m/s] up to this count as zero (/cmd_vel)")]
     default_speed_mps: Annotated[Positive, doc("the walking speed of the words forward / left / right with "
                                                "gait.steering.heading_tracking [m/s]")]
     twist_reject_linear_mps: Annotated[Positive, doc("a Twist with |linear.x| above this is refused (absurd) [m/s]")]
