@@ -30,7 +30,7 @@
         rest_when_stopped: false
       lift_when_fore_ready: false  # Fig. 7: leave on the rear Contact, wait at P_up
       fore_ready_timeout_s: 0.0    # not in the paper (shipped 2.0)
-      midair_timeout_s: 0.0        # Fig. 7: wait at P_up for the fore leg's Contact (shipped 2.0, "Midair timeout")
+      midair_timeout_s: 0.0        # Fig. 7: wait at P_up until the fore tip enters Area 1 (shipped 2.0, "Midair timeout")
       landing:
         approach_height_m: 0.0     # not in the paper: straight at P_new_i (shipped 0.02)
       stance:                      # eq. (5) literally: P_i = the measured tip
