@@ -45,14 +45,13 @@ def test_left_turns_left_and_right_turns_right():
     left = [phase(s, "left")["heading_change_deg"] for s in runs]
     right = [phase(s, "right")["heading_change_deg"] for s in runs]
     between = [s["phases"][2]["heading_change_deg"] for s in runs]   # the 5 s forward phase
-    # psi* turns +-57.2 deg in each 10 s phase.  Left +34.0 .. +67.5 deg, right -45.4 .. -71.1 deg;
-    # the forward phase between them +0.6 .. +9.9 deg (10 of 10 each)
+    # psi* turns +-57.2 deg in each 10 s phase.  Left +34.0 .. +65.5 deg, right -38.0 .. -62.7 deg;
+    # the forward phase between them -2.6 .. +6.4 deg (10 of 10 each)
     assert all(h > 5.0 for h in left), left
     assert all(h < -5.0 for h in right), right
     assert all(abs(h) <= 15.0 for h in between), between
     # within +-25 % of psi*'s turn (turn_ratio, as the steering family judges it): left 8 of 10
-    # (>= 3 of 6 fails with < 2 %), right 10 of 10, the widest -71.1 deg at the bound's -71.5
-    # (counted as 9 of 10: >= 4 of 6)
+    # (>= 3 of 6 fails with < 2 %), right 9 of 10 (seed 2 turned -38.0 deg): >= 4 of 6
     ratios = {side: [phase(s, side)["turn_ratio"] for s in runs] for side in ("left", "right")}
     assert sum(0.75 <= r <= 1.25 for r in ratios["left"]) >= 3, ratios
     assert sum(0.75 <= r <= 1.25 for r in ratios["right"]) >= 4, ratios
@@ -65,7 +64,7 @@ def test_forward_after_a_turn_holds_the_heading():
     left = [phase(s, "left")["heading_change_deg"] for s in runs]
     assert all(h >= 10.0 for h in left), left                       # +20.3 .. +50.3 deg
     after = [s["phases"][2]["heading_change_deg"] for s in runs]     # the forward phase after the turn
-    assert all(abs(h) <= 15.0 for h in after), after                # -3.7 .. +5.9 deg, 10 of 10
+    assert all(abs(h) <= 15.0 for h in after), after                # -3.7 .. +4.3 deg, 10 of 10
 
 
 def test_stop_stops_and_forward_walks_again():
@@ -91,11 +90,11 @@ def test_the_head_climbs_the_stairs():
     for s in runs:
         t = time_head_rises(s, 0.25)                                # onto the first tread
         assert t is not None and t <= 8.0, t                        # 10 of 10, at 4.3 .. 5.7 s
-    # onto the second tread (0.35 m above the start) within 15 s: 8 of 10 (6.7 .. 8.5 s; seed 6
-    # at 15.6 s, seed 7 stalled on the first tread): >= 3 of 6 fails with < 2 %
+    # onto the second tread (0.35 m above the start) within 15 s: 10 of 10 (6.7 .. 11.5 s):
+    # >= 4 of 6 fails with < 2 % at a rate of 0.9
     second = [time_head_rises(s, 0.35) for s in runs]
-    assert sum(t is not None and t <= 15.0 for t in second) >= 3, second
-    # onto the top tread (0.55 m) within 20 s: 9 of 10 (9.4 .. 18.5 s): >= 4 of 6
+    assert sum(t is not None and t <= 15.0 for t in second) >= 4, second
+    # onto the top tread (0.55 m) within 20 s: 10 of 10 (9.4 .. 16.6 s): >= 4 of 6
     top = [time_head_rises(s, 0.55) for s in runs]
     assert sum(t is not None for t in top) >= 4, top
 
@@ -122,7 +121,7 @@ def test_head_goes_over_the_box_not_around_it():
     for s in standing:
         x, y, _ = head_where_x_reaches(s, centre)                   # the head over the centre line
         assert x >= centre and abs(y) <= 0.5, (x, y)
-        assert s["forward_m"] >= 2.0, s["forward_m"]                # 3.28 .. 4.85 m in 10
+        assert s["forward_m"] >= 2.0, s["forward_m"]                # 3.47 .. 4.85 m in 10
 
 
 def test_rough_ground_is_walked():
