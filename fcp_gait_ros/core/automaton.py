@@ -504,8 +504,10 @@ class LegAutomaton:
         """Delta_i := Delta_(i-1) (V.B).  Ours (asymmetry_decay < 1, every-tick relay): the
         fore leg's asymmetry about the speed part, times the decay.  Ours (faults): behind
         an absent first leg the fore message is the other first leg's, and its asymmetry
-        is mirrored too -- the Delta_1 the absent leg's tracker would have had (the
-        steering lever of V.B turns the body by the difference of the two sides)."""
+        is mirrored too (the steering lever of V.B turns the body by the difference of
+        the two sides): the absent leg's Delta_1 as long as the two sides lie symmetric
+        about the speed part -- always in the open loop, and for the tracker unless its
+        min_propulsion_m / max_propulsion_m clamp one side."""
         fore = tick.inputs.fore
         if fore is None:
             return self.propulsion_distance
