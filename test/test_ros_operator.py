@@ -29,13 +29,13 @@ class Harness:
         from fcp_gait_msgs.msg import SteeringCommand
         from fcp_gait_ros.ros.common import make_executor
         from fcp_gait_ros.ros.operator_node import OperatorNode
-        from fcp_gait_ros.ros.topics import CLOCK, CMD_VEL, OPERATOR_STATUS, STEERING, TELEOP, qos
+        from fcp_gait_ros.ros.topics import CLOCK, CMD_VEL, OPERATOR_STATUS, STEERING, TELEOP, clock_qos, qos
         self.op = OperatorNode(context=context, status_period_s=0.5)
         self.cfg = self.op.cfg
         self.node = rclpy.create_node("operator_test", context=context, start_parameter_services=False)
         self.pub_word = self.node.create_publisher(String, TELEOP, qos())
         self.pub_twist = self.node.create_publisher(Twist, CMD_VEL, qos())
-        self.pub_clock = self.node.create_publisher(Clock, CLOCK, qos())
+        self.pub_clock = self.node.create_publisher(Clock, CLOCK, clock_qos())   # as the simulator's
         self.steering, self.status = {}, []
         self.node.create_subscription(SteeringCommand, STEERING, lambda m: self.steering.__setitem__(m.tick, m), qos())
         self.node.create_subscription(String, OPERATOR_STATUS, lambda m: self.status.append(json.loads(m.data)), qos())
@@ -84,6 +84,35 @@ def harness(rclpy_context):
     h = Harness(rclpy_context)
     yield h
     h.close()
+
+
+def test_the_tick_the_simulator_sent_before_the_operator_was_matched_is_answered(rclpy_context):
+    """/clock is transient local (topics.clock_qos): a tick published before the
+    simulator's writer has matched the operator's reader -- the simulator starts once any
+    one reader of /clock, e.g. the launcher's, is matched -- still reaches the operator;
+    with a volatile /clock the first legs waited for that tick's steering until their
+    deadline.  The writer is another participant's (another context), as the
+    simulator's is, and publishes before the operator exists."""
+    import rclpy
+    from rosgraph_msgs.msg import Clock
+
+    from fcp_gait_ros.ros.topics import CLOCK, clock_qos
+    other = rclpy.Context()
+    rclpy.init(context=other)
+    h = None
+    try:
+        sim = rclpy.create_node("early_clock", context=other, start_parameter_services=False)
+        pub = sim.create_publisher(Clock, CLOCK, clock_qos())
+        m = Clock()
+        m.clock.sec, m.clock.nanosec = 0, 70_000_000            # tick 7
+        pub.publish(m)
+        h = Harness(rclpy_context)                              # the operator, created after it
+        h.spin_until(lambda: h.op.tick == 7, timeout=10.0)
+        sim.destroy_node()
+    finally:
+        if h is not None:
+            h.close()
+        rclpy.shutdown(context=other)
 
 
 def _reference(cfg, item, tick, sequence):

@@ -80,6 +80,7 @@ from fcp_gait_ros.ros.topics import (
     OPERATOR_STATUS,
     STEERING,
     TELEOP,
+    clock_qos,
     latched_qos,
     qos,
 )
@@ -126,7 +127,7 @@ class OperatorNode:
         self._m_status, self._m_command = String(), String()
         self.sub_teleop = node.create_subscription(String, TELEOP, self._on_teleop, q)
         self.sub_twist = node.create_subscription(Twist, CMD_VEL, self._on_twist, q)
-        self.sub_clock = node.create_subscription(Clock, CLOCK, self._on_clock, q)
+        self.sub_clock = node.create_subscription(Clock, CLOCK, self._on_clock, clock_qos())  # tick 0 kept
         self.restoring = restore
         self.restored_from: dict | None = None
         self.sub_restore = None

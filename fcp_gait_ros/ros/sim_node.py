@@ -91,6 +91,7 @@ from fcp_gait_ros.ros.topics import (
     SIM_START,
     SIM_STATUS,
     TRUNK_POSES,
+    clock_qos,
     leg_topic,
     qos,
     ready_qos,
@@ -176,7 +177,7 @@ class SimNode:
             self.tick_times = TickTimes(self.total_ticks, self.n_legs, tick_times, layout)
 
         # /clock, the states and the commands travel as serialized bytes (ros/cdr.py)
-        self.pub_clock = node.create_publisher(Clock, CLOCK, q)
+        self.pub_clock = node.create_publisher(Clock, CLOCK, clock_qos())   # transient local: clock_qos
         self.pub_states, self._frames = [], []
         for seg, side in self.legs:
             self.pub_states.append(node.create_publisher(LegState, leg_topic(seg, side, "state"), q))

@@ -14,7 +14,7 @@ from fcp_gait_ros.core.lockstep import leg_ids
 __all__ = ["NAMESPACE", "SIM_NODE", "OPERATOR_NODE", "STEERING", "TELEOP", "CMD_VEL",
            "OPERATOR_STATUS", "CLOCK", "TRUNK_POSES", "MARKERS", "SIM_START", "SIM_STATUS",
            "READY", "REJECTIONS", "OPERATOR_COMMAND", "FAULTS", "QOS_DEPTH", "leg_topic", "leg_node_name",
-           "leg_fqn", "parse_leg_name", "on_change_qos",
+           "leg_fqn", "parse_leg_name", "on_change_qos", "clock_qos",
            "NodeSpec", "graph_spec", "qos", "ready_qos", "latched_qos", "ODOM_FRAME", "TF", "TF_STATIC",
            "ROBOT_DESCRIPTION", "JOINT_STATES", "HEAD_IMU", "ROBOT_STATE_TOPICS"]
 
@@ -145,6 +145,22 @@ def on_change_qos():
     on change"): as :func:`qos`, but transient local, so a restarted leg receives its
     neighbours' latest Contact and In-Mode-4 at once, which may have been sent long before.
     (A volatile subscriber, e.g. a recorder, matches it too.)"""
+    # rclpy only here: bag/, report/ and the direct launcher import this module without ROS
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=QOS_DEPTH,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def clock_qos():
+    """/clock: as :func:`qos`, but transient local.  The simulator starts once one
+    reader of /clock is matched, and that may be the launcher's: an operator whose
+    volatile reader the simulator matched a moment later lost tick 0, sent no steering
+    of tick 0, and the first legs went on after their deadline without it -- a run
+    unlike the direct layout's (seen once in 31 processes-layout runs of the fault
+    families on 2 cores).  A transient-local reader (the operator's) receives the ticks
+    published before it was matched; a volatile one (the launcher's) matches this
+    profile too and receives none."""
     # rclpy only here: bag/, report/ and the direct launcher import this module without ROS
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=QOS_DEPTH,
