@@ -131,13 +131,19 @@ def graph_spec(segments: int) -> dict[str, NodeSpec]:
     return spec
 
 
-def qos():
-    """The QoS of every topic of the graph: reliable, keep last QOS_DEPTH, volatile."""
+def _reliable_keep_last(depth: int, transient_local: bool):
+    """The graph's QoS profiles: reliable, keep last ``depth``, volatile or transient local."""
     # rclpy only here: bag/, report/ and the direct launcher import this module without ROS
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=QOS_DEPTH,
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
                       reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.VOLATILE)
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if transient_local
+                      else DurabilityPolicy.VOLATILE)
+
+
+def qos():
+    """The QoS of every topic of the graph: reliable, keep last QOS_DEPTH, volatile."""
+    return _reliable_keep_last(QOS_DEPTH, transient_local=False)
 
 
 def on_change_qos():
@@ -145,11 +151,7 @@ def on_change_qos():
     on change"): as :func:`qos`, but transient local, so a restarted leg receives its
     neighbours' latest Contact and In-Mode-4 at once, which may have been sent long before.
     (A volatile subscriber, e.g. a recorder, matches it too.)"""
-    # rclpy only here: bag/, report/ and the direct launcher import this module without ROS
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=QOS_DEPTH,
-                      reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    return _reliable_keep_last(QOS_DEPTH, transient_local=True)
 
 
 def clock_qos():
@@ -161,11 +163,7 @@ def clock_qos():
     families on 2 cores).  A transient-local reader (the operator's) receives the ticks
     published before it was matched; a volatile one (the launcher's) matches this
     profile too and receives none."""
-    # rclpy only here: bag/, report/ and the direct launcher import this module without ROS
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=QOS_DEPTH,
-                      reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    return _reliable_keep_last(QOS_DEPTH, transient_local=True)
 
 
 def ready_qos(depth: int = 1):
@@ -174,19 +172,11 @@ def ready_qos(depth: int = 1):
     Publishers keep their one message; a subscriber needs a depth of at least the number
     of nodes (one history for the whole topic: with depth 1 a burst of announcements
     would keep only the last one)."""
-    # rclpy only here: bag/, report/ and the direct launcher import this module without ROS
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
-                      reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    return _reliable_keep_last(depth, transient_local=True)
 
 
 def latched_qos():
     """/tf_static and /robot_description: reliable, keep last 1, transient local (a
     viewer or recorder that joins later still receives the one message), as
     robot_state_publisher offers them."""
-    # rclpy only here: bag/, report/ and the direct launcher import this module without ROS
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
-                      reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    return _reliable_keep_last(1, transient_local=True)
