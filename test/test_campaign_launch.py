@@ -11,14 +11,22 @@ by then several seconds of wall time, so it has complete chunks -- recovered and
 with rosbags).  With ``compare_direct`` the same spec also runs in the
 direct layout: the record holds both shas, which must be equal, and the cell counts it.
 Nothing here asserts a wall time (how fast the node came back, how much of the bag was
-lost): those are the floors the families measure, not a property of the code.
+lost): those are the floors the families measure, not a property of the code -- so the
+test also gives the run the campaign's own wall-clock limit (start-up included), not
+pytest.ini's 120 s: a slow machine is not a failure, and a run that stalls ends as the
+campaign's recorded error (after the launcher's own 120 s start-up limit, which names
+the nodes it waited for), shown with the end of its launcher's and nodes' logs.
 """
 from __future__ import annotations
 
 import json
+import subprocess
+from pathlib import Path
 
 import pytest
 import yaml
+
+from fcp_gait_ros.campaign.launcher import STOP_GRACE_S, default_timeout_s
 
 pytestmark = pytest.mark.ros
 
@@ -34,16 +42,36 @@ FAMILY = {
     "metrics": ["forward_m", "faults[0].wall_out_s", "recovered_bags[0].lost_s"],
 }
 
+#: wall seconds the campaign may take: the launched run (25-45 s on an idle 2-core machine,
+#: 70 s with a second graph running) within the campaign's limit, the stop of a run over
+#: it, and the direct run (5 s)
+CAMPAIGN_S = default_timeout_s(FAMILY["duration_s"]) + sum(STOP_GRACE_S) + 15.0
 
+
+def _logs_of(out: Path) -> str:
+    """The end of the campaign's run logs, for a failure message: the launcher's and the
+    simulator's last lines, each other node's last line (where a stalled run waited)."""
+    parts = []
+    for log in sorted(out.glob("runs/*/launcher.log")) + sorted(out.glob("runs/*/logs/*.log")):
+        lines = log.read_text(errors="replace").splitlines()
+        keep = 15 if log.name in ("launcher.log", "sim.log") else 1
+        parts.append(f"-- {log.relative_to(out)}: " + "\n   ".join(ln[:240] for ln in lines[-keep:]))
+    return "\n".join(parts) or f"no logs under {out}"
+
+
+@pytest.mark.timeout(CAMPAIGN_S + 30.0)
 def test_a_processes_run_through_the_campaign_equals_direct_and_reports_its_faults(procs, tmp_path):
     family = tmp_path / "launched.yaml"
     family.write_text(yaml.safe_dump(FAMILY, sort_keys=False))
     out = tmp_path / "out"
     campaign = procs.start_module("fcp_gait_ros.campaign.cli", family, "--out", out, "--quiet",
-                                  name="campaign", timeout=400)
-    rc = campaign.wait(400)
+                                  name="campaign", timeout=CAMPAIGN_S)
+    try:
+        rc = campaign.wait(CAMPAIGN_S)
+    except subprocess.TimeoutExpired:
+        pytest.fail(f"fcp-campaign did not end within {CAMPAIGN_S:g} s:\n{campaign.output()}\n{_logs_of(out)}")
     err = campaign.output()
-    assert rc == 0, err
+    assert rc == 0, f"{err}\n{_logs_of(out)}"
     assert "family 'launched' (layout processes, compared with direct)" in err
     (rec,) = [json.loads(line) for line in (out / "runs.jsonl").read_text().splitlines()]
     assert rec["status"] == "ok" and rec["layout"] == "processes" and rec["exit_code"] == 0, rec
