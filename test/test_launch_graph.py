@@ -24,7 +24,9 @@ import numpy as np
 import pytest
 from rosproc import LOCKSTEP_ARGS
 
-pytestmark = pytest.mark.ros
+#: the module's fixture runs all four layouts in the first test's setup: 71 s on an idle
+#: 2-core machine, more than half of pytest.ini's 120 s; each launcher has its own limit
+pytestmark = [pytest.mark.ros, pytest.mark.timeout(300)]
 
 #: Long enough, paced to the wall clock in the ROS layouts (--realtime, which does not change
 #: the lockstep trajectory), that fcp-graph-check -- a new process that must discover 22
