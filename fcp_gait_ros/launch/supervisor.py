@@ -243,7 +243,7 @@ class Children:
     def stop_all(self, sigint_grace: float = 5.0, sigterm_grace: float = 3.0,
                  last: Sequence[str] = ()) -> list[str]:
         """Stop every child (the ones named in ``last`` after the others); returns a line
-        per child that needed SIGTERM or SIGKILL."""
+        per child that needed SIGTERM or SIGKILL, or that its shutdown alarm ended."""
         notes: list[str] = []
         first = [c for c in self.children if c.name not in last]
         later = [c for c in self.children if c.name in last]
@@ -275,6 +275,9 @@ class Children:
         for c in self.children:
             c.poll()
             c.close_log()
+        # ros/common.py shutdown: the alarm that ends a node whose tear-down blocked
+        notes.extend(f"{c.name} (pid {c.pid}) hung in its tear-down and was ended by its shutdown alarm (SIGALRM)"
+                     for c in first + later if c.poll() == -signal.SIGALRM)
         return notes
 
 

@@ -23,7 +23,8 @@ from collections.abc import Callable, Iterable
 from fcp_gait_ros.ros.topics import READY, ready_qos
 
 __all__ = ["StopFlag", "init_context", "make_executor", "spin_until", "die_with_parent",
-           "ReadyReporter", "split_ros_args", "fail", "EXIT_USAGE", "shutdown"]
+           "ReadyReporter", "split_ros_args", "fail", "EXIT_USAGE", "shutdown", "exit_process",
+           "HARD_STOP_EXTRA_S"]
 
 EXIT_USAGE = 2
 
@@ -95,6 +96,26 @@ def spin_until(executor, done: Callable[[], bool], period_s: float = 0.2,
         executor.spin_once(timeout_sec=period_s)
 
 
+#: SIGALRM ends a node's process this long after :func:`shutdown`'s own watchdog would
+#: (before the launcher's SIGTERM, 5 s after its SIGINT) [s]
+HARD_STOP_EXTRA_S = 0.5
+
+
+def exit_process(code: int | None) -> None:
+    """End a node's process now with ``code`` (None: 0): stdout and stderr flushed, then
+    ``os._exit`` -- no interpreter teardown.  For the ``__main__`` of the node executables,
+    after :func:`shutdown`: everything a node writes (summary, history, logs) is written
+    by then.  Measured: 2 of 25 processes-layout runs had a leg whose process, after
+    logging its stop, ignored SIGINT and SIGTERM until the launcher's SIGKILL 8 s later,
+    and printed nothing of the shutdown watchdog: no Python code ran there."""
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except Exception:
+            pass
+    os._exit(0 if code is None else int(code))
+
+
 def shutdown(executor, closers: Iterable[Callable[[], None]], context, grace_s: float = 3.0,
              exit_code: int = 0) -> None:
     """Tear down: executor first, then each node (``closers``), then the context.
@@ -102,6 +123,12 @@ def shutdown(executor, closers: Iterable[Callable[[], None]], context, grace_s: 
     A watchdog thread ends the process with ``exit_code`` if that takes longer than
     ``grace_s`` (seen once in ~500 node shut-downs: destroy_node blocking after a run;
     the process must still go away on SIGINT, not wait for the launcher's SIGKILL).
+    A thread cannot help where the block holds the GIL, so SIGALRM, whose default
+    action ends the process in the kernel, is armed for ``HARD_STOP_EXTRA_S`` later and
+    disarmed when the tear-down returns (only where SIGALRM has its default action: a
+    process that handles it, e.g. pytest-timeout's, keeps its own).  A node's entry
+    point then leaves with :func:`exit_process`, before the interpreter's teardown,
+    where no thread helps either.
     """
     def watchdog():
         time.sleep(grace_s)
@@ -111,6 +138,18 @@ def shutdown(executor, closers: Iterable[Callable[[], None]], context, grace_s: 
         finally:
             os._exit(exit_code)
     threading.Thread(target=watchdog, daemon=True, name="shutdown-watchdog").start()
+    alarm = threading.current_thread() is threading.main_thread() \
+        and signal.getsignal(signal.SIGALRM) is signal.SIG_DFL
+    if alarm:
+        signal.setitimer(signal.ITIMER_REAL, grace_s + HARD_STOP_EXTRA_S)
+    try:
+        _tear_down(executor, closers, context)
+    finally:
+        if alarm:
+            signal.setitimer(signal.ITIMER_REAL, 0.0)
+
+
+def _tear_down(executor, closers: Iterable[Callable[[], None]], context) -> None:
     if executor is not None:
         try:
             executor.shutdown(timeout_sec=1.0)

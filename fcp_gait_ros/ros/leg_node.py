@@ -73,6 +73,7 @@ from fcp_gait_ros.ros.common import (
     ReadyReporter,
     StopFlag,
     die_with_parent,
+    exit_process,
     fail,
     init_context,
     make_executor,
@@ -549,4 +550,4 @@ def _append_output_to(log: Path) -> None:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    exit_process(main())   # no interpreter teardown (common.exit_process)

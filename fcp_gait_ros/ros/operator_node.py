@@ -63,6 +63,7 @@ from fcp_gait_ros.ros.common import (
     ReadyReporter,
     StopFlag,
     die_with_parent,
+    exit_process,
     fail,
     init_context,
     make_executor,
@@ -361,4 +362,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    exit_process(main())   # no interpreter teardown (common.exit_process)
