@@ -3,10 +3,17 @@ node faults in the processes layout, and respawning nodes that exit (docs/graph.
 "Failure model").
 
 * :func:`transport_env`: without ``--network`` every participant of the run (the
-  launcher's own and every child's) gets a Fast DDS profile whose only transports are
-  UDPv4 on 127.0.0.1 and shared memory: no socket of the graph is bound to another
-  interface, so a participant on another host -- or in another network namespace of this
-  one -- can neither discover the graph nor send into it.  The profile is written into
+  launcher's own and every child's) gets a Fast DDS profile whose only transport is
+  UDPv4 on 127.0.0.1: no socket of the graph is bound to another interface, so a
+  participant on another host -- or in another network namespace of this one -- can
+  neither discover the graph nor send into it.  No shared-memory transport: a node
+  killed with SIGKILL (a fault, a crash) can leave a shared-memory port's interprocess
+  mutex locked, and a neighbour's next publish then blocked in Fast DDS 2.14
+  (``SharedMemManager::Port::regenerate_port``, ``interprocess_mutex::lock``) for the
+  rest of the run (measured: in 2 of about 100 runs with a killed leg, one to three legs
+  stopped answering and ignored SIGINT; eProsima/Fast-DDS#1144 names disabling it as
+  the workaround).  UDP on the loopback costs nothing measurable here: processes RTF
+  0.45 (0.45-0.54) against 0.43 (0.39-0.48) with shared memory, 3 runs each, 10 s flat.  The profile is written into
   the run folder; Fast DDS 2.x reads FASTRTPS_DEFAULT_PROFILES_FILE, 3.x
   FASTDDS_DEFAULT_PROFILES_FILE, so both are set.  With it the run sets
   ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT, so that the profile alone decides, as the
@@ -38,7 +45,7 @@ __all__ = ["LOOPBACK_PROFILE", "transport_env", "FaultInjector", "Respawner", "P
 
 #: The Fast DDS participant profile of a run without --network (see module docstring).
 LOOPBACK_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
-<!-- fcp-launch without --network: this host only (fcp_gait_ros/launch/faults.py) -->
+<!-- fcp-launch, this host only (no network option; fcp_gait_ros/launch/faults.py) -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <transport_descriptors>
     <transport_descriptor>
@@ -48,16 +55,11 @@ LOOPBACK_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
         <address>127.0.0.1</address>
       </interfaceWhiteList>
     </transport_descriptor>
-    <transport_descriptor>
-      <transport_id>fcp_shm</transport_id>
-      <type>SHM</type>
-    </transport_descriptor>
   </transport_descriptors>
   <participant profile_name="fcp_loopback" is_default_profile="true">
     <rtps>
       <userTransports>
         <transport_id>fcp_udp_loopback</transport_id>
-        <transport_id>fcp_shm</transport_id>
       </userTransports>
       <useBuiltinTransports>false</useBuiltinTransports>
     </rtps>
