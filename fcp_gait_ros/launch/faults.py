@@ -13,9 +13,9 @@ node faults in the processes layout, and respawning nodes that exit (docs/graph.
   rest of the run (measured: in 2 of about 100 runs with a killed leg, one to three legs
   stopped answering and ignored SIGINT; eProsima/Fast-DDS#1144 names disabling it as
   the workaround).  UDP on the loopback costs nothing measurable here: processes RTF
-  0.45 (0.45-0.54) against 0.43 (0.39-0.48) with shared memory, 3 runs each, 10 s flat.  The profile is written into
-  the run folder; Fast DDS 2.x reads FASTRTPS_DEFAULT_PROFILES_FILE, 3.x
-  FASTDDS_DEFAULT_PROFILES_FILE, so both are set.  With it the run sets
+  0.45 (0.45-0.54) against 0.43 (0.39-0.48) with shared memory, 3 runs each, 10 s flat.
+  The profile is written into the run folder; Fast DDS 2.x reads
+  FASTRTPS_DEFAULT_PROFILES_FILE, 3.x FASTDDS_DEFAULT_PROFILES_FILE, so both are set.  With it the run sets
   ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT, so that the profile alone decides, as the
   rmw_fastrtps README asks of XML configurations: with LOCALHOST, rmw_fastrtps (Jazzy,
   rmw_fastrtps_shared_cpp/src/participant.cpp) appends its own UDPv4 transport without

@@ -107,7 +107,10 @@ def exit_process(code: int | None) -> None:
     after :func:`shutdown`: everything a node writes (summary, history, logs) is written
     by then.  Measured: 2 of 25 processes-layout runs had a leg whose process, after
     logging its stop, ignored SIGINT and SIGTERM until the launcher's SIGKILL 8 s later,
-    and printed nothing of the shutdown watchdog: no Python code ran there."""
+    and printed nothing of the shutdown watchdog.  py-spy showed such a leg in
+    ``Node.destroy_node`` -> ``rcl_node_fini`` -> Fast DDS ``destroy_participant`` ->
+    ``DomainParticipant::set_listener``, waiting with the GIL held; the interpreter's
+    own teardown runs no thread either."""
     for stream in (sys.stdout, sys.stderr):
         try:
             stream.flush()
