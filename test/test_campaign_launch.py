@@ -27,6 +27,7 @@ import pytest
 import yaml
 
 from fcp_gait_ros.campaign.launcher import STOP_GRACE_S, default_timeout_s
+from fcp_gait_ros.launch.supervisor import tail
 
 pytestmark = pytest.mark.ros
 
@@ -51,12 +52,9 @@ CAMPAIGN_S = default_timeout_s(FAMILY["duration_s"]) + sum(STOP_GRACE_S) + 15.0
 def _logs_of(out: Path) -> str:
     """The end of the campaign's run logs, for a failure message: the launcher's and the
     simulator's last lines, each other node's last line (where a stalled run waited)."""
-    parts = []
-    for log in sorted(out.glob("runs/*/launcher.log")) + sorted(out.glob("runs/*/logs/*.log")):
-        lines = log.read_text(errors="replace").splitlines()
-        keep = 15 if log.name in ("launcher.log", "sim.log") else 1
-        parts.append(f"-- {log.relative_to(out)}: " + "\n   ".join(ln[:240] for ln in lines[-keep:]))
-    return "\n".join(parts) or f"no logs under {out}"
+    logs = sorted(out.glob("runs/*/launcher.log")) + sorted(out.glob("runs/*/logs/*.log"))
+    return "\n".join(f"-- {log.relative_to(out)}:\n" + tail(log, 15 if log.name in ("launcher.log", "sim.log") else 1)
+                     for log in logs) or f"no logs under {out}"
 
 
 @pytest.mark.timeout(CAMPAIGN_S + 30.0)

@@ -56,7 +56,7 @@ def test_a_tear_down_that_returns_leaves_no_alarm_and_keeps_a_sigalrm_handler():
 
 
 def test_exit_process_leaves_with_its_code_and_output_but_without_the_interpreter_teardown():
-    done, wall = _child(
+    done, _ = _child(             # _child fails the test if the teardown ran (60 s)
         "import atexit, sys, time\n"
         "from fcp_gait_ros.ros.common import exit_process\n"
         "atexit.register(time.sleep, 60)          # a teardown that would hang\n"
@@ -65,4 +65,3 @@ def test_exit_process_leaves_with_its_code_and_output_but_without_the_interprete
         "exit_process(3)\n")
     assert done.returncode == 3
     assert done.stdout == "buffered, not flushed\n" and done.stderr == "also buffered"
-    assert wall < HUNG_S
