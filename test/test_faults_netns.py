@@ -10,8 +10,9 @@ by the test (docs/graph.md, "Multi-host use").
   ``--network`` the same participant does (so the probe can fail).
 
 Needs root (CAP_NET_ADMIN) to make namespaces; the test is skipped where that is not
-permitted.  Shared memory is switched off for these runs (a UDP-only Fast DDS profile):
-the two namespaces share /dev/shm, and the data must cross the link.
+permitted.  The two namespaces share /dev/shm, so the data crosses the link only without
+the shared-memory transport: the graphs run with the launcher's own UDP-only profiles
+(``--network``: RUN_DIR/logs/fastdds_network.xml), the outsider probe with UDP_ONLY.
 """
 from __future__ import annotations
 
@@ -99,14 +100,21 @@ def netns(tmp_path):
         _ip("netns", "del", b)
 
 
+def _shm_segments(pid: int) -> list[str]:
+    """The Fast DDS shared-memory segments (/dev/shm/fastrtps_*) process ``pid`` maps:
+    none when its participants have no shared-memory transport."""
+    return sorted({ln.split()[-1] for ln in Path(f"/proc/{pid}/maps").read_text().splitlines()
+                   if "/dev/shm/fastrtps_" in ln})
+
+
 def _in(ns: str, *argv) -> list[str]:
     return ["ip", "netns", "exec", ns, *map(str, argv)]
 
 
-def _launch(procs, ns, run_dir, scen, *extra, name, env=None):
+def _launch(procs, ns, run_dir, scen, *extra, name):
     argv = _in(ns, sys.executable, "-u", "-m", "fcp_gait_ros.launch.cli", "--scenario", scen,
                "--run-dir", run_dir, *LOCKSTEP_ARGS, *extra)
-    return procs.start(argv, name=name, timeout=300, env=env)
+    return procs.start(argv, name=name, timeout=300)
 
 
 def _direct_sha(procs, tmp_path, scen, duration) -> str:
@@ -118,11 +126,9 @@ def _direct_sha(procs, tmp_path, scen, duration) -> str:
 
 
 def _two_hosts(procs, netns, tmp_path, scen, duration, domain, *extra):
-    env = {"FASTRTPS_DEFAULT_PROFILES_FILE": str(netns["profile"]),
-           "FASTDDS_DEFAULT_PROFILES_FILE": str(netns["profile"])}
     common = ["--network", "--domain-id", domain, "--duration", duration, *extra]
-    host_a = _launch(procs, netns["a"], tmp_path / "a", scen, *common, "--only", "sim,operator", name="host-a", env=env)
-    host_b = _launch(procs, netns["b"], tmp_path / "b", scen, *common, "--only", "legs", name="host-b", env=env)
+    host_a = _launch(procs, netns["a"], tmp_path / "a", scen, *common, "--only", "sim,operator", name="host-a")
+    host_b = _launch(procs, netns["b"], tmp_path / "b", scen, *common, "--only", "legs", name="host-b")
     return host_a, host_b
 
 
@@ -133,6 +139,7 @@ def test_sim_and_operator_on_one_host_legs_on_the_other_give_the_direct_trajecto
     assert host_a.wait(300) == 0, host_a.output() + host_b.output()
     assert host_b.wait(60) == 0, host_b.output()
     assert "all 22 nodes up and matched" in host_a.output()
+    assert all((tmp_path / h / "logs" / "fastdds_network.xml").is_file() for h in ("a", "b"))
     summary = json.loads((tmp_path / "a" / "summary.json").read_text())
     assert summary["deadline_misses"] == 0 and summary["ticks"] == 200
     assert summary["trajectory_sha256"] == _direct_sha(procs, tmp_path, scen, 2.0)
@@ -170,12 +177,11 @@ def test_without_network_a_participant_next_door_can_neither_see_nor_command_the
     probe = tmp_path / "probe.py"
     probe.write_text(PROBE)
     domain = 173 if network else 174
-    env_a = {"FASTRTPS_DEFAULT_PROFILES_FILE": str(netns["profile"]),
-             "FASTDDS_DEFAULT_PROFILES_FILE": str(netns["profile"])} if network else None
     extra = ["--network"] if network else []
     graph = _launch(procs, netns["a"], tmp_path / "a", scen, "--domain-id", domain, "--duration", 6.0,
-                    "--realtime", *extra, name="graph", env=env_a)
+                    "--realtime", *extra, name="graph")
     graph.wait_for_output("starting the simulation", timeout=200)
+    assert _shm_segments(graph.pid) == []                 # the launcher's participant: UDP only
     outsider = procs.start(_in(netns["b"], sys.executable, "-u", probe, 4.0), name="outsider", timeout=60,
                            env={"ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET",
                                 "ROS_STATIC_PEERS": "10.231.7.1", "FASTRTPS_DEFAULT_PROFILES_FILE": str(netns["profile"]),
@@ -198,7 +204,7 @@ def test_without_network_a_participant_next_door_can_neither_see_nor_command_the
 def test_a_default_run_binds_its_dds_sockets_to_the_loopback_only(procs, tmp_path):
     """What `ss -lnup` shows during a default single-process run (issue: 0.0.0.0:29410):
     every UDP socket of the run on 127.0.0.1, or on the discovery multicast group (joined
-    on the loopback only).  The tests run with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST,
+    on the loopback only); and no shared-memory segment mapped.  The tests run with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST,
     under which rmw_fastrtps adds a UDPv4 transport of its own whose send sockets are
     bound to 0.0.0.0 and to every interface: the launcher sets SYSTEM_DEFAULT for the run."""
     scen = tmp_path / "netns.yaml"
@@ -207,6 +213,7 @@ def test_a_default_run_binds_its_dds_sockets_to_the_loopback_only(procs, tmp_pat
                            "--duration", 4.0, "--realtime", "--domain-id", 175, "--run-dir", tmp_path / "run",
                            name="single", timeout=120)
     p.wait_for_output("starting the simulation", timeout=100)
+    assert _shm_segments(p.pid) == []                     # every node of the run: UDP only
     base = 7400 + 250 * 175
     rows = [ln for ln in subprocess.run(["ss", "-lnup"], capture_output=True, text=True).stdout.splitlines()
             if f"pid={p.pid}," in ln]

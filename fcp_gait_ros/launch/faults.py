@@ -1,4 +1,4 @@
-"""The launcher's side of faults: the loopback-only transport, the scenario's planned
+"""The launcher's side of faults: the run's UDP-only transport, the scenario's planned
 node faults in the processes layout, and respawning nodes that exit (docs/graph.md,
 "Failure model").
 
@@ -20,8 +20,11 @@ node faults in the processes layout, and respawning nodes that exit (docs/graph.
   rmw_fastrtps README asks of XML configurations: with LOCALHOST, rmw_fastrtps (Jazzy,
   rmw_fastrtps_shared_cpp/src/participant.cpp) appends its own UDPv4 transport without
   an interface allowlist to the profile's, whose send sockets are bound to 0.0.0.0 and to
-  every interface's address.  A profile the user set already is kept, with LOCALHOST;
-  ``--network`` gets SUBNET and no profile.
+  every interface's address.  ``--network`` gets the same profile without the
+  interface allowlist (UDPv4 on every interface, still no shared memory: the legs of one
+  host are as killable there) and SUBNET, under which rmw_fastrtps keeps the profile's
+  transports and adds ROS_STATIC_PEERS as initial peers.  A profile the user set
+  already is kept, with LOCALHOST (SUBNET with ``--network``).
 * :class:`FaultInjector`: kill -9 (SIGKILL to the process group) or stop (SIGSTOP) a node
   when ``/clock`` has reached one tick past the outage's start -- by then the node has sent
   every message of the tick before, and whatever it sends later is ignored by plan --,
@@ -41,31 +44,46 @@ from pathlib import Path
 
 from fcp_gait_ros.core.faults import FaultPlan, Outage
 
-__all__ = ["LOOPBACK_PROFILE", "transport_env", "FaultInjector", "Respawner", "PROFILE_VARIABLES"]
+__all__ = ["udp_profile", "transport_env", "FaultInjector", "Respawner", "PROFILE_VARIABLES"]
 
-#: The Fast DDS participant profile of a run without --network (see module docstring).
-LOOPBACK_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
-<!-- fcp-launch, this host only (no network option; fcp_gait_ros/launch/faults.py) -->
+#: The Fast DDS participant profile of a run, whose {comment} and {allowlist} are filled
+#: by :func:`udp_profile` (see module docstring).
+PROFILE_TEMPLATE = """<?xml version="1.0" encoding="UTF-8" ?>
+<!-- fcp-launch, {comment} (fcp_gait_ros/launch/faults.py) -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <transport_descriptors>
     <transport_descriptor>
-      <transport_id>fcp_udp_loopback</transport_id>
-      <type>UDPv4</type>
-      <interfaceWhiteList>
-        <address>127.0.0.1</address>
-      </interfaceWhiteList>
+      <transport_id>fcp_udp</transport_id>
+      <type>UDPv4</type>{allowlist}
     </transport_descriptor>
   </transport_descriptors>
-  <participant profile_name="fcp_loopback" is_default_profile="true">
+  <participant profile_name="fcp_udp_only" is_default_profile="true">
     <rtps>
       <userTransports>
-        <transport_id>fcp_udp_loopback</transport_id>
+        <transport_id>fcp_udp</transport_id>
       </userTransports>
       <useBuiltinTransports>false</useBuiltinTransports>
     </rtps>
   </participant>
 </profiles>
 """
+LOOPBACK_ALLOWLIST = """
+      <interfaceWhiteList>
+        <address>127.0.0.1</address>
+      </interfaceWhiteList>"""
+
+
+def udp_profile(network: bool) -> str:
+    """The profile's XML: UDPv4 only, on 127.0.0.1 unless ``network`` (every interface)."""
+    if network:
+        return PROFILE_TEMPLATE.format(comment="network option: UDPv4 on every interface, no shared memory",
+                                       allowlist="")
+    return PROFILE_TEMPLATE.format(comment="this host only: UDPv4 on the loopback, no shared memory",
+                                   allowlist=LOOPBACK_ALLOWLIST)
+
+
+#: The profile's file in the run folder, by ``network``.
+PROFILE_FILES = {False: "fastdds_loopback.xml", True: "fastdds_network.xml"}
 PROFILE_VARIABLES = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
 #: Set by :func:`transport_env` for every run (see the module docstring).
 DISCOVERY_RANGE_VARIABLE = "ROS_AUTOMATIC_DISCOVERY_RANGE"
@@ -76,19 +94,19 @@ CONT_LEAD_TICKS = 5
 
 
 def transport_env(run_dir: Path, network: bool, environ: dict | None = None) -> dict[str, str]:
-    """The variables to set for a run (see module docstring); writes the profile.  The
-    discovery range: SUBNET with ``network``, LOCALHOST with a profile the user set,
-    else SYSTEM_DEFAULT beside the loopback profile."""
+    """The variables to set for a run (see module docstring); writes the profile into
+    ``run_dir/logs`` unless the user set one.  The discovery range: SUBNET with
+    ``network``; without it LOCALHOST beside a profile the user set, else SYSTEM_DEFAULT
+    beside the loopback profile."""
     env = os.environ if environ is None else environ
-    if network:
-        return {DISCOVERY_RANGE_VARIABLE: "SUBNET"}
-    if any(env.get(v) for v in PROFILE_VARIABLES):
-        return {DISCOVERY_RANGE_VARIABLE: "LOCALHOST"}
-    path = Path(run_dir) / "logs" / "fastdds_loopback.xml"
+    own = any(env.get(v) for v in PROFILE_VARIABLES)
+    scope = "SUBNET" if network else "LOCALHOST" if own else "SYSTEM_DEFAULT"
+    if own:
+        return {DISCOVERY_RANGE_VARIABLE: scope}
+    path = Path(run_dir) / "logs" / PROFILE_FILES[network]
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(LOOPBACK_PROFILE)
-    return {**{v: str(path.resolve()) for v in PROFILE_VARIABLES},
-            DISCOVERY_RANGE_VARIABLE: "SYSTEM_DEFAULT"}
+    path.write_text(udp_profile(network))
+    return {**{v: str(path.resolve()) for v in PROFILE_VARIABLES}, DISCOVERY_RANGE_VARIABLE: scope}
 
 
 class FaultInjector:
