@@ -122,6 +122,7 @@
       midair_tolerance_m: 0.03     # mode 1 -> 2 when |tip - P_up| is below this (not in the paper)
       lift_when_fore_ready: true   # leave mode 4 only when the fore contact point is in reach (not in the paper)
       fore_ready_timeout_s: 2.0    # ... or after waiting this long for it with the exit otherwise due (0 = wait for ever)
+      fore_ready_latch: false      # ... and that wait, once over, stays over until the leg leaves stance (measured on stairs, not shipped: docs/paper-notes.md)
       midair_timeout_s: 2.0        # legs 2..N: after this long at P_up with the fore leg standing, approach its point clamped into A_i (0 = wait for ever; not in the paper, "Midair timeout")
       in_mode_4_guard: partner_in_stance   # partner_in_stance | literal (docs/paper-notes.md)
     operator:                      # operator node (sections V.A, V.B)

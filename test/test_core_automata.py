@@ -492,6 +492,8 @@ SWITCH_ON = {
     Mechanism.APPROACH_FROM_ABOVE: {"gait.landing.approach_height_m": 0.02},
     Mechanism.LIFT_WHEN_FORE_READY: {"gait.lift_when_fore_ready": True},
     Mechanism.FORE_READY_TIMEOUT: {"gait.lift_when_fore_ready": True, "gait.fore_ready_timeout_s": 2.0},
+    Mechanism.FORE_READY_LATCH: {"gait.lift_when_fore_ready": True, "gait.fore_ready_timeout_s": 2.0,
+                                 "gait.fore_ready_latch": True},
     Mechanism.REACH_TIMEOUT: {"gait.allocation.reach_timeout_s": 2.0},
     Mechanism.MIDAIR_TIMEOUT: {"gait.midair_timeout_s": 2.0},
     Mechanism.HEADING_HOLD: {"gait.propulsion.heading_gain_m_per_rad": 0.015},
@@ -501,10 +503,12 @@ SWITCH_ON = {
     Mechanism.SYMMETRIC_RELAY: {"gait.steering.delta_relay": "symmetric"},
     Mechanism.REST_WHEN_STOPPED: {"gait.steering.rest_when_stopped": True},
 }
-#: the mechanism another one needs (load sharing moves the held depth of hold support;
-#: the fore-ready timeout ends the wait of lift-when-fore-ready)
-NEEDS = {Mechanism.LOAD_SHARING: Mechanism.HOLD_SUPPORT, Mechanism.FORE_READY_TIMEOUT: Mechanism.LIFT_WHEN_FORE_READY,
-         Mechanism.SYMMETRIC_RELAY: Mechanism.DELTA_RELAY_EVERY_TICK}
+#: the mechanisms another one needs (load sharing moves the held depth of hold support;
+#: the fore-ready timeout ends the wait of lift-when-fore-ready, and the latch keeps it ended)
+NEEDS = {Mechanism.LOAD_SHARING: {Mechanism.HOLD_SUPPORT},
+         Mechanism.FORE_READY_TIMEOUT: {Mechanism.LIFT_WHEN_FORE_READY},
+         Mechanism.FORE_READY_LATCH: {Mechanism.LIFT_WHEN_FORE_READY, Mechanism.FORE_READY_TIMEOUT},
+         Mechanism.SYMMETRIC_RELAY: {Mechanism.DELTA_RELAY_EVERY_TICK}}
 
 
 def test_the_paper_overlay_switches_every_mechanism_off_and_each_key_switches_one_on():
@@ -518,7 +522,7 @@ def test_the_paper_overlay_switches_every_mechanism_off_and_each_key_switches_on
         key = SWITCHES[mechanism].key
         assert key in keys and key in overrides, mechanism
         on = mechanisms_of(replace_flat(PAPER, overrides).gait)
-        expected = {Mechanism.LANDING_SEARCH, mechanism} | ({NEEDS[mechanism]} if mechanism in NEEDS else set())
+        expected = {Mechanism.LANDING_SEARCH, mechanism} | NEEDS.get(mechanism, set())
         assert on == expected, mechanism
     assert SWITCHES[Mechanism.LANDING_SEARCH].key is None
 
@@ -670,6 +674,38 @@ def test_end_leg_leaves_at_the_end_line(side):
     for k in range(5):
         assert b.step(leg_state(N, side, after, tick=k), swinging).mode is Mode.STANCE
     assert b.step(leg_state(N, side, after, tick=5), inputs).mode is Mode.LEAVING
+
+
+@pytest.mark.parametrize("side", list(Side))
+def test_end_leg_past_the_end_line_leaves_once_its_wait_for_the_fore_point_is_over_with_the_latch(side):
+    """gait.fore_ready_latch for an end leg: past the End line with its fore point out of
+    reach (a stalled body), it announces after gait.fore_ready_timeout_s and leaves a tick
+    later -- the wait stays over, though the 4 -> 1 guard asks for the exit condition
+    again.  Without the latch (shipped) the wait restarts in the tick it ended and the leg
+    never leaves: the stairs deadlock of docs/paper-notes.md, "Fore-ready latch".  A
+    middle leg's wait stays over too while its partner swings: it leaves when the partner
+    lands."""
+    timeout = 0.5
+    wait_ticks = round(timeout / CFG.sim.control_dt_s)
+    inputs = NeighbourInputs(fore=fore_msg(N, side, OUT_OF_REACH), rear=None, partner=partner_msg(N, side))
+    after = back(side, GAIT.end_line_x_m + 0.001)
+    modes = {}
+    for latch in (False, True):
+        cfg = replace_flat(CFG, {"gait.fore_ready_timeout_s": timeout, "gait.fore_ready_latch": latch})
+        a = EndLegAutomaton(cfg, N, side)
+        modes[latch] = [a.step(leg_state(N, side, after, tick=k), inputs).mode for k in range(3 * wait_ticks)]
+    assert modes[True].index(Mode.LEAVING) == wait_ticks + 1
+    assert set(modes[False]) == {Mode.STANCE}
+    b = MiddleLegAutomaton(replace_flat(CFG, {"gait.fore_ready_timeout_s": timeout, "gait.fore_ready_latch": True}),
+                           3, side)
+    tip = stance_tip(side)
+    for k in range(wait_ticks + 20):                     # the partner swings all along the wait
+        r = b.step(leg_state(3, side, tip, tick=k), middle_inputs(3, side, rear=1, partner_in=False,
+                                                                   fore_x=OUT_OF_REACH))
+        assert r.mode is Mode.STANCE
+    assert r.in_mode_4.ready_to_leave                    # still ready 20 ticks after the wait
+    r = b.step(leg_state(3, side, tip, tick=k + 1), middle_inputs(3, side, rear=1, fore_x=OUT_OF_REACH))
+    assert r.mode is Mode.LEAVING
 
 
 def test_end_leg_lands_like_a_middle_leg():

@@ -304,6 +304,7 @@ class LegAutomaton:
         self.mechanisms = on = mechanisms_of(self.gait)              # ours, where switched on
         self.lift_when_fore_ready = Mechanism.LIFT_WHEN_FORE_READY in on and self.role is not Role.FIRST
         self.fore_ready_timeout = Mechanism.FORE_READY_TIMEOUT in on
+        self.fore_ready_latch = Mechanism.FORE_READY_LATCH in on
         self.reach_timeout = Mechanism.REACH_TIMEOUT in on
         self.midair_timeout = Mechanism.MIDAIR_TIMEOUT in on and self.role is not Role.FIRST
         self.relay_every_tick = Mechanism.DELTA_RELAY_EVERY_TICK in on     # ours
@@ -434,10 +435,13 @@ class LegAutomaton:
         advance never brings it in reach)."""
         if not self.lift_when_fore_ready:
             return True
-        if self.fore_ready_timeout and \
-                self.fore_wait_ticks * self.cfg.sim.control_dt_s >= self.gait.fore_ready_timeout_s:
-            return True
-        return _fore_tip_in_area1(self, t)
+        return self._fore_wait_over() or _fore_tip_in_area1(self, t)
+
+    def _fore_wait_over(self) -> bool:
+        """fore_ready_timeout: the leg has waited gait.fore_ready_timeout_s for the fore
+        point with its exit trigger due."""
+        return self.fore_ready_timeout and \
+            self.fore_wait_ticks * self.cfg.sim.control_dt_s >= self.gait.fore_ready_timeout_s
 
     def _count_partner_departures(self, partner: InMode4 | None) -> None:
         if partner is None:
@@ -467,7 +471,13 @@ class LegAutomaton:
         desired = self._mode_action(tick, out_events)
         ready = self.mode is Mode.STANCE and self._exit_condition(tick)
         self.announced = ready
-        waiting = self.mode is Mode.STANCE and not ready and self._exit_trigger(tick)
+        # The wait for the fore point counts while the exit is due and the leg is not ready.
+        # With fore_ready_latch a wait that is over stays over until the leg leaves stance
+        # or its trigger drops; without it the wait restarts in the tick it ended, with the
+        # readiness it gave, so an end leg, whose 4 -> 1 guard asks again in the next tick,
+        # never leaves on it (docs/paper-notes.md, "Fore-ready latch").
+        over = self.fore_ready_latch and self._fore_wait_over()
+        waiting = self.mode is Mode.STANCE and self._exit_trigger(tick) and (not ready or over)
         self.fore_wait_ticks = self.fore_wait_ticks + 1 if waiting else 0
         self.ticks_in_mode = 0 if fired else self.ticks_in_mode + 1
         return TickResult(

@@ -289,6 +289,9 @@ class GaitConfig:
     lift_when_fore_ready: Annotated[Flag, doc("leave mode 4 only when the fore contact point is in reach; not in the paper")]
     fore_ready_timeout_s: Annotated[NonNegative, doc("... or after waiting this long for it with the exit otherwise "
                                                      "due (0: wait for ever) [s]")]
+    fore_ready_latch: Annotated[Flag, doc("a fore-ready wait that is over stays over until the leg leaves stance or "
+                                          "its exit trigger drops (false: it restarts in the tick it ends); not in "
+                                          "the paper")]
     midair_timeout_s: Annotated[NonNegative, doc("legs 2..N: approach the fore point clamped into A_i after waiting "
                                                  "this long at P_up with the fore leg standing (0: wait for ever; "
                                                  "not in the paper) [s]")]

@@ -25,7 +25,7 @@ tells which are on for a configuration.
   ``landing_search`` lets a tip that reached P_new_i without touching ground go on down
   along gravity (it has no switch: without it such a leg hovers for ever).
 * The guards' additions (``lift_when_fore_ready``, ``fore_ready_timeout``,
-  ``reach_timeout``, ``midair_timeout``), the first legs' heading holds (``heading_hold``,
+  ``fore_ready_latch``, ``reach_timeout``, ``midair_timeout``), the first legs' heading holds (``heading_hold``,
   ``point_heading_hold``), the heading tracking (``heading_tracking``, core/steering.py),
   the Delta relay (``delta_relay_every_tick``, ``symmetric_relay``) and
   ``rest_when_stopped`` live in the automaton (core/automaton.py), which asks
@@ -62,6 +62,7 @@ class Mechanism(Enum):
     LANDING_SEARCH = "landing_search"
     LIFT_WHEN_FORE_READY = "lift_when_fore_ready"
     FORE_READY_TIMEOUT = "fore_ready_timeout"
+    FORE_READY_LATCH = "fore_ready_latch"
     REACH_TIMEOUT = "reach_timeout"
     MIDAIR_TIMEOUT = "midair_timeout"
     HEADING_HOLD = "heading_hold"
@@ -97,6 +98,9 @@ SWITCHES: dict[Mechanism, Switch] = {
     Mechanism.FORE_READY_TIMEOUT: Switch("gait.fore_ready_timeout_s",
                                          lambda g: g.lift_when_fore_ready and g.fore_ready_timeout_s > 0.0,
                                          "Lift only when the fore point is in reach"),
+    Mechanism.FORE_READY_LATCH: Switch("gait.fore_ready_latch",
+                                       lambda g: g.lift_when_fore_ready and g.fore_ready_timeout_s > 0.0
+                                       and g.fore_ready_latch, "Lift only when the fore point is in reach"),
     Mechanism.REACH_TIMEOUT: Switch("gait.allocation.reach_timeout_s",
                                     lambda g: g.allocation.reach_timeout_s > 0.0, "P_new_1 in A_1"),
     Mechanism.MIDAIR_TIMEOUT: Switch("gait.midair_timeout_s", lambda g: g.midair_timeout_s > 0.0,
