@@ -289,6 +289,35 @@ def test_repeats_reach_the_run_and_a_killed_campaign_resumes(tmp_path, capsys, s
     assert rc == 0 and executed == [] and "0 to run" in err
 
 
+def test_param_lays_a_setting_over_the_family_as_runs_of_its_own(tmp_path, capsys, seed_key, monkeypatch):
+    """--param KEY:=VALUE: every run of the family gets the setting (its run ids differ
+    from the family's, so a variant never resumes into the family's runs), cells.json
+    names it, and the default folder is the family's name with the setting's hash.  A key
+    the family varies, or a malformed item, is a usage error naming it."""
+    family = write_family(tmp_path, {**TINY, "repeats": 1, "grid": {"gait.kp": [300.0]}})
+    monkeypatch.chdir(tmp_path)
+    rc, err = run_cli(capsys, family, "--jobs", "1", "--out", tmp_path / "base", "--quiet")
+    assert rc == 0, err
+    rc, err = run_cli(capsys, family, "--jobs", "1", "--quiet", "--param", "gait.kd:=7.0",
+                      "--param", "gait.fore_ready_latch:=true")
+    assert rc == 0, err
+    assert "laid over the family's params: gait.kd: 7.0, gait.fore_ready_latch: true" in err
+    (variant,) = (tmp_path / "runs" / "campaigns").iterdir()
+    assert variant.name.startswith("tiny+") and len(variant.name) == len("tiny+") + 8
+    base, runs = lines(tmp_path / "base" / "runs.jsonl"), lines(variant / "runs.jsonl")
+    assert len(runs) == 1 and runs[0]["status"] == "ok"
+    assert runs[0]["run_id"] != base[0]["run_id"]
+    assert runs[0]["summary"]["trajectory_sha256"] != base[0]["summary"]["trajectory_sha256"]
+    params = json.loads((variant / "cells.json").read_text())["params"]
+    assert params == {"robot.segments": 3, "gait.kd": 7.0, "gait.fore_ready_latch": True}
+    rc, err = run_cli(capsys, family, "--param", "gait.kp:=500.0", "--dry-run")
+    assert rc == 2 and "grid.gait.kp" in err and "--param gait.kp: the family varies it" in err
+    rc, err = run_cli(capsys, family, "--param", "gait.kd=7.0", "--dry-run")
+    assert rc == 2 and "--param" in err and "expected key:=value" in err
+    rc, err = run_cli(capsys, family, "--param", "gait.kdd:=7.0", "--dry-run")
+    assert rc == 2 and "gait.kdd" in err
+
+
 def test_a_damaged_line_that_is_not_the_last_is_an_error(tmp_path):
     path = tmp_path / "runs.jsonl"
     path.write_text('{"run_id": "a"}\n{"run_id": \n{"run_id": "b"}\n')

@@ -1,7 +1,7 @@
 """``fcp-campaign``: run a family of perturbed runs and report success rates per cell.
 
     fcp-campaign FAMILY.yaml|NAME [--jobs N] [--out DIR] [--repeats N] [--duration S]
-                 [--cell KEY=VALUE ...] [--scheduler ADDRESS] [--retry-errors]
+                 [--cell KEY=VALUE ...] [--param KEY:=VALUE ...] [--scheduler ADDRESS] [--retry-errors]
                  [--layout direct|single-process|processes] [--compare-direct]
                  [--run-timeout S] [--dry-run] [--quiet]
 
@@ -9,6 +9,10 @@ Every (cell, repeat) of the family runs in the family's layout (default direct; 
 replaces it; a ROS layout runs each run through ``fcp-launch`` as a child process, one at a
 time, fcp_gait_ros.campaign.launcher); finished runs go to
 ``DIR/runs.jsonl`` at once, and a re-run with the same ``--out`` skips them (resume).
+``--param KEY:=VALUE`` (as ``fcp-launch --param``) lays a setting over the family's
+``params:`` -- the same cells and seeds with a candidate setting, for an A/B against the
+shipped family; its runs are runs of their own (their ids hash the setting), and their
+default folder is ``runs/campaigns/<family name>+<the settings' hash>``.
 Then ``DIR/cells.json``, ``cells.md``, ``success.png`` and, for a family with a capability
 axis, ``capability.png`` are written (docs/campaigns.md).
 Exit codes: 0 every planned run is done; 1 some run raised (recorded as an error) or a
@@ -19,6 +23,8 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import hashlib
+import json
 import os
 import signal
 import sys
@@ -27,10 +33,12 @@ from pathlib import Path
 import yaml
 
 from fcp_gait_ros.campaign.api import default_out_dir, finish, make_executor
-from fcp_gait_ros.campaign.family import LAYOUTS, FamilyError, load_family
+from fcp_gait_ros.campaign.family import LAYOUTS, FamilyError, load_family, with_params
 from fcp_gait_ros.campaign.plan import plan_family
 from fcp_gait_ros.campaign.results import ResultsError, ResultsFile
 from fcp_gait_ros.campaign.runner import pending_runs, run_campaign
+from fcp_gait_ros.core.errors import OptionError
+from fcp_gait_ros.core.options import parse_param_overrides
 
 __all__ = ["main", "build_parser"]
 
@@ -59,6 +67,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="run only the cells (grid key) or ensemble members (ensemble key) where KEY has "
                         "VALUE (YAML); repeatable: the values given for one key are alternatives, "
                         "different keys must all match")
+    p.add_argument("--param", action="append", default=[], metavar="KEY:=VALUE",
+                   help="a setting laid over the family's params for every run, e.g. gait.kd:=7.0 (repeatable; "
+                        "default folder runs/campaigns/<name>+<hash>)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="send the runs to the Dask distributed scheduler at ADDRESS (tcp://host:8786); "
                         "needs the [cluster] extra")
@@ -89,6 +100,15 @@ def _parse_cells(items: list[str]) -> dict[str, list]:
             raise FamilyError("--cell", item, f"the value is not valid YAML ({exc})") from None
         out.setdefault(key.strip(), []).append(value)
     return out
+
+
+def _variant_name(name: str, params: dict) -> str:
+    """The default folder's name of a family with ``--param`` settings: ``NAME+HASH``
+    (8 hex digits of the settings), so a variant never resumes into the family's runs."""
+    if not params:
+        return name
+    text = json.dumps(params, sort_keys=True, default=str)
+    return f"{name}+{hashlib.sha256(text.encode()).hexdigest()[:8]}"
 
 
 @contextlib.contextmanager
@@ -126,6 +146,12 @@ def main(argv: list[str] | None = None) -> int:
         if args.run_timeout is not None and not args.run_timeout > 0:
             raise FamilyError("--run-timeout", str(args.run_timeout), "must be > 0")
         family = load_family(args.family)
+        try:
+            params = parse_param_overrides(args.param)
+        except OptionError as exc:
+            raise FamilyError(PROG, "--param", str(exc)) from None
+        if params:
+            family = with_params(family, params)
         plan = plan_family(family, repeats=args.repeats, duration_s=args.duration, only=_parse_cells(args.cell),
                            layout=args.layout, compare_direct=args.compare_direct)
         if plan.layout != "direct":
@@ -137,7 +163,7 @@ def main(argv: list[str] | None = None) -> int:
                                   "on this machine, one run at a time")
         elif args.run_timeout is not None:
             raise FamilyError("--run-timeout", str(args.run_timeout), "applies to a ROS layout (--layout)")
-        out_dir = args.out if args.out is not None else default_out_dir(family.name)
+        out_dir = args.out if args.out is not None else default_out_dir(_variant_name(family.name, params))
         results = ResultsFile(out_dir / "runs.jsonl")
         results.load()
     except (FamilyError, ResultsError) as exc:
@@ -146,6 +172,9 @@ def main(argv: list[str] | None = None) -> int:
     if results.torn is not None:
         print(f"{PROG}: {results.path}: the last line was torn (a killed campaign?); set aside in "
               f"{results.path.name}.corrupt, its run runs again: {results.torn[:80]!r}", file=err)
+    if params:
+        print(f"{PROG}: laid over the family's params: "
+              + ", ".join(f"{k}: {json.dumps(v)}" for k, v in params.items()), file=err)
     todo = pending_runs(plan, results.records, args.retry_errors)
     jobs = args.jobs if args.jobs is not None else (os.cpu_count() or 1)
     if plan.layout != "direct":

@@ -359,6 +359,19 @@ def parse_family(data: Any, source: str = "<family>") -> Family:
     return family.model_copy(update={"grid": grid, "ensemble": ensemble})
 
 
+def with_params(family: Family, params: dict[str, Any], option: str = "--param") -> Family:
+    """``family`` with ``params`` (flat config or scenario keys, e.g. from ``--param``)
+    laid over its ``params`` -- a variant of the family, for an A/B of a setting over
+    the same cells and seeds.  A key the family varies (grid, ensemble) is an error: the
+    variant would not be the family any more."""
+    for k in params:
+        for section, keys in (("grid", family.grid), ("ensemble", family.ensemble)):
+            if k in keys:
+                raise FamilyError(family.source, f"{section}.{k}",
+                                  f"{option} {k}: the family varies it; keep its cells with --cell instead")
+    return family.model_copy(update={"params": {**family.params, **params}})
+
+
 def _is_number(value: Any) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 

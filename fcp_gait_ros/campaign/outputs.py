@@ -39,7 +39,7 @@ def campaign_aggregate(plan: Plan, records: dict, *, command: Sequence[str] | No
     fam = plan.family
     return {
         "family": fam.name, "description": fam.description, "source": fam.source,
-        "varied": fam.varied, "ensemble": {k: v for k, v in fam.ensemble.items()},
+        "params": dict(fam.params), "varied": fam.varied, "ensemble": {k: v for k, v in fam.ensemble.items()},
         "repeats": len({r.seed for r in plan.runs}), "seeds": sorted({r.seed for r in plan.runs}),
         "seed_key": plan.seed_key,
         "layout": plan.layout, "compare_direct": plan.compare_direct, "record": fam.record,
