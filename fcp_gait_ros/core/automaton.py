@@ -304,7 +304,7 @@ class LegAutomaton:
         self.mechanisms = on = mechanisms_of(self.gait)              # ours, where switched on
         self.lift_when_fore_ready = Mechanism.LIFT_WHEN_FORE_READY in on and self.role is not Role.FIRST
         self.fore_ready_timeout = Mechanism.FORE_READY_TIMEOUT in on
-        self.fore_ready_latch = Mechanism.FORE_READY_LATCH in on
+        self.fore_ready_latch = Mechanism.FORE_READY_LATCH in on and self.lift_when_fore_ready
         self.reach_timeout = Mechanism.REACH_TIMEOUT in on
         self.midair_timeout = Mechanism.MIDAIR_TIMEOUT in on and self.role is not Role.FIRST
         self.relay_every_tick = Mechanism.DELTA_RELAY_EVERY_TICK in on     # ours
