@@ -30,8 +30,8 @@ instead; ``--max-restarts``, default 3 per node); a dead simulator ends the run 
 With respawn the launcher keeps a warm spare leg process (launch/spare.py: started and
 initialised ahead, it becomes the restarted leg, so that the leg is back within about a
 second instead of a fresh process's several; ``--no-spare``: restart legs afresh).
-Without ``--network`` every DDS participant of the run uses the loopback interface only
-(launch/faults.py).
+Every DDS participant of the run uses UDP only, never shared memory, and without
+``--network`` the loopback interface only (launch/faults.py).
 
 Everything is validated before anything starts (exit 2 with one line naming the
 problem).  The run folder (default ``runs/<scenario>-<timestamp>/``) receives each
