@@ -174,7 +174,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{results.path.name}.corrupt, its run runs again: {results.torn[:80]!r}", file=err)
     if params:
         print(f"{PROG}: laid over the family's params: "
-              + ", ".join(f"{k}: {json.dumps(v)}" for k, v in params.items()), file=err)
+              + ", ".join(f"{k}: {json.dumps(v, default=str)}" for k, v in params.items()), file=err)
     todo = pending_runs(plan, results.records, args.retry_errors)
     jobs = args.jobs if args.jobs is not None else (os.cpu_count() or 1)
     if plan.layout != "direct":
