@@ -12,7 +12,8 @@ by the test (docs/graph.md, "Multi-host use").
 Needs root (CAP_NET_ADMIN) to make namespaces; the test is skipped where that is not
 permitted.  The two namespaces share /dev/shm, so the data crosses the link only without
 the shared-memory transport: the graphs run with the launcher's own UDP-only profiles
-(``--network``: RUN_DIR/logs/fastdds_network.xml), the outsider probe with UDP_ONLY.
+(``--network``: RUN_DIR/logs/fastdds_network.xml), the outsider probe with the same
+``--network`` profile (launch.faults.udp_profile).
 """
 from __future__ import annotations
 
@@ -26,6 +27,8 @@ from pathlib import Path
 import pytest
 from rosproc import LOCKSTEP_ARGS
 
+from fcp_gait_ros.launch.faults import udp_profile
+
 pytestmark = pytest.mark.ros
 
 SCENARIO = """\
@@ -34,17 +37,6 @@ duration_s: 30.0
 terrain: {type: flat}
 commands:
   - {t: 0.0, command: forward}
-"""
-UDP_ONLY = """<?xml version="1.0" encoding="UTF-8" ?>
-<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
-  <transport_descriptors>
-    <transport_descriptor><transport_id>udp</transport_id><type>UDPv4</type></transport_descriptor>
-  </transport_descriptors>
-  <participant profile_name="udp_only" is_default_profile="true">
-    <rtps><userTransports><transport_id>udp</transport_id></userTransports>
-      <useBuiltinTransports>false</useBuiltinTransports></rtps>
-  </participant>
-</profiles>
 """
 PROBE = r'''
 """A participant in the other namespace: looks for the graph, sends it 'left' and forged commands."""
@@ -93,7 +85,7 @@ def netns(tmp_path):
             r = _ip(*step)
             assert r.returncode == 0, f"ip {' '.join(step)}: {r.stderr}"
         profile = tmp_path / "udp_only.xml"
-        profile.write_text(UDP_ONLY)
+        profile.write_text(udp_profile(network=True))
         yield {"a": a, "b": b, "va": va, "vb": vb, "profile": profile}
     finally:
         _ip("netns", "del", a)
@@ -204,9 +196,10 @@ def test_without_network_a_participant_next_door_can_neither_see_nor_command_the
 def test_a_default_run_binds_its_dds_sockets_to_the_loopback_only(procs, tmp_path):
     """What `ss -lnup` shows during a default single-process run (issue: 0.0.0.0:29410):
     every UDP socket of the run on 127.0.0.1, or on the discovery multicast group (joined
-    on the loopback only); and no shared-memory segment mapped.  The tests run with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST,
-    under which rmw_fastrtps adds a UDPv4 transport of its own whose send sockets are
-    bound to 0.0.0.0 and to every interface: the launcher sets SYSTEM_DEFAULT for the run."""
+    on the loopback only); and no shared-memory segment mapped.  The tests run with
+    ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, under which rmw_fastrtps adds a UDPv4
+    transport of its own whose send sockets are bound to 0.0.0.0 and to every interface:
+    the launcher sets SYSTEM_DEFAULT for the run."""
     scen = tmp_path / "netns.yaml"
     scen.write_text(SCENARIO)
     p = procs.start_module("fcp_gait_ros.launch.cli", "--layout", "single-process", "--scenario", scen,

@@ -38,8 +38,8 @@ def test_the_profile_of_a_run_is_udp_and_nothing_else_on_the_loopback_unless_net
 
 
 def test_each_profile_is_written_into_the_run_folders_logs_under_its_own_name(tmp_path):
-    assert _profile(transport_env(tmp_path, network=False, environ={})) is not None
-    assert _profile(transport_env(tmp_path, network=True, environ={})) is not None
+    for network in (False, True):
+        _profile(transport_env(tmp_path, network=network, environ={}))   # one file, well-formed
     files = sorted(p.name for p in (tmp_path / "logs").iterdir())
     assert files == ["fastdds_loopback.xml", "fastdds_network.xml"]
     assert "127.0.0.1" in (tmp_path / "logs" / "fastdds_loopback.xml").read_text()

@@ -359,7 +359,7 @@ def parse_family(data: Any, source: str = "<family>") -> Family:
     return family.model_copy(update={"grid": grid, "ensemble": ensemble})
 
 
-def with_params(family: Family, params: dict[str, Any], option: str = "--param") -> Family:
+def with_params(family: Family, params: dict[str, Any]) -> Family:
     """``family`` with ``params`` (flat config or scenario keys, e.g. from ``--param``)
     laid over its ``params`` -- a variant of the family, for an A/B of a setting over
     the same cells and seeds.  A key the family varies (grid, ensemble) is an error: the
@@ -368,7 +368,7 @@ def with_params(family: Family, params: dict[str, Any], option: str = "--param")
         for section, keys in (("grid", family.grid), ("ensemble", family.ensemble)):
             if k in keys:
                 raise FamilyError(family.source, f"{section}.{k}",
-                                  f"{option} {k}: the family varies it; keep its cells with --cell instead")
+                                  f"--param {k}: the family varies it; keep its cells with --cell instead")
     return family.model_copy(update={"params": {**family.params, **params}})
 
 
