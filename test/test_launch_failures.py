@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import os
 import signal
+import sys
 import time
 
 import psutil
@@ -93,3 +94,38 @@ def test_children_die_with_the_launcher(procs, tmp_path):
     os.kill(launcher.pid, signal.SIGKILL)           # no chance to clean up: PR_SET_PDEATHSIG does it
     launcher.wait(10)
     assert _wait_gone(kids, 15) == []
+
+
+_SQUATTER = """
+import time, rclpy
+rclpy.init()
+node = rclpy.create_node("leg_L1", namespace="/fcp")
+print("squatting", flush=True)
+while True:
+    time.sleep(0.1)
+"""
+
+
+def test_a_run_refuses_a_domain_that_another_run_is_on_and_starts_nothing(procs, tmp_path):
+    """A node of another run (/fcp/leg_L1) on the domain: exit 1 naming it, no child
+    started; --shared-domain starts anyway (so the refusal is that check, not a failure)."""
+    script = tmp_path / "squatter.py"
+    script.write_text(_SQUATTER)
+    squatter = procs.start([sys.executable, "-u", str(script)], name="squatter", timeout=120)
+    squatter.wait_for_output("squatting", timeout=60)
+    run = tmp_path / "run"
+    launcher = procs.start_module("fcp_gait_ros.launch.cli", "--duration", "0.5", "--run-dir", run,
+                                  name="launch", timeout=120)
+    rc = launcher.wait(100)
+    out = launcher.output()
+    assert rc == 1, out
+    assert "already has nodes of another fcp run (/fcp/leg_L1)" in out, out
+    assert "--domain-id" in out and "--shared-domain" in out, out
+    assert not any((run / "logs").glob("*.log")), sorted(p.name for p in (run / "logs").iterdir())
+    assert not (run / "summary.json").exists()
+
+    shared = procs.start_module("fcp_gait_ros.launch.cli", "--layout", "single-process", "--duration", "0.5",
+                                "--run-dir", tmp_path / "shared", "--shared-domain", "--quiet",
+                                name="shared", timeout=120)
+    assert shared.wait(100) == 0, shared.output()
+    assert json.loads((tmp_path / "shared" / "summary.json").read_text())["ticks"] == 50

@@ -3,7 +3,7 @@
     fcp-launch [--layout processes|groups:K|single-process|direct] [--scenario NAME|FILE]
                [--duration S] [--realtime] [--summary FILE.json] [--run-dir DIR]
                [--gui] [--seed N] [--params FILE ...] [--param key:=value ...]
-               [--domain-id ID] [--network] [--only ROLE[,ROLE]] [--record FILE.mcap]
+               [--domain-id ID] [--shared-domain] [--network] [--only ROLE[,ROLE]] [--record FILE.mcap]
                [--foxglove [PORT]] [--animation [FPS]] [--snapshot-times T,T,...]
                [--disable-leg L5[,R8]] [--no-respawn] [--max-restarts N] [--no-spare]
                [--quiet] [--ros-args -p key:=value ...]
@@ -31,7 +31,10 @@ With respawn the launcher keeps a warm spare leg process (launch/spare.py: start
 initialised ahead, it becomes the restarted leg, so that the leg is back within about a
 second instead of a fresh process's several; ``--no-spare``: restart legs afresh).
 Every DDS participant of the run uses UDP only, never shared memory, and without
-``--network`` the loopback interface only (launch/faults.py).
+``--network`` the loopback interface only (launch/faults.py).  A ROS run refuses to start
+(exit 1, naming the nodes) while another fcp run's nodes are on its ROS domain: two runs
+on one domain would read each other's messages (``--shared-domain`` starts anyway;
+``--only`` runs, spread over hosts, are not checked).
 
 Everything is validated before anything starts (exit 2 with one line naming the
 problem).  The run folder (default ``runs/<scenario>-<timestamp>/``) receives each
@@ -152,6 +155,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: the environment's, or 0)")
     p.add_argument("--network", action="store_true",
                    help="discover nodes on the network (multi-host); default: this host only")
+    p.add_argument("--shared-domain", action="store_true",
+                   help="start even if another fcp run's nodes are on this ROS domain (by default the "
+                        "launcher refuses: two runs on one domain read each other's messages)")
     p.add_argument("--only", default=None, metavar="ROLE[,ROLE]",
                    help="start only these (processes layout): sim, operator, legs, or leg names such as L3")
     p.add_argument("--record", type=Path, default=None, metavar="FILE.mcap",
@@ -437,6 +443,20 @@ class _Run:
             out += ["--animation", repr(a.animation)]
         return out
 
+    def _other_run_nodes(self) -> str | None:
+        """Why this run must not start on its ROS domain (another run's nodes are on it),
+        or None.  Not with --only: a run spread over hosts has its other nodes there."""
+        # rclpy (ros.graph_check) only in a ROS layout
+        from fcp_gait_ros.ros.graph_check import run_nodes_on_domain
+        seen = run_nodes_on_domain(self.context)
+        if not seen:
+            return None
+        domain = int(os.environ.get("ROS_DOMAIN_ID", "0") or 0)
+        shown = ", ".join(seen[:4]) + (f" and {len(seen) - 4} more" if len(seen) > 4 else "")
+        return (f"ROS_DOMAIN_ID {domain} already has nodes of another fcp run ({shown}): two runs on one "
+                f"domain read each other's messages. Stop that run, or start this one on another domain "
+                f"(--domain-id {(domain + 1) % 233}); --shared-domain starts anyway")
+
     def _record_meta(self, layout: str, cli: bool):
         """The bag's run metadata (full parameters, resolved scenario, ticks) and, at its
         close, the run summary, so that ``fcp-bag resim`` can re-run it (bag/runmeta.py)."""
@@ -455,6 +475,11 @@ class _Run:
         py = sys.executable
         t0 = time.monotonic()
         self.context = init_context([PROG])
+        if self.only is None and not a.shared_domain:
+            busy = self._other_run_nodes()
+            if busy:
+                self.error(busy)
+                return EXIT_FAIL
         recorder_name = None
         if a.layout == "processes" or group_size(a.layout) is not None:
             self.children = ch = Children(self.run_dir / "logs", dict(os.environ))

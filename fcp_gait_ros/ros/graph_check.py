@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 
@@ -31,7 +32,7 @@ from fcp_gait_ros.core.options import OptionError, parse_param_overrides
 from fcp_gait_ros.ros.common import StopFlag, fail, init_context, split_ros_args
 from fcp_gait_ros.ros.topics import FAULTS, NAMESPACE, READY, REJECTIONS, graph_spec
 
-__all__ = ["main", "check_graph", "snapshot"]
+__all__ = ["main", "check_graph", "snapshot", "run_nodes_on_domain", "DOMAIN_PROBE_S"]
 
 PROG = "fcp-graph-check"
 INFRA_PUBLICATIONS = {"/rosout", "/parameter_events", READY, REJECTIONS}
@@ -50,6 +51,38 @@ def snapshot(node) -> dict[str, dict[str, list[str]]]:
             continue
         out[fqn] = {"subscriptions": subs, "publications": pubs}
     return out
+
+
+#: How long a launcher looks for another run's nodes before it starts its own [s, wall]
+#: (run_nodes_on_domain).  A new participant on this host saw a running graph's first node
+#: 0.01 to 0.32 s after it was created (5 tries, with and without the run's UDP profile);
+#: Fast DDS announces a participant 5 times at 0.1 s intervals at its start.
+DOMAIN_PROBE_S = 1.0
+
+
+def run_nodes_on_domain(context, window_s: float = DOMAIN_PROBE_S, poll_s: float = 0.02) -> list[str]:
+    """The nodes of another FCP run on this context's ROS domain: the fully qualified
+    names in ``/fcp`` that DDS discovery shows within ``window_s`` (sorted; empty if none).
+
+    Two runs on one domain read each other's messages: a leg takes the other run's
+    neighbour message of a tick as its own and refuses its own as the duplicate.  The
+    launcher calls this before it starts any node of its own (launch/cli.py) and refuses
+    to start.  Returns as soon as one is seen; a graph with no such node costs the whole
+    window.  The probe is a node ``/fcp/domain_probe_<pid>`` (two launchers that start at
+    once see each other's) and is destroyed before returning."""
+    import rclpy
+    probe = f"domain_probe_{os.getpid()}"
+    node = rclpy.create_node(probe, namespace=NAMESPACE, context=context, start_parameter_services=False)
+    try:
+        end = time.monotonic() + window_s
+        while True:
+            seen = sorted(f"{NAMESPACE}/{name}" for name, ns in node.get_node_names_and_namespaces()
+                          if ns == NAMESPACE and name != probe)
+            if seen or time.monotonic() >= end:
+                return seen
+            time.sleep(poll_s)
+    finally:
+        node.destroy_node()
 
 
 def check_graph(graph: dict[str, dict[str, list[str]]], segments: int) -> list[str]:
