@@ -44,6 +44,7 @@ INSTALL_REQUIRES = [
     "matplotlib",
     "psutil",
     "tqdm",
+    "setproctitle",
 ]
 
 # Optional extras: `pip install .[cluster]` for `fcp-campaign --scheduler` (Dask distributed;

@@ -37,6 +37,7 @@ PIP_TO_ROSDEP = {
     "matplotlib": "python3-matplotlib",
     "psutil": "python3-psutil",
     "tqdm": "python3-tqdm",
+    "setproctitle": "python3-setproctitle",
 }
 # ROS packages package.xml depends on, and the module that proves each is installed.
 ROS_DEPENDENCIES = {

@@ -6,6 +6,7 @@
                [--domain-id ID] [--shared-domain] [--network] [--only ROLE[,ROLE]] [--record FILE.mcap]
                [--foxglove [PORT]] [--animation [FPS]] [--snapshot-times T,T,...]
                [--disable-leg L5[,R8]] [--no-respawn] [--max-restarts N] [--no-spare]
+               [--no-forkserver]
                [--quiet] [--ros-args -p key:=value ...]
 
 Layouts (docs/graph.md): ``processes`` (default) one OS process per node: the
@@ -30,6 +31,8 @@ instead; ``--max-restarts``, default 3 per node); a dead simulator ends the run 
 With respawn the launcher keeps a warm spare leg process (launch/spare.py: started and
 initialised ahead, it becomes the restarted leg, so that the leg is back within about a
 second instead of a fresh process's several; ``--no-spare``: restart legs afresh).
+The leg processes are forked from one fork server that has imported what a leg needs
+(launch/forkserver.py; ``--no-forkserver``: each starts its own interpreter).
 Every DDS participant of the run uses UDP only, never shared memory, and without
 ``--network`` the loopback interface only (launch/faults.py).  A ROS run refuses to start
 (exit 1, naming the nodes) while another fcp run's nodes are on its ROS domain: two runs
@@ -50,6 +53,7 @@ import json
 import os
 import sys
 import time
+from functools import partial
 from pathlib import Path
 
 import yaml
@@ -60,7 +64,8 @@ from fcp_gait_ros.core.lockstep import leg_ids, schedule_ticks
 from fcp_gait_ros.core.options import OptionError, parse_param_overrides, parse_times, resolve_scenario, ticks_for
 from fcp_gait_ros.core.scenario import FaultEntry, ScenarioError
 from fcp_gait_ros.launch.faults import FaultInjector, Respawner, transport_env
-from fcp_gait_ros.launch.spare import SPARE_ROLE, WarmSpare, spare_argv
+from fcp_gait_ros.launch.forkserver import FORKSERVER_MODULE, ForkServer, ForkServerError
+from fcp_gait_ros.launch.spare import LEG_MODULE, SPARE_ROLE, WarmSpare, leg_arguments, spare_argv
 from fcp_gait_ros.launch.supervisor import Children, Supervisor, describe_exit, tail
 from fcp_gait_ros.ros.common import StopFlag, die_with_parent, init_context, make_executor
 from fcp_gait_ros.ros.topics import graph_spec, leg_fqn, parse_leg_name
@@ -155,6 +160,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: the environment's, or 0)")
     p.add_argument("--network", action="store_true",
                    help="discover nodes on the network (multi-host); default: this host only")
+    p.add_argument("--no-forkserver", action="store_true",
+                   help="processes/groups layouts: start every leg process with its own interpreter "
+                        "(by default they are forked from one that has imported what a leg needs)")
     p.add_argument("--shared-domain", action="store_true",
                    help="start even if another fcp run's nodes are on this ROS domain (by default the "
                         "launcher refuses: two runs on one domain read each other's messages)")
@@ -443,6 +451,15 @@ class _Run:
             out += ["--animation", repr(a.animation)]
         return out
 
+    def _fork_server(self, children: Children) -> ForkServer | None:
+        """The leg fork server (launch/forkserver.py), or None (said why) if it cannot start."""
+        try:
+            return ForkServer([sys.executable, "-u", "-m", FORKSERVER_MODULE], children.env,
+                              children.log_dir / "forkserver.log")
+        except (ForkServerError, OSError) as exc:
+            self.say(f"no leg fork server ({exc}): every leg starts with its own interpreter")
+            return None
+
     def _other_run_nodes(self) -> str | None:
         """Why this run must not start on its ROS domain (another run's nodes are on it),
         or None.  Not with --only: a run spread over hosts has its other nodes there."""
@@ -475,14 +492,21 @@ class _Run:
         py = sys.executable
         t0 = time.monotonic()
         self.context = init_context([PROG])
+        recorder_name = None
+        server = None
+        if a.layout == "processes" or group_size(a.layout) is not None:
+            self.children = ch = Children(self.run_dir / "logs", dict(os.environ))
+            # it imports while the domain is looked at: no participant of it exists before a fork
+            server = self._fork_server(ch) if legs_local and not a.no_forkserver else None
         if self.only is None and not a.shared_domain:
             busy = self._other_run_nodes()
             if busy:
+                if server is not None:
+                    server.close()
                 self.error(busy)
                 return EXIT_FAIL
-        recorder_name = None
-        if a.layout == "processes" or group_size(a.layout) is not None:
-            self.children = ch = Children(self.run_dir / "logs", dict(os.environ))
+        if self.children is not None:
+            ch = self.children
             if a.record is not None:
                 recorder_name = "fcp_bag_recorder"
                 ch.start("recorder", "/" + recorder_name,
@@ -499,18 +523,31 @@ class _Run:
                          role="operator")
             k = group_size(a.layout) or 1
             leg_argv = None
+            forked = 0
             for first in range(0, len(legs_local), k):
                 group = [f"{side.value}{seg}" for seg, side in legs_local[first:first + k]]
-                name = "leg_" + "-".join(group)
-                leg_argv = [py, "-u", "-m", "fcp_gait_ros.ros.leg_node", *group, *self._leg_args(),
-                            "--ros-args", *self.param_args]
-                ch.start(name, ", ".join(f"/fcp/leg_{g}" for g in group), leg_argv, role="leg")
+                name, node = "leg_" + "-".join(group), ", ".join(f"/fcp/leg_{g}" for g in group)
+                leg_argv = [py, "-u", "-m", LEG_MODULE, *group, *self._leg_args(), "--ros-args", *self.param_args]
+                if server is not None:
+                    try:
+                        ch.start_forked(name, node, leg_argv, partial(server.fork, leg_arguments(leg_argv)),
+                                        role="leg")
+                        forked += 1
+                        continue
+                    except ForkServerError as exc:
+                        self.say(f"{exc}; the remaining legs start with their own interpreters")
+                        server = None
+                ch.start(name, node, leg_argv, role="leg")
+            if server is not None:
+                server.close()
             nodes = len(ch.children)
             if leg_argv is not None and not a.no_respawn and not a.no_spare:
                 self.spare = WarmSpare(ch, spare_argv(leg_argv), self.say)
                 self.spare.start()
             spare = f": {nodes} nodes and a warm spare" if self.spare is not None else ""
             self.say(f"started {len(ch.children)} processes{spare} (logs in {self.run_dir / 'logs'})")
+            if forked:
+                self.say(f"{forked} of the leg processes forked by the fork server (launch/forkserver.py)")
             if self.plan:
                 self.injector = FaultInjector(self.plan, ch, self.say, self.cfg.sim.control_dt_s)
                 for line in self.plan.describe(self.cfg.sim.control_dt_s):

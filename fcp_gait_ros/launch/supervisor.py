@@ -151,17 +151,36 @@ class Children:
     def start(self, name: str, node: str, argv: Sequence[str], role: str = "", stdin_pipe: bool = False) -> Child:
         """``stdin_pipe``: the child's stdin is a pipe from the launcher (a warm spare
         waits there for its hand-over); else /dev/null."""
-        self.log_dir.mkdir(parents=True, exist_ok=True)
-        log_path = self.log_dir / f"{name}.log"
-        log_file = open(log_path, "wb")
-        log_file.write((" ".join(map(str, argv)) + "\n").encode())
-        log_file.flush()
+        log_path, log_file = self._new_log(name, argv)
         popen = subprocess.Popen(list(map(str, argv)), stdout=log_file, stderr=subprocess.STDOUT,
                                  stdin=subprocess.PIPE if stdin_pipe else subprocess.DEVNULL, env=self.env,
                                  start_new_session=True)
         child = Child(name, node, list(map(str, argv)), popen, log_path, log_file, role)
         self.children.append(child)
         return child
+
+    def start_forked(self, name: str, node: str, argv: Sequence[str], fork, role: str = "") -> Child:
+        """Like :meth:`start`, but the process comes from ``fork(log_path)`` (a leg from
+        the fork server, launch/forkserver.py: its own session, output appended to the
+        log); ``argv`` is the command line a fresh start of it would have (restarts use it)."""
+        log_path, log_file = self._new_log(name, argv)
+        try:
+            popen = fork(log_path)
+        except BaseException:
+            log_file.close()
+            raise
+        child = Child(name, node, list(map(str, argv)), popen, log_path, log_file, role)
+        self.children.append(child)
+        return child
+
+    def _new_log(self, name: str, argv: Sequence[str]):
+        """``<log_dir>/<name>.log``, new, its first line the command line; (path, open file)."""
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        log_path = self.log_dir / f"{name}.log"
+        log_file = open(log_path, "wb")
+        log_file.write((" ".join(map(str, argv)) + "\n").encode())
+        log_file.flush()
+        return log_path, log_file
 
     def restart(self, child: Child, argv: Sequence[str] | None = None, note: str = "") -> Child:
         """Start ``child`` again (same name and log, appended; ``argv``: new arguments)."""

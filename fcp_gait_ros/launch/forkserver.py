@@ -1,0 +1,169 @@
+"""The launcher's side of the leg fork server (ros/forkserver.py; docs/graph.md,
+"Processes and memory").
+
+In the processes and ``groups:K`` layouts the launcher starts the leg processes through
+one fork server instead of one interpreter each: :class:`ForkServer` starts it, makes
+the launcher a child subreaper (Linux PR_SET_CHILD_SUBREAPER: a forked leg whose
+intermediate parent exits becomes the launcher's child, so the launcher waits for its
+exit code as for any other), asks it for one leg process per request and closes it once
+the legs are started.  :class:`ForkedProcess` is the part of ``subprocess.Popen`` that
+:class:`~fcp_gait_ros.launch.supervisor.Child` uses, for such a process.
+
+What stays as before: every leg is its own OS process with its own process group, log,
+rclpy context and DDS participant, stopped by the launcher by process group; a leg that
+dies is restarted by the warm spare or afresh with its own interpreter
+(launch/spare.py).  If the server cannot be started or fails a request, the launcher
+says so in one line and starts the remaining legs with their own interpreters
+(``--no-forkserver`` always does).
+"""
+from __future__ import annotations
+
+import ctypes
+import json
+import os
+import select
+import subprocess
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+from fcp_gait_ros.ros.spare import encode_handoff
+
+__all__ = ["ForkServer", "ForkServerError", "ForkedProcess", "FORKSERVER_MODULE", "become_subreaper",
+           "READY_TIMEOUT_S", "REPLY_TIMEOUT_S"]
+
+FORKSERVER_MODULE = "fcp_gait_ros.ros.forkserver"
+#: Wall seconds for the server to import the leg's modules and say it is ready (measured
+#: about 2 s on 2 busy cores).
+READY_TIMEOUT_S = 60.0
+#: Wall seconds for the answer to one request (two forks).
+REPLY_TIMEOUT_S = 10.0
+_PR_SET_CHILD_SUBREAPER = 36
+_READY_TEXT = b"fork server ready"     # ros/forkserver.py READY_TEXT (that module imports rclpy)
+
+
+class ForkServerError(RuntimeError):
+    """The fork server could not be started or did not fork a leg (says why)."""
+
+
+def become_subreaper() -> bool:
+    """Make this process a child subreaper (orphaned descendants become its children);
+    False where the kernel refuses."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        return libc.prctl(_PR_SET_CHILD_SUBREAPER, 1, 0, 0, 0) == 0
+    except (OSError, AttributeError):    # pragma: no cover - not Linux
+        return False
+
+
+class ForkedProcess:
+    """``pid``, ``poll``, ``wait``, ``returncode`` and ``stdin`` (None) of a process
+    that the fork server forked and the kernel made this process's child."""
+
+    stdin = None
+
+    def __init__(self, pid: int):
+        self.pid = pid
+        self.returncode: int | None = None
+
+    def poll(self) -> int | None:
+        if self.returncode is None:
+            try:
+                pid, status = os.waitpid(self.pid, os.WNOHANG)
+            except ChildProcessError:
+                # not (or no longer) ours to wait for: gone without an exit code we can read
+                self.returncode = -1 if not Path(f"/proc/{self.pid}").exists() else None
+                return self.returncode
+            if pid == self.pid:
+                self.returncode = os.waitstatus_to_exitcode(status)
+        return self.returncode
+
+    def wait(self, timeout: float | None = None) -> int:
+        end = None if timeout is None else time.monotonic() + timeout
+        while self.poll() is None:
+            if end is not None and time.monotonic() > end:
+                raise subprocess.TimeoutExpired(str(self.pid), timeout)
+            time.sleep(0.01)
+        return self.returncode
+
+
+class ForkServer:
+    """One fork server process (module docstring), started at once; it takes requests
+    once it has imported (:meth:`ready`).  ``argv``: its command line; ``env``: its
+    environment (the children's: FCP_PARENT_PID included); ``log``: where its own
+    output goes."""
+
+    def __init__(self, argv: Sequence[str], env: dict[str, str], log: Path):
+        if not become_subreaper():
+            raise ForkServerError("this process cannot be a child subreaper (PR_SET_CHILD_SUBREAPER)")
+        self.log = Path(log)
+        self.log.parent.mkdir(parents=True, exist_ok=True)
+        self._log_file = open(self.log, "wb")
+        self.proc = subprocess.Popen([str(a) for a in argv], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                     stderr=self._log_file, env=env, start_new_session=True)
+        self._buf = b""
+        self._ready = False
+
+    def ready(self) -> None:
+        """Wait until the server has imported what a leg needs (ForkServerError if it does
+        not say so in READY_TIMEOUT_S); :meth:`fork` calls it."""
+        if self._ready:
+            return
+        line = self._line(READY_TIMEOUT_S, "to be ready")
+        if line.strip() != _READY_TEXT:
+            self.close()
+            raise ForkServerError(f"the fork server said {line[:80]!r} instead of being ready (log {self.log})")
+        self._ready = True
+
+    def _line(self, timeout: float, what: str) -> bytes:
+        end = time.monotonic() + timeout
+        fd = self.proc.stdout.fileno()
+        while b"\n" not in self._buf:
+            left = end - time.monotonic()
+            ready = select.select([fd], [], [], max(0.0, left))[0] if left > 0 else []
+            if not ready:
+                self.close()
+                raise ForkServerError(f"no answer from the fork server within {timeout:g} s {what} (log {self.log})")
+            chunk = os.read(fd, 65536)
+            if not chunk:
+                code = self.proc.wait()
+                self.close()
+                raise ForkServerError(f"the fork server exited with code {code} (log {self.log})")
+            self._buf += chunk
+        line, _, self._buf = self._buf.partition(b"\n")
+        return line
+
+    def fork(self, leg_args: Sequence[str], log: Path) -> ForkedProcess:
+        """A leg process of the arguments ``leg_args`` (those after ``-m
+        fcp_gait_ros.ros.leg_node``), its output appended to ``log``."""
+        self.ready()
+        try:
+            self.proc.stdin.write(encode_handoff([str(a) for a in leg_args], Path(log).resolve()))
+            self.proc.stdin.flush()
+        except OSError as exc:
+            self.close()
+            raise ForkServerError(f"the fork server is gone ({exc}; log {self.log})") from None
+        line = self._line(REPLY_TIMEOUT_S, "to a request")
+        try:
+            reply = json.loads(line)
+        except ValueError:
+            reply = None
+        if isinstance(reply, dict) and isinstance(reply.get("pid"), int):
+            return ForkedProcess(reply["pid"])
+        self.close()
+        why = reply.get("error") if isinstance(reply, dict) else None
+        raise ForkServerError(f"the fork server did not fork: {why or line[:80]!r} (log {self.log})")
+
+    def close(self) -> None:
+        """Close its stdin (it exits) and wait for it; SIGKILL after 5 s."""
+        try:
+            self.proc.stdin.close()
+        except OSError:
+            pass
+        try:
+            self.proc.wait(5.0)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+        self.proc.stdout.close()
+        self._log_file.close()
