@@ -13,6 +13,8 @@ import time
 import psutil
 import pytest
 
+from fcp_gait_ros.launch.faults import transport_env
+
 pytestmark = pytest.mark.ros
 
 
@@ -107,11 +109,13 @@ while True:
 
 
 def test_a_run_refuses_a_domain_that_another_run_is_on_and_starts_nothing(procs, tmp_path):
-    """A node of another run (/fcp/leg_L1) on the domain: exit 1 naming it, no child
-    started; --shared-domain starts anyway (so the refusal is that check, not a failure)."""
+    """A node of another run (/fcp/leg_L1, on a run's transport) on the domain: exit 1
+    naming it, no node started; --shared-domain starts anyway (so the refusal is that check, not a failure)."""
     script = tmp_path / "squatter.py"
     script.write_text(_SQUATTER)
-    squatter = procs.start([sys.executable, "-u", str(script)], name="squatter", timeout=120)
+    # on the transport another launcher's run has (its UDP profile, launch/faults.py)
+    other_run = transport_env(tmp_path / "other", network=False, environ={})
+    squatter = procs.start([sys.executable, "-u", str(script)], name="squatter", timeout=120, env=other_run)
     squatter.wait_for_output("squatting", timeout=60)
     run = tmp_path / "run"
     launcher = procs.start_module("fcp_gait_ros.launch.cli", "--duration", "0.5", "--run-dir", run,
@@ -121,7 +125,8 @@ def test_a_run_refuses_a_domain_that_another_run_is_on_and_starts_nothing(procs,
     assert rc == 1, out
     assert "already has nodes of another fcp run (/fcp/leg_L1)" in out, out
     assert "--domain-id" in out and "--shared-domain" in out, out
-    assert not any((run / "logs").glob("*.log")), sorted(p.name for p in (run / "logs").iterdir())
+    started = sorted(p.name for p in (run / "logs").glob("*.log") if p.name != "forkserver.log")
+    assert started == [], started                    # no node's log: nothing was started
     assert not (run / "summary.json").exists()
 
     shared = procs.start_module("fcp_gait_ros.launch.cli", "--layout", "single-process", "--duration", "0.5",

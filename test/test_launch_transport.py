@@ -10,6 +10,7 @@ import xml.etree.ElementTree as ET
 import pytest
 
 from fcp_gait_ros.launch.faults import PROFILE_VARIABLES, transport_env
+from fcp_gait_ros.ros.graph_check import DOMAIN_PROBE_S
 
 NS = {"f": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
 
@@ -35,6 +36,9 @@ def test_the_profile_of_a_run_is_udp_and_nothing_else_on_the_loopback_unless_net
     used = [t.text for t in participant.findall("f:rtps/f:userTransports/f:transport_id", NS)]
     assert used == [descriptors[0].findtext("f:transport_id", namespaces=NS)]
     assert participant.findtext("f:rtps/f:useBuiltinTransports", namespaces=NS) == "false"
+    # a launcher's look for another run's nodes lasts at least two of a participant's announcements
+    announcement = participant.findtext("f:rtps/f:builtin/f:discovery_config/f:leaseAnnouncement/f:sec", namespaces=NS)
+    assert 0 < 2 * float(announcement) <= DOMAIN_PROBE_S
 
 
 def test_each_profile_is_written_into_the_run_folders_logs_under_its_own_name(tmp_path):

@@ -63,6 +63,13 @@ PROFILE_TEMPLATE = """<?xml version="1.0" encoding="UTF-8" ?>
         <transport_id>fcp_udp</transport_id>
       </userTransports>
       <useBuiltinTransports>false</useBuiltinTransports>
+      <builtin>
+        <discovery_config>
+          <leaseAnnouncement>
+            <sec>{announcement_s}</sec>
+          </leaseAnnouncement>
+        </discovery_config>
+      </builtin>
     </rtps>
   </participant>
 </profiles>
@@ -73,13 +80,23 @@ LOOPBACK_ALLOWLIST = """
       </interfaceWhiteList>"""
 
 
+#: A participant of a run announces itself this often [s] (Fast DDS's default: 3 s), so
+#: that a launcher's look for another run's nodes (ros/graph_check.py DOMAIN_PROBE_S)
+#: sees them within its window: a new participant did not always learn of a running one
+#: from its own first announcements (measured on one domain after other participants
+#: had exited: 0.2 s in 7 of 10 tries, 1.8 to 2.8 s in 3 -- the running one's next
+#: announcement); with 1 s, 0.13 to 0.8 s in 16 of 16.  Cost: none measurable (processes
+#: layout, 10 s of ``flat``, 4 A/B pairs: CPU time ratio 1.008 in the median, 0.90-1.02).
+ANNOUNCEMENT_PERIOD_S = 1
+
+
 def udp_profile(network: bool) -> str:
     """The profile's XML: UDPv4 only, on 127.0.0.1 unless ``network`` (every interface)."""
     if network:
         return PROFILE_TEMPLATE.format(comment="network option: UDPv4 on every interface, no shared memory",
-                                       allowlist="")
+                                       allowlist="", announcement_s=ANNOUNCEMENT_PERIOD_S)
     return PROFILE_TEMPLATE.format(comment="this host only: UDPv4 on the loopback, no shared memory",
-                                   allowlist=LOOPBACK_ALLOWLIST)
+                                   allowlist=LOOPBACK_ALLOWLIST, announcement_s=ANNOUNCEMENT_PERIOD_S)
 
 
 #: The profile's file in the run folder, by ``network``.

@@ -55,9 +55,10 @@ def snapshot(node) -> dict[str, dict[str, list[str]]]:
 
 #: How long a launcher looks for another run's nodes before it starts its own [s, wall]
 #: (run_nodes_on_domain).  A new participant on this host saw a running graph's first node
-#: 0.01 to 0.32 s after it was created (5 tries, with and without the run's UDP profile);
-#: Fast DDS announces a participant 5 times at 0.1 s intervals at its start.
-DOMAIN_PROBE_S = 1.0
+#: 0.01 to 0.32 s after it was created (5 tries, with and without the run's UDP profile,
+#: idle cores); with 2 cores shared by a test session, 1 s once missed a node that had
+#: been up for seconds.  The processes layout looks while its fork server imports.
+DOMAIN_PROBE_S = 2.0
 
 
 def run_nodes_on_domain(context, window_s: float = DOMAIN_PROBE_S, poll_s: float = 0.02) -> list[str]:
@@ -70,6 +71,7 @@ def run_nodes_on_domain(context, window_s: float = DOMAIN_PROBE_S, poll_s: float
     to start.  Returns as soon as one is seen; a graph with no such node costs the whole
     window.  The probe is a node ``/fcp/domain_probe_<pid>`` (two launchers that start at
     once see each other's) and is destroyed before returning."""
+    # rclpy when called, as in main: the launcher imports this module before any ROS is up
     import rclpy
     probe = f"domain_probe_{os.getpid()}"
     node = rclpy.create_node(probe, namespace=NAMESPACE, context=context, start_parameter_services=False)
