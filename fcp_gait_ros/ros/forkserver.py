@@ -20,8 +20,9 @@ thread or DDS participant exists before the fork: each leg makes its own.  The s
 answers each request with one line, ``{"pid": N}`` or ``{"error": "why"}``, and exits when
 its stdin closes (the launcher closes it once the legs are started) or on SIGINT/SIGTERM.
 
-Measured (processes layout, N = 10, 10 s of ``flat``, 2-core AMD EPYC): a leg process
-forked so has a PSS of 29 MB against 45 MB for one started with its own interpreter.
+Measured (processes layout, N = 10, 2-core AMD EPYC): a leg process forked so has a PSS
+of 29 MB against 45 MB for one started with its own interpreter, and a 0.5 s run takes
+12.2 s of wall time against 17.8 s (median of 5 alternated pairs).
 """
 from __future__ import annotations
 
