@@ -93,10 +93,10 @@ ANNOUNCEMENT_PERIOD_S = 1
 def udp_profile(network: bool) -> str:
     """The profile's XML: UDPv4 only, on 127.0.0.1 unless ``network`` (every interface)."""
     if network:
-        return PROFILE_TEMPLATE.format(comment="network option: UDPv4 on every interface, no shared memory",
-                                       allowlist="", announcement_s=ANNOUNCEMENT_PERIOD_S)
-    return PROFILE_TEMPLATE.format(comment="this host only: UDPv4 on the loopback, no shared memory",
-                                   allowlist=LOOPBACK_ALLOWLIST, announcement_s=ANNOUNCEMENT_PERIOD_S)
+        comment, allowlist = "network option: UDPv4 on every interface, no shared memory", ""
+    else:
+        comment, allowlist = "this host only: UDPv4 on the loopback, no shared memory", LOOPBACK_ALLOWLIST
+    return PROFILE_TEMPLATE.format(comment=comment, allowlist=allowlist, announcement_s=ANNOUNCEMENT_PERIOD_S)
 
 
 #: The profile's file in the run folder, by ``network``.

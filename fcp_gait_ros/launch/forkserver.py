@@ -21,13 +21,12 @@ from __future__ import annotations
 import ctypes
 import json
 import os
-import select
 import subprocess
 import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from fcp_gait_ros.ros.spare import encode_handoff
+from fcp_gait_ros.ros.spare import FORKSERVER_READY_TEXT, HandoffError, LineReader, encode_handoff
 
 __all__ = ["ForkServer", "ForkServerError", "ForkedProcess", "FORKSERVER_MODULE", "become_subreaper",
            "READY_TIMEOUT_S", "REPLY_TIMEOUT_S"]
@@ -39,7 +38,6 @@ READY_TIMEOUT_S = 60.0
 #: Wall seconds for the answer to one request (two forks).
 REPLY_TIMEOUT_S = 10.0
 _PR_SET_CHILD_SUBREAPER = 36
-_READY_TEXT = b"fork server ready"     # ros/forkserver.py READY_TEXT (that module imports rclpy)
 
 
 class ForkServerError(RuntimeError):
@@ -101,7 +99,7 @@ class ForkServer:
         self._log_file = open(self.log, "wb")
         self.proc = subprocess.Popen([str(a) for a in argv], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                      stderr=self._log_file, env=env, start_new_session=True)
-        self._buf = b""
+        self._reader = LineReader(self.proc.stdout.fileno(), period_s=0.05)
         self._ready = False
 
     def ready(self) -> None:
@@ -110,28 +108,28 @@ class ForkServer:
         if self._ready:
             return
         line = self._line(READY_TIMEOUT_S, "to be ready")
-        if line.strip() != _READY_TEXT:
+        if line.strip() != FORKSERVER_READY_TEXT.encode():
             self.close()
             raise ForkServerError(f"the fork server said {line[:80]!r} instead of being ready (log {self.log})")
         self._ready = True
 
     def _line(self, timeout: float, what: str) -> bytes:
         end = time.monotonic() + timeout
-        fd = self.proc.stdout.fileno()
-        while b"\n" not in self._buf:
-            left = end - time.monotonic()
-            ready = select.select([fd], [], [], max(0.0, left))[0] if left > 0 else []
-            if not ready:
-                self.close()
-                raise ForkServerError(f"no answer from the fork server within {timeout:g} s {what} (log {self.log})")
-            chunk = os.read(fd, 65536)
-            if not chunk:
-                code = self.proc.wait()
-                self.close()
-                raise ForkServerError(f"the fork server exited with code {code} (log {self.log})")
-            self._buf += chunk
-        line, _, self._buf = self._buf.partition(b"\n")
-        return line
+        try:
+            line = self._reader.read(lambda: time.monotonic() > end)
+        except HandoffError as exc:                  # a line longer than any answer
+            self.close()
+            raise ForkServerError(f"the fork server's output: {exc} (log {self.log})") from None
+        if line is not None:
+            return line
+        try:                                         # before the deadline: its stdout closed
+            code = self.proc.wait(5.0) if time.monotonic() <= end else self.proc.poll()
+        except subprocess.TimeoutExpired:
+            code = None
+        self.close()
+        if code is not None:
+            raise ForkServerError(f"the fork server exited with code {code} (log {self.log})")
+        raise ForkServerError(f"no answer from the fork server within {timeout:g} s {what} (log {self.log})")
 
     def fork(self, leg_args: Sequence[str], log: Path) -> ForkedProcess:
         """A leg process of the arguments ``leg_args`` (those after ``-m

@@ -4,9 +4,10 @@ already imported what a leg needs (docs/graph.md, "Processes and memory").
 ``python -u -m fcp_gait_ros.ros.forkserver`` imports the leg node's modules (rclpy, the
 message packages, numpy, pydantic, the project), moves every object they made into the
 garbage collector's permanent generation (``gc.freeze``: a collection in a child would
-otherwise write to every object's header and copy the page), prints :data:`READY_TEXT`
-on stdout and then reads requests on stdin, one line each, in the warm spare's format
-(ros/spare.py): ``{"argv": [the leg process's arguments], "log": "RUN/logs/leg_L5.log"}``.
+otherwise write to every object's header and copy the page), prints
+``FORKSERVER_READY_TEXT`` (ros/spare.py) on stdout and then reads requests on stdin, one
+line each, in the warm spare's format (ros/spare.py):
+``{"argv": [the leg process's arguments], "log": "RUN/logs/leg_L5.log"}``.
 
 For each it forks twice: the intermediate process forks the leg process and exits at
 once, so the kernel hands the leg process to the nearest child subreaper, the launcher
@@ -37,13 +38,11 @@ import setproctitle
 
 from fcp_gait_ros.ros import leg_node
 from fcp_gait_ros.ros.common import die_with_parent, exit_process, fail
-from fcp_gait_ros.ros.spare import HandoffError, decode_handoff
+from fcp_gait_ros.ros.spare import FORKSERVER_READY_TEXT, HandoffError, decode_handoff
 
-__all__ = ["main", "READY_TEXT", "REPARENT_TIMEOUT_S"]
+__all__ = ["main", "REPARENT_TIMEOUT_S"]
 
 PROG = "fcp-leg-forkserver"
-#: The server's first line on stdout once it takes requests.
-READY_TEXT = "fork server ready"
 #: A forked leg waits at most this long [s] to be handed to the launcher before it gives up.
 REPARENT_TIMEOUT_S = 10.0
 #: Exit code of a forked leg that was not handed to the launcher in time.
@@ -112,7 +111,7 @@ def main() -> int:
         signal.signal(sig, signal.SIG_DFL)
     gc.collect()
     gc.freeze()
-    print(READY_TEXT, flush=True)
+    print(FORKSERVER_READY_TEXT, flush=True)
     for line in sys.stdin.buffer:
         try:
             handoff = decode_handoff(line)

@@ -23,10 +23,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 __all__ = ["Handoff", "HandoffError", "encode_handoff", "decode_handoff", "LineReader", "MAX_LINE_BYTES",
-           "READY_TEXT"]
+           "READY_TEXT", "FORKSERVER_READY_TEXT"]
 
 #: What a spare's log says once it waits (after it, it writes nothing before the hand-over).
 READY_TEXT = "ready: waiting on stdin for the leg it becomes"
+#: The leg fork server's first line on stdout once it takes requests (ros/forkserver.py,
+#: whose requests are hand-over lines too; here so that the launcher reads it without rclpy).
+FORKSERVER_READY_TEXT = "fork server ready"
 
 #: A hand-over line longer than this is refused (an argv with a few parameter files is
 #: far below it; a spare must not buffer whatever a broken writer sends).
