@@ -76,6 +76,7 @@ def test_a_killed_leg_is_restarted_and_rejoins_at_its_planned_tick(procs, tmp_pa
     assert restart["node"] == "/fcp/leg_L5" and summary["deadline_misses"] == 0
     # the warm spare became L5: its pid, its output in L5's one log, and the next spare started
     assert restart["spare"] is True and "restarted as pid" in out and ", the warm spare (killed by plan" in out
+    assert "and the warm spare forked by the fork server" in out, out     # the first spare: forked
     assert summary["warm_spare"] == {"started": 2, "used": 1, "died": 0}
     log = (run_dir / "logs" / "leg_L5.log").read_text()
     assert f"the warm spare (pid {restart['new_pid']}) takes over" in log, log

@@ -29,6 +29,10 @@ def test_the_hand_over_line_carries_the_legs_arguments_and_log():
     assert line.endswith(b"\n") and line.count(b"\n") == 1
     h = decode_handoff(line.rstrip(b"\n"))
     assert h.argv == tuple(LEG[4:]) and h.log == Path("/run/logs/leg_L5.log")
+    assert h.module is None and h.stdin is False
+    # the fork server's requests: the module to run, and whether stdin is the server's pipe
+    h = decode_handoff(encode_handoff(["--spare"], "/run/logs/spare-1.log", "fcp_gait_ros.ros.leg_node", stdin=True))
+    assert (h.argv, h.module, h.stdin) == (("--spare",), "fcp_gait_ros.ros.leg_node", True)
 
 
 @pytest.mark.parametrize("line, text", [
@@ -37,6 +41,8 @@ def test_the_hand_over_line_carries_the_legs_arguments_and_log():
     (b'{"argv": [], "log": "x.log"}', "'argv' must be a non-empty list"),
     (b'{"argv": ["L5", 3], "log": "x.log"}', "'argv' must be a non-empty list"),
     (b'{"argv": ["L5"]}', "'log' must be the path"),
+    (b'{"argv": ["L5"], "log": "x.log", "module": 3}', "'module', if given, must be the name"),
+    (b'{"argv": ["L5"], "log": "x.log", "stdin": "yes"}', "'stdin', if given, must be true or false"),
 ])
 def test_a_broken_hand_over_line_is_refused_with_the_reason(line, text):
     with pytest.raises(HandoffError, match=text):

@@ -31,8 +31,9 @@ instead; ``--max-restarts``, default 3 per node); a dead simulator ends the run 
 With respawn the launcher keeps a warm spare leg process (launch/spare.py: started and
 initialised ahead, it becomes the restarted leg, so that the leg is back within about a
 second instead of a fresh process's several; ``--no-spare``: restart legs afresh).
-The leg processes are forked from one fork server that has imported what a leg needs
-(launch/forkserver.py; ``--no-forkserver``: each starts its own interpreter).
+The simulator, the leg processes, the operator and the first warm spare are forked from
+one fork server that has imported what they need (launch/forkserver.py;
+``--no-forkserver``: each starts its own interpreter).
 Every DDS participant of the run uses UDP only, never shared memory, and without
 ``--network`` the loopback interface only (launch/faults.py).  A ROS run refuses to start
 (exit 1, naming the nodes) while another fcp run's nodes are on its ROS domain: two runs
@@ -53,6 +54,7 @@ import json
 import os
 import sys
 import time
+from collections import Counter
 from functools import partial
 from pathlib import Path
 
@@ -65,7 +67,7 @@ from fcp_gait_ros.core.options import OptionError, parse_param_overrides, parse_
 from fcp_gait_ros.core.scenario import FaultEntry, ScenarioError
 from fcp_gait_ros.launch.faults import FaultInjector, Respawner, transport_env
 from fcp_gait_ros.launch.forkserver import FORKSERVER_MODULE, ForkServer, ForkServerError
-from fcp_gait_ros.launch.spare import LEG_MODULE, SPARE_ROLE, WarmSpare, leg_arguments, spare_argv
+from fcp_gait_ros.launch.spare import LEG_MODULE, SPARE_ROLE, WarmSpare, module_arguments, spare_argv
 from fcp_gait_ros.launch.supervisor import Children, Supervisor, describe_exit, tail
 from fcp_gait_ros.ros.common import StopFlag, die_with_parent, init_context, make_executor
 from fcp_gait_ros.ros.topics import graph_spec, leg_fqn, parse_leg_name
@@ -76,6 +78,8 @@ __all__ = ["main", "build_parser"]
 PROG = "fcp-launch"
 LAYOUTS = ("processes", "single-process", "direct")        # and groups:K (layout_type)
 ROLES = ("sim", "operator", "legs")
+#: The simulator's and the operator's node modules (python -m).
+SIM_MODULE, OPERATOR_MODULE = "fcp_gait_ros.ros.sim_node", "fcp_gait_ros.ros.operator_node"
 EXIT_OK, EXIT_FAIL, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 #: defaults of --foxglove and --animation (launch/foxglove.py DEFAULT_PORT, sim/animation.py
 #: DEFAULT_FPS; not imported here: the parser must not load foxglove or pybullet)
@@ -161,8 +165,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--network", action="store_true",
                    help="discover nodes on the network (multi-host); default: this host only")
     p.add_argument("--no-forkserver", action="store_true",
-                   help="processes/groups layouts: start every leg process with its own interpreter "
-                        "(by default they are forked from one that has imported what a leg needs)")
+                   help="processes/groups layouts: start every node process with its own interpreter "
+                        "(by default they are forked from one that has imported what they need)")
     p.add_argument("--shared-domain", action="store_true",
                    help="start even if another fcp run's nodes are on this ROS domain (by default the "
                         "launcher refuses: two runs on one domain read each other's messages)")
@@ -399,6 +403,8 @@ class _Run:
         self.respawner = Respawner(not args.no_respawn, args.max_restarts)
         self.injector = None
         self.spare: WarmSpare | None = None
+        self.server: ForkServer | None = None    # while it serves the nodes' first starts
+        self.forked: Counter = Counter()          # processes it forked, by role
         self.restarts: list[dict] = []
         self.cut_bags: list[Path] = []
         self.run_dir, self.param_args, self.schedule, self.only = run_dir, param_args, schedule, only
@@ -451,13 +457,56 @@ class _Run:
             out += ["--animation", repr(a.animation)]
         return out
 
-    def _fork_server(self, children: Children) -> ForkServer | None:
-        """The leg fork server (launch/forkserver.py), or None (said why) if it cannot start."""
+    def _spare_wanted(self, legs_local) -> bool:
+        """A warm spare: legs in this launcher's processes, respawn and no --no-spare."""
+        return bool(legs_local) and not self.args.no_respawn and not self.args.no_spare
+
+    def _start(self, name: str, node: str, argv: list, role: str) -> None:
+        """Start a node process: forked by the fork server while it serves, else (also once
+        it has failed: said once) with its own interpreter."""
+        if self.server is not None:
+            try:
+                self.children.start_forked(name, node, argv, partial(self.server.fork, *module_arguments(argv)),
+                                           role=role)
+                self.forked[role] += 1
+                return
+            except ForkServerError as exc:
+                self.say(f"{exc}; the remaining nodes start with their own interpreters")
+                self.server = None
+        self.children.start(name, node, argv, role=role)
+
+    def _start_spare(self) -> None:
+        """The run's first warm spare, forked by the fork server if it serves (said and
+        started afresh if that fails)."""
+        if self.server is not None:
+            try:
+                self.spare.start(partial(self.server.fork, *module_arguments(self.spare.argv), stdin=True))
+                self.forked[SPARE_ROLE] += 1
+                return
+            except ForkServerError as exc:
+                self.say(f"{exc}; the warm spare starts with its own interpreter")
+                self.server = None
+        self.spare.start()
+
+    def _forked_line(self) -> str | None:
+        """What the fork server forked, for the start-up output (None: nothing)."""
+        f = self.forked
+        which = (["the simulator"] if f["sim"] else []) + ([f"{f['leg']} of the leg processes"] if f["leg"] else []) \
+            + (["the operator"] if f["operator"] else []) + (["the warm spare"] if f[SPARE_ROLE] else [])
+        if not which:
+            return None
+        listed = which[0] if len(which) == 1 else f"{', '.join(which[:-1])} and {which[-1]}"
+        return f"{listed} forked by the fork server (launch/forkserver.py)"
+
+    def _fork_server(self, children: Children, spare: bool) -> ForkServer | None:
+        """The fork server of the simulator, the legs, the operator and the first warm spare
+        (launch/forkserver.py; ``spare``: with a stdin pipe for it), or None (said why)
+        if it cannot start."""
         try:
             return ForkServer([sys.executable, "-u", "-m", FORKSERVER_MODULE], children.env,
-                              children.log_dir / "forkserver.log")
+                              children.log_dir / "forkserver.log", stdin_pipe=spare)
         except (ForkServerError, OSError) as exc:
-            self.say(f"no leg fork server ({exc}): every leg starts with its own interpreter")
+            self.say(f"no fork server ({exc}): every node starts with its own interpreter")
             return None
 
     def _other_run_nodes(self) -> str | None:
@@ -493,16 +542,16 @@ class _Run:
         t0 = time.monotonic()
         self.context = init_context([PROG])
         recorder_name = None
-        server = None
         if a.layout == "processes" or group_size(a.layout) is not None:
             self.children = ch = Children(self.run_dir / "logs", dict(os.environ))
             # it imports while the domain is looked at: no participant of it exists before a fork
-            server = self._fork_server(ch) if legs_local and not a.no_forkserver else None
+            if (sim_local or legs_local or op_local) and not a.no_forkserver:
+                self.server = self._fork_server(ch, self._spare_wanted(legs_local))
         if self.only is None and not a.shared_domain:
             busy = self._other_run_nodes()
             if busy:
-                if server is not None:
-                    server.close()
+                if self.server is not None:
+                    self.server.close()
                 self.error(busy)
                 return EXIT_FAIL
         if self.children is not None:
@@ -514,40 +563,30 @@ class _Run:
                           self.scenario.source, "--node-name", recorder_name,
                           *self._record_meta(a.layout, cli=True)], role="recorder")
             if sim_local:
-                ch.start("sim", "/fcp/simulator", [py, "-u", "-m", "fcp_gait_ros.ros.sim_node",
-                                                    *self._sim_args(a.layout), "--ros-args", *self.param_args],
-                         role="sim")
+                self._start("sim", "/fcp/simulator", [py, "-u", "-m", SIM_MODULE, *self._sim_args(a.layout),
+                                                      "--ros-args", *self.param_args], role="sim")
             if op_local:
-                ch.start("operator", "/fcp/operator", [py, "-u", "-m", "fcp_gait_ros.ros.operator_node",
-                                                        *self._leg_args(), "--ros-args", *self.param_args],
-                         role="operator")
+                self._start("operator", "/fcp/operator", [py, "-u", "-m", OPERATOR_MODULE, *self._leg_args(),
+                                                          "--ros-args", *self.param_args], role="operator")
             k = group_size(a.layout) or 1
             leg_argv = None
-            forked = 0
             for first in range(0, len(legs_local), k):
                 group = [f"{side.value}{seg}" for seg, side in legs_local[first:first + k]]
                 name, node = "leg_" + "-".join(group), ", ".join(f"/fcp/leg_{g}" for g in group)
                 leg_argv = [py, "-u", "-m", LEG_MODULE, *group, *self._leg_args(), "--ros-args", *self.param_args]
-                if server is not None:
-                    try:
-                        ch.start_forked(name, node, leg_argv, partial(server.fork, leg_arguments(leg_argv)),
-                                        role="leg")
-                        forked += 1
-                        continue
-                    except ForkServerError as exc:
-                        self.say(f"{exc}; the remaining legs start with their own interpreters")
-                        server = None
-                ch.start(name, node, leg_argv, role="leg")
-            if server is not None:
-                server.close()
+                self._start(name, node, leg_argv, role="leg")
             nodes = len(ch.children)
-            if leg_argv is not None and not a.no_respawn and not a.no_spare:
+            if leg_argv is not None and self._spare_wanted(legs_local):
                 self.spare = WarmSpare(ch, spare_argv(leg_argv), self.say)
-                self.spare.start()
+                self._start_spare()
+            if self.server is not None:
+                self.server.close()
+                self.server = None
             spare = f": {nodes} nodes and a warm spare" if self.spare is not None else ""
             self.say(f"started {len(ch.children)} processes{spare} (logs in {self.run_dir / 'logs'})")
-            if forked:
-                self.say(f"{forked} of the leg processes forked by the fork server (launch/forkserver.py)")
+            forked = self._forked_line()
+            if forked is not None:
+                self.say(forked)
             if self.plan:
                 self.injector = FaultInjector(self.plan, ch, self.say, self.cfg.sim.control_dt_s)
                 for line in self.plan.describe(self.cfg.sim.control_dt_s):

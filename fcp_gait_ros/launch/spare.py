@@ -30,7 +30,7 @@ from fcp_gait_ros.launch.supervisor import Child, Children, describe_exit
 from fcp_gait_ros.ros.common import split_ros_args
 from fcp_gait_ros.ros.spare import encode_handoff
 
-__all__ = ["WarmSpare", "LEG_MODULE", "SPARE_ROLE", "leg_arguments", "spare_argv", "compatible",
+__all__ = ["WarmSpare", "LEG_MODULE", "SPARE_ROLE", "module_arguments", "leg_arguments", "spare_argv", "compatible",
            "REPLACE_AFTER_S", "MAX_SPARE_DEATHS"]
 
 LEG_MODULE = "fcp_gait_ros.ros.leg_node"
@@ -51,13 +51,22 @@ def _module_at(argv: Sequence[str]) -> int | None:
     return None
 
 
+def module_arguments(argv: Sequence[str]) -> tuple[str, list[str]] | None:
+    """The module after ``-m`` in an interpreter command line and the arguments after
+    it, or None if it has no ``-m MODULE``."""
+    i = _module_at(argv)
+    if i is None:
+        return None
+    return str(argv[i]), [str(a) for a in argv[i + 1:]]
+
+
 def leg_arguments(argv: Sequence[str]) -> list[str] | None:
     """The arguments of a leg process's command line after ``-m fcp_gait_ros.ros.leg_node``
     (what a spare is handed), or None if it is not a leg process's."""
-    i = _module_at(argv)
-    if i is None or argv[i] != LEG_MODULE:
+    found = module_arguments(argv)
+    if found is None or found[0] != LEG_MODULE:
         return None
-    return [str(a) for a in argv[i + 1:]]
+    return found[1]
 
 
 def spare_argv(leg_argv: Sequence[str]) -> list[str]:
@@ -95,10 +104,15 @@ class WarmSpare:
         self.used = 0                      # hand-overs
         self._replace: tuple[int, float] | None = None   # (pid of the leg it became, latest start)
 
-    def start(self) -> Child:
+    def start(self, fork: Callable | None = None) -> Child:
+        """Start a spare: with its own interpreter, or ``fork(log_path)`` (the fork server's
+        process with a stdin pipe, Children.start_forked; the first spare of a run)."""
         self.started += 1
-        self.current = self.children.start(f"spare-{self.started}", "the warm spare", self.argv,
-                                           role=SPARE_ROLE, stdin_pipe=True)
+        name = f"spare-{self.started}"
+        if fork is not None:
+            self.current = self.children.start_forked(name, "the warm spare", self.argv, fork, role=SPARE_ROLE)
+        else:
+            self.current = self.children.start(name, "the warm spare", self.argv, role=SPARE_ROLE, stdin_pipe=True)
         return self.current
 
     def take(self, child: Child, note: str = "") -> bool:

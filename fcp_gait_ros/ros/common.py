@@ -82,6 +82,26 @@ def init_context(args: list[str] | None = None):
     return context
 
 
+def prepare_start(msg_types: Iterable[type]) -> None:
+    """The part of a node's start that needs no rclpy context, done ahead (the fork server
+    before it forks, a warm spare before it waits): the type support of ``msg_types`` and
+    of the types rclpy's ``Node`` uses itself (parameter events, the type description
+    service), each of which imports its modules when first loaded, and the
+    configuration's validators, built when first used (core/schema.py SCHEMA) with
+    pydantic's plugin lookup.  Measured: a leg forked without it imported some 130
+    modules of its own (rosidl's parser, geometry_msgs, importlib.metadata) and built the
+    validators, 8.5 MB more of its own memory (29 against 20.7 MB PSS)."""
+    from rcl_interfaces.msg import ParameterEvent  # rclpy only for ROS: see init_context
+    from rclpy.type_support import check_for_type_support, check_is_valid_srv_type
+    from type_description_interfaces.srv import GetTypeDescription
+
+    from fcp_gait_ros.core.config import load_config
+    for msg_type in (*msg_types, ParameterEvent):
+        check_for_type_support(msg_type)
+    check_is_valid_srv_type(GetTypeDescription)
+    load_config()
+
+
 def make_executor(context=None):
     from rclpy.experimental import EventsExecutor  # rclpy only for ROS: see init_context
     return EventsExecutor(context=context)

@@ -55,7 +55,6 @@ import time
 from pathlib import Path
 
 from rclpy.node import Node
-from rclpy.type_support import check_for_type_support
 from std_msgs.msg import String
 
 from fcp_gait_msgs.msg import Contact, ForeLegPosition, InMode4, LegCommand, LegState, SteeringCommand
@@ -77,6 +76,7 @@ from fcp_gait_ros.ros.common import (
     fail,
     init_context,
     make_executor,
+    prepare_start,
     shutdown,
     spin_until,
     split_ros_args,
@@ -485,8 +485,13 @@ def _serve(names: list[str | None], scenario, context, stop: StopFlag, placehold
     return 0
 
 
-#: The message types of a leg node: their type support is loaded while a spare waits.
+#: The message types of a leg node.
 _LEG_TYPES = (LegState, LegCommand, ForeLegPosition, Contact, InMode4, SteeringCommand, String)
+
+
+def prepare() -> None:
+    """What a leg's start does without an rclpy context, done ahead (common.prepare_start)."""
+    prepare_start(_LEG_TYPES)
 
 
 def _spare(ros_args: list[str]) -> int:
@@ -505,8 +510,7 @@ def _spare(ros_args: list[str]) -> int:
         context = init_context(["fcp-leg"] + ros_args)
     except Exception as exc:
         return fail(PROG, f"bad ROS arguments: {exc}")
-    for msg_type in _LEG_TYPES:
-        check_for_type_support(msg_type)
+    prepare()
     placeholder = Node(f"spare_{pid}", namespace=NAMESPACE, context=context, start_parameter_services=False,
                        enable_rosout=False)
     since = time.monotonic()

@@ -67,6 +67,7 @@ from fcp_gait_ros.ros.common import (
     fail,
     init_context,
     make_executor,
+    prepare_start,
     shutdown,
     spin_until,
     split_ros_args,
@@ -106,6 +107,15 @@ def command_word(command: Command) -> str:
 
 def _input_text(item) -> str:
     return twist_text(item) if isinstance(item, TwistInput) else command_word(item)
+
+
+#: The message types of the operator node.
+_OPERATOR_TYPES = (SteeringCommand, String, Twist, Clock)
+
+
+def prepare() -> None:
+    """What the operator's start does without an rclpy context, done ahead (common.prepare_start)."""
+    prepare_start(_OPERATOR_TYPES)
 
 
 class OperatorNode:

@@ -11,7 +11,11 @@ becomes.  That line is JSON::
 ``argv`` is exactly what a fresh ``fcp-leg`` process of that leg would get (the launcher
 decides; the spare only checks that the ROS arguments are those its context was
 initialised with), ``log`` the leg's log, to which the spare's output is appended from
-then on.  Importing this module does not import rclpy (the launcher uses it).
+then on.  The fork server's requests (ros/forkserver.py) are such lines too, with one
+more keys: ``"module"``, the node module whose ``main`` the forked process runs (without
+it, the leg node's), and ``"stdin": true`` for a process whose stdin is the pipe the
+server was started with (a warm spare's; else /dev/null).  Importing this module does not
+import rclpy (the launcher uses it).
 """
 from __future__ import annotations
 
@@ -27,7 +31,7 @@ __all__ = ["Handoff", "HandoffError", "encode_handoff", "decode_handoff", "LineR
 
 #: What a spare's log says once it waits (after it, it writes nothing before the hand-over).
 READY_TEXT = "ready: waiting on stdin for the leg it becomes"
-#: The leg fork server's first line on stdout once it takes requests (ros/forkserver.py,
+#: The fork server's first line on stdout once it takes requests (ros/forkserver.py,
 #: whose requests are hand-over lines too; here so that the launcher reads it without rclpy).
 FORKSERVER_READY_TEXT = "fork server ready"
 
@@ -44,11 +48,19 @@ class HandoffError(ValueError):
 class Handoff:
     argv: tuple[str, ...]       # the leg process's arguments (without the interpreter and module)
     log: Path                   # the leg's log: the spare's output goes there from now on
+    module: str | None = None   # the fork server's requests: the node module to run (None: the leg's)
+    stdin: bool = False         # the fork server's requests: stdin is the server's pipe (a spare's)
 
 
-def encode_handoff(argv: list[str], log: Path | str) -> bytes:
-    """The one line the launcher writes to a spare's stdin."""
-    return (json.dumps({"argv": [str(a) for a in argv], "log": str(log)}) + "\n").encode()
+def encode_handoff(argv: list[str], log: Path | str, module: str | None = None, stdin: bool = False) -> bytes:
+    """The one line the launcher writes to a spare's stdin (``module``, ``stdin``: to the
+    fork server)."""
+    info = {"argv": [str(a) for a in argv], "log": str(log)}
+    if module is not None:
+        info["module"] = module
+    if stdin:
+        info["stdin"] = True
+    return (json.dumps(info) + "\n").encode()
 
 
 def decode_handoff(line: bytes | str) -> Handoff:
@@ -65,7 +77,13 @@ def decode_handoff(line: bytes | str) -> Handoff:
         raise HandoffError("hand-over line: 'argv' must be a non-empty list of strings (the leg's arguments)")
     if not isinstance(log, str) or not log:
         raise HandoffError("hand-over line: 'log' must be the path of the leg's log")
-    return Handoff(tuple(argv), Path(log))
+    module = info.get("module")
+    if module is not None and (not isinstance(module, str) or not module):
+        raise HandoffError("hand-over line: 'module', if given, must be the name of a node module")
+    stdin = info.get("stdin", False)
+    if not isinstance(stdin, bool):
+        raise HandoffError("hand-over line: 'stdin', if given, must be true or false")
+    return Handoff(tuple(argv), Path(log), module, stdin)
 
 
 class LineReader:
