@@ -107,13 +107,13 @@ def _fork(module: str, argv: list[str], log: str, launcher: int, stdin_fd: int |
     if middle == 0:
         os.close(read_end)
         try:
-            leg = os.fork()
+            node = os.fork()
         except OSError:
             os._exit(1)
-        if leg == 0:
+        if node == 0:
             os.close(write_end)
             _become(module, argv, log, launcher, stdin_fd, use_stdin)
-        os.write(write_end, str(leg).encode())
+        os.write(write_end, str(node).encode())
         os._exit(0)
     os.close(write_end)
     with os.fdopen(read_end, "rb") as f:
