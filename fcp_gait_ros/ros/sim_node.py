@@ -54,9 +54,7 @@ from pathlib import Path
 from geometry_msgs.msg import Point, Pose, PoseArray
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Empty, String
-from tf2_msgs.msg import TFMessage
 from visualization_msgs.msg import Marker, MarkerArray
 
 from fcp_gait_msgs.msg import LegCommand, LegState
@@ -77,7 +75,6 @@ from fcp_gait_ros.ros.common import (
     fail,
     init_context,
     make_executor,
-    prepare_start,
     shutdown,
     spin_until,
     split_ros_args,
@@ -113,16 +110,6 @@ REJOIN_LEAD_TICKS = 5
 #: The longest the lockstep waits for a restarted node before it goes on without it [s].
 REJOIN_TIMEOUT_S = 30.0
 _DECODE_ERRORS = (ValueError, IndexError, UnicodeDecodeError, struct.error)
-
-
-#: The message types of the simulator node (and of its robot_state publisher).
-_SIM_TYPES = (Clock, LegState, LegCommand, PoseArray, MarkerArray, String, Empty, TFMessage, JointState, Imu)
-
-
-def prepare() -> None:
-    """What the simulator's start does without an rclpy context, done ahead
-    (common.prepare_start)."""
-    prepare_start(_SIM_TYPES)
 
 
 class SimNode:

@@ -11,7 +11,7 @@ becomes.  That line is JSON::
 ``argv`` is exactly what a fresh ``fcp-leg`` process of that leg would get (the launcher
 decides; the spare only checks that the ROS arguments are those its context was
 initialised with), ``log`` the leg's log, to which the spare's output is appended from
-then on.  The fork server's requests (ros/forkserver.py) are such lines too, with one
+then on.  The fork server's requests (ros/forkserver.py) are such lines too, with two
 more keys: ``"module"``, the node module whose ``main`` the forked process runs (without
 it, the leg node's), and ``"stdin": true`` for a process whose stdin is the pipe the
 server was started with (a warm spare's; else /dev/null).  Importing this module does not
