@@ -142,6 +142,7 @@
       command_deadline_s: 1.0      # wall-clock wait for a leg's command before reusing its last one
       neighbour_deadline_s: 1.0    # wall-clock wait of a leg node for its neighbours' messages
       lockstep_messages: on_change # on_change: Contact and In-Mode-4 when they change; every_tick: all, every tick
+      fore_position: in_command    # in_command: a leg's position for its rear leg rides in its LegCommand; topic: its own message
       pose_publish_period_ticks: 5     # trunk poses at 20 Hz
       marker_publish_period_ticks: 10  # markers at 10 Hz
       tf_publish_period_ticks: 10      # /tf (odom -> trunk_1, every moving joint) at 10 Hz

@@ -14,7 +14,7 @@ from fcp_gait_ros.core.frames import Side, leg_name
 from fcp_gait_ros.core.messages import AllocationMode, Command
 from fcp_gait_ros.ros.cdr import StampMaker
 
-__all__ = ["to_msg", "from_msg", "StampMaker"]
+__all__ = ["to_msg", "from_msg", "StampMaker", "CARRIED", "command_carrying", "carried_of"]
 
 _ENUMS = {"command": Command, "allocation": AllocationMode}
 
@@ -61,3 +61,27 @@ def from_msg(msg):
             v = getattr(msg, name)
             values[name] = _ENUMS[name](v) if name in _ENUMS else v
     return cls(**values)
+
+
+#: the LegCommand fields that carry the leg's ForeLegPosition (sim.fore_position: in_command)
+CARRIED = ("tip_position", "contact_point", "propulsion_distance", "heading_reference", "speed_propulsion_distance")
+
+
+def command_carrying(command, fore, stamps: StampMaker, published=None):
+    """The LegCommand message of ``command`` carrying the ForeLegPosition ``fore`` (and the
+    Published stamps, if given)."""
+    out = to_msg(command, stamps)
+    for name in CARRIED:
+        v = getattr(fore, name)
+        setattr(out, name, np.asarray(v, dtype=np.float64) if isinstance(v, np.ndarray) else float(v))
+    if published is not None:
+        out.contact_tick, out.in_mode_4_tick = published.contact_tick, published.in_mode_4_tick
+    return out
+
+
+def carried_of(msg):
+    """The ForeLegPosition a LegCommand message carries (its mode is the command's)."""
+    return messages.ForeLegPosition(
+        tick=msg.tick, segment=msg.segment, side=(Side.LEFT, Side.RIGHT)[msg.side], mode=msg.mode,
+        **{name: (np.asarray(getattr(msg, name)) if name in ("tip_position", "contact_point")
+                  else getattr(msg, name)) for name in CARRIED})

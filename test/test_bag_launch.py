@@ -27,6 +27,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 from rosproc import LOCKSTEP_ARGS
 
@@ -78,8 +79,6 @@ def _leg_topics():
     for i in range(1, SEGMENTS + 1):
         for s in "LR":
             out += [f"/fcp/leg_{s}{i}/state", f"/fcp/leg_{s}{i}/command", f"/fcp/leg_{s}{i}/in_mode_4"]
-            if i < SEGMENTS:
-                out.append(f"/fcp/leg_{s}{i}/position")
             if i > 1:
                 out.append(f"/fcp/leg_{s}{i}/contact")
     return out
@@ -96,9 +95,11 @@ def test_rosbags_decodes_every_message_of_every_topic(run):
             decoded.setdefault(conn.topic, []).append(reader.deserialize(raw, conn.msgtype))
     assert {t: len(v) for t, v in decoded.items()} == {t: n for t, n in counts.items() if n}
     leg_topics = _leg_topics()
-    assert len(leg_topics) == 10 * SEGMENTS - 4
-    # every tick: /clock, the steering, each leg's state, command and position; Contact and
-    # In-Mode-4 only when they change (sim.lockstep_messages: on_change), at least once
+    assert len(leg_topics) == 8 * SEGMENTS - 2
+    # every tick: /clock, the steering, each leg's state and command (which carries its
+    # position for the rear leg: sim.fore_position: in_command, no position topic);
+    # Contact and In-Mode-4 only when they change (sim.lockstep_messages: on_change), at least once
+    assert not [t for t in counts if t.endswith("/position")]
     on_change = [t for t in leg_topics if t.endswith(("/contact", "/in_mode_4"))]
     for topic in ["/clock", "/fcp/steering"] + [t for t in leg_topics if t not in on_change]:
         assert counts.get(topic) == TICKS, (topic, counts.get(topic))
@@ -107,6 +108,8 @@ def test_rosbags_decodes_every_message_of_every_topic(run):
     assert [c.clock.sec * 10**9 + c.clock.nanosec for c in decoded["/clock"]] == \
         [k * 10_000_000 for k in range(TICKS)]
     assert sorted(m.tick for m in decoded["/fcp/leg_R7/command"]) == list(range(TICKS))
+    assert all(0.0 <= m.propulsion_distance < 1.0 and np.isfinite(m.tip_position).all()
+               for m in decoded["/fcp/leg_R7/command"])               # the carried position
     assert [m.data for m in decoded["/fcp/teleop"]] == ["forward", f"left@{LEFT_TICK}", f"forward@{FORWARD_TICK}"]
     steer = {m.tick: (m.command, m.sequence) for m in decoded["/fcp/steering"]}
     a, b = LEFT_TICK, FORWARD_TICK

@@ -77,6 +77,30 @@ def test_recorded_poses_and_words_equal_what_rclpy_serialised(tmp_path):
         [(k * DT_NS, "/fcp/teleop", text) for k, text in enumerate(words)]
 
 
+def test_a_command_of_an_older_message_version_is_a_named_error(tmp_path):
+    """A bag whose LegCommands lack this version's fields (the position they carry) is
+    named as recorded by another version, not a struct traceback."""
+    pytest.importorskip("rclpy")
+    from fcp_gait_ros.bag.errors import UnsupportedBagError
+    from fcp_gait_ros.core.frames import Side
+    from fcp_gait_ros.core.messages import LegCommand
+    from fcp_gait_ros.ros import cdr
+    c = LegCommand(tick=1, segment=3, side=Side.LEFT, desired_joint_angles=np.zeros(3),
+                   desired_tip_position=np.zeros(3), mode=4, ik_clamped=False)
+    data = cdr.encode_leg_command(c, DT_NS, b"leg_L3")
+    path = tmp_path / "old.mcap"
+    with BagWriter(path, {"control_dt_s": "0.01"}, overwrite=True) as w:
+        w.add_topic("/fcp/leg_L3/command", "fcp_gait_msgs/msg/LegCommand")
+        w.write("/fcp/leg_L3/command", data[:-72], DT_NS)       # without the 9 carried float64
+    with pytest.raises(UnsupportedBagError, match="another version"):
+        RecordedRun.read(path)
+    path.unlink()
+    with BagWriter(path, {"control_dt_s": "0.01"}, overwrite=True) as w:
+        w.add_topic("/fcp/leg_L3/command", "fcp_gait_msgs/msg/LegCommand")
+        w.write("/fcp/leg_L3/command", data, DT_NS)
+    assert RecordedRun.read(path).modes == {"L3": {1: 4}}
+
+
 def _write_spec_bag(path, cfg, scenario, ticks, *, seed=None, drop=(), attach=True, steering=None,
                     teleop=(), extra=None):
     meta = run_metadata(cfg, scenario, ticks, seed=seed, layout="direct")

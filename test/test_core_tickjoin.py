@@ -379,6 +379,13 @@ def test_outbox_sends_contact_and_in_mode_4_on_change_everything_when_fresh_or_e
     first, end = Outbox(CFG, *FIRST), Outbox(CFG, *END)
     assert [w for w, _ in first.after_tick(0, outputs(0), fresh=True)] == ["in_mode_4", "position"]
     assert [w for w, _ in end.after_tick(0, outputs(0), fresh=True)] == ["in_mode_4", "contact"]
+    # position_in_command: the position is never a message of its own, but what the
+    # command carries to the rear leg, every tick (not for the end leg: no rear leg)
+    c = Outbox(CFG, *MIDDLE, every_tick=True, position_in_command=True)
+    out = outputs(5)
+    assert [w for w, _ in c.after_tick(5, out)] == ["in_mode_4", "contact"] and c.sent["position"] == 0
+    assert c.carried(out) is out.fore_position and o.carried(out) is None
+    assert Outbox(CFG, *END, position_in_command=True).carried(out) is None
 
 
 def test_announce_for_relays_the_rear_contact_and_the_partner_in_mode_4():

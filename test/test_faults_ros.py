@@ -6,8 +6,9 @@
   the same scenario;
 * a leg lost for good (``--disable-leg``): the others walk on, the same as direct;
 * hostile LegCommands (NaN, out of range, another leg's id, stamps from the past and
-  the future, duplicates) and broken LegStates / ForeLegPositions sent from outside the
-  graph: refused, counted in the summary, the trajectory unchanged;
+  the future, duplicates) and broken LegStates / fore positions (a LegCommand carrying a
+  non-finite tip, on a fore leg's command topic) sent from outside the graph: refused,
+  counted in the summary, the trajectory unchanged;
 * a flood on /fcp/teleop and /cmd_vel: refused beyond the rate, counted, the trajectory
   unchanged;
 * the operator killed from outside: restarted with the command in force, trajectory
@@ -105,19 +106,21 @@ class Hostile:
     def __init__(self, context):
         import rclpy
 
-        from fcp_gait_msgs.msg import ForeLegPosition, LegCommand, LegState
+        from fcp_gait_msgs.msg import LegCommand, LegState
         from fcp_gait_ros.ros.topics import qos
         self.node = rclpy.create_node("hostile", context=context, start_parameter_services=False)
-        self.cmd = self.node.create_publisher(LegCommand, "/fcp/leg_L3/command", qos())
+        # the simulator's checks: on the end leg's command topic, which no leg reads
+        self.cmd = self.node.create_publisher(LegCommand, "/fcp/leg_L10/command", qos())
         self.state = self.node.create_publisher(LegState, "/fcp/leg_R4/state", qos())
-        self.fore = self.node.create_publisher(ForeLegPosition, "/fcp/leg_L5/position", qos())
-        self.types = LegCommand, LegState, ForeLegPosition
+        # L6 reads L5's position out of L5's command (sim.fore_position: in_command)
+        self.fore = self.node.create_publisher(LegCommand, "/fcp/leg_L5/command", qos())
+        self.types = LegCommand, LegState
 
     def messages(self, tick: int):
-        LegCommand, LegState, ForeLegPosition = self.types
+        LegCommand, LegState = self.types
         dt = 10_000_000
 
-        def cmd(t=tick, seg=3, side=0, q=(0.0, 0.5, -1.0), stamp=None):
+        def cmd(t=tick, seg=10, side=0, q=(0.0, 0.5, -1.0), stamp=None):
             m = LegCommand()
             m.tick, m.segment, m.side, m.mode = t, seg, side, 4
             m.desired_joint_angles, m.desired_tip_position = list(q), [0.0, 0.4, 0.2]
@@ -135,8 +138,9 @@ class Hostile:
         s.trunk_pose.orientation.w = 1.0
         s.header.stamp.sec, s.header.stamp.nanosec = divmod((tick + 1) * dt, 10**9)
         yield self.state, s
-        f = ForeLegPosition()                                      # a non-finite point from "L5"
-        f.tick, f.segment, f.side, f.mode = tick, 5, 0, 4
+        f = LegCommand()                                           # a non-finite point from "L5" (and a
+        f.tick, f.segment, f.side, f.mode = tick, 5, 0, 4          # non-finite target: the simulator too
+        f.desired_joint_angles = [math.nan, 0.5, -1.0]             # refuses it)
         f.tip_position, f.contact_point, f.propulsion_distance = [math.inf, 0.0, 0.0], [math.nan, 0.0, 0.0], 0.008
         f.header.stamp.sec, f.header.stamp.nanosec = divmod(tick * dt, 10**9)
         yield self.fore, f

@@ -1,7 +1,8 @@
 """fcp-launch --record: the recorder runs as its own process from before the first tick,
 so the bag holds every tick of every lockstep topic, /clock and the teleop input.  The run
 publishes every neighbour message every tick (sim.lockstep_messages: every_tick), so each
-topic's count is known: the default sends Contact and In-Mode-4 only when they change."""
+topic's count is known: the default sends Contact and In-Mode-4 only when they change.
+The fore position rides in the commands (sim.fore_position: in_command): no position topic."""
 from __future__ import annotations
 
 import json
@@ -26,7 +27,8 @@ def test_record_holds_every_tick(procs, tmp_path):
     assert data["complete"]
     counts = {t["topic"]: t["count"] for t in data["topics"]}
     for topic in ("/clock", "/fcp/steering", "/fcp/leg_L1/state", "/fcp/leg_R10/command",
-                  "/fcp/leg_L5/position", "/fcp/leg_R2/contact", "/fcp/leg_L7/in_mode_4"):
+                  "/fcp/leg_L5/command", "/fcp/leg_R2/contact", "/fcp/leg_L7/in_mode_4"):
         assert counts.get(topic) == TICKS, (topic, counts.get(topic))
+    assert "/fcp/leg_L5/position" not in counts
     assert counts.get("/fcp/teleop") == 1                 # the scenario's t=0 command
     assert (tmp_path / "run" / "logs" / "recorder.log").is_file()

@@ -178,3 +178,29 @@ def test_the_announce_and_published_stamps_both_ways():
         assert (m.contact_tick, m.in_mode_4_tick) == (p.contact_tick, p.in_mode_4_tick)
         assert cdr.decode_published(serialize_message(m)) == p
     assert cdr.decode_announce(cdr.encode_leg_state(state, 0, b"x")) == Announce()       # default: none sent
+
+
+def test_the_position_a_command_carries_both_ways():
+    """With sim.fore_position: in_command the rear leg reads its fore leg's ForeLegPosition
+    out of the fore leg's LegCommand: rclpy reads the carried fields we write, we read
+    them out of rclpy's bytes (the mode is the command's), and the simulator's decoding
+    of the command is the same with or without them."""
+    from fcp_gait_msgs.msg import LegCommand as RosCommand
+    from fcp_gait_ros.core.tickjoin import Published
+    rng = random.Random(11)
+    for _ in range(100):
+        command = _random(LegCommand, rng)
+        fore = _random(ForeLegPosition, rng)
+        fore.tick, fore.segment, fore.side, fore.mode = command.tick, command.segment, command.side, command.mode
+        frame = f"leg_{command.side.value}{command.segment}"
+        data = cdr.encode_leg_command(command, 0, frame.encode(), Published(3, 4), fore)
+        m = deserialize_message(data, RosCommand)
+        for name in ("tip_position", "contact_point"):
+            assert np.asarray(getattr(m, name)).tobytes() == getattr(fore, name).tobytes(), name
+        for name in ("propulsion_distance", "heading_reference", "speed_propulsion_distance"):
+            assert struct.pack("<d", getattr(m, name)) == struct.pack("<d", getattr(fore, name)), name
+        _same(cdr.decode_carried_position(serialize_message(m)), fore)
+        _same(cdr.decode_leg_command(data), command)
+        assert cdr.decode_published(data) == Published(3, 4)
+    empty = cdr.decode_carried_position(cdr.encode_leg_command(samples()[1], 0, b"leg_L10"))
+    assert np.isnan(empty.tip_position).all() and math.isnan(empty.propulsion_distance)   # nothing carried

@@ -8,8 +8,10 @@ states every leg saw and the messages every leg sent, tick by tick.  One LegNode
 the messages of its state and its neighbours through its subscription callbacks in
 several orders -- neighbours of tick k before the state of tick k, after it, in
 reverse -- and must publish the very commands the direct loop computed: every message
-every tick (``sim.lockstep_messages: every_tick``), or only the messages the direct
-loop's outboxes sent, with the states announcing them (on_change, the default).
+every tick on topics of their own (``sim.lockstep_messages: every_tick``,
+``sim.fore_position: topic``), or only the messages the direct loop's outboxes sent, with
+the states announcing them and the fore position in the fore leg's command (on_change,
+in_command: the defaults).
 """
 from __future__ import annotations
 
@@ -74,7 +76,7 @@ class _Capture:
         return 1
 
 
-EVERY_TICK = ("-p", "sim.lockstep_messages:=every_tick")
+EVERY_TICK = ("-p", "sim.lockstep_messages:=every_tick", "-p", "sim.fore_position:=topic")
 
 
 def _make(cfg, leg, rclpy_context, extra_args=EVERY_TICK):
@@ -223,8 +225,9 @@ def test_late_neighbour_replaced_after_deadline_and_warned_once(reference, rclpy
 
 def _feed_on_change(cfg, rec, segment, side, k):
     """What leg (segment, side) receives for tick k with messages on change: its state with
-    the Announce the simulator relays, the fore position of k-1, and the rear Contact and
-    partner In-Mode-4 of k-1 only if the direct loop's outboxes sent them after tick k-1."""
+    the Announce the simulator relays, the fore leg's command of k-1 carrying its position,
+    and the rear Contact and partner In-Mode-4 of k-1 only if the direct loop's outboxes
+    sent them after tick k-1."""
     import rclpy_messages as cv
     from rclpy.serialization import serialize_message
 
@@ -242,7 +245,8 @@ def _feed_on_change(cfg, rec, segment, side, k):
     if k >= 1:
         prev, pub = rec["outputs"][k - 1], rec["published"][k - 1]
         if segment > 1:
-            out.append(("fore", cv.to_msg(prev[leg_index(segment - 1, side)].fore_position, st)))
+            f = leg_index(segment - 1, side)
+            out.append(("fore", cv.command_carrying(rec["commands"][k - 1][f], prev[f].fore_position, st, pub[f])))
         if segment < n and pub[leg_index(segment + 1, side)].contact_tick == k - 1:
             out.append(("rear", cv.to_msg(prev[leg_index(segment + 1, side)].contact, st)))
         if pub[leg_index(segment, side.other)].in_mode_4_tick == k - 1:
@@ -256,12 +260,16 @@ def _feed_on_change(cfg, rec, segment, side, k):
 @pytest.mark.parametrize("order", ["natural", "shuffled_ahead"])
 def test_on_change_commands_equal_direct_layout_and_only_changes_go_out(reference, rclpy_context, leg, order):
     cfg, rec = reference
+    import rclpy_messages as cv
+    from rclpy.serialization import deserialize_message
+
+    from fcp_gait_msgs.msg import LegCommand as RosCommand
     from fcp_gait_ros.ros import cdr
     from fcp_gait_ros.ros.topics import parse_leg_name
     segment, side = parse_leg_name(leg)
     j = leg_index(segment, side)
     node, caps = _make(cfg, leg, rclpy_context, extra_args=())
-    assert node.on_change
+    assert node.on_change and node.carried and "pub_position" not in caps
     rng = random.Random(11)
     try:
         for k in range(REFERENCE_TICKS):
@@ -282,6 +290,12 @@ def test_on_change_commands_equal_direct_layout_and_only_changes_go_out(referenc
         for k in range(REFERENCE_TICKS):
             _same_command(got[k], rec["commands"][k][j])
             assert cdr.decode_published(caps["pub_command"].raw[k]) == rec["published"][k][j]
+            # the position the rear leg reads out of the command, as rclpy reads it
+            carried = cv.carried_of(deserialize_message(caps["pub_command"].raw[k], RosCommand))
+            ref = rec["outputs"][k][j].fore_position
+            assert (carried.tick, carried.mode) == (ref.tick, ref.mode)
+            for name in cv.CARRIED:
+                assert np.asarray(getattr(carried, name)).tobytes() == np.asarray(getattr(ref, name)).tobytes(), name
         # In-Mode-4 and Contact went out exactly at the ticks the direct loop sent them
         sent_m4 = [k for k in range(REFERENCE_TICKS) if rec["published"][k][j].in_mode_4_tick == k]
         assert [m.tick for m in caps["pub_in_mode_4"].got] == sent_m4 and len(sent_m4) < REFERENCE_TICKS // 2
@@ -291,8 +305,37 @@ def test_on_change_commands_equal_direct_layout_and_only_changes_go_out(referenc
         if "pub_contact" in caps:
             sent_c = [k for k in range(REFERENCE_TICKS) if rec["published"][k][j].contact_tick == k]
             assert [m.tick for m in caps["pub_contact"].got] == sent_c and len(sent_c) < REFERENCE_TICKS // 4
-        if "pub_position" in caps:
-            assert [p.tick for p in caps["pub_position"].got] == list(range(REFERENCE_TICKS))
         assert not node.late_neighbours
+    finally:
+        node.destroy()
+
+
+def test_a_broken_fore_command_is_refused_whole_by_the_rear_leg(reference, rclpy_context):
+    """With the position in the command, a fore leg's LegCommand that the simulator would
+    refuse (a non-finite or out-of-range target, another leg's id) is refused by its rear
+    leg too, though the position it carries is well-formed: one message, one verdict."""
+    import rclpy_messages as cv
+    from rclpy.serialization import serialize_message
+    cfg, rec = reference
+    node, caps = _make(cfg, "L3", rclpy_context, extra_args=())
+    st = cv.StampMaker(cfg.sim.control_dt_s)
+    f = leg_index(2, Side.LEFT)
+    try:
+        for change, reason in ((dict(desired_joint_angles=np.array([np.nan, 0.5, -1.0])), "non-finite target"),
+                               (dict(desired_joint_angles=np.array([0.0, 9.0, -1.0])), "joint target out of range"),
+                               (dict(segment=4), "wrong leg id")):
+            command = copy.deepcopy(rec["commands"][0][f])
+            for k, v in change.items():
+                setattr(command, k, v)
+            fore = copy.deepcopy(rec["outputs"][0][f].fore_position)
+            fore.segment = command.segment
+            _deliver(node, "fore", serialize_message(cv.command_carrying(command, fore, st)))
+            assert node.rejected.get(f"fore: {reason}") == 1, node.rejected
+        # the fore leg's real command of tick 0 is then taken: tick 1 is computed from it
+        for kind, msg in _feed_on_change(cfg, rec, 3, Side.LEFT, 0) + _feed_on_change(cfg, rec, 3, Side.LEFT, 1):
+            _deliver(node, kind, msg)
+        got = caps["pub_command"].got
+        assert [c.tick for c in got] == [0, 1]
+        _same_command(got[1], rec["commands"][1][leg_index(3, Side.LEFT)])
     finally:
         node.destroy()

@@ -18,6 +18,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import re
+import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -28,7 +29,7 @@ from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.idl import get_types_from_idl
 from rosbags.typesys.msg import get_types_from_msg
 
-from fcp_gait_ros.bag.errors import BagError
+from fcp_gait_ros.bag.errors import BagError, UnsupportedBagError
 from fcp_gait_ros.bag.reader import BagReader
 from fcp_gait_ros.bag.runmeta import RESULT_METADATA
 from fcp_gait_ros.bag.writer import METADATA_NAME
@@ -174,7 +175,13 @@ class RecordedRun:
         for m in bag.messages(wanted, log_time_order=False):
             t = m.topic
             if t in commands:
-                v = unpack_command(m.data)
+                try:
+                    v = unpack_command(m.data)
+                except struct.error:        # a shorter LegCommand: fcp_gait_msgs of an older version
+                    raise UnsupportedBagError(
+                        f"{self.path}: a LegCommand on {t} of {len(m.data)} bytes does not have the fields of "
+                        "this version's fcp_gait_msgs/LegCommand (recorded by another version of "
+                        "fcp_gait_ros?); read it with that version") from None
                 self.modes[commands[t]][v[0]] = v[9]
                 if self.command_dt_s is None and v[0] > 0:
                     self.command_dt_s = cdr.stamp_ns(m.data) / v[0] / 1e9

@@ -342,6 +342,10 @@ class SimConfig:
     lockstep_messages: Annotated[Literal["on_change", "every_tick"],
                                  doc("on_change | every_tick: a leg publishes its Contact and In-Mode-4 when they "
                                      "change, or every message after every tick (docs/graph.md)")]
+    fore_position: Annotated[Literal["in_command", "topic"],
+                             doc("in_command | topic: what a leg tells its rear leg (ForeLegPosition's content) "
+                                 "rides in its LegCommand, which the rear leg reads too, or is a message of its "
+                                 "own on the leg's position topic (docs/graph.md)")]
     pose_publish_period_ticks: Annotated[Integer, Field(ge=1), doc("trunk poses are published every this many ticks")]
     marker_publish_period_ticks: Annotated[Integer, Field(ge=1), doc("markers are published every this many ticks")]
     tf_publish_period_ticks: Annotated[Integer, Field(ge=1), doc("/tf is published every this many ticks")]

@@ -35,7 +35,7 @@ from fcp_gait_ros.core.operator_logic import Operator, Rejected
 from fcp_gait_ros.core.tickjoin import Outbox, Published, Source, TickJoin, announce_for
 
 __all__ = ["leg_ids", "leg_index", "Plant", "TickObserver", "schedule_ticks", "DirectLoop", "lockstep_messages",
-           "on_change"]
+           "on_change", "position_in_command"]
 
 
 def leg_ids(segments: int) -> list[tuple[int, Side]]:
@@ -73,6 +73,13 @@ def on_change(cfg, plan: FaultPlan | None = None) -> bool:
     says on_change and there is no fault plan (a plan's faults are defined on every-tick
     streams; core/tickjoin.py)."""
     return cfg.sim.lockstep_messages == "on_change" and not plan
+
+
+def position_in_command(cfg) -> bool:
+    """Whether a leg's ForeLegPosition rides in its LegCommand (``sim.fore_position:
+    in_command``; core/tickjoin.py Outbox), with or without a fault plan: a plan's faults
+    on ``position`` apply to that stream as its rear leg reads it (core/tickjoin.py)."""
+    return cfg.sim.fore_position == "in_command"
 
 
 def lockstep_messages(segments: int, ticks: int, sent: dict[str, int]) -> dict:
@@ -133,7 +140,9 @@ class DirectLoop:
         self.controllers = [LegController(self.cfg, i, s) for i, s in leg_ids(n)]
         self.on_change = on_change(self.cfg, plan)
         self.joins = [TickJoin(self.cfg, i, s, plan=plan, announced=self.on_change) for i, s in leg_ids(n)]
-        self.outboxes = [Outbox(self.cfg, i, s, every_tick=not self.on_change) for i, s in leg_ids(n)]
+        carried = position_in_command(self.cfg)
+        self.outboxes = [Outbox(self.cfg, i, s, every_tick=not self.on_change, position_in_command=carried)
+                         for i, s in leg_ids(n)]
         self.sent = {"position": 0, "contact": 0, "in_mode_4": 0}     # neighbour messages (planned runs)
         #: every leg's messages of the last tick computed ("tick -1" before the first)
         self.previous: list[LegOutputs] = [initial_outputs(self.cfg, i, s) for i, s in leg_ids(n)]
@@ -202,6 +211,10 @@ class DirectLoop:
             for what, msg in outbox.after_tick(k, out):
                 for offer, source in routes[what]:
                     offer(source, k, msg)
+            carried = outbox.carried(out)
+            if carried is not None:                 # in the command: the rear leg reads it there
+                for offer, source in routes["position"]:
+                    offer(source, k, carried)
             commands.append(command)
             outputs.append(out)
         return self._finish_tick(k, states, commands, outputs)
@@ -242,7 +255,7 @@ class DirectLoop:
                 offer(source, k, getattr(out, field))
             sent = self.sent
             sent["in_mode_4"] += 1
-            if state.segment < cfg.robot.segments:
+            if state.segment < cfg.robot.segments and not self.outboxes[j].position_in_command:
                 sent["position"] += 1
             if state.segment > 1:
                 sent["contact"] += 1

@@ -35,7 +35,8 @@ process --, "resume" for one that was stopped).
 Messages on change (``sim.lockstep_messages: on_change``, docs/graph.md "Messages on
 change").  Contact and In-Mode-4 change only at landings and mode changes, so a leg
 publishes them only when their content changes (:class:`Outbox`; the fore position,
-which changes every tick, every tick).  Each LegCommand of tick k carries the stamps of
+which changes every tick, every tick, in the leg's LegCommand with ``sim.fore_position:
+in_command``).  Each LegCommand of tick k carries the stamps of
 its leg's latest Contact and In-Mode-4 (:class:`Published`); the simulator relays them in
 the neighbours' LegStates of tick k+1 (:class:`Announce`, :func:`announce_for`), and a join
 built with ``announced=True`` reads the rear Contact and the partner's In-Mode-4 of exactly
@@ -478,19 +479,24 @@ class Outbox:
     """What one leg (segment, side) publishes after each tick -- the sender side of the
     messages on change (module docstring) -- and its :class:`Published` stamps.
 
-    :meth:`after_tick` returns the messages to publish after tick k, as (what, message)
-    with ``what`` one of ``"in_mode_4"``, ``"position"`` (every tick, segment < N) and
-    ``"contact"`` (segment > 1), in that order: Contact when its contact_count changed,
-    In-Mode-4 when in_mode_4 or ready_to_leave changed (the only fields a receiver reads;
-    core/automaton.py), everything after the first tick of a (re)started leg
-    (``fresh``: its neighbours may hold older content than the initial one) and, with
-    ``every_tick``, everything after every tick."""
+    :meth:`after_tick` returns the messages to publish after tick k besides the command,
+    as (what, message) with ``what`` one of ``"in_mode_4"``, ``"position"`` (every tick,
+    segment < N, unless ``position_in_command``) and ``"contact"`` (segment > 1), in that
+    order: Contact when its contact_count changed, In-Mode-4 when in_mode_4 or
+    ready_to_leave changed (the only fields a receiver reads; core/automaton.py),
+    everything after the first tick of a (re)started leg (``fresh``: its neighbours may
+    hold older content than the initial one) and, with ``every_tick``, everything after
+    every tick.  With ``position_in_command`` (``sim.fore_position: in_command``) the
+    position rides in the leg's LegCommand of the same tick, which the rear leg reads
+    too: no message of its own (:meth:`carried` is what the rear leg receives)."""
 
-    def __init__(self, cfg, segment: int, side: Side, every_tick: bool = False):
+    def __init__(self, cfg, segment: int, side: Side, every_tick: bool = False,
+                 position_in_command: bool = False):
         n = cfg.robot.segments
         self.segment, self.side = segment, side
         self.has_rear, self.has_fore = segment < n, segment > 1
         self.every_tick = bool(every_tick)
+        self.position_in_command = bool(position_in_command)
         init = initial_outputs(cfg, segment, side)
         self._contact = init.contact.contact_count                 # the content last sent
         self._in_mode_4 = (bool(init.in_mode_4.in_mode_4), bool(init.in_mode_4.ready_to_leave))
@@ -509,7 +515,7 @@ class Outbox:
             self._in_mode_4 = key
             in_mode_4_tick = k
             out.append(("in_mode_4", m))
-        if self.has_rear:
+        if self.has_rear and not self.position_in_command:
             out.append(("position", outputs.fore_position))
         if self.has_fore:
             c = outputs.contact.contact_count
@@ -521,3 +527,8 @@ class Outbox:
         for what, _ in out:
             self.sent[what] += 1
         return out
+
+    def carried(self, outputs):
+        """The ForeLegPosition the rear leg reads out of this tick's LegCommand (None: it
+        has its own message, or no leg reads it)."""
+        return outputs.fore_position if self.position_in_command and self.has_rear else None

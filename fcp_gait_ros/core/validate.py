@@ -18,7 +18,7 @@ from collections.abc import Callable
 from fcp_gait_ros.core.frames import Side
 from fcp_gait_ros.core.messages import Command, Contact, ForeLegPosition, InMode4, LegCommand, LegState, SteeringCommand
 
-__all__ = ["check_leg_command", "check_leg_state", "check_fore_position", "check_contact",
+__all__ = ["check_leg_command", "check_carried_position", "check_leg_state", "check_fore_position", "check_contact",
            "check_in_mode_4", "check_steering", "check_stamp", "Rejections", "FUTURE_TICKS",
            "JOINT_LIMIT_TOLERANCE_RAD", "MAX_PROPULSION_M"]
 
@@ -63,6 +63,14 @@ def check_leg_command(c: LegCommand, segment: int, side: Side, lower, upper) -> 
     if not 0 <= int(c.mode) <= 4:
         return "unknown mode"
     return None
+
+
+def check_carried_position(c: LegCommand, f: ForeLegPosition, sender: tuple[int, Side], lower,
+                           upper) -> str | None:
+    """A rear leg's check of its fore leg's LegCommand for the position it carries
+    (``sim.fore_position: in_command``): the command as the simulator checks its content
+    (a broken command is broken for both its readers), then the position."""
+    return check_leg_command(c, *sender, lower, upper) or check_fore_position(f, sender)
 
 
 def check_leg_state(s: LegState, segment: int, side: Side) -> str | None:

@@ -52,8 +52,9 @@ from fcp_gait_ros.ros.topics import (
 __all__ = ["FoxgloveBridge", "BRIDGED_TOPICS", "LATCHED_TOPICS", "DEFAULT_PORT"]
 
 DEFAULT_PORT = 8765
-#: the first left leg's ForeLegPosition: it carries psi*, the desired heading (heading tracking)
-HEADING_REFERENCE_TOPIC = leg_topic(1, Side.LEFT, "position")
+#: the first left leg's LegCommand: it carries psi*, the desired heading (heading tracking),
+#: with either sim.fore_position
+HEADING_REFERENCE_TOPIC = leg_topic(1, Side.LEFT, "command")
 #: topic -> ROS 2 type of every topic the bridge serves.
 BRIDGED_TOPICS = {
     TF: "tf2_msgs/msg/TFMessage",
@@ -68,7 +69,7 @@ BRIDGED_TOPICS = {
     OPERATOR_STATUS: "std_msgs/msg/String",
     SIM_STATUS: "std_msgs/msg/String",
     CLOCK: "rosgraph_msgs/msg/Clock",
-    HEADING_REFERENCE_TOPIC: "fcp_gait_msgs/msg/ForeLegPosition",
+    HEADING_REFERENCE_TOPIC: "fcp_gait_msgs/msg/LegCommand",
 }
 LATCHED_TOPICS = (ROBOT_DESCRIPTION, TF_STATIC)
 #: the server's time goes out every this many /clock messages (10 Hz at 100 ticks/s)

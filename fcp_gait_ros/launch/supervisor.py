@@ -39,6 +39,7 @@ from collections import deque
 from collections.abc import Sequence
 from pathlib import Path
 
+from fcp_gait_ros.core.lockstep import position_in_command
 from fcp_gait_ros.core.operator_logic import Operator, parse_input
 from fcp_gait_ros.ros import cdr
 from fcp_gait_ros.ros.spare import READY_TEXT
@@ -501,7 +502,7 @@ class Supervisor:
 
     def _unrecorded_topics(self) -> list[str]:
         topics = set()
-        for spec in graph_spec(self.cfg.robot.segments).values():
+        for spec in graph_spec(self.cfg.robot.segments, position_in_command(self.cfg)).values():
             topics.update(t for t, n in spec.publications.items())
         topics.discard("/fcp/simulator/start")
         out = []

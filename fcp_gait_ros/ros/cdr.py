@@ -19,6 +19,7 @@ nanoseconds (:class:`StampMaker`).
 """
 from __future__ import annotations
 
+import math
 import struct
 from functools import lru_cache
 
@@ -39,7 +40,7 @@ from fcp_gait_ros.core.tickjoin import Announce, Published
 
 __all__ = ["ENCAPSULATION", "StampMaker", "Codec", "LEG_STATE", "LEG_COMMAND", "FORE_POSITION", "CONTACT", "IN_MODE_4",
            "STEERING", "encode_clock", "decode_clock_ns", "stamp_ns", "tick_of", "ENCODERS", "DECODERS",
-           "decode_announce", "decode_published"]
+           "decode_announce", "decode_published", "decode_carried_position", "decode_command_carrying"]
 
 ENCAPSULATION = b"\x00\x01\x00\x00"     # CDR, little endian
 _SIDES = (Side.LEFT, Side.RIGHT)
@@ -124,7 +125,7 @@ class Codec:
 
 
 LEG_STATE = Codec("QBB3d3d3d?ddd3d4d3dqq")          # ... rear_contact_tick, partner_in_mode_4_tick
-LEG_COMMAND = Codec("QBB3d3dB?qq")                   # ... contact_tick, in_mode_4_tick
+LEG_COMMAND = Codec("QBB3d3dB?qq3d3dddd")           # ... in_mode_4_tick, the ForeLegPosition it carries
 FORE_POSITION = Codec("QBBB3d3dddd")
 CONTACT = Codec("QBBI")
 IN_MODE_4 = Codec("QBB??")
@@ -185,11 +186,40 @@ def decode_announce(data: bytes) -> Announce:
     return Announce(v[26], v[27])
 
 
-def encode_leg_command(c: LegCommand, stamp_ns: int, frame: bytes, published: Published = _NOT_PUBLISHED) -> bytes:
-    """A LegCommand with its leg's :class:`~fcp_gait_ros.core.tickjoin.Published` stamps."""
+_NAN3 = (float("nan"),) * 3
+
+
+def encode_leg_command(c: LegCommand, stamp_ns: int, frame: bytes, published: Published = _NOT_PUBLISHED,
+                       fore: ForeLegPosition | None = None) -> bytes:
+    """A LegCommand with its leg's :class:`~fcp_gait_ros.core.tickjoin.Published` stamps
+    and the ForeLegPosition ``fore`` of the same tick it carries for the rear leg (its
+    ``mode`` is the command's; None: NaN fields -- nothing carried)."""
+    if fore is None:
+        carried = (*_NAN3, *_NAN3, math.nan, math.nan, math.nan)
+    else:
+        carried = (*fore.tip_position, *fore.contact_point, float(fore.propulsion_distance),
+                   float(fore.heading_reference), float(fore.speed_propulsion_distance))
     return LEG_COMMAND.pack(stamp_ns, frame, int(c.tick), int(c.segment), c.side.index,
                             *c.desired_joint_angles, *c.desired_tip_position, int(c.mode), bool(c.ik_clamped),
-                            int(published.contact_tick), int(published.in_mode_4_tick))
+                            int(published.contact_tick), int(published.in_mode_4_tick), *carried)
+
+
+def decode_carried_position(data: bytes) -> ForeLegPosition:
+    """The ForeLegPosition a serialized LegCommand carries (``sim.fore_position:
+    in_command``): what its rear leg reads of it."""
+    return _carried(LEG_COMMAND.unpack(data))
+
+
+def decode_command_carrying(data: bytes) -> tuple[LegCommand, ForeLegPosition]:
+    """A serialized LegCommand and the ForeLegPosition it carries (one unpack)."""
+    v = LEG_COMMAND.unpack(data)
+    return _command(v), _carried(v)
+
+
+def _carried(v: tuple) -> ForeLegPosition:
+    return ForeLegPosition(tick=v[0], segment=v[1], side=_SIDES[v[2]], mode=v[9], tip_position=_a(v[13:16]),
+                           contact_point=_a(v[16:19]), propulsion_distance=v[19], heading_reference=v[20],
+                           speed_propulsion_distance=v[21])
 
 
 def decode_published(data: bytes) -> Published:
@@ -199,7 +229,10 @@ def decode_published(data: bytes) -> Published:
 
 
 def decode_leg_command(data: bytes) -> LegCommand:
-    v = LEG_COMMAND.unpack(data)
+    return _command(LEG_COMMAND.unpack(data))
+
+
+def _command(v: tuple) -> LegCommand:
     return LegCommand(tick=v[0], segment=v[1], side=_SIDES[v[2]], desired_joint_angles=_a(v[3:6]),
                       desired_tip_position=_a(v[6:9]), mode=v[9], ik_clamped=v[10])
 

@@ -28,6 +28,7 @@ import sys
 import time
 
 from fcp_gait_ros.core.config import ConfigError, load_config
+from fcp_gait_ros.core.lockstep import position_in_command
 from fcp_gait_ros.core.options import OptionError, parse_param_overrides
 from fcp_gait_ros.ros.common import StopFlag, fail, init_context, split_ros_args
 from fcp_gait_ros.ros.topics import FAULTS, NAMESPACE, READY, REJECTIONS, graph_spec
@@ -87,9 +88,10 @@ def run_nodes_on_domain(context, window_s: float = DOMAIN_PROBE_S, poll_s: float
         node.destroy_node()
 
 
-def check_graph(graph: dict[str, dict[str, list[str]]], segments: int) -> list[str]:
-    """Problems of an observed graph (empty: decentralised as designed)."""
-    spec = graph_spec(segments)
+def check_graph(graph: dict[str, dict[str, list[str]]], segments: int,
+                position_in_command: bool = True) -> list[str]:
+    """Problems of an observed graph (empty: decentralised as designed; topics.graph_spec)."""
+    spec = graph_spec(segments, position_in_command)
     problems = []
     legs_seen = sorted(f for f in graph if f.startswith(f"{NAMESPACE}/leg_"))
     legs_expected = sorted(f for f, s in spec.items() if s.role == "leg")
@@ -143,13 +145,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quiet", action="store_true", help="only problems and PASS/FAIL")
     parser.add_argument("--json", action="store_true", help="print the observed graph as JSON")
     args = parser.parse_args(own)
-    segments = args.segments
-    if segments is None:
-        try:
-            cfg = load_config(None, parse_param_overrides(args.param), args.params)
-        except (ConfigError, OptionError) as exc:
-            return fail(PROG, str(exc))
-        segments = cfg.robot.segments
+    try:
+        cfg = load_config(None, parse_param_overrides(args.param), args.params)
+    except (ConfigError, OptionError) as exc:
+        return fail(PROG, str(exc))
+    segments = cfg.robot.segments if args.segments is None else args.segments
+    carried = position_in_command(cfg)
     if segments < 1:
         return fail(PROG, "--segments must be >= 1")
     stop = StopFlag().install()
@@ -164,12 +165,12 @@ def main(argv: list[str] | None = None) -> int:
             g = snapshot(node)
             if g != graph:
                 graph, stable_since = g, time.monotonic()
-                problems = check_graph(graph, segments)
+                problems = check_graph(graph, segments, carried)
             elif not problems and time.monotonic() - stable_since > 1.0:
                 break
             time.sleep(0.1)
         graph.pop(node.get_fully_qualified_name(), None)
-        problems = check_graph(graph, segments)
+        problems = check_graph(graph, segments, carried)
         if args.json:
             print(json.dumps(graph, indent=2))
         elif not args.quiet:

@@ -1,10 +1,12 @@
 """The leg-controller node: one instance per leg, ``/fcp/leg_L3`` (docs/graph.md).
 
 It wraps one :class:`fcp_gait_ros.core.controller.LegController` and talks only to its
-neighbours.  Subscriptions: its own ``state``; the fore leg's ``position`` (segment > 1);
-the rear leg's ``contact`` (segment < N); the partner's ``in_mode_4``; ``/fcp/steering``
-(segment 1).  Publications: its ``command`` (to the simulator), ``position`` (segment <
-N), ``contact`` (segment > 1), ``in_mode_4``.
+neighbours.  Subscriptions: its own ``state``; the fore leg's ``command`` (segment > 1),
+for the ForeLegPosition it carries (``sim.fore_position: in_command``; with ``topic`` the
+fore leg's ``position``); the rear leg's ``contact`` (segment < N); the partner's
+``in_mode_4``; ``/fcp/steering`` (segment 1).  Publications: its ``command`` (to the
+simulator and, with its position, to the rear leg), ``position`` (segment < N, with
+``sim.fore_position: topic`` only), ``contact`` (segment > 1), ``in_mode_4``.
 
 Lockstep: which messages tick k is computed from is decided by the pure
 :class:`fcp_gait_ros.core.tickjoin.TickJoin` (the direct loop uses the same class): the
@@ -63,7 +65,7 @@ from fcp_gait_ros.core.config import ConfigError
 from fcp_gait_ros.core.controller import LegController
 from fcp_gait_ros.core.faults import FaultPlan, fore_relay, rear_relay
 from fcp_gait_ros.core.frames import Side, leg_name
-from fcp_gait_ros.core.lockstep import leg_ids, on_change
+from fcp_gait_ros.core.lockstep import leg_ids, on_change, position_in_command
 from fcp_gait_ros.core.options import resolve_scenario
 from fcp_gait_ros.core.scenario import ScenarioError
 from fcp_gait_ros.core.tickjoin import Outbox, ReadyTick, Source, TickJoin
@@ -151,7 +153,9 @@ class LegNode:
         #: at the stamps the simulator announces; every tick with a fault plan
         self.on_change = on_change(cfg, self.plan)
         self.join = join = TickJoin(cfg, segment, side, self.deadline_s, plan=self.plan, announced=self.on_change)
-        self.outbox = Outbox(cfg, segment, side, every_tick=not self.on_change)
+        #: the position for the rear leg rides in the command (no position topic)
+        self.carried = carried = position_in_command(cfg)
+        self.outbox = Outbox(cfg, segment, side, every_tick=not self.on_change, position_in_command=carried)
         self.rejections = validate.Rejections(self._warn_refused)
         self._state_check = (segment, side)
         self._lower, self._upper = cfg.robot.joint_lower_rad, cfg.robot.joint_upper_rad
@@ -162,7 +166,7 @@ class LegNode:
         self.pub_command = node.create_publisher(LegCommand, leg_topic(segment, side, "command"), q)
         self.pub_in_mode_4 = node.create_publisher(InMode4, leg_topic(segment, side, "in_mode_4"), q_change)
         self.pub_position = self.pub_contact = None
-        if self.has_rear:
+        if self.has_rear and not carried:
             self.pub_position = node.create_publisher(ForeLegPosition, leg_topic(segment, side, "position"), q)
         if self.has_fore:
             self.pub_contact = node.create_publisher(Contact, leg_topic(segment, side, "contact"), q_change)
@@ -172,7 +176,8 @@ class LegNode:
         # (raw: the callbacks get the serialized bytes and decode only what they use)
         senders = join.senders
         plan = self.plan
-        types = {Source.FORE: (ForeLegPosition, "position"), Source.FORE2: (ForeLegPosition, "position"),
+        fore = (LegCommand, "command") if carried else (ForeLegPosition, "position")
+        types = {Source.FORE: fore, Source.FORE2: fore,
                  Source.REAR: (Contact, "contact"), Source.REAR2: (Contact, "contact"),
                  Source.PARTNER: (InMode4, "in_mode_4")}
         subs: list = [node.create_subscription(LegState, leg_topic(segment, side, "state"), self._on_state, q,
@@ -191,11 +196,14 @@ class LegNode:
             msg_type, what = types[source]
             seg, sd = senders[source]
             subs.append(node.create_subscription(msg_type, leg_topic(seg, sd, what), self.callbacks[source],
-                                                 q if what == "position" else q_change, raw=True))
+                                                 q if msg_type in (ForeLegPosition, LegCommand) else q_change,
+                                                 raw=True))
             lost = plan.leg_outage(seg, sd, 0)          # a leg out from the start has no publisher
             needed.append(0 if lost is not None and lost.for_good else 1)
         self.subscriptions = subs
-        pubs = [(self.pub_command, 1), (self.pub_in_mode_4, self._readers_at_start("in_mode_4"))]
+        # the simulator, and the rear leg when it reads the position there
+        command_readers = 1 + (self._readers_at_start("position") if carried and self.has_rear else 0)
+        pubs = [(self.pub_command, command_readers), (self.pub_in_mode_4, self._readers_at_start("in_mode_4"))]
         if self.pub_position is not None:
             pubs.append((self.pub_position, self._readers_at_start("position")))
         if self.pub_contact is not None:
@@ -253,13 +261,19 @@ class LegNode:
     # than what the next tick needs) is dropped before it is decoded; the rest is decoded
     # and checked (core/validate.py) before the join sees it.
     def _callback(self, source: Source):
+        sender = self.join.senders[source]
+        if self.carried and source in (Source.FORE, Source.FORE2):
+            # the fore leg's command: checked whole, its position offered (core/validate.py)
+            lower, upper = self._lower, self._upper
+            return lambda data: self._offer(
+                source, data, cdr.decode_command_carrying,
+                lambda m: validate.check_carried_position(*m, sender, lower, upper), pick=lambda m: m[1])
         decode, check = {
             Source.FORE: (cdr.decode_fore_position, validate.check_fore_position),
             Source.FORE2: (cdr.decode_fore_position, validate.check_fore_position),
             Source.REAR: (cdr.decode_contact, validate.check_contact),
             Source.REAR2: (cdr.decode_contact, validate.check_contact),
             Source.PARTNER: (cdr.decode_in_mode_4, validate.check_in_mode_4)}[source]
-        sender = self.join.senders[source]
         return lambda data: self._offer(source, data, decode, lambda m: check(m, sender))
 
     def _on_state(self, data: bytes) -> None:
@@ -275,7 +289,9 @@ class LegNode:
     def _on_steering(self, data: bytes) -> None:
         self._offer(Source.STEERING, data, cdr.decode_steering, validate.check_steering)
 
-    def _offer(self, source: Source, data: bytes, decode, check) -> None:
+    def _offer(self, source: Source, data: bytes, decode, check, pick=None) -> None:
+        """Decode, check and offer one message (``pick``: what of the decoded value the
+        join gets, when it is not all of it)."""
         try:
             tick = cdr.tick_of(data)
         except _DECODE_ERRORS:
@@ -299,7 +315,8 @@ class LegNode:
             self.rejections.refuse(what, bad, time.monotonic(), f"tick {tick}")
             return
         before = join.duplicates.get(what, 0) if join.duplicates else 0
-        ready = join.offer(source, tick, msg, now=time.monotonic(), announce=self._announce_of(source, data))
+        ready = join.offer(source, tick, msg if pick is None else pick(msg), now=time.monotonic(),
+                           announce=self._announce_of(source, data))
         if join.duplicates and join.duplicates.get(what, 0) != before:
             self.rejections.refuse(what, "duplicate", time.monotonic(), f"tick {tick}")
         if ready is not None:
@@ -364,7 +381,8 @@ class LegNode:
         messages = self.outbox.after_tick(k, out, fresh=ready.rejoin == "rebuild")
         # the simulator's critical path first; the command says what this leg has published
         stamp, frame = k * self._dt_ns, self._frame
-        self.pub_command.publish(cdr.encode_leg_command(command, stamp, frame, self.outbox.published))
+        self.pub_command.publish(cdr.encode_leg_command(command, stamp, frame, self.outbox.published,
+                                                        out.fore_position))
         for what, msg in messages:
             if what == "position":
                 self.pub_position.publish(cdr.encode_fore_position(msg, stamp, frame))

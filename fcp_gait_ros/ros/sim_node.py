@@ -62,7 +62,7 @@ from fcp_gait_ros.core import validate
 from fcp_gait_ros.core.config import ConfigError
 from fcp_gait_ros.core.faults import FaultLog, FaultPlan, held_command
 from fcp_gait_ros.core.frames import leg_name
-from fcp_gait_ros.core.lockstep import leg_ids, leg_index, lockstep_messages
+from fcp_gait_ros.core.lockstep import leg_ids, leg_index, lockstep_messages, position_in_command
 from fcp_gait_ros.core.options import OptionError, parse_times, resolve_scenario, ticks_for
 from fcp_gait_ros.core.scenario import ScenarioError
 from fcp_gait_ros.core.tickjoin import Published, announce_for
@@ -172,6 +172,7 @@ class SimNode:
         self._published: list[Published] = [Published()] * self.n_legs
         self._published_now: list[Published | None] = [None] * self.n_legs
         self._sent = {"position": 0, "contact": 0, "in_mode_4": 0}
+        self._position_in_command = position_in_command(self.cfg)   # no position messages of their own
         # benchmark instrumentation (fcp-bench): state published / command received per leg
         self.tick_times = None
         if tick_times is not None:
@@ -486,6 +487,7 @@ class SimNode:
         commands = []
         k = self.tick
         published, now, sent, n = self._published, self._published_now, self._sent, self.cfg.robot.segments
+        carried = self._position_in_command
         for j in range(self.n_legs):
             c = slots[j]
             if c is not None:
@@ -496,7 +498,7 @@ class SimNode:
                 # never older than before (a late command the deadline already replaced)
                 published[j] = Published(max(p.contact_tick, old.contact_tick), max(p.in_mode_4_tick, old.in_mode_4_tick))
                 seg = self.legs[j][0]
-                sent["position"] += seg < n                 # the neighbour messages of tick k it sent
+                sent["position"] += seg < n and not carried  # the neighbour messages of tick k it sent
                 sent["contact"] += seg > 1 and p.contact_tick == k
                 sent["in_mode_4"] += p.in_mode_4_tick == k
             elif self._out_now[j] is not None:

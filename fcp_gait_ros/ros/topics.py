@@ -95,27 +95,34 @@ class NodeSpec:
         return self.fqn.rsplit("/", 1)[-1]
 
 
-def graph_spec(segments: int) -> dict[str, NodeSpec]:
+def graph_spec(segments: int, position_in_command: bool = True) -> dict[str, NodeSpec]:
     """The decentralised graph of N segments: fqn -> NodeSpec.
 
-    Leg (i, s) subscribes to its own state, to (i-1, s)'s position (i > 1), to (i+1, s)'s
-    contact (i < N), to (i, other)'s in_mode_4 and, for i = 1, to the steering; it
-    publishes its command, its position (i < N: someone behind reads it), its contact
-    (i > 1: someone in front reads it) and its in_mode_4.  The counts on the publications
-    are the subscribers the protocol needs (a recorder or a viewer may add more).
+    Leg (i, s) subscribes to its own state, to (i-1, s)'s command, for the position it
+    carries (i > 1; without ``position_in_command`` -- ``sim.fore_position: topic`` --
+    to (i-1, s)'s position), to (i+1, s)'s contact (i < N), to (i, other)'s in_mode_4
+    and, for i = 1, to the steering; it publishes its command (read by the simulator and,
+    i < N, by the rear leg), its position (i < N, only without ``position_in_command``),
+    its contact (i > 1: someone in front reads it) and its in_mode_4.  The counts on the
+    publications are the subscribers the protocol needs (a recorder or a viewer may add
+    more).
     """
     n = segments
+    fore = "command" if position_in_command else "position"
     spec: dict[str, NodeSpec] = {}
     legs = leg_ids(n)
     for i, s in legs:
         subs = {leg_topic(i, s, "state"): 1, leg_topic(i, s.other, "in_mode_4"): 1}
         pubs = {leg_topic(i, s, "command"): 1, leg_topic(i, s, "in_mode_4"): 1}
         if i > 1:
-            subs[leg_topic(i - 1, s, "position")] = 1
+            subs[leg_topic(i - 1, s, fore)] = 1
             pubs[leg_topic(i, s, "contact")] = 1
         if i < n:
             subs[leg_topic(i + 1, s, "contact")] = 1
-            pubs[leg_topic(i, s, "position")] = 1
+            if position_in_command:
+                pubs[leg_topic(i, s, "command")] = 2
+            else:
+                pubs[leg_topic(i, s, "position")] = 1
         if i == 1:
             subs[STEERING] = 1
         spec[leg_fqn(i, s)] = NodeSpec(leg_fqn(i, s), "leg", subs, pubs)

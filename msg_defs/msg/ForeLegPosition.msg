@@ -1,6 +1,8 @@
 # What leg i tells its rear leg i+1 on the same side after tick k (leg i -> leg i+1):
 # the coordinate of the fore leg tip P_{i-1} and its propulsion distance Delta_{i-1} (section IV.A).
 # Frame: C_i^s of the sending leg (the receiver transforms it with its own phi, psi, eq. (2)).
+# Published on the leg's position topic with sim.fore_position: topic; by default
+# (in_command) the same fields ride in the leg's LegCommand instead (LegCommand.msg).
 
 std_msgs/Header header           # stamp: sim time of tick k; frame_id: the sender's leg frame
 uint64 tick                      # control tick index k

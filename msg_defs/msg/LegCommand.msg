@@ -15,3 +15,12 @@ bool ik_clamped                  # true when the desired tip was out of reach an
 # Contact and InMode4 up to this tick; the simulator relays them in the neighbours' next LegStates.
 int64 contact_tick               # tick of this leg's latest Contact (-1: none sent yet)
 int64 in_mode_4_tick             # tick of this leg's latest InMode4 (-1: none sent yet)
+
+# What this leg tells its rear leg after tick k: the content of ForeLegPosition.msg (its
+# mode is the one above). With sim.fore_position: in_command (the default) the rear leg
+# reads it here, and no ForeLegPosition is published (docs/graph.md, "Messages on change").
+float64[3] tip_position          # [m] this leg's tip in its C_i^s (its LegState's of tick k)
+float64[3] contact_point         # [m] its contact point P_i in C_i^s (the tip, in mode 4); NaN when not in stance
+float64 propulsion_distance      # Delta_i [m] of eq. (5)
+float64 heading_reference        # psi* [rad] in odom: the first legs' desired heading; NaN from legs i > 1 or without it
+float64 speed_propulsion_distance # the speed part of Delta_1 [m], relayed tail-wards; NaN without it
