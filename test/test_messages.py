@@ -74,6 +74,11 @@ def sample(name: str):
         x.ik_clamped = True
         x.contact_tick = -(2**63)
         x.in_mode_4_tick = 123_456_789
+        x.tip_position = [0.25, -0.4, 0.15]               # the ForeLegPosition it carries
+        x.contact_point = [-0.0, math.inf, math.nan]
+        x.propulsion_distance = 0.035
+        x.heading_reference = 3 * math.pi / 4
+        x.speed_propulsion_distance = 0.012
     elif name == "ForeLegPosition":
         x = m.ForeLegPosition()
         _header(x, 1, 1, "leg_R3")
