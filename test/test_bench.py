@@ -95,7 +95,8 @@ def test_latency_stats_ignore_missing_stamps():
 
 def test_bad_options_exit_2():
     for args in (["--layouts", "nope"], ["--layouts", "groups:0"], ["--segments", "x"], ["--segments", "1"],
-                 ["--seconds", "0"], ["--baseline-params", "/nonexistent.yaml"], ["--param", "sim.structure:=tree"]):
+                 ["--seconds", "0"], ["--pairs", "-1"], ["--baseline-params", "/nonexistent.yaml"],
+                 ["--param", "sim.structure:=tree"]):
         proc = subprocess.run([sys.executable, "-m", "fcp_gait_ros.bench.cli", *args], capture_output=True,
                               text=True, timeout=60)
         assert proc.returncode == 2, (args, proc.stderr)
@@ -154,3 +155,26 @@ def test_floors_are_ratios_of_the_candidate_against_the_baseline():
     page = markdown(results)
     assert page.count("fcp-bench --segments 10,20,40") == 2          # in the header and under "How to reproduce"
     assert "## Scaling with N" in page and "## Floors" in page
+
+
+def test_the_ratio_floors_are_the_median_of_the_alternated_pairs():
+    """With --pairs, physics and direct RTF are judged by the median of the pairs' own
+    ratios, not by the blocks' one pass."""
+    from fcp_gait_ros.bench.cli import floors
+    cand = _block([_run("direct", 1.0, 9.0)], 5.0)
+    base = _block([_run("direct", 1.0, 9.0)], 5.0)
+    pairs = {"physics": [{"candidate": 2.0, "baseline": 5.0}, {"candidate": 3.0, "baseline": 5.0},
+                         {"candidate": 9.0, "baseline": 5.0}],                   # one slow run
+             "direct": [{"candidate": 2.2, "baseline": 1.0}, {"candidate": 1.0, "baseline": 1.0},
+                        {"candidate": 4.2, "baseline": 2.0}]}
+    results = {"segments": {"10": cand}, "baseline": base, "pairs": pairs}
+    got = {f["floor"]: f for f in floors(results)}
+    phys = got["physics-only CPU per tick, candidate / baseline"]
+    assert phys["value"] == 0.6 and phys["met"] is False                # not 1.0, the blocks' pass
+    assert "median of 3 alternated pairs" in phys["how"] and "0.400-1.800" in phys["how"]
+    direct = got["direct RTF, candidate / baseline"]
+    assert direct["value"] == 2.1 and direct["met"] is True
+    del results["pairs"]                                                     # --pairs 0: the blocks
+    got = {f["floor"]: f for f in floors(results)}
+    assert got["physics-only CPU per tick, candidate / baseline"]["value"] == 1.0
+    assert got["direct RTF, candidate / baseline"]["value"] == 1.0

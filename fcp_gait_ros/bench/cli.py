@@ -5,7 +5,7 @@ baseline of the former settings, and the page docs/performance.md.
               [--params FILE] [--param KEY:=VALUE] [--baseline-params FILE | --no-baseline]
               [--long-seconds 30] [--process-segments 12] [--scenario flat]
               [--json FILE] [--markdown FILE] [--keep DIR] [--no-physics] [--domain-id ID]
-              [--record] [--quiet]
+              [--pairs 3] [--record] [--quiet]
 
 For every N of ``--segments`` it runs, back to back, the same straight walk (scenario
 ``flat``: forward from t = 0, ``--seconds`` of sim time; N > 12 for ``--long-seconds``)
@@ -26,6 +26,14 @@ direct, messages per tick, the processes layout's peak PSS; with N = 20 and 40 i
 ``--segments``, that N = 20 walks ``--long-seconds`` without falling in single-process, that
 N = 40 runs in direct, and that the ROS part of the CPU per tick (single-process minus
 direct) grows at most linearly from N = 10 to 40.
+
+The two floors that compare the candidate with the baseline directly (physics-only CPU per
+tick, direct RTF) are the **median of ``--pairs`` alternated pairs** (candidate, baseline,
+candidate, ... at N = 10, after the blocks; default 3), each pair's ratio taken on its own,
+as a benchmark of two commands does: with one pass of each, minutes apart, the physics
+ratio of the same two settings came out 0.81 in one invocation and 1.14 in the next on a
+shared 2-core VM; alternated pairs take the machine's drift out of each ratio, and the
+median one slow run.  ``--pairs 0``: the blocks' one pass.
 
 Per run it reports
 
@@ -68,6 +76,7 @@ import json
 import os
 import platform
 import resource
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -135,6 +144,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sample-period", type=float, default=0.1, metavar="S",
                    help="resource sampling period (default 0.1 s)")
     p.add_argument("--startup-timeout", type=float, default=180.0, metavar="S")
+    p.add_argument("--pairs", type=int, default=3, metavar="K",
+                   help="alternated candidate/baseline pairs of the physics-only and direct runs for the two "
+                        "ratio floors, their median (default 3; 0: the blocks' one pass)")
     p.add_argument("--record", action="store_true",
                    help="also run each ROS layout with fcp-launch --record (the recording overhead)")
     p.add_argument("--quiet", action="store_true", help="only the tables")
@@ -380,15 +392,24 @@ def floors(results: dict) -> list[dict]:
     segs = results["segments"]
     cand, base = segs.get("10"), results.get("baseline")
     c, b = _by_layout(cand), _by_layout(base)
+    pairs = results.get("pairs") or {}
     if cand and base:
         cp, bp = cand.get("physics"), base.get("physics")
-        if cp and bp:
+        if pairs.get("physics"):
+            ratio, how = _paired(pairs["physics"], "{:.2f}", " ms")
+            add("physics-only CPU per tick, candidate / baseline", ratio, FLOORS["physics_cpu_ratio"],
+                ratio <= FLOORS["physics_cpu_ratio"], f"{how} (goal {FLOORS['physics_cpu_ratio_goal']})")
+        elif cp and bp:
             ratio = round(cp["physics"]["cpu_ms_per_tick"] / bp["physics"]["cpu_ms_per_tick"], 3)
             add("physics-only CPU per tick, candidate / baseline", ratio, FLOORS["physics_cpu_ratio"],
                 ratio <= FLOORS["physics_cpu_ratio"],
                 f"{cp['physics']['cpu_ms_per_tick']:.2f} / {bp['physics']['cpu_ms_per_tick']:.2f} ms "
                 f"(goal {FLOORS['physics_cpu_ratio_goal']})")
-        if "direct" in c and "direct" in b and b["direct"]["rtf"]:
+        if pairs.get("direct"):
+            ratio, how = _paired(pairs["direct"], "{:.3f}", "")
+            add("direct RTF, candidate / baseline", ratio, FLOORS["direct_rtf_ratio"],
+                ratio >= FLOORS["direct_rtf_ratio"], how)
+        elif "direct" in c and "direct" in b and b["direct"]["rtf"]:
             ratio = round(c["direct"]["rtf"] / b["direct"]["rtf"], 3)
             add("direct RTF, candidate / baseline", ratio, FLOORS["direct_rtf_ratio"],
                 ratio >= FLOORS["direct_rtf_ratio"], f"{c['direct']['rtf']:.3f} / {b['direct']['rtf']:.3f}")
@@ -437,6 +458,15 @@ def floors(results: dict) -> list[dict]:
         for r in block["runs"]:
             add(f"N = {n} {r['layout']} deadline misses", r["deadline_misses"], 0, r["deadline_misses"] == 0, "")
     return out
+
+
+def _paired(pairs: Sequence[dict], fmt: str, unit: str) -> tuple[float, str]:
+    """The median of the pairs' candidate / baseline ratios, and how it was measured."""
+    ratios = [x["candidate"] / x["baseline"] for x in pairs]
+    med = statistics.median
+    how = (f"median of {len(pairs)} alternated pairs (range {min(ratios):.3f}-{max(ratios):.3f}); medians "
+           f"{fmt.format(med(x['candidate'] for x in pairs))} / {fmt.format(med(x['baseline'] for x in pairs))}{unit}")
+    return round(med(ratios), 3), how
 
 
 def floors_table(results: dict) -> str:
@@ -490,7 +520,10 @@ def markdown(results: dict) -> str:
         lines += [f"The **baseline** runs the same at N = {base['segments']} with `{results['baseline_params']}` "
                   "laid over the same configuration: the former settings, restored by their named settings "
                   "(that file says which). The floors are ratios of the two from "
-                  "this one invocation, so they hold on any machine.", ""]
+                  "this one invocation, so they hold on any machine."
+                  + (" The physics-only and direct RTF floors are the median of alternated candidate / "
+                     "baseline pairs at N = 10, run after the blocks (`--pairs`), each pair's ratio on its own."
+                     if results.get("pairs") else ""), ""]
     lines += ["## Machine", "", machine_table(m), "",
               "Wall-clock figures (RTF, latency) depend on what else the machine runs: the load average "
               "(1, 5, 15 min) before each run was " + _loads(results) + f"; at the end "
@@ -553,6 +586,31 @@ def _run_block(n: int, layouts: Sequence[str], seconds: float, args, root: Path,
     return block
 
 
+def _run_pairs(args, root: Path, layouts: Sequence[str], err) -> dict:
+    """``--pairs`` alternated candidate / baseline runs at N = 10 of the physics alone and
+    of the direct layout: what the two ratio floors take their median of."""
+    n, out = 10, {"physics": [], "direct": []}
+    settings = (("candidate", list(args.params)), ("baseline", list(args.params) + [str(args.baseline_params)]))
+    for k in range(args.pairs):
+        if not args.no_physics:
+            pair = {}
+            for label, params in settings:
+                if not args.quiet:
+                    print(f"{PROG}: pair {k + 1}/{args.pairs}: {label} N={n}: physics only ...", file=err, flush=True)
+                pair[label] = run_physics(n, args.seconds, args.scenario, params, args.param)["physics"]["cpu_ms_per_tick"]
+            out["physics"].append(pair)
+        if "direct" in layouts:
+            pair = {}
+            for label, params in settings:
+                if not args.quiet:
+                    print(f"{PROG}: pair {k + 1}/{args.pairs}: {label} N={n}: direct ...", file=err, flush=True)
+                r = run_layout("direct", n, args.seconds, args.scenario, root / f"pair{k + 1}-{label}-direct",
+                               startup_timeout_s=args.startup_timeout, params=params, param=args.param)
+                pair[label] = r["rtf"]
+            out["direct"].append(pair)
+    return out
+
+
 def _structure_of(params, param) -> str:
     return load_config(overlays=params, overrides=parse_param_overrides(param)).sim.structure
 
@@ -573,6 +631,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if not segments or min(segments) < 2:
         print(f"{PROG}: error: --segments must be integers >= 2", file=err)
+        return 2
+    if args.pairs < 0:
+        print(f"{PROG}: error: --pairs must be >= 0", file=err)
         return 2
     if not args.seconds > 0 or not args.long_seconds > 0:
         print(f"{PROG}: error: --seconds and --long-seconds must be > 0", file=err)
@@ -614,6 +675,8 @@ def main(argv: list[str] | None = None) -> int:
                                "baseline", list(args.params) + [str(args.baseline_params)], list(args.param), err)
             block["segments"] = n
             results["baseline"] = block
+            if args.pairs:
+                results["pairs"] = _run_pairs(args, root, layouts, err)
     except RuntimeError as exc:
         print(f"{PROG}: error: {exc}", file=err)
         return 1
