@@ -158,15 +158,20 @@ def test_floors_are_ratios_of_the_candidate_against_the_baseline():
 
 
 def test_the_ratio_floors_are_the_median_of_the_alternated_pairs():
-    """With --pairs, physics and direct RTF are judged by the median of the pairs' own
-    ratios, not by the blocks' one pass."""
-    from fcp_gait_ros.bench.cli import floors
+    """With --pairs, physics, direct RTF and the ROS layouts are judged by the median of
+    the pairs' own ratios, not by the blocks' one pass; the ROS layouts each against the
+    direct run of their round."""
+    from fcp_gait_ros.bench.cli import _derive, floors
     cand = _block([_run("direct", 1.0, 9.0)], 5.0)
     base = _block([_run("direct", 1.0, 9.0)], 5.0)
     pairs = {"physics": [{"candidate": 2.0, "baseline": 5.0}, {"candidate": 3.0, "baseline": 5.0},
                          {"candidate": 9.0, "baseline": 5.0}],                   # one slow run
              "direct": [{"candidate": 2.2, "baseline": 1.0}, {"candidate": 1.0, "baseline": 1.0},
-                        {"candidate": 4.2, "baseline": 2.0}]}
+                        {"candidate": 4.2, "baseline": 2.0}],
+             "vs_direct": {"single-process": [{"layout": 0.8, "direct": 1.0}, {"layout": 0.2, "direct": 1.0},
+                                              {"layout": 1.2, "direct": 1.5}]}}
+    cand["runs"].append(_run("single-process", 0.5, 12.0))
+    _derive(cand)
     results = {"segments": {"10": cand}, "baseline": base, "pairs": pairs}
     got = {f["floor"]: f for f in floors(results)}
     phys = got["physics-only CPU per tick, candidate / baseline"]
@@ -174,7 +179,11 @@ def test_the_ratio_floors_are_the_median_of_the_alternated_pairs():
     assert "median of 3 alternated pairs" in phys["how"] and "0.400-1.800" in phys["how"]
     direct = got["direct RTF, candidate / baseline"]
     assert direct["value"] == 2.1 and direct["met"] is True
+    single = got["single-process RTF / direct RTF"]
+    assert single["value"] == 0.8 and single["met"] is True                  # the block's pass: 0.5
+    assert "median of 3 alternated pairs" in single["how"]
     del results["pairs"]                                                     # --pairs 0: the blocks
     got = {f["floor"]: f for f in floors(results)}
     assert got["physics-only CPU per tick, candidate / baseline"]["value"] == 1.0
     assert got["direct RTF, candidate / baseline"]["value"] == 1.0
+    assert got["single-process RTF / direct RTF"]["value"] == 0.5

@@ -27,13 +27,15 @@ direct, messages per tick, the processes layout's peak PSS; with N = 20 and 40 i
 N = 40 runs in direct, and that the ROS part of the CPU per tick (single-process minus
 direct) grows at most linearly from N = 10 to 40.
 
-The two floors that compare the candidate with the baseline directly (physics-only CPU per
-tick, direct RTF) are the **median of ``--pairs`` alternated pairs** (candidate, baseline,
-candidate, ... at N = 10, after the blocks; default 3), each pair's ratio taken on its own,
-as a benchmark of two commands does: with one pass of each, minutes apart, the physics
-ratio of the same two settings came out 0.81 in one invocation and 1.14 in the next on a
-shared 2-core VM; alternated pairs take the machine's drift out of each ratio, and the
-median one slow run.  ``--pairs 0``: the blocks' one pass.
+The ratio floors of speed (physics-only CPU per tick and direct RTF, candidate against
+baseline; single-process and processes RTF against direct) are the **median of ``--pairs``
+alternated pairs** (at N = 10, after the blocks; default 3): per round, the physics and
+the direct layout of the candidate, then of the baseline, then each ROS layout of the
+candidate, each ratio taken within its round, as a benchmark of two commands does. With
+one pass of each, minutes apart, the physics ratio of the same two settings came out 0.81
+in one invocation and 1.14 in the next on a shared 2-core VM, and single-process / direct
+0.72 and 0.63; alternated pairs take the machine's drift out of each ratio, and the median
+one slow run.  ``--pairs 0``: the blocks' one pass.
 
 Per run it reports
 
@@ -145,8 +147,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="resource sampling period (default 0.1 s)")
     p.add_argument("--startup-timeout", type=float, default=180.0, metavar="S")
     p.add_argument("--pairs", type=int, default=3, metavar="K",
-                   help="alternated candidate/baseline pairs of the physics-only and direct runs for the two "
-                        "ratio floors, their median (default 3; 0: the blocks' one pass)")
+                   help="rounds of alternated runs at N = 10 for the ratio floors of speed, judged by their "
+                        "median (default 3; 0: the blocks' one pass)")
     p.add_argument("--record", action="store_true",
                    help="also run each ROS layout with fcp-launch --record (the recording overhead)")
     p.add_argument("--quiet", action="store_true", help="only the tables")
@@ -424,7 +426,11 @@ def floors(results: dict) -> list[dict]:
     if cand:
         for name, key in (("single-process", "single_process_vs_direct"), ("processes", "processes_vs_direct")):
             r = c.get(name)
-            if r is not None and r.get("rtf_vs_direct") is not None:
+            paired = (pairs.get("vs_direct") or {}).get(name)
+            if paired:
+                ratio, how = _paired(paired, "{:.3f}", "", "layout", "direct")
+                add(f"{name} RTF / direct RTF", ratio, FLOORS[key], ratio >= FLOORS[key], how)
+            elif r is not None and r.get("rtf_vs_direct") is not None:
                 add(f"{name} RTF / direct RTF", r["rtf_vs_direct"], FLOORS[key], r["rtf_vs_direct"] >= FLOORS[key],
                     f"{r['rtf']:.3f} / {c['direct']['rtf']:.3f}")
         r = c.get("processes")
@@ -460,12 +466,13 @@ def floors(results: dict) -> list[dict]:
     return out
 
 
-def _paired(pairs: Sequence[dict], fmt: str, unit: str) -> tuple[float, str]:
-    """The median of the pairs' candidate / baseline ratios, and how it was measured."""
-    ratios = [x["candidate"] / x["baseline"] for x in pairs]
+def _paired(pairs: Sequence[dict], fmt: str, unit: str, a: str = "candidate", b: str = "baseline") -> tuple[float, str]:
+    """The median of the pairs' ``a`` / ``b`` ratios, and how it was measured."""
+    ratios = [x[a] / x[b] for x in pairs]
     med = statistics.median
-    how = (f"median of {len(pairs)} alternated pairs (range {min(ratios):.3f}-{max(ratios):.3f}); medians "
-           f"{fmt.format(med(x['candidate'] for x in pairs))} / {fmt.format(med(x['baseline'] for x in pairs))}{unit}")
+    n = len(pairs)
+    how = (f"median of {n} alternated pair{'s' if n != 1 else ''} (range {min(ratios):.3f}-{max(ratios):.3f}); medians "
+           f"{fmt.format(med(x[a] for x in pairs))} / {fmt.format(med(x[b] for x in pairs))}{unit}")
     return round(med(ratios), 3), how
 
 
@@ -521,8 +528,9 @@ def markdown(results: dict) -> str:
                   "laid over the same configuration: the former settings, restored by their named settings "
                   "(that file says which). The floors are ratios of the two from "
                   "this one invocation, so they hold on any machine."
-                  + (" The physics-only and direct RTF floors are the median of alternated candidate / "
-                     "baseline pairs at N = 10, run after the blocks (`--pairs`), each pair's ratio on its own."
+                  + (" The ratio floors of speed (physics only, direct RTF, the ROS layouts against direct) are "
+                     "the median of alternated pairs at N = 10, run after the blocks (`--pairs`), each pair's "
+                     "ratio on its own."
                      if results.get("pairs") else ""), ""]
     lines += ["## Machine", "", machine_table(m), "",
               "Wall-clock figures (RTF, latency) depend on what else the machine runs: the load average "
@@ -587,27 +595,36 @@ def _run_block(n: int, layouts: Sequence[str], seconds: float, args, root: Path,
 
 
 def _run_pairs(args, root: Path, layouts: Sequence[str], err) -> dict:
-    """``--pairs`` alternated candidate / baseline runs at N = 10 of the physics alone and
-    of the direct layout: what the two ratio floors take their median of."""
-    n, out = 10, {"physics": [], "direct": []}
+    """``--pairs`` rounds at N = 10, after the blocks: the physics alone and the direct
+    layout, candidate then baseline, and then each ROS layout of the candidate's block
+    (single-process, processes) once, judged against the candidate's direct run of the
+    same round: what the ratio floors take their median of."""
+    n, out = 10, {"physics": [], "direct": [], "vs_direct": {}}
     settings = (("candidate", list(args.params)), ("baseline", list(args.params) + [str(args.baseline_params)]))
+    ros = [x for x in layouts if x in ("single-process", "processes") and n <= args.process_segments]
+
+    def say(k, label, what):
+        if not args.quiet:
+            print(f"{PROG}: pair {k + 1}/{args.pairs}: {label} N={n}: {what} ...", file=err, flush=True)
+
+    def direct_run(k, label, layout, params):
+        say(k, label, layout)
+        return run_layout(layout, n, args.seconds, args.scenario, root / f"pair{k + 1}-{label}-{layout}",
+                          domain_id=args.domain_id, startup_timeout_s=args.startup_timeout, params=params,
+                          param=args.param)["rtf"]
     for k in range(args.pairs):
         if not args.no_physics:
             pair = {}
             for label, params in settings:
-                if not args.quiet:
-                    print(f"{PROG}: pair {k + 1}/{args.pairs}: {label} N={n}: physics only ...", file=err, flush=True)
+                say(k, label, "physics only")
                 pair[label] = run_physics(n, args.seconds, args.scenario, params, args.param)["physics"]["cpu_ms_per_tick"]
             out["physics"].append(pair)
         if "direct" in layouts:
-            pair = {}
-            for label, params in settings:
-                if not args.quiet:
-                    print(f"{PROG}: pair {k + 1}/{args.pairs}: {label} N={n}: direct ...", file=err, flush=True)
-                r = run_layout("direct", n, args.seconds, args.scenario, root / f"pair{k + 1}-{label}-direct",
-                               startup_timeout_s=args.startup_timeout, params=params, param=args.param)
-                pair[label] = r["rtf"]
+            pair = {label: direct_run(k, label, "direct", params) for label, params in settings}
             out["direct"].append(pair)
+            for layout in ros:
+                out["vs_direct"].setdefault(layout, []).append(
+                    {"layout": direct_run(k, "candidate", layout, settings[0][1]), "direct": pair["candidate"]})
     return out
 
 
