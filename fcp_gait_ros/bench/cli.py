@@ -607,7 +607,7 @@ def _run_pairs(args, root: Path, layouts: Sequence[str], err) -> dict:
         if not args.quiet:
             print(f"{PROG}: pair {k + 1}/{args.pairs}: {label} N={n}: {what} ...", file=err, flush=True)
 
-    def direct_run(k, label, layout, params):
+    def rtf_of(k, label, layout, params):          # one run of any layout: its RTF
         say(k, label, layout)
         return run_layout(layout, n, args.seconds, args.scenario, root / f"pair{k + 1}-{label}-{layout}",
                           domain_id=args.domain_id, startup_timeout_s=args.startup_timeout, params=params,
@@ -620,11 +620,11 @@ def _run_pairs(args, root: Path, layouts: Sequence[str], err) -> dict:
                 pair[label] = run_physics(n, args.seconds, args.scenario, params, args.param)["physics"]["cpu_ms_per_tick"]
             out["physics"].append(pair)
         if "direct" in layouts:
-            pair = {label: direct_run(k, label, "direct", params) for label, params in settings}
+            pair = {label: rtf_of(k, label, "direct", params) for label, params in settings}
             out["direct"].append(pair)
             for layout in ros:
                 out["vs_direct"].setdefault(layout, []).append(
-                    {"layout": direct_run(k, "candidate", layout, settings[0][1]), "direct": pair["candidate"]})
+                    {"layout": rtf_of(k, "candidate", layout, settings[0][1]), "direct": pair["candidate"]})
     return out
 
 
