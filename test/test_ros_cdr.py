@@ -199,8 +199,8 @@ def test_the_position_a_command_carries_both_ways():
             assert np.asarray(getattr(m, name)).tobytes() == getattr(fore, name).tobytes(), name
         for name in ("propulsion_distance", "heading_reference", "speed_propulsion_distance"):
             assert struct.pack("<d", getattr(m, name)) == struct.pack("<d", getattr(fore, name)), name
-        _same(cdr.decode_carried_position(serialize_message(m)), fore)
+        _same(cdr.decode_command_carrying(serialize_message(m))[1], fore)
         _same(cdr.decode_leg_command(data), command)
         assert cdr.decode_published(data) == Published(3, 4)
-    empty = cdr.decode_carried_position(cdr.encode_leg_command(samples()[1], 0, b"leg_L10"))
+    empty = cdr.decode_command_carrying(cdr.encode_leg_command(samples()[1], 0, b"leg_L10"))[1]
     assert np.isnan(empty.tip_position).all() and math.isnan(empty.propulsion_distance)   # nothing carried

@@ -40,7 +40,7 @@ from fcp_gait_ros.core.tickjoin import Announce, Published
 
 __all__ = ["ENCAPSULATION", "StampMaker", "Codec", "LEG_STATE", "LEG_COMMAND", "FORE_POSITION", "CONTACT", "IN_MODE_4",
            "STEERING", "encode_clock", "decode_clock_ns", "stamp_ns", "tick_of", "ENCODERS", "DECODERS",
-           "decode_announce", "decode_published", "decode_carried_position", "decode_command_carrying"]
+           "decode_announce", "decode_published", "decode_command_carrying"]
 
 ENCAPSULATION = b"\x00\x01\x00\x00"     # CDR, little endian
 _SIDES = (Side.LEFT, Side.RIGHT)
@@ -186,7 +186,8 @@ def decode_announce(data: bytes) -> Announce:
     return Announce(v[26], v[27])
 
 
-_NAN3 = (float("nan"),) * 3
+#: the carried fields of a LegCommand that carries no position (the last segment's)
+_NOTHING_CARRIED = (math.nan,) * 9
 
 
 def encode_leg_command(c: LegCommand, stamp_ns: int, frame: bytes, published: Published = _NOT_PUBLISHED,
@@ -195,7 +196,7 @@ def encode_leg_command(c: LegCommand, stamp_ns: int, frame: bytes, published: Pu
     and the ForeLegPosition ``fore`` of the same tick it carries for the rear leg (its
     ``mode`` is the command's; None: NaN fields -- nothing carried)."""
     if fore is None:
-        carried = (*_NAN3, *_NAN3, math.nan, math.nan, math.nan)
+        carried = _NOTHING_CARRIED
     else:
         carried = (*fore.tip_position, *fore.contact_point, float(fore.propulsion_distance),
                    float(fore.heading_reference), float(fore.speed_propulsion_distance))
@@ -204,14 +205,9 @@ def encode_leg_command(c: LegCommand, stamp_ns: int, frame: bytes, published: Pu
                             int(published.contact_tick), int(published.in_mode_4_tick), *carried)
 
 
-def decode_carried_position(data: bytes) -> ForeLegPosition:
-    """The ForeLegPosition a serialized LegCommand carries (``sim.fore_position:
-    in_command``): what its rear leg reads of it."""
-    return _carried(LEG_COMMAND.unpack(data))
-
-
 def decode_command_carrying(data: bytes) -> tuple[LegCommand, ForeLegPosition]:
-    """A serialized LegCommand and the ForeLegPosition it carries (one unpack)."""
+    """A serialized LegCommand and the ForeLegPosition it carries (one unpack; with
+    ``sim.fore_position: in_command`` what its rear leg reads of it)."""
     v = LEG_COMMAND.unpack(data)
     return _command(v), _carried(v)
 
