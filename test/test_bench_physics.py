@@ -51,3 +51,13 @@ def test_physics_only_benchmark():
     assert r["ticks"] == 20 and r["segments"] == 3
     for part in ("physics", "physics_and_states"):
         assert r[part]["rtf"] > 0 and r[part]["cpu_ms_per_tick"] > 0 and r[part]["us_per_physics_step"] > 0
+
+
+def test_the_physics_only_benchmark_times_one_part_when_asked():
+    """``--only physics`` (fcp-bench's alternated pairs use that part only): the other
+    part is not run."""
+    from fcp_gait_ros.bench.physics import main, measure
+    r = measure(3, 0.2, parts=("physics",))
+    assert "physics_and_states" not in r and r["physics"]["cpu_ms_per_tick"] > 0
+    with pytest.raises(SystemExit):
+        main(["--segments", "3", "--seconds", "0.1", "--only", "nothing"])

@@ -201,11 +201,12 @@ def _param_argv(params: Sequence[str], param: Sequence[str]) -> list[str]:
 
 
 def run_physics(segments: int, seconds: float, scenario: str, params: Sequence[str] = (),
-                param: Sequence[str] = ()) -> dict:
+                param: Sequence[str] = (), only: str | None = None) -> dict:
     c0 = _children_cpu()
     load = _load()
     proc = subprocess.run([sys.executable, "-m", "fcp_gait_ros.bench.physics", "--segments", str(segments),
-                           "--seconds", repr(seconds), "--scenario", scenario, *_param_argv(params, param)],
+                           "--seconds", repr(seconds), "--scenario", scenario, *_param_argv(params, param),
+                           *(["--only", only] if only else [])],
                           capture_output=True, text=True)
     if proc.returncode != 0:
         raise RuntimeError(f"physics-only run failed (exit {proc.returncode}):\n{proc.stderr[-2000:]}")
@@ -617,7 +618,8 @@ def _run_pairs(args, root: Path, layouts: Sequence[str], err) -> dict:
             pair = {}
             for label, params in settings:
                 say(k, label, "physics only")
-                pair[label] = run_physics(n, args.seconds, args.scenario, params, args.param)["physics"]["cpu_ms_per_tick"]
+                ph = run_physics(n, args.seconds, args.scenario, params, args.param, only="physics")
+                pair[label] = ph["physics"]["cpu_ms_per_tick"]
             out["physics"].append(pair)
         if "direct" in layouts:
             pair = {label: rtf_of(k, label, "direct", params) for label, params in settings}

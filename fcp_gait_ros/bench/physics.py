@@ -2,11 +2,13 @@
 held at its initial point, all 2N in contact), no controller, no ROS.
 
     python -m fcp_gait_ros.bench.physics --segments 10 --seconds 10 [--params FILE] [--param KEY:=VALUE]
+                                         [--only physics|physics_and_states]
 
 Prints one JSON object: wall and CPU time per tick of ``Simulation.step_tick`` alone
 (``physics``) and of what the simulator does every tick whatever the layout
 (``physics_and_states``: step_tick + leg_states + the run metrics' reads), and the
-real-time factors.  fcp-bench runs it in a subprocess next to the layouts.
+real-time factors (``--only``: one of the two).  fcp-bench runs it in a subprocess next to
+the layouts.
 """
 from __future__ import annotations
 
@@ -20,16 +22,21 @@ from fcp_gait_ros.core.options import parse_param_overrides
 from fcp_gait_ros.core.scenario import load_scenario
 from fcp_gait_ros.sim.physics import Simulation
 
-__all__ = ["measure", "main"]
+__all__ = ["measure", "main", "PARTS"]
+
+#: the two timed parts: step_tick alone, and step_tick with the reads of every tick
+PARTS = ("physics", "physics_and_states")
 
 
-def measure(segments: int, seconds: float, scenario: str = "flat", overlays=(), overrides=None) -> dict:
+def measure(segments: int, seconds: float, scenario: str = "flat", overlays=(), overrides=None,
+            parts=PARTS) -> dict:
     cfg = load_config(overlays=overlays, overrides={**(overrides or {}), "robot.segments": segments})
     dt = cfg.sim.control_dt_s
     ticks = max(1, int(round(seconds / dt)))
     out = {"segments": segments, "sim_s": round(ticks * dt, 6), "ticks": ticks,
            "commands": "standing (all tips in contact)", "structure": cfg.sim.structure}
-    for name, with_states in (("physics", False), ("physics_and_states", True)):
+    for name in parts:
+        with_states = name == "physics_and_states"
         sim = Simulation(cfg, load_scenario(scenario))
         commands = sim.standing_commands()
         w0, c0 = time.perf_counter(), time.process_time()
@@ -57,9 +64,10 @@ def main(argv=None) -> int:
     ap.add_argument("--scenario", default="flat")
     ap.add_argument("--params", action="append", default=[], metavar="FILE", help="parameter file overlay")
     ap.add_argument("--param", action="append", default=[], metavar="KEY:=VALUE", help="one override")
+    ap.add_argument("--only", choices=PARTS, default=None, help="time this part only")
     args = ap.parse_args(argv)
     print(json.dumps(measure(args.segments, args.seconds, args.scenario, args.params,
-                             parse_param_overrides(args.param))))
+                             parse_param_overrides(args.param), PARTS if args.only is None else (args.only,))))
     return 0
 
 
