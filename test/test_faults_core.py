@@ -468,6 +468,23 @@ def test_the_checks_refuse_what_must_not_be_used():
     assert STEERING.command is Command.FORWARD
 
 
+@pytest.mark.parametrize("velocities, accepted", [
+    ((0.1, -0.2, 0.3), True),
+    ((1e308, 1e308, 0.0), True),          # finite, though their sum overflows a float
+    ((np.nan, 0.0, 0.0), False),
+    ((np.inf, 0.0, 0.0), False),
+    ((-np.inf, np.inf, 0.0), False),      # the infinities would cancel in a sum
+    ((1e308, 1e308, -np.inf), False),
+])
+def test_a_state_is_refused_iff_a_value_is_not_finite(velocities, accepted):
+    s = state(3, Side.LEFT, point(Side.LEFT, 0.0), True)
+    for values in (np.array(velocities), tuple(velocities)):
+        s = dataclasses.replace(s, joint_velocities=values)
+        assert (check_leg_state(s, 3, Side.LEFT) is None) is accepted
+        assert (check_leg_state(dataclasses.replace(s, joint_velocities=np.zeros(3), normal_force=velocities[0]),
+                                3, Side.LEFT) is None) is bool(np.isfinite(velocities[0]))
+
+
 def test_refusals_are_counted_and_warned_once_per_reason_and_second():
     lines = []
     r = Rejections(lines.append)

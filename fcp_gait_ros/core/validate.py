@@ -15,6 +15,8 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
+import numpy as np
+
 from fcp_gait_ros.core.frames import Side
 from fcp_gait_ros.core.messages import Command, Contact, ForeLegPosition, InMode4, LegCommand, LegState, SteeringCommand
 
@@ -31,8 +33,26 @@ JOINT_LIMIT_TOLERANCE_RAD = 1e-6
 MAX_PROPULSION_M = 1.0
 
 
+def _floats(values):
+    """A numpy array as a list of Python floats (cheaper to iterate); anything else as is."""
+    return values.tolist() if isinstance(values, np.ndarray) else values
+
+
 def _finite(values) -> bool:
-    return all(math.isfinite(float(v)) for v in values)
+    """Every value finite.  The fast path is one ``math.fsum`` over Python floats (a numpy
+    array's ``tolist()``: iterating the array itself makes a numpy scalar per value):
+    finite iff every term is (NaN or an infinity makes the sum NaN or infinite;
+    ``-inf + inf`` raises ValueError).  Only a sum of finite values too large for a float
+    (OverflowError) or a value fsum does not take (TypeError) goes the per-value way.
+    Measured: about 0.25 against 1.35 us for an array of 3, and a LegState's check 1.3
+    against 4.2 us; about 230 calls per control tick at N = 10 in the ROS layouts."""
+    values = _floats(values)
+    try:
+        return math.isfinite(math.fsum(values))
+    except ValueError:
+        return False
+    except (OverflowError, TypeError):
+        return all(math.isfinite(float(v)) for v in values)
 
 
 def check_stamp(tick: int, stamp_ns: int, dt_ns: int) -> str | None:
@@ -58,8 +78,10 @@ def check_leg_command(c: LegCommand, segment: int, side: Side, lower, upper) -> 
     if not _finite(q) or not _finite(c.desired_tip_position):
         return "non-finite target"
     tol = JOINT_LIMIT_TOLERANCE_RAD
-    if any(float(v) < lo - tol or float(v) > hi + tol for v, lo, hi in zip(q, lower, upper)):
-        return "joint target out of range"
+    for v, lo, hi in zip(_floats(q), lower, upper):
+        v = float(v)
+        if v < lo - tol or v > hi + tol:
+            return "joint target out of range"
     if not 0 <= int(c.mode) <= 4:
         return "unknown mode"
     return None
@@ -82,7 +104,7 @@ def check_leg_state(s: LegState, segment: int, side: Side) -> str | None:
             and _finite(s.trunk_position) and _finite(s.trunk_orientation)
             and _finite((s.normal_force, s.intersegment_yaw, s.intersegment_pitch))):
         return "non-finite state"
-    if any(math.isinf(float(v)) for v in s.probe_depths):
+    if any(math.isinf(float(v)) for v in _floats(s.probe_depths)):
         return "infinite probe depth"
     return None
 
