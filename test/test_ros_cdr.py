@@ -176,7 +176,7 @@ def test_the_announce_and_published_stamps_both_ways():
         data = cdr.encode_leg_command(command, 0, b"leg_L10", p)
         m = deserialize_message(data, RosCommand)
         assert (m.contact_tick, m.in_mode_4_tick) == (p.contact_tick, p.in_mode_4_tick)
-        assert cdr.decode_published(serialize_message(m)) == p
+        assert cdr.decode_command_published(serialize_message(m))[1] == p
     assert cdr.decode_announce(cdr.encode_leg_state(state, 0, b"x")) == Announce()       # default: none sent
 
 
@@ -201,6 +201,6 @@ def test_the_position_a_command_carries_both_ways():
             assert struct.pack("<d", getattr(m, name)) == struct.pack("<d", getattr(fore, name)), name
         _same(cdr.decode_command_carrying(serialize_message(m))[1], fore)
         _same(cdr.decode_leg_command(data), command)
-        assert cdr.decode_published(data) == Published(3, 4)
+        assert cdr.decode_command_published(data)[1] == Published(3, 4)
     empty = cdr.decode_command_carrying(cdr.encode_leg_command(samples()[1], 0, b"leg_L10"))[1]
     assert np.isnan(empty.tip_position).all() and math.isnan(empty.propulsion_distance)   # nothing carried

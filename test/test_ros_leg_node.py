@@ -289,7 +289,7 @@ def test_on_change_commands_equal_direct_layout_and_only_changes_go_out(referenc
         assert [c.tick for c in got] == list(range(REFERENCE_TICKS))
         for k in range(REFERENCE_TICKS):
             _same_command(got[k], rec["commands"][k][j])
-            assert cdr.decode_published(caps["pub_command"].raw[k]) == rec["published"][k][j]
+            assert cdr.decode_command_published(caps["pub_command"].raw[k])[1] == rec["published"][k][j]
             # the position the rear leg reads out of the command, as rclpy reads it
             carried = cv.carried_of(deserialize_message(caps["pub_command"].raw[k], RosCommand))
             ref = rec["outputs"][k][j].fore_position

@@ -112,7 +112,7 @@ class Source(IntEnum):
     @property
     def label(self) -> str:
         """"fore", "rear", "partner", "steering" or "state" (logs, :attr:`TickJoin.late`)."""
-        return self.name.lower()
+        return _LABEL[self]
 
     @property
     def field(self) -> int:
@@ -120,6 +120,7 @@ class Source(IntEnum):
         return _FIELD[self]
 
 
+_LABEL = {s: s.name.lower() for s in Source}       # looked up per message (an Enum's name is slow)
 #: The sources a join built with ``announced=True`` reads at the announced stamp.
 ANNOUNCED = (Source.REAR, Source.PARTNER)
 _FIELD = {Source.FORE: 0, Source.REAR: 1, Source.PARTNER: 2, Source.STEERING: 3,

@@ -40,7 +40,7 @@ from fcp_gait_ros.core.tickjoin import Announce, Published
 
 __all__ = ["ENCAPSULATION", "StampMaker", "Codec", "LEG_STATE", "LEG_COMMAND", "FORE_POSITION", "CONTACT", "IN_MODE_4",
            "STEERING", "encode_clock", "decode_clock_ns", "stamp_ns", "tick_of", "ENCODERS", "DECODERS",
-           "decode_announce", "decode_published", "decode_command_carrying"]
+           "decode_announce", "decode_command_carrying", "decode_command_published"]
 
 ENCAPSULATION = b"\x00\x01\x00\x00"     # CDR, little endian
 _SIDES = (Side.LEFT, Side.RIGHT)
@@ -181,9 +181,10 @@ def decode_leg_state(data: bytes) -> LegState:
 
 
 def decode_announce(data: bytes) -> Announce:
-    """The :class:`~fcp_gait_ros.core.tickjoin.Announce` of a serialized LegState."""
-    v = LEG_STATE.unpack(data)
-    return Announce(v[26], v[27])
+    """The :class:`~fcp_gait_ros.core.tickjoin.Announce` of a serialized LegState: its
+    last two fields, read alone (the leg decodes the state itself once already)."""
+    n = _U32.unpack_from(data, 12)[0]
+    return Announce(*_ANNOUNCE.unpack_from(data, LEG_STATE.struct_for(n - 1).size - _ANNOUNCE.size))
 
 
 #: the carried fields of a LegCommand that carries no position (the last segment's)
@@ -218,14 +219,15 @@ def _carried(v: tuple) -> ForeLegPosition:
                            speed_propulsion_distance=v[21])
 
 
-def decode_published(data: bytes) -> Published:
-    """The :class:`~fcp_gait_ros.core.tickjoin.Published` stamps of a serialized LegCommand."""
-    v = LEG_COMMAND.unpack(data)
-    return Published(v[11], v[12])
-
-
 def decode_leg_command(data: bytes) -> LegCommand:
     return _command(LEG_COMMAND.unpack(data))
+
+
+def decode_command_published(data: bytes) -> tuple[LegCommand, Published]:
+    """A serialized LegCommand and its :class:`~fcp_gait_ros.core.tickjoin.Published`
+    stamps (one unpack; what the simulator reads of it)."""
+    v = LEG_COMMAND.unpack(data)
+    return _command(v), Published(v[11], v[12])
 
 
 def _command(v: tuple) -> LegCommand:
@@ -242,7 +244,7 @@ def tick_of(data: bytes) -> int:
     return _U64.unpack_from(data, offset)[0]
 
 
-_U32, _U64 = struct.Struct("<I"), struct.Struct("<Q")
+_U32, _U64, _ANNOUNCE = struct.Struct("<I"), struct.Struct("<Q"), struct.Struct("<qq")
 
 
 def encode_fore_position(f: ForeLegPosition, stamp_ns: int, frame: bytes) -> bytes:

@@ -307,18 +307,20 @@ class LegNode:
             self.rejections.refuse(what, "undecodable", time.monotonic(), str(exc))
             return
         bad = check(msg) or validate.check_stamp(tick, cdr.stamp_ns(data), self._dt_ns)
-        horizon = join.horizon
-        if bad is None and source is not Source.STATE and horizon is not None \
-                and tick > horizon + validate.FUTURE_TICKS:
-            bad = "stamp from the future"
+        if bad is None and source is not Source.STATE:
+            horizon = join.horizon
+            if horizon is not None and tick > horizon + validate.FUTURE_TICKS:
+                bad = "stamp from the future"
+        now = time.monotonic()
         if bad is not None:
-            self.rejections.refuse(what, bad, time.monotonic(), f"tick {tick}")
+            self.rejections.refuse(what, bad, now, f"tick {tick}")
             return
-        before = join.duplicates.get(what, 0) if join.duplicates else 0
-        ready = join.offer(source, tick, msg if pick is None else pick(msg), now=time.monotonic(),
+        duplicates = join.duplicates
+        before = duplicates.get(what, 0) if duplicates else 0
+        ready = join.offer(source, tick, msg if pick is None else pick(msg), now=now,
                            announce=self._announce_of(source, data))
-        if join.duplicates and join.duplicates.get(what, 0) != before:
-            self.rejections.refuse(what, "duplicate", time.monotonic(), f"tick {tick}")
+        if duplicates and duplicates.get(what, 0) != before:
+            self.rejections.refuse(what, "duplicate", now, f"tick {tick}")
         if ready is not None:
             self._answer(ready)
         elif join.waiting and not self._timer_armed:

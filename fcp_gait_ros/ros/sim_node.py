@@ -421,7 +421,7 @@ class SimNode:
                 return
             try:
                 tick = cdr.tick_of(data)
-                c = cdr.decode_leg_command(data)
+                c, published = cdr.decode_command_published(data)
             except _DECODE_ERRORS:
                 refuse("command", "undecodable", time.monotonic(), leg_name(seg, side))
                 return
@@ -444,7 +444,7 @@ class SimNode:
             if tt is not None:
                 tt.received[self.tick, j] = tt.now()
             slots[j] = c
-            self._published_now[j] = cdr.decode_published(data)
+            self._published_now[j] = published
             self._received += 1
             if self._silent[j]:                  # heard from again: waited for from now on
                 self._silent[j] = False
