@@ -74,7 +74,7 @@ class _Clock:
         self.spin_wall = self.spin_cpu = 0.0
         self.spins = 0
 
-    def wrap(self, part: str, fn, before=None, after=None):
+    def wrap(self, part: str, fn, before=None):
         own, calls, stack = self.own, self.calls, self._stack
 
         def timed(*args, **kwargs):
@@ -92,8 +92,6 @@ class _Clock:
                     calls[part] += 1
                 if stack:
                     stack[-1][1] += elapsed
-                if after is not None:
-                    after()
         return timed
 
     def start(self) -> None:
@@ -152,12 +150,11 @@ def _timers(clock: _Clock):
             setattr(owner, name, value)
 
 
-def profile_single_process(duration_s: float = 10.0, segments: int = 10, scenario: str = "flat",
-                           launch_args: tuple[str, ...] = ()) -> dict:
+def profile_single_process(duration_s: float = 10.0, segments: int = 10, scenario: str = "flat") -> dict:
     """One single-process run of ``duration_s`` with the timers; ms per tick of each part."""
     clock = _Clock()
     argv = ["--layout", "single-process", "--scenario", scenario, "--duration", str(duration_s),
-            "--param", f"robot.segments:={segments}", "--quiet", *launch_args]
+            "--param", f"robot.segments:={segments}", "--quiet"]
     with _timers(clock):
         code = launch_cli.main(argv)
     if code != 0:
