@@ -44,8 +44,9 @@ def _finite(values) -> bool:
     finite iff every term is (NaN or an infinity makes the sum NaN or infinite;
     ``-inf + inf`` raises ValueError).  Only a sum of finite values too large for a float
     (OverflowError) or a value fsum does not take (TypeError) goes the per-value way.
-    Measured: about 0.25 against 1.35 us for an array of 3, and a LegState's check 1.3
-    against 4.2 us; about 230 calls per control tick at N = 10 in the ROS layouts."""
+    Measured in a tight loop: about 0.25 against 1.35 us for an array of 3, and a
+    LegState's whole check 1.8-2.5 against 5.2-8.5 us; about 230 calls per control tick at
+    N = 10 in the ROS layouts."""
     values = _floats(values)
     try:
         return math.isfinite(math.fsum(values))
@@ -74,11 +75,11 @@ def check_leg_command(c: LegCommand, segment: int, side: Side, lower, upper) -> 
     finite tip and a mode 0..4.  (The tick is the caller's: only the current one counts.)"""
     if c.segment != segment or c.side is not side:
         return "wrong leg id"
-    q = c.desired_joint_angles
+    q = _floats(c.desired_joint_angles)
     if not _finite(q) or not _finite(c.desired_tip_position):
         return "non-finite target"
     tol = JOINT_LIMIT_TOLERANCE_RAD
-    for v, lo, hi in zip(_floats(q), lower, upper):
+    for v, lo, hi in zip(q, lower, upper):
         v = float(v)
         if v < lo - tol or v > hi + tol:
             return "joint target out of range"
