@@ -58,3 +58,18 @@ def test_stop_travel_turn_and_rest_time():
     # speed over the last 0.5 s below 0.02 m/s: 0.1/0.5 * (e^(-(k-50)/50) - e^(-k/50)) < 0.02
     assert 0.5 < stop["stop_rest_after_s"] < 2.0
     assert stop["speed_command_mps"] == 0.0 and stop["speed_ratio"] is None
+
+
+def test_the_speed_is_the_bodys_not_the_sway_of_its_head():
+    """A body walking straight at 0.1 m/s whose head sways 5 cm sideways every second: the
+    phase's speed is the trunks' mean path (0.1 m/s), the head's own path is longer."""
+    m = RunMetrics(N, DT, 0.035, 10_000, phases=[(0.0, "forward")], reference=[(0.0, True, 0.0, 0.1)])
+    for k in range(1000):
+        poses = _poses(0.001 * k, 0.0, 0.0)
+        sway = 0.05 * math.sin(math.pi * (k * DT + 0.25))    # at the 0.5 s samples: +-0.035 m
+        poses[0, 1] += sway
+        poses[1:, 1] -= sway / (N - 1)                        # the trunks' mean stays on the line
+        m.on_tick(k, [4] * (2 * N), poses, np.zeros((2 * N, 3)))
+    (fwd,) = m.summary()["phases"]
+    assert fwd["speed_mps"] == pytest.approx(0.1, rel=0.02) and fwd["speed_ratio"] == pytest.approx(1.0, rel=0.02)
+    assert fwd["head_speed_mps"] > 1.3 * fwd["speed_mps"]

@@ -92,7 +92,7 @@ METRICS = ("forward_m", "lateral_m", "heading_change_deg", "sim_time_s", "wall_t
 #: the values of a phase (core/metrics.py, Phase) a criterion or a metric may name
 PHASE_VALUES = ("forward_m", "heading_change_deg", "heading_ref_change_deg", "heading_error_rms_deg",
                 "heading_error_max_deg", "heading_error_late_max_deg", "heading_error_end_deg",
-                "turn_rate_deg_s", "turn_ratio", "speed_mps", "speed_command_mps", "speed_ratio",
+                "turn_rate_deg_s", "turn_ratio", "speed_mps", "head_speed_mps", "speed_command_mps", "speed_ratio",
                 "overshoot_deg", "settling_time_s", "stop_travel_m", "stop_turn_deg", "stop_rest_after_s")
 PHASE_METRIC = re.compile(r"^phases\[(\d+)\]\.(" + "|".join(PHASE_VALUES) + r")$")
 #: the numeric values of the summary's fault reports a metric may name, per list

@@ -17,7 +17,9 @@ measured in the world frame:
   :class:`~fcp_gait_ros.core.steering.HeadingTracker` keeps it: latched at the head's yaw
   when the command changes, then moved at the commanded rate), the heading error
   against it (RMS, max, max after SETTLE_WINDOW_S, at the end), the achieved turn rate,
-  the overshoot beyond psi* and the settling time, the head's speed, and for ``stop``
+  the overshoot beyond psi* and the settling time, the body's speed (the path of the
+  trunks' mean position; the head's own path, ``head_speed_mps``, also counts its
+  sideways sway: at 0.1 m/s about 1.6 times the body's), and for ``stop``
   phases how far any trunk travelled and turned and when every trunk came to rest.
 
 No rclpy or pybullet here.
@@ -46,7 +48,7 @@ SETTLE_WINDOW_S = 5.0
 #: a trunk is at rest below this speed (stop phases) [m/s], measured over REST_WINDOW_S
 REST_SPEED_MPS = 0.02
 REST_WINDOW_S = 0.5
-#: the head's speed is its path length sampled this often, per second [s]
+#: a phase's speeds are path lengths sampled this often, per second [s]
 SPEED_SAMPLE_S = 0.5
 
 
@@ -68,8 +70,10 @@ class Phase:
     reference_start: float = 0.0             # psi* (unwrapped) at the start [rad]
     reference_change_rad: float = 0.0
     errors: list | None = None               # heading - psi* per tick [rad]
-    path_m: float = 0.0                      # head path, sampled every SPEED_SAMPLE_S
+    path_m: float = 0.0                      # path of the trunks' mean (x, y), sampled every SPEED_SAMPLE_S
     last_sample: np.ndarray | None = None
+    head_path_m: float = 0.0                 # the head trunk's path, sampled alike
+    head_last_sample: np.ndarray | None = None
     start_trunks: np.ndarray | None = None   # stop phases: (N, 3) x, y, yaw at the start
     max_travel_m: float = 0.0
     max_turn_rad: float = 0.0
@@ -93,6 +97,7 @@ class Phase:
                "heading_error_end_deg": _r(e[-1], 3),
                "turn_rate_deg_s": _r(math.degrees(self.heading_change_rad) / duration, 4) if duration > 0 else None,
                "speed_mps": _r(self.path_m / duration, 4) if duration > 0 else None,
+               "head_speed_mps": _r(self.head_path_m / duration, 4) if duration > 0 else None,
                "speed_command_mps": _r(self.speed_command, 4)}
         ref = self.reference_change_rad
         out["turn_ratio"] = _r(self.heading_change_rad / ref, 4) if abs(ref) > 1e-9 else None
@@ -249,7 +254,8 @@ class RunMetrics:
             t0, command = self.phase_plan.pop(0)
             self._close_phase(t)
             phase = Phase(command, t0, start_pose=head.copy(), start_heading=self.heading_unwrapped,
-                          reference_start=self.reference, errors=[], last_sample=head[:2].copy(),
+                          reference_start=self.reference, errors=[], last_sample=self._centroid(poses),
+                          head_last_sample=head[:2].copy(),
                           speed_command=self.speed_command, turn_rate=self.turn_rate)
             if command == "stop":
                 phase.start_trunks = self._trunk_xy_yaw(poses)
@@ -257,6 +263,11 @@ class RunMetrics:
             self.phases.append(phase)
         if self.phases:
             self._update_phase(self.phases[-1], head, poses, t)
+
+    @staticmethod
+    def _centroid(poses: np.ndarray) -> np.ndarray:
+        """The trunks' mean (x, y) [m]: where the body is, without the head's sway."""
+        return poses[:, :2].mean(axis=0)
 
     @staticmethod
     def _trunk_xy_yaw(poses: np.ndarray) -> np.ndarray:
@@ -271,8 +282,11 @@ class RunMetrics:
         phase.errors.append(self.heading_unwrapped - self.reference)
         phase.ticks += 1
         if phase.ticks % max(1, int(round(SPEED_SAMPLE_S / self.dt))) == 0:
-            phase.path_m += float(norm(head[:2] - phase.last_sample))
-            phase.last_sample = head[:2].copy()
+            centroid = self._centroid(poses)
+            phase.path_m += float(norm(centroid - phase.last_sample))
+            phase.last_sample = centroid
+            phase.head_path_m += float(norm(head[:2] - phase.head_last_sample))
+            phase.head_last_sample = head[:2].copy()
         if phase.start_trunks is not None:
             now = self._trunk_xy_yaw(poses)
             moved = now - phase.start_trunks
