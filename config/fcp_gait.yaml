@@ -90,11 +90,9 @@
         turn_allocation: true      # while r* != 0, P_new_1 as Fig. 9's turned pair
         turn_rate_rad_per_s: 0.1   # r* of the words left / right
         max_turn_rate_rad_per_s: 0.25  # a Twist's angular.z is clamped to +-this
-        kp_m_per_rad: 0.02         # u = kp e + ki int e + kd (r* - r) + kff r*;  Delta_1 = Delta -/+ u (left / right)
+        kp_m_per_rad: 0.02         # u = kp e + kd (r* - r) + kff r*;  Delta_1 = Delta -/+ u (left / right)
         kd_m_s_per_rad: 0.02
         kff_m_s_per_rad: 0.04
-        ki_m_per_rad_s: 0.0        # + ki x (the error integrated since psi* was latched, while walking)
-        integral_limit_m: 0.004    # |ki x integral| <= this
         max_asymmetry_m: 0.007     # |u| <= this
         max_error_rad: 0.5         # e in the P term clipped to +-this
         min_propulsion_m: 0.001    # a walking first leg's Delta_1 within [min, max]

@@ -75,35 +75,6 @@ def test_rate_damping_and_feed_forward_signs():
     assert t.asymmetry(0.001, 0.1) == pytest.approx(0.004)   # wanted: only the feed-forward is left
 
 
-def test_the_integral_removes_a_steady_error_is_bounded_reset_at_a_latch_and_frozen_at_rest():
-    """k_i: a steady error the PD leaves grows the asymmetry until the term's limit; a new
-    command starts it from 0; at rest (Delta 0) it does not wind up."""
-    gains = TrackerGains(0.02, 0.0, 0.0, 0.02, 0.0, 0.02, 0.0, 0.5, ki_m_per_rad_s=0.01, integral_limit_m=0.003)
-    t = HeadingTracker(gains, DT)
-    error = math.radians(3.0)
-    t.step(1, -error, 0.008, 0.0)                            # latched at -3 deg ...
-    u_first = t.u
-    for _ in range(200):
-        t.step(1, 0.0, 0.008, 0.0)                           # ... the head held 3 deg left of psi*
-    assert t.integral == pytest.approx(-error * 200 * DT)
-    assert t.u == pytest.approx(-0.02 * error - 0.01 * error * 200 * DT)
-    assert u_first == 0.0 and t.u < -0.02 * error            # more than the P term alone, toward the right
-    for _ in range(5000):                                    # 50 s: the term stops at its limit
-        t.step(1, 0.0, 0.008, 0.0)
-    assert 0.01 * t.integral == pytest.approx(-0.003)
-    t.step(2, 0.0, 0.008, 0.0)                               # a new command: psi* and the integral anew
-    assert t.integral == 0.0 and t.reference == 0.0
-    t.step(3, -error, 0.0, 0.0)                              # stop at -3 deg of where it now is
-    for _ in range(300):
-        assert t.step(3, 0.0, 0.0, 0.0) == (0.0, 0.0)        # at rest: no turn on the spot ...
-    assert t.integral == 0.0                                 # ... and no wind-up for the next walk
-    pd = HeadingTracker(GAINS, DT)                           # ki 0 (the default): a PD
-    pd.step(1, -error, 0.008, 0.0)
-    for _ in range(200):
-        pd.step(1, 0.0, 0.008, 0.0)
-    assert pd.u == pytest.approx(-0.02 * error)
-
-
 def test_limits_asymmetry_sides_and_rest():
     assert side_deltas(0.008, 0.05, GAINS) == pytest.approx((0.002, 0.014))   # |u| <= max_asymmetry_m
     assert side_deltas(0.012, 0.006, GAINS) == pytest.approx((0.006, 0.016))  # <= max_propulsion_m

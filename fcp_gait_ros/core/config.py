@@ -204,9 +204,6 @@ class Steering:
     kp_m_per_rad: Annotated[NonNegative, doc("Delta_1 asymmetry per rad of heading error [m/rad]")]
     kd_m_s_per_rad: Annotated[NonNegative, doc("... per rad/s of yaw-rate error (rate damping) [m s/rad]")]
     kff_m_s_per_rad: Annotated[NonNegative, doc("... per rad/s of commanded turn rate (feed-forward) [m s/rad]")]
-    ki_m_per_rad_s: Annotated[NonNegative, doc("... per rad s of heading error integrated since psi* was latched, "
-                                               "while walking (0: a PD) [m/(rad s)]")]
-    integral_limit_m: Annotated[NonNegative, doc("|the integral term| stays within this (no wind-up) [m]")]
     max_asymmetry_m: Annotated[NonNegative, doc("|Delta_1,right - Delta_1,left| / 2 stays within this [m]")]
     max_error_rad: Annotated[Positive, doc("the heading error of the P term is clipped to +-this [rad]")]
     min_propulsion_m: Annotated[NonNegative, doc("a walking first leg's Delta_1 stays >= this [m]")]

@@ -10,11 +10,8 @@ decentralised design (docs/paper-notes.md, "Heading tracking"):
 * each first leg keeps psi* (:class:`HeadingTracker`): latched at its own trunk's yaw
   (the head's attitude sensing) when a new command arrives, then moved by r* every tick;
 * every tick it chooses its Delta_1 from the error psi* - yaw and the sensed yaw rate
-  (a filtered difference of its own attitude): a PID with the commanded rate as
-  feed-forward, ``u = k_p e + k_i integral(e) + k_d (r* - r) + k_ff r*``, the integral
-  taken since psi* was latched, only while walking, its term within +-integral_limit_m
-  (the rear body, still on the curve of a turn, pushes the head on: a steady error the
-  PD alone leaves), Delta_1,left = Delta - u,
+  (a filtered difference of its own attitude): a PD with the commanded rate as
+  feed-forward, ``u = k_p e + k_d (r* - r) + k_ff r*``, Delta_1,left = Delta - u,
   Delta_1,right = Delta + u (u > 0 turns left: V.B's lever, the outer side pushes
   further), each kept within [min_propulsion_m, max_propulsion_m] while walking and 0
   at rest.
@@ -52,15 +49,13 @@ class TrackerGains:
     rate_filter_s: float           # time constant of the sensed yaw rate's low-pass
     max_error_rad: float           # the error that enters the P term is clipped to +-this
     asymmetry_slew_m_per_s: float = 0.0   # u changes at most this fast (0: at once)
-    ki_m_per_rad_s: float = 0.0           # ... per rad s of integrated error (0: a PD)
-    integral_limit_m: float = 0.0         # |k_i * integral| limit
 
     @classmethod
     def of(cls, gait) -> TrackerGains:
         s = gait.steering
         return cls(s.kp_m_per_rad, s.kd_m_s_per_rad, s.kff_m_s_per_rad, s.max_asymmetry_m,
                    s.min_propulsion_m, s.max_propulsion_m, s.rate_filter_s, s.max_error_rad,
-                   s.asymmetry_slew_m_per_s, s.ki_m_per_rad_s, s.integral_limit_m)
+                   s.asymmetry_slew_m_per_s)
 
 
 def side_deltas(base: float, u: float, gains: TrackerGains) -> tuple[float, float]:
@@ -75,7 +70,7 @@ def side_deltas(base: float, u: float, gains: TrackerGains) -> tuple[float, floa
 
 
 class HeadingTracker:
-    """psi* and the PID on it, for one first leg; fed once per tick with its own yaw."""
+    """psi* and the PD on it, for one first leg; fed once per tick with its own yaw."""
 
     def __init__(self, gains: TrackerGains, dt: float):
         self.gains, self.dt = gains, dt
@@ -83,7 +78,6 @@ class HeadingTracker:
         self.sequence: int | None = None        # the operator command psi* was latched for
         self.yaw_rate = 0.0                     # sensed, filtered [rad/s]
         self.u = 0.0                            # the asymmetry in force (slewed) [m]
-        self.integral = 0.0                     # of the clipped error since psi* was latched [rad s]
         self._yaw: float | None = None
         self._alpha = dt / (gains.rate_filter_s + dt) if gains.rate_filter_s > 0.0 else 1.0
 
@@ -99,7 +93,6 @@ class HeadingTracker:
         by ``turn_rate`` [rad/s] each tick."""
         if sequence != self.sequence or self.reference is None:
             self.sequence, self.reference = sequence, wrap(yaw)
-            self.integral = 0.0
         else:
             self.reference = wrap(self.reference + turn_rate * self.dt)
 
@@ -107,33 +100,17 @@ class HeadingTracker:
         """psi* - yaw in (-pi, pi] (> 0: the reference lies to the left); 0 before psi*."""
         return 0.0 if self.reference is None else wrap(self.reference - yaw)
 
-    def _clipped_error(self, yaw: float) -> float:
-        g = self.gains
-        return min(g.max_error_rad, max(-g.max_error_rad, self.error(yaw)))
-
-    def integrate(self, yaw: float) -> None:
-        """Add this tick's clipped error to the integral, whose term k_i * integral is
-        kept within +-integral_limit_m (no wind-up)."""
-        g = self.gains
-        if g.ki_m_per_rad_s <= 0.0:
-            return
-        bound = g.integral_limit_m / g.ki_m_per_rad_s
-        self.integral = min(bound, max(-bound, self.integral + self._clipped_error(yaw) * self.dt))
-
     def asymmetry(self, yaw: float, turn_rate: float) -> float:
-        """u [m] of the PID with feed-forward (> 0: turn left), within +-max_asymmetry_m."""
+        """u [m] of the PD with feed-forward (> 0: turn left), within +-max_asymmetry_m."""
         g = self.gains
-        u = (g.kp_m_per_rad * self._clipped_error(yaw) + g.ki_m_per_rad_s * self.integral
-             + g.kd_m_s_per_rad * (turn_rate - self.yaw_rate) + g.kff_m_s_per_rad * turn_rate)
+        e = min(g.max_error_rad, max(-g.max_error_rad, self.error(yaw)))
+        u = g.kp_m_per_rad * e + g.kd_m_s_per_rad * (turn_rate - self.yaw_rate) + g.kff_m_s_per_rad * turn_rate
         return min(g.max_asymmetry_m, max(-g.max_asymmetry_m, u))
 
     def step(self, sequence: int, yaw: float, base: float, turn_rate: float) -> tuple[float, float]:
-        """One tick: sense, advance psi*, integrate the error while walking (base > 0),
-        and (Delta_1,left, Delta_1,right)."""
+        """One tick: sense, advance psi*, and (Delta_1,left, Delta_1,right)."""
         self.sense(yaw)
         self.command(sequence, yaw, turn_rate)
-        if base > 0.0:
-            self.integrate(yaw)
         u = self.asymmetry(yaw, turn_rate)
         step = self.gains.asymmetry_slew_m_per_s * self.dt
         if step > 0.0 and abs(u - self.u) > step:
