@@ -99,7 +99,7 @@
         max_propulsion_m: 0.016
         rate_filter_s: 0.3         # low-pass of the sensed yaw rate (own attitude, differenced)
         asymmetry_slew_m_per_s: 0.014  # u changes at most this fast (0.007 m in 0.5 s)
-        speed_table_mps: [0.075, 0.15, 0.225, 0.3]     # measured: flat, 20 s, 2 seeds each (docs/paper-notes.md)
+        speed_table_mps: [0.096, 0.188, 0.249, 0.346]  # measured: the body's speed on flat ground, 8-25 s, median of 4 seeds (docs/paper-notes.md, "Speed table")
         speed_table_delta_m: [0.002, 0.004, 0.006, 0.008]
       stance:                      # mode 4 on a dynamic body (docs/paper-notes.md, "Stance")
         hold_support: true         # hold the leg origin L_z/2 above the contact along gravity
@@ -128,7 +128,7 @@
     operator:                      # operator node (sections V.A, V.B)
       initial_command: forward     # forward | left | right | stop, in force before any teleop input
       twist_deadband: 0.01         # |angular.z| [rad/s] and linear.x [m/s] up to this count as zero (/cmd_vel)
-      default_speed_mps: 0.3       # forward / left / right walk at this speed (with gait.steering.heading_tracking)
+      default_speed_mps: 0.346     # forward / left / right walk at this speed, the table's fastest (Delta_1 0.008 m; with gait.steering.heading_tracking)
       twist_reject_linear_mps: 5.0         # |linear.x| above this is refused as absurd (below it, clamped to the speed table)
       twist_reject_angular_rad_per_s: 5.0  # |angular.z| above this is refused (below it, clamped to max_turn_rate)
     sim:
