@@ -36,6 +36,12 @@ SHORT_RUNS = {
     "stop": ({"name": "stop_short", "duration_s": 13.0, "terrain": {"type": "flat"},
               "commands": [{"t": 0.0, "command": "forward"}, {"t": 6.0, "command": "stop"},
                            {"t": 10.0, "command": "forward"}]}, 13.0),
+    # forward 3 s, then Twists of linear.x 0.1 m/s for 11 s and 0.346 m/s (the speed table's
+    # range) for 8 s: does linear.x set the body's speed
+    "twist_speeds": ({"name": "twist_speeds", "duration_s": 22.0, "terrain": {"type": "flat"},
+                      "commands": [{"t": 0.0, "command": "forward"},
+                                   {"t": 3.0, "twist": {"linear_x": 0.1, "angular_z": 0.0}},
+                                   {"t": 14.0, "twist": {"linear_x": 0.346, "angular_z": 0.0}}]}, 22.0),
     "stairs": ("stairs", 20.0),
     # the stairs family's cell rise 0.15 m, run 0.8 m, 3 steps: shorter treads than the
     # shipped 1.0 m, where the family's stalls are (legs hanging at P_up)

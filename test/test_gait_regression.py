@@ -11,7 +11,7 @@ gait as good as the measured one fails it with a probability below 2 % (binomial
 the measured rate): the test is meant to catch a broken gait, not a seed.  The success
 rates over larger families are the campaigns' (config/families/, docs/results.md).
 
-Cost: 774 s of sim time in all (8 ensembles of 6 runs, two at a time).
+Cost: 906 s of sim time in all (9 ensembles of 6 runs, two at a time).
 """
 from __future__ import annotations
 
@@ -83,6 +83,23 @@ def test_stop_stops_and_forward_walks_again():
     # >= 3 of 6 fails with < 2 %
     ok = [p["stop_turn_deg"] <= 5.0 and p["stop_rest_after_s"] <= 3.0 for p in stops]
     assert sum(ok) >= 3, stops
+
+
+def test_a_twists_linear_x_sets_the_bodys_speed():
+    """/cmd_vel's linear.x is a speed (teleop_twist_keyboard's convention): the body walks
+    within +-30 % of it across the speed table's range, and faster when told faster."""
+    runs = ensemble("twist_speeds", RUNS)      # forward 3 s, linear.x 0.1 m/s 11 s, 0.346 m/s 8 s
+    for s in runs:
+        assert not s["fallen"], s["fallen_reason"]                  # 10 of 10 standing
+    slow = [s["phases"][1] for s in runs]
+    fast = [s["phases"][2] for s in runs]
+    # the body's speed over the phase against linear.x, within +-30 %: 0.1 m/s in 10 of 10
+    # (0.80 .. 1.29), 0.346 m/s in 9 of 10 (0.80 .. 1.24; seed 9: 1.54): >= 4 of 6 fails
+    # with < 2 % at 9 of 10
+    assert sum(0.7 <= p["speed_ratio"] <= 1.3 for p in slow) >= 4, slow
+    assert sum(0.7 <= p["speed_ratio"] <= 1.3 for p in fast) >= 4, fast
+    # faster when told faster, in every run: 2.2 .. 4.9 times the 0.1 m/s phase's speed
+    assert all(f["speed_mps"] >= 1.5 * w["speed_mps"] for w, f in zip(slow, fast)), (slow, fast)
 
 
 def test_the_head_climbs_the_stairs():
