@@ -79,6 +79,7 @@ def sample(name: str):
         x.propulsion_distance = 0.035
         x.heading_reference = 3 * math.pi / 4
         x.speed_propulsion_distance = 0.012
+        x.kd = 7.0
     elif name == "ForeLegPosition":
         x = m.ForeLegPosition()
         _header(x, 1, 1, "leg_R3")

@@ -58,7 +58,7 @@ def samples():
                  trunk_position=a(1.5, -2.25, 1e-17), trunk_orientation=a(0.01, -0.02, math.sin(0.15), math.cos(0.15)),
                  probe_depths=a(math.nan, 0.42, math.inf)),
         LegCommand(tick=0, segment=10, side=Side.LEFT, desired_joint_angles=a(-1.45, 2.8, -0.0),
-                   desired_tip_position=a(0.05, 0.4, NASTY[6]), mode=4, ik_clamped=True),
+                   desired_tip_position=a(0.05, 0.4, NASTY[6]), mode=4, ik_clamped=True, kd=7.0),
         ForeLegPosition(tick=7, segment=1, side=Side.LEFT, mode=3, tip_position=a(0.3, 0.375, 0.2),
                         contact_point=a(math.nan, math.nan, math.nan), propulsion_distance=0.04,
                         heading_reference=-math.pi, speed_propulsion_distance=NASTY[7]),
@@ -87,7 +87,7 @@ def _random(cls, rng):
         return LegState(tick, seg, side, a(3), a(3), a(3), rng.random() < 0.5, _rand_float(rng), _rand_float(rng),
                         _rand_float(rng), a(3), a(4), a(3))
     if cls is LegCommand:
-        return LegCommand(tick, seg, side, a(3), a(3), rng.randint(0, 255), rng.random() < 0.5)
+        return LegCommand(tick, seg, side, a(3), a(3), rng.randint(0, 255), rng.random() < 0.5, _rand_float(rng))
     if cls is ForeLegPosition:
         return ForeLegPosition(tick, seg, side, rng.randint(0, 255), a(3), a(3), _rand_float(rng), _rand_float(rng),
                                _rand_float(rng))

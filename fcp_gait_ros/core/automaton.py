@@ -172,6 +172,7 @@ class TickResult:
     fore_position: ForeLegPosition          # -> rear leg
     contact: Contact                        # -> fore leg
     in_mode_4: InMode4                      # -> coupled leg
+    at_rest: bool = False                   # ours (rest_when_stopped): in stance with Delta_i = 0
 
 
 @dataclass(frozen=True)
@@ -318,6 +319,9 @@ class LegAutomaton:
         self.propulsion_distance = self.gait.propulsion.straight_m   # Delta_i
         self.relay_distance: float | None = None                 # Delta told to the rear leg (None: Delta_i)
         self.rest_point: np.ndarray | None = None                # stance at rest: the tip held (ours)
+        self.rest_landing_below = (self.rest_when_stopped
+                                   and self.gait.steering.rest_landing == "below")   # ours
+        self.rest_landing: np.ndarray | None = None              # mode 3 at rest, "below": the point
         self.p_new: np.ndarray = modes.initial_tip(self.gait)       # P_new_i in C_i^s
         self.p_new_odom: np.ndarray | None = None                # first legs: P_new_1 in odom
         self.fore_seen: np.ndarray | None = None                 # Get(P_{i-1})
@@ -493,7 +497,8 @@ class LegAutomaton:
             contact=Contact(tick=state.tick, segment=self.segment, side=self.side,
                             contact_count=self.contact_count),
             in_mode_4=InMode4(tick=state.tick, segment=self.segment, side=self.side,
-                              in_mode_4=self.mode is Mode.STANCE, ready_to_leave=ready))
+                              in_mode_4=self.mode is Mode.STANCE, ready_to_leave=ready),
+            at_rest=self.rest_when_stopped and self.mode is Mode.STANCE and self.propulsion_distance <= 0.0)
 
     def _fire(self, tick: _Tick) -> Transition | None:
         candidates = [tr for tr in self.TRANSITIONS if tr.source is self.mode]
@@ -543,6 +548,14 @@ class LegAutomaton:
         if self.mode is Mode.APPROACHING:
             self._update(tick)
             out_events.append(Event.UPDATE)
+            if self.rest_landing_below and self.propulsion_distance <= 0.0:
+                # ours (rest_landing: below): at rest a leg in the air puts its tip down
+                # where it is, not at P_new_i -- a swing across A_i whips the trunk
+                if self.rest_landing is None:
+                    self.rest_landing = self._below_tip(state)
+                self.p_new = self.rest_landing.copy()
+            else:
+                self.rest_landing = None
             return self.approach.point(state, self.p_new)
         out_events.append(Event.IN_MODE_4)
         if self.rest_when_stopped and self.propulsion_distance <= 0.0:
@@ -579,6 +592,13 @@ class LegAutomaton:
             self.side, robot.half_width_m, robot.joint_offset_m, self.gait.relay_offset_radius_m)
         self.p_new = clamp_to_area(self.cfg, p_new)   # contact is permitted in A_i only
 
+    def _below_tip(self, state: LegState) -> np.ndarray:
+        """Ours (rest_landing: below): the tip's own footprint (x, y) at P_new_i's depth,
+        clamped into A_i -- where a leg in the air lands at rest."""
+        point = np.array(self.p_new, dtype=float)
+        point[:2] = state.tip_position[:2]
+        return clamp_to_area(self.cfg, point)
+
     def _leg_to_trunk(self, p: np.ndarray) -> np.ndarray:
         return matvec(leg_axes(self.side), p) + leg_origin(self.side, self.cfg.robot.half_width_m)
 
@@ -612,6 +632,7 @@ def _landed(a: LegAutomaton, t: _Tick) -> None:
     a.contact_count += 1
     a.stance.reset()
     a.rest_point = None
+    a.rest_landing = None
 
 
 def _inherit_delta(a: LegAutomaton, t: _Tick) -> None:
@@ -805,6 +826,13 @@ class FirstLegAutomaton(LegAutomaton):
     def _update(self, tick: _Tick) -> None:
         if self.p_new_odom is not None:
             self.p_new = self._first_point_in_leg(tick.state)
+
+    def _below_tip(self, state: LegState) -> np.ndarray:
+        """Ours (rest_landing: below): the tip's footprint pulled into A_1's, at P_new_1's
+        depth (the sensed terrain's, not clamped into A_1: see _reach)."""
+        point = np.array(self.p_new, dtype=float)
+        point[:2] = np.clip(state.tip_position[:2], *self._footprint_bounds())
+        return point
 
     def _approach_height(self) -> float:
         """Paper (a reading of Fig. 10): P_new_1 is approached from H above (Table II)."""

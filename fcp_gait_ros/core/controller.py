@@ -44,6 +44,8 @@ class LegController:
         self.cfg, self.segment, self.side = cfg, segment, side
         self.automaton = make_automaton(cfg, segment, side)
         self.geometry = kinematics.LegGeometry.from_robot(cfg.robot)
+        g = cfg.gait
+        self._kd_at_rest = g.kd_at_rest if g.kd_at_rest > 0.0 else g.kd   # ours ("Stop")
 
     @property
     def mode(self) -> Mode:
@@ -65,9 +67,11 @@ class LegController:
                              f"controller of leg {self.side.value}{self.segment}")
         result = self.automaton.step(state, inputs)
         ik = kinematics.inverse(self.geometry, result.desired_tip, self.side,
-                                previous_yaw=float(state.joint_angles[0]))
+                                previous_yaw=float(state.joint_angles[0]),
+                                yaw_hold_radius=self.cfg.gait.ik_yaw_hold_radius_m)
         command = LegCommand(tick=state.tick, segment=self.segment, side=self.side,
                              desired_joint_angles=np.array(ik.angles),
                              desired_tip_position=np.array(result.desired_tip, dtype=float),
-                             mode=int(result.mode), ik_clamped=ik.clamped)
+                             mode=int(result.mode), ik_clamped=ik.clamped,
+                             kd=self._kd_at_rest if result.at_rest else self.cfg.gait.kd)
         return command, LegOutputs(result.fore_position, result.contact, result.in_mode_4)

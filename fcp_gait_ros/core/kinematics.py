@@ -64,11 +64,14 @@ def forward(geom: LegGeometry, angles, side: Side) -> np.ndarray:
     return np.array([backward_sign(side) * x_back, math.cos(t1) * radial, -up])
 
 
-def inverse(geom: LegGeometry, target, side: Side, previous_yaw: float = 0.0) -> IkResult:
+def inverse(geom: LegGeometry, target, side: Side, previous_yaw: float = 0.0,
+            yaw_hold_radius: float = 0.0) -> IkResult:
     """Motor angles placing the tip at ``target`` (C_i^s), knee up.
 
     Out-of-reach targets and targets beyond the joint limits are clamped; ``clamped``
-    tells the caller.  ``previous_yaw`` is kept when the target lies on the yaw axis.
+    tells the caller.  ``previous_yaw`` is kept when the target lies on the yaw axis, or
+    within ``yaw_hold_radius`` [m] of it: there the yaw that reaches the target swings by
+    up to pi for a millimetre of the target's motion.
     """
     x, y, z = (float(v) for v in target)
     clamped = False
@@ -81,7 +84,7 @@ def inverse(geom: LegGeometry, target, side: Side, previous_yaw: float = 0.0) ->
         x, y, z = (v / big * _HUGE_M for v in (x, y, z))
     x_back = backward_sign(side) * x
     horizontal = math.hypot(x_back, y)
-    t1 = math.atan2(-x_back, y) if horizontal > 1e-9 else previous_yaw
+    t1 = math.atan2(-x_back, y) if horizontal > max(yaw_hold_radius, 1e-9) else previous_yaw
     lo, hi = geom.lower[0], geom.upper[0]
     if not lo <= t1 <= hi:
         t1 = min(max(t1, lo), hi)

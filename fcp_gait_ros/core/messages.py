@@ -63,6 +63,7 @@ class LegCommand:
     desired_tip_position: np.ndarray  # [m] in C_i^s
     mode: int
     ik_clamped: bool
+    kd: float = float("nan")          # K_d of eq. (1) on its motors [N m s/rad]; NaN: gait.kd
 
 
 @dataclass(slots=True)

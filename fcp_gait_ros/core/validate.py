@@ -72,7 +72,8 @@ def _sender(msg, segment: int, side: Side) -> str | None:
 def check_leg_command(c: LegCommand, segment: int, side: Side, lower, upper) -> str | None:
     """The simulator's check of a LegCommand on leg (segment, side)'s topic: its leg id,
     finite targets within the joint limits (``lower``/``upper``: robot.joint_*_rad), a
-    finite tip and a mode 0..4.  (The tick is the caller's: only the current one counts.)"""
+    finite tip, a mode 0..4 and a damping K_d that is NaN (the configured one) or finite and
+    not negative.  (The tick is the caller's: only the current one counts.)"""
     if c.segment != segment or c.side is not side:
         return "wrong leg id"
     q = _floats(c.desired_joint_angles)
@@ -85,6 +86,9 @@ def check_leg_command(c: LegCommand, segment: int, side: Side, lower, upper) -> 
             return "joint target out of range"
     if not 0 <= int(c.mode) <= 4:
         return "unknown mode"
+    kd = float(c.kd)
+    if not (math.isnan(kd) or (math.isfinite(kd) and kd >= 0.0)):
+        return "bad motor damping"
     return None
 
 

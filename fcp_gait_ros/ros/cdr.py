@@ -125,7 +125,7 @@ class Codec:
 
 
 LEG_STATE = Codec("QBB3d3d3d?ddd3d4d3dqq")          # ... rear_contact_tick, partner_in_mode_4_tick
-LEG_COMMAND = Codec("QBB3d3dB?qq3d3dddd")           # ... in_mode_4_tick, the ForeLegPosition it carries
+LEG_COMMAND = Codec("QBB3d3dB?qq3d3ddddd")          # ... in_mode_4_tick, the ForeLegPosition it carries, kd
 FORE_POSITION = Codec("QBBB3d3dddd")
 CONTACT = Codec("QBBI")
 IN_MODE_4 = Codec("QBB??")
@@ -203,7 +203,7 @@ def encode_leg_command(c: LegCommand, stamp_ns: int, frame: bytes, published: Pu
                    float(fore.heading_reference), float(fore.speed_propulsion_distance))
     return LEG_COMMAND.pack(stamp_ns, frame, int(c.tick), int(c.segment), c.side.index,
                             *c.desired_joint_angles, *c.desired_tip_position, int(c.mode), bool(c.ik_clamped),
-                            int(published.contact_tick), int(published.in_mode_4_tick), *carried)
+                            int(published.contact_tick), int(published.in_mode_4_tick), *carried, float(c.kd))
 
 
 def decode_command_carrying(data: bytes) -> tuple[LegCommand, ForeLegPosition]:
@@ -232,7 +232,7 @@ def decode_command_published(data: bytes) -> tuple[LegCommand, Published]:
 
 def _command(v: tuple) -> LegCommand:
     return LegCommand(tick=v[0], segment=v[1], side=_SIDES[v[2]], desired_joint_angles=_a(v[3:6]),
-                      desired_tip_position=_a(v[6:9]), mode=v[9], ik_clamped=v[10])
+                      desired_tip_position=_a(v[6:9]), mode=v[9], ik_clamped=v[10], kd=v[22])
 
 
 def tick_of(data: bytes) -> int:

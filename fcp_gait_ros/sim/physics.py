@@ -17,6 +17,7 @@ Every call sequence is deterministic: the same calls give bit-identical states
 """
 from __future__ import annotations
 
+import math
 import os
 import warnings
 from dataclasses import dataclass
@@ -191,7 +192,8 @@ class Simulation:
         self._d = np.array([inter.pitch_damping_nms_per_rad, inter.yaw_damping_nms_per_rad] * n1)
         self._tau = np.zeros(len(self._joints))
         g = cfg.gait
-        self._kp, self._kd, self._limit = g.kp, g.kd, robot.motor_torque_limit_nm
+        self._kp, self._limit = g.kp, robot.motor_torque_limit_nm
+        self._kd = np.full(self._nm, g.kd)      # per motor: a LegCommand may set its leg's (kd)
         self._steps_per_tick = sim.physics_steps_per_tick
         self._read_joints = self._pybullet_joint_states
         # the height probe's rays under allocation.probe_points (config only), both ends
@@ -258,6 +260,8 @@ class Simulation:
                 raise ValueError(f"LegCommand of leg {key}: desired_joint_angles must be 3 finite numbers, got {q!r}")
             k = self._leg_slot[key]
             self._desired[3 * k:3 * k + 3] = q
+            kd = float(getattr(cmd, "kd", math.nan))
+            self._kd[3 * k:3 * k + 3] = self.cfg.gait.kd if math.isnan(kd) else kd
 
     def _pybullet_joint_states(self) -> tuple[np.ndarray, np.ndarray]:
         c = self.client

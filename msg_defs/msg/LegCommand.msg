@@ -24,3 +24,7 @@ float64[3] contact_point         # [m] its contact point P_i in C_i^s (the tip, 
 float64 propulsion_distance      # Delta_i [m] of eq. (5)
 float64 heading_reference        # psi* [rad] in odom: the first legs' desired heading; NaN from legs i > 1 or without it
 float64 speed_propulsion_distance # the speed part of Delta_1 [m], relayed tail-wards; NaN without it
+
+# The damping of eq. (1) on this leg's three motors from this tick on: K_d [N m s/rad];
+# NaN: the simulator's gait.kd. A leg at rest asks for gait.kd_at_rest (docs/paper-notes.md, "Stop").
+float64 kd
