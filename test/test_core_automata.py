@@ -44,6 +44,7 @@ from fcp_gait_ros.core.automaton import (
 )
 from fcp_gait_ros.core.config import flatten, load_config, paper_overlay_path, replace_flat
 from fcp_gait_ros.core.control_area import control_area
+from fcp_gait_ros.core.controller import LegController
 from fcp_gait_ros.core.frames import Side, backward_sign
 from fcp_gait_ros.core.mechanisms import (
     SWITCHES,
@@ -1057,3 +1058,60 @@ def test_at_rest_a_leg_holds_its_tip_takes_no_step_and_a_leg_in_the_air_lands():
     r = b.step(leg_state(seg, side, modes.midair_point(GAIT, side), contact=False),
                middle_inputs(seg, side, fore_x=OUT_OF_REACH, delta=0.0))
     assert r.mode is Mode.APPROACHING
+
+
+def _resting(landing: str):
+    return replace_flat(CFG, {"gait.steering.rest_when_stopped": True, "gait.steering.delta_relay": "every_tick",
+                              "gait.steering.rest_landing": landing})
+
+
+@pytest.mark.parametrize("side", list(Side))
+def test_at_rest_a_leg_in_the_air_lands_under_its_own_tip_with_rest_landing_below(side):
+    """rest_landing: below -- at rest a leg in the air aims straight under where its tip is
+    (that footprint clamped into A_i, at P_new_i's depth) and keeps that point while it
+    lands; point (the default) aims at eq. (2)'s P_new_i clamped into A_i, a swing to A_i's
+    front face here.  Walking again, the leg aims at eq. (2)'s point."""
+    seg = 4
+    tip = modes.midair_point(GAIT, side) + np.array([0.03, -0.02, 0.0])
+    at_rest = middle_inputs(seg, side, fore_x=OUT_OF_REACH, delta=0.0)
+    aimed = {}
+    for landing in ("point", "below"):
+        a = make_automaton(_resting(landing), seg, side)
+        a.mode = Mode.MIDAIR
+        r = a.step(leg_state(seg, side, tip, contact=False), at_rest)
+        assert r.mode is Mode.APPROACHING and not r.at_rest        # in the air: not yet at rest
+        aimed[landing] = a.p_new.copy()
+        if landing == "below":
+            swung = tip + np.array([0.05, 0.05, 0.02])               # the tip moves on: the point stays
+            a.step(leg_state(seg, side, swung, contact=False, tick=1), at_rest)
+            assert np.array_equal(a.p_new, aimed["below"])
+            a.step(leg_state(seg, side, swung, contact=False, tick=2), middle_inputs(seg, side, fore_x=OUT_OF_REACH))
+            assert np.allclose(a.p_new, aimed["point"])              # walking: eq. (2)'s point again
+    front = -backward_sign(side) * GAIT.control_area.lx_m / 2.0       # A_i's front face (x)
+    assert math.isclose(float(aimed["point"][0]), front)
+    assert np.allclose(aimed["below"][:2], tip[:2]) and aimed["below"][2] == aimed["point"][2]
+    area = control_area(CFG)
+    a = make_automaton(_resting("below"), seg, side)
+    a.mode = Mode.MIDAIR
+    outside = np.array([0.0, area.upper[1] + 0.2, -0.1])              # beyond A_i's outer face
+    a.step(leg_state(seg, side, outside, contact=False), at_rest)
+    assert math.isclose(float(a.p_new[1]), area.upper[1])             # clamped into A_i
+
+
+def test_a_leg_at_rest_asks_for_kd_at_rest_and_a_walking_one_for_kd():
+    """gait.kd_at_rest: the LegCommand of a leg in stance with Delta_i = 0 carries it as the
+    K_d of its motors; a walking leg's and a leg's in the air carry gait.kd; 0 means gait.kd."""
+    seg, side = 4, Side.LEFT
+    tip = stance_tip(side)
+    for kd_at_rest, expected in ((7.0, 7.0), (0.0, CFG.gait.kd)):
+        cfg = replace_flat(_resting("point"), {"gait.kd_at_rest": kd_at_rest})
+        c = LegController(cfg, seg, side)
+        command, _ = c.step(leg_state(seg, side, tip), middle_inputs(seg, side, delta=0.0))
+        assert command.mode == Mode.STANCE and command.kd == expected
+        command, _ = c.step(leg_state(seg, side, tip, tick=1), middle_inputs(seg, side, delta=0.011))
+        assert command.kd == cfg.gait.kd
+    c = LegController(replace_flat(_resting("point"), {"gait.kd_at_rest": 7.0}), seg, side)
+    c.automaton.mode = Mode.MIDAIR
+    command, _ = c.step(leg_state(seg, side, modes.midair_point(GAIT, side), contact=False),
+                        middle_inputs(seg, side, fore_x=OUT_OF_REACH, delta=0.0))
+    assert command.mode == Mode.APPROACHING and command.kd == CFG.gait.kd

@@ -332,3 +332,23 @@ def test_new_first_point_goes_on_an_obstacle_seen_ahead(side):
     assert np.allclose(bump, forward)
     unseen = allocation.new_first_contact_point(CFG, side, AllocationMode.FORWARD, np.full(3, np.nan))
     assert np.allclose(unseen, [forward[0], forward[1], gait.control_area.lz_m / 2.0])
+
+
+@pytest.mark.parametrize("side", list(Side))
+def test_a_tip_near_the_coxa_axis_keeps_the_measured_yaw_within_the_hold_radius(side):
+    """On the coxa's axis the yaw that reaches a tip turns by up to pi for a millimetre of
+    the tip's motion (a coxa set point flipping between its limits whips the trunk);
+    within yaw_hold_radius the measured yaw is kept, and the tip is still reached along it
+    within that radius.  Outside it, and with radius 0, the yaw is the target's."""
+    depth = 0.22
+    across = [(0.002, -0.002, depth), (-0.002, 0.002, depth)]         # 3 mm either side of the axis
+    free = [kinematics.inverse(GEOM, t, side, previous_yaw=0.4).angles[0] for t in across]
+    assert abs(free[0] - free[1]) > 2.0                                 # the flip the radius removes
+    for t in across:
+        ik = kinematics.inverse(GEOM, t, side, previous_yaw=0.4, yaw_hold_radius=0.05)
+        assert ik.angles[0] == 0.4
+        reached = kinematics.forward(GEOM, ik.angles, side)
+        assert np.hypot(*(reached - np.array(t))[:2]) < 0.05 and abs(reached[2] - depth) < 1e-6
+    far = (0.0, 0.375, depth)
+    assert (kinematics.inverse(GEOM, far, side, previous_yaw=0.4, yaw_hold_radius=0.05).angles
+            == kinematics.inverse(GEOM, far, side, previous_yaw=0.4).angles)

@@ -6,6 +6,7 @@ model").  No ROS, no PyBullet: the automata and the join are fed by hand.
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -450,9 +451,12 @@ def test_the_checks_refuse_what_must_not_be_used():
     assert check_leg_command(good, 3, Side.LEFT, lower, upper) is None
     bad = [(dict(desired_joint_angles=np.array([np.nan, 0.5, -1.0])), "non-finite target"),
            (dict(desired_joint_angles=np.array([0.0, 9.0, -1.0])), "joint target out of range"),
-           (dict(segment=4), "wrong leg id"), (dict(mode=9), "unknown mode")]
+           (dict(segment=4), "wrong leg id"), (dict(mode=9), "unknown mode"),
+           (dict(kd=-1.0), "bad motor damping"), (dict(kd=math.inf), "bad motor damping")]
     for change, reason in bad:
         assert check_leg_command(dataclasses.replace(good, **change), 3, Side.LEFT, lower, upper) == reason
+    for kd in (math.nan, 0.0, 7.0):                   # NaN: the simulator's gait.kd
+        assert check_leg_command(dataclasses.replace(good, kd=kd), 3, Side.LEFT, lower, upper) is None
     assert check_stamp(5, 50_000_000, 10_000_000) is None and check_stamp(5, 0, 10_000_000)
     s = state(3, Side.LEFT, point(Side.LEFT, 0.0), True)
     assert check_leg_state(s, 3, Side.LEFT) is None               # NaN probe depths are fine

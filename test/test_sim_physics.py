@@ -163,6 +163,33 @@ def test_apply_commands_validation_and_partial_update(cfg):
         sim.close()
 
 
+def test_a_commands_kd_is_the_damping_of_its_legs_motors_and_nan_is_gait_kd():
+    """LegCommand.kd: eq. (1)'s K_d on that leg's three motors from then on (a leg at rest
+    asks for gait.kd_at_rest); NaN restores gait.kd; the other legs keep theirs."""
+    cfg = load_config(overrides={"robot.segments": 3})
+    sim = Simulation(cfg)
+    try:
+        desired = sim.desired_angles()
+        sim.apply_commands([LegCommand(0, 2, Side.RIGHT, desired[3], np.zeros(3), 4, False, kd=0.5)])
+        for _ in range(20):                            # let the legs move: velocities not 0
+            sim.physics_step()
+        expected_kd = np.full(sim.desired_angles().size, cfg.gait.kd)
+        expected_kd[9:12] = 0.5
+        for kd in (expected_kd, None):
+            if kd is None:
+                sim.apply_commands([LegCommand(1, 2, Side.RIGHT, desired[3], np.zeros(3), 4, False)])
+                kd = np.full(expected_kd.size, cfg.gait.kd)
+            q, v = sim.joint_states()
+            nm = kd.size
+            assert np.abs(v[9:12]).max() > 1e-4
+            tau = modes.pd_torque(cfg.gait.kp, kd, sim.desired_angles().ravel(), q[:nm], v[:nm],
+                                  cfg.robot.motor_torque_limit_nm)
+            sim.physics_step()
+            assert np.array_equal(sim.applied_torques()[:nm], tau)
+    finally:
+        sim.close()
+
+
 def test_probe_depths_see_a_box_and_not_the_robot():
     cfg = load_config(overrides={"robot.segments": 3})
     # Probe points lie X_fr, X_fr + s and X_fr + 2s ahead of the first legs' origins,
