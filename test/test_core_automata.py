@@ -503,13 +503,18 @@ SWITCH_ON = {
     Mechanism.DELTA_RELAY_EVERY_TICK: {"gait.steering.delta_relay": "every_tick"},
     Mechanism.SYMMETRIC_RELAY: {"gait.steering.delta_relay": "symmetric"},
     Mechanism.REST_WHEN_STOPPED: {"gait.steering.rest_when_stopped": True},
+    Mechanism.REST_DAMPING: {"gait.steering.rest_when_stopped": True, "gait.kd_at_rest": 7.0},
+    Mechanism.REST_LANDING_BELOW: {"gait.steering.rest_when_stopped": True, "gait.steering.rest_landing": "below"},
+    Mechanism.IK_YAW_HOLD: {"gait.ik_yaw_hold_radius_m": 0.05},
 }
 #: the mechanisms another one needs (load sharing moves the held depth of hold support;
 #: the fore-ready timeout ends the wait of lift-when-fore-ready, and the latch keeps it ended)
 NEEDS = {Mechanism.LOAD_SHARING: {Mechanism.HOLD_SUPPORT},
          Mechanism.FORE_READY_TIMEOUT: {Mechanism.LIFT_WHEN_FORE_READY},
          Mechanism.FORE_READY_LATCH: {Mechanism.LIFT_WHEN_FORE_READY, Mechanism.FORE_READY_TIMEOUT},
-         Mechanism.SYMMETRIC_RELAY: {Mechanism.DELTA_RELAY_EVERY_TICK}}
+         Mechanism.SYMMETRIC_RELAY: {Mechanism.DELTA_RELAY_EVERY_TICK},
+         Mechanism.REST_DAMPING: {Mechanism.REST_WHEN_STOPPED},
+         Mechanism.REST_LANDING_BELOW: {Mechanism.REST_WHEN_STOPPED}}
 
 
 def test_the_paper_overlay_switches_every_mechanism_off_and_each_key_switches_one_on():

@@ -319,8 +319,7 @@ class LegAutomaton:
         self.propulsion_distance = self.gait.propulsion.straight_m   # Delta_i
         self.relay_distance: float | None = None                 # Delta told to the rear leg (None: Delta_i)
         self.rest_point: np.ndarray | None = None                # stance at rest: the tip held (ours)
-        self.rest_landing_below = (self.rest_when_stopped
-                                   and self.gait.steering.rest_landing == "below")   # ours
+        self.rest_landing_below = Mechanism.REST_LANDING_BELOW in on      # ours
         self.rest_landing: np.ndarray | None = None              # mode 3 at rest, "below": the point
         self.p_new: np.ndarray = modes.initial_tip(self.gait)       # P_new_i in C_i^s
         self.p_new_odom: np.ndarray | None = None                # first legs: P_new_1 in odom

@@ -13,6 +13,7 @@ import numpy as np
 from fcp_gait_ros.core import kinematics, modes
 from fcp_gait_ros.core.automaton import Mode, NeighbourInputs, make_automaton
 from fcp_gait_ros.core.frames import Side
+from fcp_gait_ros.core.mechanisms import Mechanism, mechanisms_of
 from fcp_gait_ros.core.messages import Contact, ForeLegPosition, InMode4, LegCommand, LegState
 
 __all__ = ["LegOutputs", "LegController", "initial_outputs"]
@@ -45,7 +46,9 @@ class LegController:
         self.automaton = make_automaton(cfg, segment, side)
         self.geometry = kinematics.LegGeometry.from_robot(cfg.robot)
         g = cfg.gait
-        self._kd_at_rest = g.kd_at_rest if g.kd_at_rest > 0.0 else g.kd   # ours ("Stop")
+        on = mechanisms_of(g)
+        self._kd_at_rest = g.kd_at_rest if Mechanism.REST_DAMPING in on else g.kd      # ours ("Stop")
+        self._yaw_hold = g.ik_yaw_hold_radius_m if Mechanism.IK_YAW_HOLD in on else 0.0  # ours
 
     @property
     def mode(self) -> Mode:
@@ -68,7 +71,7 @@ class LegController:
         result = self.automaton.step(state, inputs)
         ik = kinematics.inverse(self.geometry, result.desired_tip, self.side,
                                 previous_yaw=float(state.joint_angles[0]),
-                                yaw_hold_radius=self.cfg.gait.ik_yaw_hold_radius_m)
+                                yaw_hold_radius=self._yaw_hold)
         command = LegCommand(tick=state.tick, segment=self.segment, side=self.side,
                              desired_joint_angles=np.array(ik.angles),
                              desired_tip_position=np.array(result.desired_tip, dtype=float),

@@ -71,6 +71,9 @@ class Mechanism(Enum):
     DELTA_RELAY_EVERY_TICK = "delta_relay_every_tick"
     SYMMETRIC_RELAY = "symmetric_relay"
     REST_WHEN_STOPPED = "rest_when_stopped"
+    REST_DAMPING = "rest_damping"
+    REST_LANDING_BELOW = "rest_landing_below"
+    IK_YAW_HOLD = "ik_yaw_hold"
 
 
 @dataclass(frozen=True)
@@ -120,6 +123,12 @@ SWITCHES: dict[Mechanism, Switch] = {
                                       lambda g: g.steering.delta_relay == "symmetric", "Delta relay"),
     Mechanism.REST_WHEN_STOPPED: Switch("gait.steering.rest_when_stopped", lambda g: g.steering.rest_when_stopped,
                                         "Stop"),
+    Mechanism.REST_DAMPING: Switch("gait.kd_at_rest", lambda g: g.steering.rest_when_stopped and g.kd_at_rest > 0.0,
+                                   "Stop"),
+    Mechanism.REST_LANDING_BELOW: Switch("gait.steering.rest_landing",
+                                         lambda g: g.steering.rest_when_stopped and g.steering.rest_landing == "below",
+                                         "Stop"),
+    Mechanism.IK_YAW_HOLD: Switch("gait.ik_yaw_hold_radius_m", lambda g: g.ik_yaw_hold_radius_m > 0.0, "Stop"),
 }
 
 
