@@ -505,7 +505,7 @@ SWITCH_ON = {
     Mechanism.REST_WHEN_STOPPED: {"gait.steering.rest_when_stopped": True},
     Mechanism.REST_DAMPING: {"gait.steering.rest_when_stopped": True, "gait.kd_at_rest": 7.0},
     Mechanism.REST_LANDING_BELOW: {"gait.steering.rest_when_stopped": True, "gait.steering.rest_landing": "below"},
-    Mechanism.IK_YAW_HOLD: {"gait.ik_yaw_hold_radius_m": 0.05},
+    Mechanism.REST_YAW_HOLD: {"gait.steering.rest_when_stopped": True, "gait.steering.rest_yaw_hold_radius_m": 0.05},
 }
 #: the mechanisms another one needs (load sharing moves the held depth of hold support;
 #: the fore-ready timeout ends the wait of lift-when-fore-ready, and the latch keeps it ended)
@@ -514,7 +514,8 @@ NEEDS = {Mechanism.LOAD_SHARING: {Mechanism.HOLD_SUPPORT},
          Mechanism.FORE_READY_LATCH: {Mechanism.LIFT_WHEN_FORE_READY, Mechanism.FORE_READY_TIMEOUT},
          Mechanism.SYMMETRIC_RELAY: {Mechanism.DELTA_RELAY_EVERY_TICK},
          Mechanism.REST_DAMPING: {Mechanism.REST_WHEN_STOPPED},
-         Mechanism.REST_LANDING_BELOW: {Mechanism.REST_WHEN_STOPPED}}
+         Mechanism.REST_LANDING_BELOW: {Mechanism.REST_WHEN_STOPPED},
+         Mechanism.REST_YAW_HOLD: {Mechanism.REST_WHEN_STOPPED}}
 
 
 def test_the_paper_overlay_switches_every_mechanism_off_and_each_key_switches_one_on():
@@ -1120,3 +1121,19 @@ def test_a_leg_at_rest_asks_for_kd_at_rest_and_a_walking_one_for_kd():
     command, _ = c.step(leg_state(seg, side, modes.midair_point(GAIT, side), contact=False),
                         middle_inputs(seg, side, fore_x=OUT_OF_REACH, delta=0.0))
     assert command.mode == Mode.APPROACHING and command.kd == CFG.gait.kd
+
+
+def test_a_leg_at_rest_keeps_its_measured_yaw_for_a_tip_near_the_coxa_axis_and_a_walking_leg_does_not():
+    """gait.steering.rest_yaw_hold_radius_m: at rest, a held tip within that radius of the
+    coxa's axis gets the measured yaw (here 0) as its set point; walking, the yaw that
+    points at the tip (near the axis, far from 0)."""
+    seg, side = 4, Side.LEFT
+    near_axis = np.array([0.004, 0.003, DEPTH])
+    cfg = replace_flat(_resting("point"), {"gait.steering.rest_yaw_hold_radius_m": 0.05})
+    yaws = {}
+    for delta in (0.0, 0.011):
+        c = LegController(cfg, seg, side)
+        c.automaton.rest_point = near_axis.copy() if delta == 0.0 else None
+        command, _ = c.step(leg_state(seg, side, near_axis), middle_inputs(seg, side, delta=delta))
+        yaws[delta] = float(command.desired_joint_angles[0])
+    assert yaws[0.0] == 0.0 and abs(yaws[0.011]) > 0.5

@@ -201,6 +201,8 @@ class Steering:
     rest_landing: Annotated[Literal["point", "below"],
                             doc("at rest, a leg in the air lands on P_new_i clamped into A_i (point), or straight "
                                 "below its tip, that footprint clamped into A_i (below)")]
+    rest_yaw_hold_radius_m: Annotated[NonNegative, doc("at rest, a desired tip this close to the coxa's yaw axis keeps "
+                                                       "the measured yaw (0: only on the axis) [m]")]
     turn_allocation: Annotated[Flag, doc("tracking: allocate P_new_1 as Fig. 9's turn pair while r* != 0")]
     turn_rate_rad_per_s: Annotated[Positive, doc("r* of the words left / right [rad/s]")]
     max_turn_rate_rad_per_s: Annotated[Positive, doc("a Twist's angular.z is clamped to +-this [rad/s]")]
@@ -277,8 +279,6 @@ class GaitConfig:
     kd: Annotated[Positive, doc("K_d of eq. (1) [N m s/rad]")]
     kd_at_rest: Annotated[NonNegative, doc("K_d of eq. (1) on the motors of a leg at rest (Delta_i = 0 with "
                                            "steering.rest_when_stopped); 0: kd. Not in the paper [N m s/rad]")]
-    ik_yaw_hold_radius_m: Annotated[NonNegative, doc("a desired tip this close to the coxa's yaw axis keeps the "
-                                                     "measured yaw (0: only on the axis). Not in the paper [m]")]
     control_area: ControlArea
     midair_x_m: Annotated[NonNegative, doc("X_up of Table II: P_up = (+-X_up, Y_up, -Z_up) [m]")]
     midair_y_m: Annotated[Positive, doc("Y_up of Table II [m]")]

@@ -48,7 +48,7 @@ class LegController:
         g = cfg.gait
         on = mechanisms_of(g)
         self._kd_at_rest = g.kd_at_rest if Mechanism.REST_DAMPING in on else g.kd      # ours ("Stop")
-        self._yaw_hold = g.ik_yaw_hold_radius_m if Mechanism.IK_YAW_HOLD in on else 0.0  # ours
+        self._yaw_hold = g.steering.rest_yaw_hold_radius_m if Mechanism.REST_YAW_HOLD in on else 0.0  # ours
 
     @property
     def mode(self) -> Mode:
@@ -71,7 +71,7 @@ class LegController:
         result = self.automaton.step(state, inputs)
         ik = kinematics.inverse(self.geometry, result.desired_tip, self.side,
                                 previous_yaw=float(state.joint_angles[0]),
-                                yaw_hold_radius=self._yaw_hold)
+                                yaw_hold_radius=self._yaw_hold if result.at_rest else 0.0)
         command = LegCommand(tick=state.tick, segment=self.segment, side=self.side,
                              desired_joint_angles=np.array(ik.angles),
                              desired_tip_position=np.array(result.desired_tip, dtype=float),

@@ -73,7 +73,7 @@ class Mechanism(Enum):
     REST_WHEN_STOPPED = "rest_when_stopped"
     REST_DAMPING = "rest_damping"
     REST_LANDING_BELOW = "rest_landing_below"
-    IK_YAW_HOLD = "ik_yaw_hold"
+    REST_YAW_HOLD = "rest_yaw_hold"
 
 
 @dataclass(frozen=True)
@@ -128,7 +128,9 @@ SWITCHES: dict[Mechanism, Switch] = {
     Mechanism.REST_LANDING_BELOW: Switch("gait.steering.rest_landing",
                                          lambda g: g.steering.rest_when_stopped and g.steering.rest_landing == "below",
                                          "Stop"),
-    Mechanism.IK_YAW_HOLD: Switch("gait.ik_yaw_hold_radius_m", lambda g: g.ik_yaw_hold_radius_m > 0.0, "Stop"),
+    Mechanism.REST_YAW_HOLD: Switch("gait.steering.rest_yaw_hold_radius_m",
+                                    lambda g: g.steering.rest_when_stopped and g.steering.rest_yaw_hold_radius_m > 0.0,
+                                    "Stop"),
 }
 
 
