@@ -57,7 +57,7 @@
     gait:                          # Table II and section III-V
       kp: 600.0                    # K_p of eq. (1) [N m/rad]
       kd: 10.0                     # K_d of eq. (1) [N m s/rad]
-      kd_at_rest: 0.0              # K_d on the motors of a leg at rest (0 = kd; not in the paper, "Stop")
+      kd_at_rest: 7.0              # K_d on the motors of a leg at rest (0 = kd; not in the paper, "Stop")
       control_area:                # A_i, cuboid L_x x L_y x L_z in C_i (section II)
         lx_m: 0.6
         ly_m: 0.5
@@ -88,7 +88,7 @@
         asymmetry_decay: 1.0       # every_tick: each segment passes on this fraction of its fore leg's Delta asymmetry
         rest_when_stopped: true    # a leg whose Delta_i is 0 does not leave stance: stop stops
         rest_hold: tip             # tip: hold the tip where it came to rest; footprint: its (x, y) only
-        rest_landing: point        # point: a leg in the air lands on P_new_i clamped into A_i; below: under its tip
+        rest_landing: below        # below: at rest a leg in the air lands under its tip; point: on P_new_i clamped into A_i
         rest_yaw_hold_radius_m: 0.0  # at rest, a desired tip this close to the coxa axis keeps the measured yaw
         turn_allocation: true      # while r* != 0, P_new_1 as Fig. 9's turned pair
         turn_rate_rad_per_s: 0.1   # r* of the words left / right
