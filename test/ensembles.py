@@ -36,6 +36,11 @@ SHORT_RUNS = {
     "stop": ({"name": "stop_short", "duration_s": 13.0, "terrain": {"type": "flat"},
               "commands": [{"t": 0.0, "command": "forward"}, {"t": 6.0, "command": "stop"},
                            {"t": 10.0, "command": "forward"}]}, 13.0),
+    # forward 2 s, right 10 s, stop 4 s, forward 3 s: does a stop in a turn stop (the body
+    # walks rolled onto the inner side, on its inner tips)
+    "stop_in_turn": ({"name": "stop_in_turn", "duration_s": 19.0, "terrain": {"type": "flat"},
+                      "commands": [{"t": 0.0, "command": "forward"}, {"t": 2.0, "command": "right"},
+                                   {"t": 12.0, "command": "stop"}, {"t": 16.0, "command": "forward"}]}, 19.0),
     # forward 3 s, then Twists of linear.x 0.1 m/s for 11 s and 0.346 m/s (the speed table's
     # range) for 8 s: does linear.x set the body's speed
     "twist_speeds": ({"name": "twist_speeds", "duration_s": 22.0, "terrain": {"type": "flat"},

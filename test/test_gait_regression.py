@@ -11,7 +11,7 @@ gait as good as the measured one fails it with a probability below 2 % (binomial
 the measured rate): the test is meant to catch a broken gait, not a seed.  The success
 rates over larger families are the campaigns' (config/families/, docs/results.md).
 
-Cost: 906 s of sim time in all (9 ensembles of 6 runs, two at a time).
+Cost: 1020 s of sim time in all (10 ensembles of 6 runs, two at a time).
 """
 from __future__ import annotations
 
@@ -72,17 +72,34 @@ def test_stop_stops_and_forward_walks_again():
     for s in runs:
         assert not s["fallen"], s["fallen_reason"]                  # 10 of 10 standing
         stop = phase(s, "stop")
-        assert stop["stop_travel_m"] <= 1.0, stop                   # 0.021 .. 0.495 m (any trunk)
-        assert s["phases"][2]["forward_m"] >= 0.5, s["phases"][2]   # 0.80 .. 0.99 m in 3 s
+        assert stop["stop_travel_m"] <= 1.0, stop                   # 0.022 .. 0.043 m (any trunk)
+        assert s["phases"][2]["forward_m"] >= 0.5, s["phases"][2]   # 0.84 .. 0.99 m in 3 s
     stops = [phase(s, "stop") for s in runs]
-    # every trunk within 0.3 m in 9 of 10 (0.021 .. 0.036 m; seed 1: 0.495 m): >= 4 of 6 fails
-    # with < 2 %
+    # every trunk within 0.3 m in 10 of 10 (0.022 .. 0.043 m): >= 4 of 6 fails with < 2 % at 9 of 10
     assert sum(p["stop_travel_m"] <= 0.3 for p in stops) >= 4, stops
-    # every trunk turned <= 5 deg and was at rest (< 0.02 m/s) within 3 s in 8 of 10 (1.4 ..
-    # 5.2 deg, at rest after 0.52 .. 0.63 s; seed 1 turned 20.7 deg, at rest after 4.0 s):
-    # >= 3 of 6 fails with < 2 %
+    # every trunk turned <= 5 deg and was at rest (< 0.02 m/s) within 3 s in 10 of 10 (1.3 ..
+    # 4.3 deg, at rest after 0.52 .. 0.58 s): >= 4 of 6 fails with < 2 % at 9 of 10
     ok = [p["stop_turn_deg"] <= 5.0 and p["stop_rest_after_s"] <= 3.0 for p in stops]
-    assert sum(ok) >= 3, stops
+    assert sum(ok) >= 4, stops
+
+
+def test_a_stop_in_a_turn_stops():
+    """A stop in a right turn (the body walks rolled onto its inner side): the legs at rest
+    damped with gait.kd_at_rest, those in the air put down under their tips
+    (docs/paper-notes.md, "Rest damping and landing").  Without them (K_d 10 at rest,
+    landing on P_new_i) 7 of the 10 seeds slid 1.3 .. 6.6 m and turned 21 .. 117 deg."""
+    runs = ensemble("stop_in_turn", RUNS)       # forward 2 s, right 10 s, stop 4 s, forward 3 s
+    stops = [phase(s, "stop") for s in runs]
+    for s, p in zip(runs, stops):
+        assert not s["fallen"], s["fallen_reason"]                  # 10 of 10 standing
+        assert p["stop_travel_m"] <= 1.0, p                         # 0.025 .. 0.347 m (any trunk)
+        assert s["phases"][3]["forward_m"] >= 0.3, s["phases"][3]   # 0.66 .. 0.90 m in 3 s
+    # every trunk within 0.3 m in 9 of 10 (seed 3: 0.347 m): >= 4 of 6 fails with < 2 %
+    assert sum(p["stop_travel_m"] <= 0.3 for p in stops) >= 4, stops
+    # at rest (< 0.02 m/s) within 3 s in 8 of 10 (0.54 .. 0.63 s; seeds 3 and 10 still moving at
+    # the end): >= 3 of 6 fails with < 2 %.  (Turned <= 5 deg in 4 of 10, 2.3 .. 27.4 deg: the
+    # bent chain straightens; not asserted.)
+    assert sum(p["stop_rest_after_s"] <= 3.0 for p in stops) >= 3, stops
 
 
 def test_a_twists_linear_x_sets_the_bodys_speed():
