@@ -28,8 +28,10 @@
         heading_tracking: false
         delta_relay: touchdown     # V.B: Delta_i := Delta_(i-1) at touchdown
         rest_when_stopped: false
+        rest_landing: point        # (with rest_when_stopped) a leg in the air lands on P_new_i (shipped: below, "Stop")
       lift_when_fore_ready: false  # Fig. 7: leave on the rear Contact, wait at P_up
       fore_ready_timeout_s: 0.0    # not in the paper (shipped 2.0)
+      kd_at_rest: 0.0              # (with rest_when_stopped) eq. (1)'s K_d at rest too (shipped 7.0, "Stop")
       midair_timeout_s: 0.0        # Fig. 7: wait at P_up until the fore tip enters Area 1 (shipped 2.0, "Midair timeout")
       landing:
         approach_height_m: 0.0     # not in the paper: straight at P_new_i (shipped 0.02)
