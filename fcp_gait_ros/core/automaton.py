@@ -213,7 +213,7 @@ def _reached_midair(a: LegAutomaton, t: _Tick) -> bool:
 
 
 def _at_rest(a: LegAutomaton) -> bool:
-    """Ours (rest_when_stopped): Delta_i is 0 -- a leg in the air lands at once."""
+    """Ours (rest_when_stopped): Delta_i is 0 -- the leg is at rest (no new step; in the air it lands at once)."""
     return a.rest_when_stopped and a.propulsion_distance <= 0.0
 
 
@@ -420,7 +420,7 @@ class LegAutomaton:
         """What lets this leg leave mode 4: its exit trigger, and the fore point in reach.
         Ours (rest_when_stopped): never while Delta_i is 0 -- a stopped body takes no new
         step (docs/paper-notes.md, "Stop")."""
-        if self.rest_when_stopped and self.propulsion_distance <= 0.0:
+        if _at_rest(self):
             return False
         return self._exit_trigger(t) and self._fore_ready(t)
 
@@ -497,7 +497,7 @@ class LegAutomaton:
                             contact_count=self.contact_count),
             in_mode_4=InMode4(tick=state.tick, segment=self.segment, side=self.side,
                               in_mode_4=self.mode is Mode.STANCE, ready_to_leave=ready),
-            at_rest=self.rest_when_stopped and self.mode is Mode.STANCE and self.propulsion_distance <= 0.0)
+            at_rest=self.mode is Mode.STANCE and _at_rest(self))
 
     def _fire(self, tick: _Tick) -> Transition | None:
         candidates = [tr for tr in self.TRANSITIONS if tr.source is self.mode]
@@ -547,7 +547,7 @@ class LegAutomaton:
         if self.mode is Mode.APPROACHING:
             self._update(tick)
             out_events.append(Event.UPDATE)
-            if self.rest_landing_below and self.propulsion_distance <= 0.0:
+            if self.rest_landing_below and _at_rest(self):
                 # ours (rest_landing: below): at rest a leg in the air puts its tip down
                 # where it is, not at P_new_i -- a swing across A_i whips the trunk
                 if self.rest_landing is None:
@@ -557,7 +557,7 @@ class LegAutomaton:
                 self.rest_landing = None
             return self.approach.point(state, self.p_new)
         out_events.append(Event.IN_MODE_4)
-        if self.rest_when_stopped and self.propulsion_distance <= 0.0:
+        if _at_rest(self):
             # ours (rest_when_stopped): at rest the tip is held where it came to rest --
             # eq. (5) with Delta = 0 follows the measured tip and holds nothing
             hold = self.gait.steering.rest_hold

@@ -248,7 +248,8 @@ class Simulation:
         return self._desired.reshape(-1, 3).copy()
 
     def apply_commands(self, commands) -> None:
-        """Store the desired angles of each LegCommand (other legs keep theirs)."""
+        """Store the desired angles and the motor damping (kd; NaN: gait.kd) of each
+        LegCommand (other legs keep theirs)."""
         for cmd in commands:
             side = cmd.side if isinstance(cmd.side, Side) else (
                 Side.from_index(cmd.side) if isinstance(cmd.side, int) else Side(cmd.side))
@@ -260,7 +261,7 @@ class Simulation:
                 raise ValueError(f"LegCommand of leg {key}: desired_joint_angles must be 3 finite numbers, got {q!r}")
             k = self._leg_slot[key]
             self._desired[3 * k:3 * k + 3] = q
-            kd = float(getattr(cmd, "kd", math.nan))
+            kd = float(cmd.kd)
             self._kd[3 * k:3 * k + 3] = self.cfg.gait.kd if math.isnan(kd) else kd
 
     def _pybullet_joint_states(self) -> tuple[np.ndarray, np.ndarray]:
