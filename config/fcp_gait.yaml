@@ -97,7 +97,6 @@
         kd_m_s_per_rad: 0.02
         kff_m_s_per_rad: 0.04
         max_asymmetry_m: 0.007     # |u| <= this
-        turn_priority: false       # true: where the inner side would fall below min_propulsion_m, both sides move up (docs/paper-notes.md "Turn priority")
         max_error_rad: 0.5         # e in the P term clipped to +-this
         min_propulsion_m: 0.001    # a walking first leg's Delta_1 within [min, max]
         max_propulsion_m: 0.016

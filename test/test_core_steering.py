@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 
 import pytest
 
@@ -181,17 +180,3 @@ def test_twist_text_round_trips_exactly():
 def test_tracking_off_without_the_switch():
     cfg = replace_flat(CFG, {"gait.steering.heading_tracking": False})
     assert not Operator(cfg).tracking
-
-
-def test_turn_priority_keeps_the_asymmetry_of_a_slow_turn_and_gives_up_speed():
-    """With turn_priority a slow body's turn is not cut to |u| <= Delta: where the inner
-    side would fall below min_propulsion_m both sides move up, the difference stays 2u
-    (within max_propulsion_m); where the inner side stays above it nothing changes."""
-    tp = replace(GAINS, turn_priority=True)
-    assert side_deltas(0.003, 0.005, GAINS) == pytest.approx((0.001, 0.006))   # without: 2u cut to 0.005
-    left, right = side_deltas(0.003, 0.005, tp)
-    assert (left, right) == pytest.approx((0.001, 0.011))                    # 2u = 0.010 kept
-    assert side_deltas(0.003, -0.005, tp) == pytest.approx((0.011, 0.001))   # mirrored
-    assert side_deltas(0.008, 0.005, tp) == side_deltas(0.008, 0.005, GAINS)  # inner side above min: the same
-    assert side_deltas(0.012, 0.05, tp) == pytest.approx((0.006, 0.016))      # |u| <= max_asymmetry, <= max
-    assert side_deltas(0.0, 0.005, tp) == (0.0, 0.0)                          # at rest: still no turn on the spot

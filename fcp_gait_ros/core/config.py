@@ -211,8 +211,6 @@ class Steering:
     kd_m_s_per_rad: Annotated[NonNegative, doc("... per rad/s of yaw-rate error (rate damping) [m s/rad]")]
     kff_m_s_per_rad: Annotated[NonNegative, doc("... per rad/s of commanded turn rate (feed-forward) [m s/rad]")]
     max_asymmetry_m: Annotated[NonNegative, doc("|Delta_1,right - Delta_1,left| / 2 stays within this [m]")]
-    turn_priority: Annotated[Flag, doc("a turn keeps its asymmetry when the inner side's Delta_1 would fall below "
-                                       "min_propulsion_m: both sides move up (the speed gives way)")]
     max_error_rad: Annotated[Positive, doc("the heading error of the P term is clipped to +-this [rad]")]
     min_propulsion_m: Annotated[NonNegative, doc("a walking first leg's Delta_1 stays >= this [m]")]
     max_propulsion_m: Annotated[Positive, doc("... and <= this [m]")]

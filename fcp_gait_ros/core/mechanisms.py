@@ -26,7 +26,7 @@ tells which are on for a configuration.
   along gravity (it has no switch: without it such a leg hovers for ever).
 * The guards' additions (``lift_when_fore_ready``, ``fore_ready_timeout``,
   ``fore_ready_latch``, ``reach_timeout``, ``midair_timeout``), the first legs' heading holds (``heading_hold``,
-  ``point_heading_hold``), the heading tracking (``heading_tracking``, ``turn_priority``, core/steering.py),
+  ``point_heading_hold``), the heading tracking (``heading_tracking``, core/steering.py),
   the Delta relay (``delta_relay_every_tick``, ``symmetric_relay``) and
   ``rest_when_stopped`` live in the automaton (core/automaton.py), which asks
   :func:`mechanisms_of` whether they are on.
@@ -68,7 +68,6 @@ class Mechanism(Enum):
     HEADING_HOLD = "heading_hold"
     POINT_HEADING_HOLD = "point_heading_hold"
     HEADING_TRACKING = "heading_tracking"
-    TURN_PRIORITY = "turn_priority"
     DELTA_RELAY_EVERY_TICK = "delta_relay_every_tick"
     SYMMETRIC_RELAY = "symmetric_relay"
     REST_WHEN_STOPPED = "rest_when_stopped"
@@ -118,8 +117,6 @@ SWITCHES: dict[Mechanism, Switch] = {
                                          "Heading"),
     Mechanism.HEADING_TRACKING: Switch("gait.steering.heading_tracking", lambda g: g.steering.heading_tracking,
                                        "Heading tracking"),
-    Mechanism.TURN_PRIORITY: Switch("gait.steering.turn_priority",
-                                    lambda g: g.steering.heading_tracking and g.steering.turn_priority, "Turn priority"),
     Mechanism.DELTA_RELAY_EVERY_TICK: Switch("gait.steering.delta_relay",
                                              lambda g: g.steering.delta_relay != "touchdown", "Delta relay"),
     Mechanism.SYMMETRIC_RELAY: Switch("gait.steering.delta_relay",

@@ -49,35 +49,23 @@ class TrackerGains:
     rate_filter_s: float           # time constant of the sensed yaw rate's low-pass
     max_error_rad: float           # the error that enters the P term is clipped to +-this
     asymmetry_slew_m_per_s: float = 0.0   # u changes at most this fast (0: at once)
-    turn_priority: bool = False    # the inner side's clip at min_propulsion_m goes to the outer side
 
     @classmethod
     def of(cls, gait) -> TrackerGains:
         s = gait.steering
         return cls(s.kp_m_per_rad, s.kd_m_s_per_rad, s.kff_m_s_per_rad, s.max_asymmetry_m,
                    s.min_propulsion_m, s.max_propulsion_m, s.rate_filter_s, s.max_error_rad,
-                   s.asymmetry_slew_m_per_s, s.turn_priority)
+                   s.asymmetry_slew_m_per_s)
 
 
 def side_deltas(base: float, u: float, gains: TrackerGains) -> tuple[float, float]:
     """(Delta_1,left, Delta_1,right) for the speed Delta ``base`` and asymmetry ``u``
-    (u > 0: turn left).  At rest (base <= 0) both are 0: no turning on the spot.
-
-    Without ``turn_priority`` |u| <= base (neither side pushes backward), so a slow body
-    turns slowly: Delta_1,right - Delta_1,left <= 2 base.  With it (mechanism
-    ``turn_priority``) |u| <= max_asymmetry_m whatever the speed, and where the inner
-    side would fall below min_propulsion_m both sides move up by the difference: the
-    turn keeps its asymmetry 2u, the speed gives way (docs/paper-notes.md, "Turn
-    priority")."""
+    (u > 0: turn left).  At rest (base <= 0) both are 0: no turning on the spot."""
     if base <= 0.0:
         return 0.0, 0.0
-    lo, hi = gains.min_propulsion_m, gains.max_propulsion_m
-    if gains.turn_priority:
-        u = min(gains.max_asymmetry_m, max(-gains.max_asymmetry_m, u))
-        shift = max(0.0, lo - (base - abs(u)))
-        return min(hi, base + shift - u), min(hi, base + shift + u)
     limit = min(gains.max_asymmetry_m, base)      # neither side pushes backward
     u = min(limit, max(-limit, u))
+    lo, hi = gains.min_propulsion_m, gains.max_propulsion_m
     return min(hi, max(lo, base - u)), min(hi, max(lo, base + u))
 
 
