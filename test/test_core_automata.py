@@ -1066,41 +1066,6 @@ def test_at_rest_a_leg_holds_its_tip_takes_no_step_and_a_leg_in_the_air_lands():
     assert r.mode is Mode.APPROACHING
 
 
-@pytest.mark.parametrize("side", list(Side))
-def test_at_rest_a_leg_holds_the_set_point_of_its_last_walking_tick_with_rest_hold_setpoint(side):
-    """rest_hold: setpoint -- a stance leg that comes to rest keeps the set point it walked
-    with on its last walking tick (the joints keep the torque that held the body), and
-    keeps it while the body moves; tip keeps the measured tip of the first tick at rest.
-    A leg that landed at rest has no walking set point and holds its tip."""
-    seg = 4
-    tip = stance_tip(side)
-    held = {}
-    for hold in ("tip", "setpoint"):
-        cfg = replace_flat(CFG, {"gait.steering.rest_when_stopped": True, "gait.steering.delta_relay": "every_tick",
-                                 "gait.steering.rest_hold": hold})
-        a = make_automaton(cfg, seg, side)
-        walking = a.step(leg_state(seg, side, tip, tick=0), middle_inputs(seg, side, rear=0, delta=0.008))
-        assert not walking.at_rest and not np.allclose(walking.desired_tip, tip)   # eq. (5) leads the tip
-        sagged = tip + np.array([0.0, 0.01, 0.005])
-        r = a.step(leg_state(seg, side, sagged, tick=1), middle_inputs(seg, side, rear=0, delta=0.0))
-        assert r.at_rest
-        held[hold] = r.desired_tip.copy()
-        r = a.step(leg_state(seg, side, tip + 0.02, tick=2), middle_inputs(seg, side, rear=0, delta=0.0))
-        assert np.allclose(r.desired_tip, held[hold])                            # held, whatever the body does
-        if hold == "setpoint":
-            assert np.allclose(held[hold], walking.desired_tip)
-        else:
-            assert np.allclose(held[hold], sagged)
-    a.mode = Mode.MIDAIR                              # lifted, then landed at rest: no walking set point
-    air = modes.midair_point(GAIT, side)
-    r = a.step(leg_state(seg, side, air, contact=False, tick=3), middle_inputs(seg, side, fore_x=OUT_OF_REACH, delta=0.0))
-    assert r.mode is Mode.APPROACHING
-    r = a.step(leg_state(seg, side, air, contact=True, tick=4), middle_inputs(seg, side, fore_x=OUT_OF_REACH, delta=0.0))
-    r = a.step(leg_state(seg, side, air, contact=True, tick=5), middle_inputs(seg, side, fore_x=OUT_OF_REACH, delta=0.0))
-    assert r.mode is Mode.STANCE and r.at_rest
-    assert np.allclose(r.desired_tip, air)
-
-
 def _resting(landing: str):
     return replace_flat(CFG, {"gait.steering.rest_when_stopped": True, "gait.steering.delta_relay": "every_tick",
                               "gait.steering.rest_landing": landing})

@@ -319,7 +319,6 @@ class LegAutomaton:
         self.propulsion_distance = self.gait.propulsion.straight_m   # Delta_i
         self.relay_distance: float | None = None                 # Delta told to the rear leg (None: Delta_i)
         self.rest_point: np.ndarray | None = None                # stance at rest: the tip held (ours)
-        self.walk_point: np.ndarray | None = None                # stance walking: last tick's set point
         self.rest_landing_below = Mechanism.REST_LANDING_BELOW in on      # ours
         self.rest_landing: np.ndarray | None = None              # mode 3 at rest, "below": the point
         self.p_new: np.ndarray = modes.initial_tip(self.gait)       # P_new_i in C_i^s
@@ -564,14 +563,10 @@ class LegAutomaton:
             hold = self.gait.steering.rest_hold
             if self.rest_point is None:
                 self.rest_point = np.array(state.tip_position, dtype=float)
-                if hold == "setpoint" and self.walk_point is not None:
-                    # the set point of the last walking tick: the joints keep the torque
-                    # they held the body with (a bent chain's yaw springs, its weight)
-                    self.rest_point = self.walk_point.copy()
                 if hold == "ground":    # kept in odom: the tip stays over the same ground spot
                     self.rest_point = trunk_to_world(self._leg_to_trunk(self.rest_point), state.trunk_position,
                                                      state.trunk_orientation)
-            if hold in ("tip", "setpoint"):
+            if hold == "tip":
                 return self.rest_point.copy()
             desired = np.array(self.stance.point(state, 0.0, tick.inputs.partner), dtype=float)
             point = self.rest_point
@@ -580,8 +575,7 @@ class LegAutomaton:
             desired[:2] = point[:2]
             return desired
         self.rest_point = None
-        self.walk_point = np.array(self.stance.point(state, self.propulsion_distance, tick.inputs.partner), dtype=float)
-        return self.walk_point.copy()
+        return self.stance.point(state, self.propulsion_distance, tick.inputs.partner)
 
     def _update(self, tick: _Tick) -> None:
         """Update(P_new_i): eq. (2) from the fore leg's contact point (middle/end legs)."""
@@ -637,7 +631,6 @@ def _landed(a: LegAutomaton, t: _Tick) -> None:
     a.contact_count += 1
     a.stance.reset()
     a.rest_point = None
-    a.walk_point = None
     a.rest_landing = None
 
 

@@ -195,10 +195,9 @@ class Steering:
     asymmetry_decay: Annotated[NonNegative, Field(le=1), doc("every_tick: a rear leg takes its fore leg's Delta "
                                                              "asymmetry about the speed part times this (1: all)")]
     rest_when_stopped: Annotated[Flag, doc("a leg whose Delta_i is 0 does not leave stance (stop stops)")]
-    rest_hold: Annotated[Literal["tip", "setpoint", "footprint", "ground"],
-                         doc("at rest: hold the tip where it came to rest (tip), the stance set point of the last "
-                             "walking tick (setpoint), or only the tip's (x, y) with the stance law's depth, in the "
-                             "leg frame (footprint) or over the same ground spot (ground)")]
+    rest_hold: Annotated[Literal["tip", "footprint", "ground"],
+                         doc("at rest: hold the tip where it came to rest (tip), or only its (x, y) with the stance "
+                             "law's depth, in the leg frame (footprint) or over the same ground spot (ground)")]
     rest_landing: Annotated[Literal["point", "below"],
                             doc("at rest, a leg in the air lands on P_new_i clamped into A_i (point), or straight "
                                 "below its tip, that footprint clamped into A_i (below)")]
