@@ -47,6 +47,13 @@ SHORT_RUNS = {
                       "commands": [{"t": 0.0, "command": "forward"},
                                    {"t": 3.0, "twist": {"linear_x": 0.1, "angular_z": 0.0}},
                                    {"t": 14.0, "twist": {"linear_x": 0.346, "angular_z": 0.0}}]}, 22.0),
+    # forward 2 s, then Twists of linear.x 0.3 m/s with angular.z 0.05, 0.1 and -0.1 rad/s
+    # for 7 s each: does angular.z set the turn rate (within what the body turns at)
+    "twist_turns": ({"name": "twist_turns", "duration_s": 23.0, "terrain": {"type": "flat"},
+                     "commands": [{"t": 0.0, "command": "forward"},
+                                  {"t": 2.0, "twist": {"linear_x": 0.3, "angular_z": 0.05}},
+                                  {"t": 9.0, "twist": {"linear_x": 0.3, "angular_z": 0.1}},
+                                  {"t": 16.0, "twist": {"linear_x": 0.3, "angular_z": -0.1}}]}, 23.0),
     "stairs": ("stairs", 20.0),
     # the stairs family's cell rise 0.15 m, run 0.8 m, 3 steps: shorter treads than the
     # shipped 1.0 m, where the family's stalls are (legs hanging at P_up)
@@ -124,6 +131,7 @@ if __name__ == "__main__":
         print(json.dumps({"seed": seed, **{k: s[k] for k in keep},
                           "phases": [(p["command"], p["heading_change_deg"]) for p in s["phases"]],
                           "steering": [{k: p.get(k) for k in ("heading_ref_change_deg", "heading_error_late_max_deg",
+                                                              "turn_ratio", "turn_rate_deg_s", "speed_ratio",
                                                               "stop_travel_m", "stop_turn_deg", "stop_rest_after_s",
                                                               "forward_m")} for p in s["phases"]],
                           "relay_p95": s["relay_error_m"]["p95"], "steps_min": s["steps_per_leg"]["min"],

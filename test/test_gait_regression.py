@@ -11,7 +11,7 @@ gait as good as the measured one fails it with a probability below 2 % (binomial
 the measured rate): the test is meant to catch a broken gait, not a seed.  The success
 rates over larger families are the campaigns' (config/families/, docs/results.md).
 
-Cost: 1020 s of sim time in all (10 ensembles of 6 runs, two at a time).
+Cost: 1158 s of sim time in all (11 ensembles of 6 runs, two at a time).
 """
 from __future__ import annotations
 
@@ -117,6 +117,27 @@ def test_a_twists_linear_x_sets_the_bodys_speed():
     assert sum(0.7 <= p["speed_ratio"] <= 1.3 for p in fast) >= 4, fast
     # faster when told faster, in every run: 2.2 .. 4.9 times the 0.1 m/s phase's speed
     assert all(f["speed_mps"] >= 1.5 * w["speed_mps"] for w, f in zip(slow, fast)), (slow, fast)
+
+
+def test_a_twists_angular_z_sets_the_turn_rate():
+    """/cmd_vel's angular.z is a turn rate (teleop_twist_keyboard's convention) within what
+    the body turns at (about 0.1 rad/s at 0.3 m/s; docs/paper-notes.md, "How fast the body
+    turns"): every phase turns the way it is told, twice the rate turns faster, and 0.1
+    rad/s turns within +-25 % of it more often than not."""
+    runs = ensemble("twist_turns", RUNS)   # forward 2 s; linear.x 0.3 m/s, angular.z 0.05 / 0.1 / -0.1 rad/s, 7 s each
+    for s in runs:
+        assert not s["fallen"], s["fallen_reason"]                  # 10 of 10 standing
+    gentle, fast, back = ([s["phases"][k] for s in runs] for k in (1, 2, 3))
+    # the way it is told, in every run: 30 of 30 phases (0.05 rad/s: +1.1 .. +4.3 deg/s,
+    # 0.1: +2.1 .. +8.9, -0.1: -2.4 .. -6.2)
+    assert all(p["heading_change_deg"] > 0.0 for p in gentle + fast), (gentle, fast)
+    assert all(p["heading_change_deg"] < 0.0 for p in back), back
+    # told twice the rate, at least 1.3 times as fast: 9 of 10 (1.6 .. 5.8; seed 3: 0.48):
+    # >= 4 of 6 fails with < 2 %
+    assert sum(f["turn_rate_deg_s"] >= 1.3 * g["turn_rate_deg_s"] for g, f in zip(gentle, fast)) >= 4, (gentle, fast)
+    # at +-0.1 rad/s within +-25 % of angular.z (the turn ratio against psi*, which moves at
+    # angular.z): 11 of 20 phases (0.37 .. 1.56): >= 3 of 12 fails with < 1 %
+    assert sum(0.75 <= p["turn_ratio"] <= 1.25 for p in fast + back) >= 3, (fast, back)
 
 
 def test_the_head_climbs_the_stairs():
