@@ -122,8 +122,9 @@ def test_a_twists_linear_x_sets_the_bodys_speed():
 def test_a_twists_angular_z_sets_the_turn_rate():
     """/cmd_vel's angular.z is a turn rate (teleop_twist_keyboard's convention) within what
     the body turns at (about 0.1 rad/s at 0.3 m/s; docs/paper-notes.md, "How fast the body
-    turns"): every phase turns the way it is told, twice the rate turns faster, and 0.1
-    rad/s turns within +-25 % of it more often than not."""
+    turns"): every phase turns the way it is told, twice the rate turns faster, and
+    +-0.1 rad/s turns within +-25 % of it in a fair share of the phases (about half of
+    them, measured)."""
     runs = ensemble("twist_turns", RUNS)   # forward 2 s; linear.x 0.3 m/s, angular.z 0.05 / 0.1 / -0.1 rad/s, 7 s each
     for s in runs:
         assert not s["fallen"], s["fallen_reason"]                  # 10 of 10 standing
